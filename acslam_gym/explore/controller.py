@@ -1,0 +1,418 @@
+"""Frontier exploration (Section 4) driven by the potential field (Section 5), numpy only.
+
+:class:`ExplorerCore` is the whole autonomous explorer of the paper as one object: per
+control step it takes what the robot *knows* (the SLAM estimate: pose and landmark
+positions) and the raw scan, and returns a ``(v, omega)`` command in SI units, a ``done``
+flag (no frontier left) and its state for drawing (frontiers, goal, field vectors).
+
+One control step (:meth:`ExplorerCore.step`):
+
+1. frontier update if due (:meth:`FrontierMap.update`: first step, every ``step_length``
+   of travel, or a turn of ``update_angle``);
+2. every kept frontier within ``reach_radius = r_G + goal_tolerance`` of the estimated
+   position is reached and removed;
+3. goal = the nearest kept frontier (Section 5), re-chosen at every frontier update and
+   whenever the current goal disappears; between updates the goal is kept;
+4. if no frontier is left, one forced update with the current scan; if there is still none,
+   exploration is done (``done=True``, zero command, latched until :meth:`reset`);
+5. stall rule (local minima and oscillation): the controller keeps a reference distance
+   to the current goal (its distance when chosen); a step that ends more than
+   ``stall_progress`` closer than the reference makes its distance the new reference and
+   resets the count, any other step counts as stalled. After
+   ``stall_steps = ceil(stall_time / dt)`` stalled steps in a row a frontier update is
+   forced (if none ran this step); if the goal survives it (the scan does not cover it)
+   it is given up (blacklisted, :meth:`FrontierMap.give_up`); either way the next nearest
+   frontier is chosen.
+   Bound: a goal is abandoned at most ``stall_steps`` control steps after the last step
+   that brought the robot ``stall_progress`` closer to it, and a single goal is pursued
+   for at most ``(floor(d0 / stall_progress) + 1) * stall_steps`` steps, ``d0`` being the
+   distance at which it was chosen;
+6. field = attraction to the goal (Eq. 17-18) + repulsion of the estimated landmarks
+   (Eq. 19-20) + repulsion of the scan's hit points that are not on an estimated landmark
+   (extension, :func:`wall_points`), summed (Eq. 21-22), and
+   converted to ``(v, omega)`` (:func:`to_velocity_command`).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .frontiers import FrontierMap, hit_points, validate_pose, validate_scan
+from .params import ExploreParams
+from .potential_field import (
+    attractive,
+    field_on_grid,
+    repulsive,
+    repulsive_points,
+    to_velocity_command,
+)
+
+logger = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+
+#: Event names reported in :attr:`ExploreState.event`.
+EVENT_NONE = ""
+EVENT_REACHED = "reached"
+EVENT_GAVE_UP = "gave_up"
+EVENT_COVERED = "covered"
+EVENT_DONE = "done"
+
+_SAME_POINT = 1e-9
+
+
+@dataclass(frozen=True)
+class ExploreState:
+    """What the explorer knew and decided at one control step (for drawing and logging).
+
+    Attributes:
+        frontiers: (N, 2) kept frontiers after this step, world frame.
+        ages: (N,) frontier updates each has survived.
+        current: (M, 2) ``Frontier curr`` of the latest update.
+        blacklist: (P, 2) given-up points.
+        goal: (2,) the goal frontier, or None.
+        field: (2,) the total field of Eq. 21-22 at the robot (m/s).
+        attractive: (2,) goal term, Eq. 17-18.
+        repulsive: (2,) sum of the landmark terms, Eq. 19-20.
+        wall_repulsive: (2,) hit-point term (extension; zero when disabled).
+        obstacles: (K, 2) the landmark positions used.
+        hit_points: (H, 2) the scan's hit points in the world frame that are not on an
+            estimated landmark (:func:`wall_points`); they feed the hit-point term.
+        updated: whether a frontier update ran this step.
+        event: ``""``; ``"reached"`` (the goal was within ``reach_radius``);
+            ``"covered"`` (stalled, and the forced update found the goal covered by the
+            scan); ``"gave_up"`` (stalled and blacklisted); ``"done"``.
+        stall_count: stalled steps in a row for the current goal.
+        n_reached, n_given_up, n_updates: totals since the last reset.
+    """
+
+    frontiers: FloatArray
+    ages: NDArray[np.int64]
+    current: FloatArray
+    blacklist: FloatArray
+    goal: FloatArray | None
+    field: FloatArray
+    attractive: FloatArray
+    repulsive: FloatArray
+    wall_repulsive: FloatArray
+    obstacles: FloatArray
+    hit_points: FloatArray
+    updated: bool
+    event: str
+    stall_count: int
+    n_reached: int
+    n_given_up: int
+    n_updates: int
+
+
+@dataclass(frozen=True)
+class ExploreCommand:
+    """The output of one control step: ``v`` (m/s), ``omega`` (rad/s), ``done``, ``state``.
+
+    Unpacks as ``v, omega, done = command``.
+    """
+
+    v: float
+    omega: float
+    done: bool
+    state: ExploreState
+
+    def __iter__(self) -> Iterator[float | bool]:
+        return iter((self.v, self.omega, self.done))
+
+    def as_array(self) -> FloatArray:
+        """``np.array([v, omega])``."""
+        return np.array([self.v, self.omega])
+
+
+def validate_landmarks(
+    landmarks: ArrayLike | None,
+    mask: ArrayLike | None = None,
+    radii: ArrayLike | None = None,
+) -> tuple[FloatArray, FloatArray | None]:
+    """Return the used landmark positions (K, 2) (and their radii) after ``mask``.
+
+    ``landmarks`` (L, 2) may hold NaN in rows that ``mask`` (L,) marks False (unused
+    slots of a fixed-size observation); used rows must be finite.
+    """
+    if landmarks is None:
+        return np.zeros((0, 2)), None
+    lms = np.asarray(landmarks, dtype=np.float64)
+    if lms.size == 0:
+        lms = lms.reshape(0, 2)
+    if lms.ndim != 2 or lms.shape[1] != 2:
+        raise ValueError(f"est_landmarks must have shape (L, 2), got shape {lms.shape}")
+    rad = None if radii is None else np.asarray(radii, dtype=np.float64).reshape(-1)
+    if rad is not None and rad.shape != (lms.shape[0],):
+        raise ValueError(
+            f"landmark_radii must have shape ({lms.shape[0]},), got shape {rad.shape}"
+        )
+    if mask is not None:
+        m = np.asarray(mask)
+        if m.shape != (lms.shape[0],):
+            raise ValueError(
+                f"est_landmarks_mask must have shape ({lms.shape[0]},), got shape {m.shape}"
+            )
+        m = m.astype(bool)
+        lms = lms[m]
+        rad = None if rad is None else rad[m]
+    if not np.all(np.isfinite(lms)):
+        raise ValueError(f"est_landmarks (used rows) must be finite, got {lms.tolist()!r}")
+    return lms, rad
+
+
+def wall_points(
+    hits: FloatArray, landmarks: FloatArray, radii: FloatArray | None, params: ExploreParams
+) -> FloatArray:
+    """The scan hit points not explained by an estimated landmark (the walls).
+
+    A hit point within ``landmark radius + obstacle_margin`` of an estimated landmark is
+    on that landmark, which Eq. 19-20 already repels; keeping it in the hit-point term too
+    would count the landmark twice. Returns (H', 2).
+    """
+    if hits.shape[0] == 0 or landmarks.shape[0] == 0:
+        return hits
+    rad = params.landmark_radius if radii is None else radii
+    tol = np.asarray(rad, dtype=np.float64) + params.obstacle_margin
+    diff = hits[:, None, :] - landmarks[None, :, :]
+    on_landmark = (np.hypot(diff[..., 0], diff[..., 1]) <= tol).any(axis=1)
+    return hits[~on_landmark]
+
+
+class ExplorerCore:
+    """The paper's explorer: frontiers (Section 4) + potential field (Section 5).
+
+    Args:
+        params: all parameters; default :class:`ExploreParams` (the paper preset, 1.10 m).
+
+    Usage::
+
+        core = ExplorerCore(ExploreParams.paper(max_range=1.10))
+        cmd = core.step(est_pose, est_landmarks, ranges, angles, max_range)
+        v, omega, done = cmd
+    """
+
+    def __init__(self, params: ExploreParams | None = None) -> None:
+        self.params = params if params is not None else ExploreParams()
+        self.frontier_map = FrontierMap(self.params)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new exploration: no frontiers, no blacklist, not done."""
+        self.frontier_map.reset()
+        self._goal: FloatArray | None = None
+        self._best = np.inf
+        self._stall = 0
+        self._done = False
+        self._n_reached = 0
+        self._n_given_up = 0
+        self._n_steps = 0
+        self._state: ExploreState | None = None
+        self._last_inputs: tuple[FloatArray, FloatArray | None, FloatArray] | None = None
+
+    # -------------------------------------------------------------- read-only views
+    @property
+    def done(self) -> bool:
+        """True once no frontier is left (latched until :meth:`reset`)."""
+        return self._done
+
+    @property
+    def goal(self) -> FloatArray | None:
+        """The current goal frontier (2,), or None."""
+        return None if self._goal is None else self._goal.copy()
+
+    @property
+    def state(self) -> ExploreState | None:
+        """The state of the last step, or None before the first."""
+        return self._state
+
+    @property
+    def n_steps(self) -> int:
+        """Control steps since the last reset."""
+        return self._n_steps
+
+    # -------------------------------------------------------------- helpers
+    def _goal_present(self) -> bool:
+        if self._goal is None or len(self.frontier_map) == 0:
+            return False
+        pts = self.frontier_map._points
+        return bool(np.any(np.hypot(*(pts - self._goal).T) <= _SAME_POINT))
+
+    def _choose(self, pose: FloatArray) -> None:
+        i = self.frontier_map.nearest(pose)
+        new_goal = None if i is None else self.frontier_map._points[i].copy()
+        changed = (
+            new_goal is None
+            or self._goal is None
+            or float(np.hypot(*(new_goal - self._goal))) > _SAME_POINT
+        )
+        self._goal = new_goal
+        if changed:
+            self._best = np.inf
+            self._stall = 0
+
+    def _reach(self, pose: FloatArray) -> bool:
+        """Remove the frontiers within ``reach_radius``; True if the goal was among them."""
+        removed = self.frontier_map.remove_within(pose[:2], self.params.reach_radius)
+        self._n_reached += int(removed.shape[0])
+        if self._goal is None or removed.shape[0] == 0:
+            return False
+        return bool(np.any(np.hypot(*(removed - self._goal).T) <= _SAME_POINT))
+
+    # -------------------------------------------------------------- the control step
+    def step(
+        self,
+        est_pose: ArrayLike,
+        est_landmarks: ArrayLike | None,
+        ranges: ArrayLike,
+        angles: ArrayLike,
+        max_range: float,
+        *,
+        landmarks_mask: ArrayLike | None = None,
+        landmark_radii: ArrayLike | None = None,
+    ) -> ExploreCommand:
+        """One control step; see the module docstring for the sequence.
+
+        Args:
+            est_pose: (3,) estimated pose ``(x, y, theta)`` (SLAM frame).
+            est_landmarks: (L, 2) estimated landmark positions (the obstacles of Eq. 19-20).
+            ranges: (B,) scan ranges (m); ``max_range`` where nothing was hit.
+            angles: (B,) beam angles in the robot frame (rad).
+            max_range: LRF range (m).
+            landmarks_mask: optional (L,) bool, which rows of ``est_landmarks`` are used.
+            landmark_radii: optional (L,) landmark radii (m) for a per-landmark ``r_O``.
+
+        Returns:
+            :class:`ExploreCommand` with ``v`` (m/s), ``omega`` (rad/s), ``done`` and the
+            :class:`ExploreState`.
+        """
+        prm = self.params
+        pose = validate_pose(est_pose)
+        lms, radii = validate_landmarks(est_landmarks, landmarks_mask, landmark_radii)
+        r, a, mr = validate_scan(ranges, angles, max_range)
+        hits = wall_points(hit_points(pose, r, a, mr, prm.max_range_tol), lms, radii, prm)
+        self._n_steps += 1
+        self._last_inputs = (lms, radii, hits)
+
+        if self._done:
+            return self._finish(pose, lms, radii, hits, updated=False, event=EVENT_DONE)
+
+        fm = self.frontier_map
+        event = EVENT_NONE
+        updated = fm.update(pose, r, a, mr)
+        if self._reach(pose):
+            event = EVENT_REACHED
+        if updated or not self._goal_present():
+            self._choose(pose)
+
+        if len(fm) == 0 and not updated:
+            # the last frontier went between updates: look once more with this scan
+            updated = fm.update(pose, r, a, mr, force=True)
+            self._reach(pose)
+            self._choose(pose)
+
+        if self._goal is not None:
+            d = float(np.hypot(*(self._goal - pose[:2])))
+            if d < self._best - prm.stall_progress:
+                self._best = d
+                self._stall = 0
+            else:
+                self._stall += 1
+            if self._stall >= prm.stall_steps:
+                # look once more first: a forced update deletes the goal if the scan now
+                # covers it (Fig. 7), which is not a failure
+                if not updated:
+                    updated = fm.update(pose, r, a, mr, force=True)
+                    self._reach(pose)
+                if self._goal_present():
+                    logger.info(
+                        "stalled %d steps on frontier %s at %.3f m: giving it up",
+                        self._stall, self._goal.round(3).tolist(), d,
+                    )
+                    fm.give_up(self._goal)
+                    self._n_given_up += 1
+                    event = EVENT_GAVE_UP
+                else:
+                    event = EVENT_COVERED
+                self._goal = None
+                self._choose(pose)
+                if len(fm) == 0:
+                    updated = fm.update(pose, r, a, mr, force=True) or updated
+                    self._reach(pose)
+                    self._choose(pose)
+
+        if self._goal is None:
+            self._done = True
+            logger.info(
+                "exploration done after %d steps: %d reached, %d given up, %d updates",
+                self._n_steps, self._n_reached, self._n_given_up, fm.n_updates,
+            )
+            return self._finish(pose, lms, radii, hits, updated=updated, event=EVENT_DONE)
+        return self._finish(pose, lms, radii, hits, updated=updated, event=event)
+
+    def _finish(
+        self,
+        pose: FloatArray,
+        lms: FloatArray,
+        radii: FloatArray | None,
+        hits: FloatArray,
+        *,
+        updated: bool,
+        event: str,
+    ) -> ExploreCommand:
+        prm = self.params
+        pos = pose[:2]
+        fallback = np.array([-np.cos(pose[2]), -np.sin(pose[2])])  # back off the way we came
+        att = attractive(pos, None if self._done else self._goal, prm)
+        rep = repulsive(pos, lms, prm, radii=radii, fallback=fallback)
+        wall = (
+            repulsive_points(pos, hits, prm, fallback=fallback)
+            if prm.use_scan_points
+            else np.zeros(2)
+        )
+        field = att + rep + wall  # Eq. 21-22
+        if self._done:
+            v, omega = 0.0, 0.0
+        else:
+            v, omega = to_velocity_command(field[0], field[1], pose, prm)
+        fm = self.frontier_map
+        self._state = ExploreState(
+            frontiers=fm.frontiers,
+            ages=fm.ages,
+            current=fm.current,
+            blacklist=fm.blacklist,
+            goal=self.goal,
+            field=field,
+            attractive=att,
+            repulsive=rep,
+            wall_repulsive=wall,
+            obstacles=lms.copy(),
+            hit_points=hits,
+            updated=updated,
+            event=event,
+            stall_count=self._stall,
+            n_reached=self._n_reached,
+            n_given_up=self._n_given_up,
+            n_updates=fm.n_updates,
+        )
+        return ExploreCommand(v=v, omega=omega, done=self._done, state=self._state)
+
+    # -------------------------------------------------------------- drawing
+    def field_grid(
+        self, center: ArrayLike, half_width: float, n: int
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Eq. 21-22 on an ``n x n`` grid (Fig. 18) with the last step's goal, landmarks and
+        hit points. Returns ``X, Y, U, V`` (n, n) for ``quiver``."""
+        if self._last_inputs is None:
+            lms, radii, hits = np.zeros((0, 2)), None, np.zeros((0, 2))
+        else:
+            lms, radii, hits = self._last_inputs
+        return field_on_grid(
+            center, half_width, n, None if self._done else self._goal, lms, self.params,
+            hit_points=hits, radii=radii,
+        )

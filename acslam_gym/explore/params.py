@@ -1,0 +1,267 @@
+"""Parameters of the frontier explorer (Section 4) and the potential field (Section 5).
+
+The paper gives the form of Eq. 17-22 but no numbers for alpha, beta, r_G, s_G, r_O or
+s_O, and only "about one metre" (real robot, 20 m laser) for the step between frontier
+updates. The defaults below are chosen for the project's paper preset (PAPER-NOTES: 5 m x
+5 m room, 180-degree LRF with 1.10 m range, Pioneer 3-DX of radius 0.25 m, landmark posts
+of radius 0.06 m) and are documented one by one in :class:`ExploreParams`.
+
+Units are SI throughout. The field of Eq. 17-22 is read as a velocity (Eq. 22 turns its
+length into the speed ``v``), so ``alpha`` and ``beta`` are gains in 1/s and the field
+components are in m/s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Literal
+
+import numpy as np
+
+RepulsionStyle = Literal["radial", "paper"]
+PointNormalisation = Literal["strongest", "mean", "sum"]
+
+#: The paper's five frontier directions: 0, 45, 90, 135 and 180 degrees of the scan, i.e.
+#: -90, -45, 0, +45, +90 degrees in the robot frame (0 ahead, positive to the left).
+PAPER_FRONTIER_ANGLES: tuple[float, ...] = tuple(
+    float(a) for a in np.deg2rad([-90.0, -45.0, 0.0, 45.0, 90.0])
+)
+
+#: Range-dependent quantities are given as fractions of the LRF range by :meth:`paper`.
+STEP_FRACTION = 0.5
+MERGE_FRACTION = 0.15
+BLACKLIST_FRACTION = 0.25
+
+
+@dataclass(frozen=True)
+class ExploreParams:
+    """Every knob of the frontier explorer and the potential-field controller.
+
+    Attractive field (Eq. 17-18):
+        alpha: gain (1/s). Default 1.0, so that ``alpha * s_G`` = 0.5 m/s = ``v_max``: far
+            from the goal the robot drives at full speed, inside ``s_G + r_G`` it slows
+            down linearly.
+        r_G: goal radius (m). Default 0.15 m. Eq. 17 is 0 inside it.
+        s_G: width (m) of the ring outside ``r_G`` in which the attraction grows linearly.
+            Default 0.5 m.
+        goal_tolerance: a frontier counts as reached (and is removed) when the robot is
+            within ``reach_radius = r_G + goal_tolerance``. Default 0.03 m. Eq. 17 decays
+            continuously to 0 at ``r_G``, so a robot driven by it only approaches the
+            ``r_G`` circle asymptotically; the tolerance makes "reached" happen in finite
+            time (about ``ln(s_G / goal_tolerance) / alpha`` = 2.8 s from the ramp's edge).
+
+    Repulsive field of the SLAM landmarks (Eq. 19-20):
+        beta: gain (1/s). Default 3.0: the ramp's maximum ``beta * s_O`` = 0.75 m/s is larger
+            than the attraction's maximum 0.5 m/s, so a goal alone cannot pull the robot
+            into the "infinite" disc.
+        landmark_radius, robot_radius, obstacle_margin: ``r_O`` is read as the distance
+            between the robot's centre and a landmark's centre at which they would
+            (nearly) touch: ``r_O = landmark_radius + robot_radius + obstacle_margin``.
+            Defaults 0.06 m (the presets' posts), 0.25 m (Pioneer 3-DX), 0.05 m, so
+            ``r_O`` = 0.36 m. The SLAM estimate has only landmark centres; a per-landmark
+            radius can be given to :func:`~acslam_gym.explore.potential_field.repulsive`.
+        s_O: width (m) of the ring outside ``r_O`` in which the repulsion decays linearly
+            to 0. Default 0.25 m. The third case of Eq. 19-20 is read as
+            ``d > s_O + r_O`` (PAPER-NOTES; the paper prints ``s_G + r_G``).
+        repulsion_cap: magnitude (m/s) that replaces the "infinite" repulsion inside
+            ``r_O``. Default 2.0 m/s (4 x ``v_max``): it dominates the goal and a few ramp
+            terms, yet every command stays finite. Must be >= ``beta * s_O``.
+        repulsion_style: how the capped vector inside ``r_O`` is directed. ``"radial"``
+            (default): ``repulsion_cap`` along the unit vector pointing away from the
+            obstacle. ``"paper"``: Eq. 19-20 literally, ``(-sign(cos th), -sign(sin th)) *
+            repulsion_cap`` (a diagonal vector of length up to ``sqrt(2) * cap``).
+
+    Repulsion from the scan's hit points (an extension; the paper's obstacles are only the
+    landmarks, its maps' walls are not in the SLAM map):
+        use_scan_points: add the hit-point term to Eq. 21-22. Default True. Set False for
+            the paper's field exactly.
+        wall_margin: ``r_W = robot_radius + wall_margin`` (a hit point has no size).
+            Default 0.05 m, so ``r_W`` = 0.30 m.
+        s_W, beta_W, wall_cap: ring width (m), gain (1/s) and cap (m/s) of Eq. 19-20
+            applied to each hit point. Defaults 0.25 m, 3.0 /s, 2.0 m/s.
+        wall_normalisation: how the per-point terms are combined so that a wall seen by
+            many beams does not overpower the goal. ``"strongest"`` (default): the sum's
+            direction with the magnitude of the strongest single term (a wall pushes like
+            its nearest point, a corner pushes along the bisector). ``"mean"``: the sum
+            divided by the number of points within ``s_W + r_W``. ``"sum"``: the plain sum.
+
+    Frontiers (Section 4):
+        step_length: distance (m) the estimated pose must move from the pose of the last
+            frontier update before the next update (Section 4.2: "moves a meter forward"
+            on the real robot with a 20 m laser). Default 0.55 m = 0.5 x 1.10 m: each new
+            half-disc overlaps the previous one by half. :meth:`paper` scales it with the
+            LRF range.
+        update_angle: extension: an update also happens when the heading has turned by more
+            than this (rad) since the last update, so that turning on the spot deletes the
+            frontiers the scan now covers. Default pi/2. ``math.inf`` disables it (the
+            paper's rule exactly).
+        merge_distance: a new frontier within this distance (m) of a kept one (or of an
+            earlier one of the same update) is a duplicate and dropped; the kept one stays
+            with its age. Default 0.165 m = 0.15 x range.
+        blacklist_radius: :meth:`FrontierMap.give_up` blacklists a point; no frontier is
+            created within this distance (m) of a blacklisted point again, and kept ones
+            inside it are removed with it. Default 0.275 m = 0.25 x range.
+        frontier_angles: robot-frame directions (rad) of the frontier beams. Default the
+            paper's -90, -45, 0, 45, 90 degrees.
+        frontier_angle_tol: the beam nearest a frontier direction is used only if it lies
+            within this angle (rad) of it. Default 5 degrees.
+        max_range_tol: a beam "reaches maximum range" when ``range >= max_range -
+            max_range_tol``; shorter beams are hits. Default 0.01 m (3 sigma of the
+            preset's 1e-5 m^2 range noise).
+        coverage_margin: Fig. 7: a kept frontier is covered (deleted) by the current scan
+            when its bearing is inside the field of view and its distance is below the
+            range measured at that bearing minus this margin (m). Default 0.05 m.
+        remember_scans: extension: keep the scans of past frontier updates and do not
+            create a frontier inside the area one of them covered (same test and margin as
+            Fig. 7). Default True. The paper only tests the current scan; without the
+            memory, frontiers are recreated in explored space and exploring a closed room
+            never ends. False gives the paper's rule exactly.
+
+    Differential-drive command (Eq. 22 -> (v, omega)):
+        v_max: forward speed limit (m/s). Default 0.5.
+        omega_max: turn-rate limit (rad/s). Default 1.5.
+        k_omega: heading gain (1/s): ``omega = clip(k_omega * wrap(heading - theta))``.
+            Default 2.0.
+
+    Stall / local-minimum detection:
+        dt: control period (s), only used to turn ``stall_time`` into control steps.
+            Default 0.1 s.
+        stall_time: a goal is given up (blacklisted) when the distance to it has not
+            decreased by more than ``stall_progress`` during this long. Default 6 s (room
+            for a half turn on the spot at ``omega_max``, about 2.1 s, and some detour).
+        stall_progress: minimum progress (m) that resets the stall timer. Default 0.05 m.
+    """
+
+    # Eq. 17-18
+    alpha: float = 1.0
+    r_G: float = 0.15
+    s_G: float = 0.5
+    goal_tolerance: float = 0.03
+    # Eq. 19-20
+    beta: float = 3.0
+    landmark_radius: float = 0.06
+    robot_radius: float = 0.25
+    obstacle_margin: float = 0.05
+    s_O: float = 0.25
+    repulsion_cap: float = 2.0
+    repulsion_style: RepulsionStyle = "radial"
+    # extension: scan hit points
+    use_scan_points: bool = True
+    wall_margin: float = 0.05
+    s_W: float = 0.25
+    beta_W: float = 3.0
+    wall_cap: float = 2.0
+    wall_normalisation: PointNormalisation = "strongest"
+    # Section 4
+    step_length: float = STEP_FRACTION * 1.10
+    update_angle: float = math.pi / 2.0
+    merge_distance: float = MERGE_FRACTION * 1.10
+    blacklist_radius: float = BLACKLIST_FRACTION * 1.10
+    frontier_angles: tuple[float, ...] = PAPER_FRONTIER_ANGLES
+    frontier_angle_tol: float = math.radians(5.0)
+    max_range_tol: float = 0.01
+    coverage_margin: float = 0.05
+    remember_scans: bool = True
+    # robot limits
+    v_max: float = 0.5
+    omega_max: float = 1.5
+    k_omega: float = 2.0
+    # stall detection
+    dt: float = 0.1
+    stall_time: float = 6.0
+    stall_progress: float = 0.05
+
+    def __post_init__(self) -> None:
+        positive = (
+            "alpha", "s_G", "beta", "s_O", "repulsion_cap", "s_W", "beta_W", "wall_cap",
+            "step_length", "update_angle", "v_max", "omega_max", "k_omega", "dt",
+            "stall_time", "stall_progress", "robot_radius",
+        )
+        non_negative = (
+            "r_G", "goal_tolerance", "landmark_radius", "obstacle_margin", "wall_margin",
+            "merge_distance", "blacklist_radius", "frontier_angle_tol", "max_range_tol",
+            "coverage_margin",
+        )
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in positive:
+                if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
+                    raise ValueError(f"ExploreParams.{f.name} must be > 0, got {value!r}")
+                if f.name != "update_angle" and not math.isfinite(value):
+                    raise ValueError(f"ExploreParams.{f.name} must be finite, got {value!r}")
+            elif f.name in non_negative:
+                if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                    raise ValueError(
+                        f"ExploreParams.{f.name} must be a finite number >= 0, got {value!r}"
+                    )
+        if self.repulsion_cap < self.beta * self.s_O:
+            raise ValueError(
+                f"ExploreParams.repulsion_cap ({self.repulsion_cap!r}) must be >= beta * s_O "
+                f"({self.beta * self.s_O!r}): the capped 'infinite' repulsion of Eq. 19-20 "
+                "may not be weaker than the ramp next to it"
+            )
+        if self.wall_cap < self.beta_W * self.s_W:
+            raise ValueError(
+                f"ExploreParams.wall_cap ({self.wall_cap!r}) must be >= beta_W * s_W "
+                f"({self.beta_W * self.s_W!r})"
+            )
+        if self.repulsion_style not in ("radial", "paper"):
+            raise ValueError(
+                f"ExploreParams.repulsion_style must be 'radial' or 'paper', "
+                f"got {self.repulsion_style!r}"
+            )
+        if self.wall_normalisation not in ("strongest", "mean", "sum"):
+            raise ValueError(
+                "ExploreParams.wall_normalisation must be 'strongest', 'mean' or 'sum', "
+                f"got {self.wall_normalisation!r}"
+            )
+        angles = tuple(float(a) for a in self.frontier_angles)
+        if len(angles) == 0 or not all(math.isfinite(a) for a in angles):
+            raise ValueError(
+                "ExploreParams.frontier_angles must be a non-empty tuple of finite angles, "
+                f"got {self.frontier_angles!r}"
+            )
+        object.__setattr__(self, "frontier_angles", angles)
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def r_O(self) -> float:
+        """Eq. 19-20 obstacle radius: landmark radius + robot radius + margin (m)."""
+        return self.landmark_radius + self.robot_radius + self.obstacle_margin
+
+    @property
+    def r_W(self) -> float:
+        """Radius of the capped region around a scan hit point: robot radius + margin (m)."""
+        return self.robot_radius + self.wall_margin
+
+    @property
+    def reach_radius(self) -> float:
+        """A frontier within this distance of the robot counts as reached (m)."""
+        return self.r_G + self.goal_tolerance
+
+    @property
+    def stall_steps(self) -> int:
+        """``stall_time`` in control steps: the give-up bound of a stuck robot."""
+        return max(1, math.ceil(self.stall_time / self.dt - 1e-9))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def paper(cls, max_range: float = 1.10, **overrides: object) -> ExploreParams:
+        """The paper preset for an LRF of range ``max_range`` (m).
+
+        The range-dependent quantities scale with the range: ``step_length = 0.5 R``,
+        ``merge_distance = 0.15 R``, ``blacklist_radius = 0.25 R``. Everything else keeps
+        the class defaults (robot-sized quantities do not scale with the laser). Keyword
+        ``overrides`` replace any field.
+        """
+        if not (isinstance(max_range, (int, float)) and math.isfinite(max_range)
+                and max_range > 0):
+            raise ValueError(f"max_range must be a positive number of metres, got {max_range!r}")
+        values: dict[str, object] = {
+            "step_length": STEP_FRACTION * float(max_range),
+            "merge_distance": MERGE_FRACTION * float(max_range),
+            "blacklist_radius": BLACKLIST_FRACTION * float(max_range),
+        }
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]

@@ -1,0 +1,360 @@
+"""Section 5: the potential field (Eq. 17-22) and its conversion to (v, omega) commands.
+
+All field functions are vectorised over query positions: ``pos`` may be a single (2,)
+point or any (..., 2) array (for example the (n, n, 2) grid of Fig. 18), and they return
+vectors of the same leading shape. Field vectors are velocities in m/s (Eq. 22 takes the
+length of the summed vector as the speed).
+
+Conventions (CONVENTIONS.md): world frame, metres, angles wrapped to (-pi, pi].
+``theta`` in Eq. 17-20 is the direction from the query position to the goal / obstacle,
+so ``(cos theta, sin theta)`` points *towards* it and the repulsion carries a minus sign.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from acslam_gym.angles import wrap_angle
+
+from .params import ExploreParams
+
+FloatArray = NDArray[np.float64]
+
+#: Distances below this (m) count as "on top of" the obstacle: the direction is undefined
+#: and the fallback direction is used instead.
+_ZERO_DISTANCE = 1e-12
+_DEFAULT_FALLBACK = np.array([1.0, 0.0])
+
+
+# ---------------------------------------------------------------------- input checks
+def _as_points(value: ArrayLike, name: str) -> FloatArray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0 or arr.shape[-1] != 2:
+        raise ValueError(f"{name} must have shape (..., 2), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
+    return arr
+
+
+def _as_point_set(value: ArrayLike | None, name: str) -> FloatArray:
+    if value is None:
+        return np.zeros((0, 2))
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros((0, 2))
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (K, 2), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
+    return arr
+
+
+def _fallback_unit(fallback: ArrayLike | None) -> FloatArray:
+    if fallback is None:
+        return _DEFAULT_FALLBACK
+    f = np.asarray(fallback, dtype=np.float64)
+    if f.shape != (2,) or not np.all(np.isfinite(f)) or not np.any(f):
+        raise ValueError(
+            f"fallback direction must be a finite non-zero (2,) vector, got {f.tolist()!r}"
+        )
+    return f / np.hypot(f[0], f[1])
+
+
+# ---------------------------------------------------------------------- Eq. 17-18
+def attractive(pos: ArrayLike, goal: ArrayLike | None, params: ExploreParams) -> FloatArray:
+    """Attractive (goal) vector, Eq. 17-18.
+
+    With ``d`` the distance and ``theta`` the direction from ``pos`` to ``goal``::
+
+        (dx_G, dy_G) = 0                                   if d <  r_G
+                     = alpha (d - r_G) (cos th, sin th)    if r_G <= d <= s_G + r_G
+                     = alpha s_G (cos th, sin th)          if d >  s_G + r_G
+
+    The field is continuous in ``d``; it is 0 at ``d = 0`` (no NaN). ``goal=None`` (no
+    frontier) gives the zero field.
+
+    Args:
+        pos: (2,) or (..., 2) query positions (m).
+        goal: (2,) goal position (m), or None.
+        params: the gains and radii.
+
+    Returns:
+        (..., 2) vectors in m/s.
+    """
+    p = _as_points(pos, "pos")
+    if goal is None:
+        return np.zeros_like(p)
+    g = _as_points(goal, "goal")
+    if g.shape != (2,):
+        raise ValueError(f"goal must have shape (2,), got shape {g.shape}")
+    delta = g - p
+    d = np.hypot(delta[..., 0], delta[..., 1])
+    magnitude = np.where(
+        d < params.r_G,
+        0.0,  # Eq. 17-18, first case
+        np.where(
+            d <= params.s_G + params.r_G,
+            params.alpha * (d - params.r_G),  # second case
+            params.alpha * params.s_G,  # third case
+        ),
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(d[..., None] > _ZERO_DISTANCE, delta / d[..., None], 0.0)
+    return magnitude[..., None] * unit
+
+
+# ---------------------------------------------------------------------- Eq. 19-20
+def _repulsion_terms(
+    pos: FloatArray,
+    centres: FloatArray,
+    radius: FloatArray | float,
+    width: float,
+    gain: float,
+    cap: float,
+    style: str,
+    fallback: FloatArray,
+) -> FloatArray:
+    """Per-centre vectors of Eq. 19-20, shape (..., K, 2); ``radius`` is scalar or (K,)."""
+    away = pos[..., None, :] - centres  # (..., K, 2): from the obstacle to the robot
+    d = np.hypot(away[..., 0], away[..., 1])  # (..., K)
+    on_top = d <= _ZERO_DISTANCE
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(on_top[..., None], fallback, away / d[..., None])
+    r = np.asarray(radius, dtype=np.float64)
+    inside = d < r
+    ramp = (d >= r) & (d <= width + r)
+    magnitude = np.where(ramp, gain * (width + r - d), 0.0)  # Eq. 19-20 second and third case
+    out = magnitude[..., None] * unit
+    if style == "paper":
+        # Eq. 19-20 first case literally: -sign(cos th) * inf, -sign(sin th) * inf, with
+        # (cos th, sin th) pointing to the obstacle, i.e. +sign of the "away" unit vector.
+        capped = cap * np.sign(unit)
+    else:
+        capped = cap * unit  # radial: the capped magnitude along the away direction
+    return np.where(inside[..., None], capped, out)
+
+
+def repulsive_terms(
+    pos: ArrayLike,
+    obstacles: ArrayLike | None,
+    params: ExploreParams,
+    *,
+    radii: ArrayLike | None = None,
+    fallback: ArrayLike | None = None,
+) -> FloatArray:
+    """Per-obstacle repulsive vectors, Eq. 19-20 (with the PAPER-NOTES typo fix).
+
+    With ``d`` the distance and ``theta`` the direction from ``pos`` to obstacle ``k``::
+
+        (dx_O, dy_O) = capped "infinite" vector            if d <  r_O
+                     = -beta (s_O + r_O - d) (cos th, sin th)  if r_O <= d <= s_O + r_O
+                     = 0                                   if d >  s_O + r_O
+
+    Inside ``r_O`` the vector is ``repulsion_cap`` long and points away from the obstacle
+    (``repulsion_style="radial"``), or is ``(-sign(cos th), -sign(sin th)) * repulsion_cap``
+    (``"paper"``). There is a deliberate jump at ``d = r_O`` (from ``beta * s_O`` to the
+    cap), as in the paper; the ramp is continuous at ``d = s_O + r_O``. At ``d = 0`` the
+    direction is undefined and ``fallback`` (a (2,) vector, default +x) is used as the
+    "away" direction, so the field is finite everywhere.
+
+    Args:
+        pos: (2,) or (..., 2) query positions (m).
+        obstacles: (K, 2) obstacle centres (the SLAM landmarks), K may be 0.
+        params: gains and radii.
+        radii: optional (K,) landmark radii (m); then ``r_O[k] = radii[k] + robot_radius +
+            obstacle_margin`` instead of the common ``params.r_O``.
+        fallback: away direction used at ``d = 0``.
+
+    Returns:
+        (..., K, 2) vectors in m/s.
+    """
+    p = _as_points(pos, "pos")
+    obs = _as_point_set(obstacles, "obstacles")
+    if radii is None:
+        r: FloatArray | float = params.r_O
+    else:
+        rr = np.asarray(radii, dtype=np.float64).reshape(-1)
+        if rr.shape != (obs.shape[0],) or not np.all(np.isfinite(rr)) or np.any(rr < 0):
+            raise ValueError(
+                f"radii must be {obs.shape[0]} finite values >= 0, got {rr.tolist()!r}"
+            )
+        r = rr + params.robot_radius + params.obstacle_margin
+    return _repulsion_terms(
+        p, obs, r, params.s_O, params.beta, params.repulsion_cap, params.repulsion_style,
+        _fallback_unit(fallback),
+    )
+
+
+def repulsive(
+    pos: ArrayLike,
+    obstacles: ArrayLike | None,
+    params: ExploreParams,
+    *,
+    radii: ArrayLike | None = None,
+    fallback: ArrayLike | None = None,
+) -> FloatArray:
+    """Summed repulsion of all obstacles, ``sum_k (dx_O^k, dy_O^k)`` of Eq. 19-22.
+
+    See :func:`repulsive_terms` for the per-obstacle cases. Returns (..., 2) in m/s.
+    """
+    return repulsive_terms(pos, obstacles, params, radii=radii, fallback=fallback).sum(axis=-2)
+
+
+def repulsive_points(
+    pos: ArrayLike,
+    hit_points: ArrayLike | None,
+    params: ExploreParams,
+    *,
+    fallback: ArrayLike | None = None,
+) -> FloatArray:
+    """Extension (not in the paper): repulsion from the scan's hit points (walls).
+
+    The paper's obstacles are only its landmarks; walls are not in the SLAM map. Each hit
+    point ``i`` gets the Eq. 19-20 vector with its own radii: ``r_W = robot_radius +
+    wall_margin`` (a point has no size), ring width ``s_W``, gain ``beta_W`` and cap
+    ``wall_cap`` (radial). A wall returns many points, so the terms are combined by
+    ``params.wall_normalisation``:
+
+    - ``"strongest"``: direction of the sum, magnitude of the strongest single term (zero if
+      the terms cancel); a flat wall pushes like its nearest point;
+    - ``"mean"``: the sum divided by the number of points within ``s_W + r_W``;
+    - ``"sum"``: the plain sum (a wall seen by many beams dominates everything).
+
+    Args:
+        pos: (2,) or (..., 2) query positions (m).
+        hit_points: (N, 2) world positions of the beams that hit something; N may be 0.
+        params: radii, gain, cap and normalisation.
+        fallback: away direction used at ``d = 0``.
+
+    Returns:
+        (..., 2) vectors in m/s.
+    """
+    p = _as_points(pos, "pos")
+    pts = _as_point_set(hit_points, "hit_points")
+    if pts.shape[0] == 0:
+        return np.zeros_like(p)
+    terms = _repulsion_terms(
+        p, pts, params.r_W, params.s_W, params.beta_W, params.wall_cap, "radial",
+        _fallback_unit(fallback),
+    )
+    total = terms.sum(axis=-2)
+    if params.wall_normalisation == "sum":
+        return total
+    mags = np.hypot(terms[..., 0], terms[..., 1])  # (..., N)
+    if params.wall_normalisation == "mean":
+        n_active = np.count_nonzero(mags > 0.0, axis=-1)
+        return total / np.maximum(n_active, 1)[..., None]
+    # "strongest"
+    strongest = mags.max(axis=-1)
+    norm = np.hypot(total[..., 0], total[..., 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(norm > 1e-12, strongest / norm, 0.0)
+    return total * scale[..., None]
+
+
+# ---------------------------------------------------------------------- Eq. 21-22
+def total_field(
+    pos: ArrayLike,
+    goal: ArrayLike | None,
+    obstacles: ArrayLike | None,
+    params: ExploreParams,
+    *,
+    hit_points: ArrayLike | None = None,
+    radii: ArrayLike | None = None,
+    fallback: ArrayLike | None = None,
+) -> FloatArray:
+    """The integrated field, Eq. 21-22: attraction + sum of the repulsions.
+
+    ``dx = dx_G + sum_k dx_O^k`` (Eq. 21), ``dy = dy_G + sum_k dy_O^k`` (Eq. 22), plus the
+    hit-point term of :func:`repulsive_points` when ``params.use_scan_points`` and
+    ``hit_points`` is given. Vectorised over ``pos`` (..., 2); returns (..., 2) in m/s.
+    """
+    field = attractive(pos, goal, params) + repulsive(
+        pos, obstacles, params, radii=radii, fallback=fallback
+    )
+    if params.use_scan_points and hit_points is not None:
+        field = field + repulsive_points(pos, hit_points, params, fallback=fallback)
+    return field
+
+
+def field_on_grid(
+    center: ArrayLike,
+    half_width: float,
+    n: int,
+    goal: ArrayLike | None,
+    obstacles: ArrayLike | None,
+    params: ExploreParams,
+    *,
+    hit_points: ArrayLike | None = None,
+    radii: ArrayLike | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Eq. 21-22 sampled on an ``n x n`` grid around ``center`` (the vector plot of Fig. 18).
+
+    Args:
+        center: (2,) grid centre (m), e.g. the robot position.
+        half_width: the grid spans ``center +- half_width`` on both axes (m).
+        n: samples per axis (>= 2).
+        goal, obstacles, params, hit_points, radii: as in :func:`total_field`.
+
+    Returns:
+        ``X, Y, U, V``, each (n, n), ready for ``matplotlib.pyplot.quiver(X, Y, U, V)``.
+    """
+    c = _as_points(center, "center")
+    if c.shape != (2,):
+        raise ValueError(f"center must have shape (2,), got shape {c.shape}")
+    if not (math.isfinite(half_width) and half_width > 0):
+        raise ValueError(f"half_width must be a positive number of metres, got {half_width!r}")
+    if int(n) != n or n < 2:
+        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    xs = np.linspace(c[0] - half_width, c[0] + half_width, int(n))
+    ys = np.linspace(c[1] - half_width, c[1] + half_width, int(n))
+    X, Y = np.meshgrid(xs, ys)
+    field = total_field(
+        np.stack([X, Y], axis=-1), goal, obstacles, params, hit_points=hit_points, radii=radii
+    )
+    return X, Y, field[..., 0], field[..., 1]
+
+
+# ---------------------------------------------------------------------- Eq. 22 -> (v, omega)
+def to_velocity_command(
+    dx: float, dy: float, pose: ArrayLike, params: ExploreParams
+) -> tuple[float, float]:
+    """Turn the field vector of Eq. 21-22 into differential-drive commands ``(v, omega)``.
+
+    Eq. 22 gives the desired speed ``s = sqrt(dx^2 + dy^2)`` and heading ``phi =
+    atan2(dy, dx)``. A differential drive cannot move sideways, so with the heading error
+    ``e = wrap(phi - theta)``::
+
+        omega = clip(k_omega * e, -omega_max, omega_max)
+        v     = clip(s * cos(e), 0, v_max)   if |e| < pi/2,   else 0   (turn on the spot)
+
+    The robot never reverses. A zero field (inside the goal disc, no obstacle near) gives
+    ``(0, 0)``.
+
+    Args:
+        dx, dy: field vector (m/s), world frame.
+        pose: (3,) ``(x, y, theta)``; only ``theta`` is used.
+        params: ``v_max``, ``omega_max``, ``k_omega``.
+
+    Returns:
+        ``(v, omega)`` in m/s and rad/s, both finite.
+    """
+    dx = float(dx)
+    dy = float(dy)
+    if not (math.isfinite(dx) and math.isfinite(dy)):
+        raise ValueError(f"field vector must be finite, got ({dx!r}, {dy!r})")
+    p = np.asarray(pose, dtype=np.float64)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"pose must be 3 finite numbers (x, y, theta), got {p.tolist()!r}")
+    speed = math.hypot(dx, dy)  # Eq. 22: v = sqrt(dx^2 + dy^2)
+    if speed <= 1e-12:
+        return 0.0, 0.0
+    heading = math.atan2(dy, dx)  # Eq. 22: theta = atan2(dy, dx)
+    err = float(wrap_angle(heading - p[2]))
+    omega = min(max(params.k_omega * err, -params.omega_max), params.omega_max)
+    v = speed * math.cos(err) if abs(err) < math.pi / 2.0 else 0.0
+    v = min(max(v, 0.0), params.v_max)
+    return float(v), float(omega)

@@ -1,0 +1,196 @@
+"""Parameters shared by the four filters of the FastSLAM family (FastSLAM 1.0 / 2.0, CESLAM,
+ACSLAM).
+
+Units are SI (m, rad). The paper's simulations use 1 px = 1 cm (PAPER-NOTES), so its
+"variance of 0.1 pixel" is 0.1 px^2 = 1e-5 m^2 on each odometry increment component.
+
+What the paper does not give, and what is chosen here (each documented on its field):
+
+* the rotational odometry noise (``var_dtheta``),
+* the filter's assumed measurement noise R. Landmark observations come from a circle fit to
+  a cluster of laser hits (``acslam_gym.landmarks``), which is noisier than a single beam, so
+  the filter assumes ``var_range = 1e-4 m^2`` (1 cm standard deviation) and
+  ``var_bearing = (1 deg)^2`` rather than the raw-beam 1e-5 m^2,
+* the new-landmark threshold ``p0`` on the Eq. 5 likelihood.
+
+R must be strictly positive even when the simulated sensor is noise-free: Eq. 5 and Eq. 11
+divide by it. The motion noise may be exactly zero (the paper's Case II); the filters then
+never divide by the motion covariance (Eq. 8-9 are evaluated in their Kalman form).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+#: Chi-square 2-dof quantile at 99.9 %: the Mahalanobis distance^2 that the default p0 maps to.
+DEFAULT_GATE_D2 = 13.8155
+
+
+def p0_from_mahalanobis(d2: float, var_range: float, var_bearing: float) -> float:
+    """The Eq. 5 likelihood of an innovation at Mahalanobis distance^2 ``d2`` when V = R.
+
+    A threshold ``p0`` on the likelihood is the same as a Mahalanobis gate ``d2`` on a
+    landmark whose innovation covariance equals the measurement noise R (a well-known
+    landmark seen from a well-known pose). For less certain landmarks V is larger, the peak
+    likelihood lower, and the same p0 admits a slightly smaller d^2; this is the paper's
+    rule (a threshold on Eq. 5) and is what the filters apply.
+    """
+    det_r = var_range * var_bearing
+    return float(math.exp(-0.5 * d2) / (2.0 * math.pi * math.sqrt(det_r)))
+
+
+_DEFAULT_VAR_RANGE = 1e-4
+_DEFAULT_VAR_BEARING = math.radians(1.0) ** 2
+
+
+@dataclass(frozen=True)
+class SLAMParams:
+    """Every knob of the FastSLAM-family filters.
+
+    Attributes:
+        n_particles: particles of the fixed-size filters (FastSLAM 1.0 / 2.0, CESLAM). Table 1
+            gives them 16, the average population ACSLAM used. ACSLAM starts with
+            ``clip(n_particles, m_min, m_max)`` particles.
+        m_min: ACSLAM's smallest population (paper: 10).
+        m_max: ACSLAM's largest population (paper: 20).
+        var_dx: variance (m^2) of the forward odometry increment noise, per step
+            (paper: 0.1 px^2 = 1e-5 m^2).
+        var_dy: variance (m^2) of the lateral odometry increment noise, per step (same).
+        var_dtheta: variance (rad^2) of the rotational increment noise, per step. Not in the
+            paper; 1.2e-5 rad^2 (about 0.2 deg standard deviation) is our documented choice.
+        var_range: the filter's assumed range noise (m^2) in R (circle-fit centres: 1e-4).
+        var_bearing: the filter's assumed bearing noise (rad^2) in R (``(1 deg)^2``).
+        p0: new-landmark threshold on the Eq. 5 likelihood (a density, 1/(m rad)). If the
+            LARGEST likelihood over the (gated) landmarks is below p0, the measurement makes
+            a new landmark; otherwise the maximum-likelihood landmark is updated
+            (PAPER-NOTES; the paper states the rule backwards). The default equals a
+            Mahalanobis gate of d^2 = 13.8 (chi^2, 2 dof, 99.9 %) at V = R, see
+            :func:`p0_from_mahalanobis`. A new landmark contributes ``p0`` to the weight.
+        max_range: LRF range (m); paper preset 110 px = 1.10 m.
+        fov: LRF field of view (rad), centred on the heading; paper: pi (-pi/2 .. pi/2).
+        gate_range_margin: CESLAM / ACSLAM evaluate a landmark only when its predicted range is
+            at most ``max_range + gate_range_margin`` (m) ...
+        gate_bearing_margin: ... and its predicted bearing within ``fov / 2 +
+            gate_bearing_margin`` (rad). The margins keep a landmark seen at the edge of the
+            LRF from being gated out by a small pose error (which would duplicate it). Set
+            both to 0 for the strict paper gate.
+        min_range: observations closer than this (m) are inside the robot body and are
+            dropped (their bearing is meaningless); predicted ranges are clamped to
+            :data:`acslam_gym.slam.steps.MIN_RANGE` in the Jacobians so a particle sitting on
+            a landmark never gives NaN.
+        known_correspondence: use landmark ids given with the observations instead of
+            maximum-likelihood data association.
+        resample_ess_ratio: the fixed-size filters resample on a step with observations when
+            ``ESS < resample_ess_ratio * M``; the default 1.0 means every step with
+            observations. ACSLAM always resamples to its new population P (Eq. 16) on every
+            step with observations.
+        initial_capacity: landmark slots allocated per particle at reset; the capacity then
+            grows by amortised doubling.
+        grid_cell: cell size (m) of the spatial index that CESLAM / ACSLAM use to gather the
+            landmarks near the robot; None means ``max_range / 2``.
+    """
+
+    n_particles: int = 16
+    m_min: int = 10
+    m_max: int = 20
+    var_dx: float = 1e-5
+    var_dy: float = 1e-5
+    var_dtheta: float = 1.2e-5
+    var_range: float = _DEFAULT_VAR_RANGE
+    var_bearing: float = _DEFAULT_VAR_BEARING
+    p0: float = p0_from_mahalanobis(DEFAULT_GATE_D2, _DEFAULT_VAR_RANGE, _DEFAULT_VAR_BEARING)
+    max_range: float = 1.10
+    fov: float = math.pi
+    gate_range_margin: float = 0.05
+    gate_bearing_margin: float = 0.05
+    min_range: float = 1e-3
+    known_correspondence: bool = False
+    resample_ess_ratio: float = 1.0
+    initial_capacity: int = 16
+    grid_cell: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("n_particles", "m_min", "m_max", "initial_capacity"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"SLAMParams.{name} must be an integer >= 1, got {value!r}")
+        if self.m_min > self.m_max:
+            raise ValueError(
+                f"SLAMParams.m_min must be <= m_max, got m_min={self.m_min}, m_max={self.m_max}"
+            )
+        for name in ("var_dx", "var_dy", "var_dtheta", "gate_range_margin",
+                     "gate_bearing_margin", "min_range"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"SLAMParams.{name} must be finite and >= 0, got {value!r}")
+        for name in ("var_range", "var_bearing", "p0", "max_range", "fov"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value <= 0.0:
+                raise ValueError(f"SLAMParams.{name} must be finite and > 0, got {value!r}")
+        if self.fov > 2.0 * math.pi:
+            raise ValueError(f"SLAMParams.fov must be <= 2*pi, got {self.fov!r}")
+        if not 0.0 <= self.resample_ess_ratio <= 1.0:
+            raise ValueError(
+                f"SLAMParams.resample_ess_ratio must be in [0, 1], got {self.resample_ess_ratio!r}"
+            )
+        if self.grid_cell is not None and not (
+            math.isfinite(self.grid_cell) and self.grid_cell > 0.0
+        ):
+            raise ValueError(f"SLAMParams.grid_cell must be None or > 0, got {self.grid_cell!r}")
+
+    # -- presets -------------------------------------------------------------------------
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> SLAMParams:
+        """The paper preset (Table 1 / Case I): 16 particles, M in [10, 20], 0.1 px^2 motion
+        noise, 1.10 m / 180-degree LRF. Keyword arguments override single fields."""
+        return replace(cls(), **overrides)
+
+    @classmethod
+    def noise_free(cls, **overrides: Any) -> SLAMParams:
+        """Case II (no noise anywhere): zero motion noise, and a small but positive R (it
+        must stay invertible) with p0 rescaled so the gate stays at d^2 = 13.8."""
+        var_range, var_bearing = 1e-8, math.radians(0.01) ** 2
+        base = cls(
+            var_dx=0.0,
+            var_dy=0.0,
+            var_dtheta=0.0,
+            var_range=var_range,
+            var_bearing=var_bearing,
+            p0=p0_from_mahalanobis(DEFAULT_GATE_D2, var_range, var_bearing),
+        )
+        return replace(base, **overrides)
+
+    # -- derived quantities --------------------------------------------------------------
+
+    @property
+    def motion_variances(self) -> np.ndarray:
+        """Odometry increment noise variances (var_dx, var_dy, var_dtheta), shape (3,)."""
+        return np.array([self.var_dx, self.var_dy, self.var_dtheta], dtype=np.float64)
+
+    @property
+    def measurement_noise(self) -> np.ndarray:
+        """The filter's assumed measurement covariance R = diag(var_range, var_bearing)."""
+        return np.diag([self.var_range, self.var_bearing]).astype(np.float64)
+
+    @property
+    def log_p0(self) -> float:
+        return math.log(self.p0)
+
+    @property
+    def gate_range(self) -> float:
+        """Largest predicted range a gated filter evaluates (m)."""
+        return self.max_range + self.gate_range_margin
+
+    @property
+    def gate_half_fov(self) -> float:
+        """Largest absolute predicted bearing a gated filter evaluates (rad)."""
+        return 0.5 * self.fov + self.gate_bearing_margin
+
+    @property
+    def cell_size(self) -> float:
+        return self.grid_cell if self.grid_cell is not None else 0.5 * self.max_range

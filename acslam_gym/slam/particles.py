@@ -1,0 +1,299 @@
+"""The one particle-set representation shared by the four filters (Eq. 2).
+
+A :class:`ParticleSet` of M particles stores, in plain arrays,
+
+* ``poses`` (M, 3) float64: each particle's (x, y, theta),
+* landmark means (M, K, 2) and covariances (M, K, 2, 2): landmark *slot* k of particle m,
+* ``counts`` (M,): how many slots particle m uses (slots ``0 .. counts[m]-1`` are valid),
+* observation counters (M, K): how often each landmark was observed,
+* ``log_weights`` (M,).
+
+K is a capacity that grows by amortised doubling when a particle needs another slot. Rows
+beyond M (``row_capacity``) let ACSLAM change its population without reallocating.
+
+**Correspondence.** With unknown correspondence each particle numbers its own landmarks in
+the order it created them. With known correspondence the slots are keyed by landmark id
+through ONE id -> slot mapping shared by all particles (:attr:`slot_of_id`): every particle
+creates a landmark the first time its id is seen, so the slot is the same in all particles.
+
+**Resampling copies maps.** After :meth:`resample` every particle owns its own rows; no
+array is shared between particles (the aliasing bug of PythonRobotics' FastSLAM, whose
+resampled particles share one map, cannot happen). To keep the cost of that copy
+proportional to the landmarks that actually differ, the set tracks *dirty* slots: a slot is
+clean when all rows hold bit-identical values for it (true after landmarks have not been
+touched for a while, because all particles then descend from one ancestor). Resampling
+copies the dirty columns only; clean columns are already equal in every row, so copying
+them would not change a single byte. After the copy, columns that became identical are
+marked clean again. The result is exactly that of copying whole maps.
+
+The arrays are exposed read-only; write through the methods, which keep the dirty set
+(and the optional :class:`~acslam_gym.slam.grid.SlotGrid`) up to date.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .grid import SlotGrid
+from .steps import FloatArray, IntArray
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
+class ParticleSet:
+    """Particles with their own landmark maps; see the module docstring."""
+
+    def __init__(
+        self,
+        n: int,
+        initial_pose: ArrayLike = (0.0, 0.0, 0.0),
+        *,
+        capacity: int = 16,
+        row_capacity: int | None = None,
+        grid: SlotGrid | None = None,
+    ) -> None:
+        if n < 1:
+            raise ValueError(f"a particle set needs n >= 1 particles, got {n}")
+        rows = max(int(n), int(row_capacity or 0))
+        cap = max(int(capacity), 1)
+        pose = np.asarray(initial_pose, dtype=np.float64)
+        if pose.shape != (3,):
+            raise ValueError(f"initial_pose must have shape (3,), got shape {pose.shape}")
+        self._n = int(n)
+        self._poses = np.tile(pose, (rows, 1))
+        self._log_w = np.full(rows, -math.log(n))
+        self._count = np.zeros(rows, dtype=np.int64)
+        self._mu = np.zeros((rows, cap, 2))
+        self._sigma = np.tile(np.eye(2), (rows, cap, 1, 1))
+        self._n_obs = np.zeros((rows, cap), dtype=np.int64)
+        self._dirty: set[int] = set()
+        self.grid = grid
+        #: Known correspondence: landmark id -> slot, shared by all particles.
+        self.slot_of_id: dict[int, int] = {}
+        self._id_of_slot: list[int] = []
+
+    # -- sizes ------------------------------------------------------------------------------
+
+    @property
+    def n(self) -> int:
+        """Number of (active) particles M."""
+        return self._n
+
+    @property
+    def capacity(self) -> int:
+        """Landmark slots allocated per particle (K)."""
+        return self._mu.shape[1]
+
+    @property
+    def row_capacity(self) -> int:
+        return self._poses.shape[0]
+
+    @property
+    def max_count(self) -> int:
+        return int(self._count[: self._n].max())
+
+    # -- read-only views ------------------------------------------------------------------
+
+    @property
+    def poses(self) -> FloatArray:
+        return _readonly(self._poses[: self._n])
+
+    @property
+    def log_weights(self) -> FloatArray:
+        return _readonly(self._log_w[: self._n])
+
+    @property
+    def counts(self) -> IntArray:
+        return _readonly(self._count[: self._n])
+
+    @property
+    def means(self) -> FloatArray:
+        """Landmark means (M, K, 2); only slots below ``counts[m]`` are meaningful."""
+        return _readonly(self._mu[: self._n])
+
+    @property
+    def covariances(self) -> FloatArray:
+        return _readonly(self._sigma[: self._n])
+
+    @property
+    def observation_counts(self) -> IntArray:
+        return _readonly(self._n_obs[: self._n])
+
+    @property
+    def dirty_slots(self) -> frozenset[int]:
+        """Slots whose values may differ between rows (see the module docstring)."""
+        return frozenset(self._dirty)
+
+    @property
+    def id_of_slot(self) -> IntArray:
+        """Known correspondence: the landmark id of each slot (empty otherwise)."""
+        return np.asarray(self._id_of_slot, dtype=np.int64)
+
+    # -- writes ------------------------------------------------------------------------------
+
+    def set_poses(self, poses: FloatArray) -> None:
+        self._poses[: self._n] = poses
+
+    def set_log_weights(self, log_weights: FloatArray) -> None:
+        self._log_w[: self._n] = log_weights
+
+    def add_log_weights(self, increments: FloatArray) -> None:
+        self._log_w[: self._n] += increments
+
+    def ensure_capacity(self, k: int) -> None:
+        """Make room for ``k`` slots per particle, doubling the capacity as needed."""
+        cap = self.capacity
+        if k <= cap:
+            return
+        new_cap = max(2 * cap, int(k))
+        rows = self.row_capacity
+        mu = np.zeros((rows, new_cap, 2))
+        sigma = np.tile(np.eye(2), (rows, new_cap, 1, 1))
+        n_obs = np.zeros((rows, new_cap), dtype=np.int64)
+        mu[:, :cap] = self._mu
+        sigma[:, :cap] = self._sigma
+        n_obs[:, :cap] = self._n_obs
+        self._mu, self._sigma, self._n_obs = mu, sigma, n_obs
+
+    def _flat(self, rows: IntArray, slots: IntArray) -> IntArray:
+        return rows * self.capacity + slots
+
+    def gather(self, rows: IntArray, slots: IntArray) -> tuple[FloatArray, FloatArray]:
+        """Copies of the (mean (N, 2), covariance (N, 2, 2)) of landmark pairs."""
+        flat = self._flat(rows, slots)
+        mu = self._mu.reshape(-1, 2).take(flat, axis=0)
+        sigma = self._sigma.reshape(-1, 2, 2).take(flat, axis=0)
+        return mu, sigma
+
+    def gather_columns(self, slots: IntArray) -> tuple[FloatArray, FloatArray]:
+        """Copies of the slots ``slots`` (C,) of every particle: (M, C, 2), (M, C, 2, 2)."""
+        n = self._n
+        return self._mu[:n].take(slots, axis=1), self._sigma[:n].take(slots, axis=1)
+
+    def write_landmarks(
+        self, rows: IntArray, slots: IntArray, mean: FloatArray, cov: FloatArray
+    ) -> None:
+        """Store updated landmarks (each (row, slot) once) and count the observation."""
+        flat = self._flat(rows, slots)
+        mu = self._mu.reshape(-1, 2)
+        if self.grid is not None:
+            self.grid.register_moved(slots, mu.take(flat, axis=0), mean)
+        mu[flat] = mean
+        self._sigma.reshape(-1, 2, 2)[flat] = cov
+        self._n_obs.reshape(-1)[flat] += 1
+        self._dirty.update(np.unique(slots).tolist())
+
+    def append_landmarks(self, rows: IntArray, mean: FloatArray, cov: FloatArray) -> IntArray:
+        """Add one new landmark to each of ``rows`` (distinct); returns the new slots."""
+        slots = self._count[rows].copy()
+        if slots.size:
+            self.ensure_capacity(int(slots.max()) + 1)
+        flat = self._flat(rows, slots)
+        self._mu.reshape(-1, 2)[flat] = mean
+        self._sigma.reshape(-1, 2, 2)[flat] = cov
+        self._n_obs.reshape(-1)[flat] = 1
+        self._count[rows] += 1
+        self._dirty.update(np.unique(slots).tolist())
+        if self.grid is not None:
+            self.grid.register(slots, mean)
+        return slots
+
+    def append_known(self, landmark_id: int, mean: FloatArray, cov: FloatArray) -> int:
+        """Known correspondence: add landmark ``landmark_id`` to every particle.
+
+        ``mean`` (M, 2) and ``cov`` (M, 2, 2) hold each particle's initial estimate. The slot
+        is the same for all particles and is recorded in :attr:`slot_of_id`.
+        """
+        if landmark_id in self.slot_of_id:
+            raise ValueError(f"landmark id {landmark_id} already has slot "
+                             f"{self.slot_of_id[landmark_id]}")
+        rows = np.arange(self._n)
+        slots = self.append_landmarks(rows, mean, cov)
+        slot = int(slots[0])
+        self.slot_of_id[int(landmark_id)] = slot
+        self._id_of_slot.append(int(landmark_id))
+        return slot
+
+    def preload(self, means: FloatArray, covs: FloatArray, ids: IntArray | None = None) -> None:
+        """Give every particle the same initial map (an empty set only).
+
+        Used to localise in a known map and to benchmark at a given map size.
+        """
+        if self._count.any():
+            raise ValueError("preload needs particles without landmarks")
+        k = means.shape[0]
+        self.ensure_capacity(k)
+        self._mu[:, :k] = means
+        self._sigma[:, :k] = covs
+        self._n_obs[:, :k] = 1
+        self._count[:] = k
+        if ids is not None:
+            for slot, lid in enumerate(np.asarray(ids).tolist()):
+                self.slot_of_id[int(lid)] = slot
+                self._id_of_slot.append(int(lid))
+        if self.grid is not None:
+            self.grid.register(np.arange(k), means)
+
+    # -- resampling -----------------------------------------------------------------------
+
+    def resample(self, indices: ArrayLike) -> None:
+        """Replace the particles by copies of ``indices`` (P,) (P may differ from M).
+
+        Every row ends up holding its own copy of its ancestor's map; see the module
+        docstring for why only dirty slots are physically copied. Weights become uniform.
+        """
+        idx = np.asarray(indices, dtype=np.int64)
+        p = int(idx.shape[0])
+        if idx.ndim != 1 or p < 1 or idx.min() < 0 or idx.max() >= self._n:
+            raise ValueError(
+                f"indices must be a non-empty 1-D array of particle indices in [0, {self._n}), "
+                f"got {idx!r}"
+            )
+        if p > self.row_capacity:
+            self._grow_rows(p)
+        rows = self.row_capacity
+        source = np.full(rows, idx[0], dtype=np.int64)
+        source[:p] = idx
+        self._poses[:] = self._poses[source]
+        self._count[:] = self._count[source]
+        if self._dirty:
+            cols = np.fromiter(sorted(self._dirty), dtype=np.int64, count=len(self._dirty))
+            self._copy_columns(source, cols)
+            self._mark_identical_clean(cols)
+        self._n = p
+        self._log_w[:] = -math.log(p)
+
+    def _copy_columns(self, source: IntArray, cols: IntArray) -> None:
+        src, dst = source[:, None], np.arange(source.shape[0])[:, None]
+        self._mu[dst, cols] = self._mu[src, cols]
+        self._sigma[dst, cols] = self._sigma[src, cols]
+        self._n_obs[dst, cols] = self._n_obs[src, cols]
+
+    def _mark_identical_clean(self, cols: IntArray) -> None:
+        mu = self._mu[:, cols]
+        sigma = self._sigma[:, cols]
+        n_obs = self._n_obs[:, cols]
+        same = (
+            (mu == mu[:1]).all(axis=(0, 2))
+            & (sigma == sigma[:1]).all(axis=(0, 2, 3))
+            & (n_obs == n_obs[:1]).all(axis=0)
+        )
+        if same.any():
+            self._dirty.difference_update(cols[same].tolist())
+
+    def _grow_rows(self, rows: int) -> None:
+        extra = rows - self.row_capacity
+        # New rows copy row 0; clean columns stay equal, dirty ones are copied anyway.
+        self._poses = np.concatenate([self._poses, np.repeat(self._poses[:1], extra, 0)])
+        self._log_w = np.concatenate([self._log_w, np.repeat(self._log_w[:1], extra, 0)])
+        self._count = np.concatenate([self._count, np.repeat(self._count[:1], extra, 0)])
+        self._mu = np.concatenate([self._mu, np.repeat(self._mu[:1], extra, 0)])
+        self._sigma = np.concatenate([self._sigma, np.repeat(self._sigma[:1], extra, 0)])
+        self._n_obs = np.concatenate([self._n_obs, np.repeat(self._n_obs[:1], extra, 0)])

@@ -1,0 +1,467 @@
+"""The step functions of the FastSLAM family, one per equation of the paper.
+
+Every function is vectorised: poses broadcast against landmarks, so a call evaluates all
+particles (and, where it applies, all landmarks) at once. Shapes use ``...`` for any
+leading batch shape; a pose is (x, y, theta), a landmark a 2-D point, a measurement
+(range, bearing). Matrices are the trailing two axes.
+
+Conventions (docs/CONVENTIONS.md): odometry increments (dx, dy, dtheta) are in the robot
+frame at the previous pose; bearings are counter-clockwise from the heading; angles are
+wrapped to (-pi, pi] with :func:`acslam_gym.angles.wrap_angle`.
+
+2x2 and 3x3 algebra on (M, K) grids is written out per component: for the small matrices
+of this filter that is far cheaper than batched ``matmul``/``inv`` calls.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from acslam_gym.angles import wrap_angle
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Predicted ranges are clamped to this (m) before dividing by them, so a particle sitting
+#: exactly on a landmark gives large but finite Jacobians instead of NaN.
+MIN_RANGE = 1e-6
+#: Floor on 2x2 determinants (V is at least R, so this only guards round-off).
+_MIN_DET = 1e-300
+LOG_2PI = math.log(2.0 * math.pi)
+
+
+# -- small linear algebra helpers ---------------------------------------------------------
+
+
+def _t(m: FloatArray) -> FloatArray:
+    """Transpose of the trailing two axes."""
+    return np.swapaxes(m, -1, -2)
+
+
+def _symmetrise(m: FloatArray) -> FloatArray:
+    return 0.5 * (m + _t(m))
+
+
+def inv2(m: FloatArray) -> FloatArray:
+    """Closed-form inverse of (..., 2, 2) matrices."""
+    a, b = m[..., 0, 0], m[..., 0, 1]
+    c, d = m[..., 1, 0], m[..., 1, 1]
+    det = a * d - b * c
+    det = np.where(np.abs(det) < _MIN_DET, _MIN_DET, det)
+    out = np.empty_like(m)
+    out[..., 0, 0] = d / det
+    out[..., 0, 1] = -b / det
+    out[..., 1, 0] = -c / det
+    out[..., 1, 1] = a / det
+    return out
+
+
+def cholesky_psd3(cov: FloatArray) -> FloatArray:
+    """Lower Cholesky factor of (..., 3, 3) symmetric positive SEMI-definite matrices.
+
+    Written out per component; a zero pivot (zero noise, e.g. the paper's Case II) gives a
+    zero column instead of an error, so sampling from a degenerate Gaussian returns its mean.
+    """
+    a00, a10, a20 = cov[..., 0, 0], cov[..., 1, 0], cov[..., 2, 0]
+    a11, a21, a22 = cov[..., 1, 1], cov[..., 2, 1], cov[..., 2, 2]
+    l00 = np.sqrt(np.maximum(a00, 0.0))
+    safe00 = np.where(l00 > 0.0, l00, 1.0)
+    l10 = np.where(l00 > 0.0, a10 / safe00, 0.0)
+    l20 = np.where(l00 > 0.0, a20 / safe00, 0.0)
+    l11 = np.sqrt(np.maximum(a11 - l10 * l10, 0.0))
+    safe11 = np.where(l11 > 0.0, l11, 1.0)
+    l21 = np.where(l11 > 0.0, (a21 - l20 * l10) / safe11, 0.0)
+    l22 = np.sqrt(np.maximum(a22 - l20 * l20 - l21 * l21, 0.0))
+    out = np.zeros(cov.shape)
+    out[..., 0, 0] = l00
+    out[..., 1, 0] = l10
+    out[..., 2, 0] = l20
+    out[..., 1, 1] = l11
+    out[..., 2, 1] = l21
+    out[..., 2, 2] = l22
+    return out
+
+
+def sample_gaussian(mean: FloatArray, cov: FloatArray, rng: np.random.Generator) -> FloatArray:
+    """One draw per row from N(mean, cov) for poses: mean (M, 3), cov (M, 3, 3).
+
+    The heading of the draw is wrapped. Used by FastSLAM 2.0 / CESLAM to sample the
+    Eq. 8-9 proposal.
+    """
+    chol = cholesky_psd3(cov)
+    eps = rng.standard_normal(mean.shape)
+    out = mean + (chol @ eps[..., None])[..., 0]
+    out[:, 2] = wrap_angle(out[:, 2])
+    return out
+
+
+# -- motion model (Eq. 3) ------------------------------------------------------------------
+
+
+def compose(poses: FloatArray, increments: ArrayLike) -> FloatArray:
+    """Apply robot-frame odometry increments to world poses (Eq. 3 without noise).
+
+    ``x' = x + cos(th) dx - sin(th) dy``, ``y' = y + sin(th) dx + cos(th) dy``,
+    ``th' = wrap(th + dtheta)`` (CONVENTIONS.md). ``increments`` broadcasts against ``poses``.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    inc = np.asarray(increments, dtype=np.float64)
+    th = poses[..., 2]
+    c, s = np.cos(th), np.sin(th)
+    dx, dy = inc[..., 0], inc[..., 1]
+    out = np.empty(np.broadcast_shapes(poses.shape, inc.shape))
+    out[..., 0] = poses[..., 0] + c * dx - s * dy
+    out[..., 1] = poses[..., 1] + s * dx + c * dy
+    out[..., 2] = wrap_angle(th + inc[..., 2])
+    return out
+
+
+def sample_motion(
+    poses: FloatArray,
+    odometry: ArrayLike,
+    variances: ArrayLike,
+    rng: np.random.Generator,
+) -> FloatArray:
+    """Eq. 3: draw s_t^m ~ p(s_t | s_{t-1}^m, u_t) for every particle.
+
+    The odometry increment ``u_t = (dx, dy, dtheta)`` (robot frame at the previous pose)
+    gets independent zero-mean Gaussian noise of the given per-component ``variances`` for
+    each particle, and the noisy increment is composed with the particle's pose. With all
+    variances zero the result is the deterministic odometry prediction (no draws are made).
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    odo = np.asarray(odometry, dtype=np.float64)
+    std = np.sqrt(np.asarray(variances, dtype=np.float64))
+    if not np.any(std > 0.0):
+        return compose(poses, odo)
+    noise = rng.standard_normal(poses.shape) * std
+    return compose(poses, odo + noise)
+
+
+def motion_covariance(poses: FloatArray, variances: ArrayLike) -> FloatArray:
+    """World-frame covariance (M, 3, 3) of the Eq. 3 sample around its mean.
+
+    The position of Eq. 3 is linear in the increment noise (``x' = x + R(th) (u + e)``), so
+    the covariance is exact: ``R(th) diag(var_dx, var_dy) R(th)^T`` for (x, y) and
+    ``var_dtheta`` for the heading, with no cross term. This is the pose prior
+    ``Sigma_{s_t, t-1}`` of Eq. 8-9.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    vx, vy, vt = (float(v) for v in np.asarray(variances, dtype=np.float64))
+    out = np.zeros(poses.shape[:-1] + (3, 3))
+    if vx == vy:
+        out[..., 0, 0] = vx
+        out[..., 1, 1] = vx
+    else:
+        c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
+        out[..., 0, 0] = c * c * vx + s * s * vy
+        out[..., 0, 1] = out[..., 1, 0] = c * s * (vx - vy)
+        out[..., 1, 1] = s * s * vx + c * c * vy
+    out[..., 2, 2] = vt
+    return out
+
+
+# -- measurement model g (Eq. 4) and its Jacobians (Eq. 7, Eq. 10) -----------------------
+
+
+def _geometry(poses: FloatArray, landmarks: FloatArray):
+    """Offsets, squared range (clamped) and range of landmarks from poses."""
+    dx = landmarks[..., 0] - poses[..., 0]
+    dy = landmarks[..., 1] - poses[..., 1]
+    q = np.maximum(dx * dx + dy * dy, MIN_RANGE * MIN_RANGE)
+    r = np.sqrt(q)
+    return dx, dy, q, r
+
+
+def predict_measurement(poses: ArrayLike, landmarks: ArrayLike) -> FloatArray:
+    """Eq. 4: the sensor model ``z_hat = g(s, theta_k)`` = (range, bearing), shape (..., 2).
+
+    ``range = |l - p|``, ``bearing = wrap(atan2(ly - y, lx - x) - th)``.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    landmarks = np.asarray(landmarks, dtype=np.float64)
+    dx, dy, _, r = _geometry(poses, landmarks)
+    out = np.empty(r.shape + (2,))
+    out[..., 0] = np.sqrt(dx * dx + dy * dy)
+    out[..., 1] = wrap_angle(np.arctan2(dy, dx) - poses[..., 2])
+    return out
+
+
+def jacobian_landmark(poses: ArrayLike, landmarks: ArrayLike) -> FloatArray:
+    """Eq. 7: ``H_theta = dg / d theta_k``, shape (..., 2, 2).
+
+    ``[[dx/r, dy/r], [-dy/q, dx/q]]`` with ``q = r^2`` (r clamped to :data:`MIN_RANGE`).
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    landmarks = np.asarray(landmarks, dtype=np.float64)
+    dx, dy, q, r = _geometry(poses, landmarks)
+    out = np.empty(r.shape + (2, 2))
+    out[..., 0, 0] = dx / r
+    out[..., 0, 1] = dy / r
+    out[..., 1, 0] = -dy / q
+    out[..., 1, 1] = dx / q
+    return out
+
+
+def jacobian_pose(poses: ArrayLike, landmarks: ArrayLike) -> FloatArray:
+    """Eq. 10: ``H_s = dg / d s``, shape (..., 2, 3).
+
+    ``[[-dx/r, -dy/r, 0], [dy/q, -dx/q, -1]]``: the position block is ``-H_theta``.
+    """
+    h_lm = jacobian_landmark(poses, landmarks)
+    out = np.zeros(h_lm.shape[:-1] + (3,))
+    out[..., :2] = -h_lm
+    out[..., 1, 2] = -1.0
+    return out
+
+
+def innovation(z: ArrayLike, z_hat: ArrayLike) -> FloatArray:
+    """``z - z_hat`` with the bearing difference wrapped to (-pi, pi]."""
+    z = np.asarray(z, dtype=np.float64)
+    z_hat = np.asarray(z_hat, dtype=np.float64)
+    out = np.empty(np.broadcast_shapes(z.shape, z_hat.shape))
+    out[..., 0] = z[..., 0] - z_hat[..., 0]
+    out[..., 1] = wrap_angle(z[..., 1] - z_hat[..., 1])
+    return out
+
+
+def innovation_covariance(
+    h_landmark: FloatArray,
+    landmark_cov: FloatArray,
+    noise_cov: ArrayLike,
+    h_pose: FloatArray | None = None,
+    pose_cov: FloatArray | None = None,
+) -> FloatArray:
+    """Eq. 6: ``V_k = H_theta Sigma_k H_theta^T + R``, shape (..., 2, 2).
+
+    With ``h_pose`` and ``pose_cov`` the pose uncertainty is added,
+    ``L_k = V_k + H_s Sigma_s H_s^T``: the innovation covariance "including the motion
+    noise" that FastSLAM 2.0 uses for its importance weight and data association.
+    """
+    h = np.asarray(h_landmark, dtype=np.float64)
+    v = h @ np.asarray(landmark_cov, dtype=np.float64) @ _t(h) + np.asarray(noise_cov)
+    if h_pose is not None and pose_cov is not None:
+        v = v + h_pose @ pose_cov @ _t(h_pose)
+    return _symmetrise(v)
+
+
+def log_likelihood(innov: ArrayLike, cov: FloatArray) -> FloatArray:
+    """log of Eq. 5: ``-1/2 nu^T V^-1 nu - 1/2 log |2 pi V|`` for 2-D innovations ``nu``."""
+    nu = np.asarray(innov, dtype=np.float64)
+    a, b, c = cov[..., 0, 0], 0.5 * (cov[..., 0, 1] + cov[..., 1, 0]), cov[..., 1, 1]
+    return _log_gauss2(nu[..., 0], nu[..., 1], a, b, c)
+
+
+def likelihood(innov: ArrayLike, cov: FloatArray) -> FloatArray:
+    """Eq. 5: ``p_k = |2 pi V_k|^{-1/2} exp(-1/2 nu^T V_k^-1 nu)``."""
+    return np.exp(log_likelihood(innov, cov))
+
+
+def _log_gauss2(n0, n1, a, b, c):
+    """log N(nu; 0, [[a, b], [b, c]]) per component (Eq. 5 in log form)."""
+    det = np.maximum(a * c - b * b, _MIN_DET)
+    d2 = (c * n0 * n0 - 2.0 * b * n0 * n1 + a * n1 * n1) / det
+    return -0.5 * d2 - LOG_2PI - 0.5 * np.log(det)
+
+
+def association_log_likelihood(
+    poses: FloatArray,
+    landmarks: FloatArray,
+    landmark_cov: FloatArray,
+    z: FloatArray,
+    noise_cov: FloatArray,
+    pose_cov: FloatArray | None = None,
+) -> FloatArray:
+    """Eq. 4-7 (and 10) fused: log Eq. 5 of measurement ``z`` for every pose/landmark pair.
+
+    Equal to ``log_likelihood(innovation(z, g), innovation_covariance(H_theta, Sigma, R
+    [, H_s, Sigma_s]))`` but written per component, because this is the inner loop of data
+    association (all particles x all candidate landmarks). Using ``H_s = [-H_theta | e]``
+    with ``e = (0, -1)``, the pose term ``H_s Sigma_s H_s^T`` is folded in as
+    ``H_theta (Sigma_k + P) H_theta^T`` plus the heading and cross terms, where ``P`` is the
+    position block of ``Sigma_s``.
+    """
+    dx, dy, q, r = _geometry(poses, landmarks)
+    n0 = z[0] - r
+    n1 = wrap_angle(z[1] - (np.arctan2(dy, dx) - poses[..., 2]))
+    s00 = landmark_cov[..., 0, 0]
+    s01 = landmark_cov[..., 0, 1]
+    s11 = landmark_cov[..., 1, 1]
+    if pose_cov is not None:
+        s00 = s00 + pose_cov[..., 0, 0]
+        s01 = s01 + pose_cov[..., 0, 1]
+        s11 = s11 + pose_cov[..., 1, 1]
+    # H_theta = [[c, s], [-s / r, c / r]] with c = dx / r, s = dy / r.
+    c = dx / r
+    s = dy / r
+    # Rotate the 2x2 covariance into (radial, tangential) components.
+    cs00 = c * s00 + s * s01
+    cs01 = c * s01 + s * s11
+    rad = c * cs00 + s * cs01
+    cross = (c * (c * s01 - s * s00) + s * (c * s11 - s * s01)) / r
+    tan = (s * (s * s00 - c * s01) - c * (s * s01 - c * s11)) / q
+    v00 = rad + noise_cov[0, 0]
+    v01 = cross + noise_cov[0, 1]
+    v11 = tan + noise_cov[1, 1]
+    if pose_cov is not None:
+        # -(H p) e^T - e (H p)^T + s_tt e e^T with p the (x, y)-heading covariance column.
+        p0, p1 = pose_cov[..., 0, 2], pose_cov[..., 1, 2]
+        hp0 = c * p0 + s * p1
+        hp1 = (c * p1 - s * p0) / r
+        v01 = v01 + hp0
+        v11 = v11 + 2.0 * hp1 + pose_cov[..., 2, 2]
+    return _log_gauss2(n0, n1, v00, v01, v11)
+
+
+# -- pose refinement (Eq. 8-9) and landmark EKF (Eq. 11-13) ------------------------------
+
+
+def refine_pose(
+    pose_mean: FloatArray,
+    pose_cov: FloatArray,
+    h_pose: FloatArray,
+    v: FloatArray,
+    innov: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 8-9: the per-particle Gaussian of the pose given one associated measurement.
+
+    Eq. 8 ``Sigma' = [H_s^T V^-1 H_s + Sigma^-1]^-1`` and Eq. 9
+    ``mu' = Sigma' H_s^T V^-1 (z - z_hat) + mu`` are evaluated in their equivalent Kalman
+    form (matrix inversion lemma): ``K = Sigma H_s^T (H_s Sigma H_s^T + V)^-1`` (which equals
+    ``Sigma' H_s^T V^-1``), ``mu' = mu + K nu`` and the Joseph form
+    ``Sigma' = (I - K H_s) Sigma (I - K H_s)^T + K V K^T``. This never inverts ``Sigma``, so a
+    zero motion noise (Case II) is fine, and keeps ``Sigma'`` symmetric positive semi-definite.
+
+    Shapes: pose_mean (M, 3), pose_cov (M, 3, 3), h_pose (M, 2, 3), v (M, 2, 2) (Eq. 6,
+    without the pose term), innov (M, 2). Returns (mean (M, 3), cov (M, 3, 3)).
+    """
+    sht = pose_cov @ _t(h_pose)
+    gain = sht @ inv2(h_pose @ sht + v)
+    mean = pose_mean + (gain @ innov[..., None])[..., 0]
+    mean[..., 2] = wrap_angle(mean[..., 2])
+    i_kh = np.eye(3) - gain @ h_pose
+    cov = i_kh @ pose_cov @ _t(i_kh) + gain @ v @ _t(gain)
+    return mean, _symmetrise(cov)
+
+
+def ekf_update(
+    mean: FloatArray,
+    cov: FloatArray,
+    h_landmark: FloatArray,
+    v: FloatArray,
+    noise_cov: FloatArray,
+    innov: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 11-13: the landmark EKF update.
+
+    Eq. 11 ``K = Sigma H^T V^-1``; Eq. 12 ``mu' = mu + K (z - z_hat)``; Eq. 13
+    ``Sigma' = (I - K H) Sigma``, computed in the Joseph form
+    ``(I - K H) Sigma (I - K H)^T + K R K^T`` (equal in exact arithmetic, and it keeps the
+    covariance symmetric positive definite under round-off).
+
+    Shapes: mean (N, 2), cov (N, 2, 2), h_landmark (N, 2, 2), v (N, 2, 2) (Eq. 6),
+    noise_cov R (2, 2), innov (N, 2).
+    """
+    gain = cov @ _t(h_landmark) @ inv2(v)
+    new_mean = mean + (gain @ innov[..., None])[..., 0]
+    i_kh = np.eye(2) - gain @ h_landmark
+    new_cov = i_kh @ cov @ _t(i_kh) + gain @ noise_cov @ _t(gain)
+    return new_mean, _symmetrise(new_cov)
+
+
+def init_landmark(
+    poses: FloatArray, z: ArrayLike, noise_cov: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Initialise landmarks from measurements: the inverse of g (Eq. 4).
+
+    ``mu = (x + r cos(th + b), y + r sin(th + b))``; ``Sigma = G R G^T`` with
+    ``G = d mu / d z = [[cos phi, -r sin phi], [sin phi, r cos phi]]`` (``phi = th + b``),
+    i.e. ``H_theta^-1 R H_theta^-T``. Shapes: poses (..., 3), z (..., 2) broadcast.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    r, phi = z[..., 0], poses[..., 2] + z[..., 1]
+    c, s = np.cos(phi), np.sin(phi)
+    shape = np.broadcast_shapes(poses.shape[:-1], z.shape[:-1])
+    mean = np.empty(shape + (2,))
+    mean[..., 0] = poses[..., 0] + r * c
+    mean[..., 1] = poses[..., 1] + r * s
+    g = np.empty(shape + (2, 2))
+    g[..., 0, 0] = c
+    g[..., 0, 1] = -r * s
+    g[..., 1, 0] = s
+    g[..., 1, 1] = r * c
+    return mean, _symmetrise(g @ np.asarray(noise_cov) @ _t(g))
+
+
+# -- weights, effective sample size (Eq. 14-15), population (Eq. 16), resampling ---------
+
+
+def normalise_log_weights(log_weights: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Normalised (log_weights, weights), computed stably in log space.
+
+    If no weight is usable (all -inf, or NaN/+inf present: every particle's likelihood
+    underflowed or the input was broken), the weights are reset to uniform: the step
+    carried no information to tell the particles apart.
+    """
+    lw = np.asarray(log_weights, dtype=np.float64)
+    n = lw.shape[0]
+    if n == 0:
+        return lw.copy(), lw.copy()
+    top = np.max(lw)
+    if not np.isfinite(top) or np.isnan(lw).any():
+        uniform = np.full(n, -math.log(n))
+        return uniform, np.full(n, 1.0 / n)
+    w = np.exp(lw - top)
+    total = float(np.sum(w))
+    out_lw = lw - (top + math.log(total))
+    return out_lw, w / total
+
+
+def effective_sample_size(log_weights: ArrayLike) -> float:
+    """Eq. 14-15: ``ESS = M / (1 + cv^2)``, ``cv^2 = (1/M) sum (M w_i - 1)^2``.
+
+    With normalised weights ``cv^2 = M sum w_i^2 - 1``, so ``ESS = 1 / sum w_i^2``; that form
+    is used, from log weights (no underflow). The result lies in [1, M].
+    """
+    _, w = normalise_log_weights(log_weights)
+    if w.shape[0] == 0:
+        return 0.0
+    ess = 1.0 / float(np.dot(w, w))
+    return float(min(max(ess, 1.0), float(w.shape[0])))
+
+
+def population_size(ess: float, m_current: int, m_min: int, m_max: int) -> int:
+    """Eq. 16: ``P = M_max + ESS * slope`` with ``slope = -(M_max - M_min) / E``, E = M.
+
+    P is M_max for degenerate weights (ESS near 0) and M_min for uniform ones (ESS = M);
+    rounded half up and clipped to [M_min, M_max] (PAPER-NOTES).
+    """
+    if m_current <= 0:
+        return int(m_max)
+    slope = -(m_max - m_min) / float(m_current)
+    p = math.floor(m_max + ess * slope + 0.5)
+    return int(min(max(p, m_min), m_max))
+
+
+def low_variance_resample(weights: ArrayLike, n_out: int, rng: np.random.Generator) -> IntArray:
+    """Systematic (low-variance) resampling: ``n_out`` indices into ``weights``.
+
+    One uniform draw ``r ~ U[0, 1/n_out)`` from ``rng``; index ``i`` is chosen for every
+    pointer ``r + k / n_out`` that falls in its slice of the cumulative weights. Particles of
+    zero weight are never chosen; the indices come out sorted.
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    total = float(np.sum(w))
+    if not (w.ndim == 1 and w.shape[0] > 0 and np.isfinite(total) and total > 0.0):
+        raise ValueError(
+            f"weights must be a non-empty 1-D array with a positive finite sum, got {w!r}"
+        )
+    cum = np.cumsum(w / total)
+    cum[-1] = 1.0
+    pointers = (rng.random() + np.arange(n_out)) / n_out
+    idx = np.searchsorted(cum, pointers, side="left")
+    return np.minimum(idx, w.shape[0] - 1).astype(np.int64)

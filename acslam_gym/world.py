@@ -1,0 +1,242 @@
+"""The physical world: a pymunk space with static walls and landmarks and a
+differential-drive robot, plus the robot's sensors (LRF, landmark extractor, odometry).
+
+The space is rebuilt on every :meth:`World.reset` because pymunk's contact cache is hidden
+state. Commanded velocities are applied inside the body's ``velocity_func``, before the
+contact solver runs, so contacts stay physical: the robot slides along walls and cannot be
+pushed through them (a kinematic body or ``body.velocity`` set between steps would pass
+through walls). A consequence: a new command takes effect one physics substep later
+(``dt / substeps``, 25 ms by default), like a motor controller's latency.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+from numpy.typing import NDArray
+
+from .angles import wrap_angle
+from .coverage import CoverageGrid
+from .landmarks import ExtractorParams, LandmarkObservations, extract_landmarks
+from .lidar import Lidar, LidarParams
+from .maps.procedural import _point_segment_distance
+from .maps.spec import MapSpec
+from .robot import OdometryParams, RobotParams
+
+_STATIC_FILTER = pymunk.ShapeFilter(categories=0b01)
+_ROBOT_FILTER = pymunk.ShapeFilter(categories=0b10, mask=0b01)
+_QUERY_STATIC = pymunk.ShapeFilter(mask=0b01)
+
+#: A robot closer than this (m) beyond its radius to an obstacle is "in contact".
+CONTACT_TOLERANCE = 2e-3
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Everything about the simulation that is not the map.
+
+    Attributes:
+        dt: control period (s): one env step.
+        substeps: physics steps per control step (keeps contacts accurate at full speed).
+        robot, lidar, odometry, extractor: component parameters.
+        coverage_resolution: cell size (m) of the ground-truth coverage grid.
+    """
+
+    dt: float = 0.1
+    substeps: int = 4
+    robot: RobotParams = field(default_factory=RobotParams)
+    lidar: LidarParams = field(default_factory=LidarParams)
+    odometry: OdometryParams = field(default_factory=OdometryParams)
+    extractor: ExtractorParams = field(default_factory=ExtractorParams)
+    coverage_resolution: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"WorldConfig.dt must be > 0 s, got {self.dt!r}")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f"WorldConfig.substeps must be an integer >= 1, got {self.substeps!r}")
+
+    @classmethod
+    def noiseless(cls, **kw) -> WorldConfig:
+        """No odometry and no range noise (the paper's Case II)."""
+        return cls(lidar=LidarParams.noiseless(), odometry=OdometryParams.noiseless(), **kw)
+
+
+@dataclass
+class SensorReading:
+    """What the exteroceptive sensors report at one pose (odometry comes from ``step``)."""
+
+    scan: NDArray[np.float64]  # (B,) ranges (m)
+    landmarks: LandmarkObservations
+    landmark_ids: NDArray[np.int64]  # true map index of each extraction, -1 if none
+    beam_landmark: NDArray[np.int64]  # (B,) map index of the landmark each beam hit, -1 else
+
+
+class World:
+    """A map, a robot and its sensors, stepped at the control period ``config.dt``."""
+
+    def __init__(self, spec: MapSpec, config: WorldConfig | None = None) -> None:
+        self.spec = spec
+        self.config = config or WorldConfig()
+        self.lidar = Lidar(self.config.lidar)
+        self._walls = spec.walls
+        self._circles = spec.landmarks
+        self.space: pymunk.Space | None = None
+        self.body: pymunk.Body | None = None
+        self._cmd = (0.0, 0.0)
+        self.coverage: CoverageGrid | None = None
+        self.in_contact = False
+        self.collisions = 0
+        self.time = 0.0
+        self.path_length = 0.0
+
+    # ------------------------------------------------------------------ building
+    def clearance(self, xy: NDArray[np.float64]) -> float:
+        """Distance from a point to the nearest obstacle surface (m)."""
+        p = np.asarray(xy, dtype=np.float64).reshape(1, 2)
+        d = np.inf
+        if len(self._walls):
+            d = min(d, float(_point_segment_distance(p, self._walls).min()))
+        if len(self._circles):
+            c = self._circles
+            d = min(d, float(np.min(np.hypot(c[:, 0] - p[0, 0], c[:, 1] - p[0, 1]) - c[:, 2])))
+        return d
+
+    def _build_space(self, pose: NDArray[np.float64]) -> None:
+        rp = self.config.robot
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.iterations = 10
+        space.collision_slop = 5e-4
+        static = space.static_body
+        shapes: list[pymunk.Shape] = []
+        for x0, y0, x1, y1 in self._walls:
+            shapes.append(pymunk.Segment(static, (x0, y0), (x1, y1), 0.0))
+        for x, y, r in self._circles:
+            shapes.append(pymunk.Circle(static, float(r), offset=(float(x), float(y))))
+        for s in shapes:
+            s.friction = 0.0
+            s.elasticity = 0.0
+            s.filter = _STATIC_FILTER
+        body = pymunk.Body(rp.mass, pymunk.moment_for_circle(rp.mass, 0.0, rp.radius))
+        body.position = (float(pose[0]), float(pose[1]))
+        body.angle = float(pose[2])
+        robot_shape = pymunk.Circle(body, rp.radius)
+        robot_shape.friction = 0.0
+        robot_shape.elasticity = 0.0
+        robot_shape.filter = _ROBOT_FILTER
+
+        def velocity_func(b: pymunk.Body, gravity, damping, dt) -> None:
+            v, w = self._cmd
+            a = b.angle
+            b.velocity = (v * math.cos(a), v * math.sin(a))
+            b.angular_velocity = w
+
+        body.velocity_func = velocity_func
+        space.add(*shapes, body, robot_shape)
+        self.space, self.body, self._robot_shape = space, body, robot_shape
+
+    def reset(self, start_pose: NDArray[np.float64] | None = None) -> None:
+        """Rebuild the space with the robot at ``start_pose`` (default: the map's)."""
+        pose = np.asarray(self.spec.start_pose if start_pose is None else start_pose, dtype=float)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(
+                f"start_pose must be 3 finite numbers (x, y, theta), got {start_pose!r}"
+            )
+        w, h = self.spec.size
+        if not (0 <= pose[0] <= w and 0 <= pose[1] <= h):
+            raise ValueError(f"start_pose {pose.tolist()} lies outside the {w} m x {h} m map")
+        rp = self.config.robot
+        clear = self.clearance(pose[:2])
+        if clear < rp.radius:
+            raise ValueError(
+                f"start_pose {pose.tolist()} puts the robot (radius {rp.radius} m) into an "
+                f"obstacle: clearance {clear:.3f} m"
+            )
+        pose = pose.copy()
+        pose[2] = wrap_angle(pose[2])
+        self._build_space(pose)
+        self._cmd = (0.0, 0.0)
+        self.coverage = CoverageGrid(
+            self.spec,
+            self.lidar.angles,
+            self.lidar.params.max_range,
+            self.config.coverage_resolution,
+            start=(pose[0], pose[1]),
+        )
+        self.in_contact = False
+        self.collisions = 0
+        self.time = 0.0
+        self.path_length = 0.0
+
+    # ------------------------------------------------------------------ state
+    @property
+    def pose(self) -> NDArray[np.float64]:
+        """True pose (x, y, theta), theta wrapped to (-pi, pi]."""
+        b = self.body
+        x, y = b.position
+        return np.array([x, y, wrap_angle(b.angle)])
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, v: float, omega: float, rng: np.random.Generator) -> NDArray[np.float64]:
+        """Drive with the commanded twist for one control period.
+
+        Returns the noisy odometry increment (dx, dy, dtheta) the encoders report, in the
+        robot frame at the previous pose.
+        """
+        if self.space is None:
+            raise RuntimeError("World.step called before reset")
+        cfg = self.config
+        rp = cfg.robot
+        v = float(np.clip(v, -rp.v_max, rp.v_max))
+        omega = float(np.clip(omega, -rp.omega_max, rp.omega_max))
+        self._cmd = (v, omega)
+        h = cfg.dt / cfg.substeps
+        slip = cfg.odometry.wheel_slip
+        body = self.body
+        x0, y0 = body.position
+        a0 = body.angle
+        dist = 0.0
+        ix = iy = ith = 0.0
+        for _ in range(cfg.substeps):
+            self.space.step(h)
+            x1, y1 = body.position
+            a1 = body.angle
+            ds = (x1 - x0) * math.cos(a0) + (y1 - y0) * math.sin(a0)
+            dth = a1 - a0
+            if slip:  # blocked wheels slip: encoders see part of the commanded motion
+                ds += slip * (v * h - ds)
+                dth += slip * (omega * h - dth)
+            ix += ds * math.cos(ith)
+            iy += ds * math.sin(ith)
+            ith += dth
+            dist += math.hypot(x1 - x0, y1 - y0)
+            x0, y0, a0 = x1, y1, a1
+        inc = np.array([ix, iy, ith])
+        self.time += cfg.dt
+        self.path_length += dist
+        near = self.space.point_query_nearest(
+            (x0, y0), rp.radius + CONTACT_TOLERANCE, _QUERY_STATIC
+        )
+        contact = near is not None and near.distance < rp.radius + CONTACT_TOLERANCE
+        if contact and not self.in_contact:
+            self.collisions += 1
+        self.in_contact = contact
+        odo = cfg.odometry
+        if not odo.is_noiseless:
+            inc = inc + rng.normal(0.0, 1.0, 3) * odo.std
+        inc[2] = wrap_angle(inc[2])
+        return inc
+
+    def sense(self, rng: np.random.Generator) -> SensorReading:
+        """Scan from the current true pose and extract landmark observations."""
+        pose = self.pose
+        ranges, _, lm_hit = self.lidar.scan(pose, self._walls, self._circles, rng)
+        obs = extract_landmarks(
+            ranges, self.lidar.angles, self.lidar.params.max_range, self.config.extractor
+        )
+        ids = lm_hit[obs.middle_beam] if len(obs) else np.zeros(0, dtype=np.int64)
+        return SensorReading(ranges, obs, ids, lm_hit)

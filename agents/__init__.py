@@ -1,0 +1,1 @@
+"""Policies for the acslam-gym envs: the scripted explorer, baselines, learned agents."""

@@ -1,0 +1,1 @@
+"""Gymnasium environments, wrappers and backends (simulated and real) of acslam-gym."""

@@ -1,0 +1,274 @@
+"""``ACSLAMSensors-v0``: the simulated robot's raw sensors, without SLAM."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from acslam_gym.maps import DEFAULT_MAP, MapError, MapSpec, get_map
+from acslam_gym.render import SceneRenderer
+from acslam_gym.world import World, WorldConfig
+
+from .spaces import action_space, sensor_observation_space, validate_action
+
+NOISE_PRESETS = ("paper", "none")
+
+
+class ACSLAMSensorsEnv(gym.Env):
+    """
+    ## Description
+    A differential-drive robot (Pioneer 3-DX defaults) in a 2-D world of walls and circular
+    landmarks, simulated with pymunk, carrying the paper's 180-degree laser range finder
+    (181 beams, 1.10 m). The agent drives the robot to see as much of the free space as it
+    can. This is the raw sensor env: it reports odometry and landmark observations but no
+    pose estimate. ``ACSLAMExplore-v0`` wraps it with a SLAM filter (ACSLAM by default).
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: normalised ``(v, omega)``; ``v = a[0] * v_max``
+    (0.4 m/s) and ``omega = a[1] * omega_max`` (1.5 rad/s). Values outside [-1, 1] are
+    clipped (documented); NaN, inf or a wrong shape raise ``ValueError``.
+
+    ## Observation Space
+    A ``Dict`` of finite ``Box`` es:
+
+    | key | shape | meaning |
+    |-----|-------|---------|
+    | ``scan`` | (B,) | laser ranges (m), ``max_range`` where nothing was hit |
+    | ``odometry`` | (3,) | encoder increment (dx, dy, dtheta) in the previous robot frame |
+    | ``landmarks`` | (L, 2) | extracted landmark (range m, bearing rad), zero-padded |
+    | ``landmark_mask`` | (L,) int8 | 1 where the row of ``landmarks`` is an observation |
+
+    If more than ``L = max_landmarks`` landmarks are extracted, the nearest ``L`` are kept
+    (``info["landmarks_dropped"]`` counts the rest).
+
+    ## Rewards
+    Newly seen free area (m^2) of the ground-truth coverage grid, minus
+    ``collision_penalty`` for each new contact with an obstacle.
+
+    ## Starting State
+    The map's start pose (or ``options["start_pose"]``). With ``map="procedural"`` a new
+    world is generated on every reset from the env's ``np_random`` (or from
+    ``options["map_seed"]``).
+
+    ## Episode End
+    ``terminated`` when the coverage reaches ``coverage_threshold``; ``truncated`` by the
+    ``TimeLimit`` of ``gym.make`` (``max_episode_steps=5000``, 500 s simulated).
+
+    ## Info
+    ``true_pose`` (x, y, theta), ``coverage`` in [0, 1], ``collisions`` (count),
+    ``in_contact``, ``landmark_ids`` (true map index of each extraction, -1 if none),
+    ``landmark_obs`` (n, 2) float64, ``odometry`` float64, ``new_area_m2``, ``sim_time``,
+    ``path_length``, ``landmarks_dropped``.
+
+    ## Arguments
+    ``gym.make("ACSLAMSensors-v0", map="case1", noise="paper", max_landmarks=16,
+    coverage_threshold=0.99, collision_penalty=0.5, world_config=None, render_mode=None)``
+
+    * ``map``: a preset name (``case1``, ``sparse``, ``compressed``, ``small_room``,
+      ``empty_room``), ``"procedural"``, a path to a ``.png`` / ROS ``.yaml`` file, or a
+      ``MapSpec``.
+    * ``noise``: ``"paper"`` (variance 1e-5 m^2 on ranges and odometry) or ``"none"``
+      (Case II); ignored when ``world_config`` is given.
+    * ``world_config``: a full ``acslam_gym.world.WorldConfig``.
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        map: str | MapSpec = DEFAULT_MAP,
+        noise: str = "paper",
+        max_landmarks: int = 16,
+        coverage_threshold: float = 0.99,
+        collision_penalty: float = 0.5,
+        world_config: WorldConfig | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        if noise not in NOISE_PRESETS:
+            raise ValueError(f"noise must be one of {NOISE_PRESETS}, got {noise!r}")
+        if int(max_landmarks) != max_landmarks or max_landmarks < 1:
+            raise ValueError(f"max_landmarks must be an integer >= 1, got {max_landmarks!r}")
+        if not (0.0 < coverage_threshold <= 1.0):
+            raise ValueError(f"coverage_threshold must be in (0, 1], got {coverage_threshold!r}")
+        if not (np.isfinite(collision_penalty) and collision_penalty >= 0):
+            raise ValueError(f"collision_penalty must be >= 0, got {collision_penalty!r}")
+        if world_config is None:
+            world_config = WorldConfig.noiseless() if noise == "none" else WorldConfig()
+        self.world_config = world_config
+        self.map_name = map
+        self._procedural = isinstance(map, str) and map == "procedural"
+        self.map_spec: MapSpec = get_map("procedural", seed=0) if self._procedural else get_map(map)
+        self.max_landmarks = int(max_landmarks)
+        self.coverage_threshold = float(coverage_threshold)
+        self.collision_penalty = float(collision_penalty)
+        self.render_mode = render_mode
+        lp = world_config.lidar
+        self.beam_angles = lp.angles
+        self.max_range = float(lp.max_range)
+        self.action_space = action_space()
+        self.observation_space = sensor_observation_space(
+            lp.n_beams, lp.max_range, self.max_landmarks
+        )
+        self.world = World(self.map_spec, world_config)
+        #: Drawings that wrappers and policies publish for the renderer (see acslam_gym.render).
+        self.overlay: dict[str, Any] = {}
+        self._renderer: SceneRenderer | None = None
+        self._window = None
+        self._clock = None
+        self._true_path: list[np.ndarray] = []
+        self._last_scan = np.full(lp.n_beams, lp.max_range)
+
+    # ----------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"start_pose", "map_seed"}
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; expected 'start_pose', 'map_seed'"
+            )
+        if self._procedural:
+            map_seed = options.get("map_seed")
+            if map_seed is None:
+                map_seed = int(self.np_random.integers(2**31 - 1))
+            elif int(map_seed) != map_seed or map_seed < 0:
+                raise ValueError(f"map_seed must be a non-negative integer, got {map_seed!r}")
+            self._set_spec(get_map("procedural", seed=int(map_seed)))
+        elif "map_seed" in options:
+            raise ValueError(f"map_seed is only valid with map='procedural', not {self.map_name!r}")
+        start = options.get("start_pose")
+        if start is not None:
+            start = np.asarray(start, dtype=np.float64)
+        self.world.reset(start)
+        self._true_path = [self.world.pose[:2].copy()]
+        self.overlay = {}
+        obs, info = self._observe(np.zeros(3), new_cells=0)
+        self._render_frame_if_human()
+        return obs, info
+
+    def step(self, action):
+        a = validate_action(action)
+        a = np.clip(a, -1.0, 1.0)
+        rp = self.world_config.robot
+        collisions_before = self.world.collisions
+        odo = self.world.step(a[0] * rp.v_max, a[1] * rp.omega_max, self.np_random)
+        new_cells = -1  # computed in _observe
+        obs, info = self._observe(odo, new_cells)
+        new_collision = self.world.collisions > collisions_before
+        reward = info["new_area_m2"] - self.collision_penalty * float(new_collision)
+        terminated = info["coverage"] >= self.coverage_threshold
+        self._true_path.append(self.world.pose[:2].copy())
+        self._render_frame_if_human()
+        return obs, float(reward), bool(terminated), False, info
+
+    # ----------------------------------------------------------------- internals
+    def _set_spec(self, spec: MapSpec) -> None:
+        self.map_spec = spec
+        self.world = World(spec, self.world_config)
+        self._renderer = None
+
+    def _observe(self, odo: np.ndarray, new_cells: int):
+        world = self.world
+        reading = world.sense(self.np_random)
+        pose = world.pose
+        new = world.coverage.update(pose, reading.scan)
+        self._last_scan = reading.scan
+        lms = reading.landmarks
+        n = len(lms)
+        L = self.max_landmarks
+        order = np.argsort(lms.ranges, kind="stable")[:L] if n > L else np.arange(n)
+        lm_obs = np.column_stack([lms.ranges, lms.bearings]) if n else np.zeros((0, 2))
+        landmarks = np.zeros((L, 2), dtype=np.float32)
+        mask = np.zeros(L, dtype=np.int8)
+        landmarks[: len(order)] = lm_obs[order]
+        mask[: len(order)] = 1
+        if np.any(np.abs(odo[:2]) > 1.0):
+            raise RuntimeError(
+                f"odometry increment {odo.tolist()} exceeds the 1 m observation bound"
+            )
+        obs = {
+            "scan": reading.scan.astype(np.float32),
+            "odometry": odo.astype(np.float32),
+            "landmarks": landmarks,
+            "landmark_mask": mask,
+        }
+        info = {
+            "true_pose": pose,
+            "coverage": world.coverage.fraction,
+            "collisions": world.collisions,
+            "in_contact": world.in_contact,
+            "landmark_ids": reading.landmark_ids[order],
+            "landmark_obs": lm_obs[order],
+            "odometry": odo,
+            "new_area_m2": new * world.coverage.resolution**2,
+            "sim_time": world.time,
+            "path_length": world.path_length,
+            "landmarks_dropped": max(0, n - L),
+        }
+        return obs, info
+
+    # ----------------------------------------------------------------- rendering
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
+            return None
+        surf = self._draw()
+        if self.render_mode == "rgb_array":
+            return self._renderer.to_array()
+        self._show(surf)
+        return None
+
+    def _draw(self):
+        if self._renderer is None:
+            self._renderer = SceneRenderer(self.map_spec)
+        cov = self.world.coverage
+        return self._renderer.draw(
+            self.world.pose,
+            scan=self._last_scan,
+            beam_angles=self.beam_angles,
+            robot_radius=self.world_config.robot.radius,
+            true_path=np.asarray(self._true_path),
+            seen=cov.seen & cov.reachable,
+            seen_resolution=cov.resolution,
+            overlay=self.overlay,
+        )
+
+    def _show(self, surf) -> None:
+        pg = self._renderer.pygame
+        if self._window is None:
+            pg.display.init()
+            pg.display.set_caption("acslam-gym")
+            self._window = pg.display.set_mode(self._renderer.size)
+            self._clock = pg.time.Clock()
+        pg.event.pump()
+        self._window.blit(surf, (0, 0))
+        pg.display.flip()
+        self._clock.tick(self.metadata["render_fps"])
+
+    def _render_frame_if_human(self) -> None:
+        if self.render_mode == "human":
+            self._show(self._draw())
+
+    def close(self) -> None:
+        if self._window is not None:
+            pg = self._renderer.pygame
+            pg.display.quit()
+            self._window = None
+        super().close()
+
+
+def _check_map(map_arg) -> None:  # pragma: no cover - used by tooling
+    if not isinstance(map_arg, str | MapSpec):
+        raise MapError(f"map must be a name, a path or a MapSpec, got {map_arg!r}")

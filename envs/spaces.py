@@ -1,0 +1,45 @@
+"""Observation and action spaces shared by the simulated and the real-robot envs."""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+#: Bound (m) on the odometry increment of one step; the env raises if a step exceeds it.
+MAX_ODOMETRY_STEP = 1.0
+
+
+def action_space() -> spaces.Box:
+    """Normalised (v, omega) in [-1, 1]^2; scaled by the robot's speed limits."""
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def sensor_observation_space(n_beams: int, max_range: float, max_landmarks: int) -> spaces.Dict:
+    """The raw sensor observation: scan, odometry increment, extracted landmarks and a mask."""
+    lm_low = np.tile(np.array([0.0, -np.pi], dtype=np.float32), (max_landmarks, 1))
+    lm_high = np.tile(np.array([max_range + 1.0, np.pi], dtype=np.float32), (max_landmarks, 1))
+    return spaces.Dict(
+        {
+            "scan": spaces.Box(0.0, float(max_range), shape=(n_beams,), dtype=np.float32),
+            "odometry": spaces.Box(
+                low=np.array([-MAX_ODOMETRY_STEP, -MAX_ODOMETRY_STEP, -np.pi], dtype=np.float32),
+                high=np.array([MAX_ODOMETRY_STEP, MAX_ODOMETRY_STEP, np.pi], dtype=np.float32),
+                dtype=np.float32,
+            ),
+            "landmarks": spaces.Box(lm_low, lm_high, dtype=np.float32),
+            "landmark_mask": spaces.Box(0, 1, shape=(max_landmarks,), dtype=np.int8),
+        }
+    )
+
+
+def validate_action(action, shape: tuple[int, ...] = (2,)) -> np.ndarray:
+    """Return the action as float64, or raise ValueError naming what is wrong with it."""
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"action must be numeric with shape {shape}, got {action!r}") from exc
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got shape {a.shape}: {action!r}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {a.tolist()}")
+    return a

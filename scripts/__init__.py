@@ -1,0 +1,1 @@
+"""Command lines of acslam-gym: the main demo, paper reproductions, benchmarks, training."""

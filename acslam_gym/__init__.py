@@ -12,6 +12,8 @@ __version__ = "0.1.0"
 ENV_IDS: dict[str, tuple[str, int | None, dict]] = {
     "ACSLAMSensors-v0": ("envs.sensors_env:ACSLAMSensorsEnv", 5000, {}),
     "ACSLAMExplore-v0": ("envs.explore:make_explore_env", 5000, {}),
+    "ACSLAMFrontierChoice-v0": ("envs.frontier_choice:ACSLAMFrontierChoiceEnv", 200, {}),
+    "ACSLAMExploreReal-v0": ("envs.real.env:make_real_env", None, {"nondeterministic": True}),
 }
 
 

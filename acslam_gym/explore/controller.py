@@ -56,8 +56,7 @@ logger = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 
-#: Event names reported in :attr:`ExploreState.event`.
-EVENT_NONE = ""
+#: Event names reported in :attr:`ExploreState.events`.
 EVENT_REACHED = "reached"
 EVENT_GAVE_UP = "gave_up"
 EVENT_COVERED = "covered"
@@ -84,11 +83,15 @@ class ExploreState:
         hit_points: (H, 2) the scan's hit points in the world frame that are not on an
             estimated landmark (:func:`wall_points`); they feed the hit-point term.
         updated: whether a frontier update ran this step.
-        event: ``""``; ``"reached"`` (the goal was within ``reach_radius``);
-            ``"covered"`` (stalled, and the forced update found the goal covered by the
-            scan); ``"gave_up"`` (stalled and blacklisted); ``"done"``.
+        events: what happened this step, in order (usually empty): ``"reached"`` (the
+            goal was within ``reach_radius``), ``"covered"`` (stalled, and the forced update
+            found the goal covered by the scan), ``"gave_up"`` (stalled and blacklisted),
+            ``"done"`` (no frontier left; also reported on every later step).
         stall_count: stalled steps in a row for the current goal.
-        n_reached, n_given_up, n_updates: totals since the last reset.
+        n_reached: frontiers removed because the robot came within ``reach_radius`` (the
+            goal or any other), since the last reset.
+        n_given_up: goals given up (blacklisted) since the last reset.
+        n_updates: frontier updates since the last reset.
     """
 
     frontiers: FloatArray
@@ -103,7 +106,7 @@ class ExploreState:
     obstacles: FloatArray
     hit_points: FloatArray
     updated: bool
-    event: str
+    events: tuple[str, ...]
     stall_count: int
     n_reached: int
     n_given_up: int
@@ -149,9 +152,7 @@ def validate_landmarks(
         raise ValueError(f"est_landmarks must have shape (L, 2), got shape {lms.shape}")
     rad = None if radii is None else np.asarray(radii, dtype=np.float64).reshape(-1)
     if rad is not None and rad.shape != (lms.shape[0],):
-        raise ValueError(
-            f"landmark_radii must have shape ({lms.shape[0]},), got shape {rad.shape}"
-        )
+        raise ValueError(f"landmark_radii must have shape ({lms.shape[0]},), got shape {rad.shape}")
     if mask is not None:
         m = np.asarray(mask)
         if m.shape != (lms.shape[0],):
@@ -238,14 +239,11 @@ class ExplorerCore:
 
     # -------------------------------------------------------------- helpers
     def _goal_present(self) -> bool:
-        if self._goal is None or len(self.frontier_map) == 0:
-            return False
-        pts = self.frontier_map._points
-        return bool(np.any(np.hypot(*(pts - self._goal).T) <= _SAME_POINT))
+        return self._goal is not None and self.frontier_map.contains(self._goal, _SAME_POINT)
 
     def _choose(self, pose: FloatArray) -> None:
         i = self.frontier_map.nearest(pose)
-        new_goal = None if i is None else self.frontier_map._points[i].copy()
+        new_goal = None if i is None else self.frontier_map.frontiers[i]
         changed = (
             new_goal is None
             or self._goal is None
@@ -300,13 +298,13 @@ class ExplorerCore:
         self._last_inputs = (lms, radii, hits)
 
         if self._done:
-            return self._finish(pose, lms, radii, hits, updated=False, event=EVENT_DONE)
+            return self._finish(pose, lms, radii, hits, updated=False, events=[EVENT_DONE])
 
         fm = self.frontier_map
-        event = EVENT_NONE
+        events: list[str] = []
         updated = fm.update(pose, r, a, mr)
         if self._reach(pose):
-            event = EVENT_REACHED
+            events.append(EVENT_REACHED)
         if updated or not self._goal_present():
             self._choose(pose)
 
@@ -332,13 +330,15 @@ class ExplorerCore:
                 if self._goal_present():
                     logger.info(
                         "stalled %d steps on frontier %s at %.3f m: giving it up",
-                        self._stall, self._goal.round(3).tolist(), d,
+                        self._stall,
+                        self._goal.round(3).tolist(),
+                        d,
                     )
                     fm.give_up(self._goal)
                     self._n_given_up += 1
-                    event = EVENT_GAVE_UP
+                    events.append(EVENT_GAVE_UP)
                 else:
-                    event = EVENT_COVERED
+                    events.append(EVENT_COVERED)
                 self._goal = None
                 self._choose(pose)
                 if len(fm) == 0:
@@ -350,10 +350,13 @@ class ExplorerCore:
             self._done = True
             logger.info(
                 "exploration done after %d steps: %d reached, %d given up, %d updates",
-                self._n_steps, self._n_reached, self._n_given_up, fm.n_updates,
+                self._n_steps,
+                self._n_reached,
+                self._n_given_up,
+                fm.n_updates,
             )
-            return self._finish(pose, lms, radii, hits, updated=updated, event=EVENT_DONE)
-        return self._finish(pose, lms, radii, hits, updated=updated, event=event)
+            events.append(EVENT_DONE)
+        return self._finish(pose, lms, radii, hits, updated=updated, events=events)
 
     def _finish(
         self,
@@ -363,7 +366,7 @@ class ExplorerCore:
         hits: FloatArray,
         *,
         updated: bool,
-        event: str,
+        events: list[str],
     ) -> ExploreCommand:
         prm = self.params
         pos = pose[:2]
@@ -394,7 +397,7 @@ class ExplorerCore:
             obstacles=lms.copy(),
             hit_points=hits,
             updated=updated,
-            event=event,
+            events=tuple(events),
             stall_count=self._stall,
             n_reached=self._n_reached,
             n_given_up=self._n_given_up,
@@ -413,6 +416,12 @@ class ExplorerCore:
         else:
             lms, radii, hits = self._last_inputs
         return field_on_grid(
-            center, half_width, n, None if self._done else self._goal, lms, self.params,
-            hit_points=hits, radii=radii,
+            center,
+            half_width,
+            n,
+            None if self._done else self._goal,
+            lms,
+            self.params,
+            hit_points=hits,
+            radii=radii,
         )

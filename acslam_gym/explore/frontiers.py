@@ -281,8 +281,10 @@ class FrontierMap:
     update, or when forced. An update:
 
     1. creates ``Frontier curr`` from the scan (:func:`create_frontiers`) and drops those
-       within ``blacklist_radius`` of a blacklisted point and (extension, below) those in
-       the area already covered by an earlier update's scan;
+       within ``blacklist_radius`` of a blacklisted point, those within
+       ``frontier_clearance`` of a hit point of the scan (extension: such a frontier can be
+       neither covered nor reached) and (extension, below) those in the area already
+       covered by an earlier update's scan;
     2. deletes the kept frontiers that the current scan covers (:func:`covered_mask`,
        Fig. 7), and ages the survivors by one update;
     3. merges ``curr`` into ``temp``: a new frontier within ``merge_distance`` of a kept one
@@ -384,6 +386,9 @@ class FrontierMap:
         prm = self.params
         curr = create_frontiers(p, r, a, mr, prm)
         curr = curr[~_near(curr, self._blacklist, prm.blacklist_radius)]
+        if prm.frontier_clearance > 0:
+            hits = beam_endpoints(p, r, a)[r < mr - prm.max_range_tol]
+            curr = curr[~_near(curr, hits, prm.frontier_clearance)]
         if prm.remember_scans:
             curr = curr[~self._memory.covered(curr, prm.coverage_margin)]
             self._memory.add(p, r, a)
@@ -400,10 +405,21 @@ class FrontierMap:
         self._n_updates += 1
         logger.debug(
             "frontier update %d at %s: %d created, %d new, %d deleted, %d kept",
-            self._n_updates, p.round(3).tolist(), curr.shape[0], new.shape[0], n_deleted,
+            self._n_updates,
+            p.round(3).tolist(),
+            curr.shape[0],
+            new.shape[0],
+            n_deleted,
             self._points.shape[0],
         )
         return True
+
+    def contains(self, point: ArrayLike, tol: float = 1e-9) -> bool:
+        """Whether a kept frontier lies within ``tol`` (m) of ``point`` (2,)."""
+        q = np.asarray(point, dtype=np.float64)
+        if len(self) == 0:
+            return False
+        return bool(np.any(np.hypot(*(self._points - q).T) <= tol))
 
     # -------------------------------------------------------------- editing
     def add(self, points: ArrayLike) -> int:

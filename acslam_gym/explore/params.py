@@ -117,6 +117,13 @@ class ExploreParams:
             Fig. 7). Default True. The paper only tests the current scan; without the
             memory, frontiers are recreated in explored space and exploring a closed room
             never ends. False gives the paper's rule exactly.
+        frontier_clearance: extension: a new frontier within this distance (m) of a hit
+            point of the same scan is not created. Default 0.1 m. A frontier next to a wall
+            or post (including one just behind a wall at ``max_range - max_range_tol``) can
+            neither be covered later (Fig. 7 needs ``coverage_margin`` of free beam beyond
+            it) nor reached, and would only be given up after a stall. In simulation
+            (paper preset maps) 0.1 m halves the give-ups and the exploration time at equal
+            coverage; 0.15 m and more starve dense maps of frontiers. 0 disables it.
 
     Differential-drive command (Eq. 22 -> (v, omega)):
         v_max: forward speed limit (m/s). Default 0.5.
@@ -127,9 +134,10 @@ class ExploreParams:
     Stall / local-minimum detection:
         dt: control period (s), only used to turn ``stall_time`` into control steps.
             Default 0.1 s.
-        stall_time: a goal is given up (blacklisted) when the distance to it has not
-            decreased by more than ``stall_progress`` during this long. Default 6 s (room
-            for a half turn on the spot at ``omega_max``, about 2.1 s, and some detour).
+        stall_time: when the distance to the goal has not decreased by more than
+            ``stall_progress`` during this long, a frontier update is forced and the goal,
+            unless that update finds it covered, is given up (blacklisted). Default 6 s
+            (room for a half turn on the spot at ``omega_max``, about 2.1 s, and a detour).
         stall_progress: minimum progress (m) that resets the stall timer. Default 0.05 m.
     """
 
@@ -163,6 +171,7 @@ class ExploreParams:
     max_range_tol: float = 0.01
     coverage_margin: float = 0.05
     remember_scans: bool = True
+    frontier_clearance: float = 0.1
     # robot limits
     v_max: float = 0.5
     omega_max: float = 1.5
@@ -174,13 +183,35 @@ class ExploreParams:
 
     def __post_init__(self) -> None:
         positive = (
-            "alpha", "s_G", "beta", "s_O", "repulsion_cap", "s_W", "beta_W", "wall_cap",
-            "step_length", "update_angle", "v_max", "omega_max", "k_omega", "dt",
-            "stall_time", "stall_progress", "robot_radius",
+            "alpha",
+            "s_G",
+            "beta",
+            "s_O",
+            "repulsion_cap",
+            "s_W",
+            "beta_W",
+            "wall_cap",
+            "step_length",
+            "update_angle",
+            "v_max",
+            "omega_max",
+            "k_omega",
+            "dt",
+            "stall_time",
+            "stall_progress",
+            "robot_radius",
         )
         non_negative = (
-            "r_G", "goal_tolerance", "landmark_radius", "obstacle_margin", "wall_margin",
-            "merge_distance", "blacklist_radius", "frontier_angle_tol", "max_range_tol",
+            "r_G",
+            "goal_tolerance",
+            "landmark_radius",
+            "obstacle_margin",
+            "wall_margin",
+            "merge_distance",
+            "blacklist_radius",
+            "frontier_clearance",
+            "frontier_angle_tol",
+            "max_range_tol",
             "coverage_margin",
         )
         for f in fields(self):
@@ -255,8 +286,7 @@ class ExploreParams:
         the class defaults (robot-sized quantities do not scale with the laser). Keyword
         ``overrides`` replace any field.
         """
-        if not (isinstance(max_range, (int, float)) and math.isfinite(max_range)
-                and max_range > 0):
+        if not (isinstance(max_range, (int, float)) and math.isfinite(max_range) and max_range > 0):
             raise ValueError(f"max_range must be a positive number of metres, got {max_range!r}")
         values: dict[str, object] = {
             "step_length": STEP_FRACTION * float(max_range),
@@ -265,3 +295,20 @@ class ExploreParams:
         }
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
+
+    @classmethod
+    def paper_literal(cls, max_range: float = 1.10, **overrides: object) -> ExploreParams:
+        """:meth:`paper` with every extension switched off, for ablations.
+
+        No hit-point repulsion, no known-area memory, no frontier clearance, updates only
+        after ``step_length`` of travel. Beware: in a closed room this explorer never runs
+        out of frontiers (see ``remember_scans``).
+        """
+        values: dict[str, object] = {
+            "use_scan_points": False,
+            "remember_scans": False,
+            "frontier_clearance": 0.0,
+            "update_angle": math.inf,
+        }
+        values.update(overrides)
+        return cls.paper(max_range, **values)

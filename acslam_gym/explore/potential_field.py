@@ -183,7 +183,13 @@ def repulsive_terms(
             )
         r = rr + params.robot_radius + params.obstacle_margin
     return _repulsion_terms(
-        p, obs, r, params.s_O, params.beta, params.repulsion_cap, params.repulsion_style,
+        p,
+        obs,
+        r,
+        params.s_O,
+        params.beta,
+        params.repulsion_cap,
+        params.repulsion_style,
         _fallback_unit(fallback),
     )
 
@@ -237,7 +243,13 @@ def repulsive_points(
     if pts.shape[0] == 0:
         return np.zeros_like(p)
     terms = _repulsion_terms(
-        p, pts, params.r_W, params.s_W, params.beta_W, params.wall_cap, "radial",
+        p,
+        pts,
+        params.r_W,
+        params.s_W,
+        params.beta_W,
+        params.wall_cap,
+        "radial",
         _fallback_unit(fallback),
     )
     total = terms.sum(axis=-2)

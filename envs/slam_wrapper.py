@@ -1,0 +1,163 @@
+"""The SLAM observation layer: runs a FastSLAM-family filter on the robot's odometry and
+landmark observations every step and adds its estimate to the observation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from acslam_gym.slam import FILTERS, SLAMParams, make_filter
+
+FILTER_NAMES = tuple(FILTERS)
+
+#: Poses in the estimate's frame are bounded by this margin (m) around the map.
+POSE_MARGIN = 5.0
+
+
+class SLAMObservation(gym.Wrapper):
+    """Adds a SLAM estimate to a sensor env's observation (a full ``gym.Wrapper``: it reads
+    the odometry and landmark observations the base env reports in ``info``).
+
+    The filter (``"acslam"`` by default, or ``"fastslam1"``, ``"fastslam2"``, ``"ceslam"``)
+    starts at the true start pose: the estimate's frame is the world frame, anchored where
+    the robot starts, so estimates and truth compare directly. Its random numbers come from
+    a Generator seeded from the base env's ``np_random`` on every reset.
+
+    Observation keys added:
+
+    | key | shape | meaning |
+    |-----|-------|---------|
+    | ``est_pose`` | (3,) | estimated pose (x, y, theta) (best particle by default) |
+    | ``est_landmarks`` | (K, 2) | the best particle's landmark means, nearest first, padded |
+    | ``est_landmarks_mask`` | (K,) int8 | 1 where ``est_landmarks`` holds a landmark |
+    | ``n_particles`` | (1,) | the current population size |
+
+    ``info`` gains ``ess``, ``n_particles``, ``est_pose``, ``pose_error_m`` and
+    ``map_error_m`` (mean distance from each estimated landmark to the nearest true one; NaN
+    when the base env has no ground truth or the map is empty), ``n_est_landmarks``.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        filter: str = "acslam",
+        params: SLAMParams | None = None,
+        max_map_landmarks: int = 64,
+        known_correspondence: bool = False,
+        estimate: str = "best",
+    ) -> None:
+        super().__init__(env)
+        if filter not in FILTER_NAMES:
+            raise ValueError(f"filter must be one of {FILTER_NAMES}, got {filter!r}")
+        if estimate not in ("best", "mean"):
+            raise ValueError(f"estimate must be 'best' or 'mean', got {estimate!r}")
+        if int(max_map_landmarks) != max_map_landmarks or max_map_landmarks < 1:
+            raise ValueError(f"max_map_landmarks must be an integer >= 1, got {max_map_landmarks!r}")
+        base = env.unwrapped
+        if params is None:
+            lidar = getattr(base, "world_config", None)
+            kw: dict[str, Any] = {}
+            if lidar is not None:
+                lp = lidar.lidar
+                kw = {"max_range": float(lp.max_range), "fov": float(lp.fov)}
+                odo = lidar.odometry
+                if odo.is_noiseless:
+                    params = SLAMParams.noise_free(**kw)
+            params = params or SLAMParams.paper(**kw)
+        if known_correspondence:
+            from dataclasses import replace
+
+            params = replace(params, known_correspondence=True)
+        self.filter_name = filter
+        self.params = params
+        self.estimate = estimate
+        self.max_map_landmarks = int(max_map_landmarks)
+        self.slam = None
+        w, h = getattr(getattr(base, "map_spec", None), "size", (POSE_MARGIN, POSE_MARGIN))
+        lo = np.array([-POSE_MARGIN, -POSE_MARGIN, -np.pi], dtype=np.float32)
+        hi = np.array([w + POSE_MARGIN, h + POSE_MARGIN, np.pi], dtype=np.float32)
+        k = self.max_map_landmarks
+        self.observation_space = spaces.Dict(
+            {
+                **env.observation_space.spaces,
+                "est_pose": spaces.Box(lo, hi, dtype=np.float32),
+                "est_landmarks": spaces.Box(
+                    np.tile(lo[:2], (k, 1)), np.tile(hi[:2], (k, 1)), dtype=np.float32
+                ),
+                "est_landmarks_mask": spaces.Box(0, 1, shape=(k,), dtype=np.int8),
+                "n_particles": spaces.Box(0.0, 1000.0, shape=(1,), dtype=np.float32),
+            }
+        )
+        self._lo, self._hi = lo, hi
+        self._est_path: list[np.ndarray] = []
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        rng = np.random.default_rng(int(self.env.unwrapped.np_random.integers(2**63 - 1)))
+        self.slam = make_filter(self.filter_name, self.params, rng=rng)
+        self.slam.reset(np.asarray(info["true_pose"], dtype=np.float64), rng=rng)
+        self._est_path = []
+        return self._augment(obs, info)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        lm = np.asarray(info["landmark_obs"], dtype=np.float64).reshape(-1, 2)
+        ids = np.asarray(info["landmark_ids"]) if self.params.known_correspondence else None
+        self.slam.step(np.asarray(info["odometry"], dtype=np.float64), lm[:, 0], lm[:, 1], ids)
+        obs, info = self._augment(obs, info)
+        return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ internals
+    def _augment(self, obs: dict, info: dict):
+        slam = self.slam
+        pose = slam.best_pose() if self.estimate == "best" else slam.mean_pose()
+        means, _ = slam.landmark_map()
+        k = self.max_map_landmarks
+        est = np.zeros((k, 2), dtype=np.float32)
+        mask = np.zeros(k, dtype=np.int8)
+        if len(means):
+            order = np.argsort(np.hypot(means[:, 0] - pose[0], means[:, 1] - pose[1]),
+                               kind="stable")[:k]
+            est[: len(order)] = np.clip(means[order], self._lo[:2], self._hi[:2])
+            mask[: len(order)] = 1
+        pose32 = np.clip(pose, self._lo, self._hi).astype(np.float32)
+        obs = dict(obs)
+        obs["est_pose"] = pose32
+        obs["est_landmarks"] = est
+        obs["est_landmarks_mask"] = mask
+        obs["n_particles"] = np.array([slam.n_particles], dtype=np.float32)
+        info = dict(info)
+        info["ess"] = float(slam.ess)
+        info["n_particles"] = int(slam.n_particles)
+        info["est_pose"] = pose
+        info["n_est_landmarks"] = int(len(means))
+        true_pose = info.get("true_pose")
+        info["pose_error_m"] = (
+            float(np.hypot(*(pose[:2] - true_pose[:2]))) if true_pose is not None else float("nan")
+        )
+        info["map_error_m"] = self._map_error(means)
+        self._publish_overlay(pose, means)
+        return obs, info
+
+    def _map_error(self, means: np.ndarray) -> float:
+        spec = getattr(self.env.unwrapped, "map_spec", None)
+        if spec is None or not len(means) or not spec.n_landmarks:
+            return float("nan")
+        truth = spec.landmarks[:, :2]
+        d = np.hypot(means[:, None, 0] - truth[None, :, 0], means[:, None, 1] - truth[None, :, 1])
+        return float(d.min(axis=1).mean())
+
+    def _publish_overlay(self, pose: np.ndarray, means: np.ndarray) -> None:
+        base = self.env.unwrapped
+        if getattr(base, "render_mode", None) is None:
+            return
+        self._est_path.append(pose[:2].copy())
+        ov = base.overlay
+        ov["particles"] = np.asarray(self.slam.poses)
+        ov["est_pose"] = pose
+        ov["est_path"] = np.asarray(self._est_path)
+        ov["est_landmarks"] = means

@@ -1,0 +1,258 @@
+"""ExplorerCore end to end: a point robot with pure numpy kinematics and a tiny ray caster.
+
+The world here is walls (segments) and circular landmarks; the scan is cast from the true
+pose, and the explorer is given the true pose and landmark positions as its "estimate"
+(the SLAM filters are tested elsewhere).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from acslam_gym.angles import wrap_angle
+from acslam_gym.explore import (
+    EVENT_DONE,
+    EVENT_GAVE_UP,
+    ExploreParams,
+    ExplorerCore,
+    covered_mask,
+    default_scan_angles,
+)
+from acslam_gym.explore.controller import wall_points
+
+R = 1.10
+P = ExploreParams.paper(max_range=R)
+ANGLES = default_scan_angles(181)
+
+
+# ---------------------------------------------------------------------- tiny simulator
+def box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    return np.array([[x0, y0, x1, y0], [x1, y0, x1, y1], [x1, y1, x0, y1], [x0, y1, x0, y0]], float)
+
+
+def cast(pose, angles, max_range, walls, circles=None) -> np.ndarray:
+    """Ranges of beams from ``pose`` against segments (N, 4) and circles (K, 3)."""
+    th = pose[2] + angles
+    d = np.column_stack([np.cos(th), np.sin(th)])
+    o = np.asarray(pose[:2], float)
+    r = np.full(angles.shape, float(max_range))
+    p0 = walls[:, :2]
+    e = walls[:, 2:] - p0
+    den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+    w = (p0 - o)[None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / den
+        u = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / den
+    ok = (np.abs(den) > 1e-12) & (t >= 0) & (u >= 0) & (u <= 1)
+    r = np.minimum(r, np.where(ok, t, np.inf).min(axis=1))
+    if circles is not None and len(circles):
+        c = circles[:, :2] - o
+        b = d @ c.T
+        disc = b**2 - (np.sum(c**2, axis=1) - circles[:, 2] ** 2)[None]
+        with np.errstate(invalid="ignore"):
+            t = b - np.sqrt(disc)
+        r = np.minimum(r, np.where((disc >= 0) & (t >= 0), t, np.inf).min(axis=1))
+    return r
+
+
+def simulate(core, pose, walls, circles=None, steps=3000, dt=0.1, record=None):
+    """Drive the unicycle ``pose`` with the explorer's commands until done."""
+    pose = np.asarray(pose, float).copy()
+    lms = np.zeros((0, 2)) if circles is None else circles[:, :2]
+    cmd = None
+    for k in range(steps):
+        ranges = cast(pose, ANGLES, R, walls, circles)
+        cmd = core.step(pose, lms, ranges, ANGLES, R)
+        if record is not None:
+            record.append((k, pose.copy(), ranges, cmd))
+        if cmd.done:
+            return k, pose, cmd
+        pose[0] += cmd.v * math.cos(pose[2]) * dt
+        pose[1] += cmd.v * math.sin(pose[2]) * dt
+        pose[2] = float(wrap_angle(pose[2] + cmd.omega * dt))
+    return steps, pose, cmd
+
+
+def test_ray_caster_sanity():
+    walls = box(0, 0, 2, 2)
+    r = cast(np.array([1.0, 1.0, 0.0]), np.array([0.0, math.pi / 2, math.pi / 4]), 5.0, walls)
+    np.testing.assert_allclose(r, [1.0, 1.0, math.sqrt(2)])
+    r = cast(
+        np.array([0.0, 0.0, 0.0]),
+        np.array([0.0]),
+        5.0,
+        box(-9, -9, 9, 9),
+        np.array([[1.0, 0.0, 0.25]]),
+    )
+    np.testing.assert_allclose(r, [0.75])
+
+
+# ---------------------------------------------------------------------- exploring a room
+@pytest.mark.parametrize("seed", range(5))
+def test_explores_empty_square_room_until_no_frontier_left(seed):
+    size = 3.0
+    walls = box(0, 0, size, size)
+    rng = np.random.default_rng(seed)
+    start = np.array([*rng.uniform(0.7, size - 0.7, 2), rng.uniform(-math.pi, math.pi)])
+    core = ExplorerCore(P)
+    record: list = []
+    k, _, cmd = simulate(core, start, walls, steps=3000, dt=P.dt, record=record)
+    assert cmd.done, f"not done after {k} steps"
+    assert k < 1500  # 150 s of simulated time for a 3 m room
+    assert len(cmd.state.frontiers) == 0 and cmd.state.goal is None
+    assert cmd.v == 0.0 and cmd.omega == 0.0
+    poses = np.array([rec[1] for rec in record])
+    # the robot (radius 0.25 m) never touched a wall
+    clearance = np.min(np.minimum(poses[:, :2], size - poses[:, :2]))
+    assert clearance > P.robot_radius
+    # and has seen (almost) the whole room
+    g = np.arange(0.025, size, 0.05)
+    cells = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    seen = np.zeros(len(cells), bool)
+    for _, pose, ranges, _ in record[::5]:
+        seen |= covered_mask(cells, pose, ranges, ANGLES, R, 0.0)
+    assert seen.mean() > 0.95
+    # commands stayed within the limits
+    cmds = np.array([[rec[3].v, rec[3].omega] for rec in record])
+    assert np.all((cmds[:, 0] >= 0) & (cmds[:, 0] <= P.v_max))
+    assert np.all(np.abs(cmds[:, 1]) <= P.omega_max)
+
+
+def test_explores_room_with_landmarks_without_touching_them():
+    size = 3.0
+    walls = box(0, 0, size, size)
+    lms = np.array([[1.0, 1.0, 0.06], [2.0, 1.0, 0.06], [2.0, 2.0, 0.06], [1.0, 2.0, 0.06]])
+    core = ExplorerCore(P)
+    record: list = []
+    _, _, cmd = simulate(core, [0.5, 0.5, 0.0], walls, lms, steps=4000, dt=P.dt, record=record)
+    assert cmd.done
+    poses = np.array([rec[1] for rec in record])
+    gap = np.hypot(*(poses[:, None, :2] - lms[None, :, :2]).transpose(2, 0, 1)) - lms[:, 2]
+    assert gap.min() > P.robot_radius
+
+
+# ---------------------------------------------------------------------- local minimum
+def test_local_minimum_gives_the_frontier_up_within_the_bound():
+    """Goal straight behind a landmark, everything symmetric about the x axis: the
+    attraction and the repulsion cancel in front of the landmark."""
+    walls = box(-0.6, -0.6, 2.0, 0.6)  # the scan itself offers no frontier
+    landmark = np.array([[0.8, 0.0, 0.06]])
+    goal = np.array([1.5, 0.0])
+    core = ExplorerCore(P)
+    assert core.frontier_map.add(goal) == 1
+    record: list = []
+    k, pose, cmd = simulate(
+        core, [0.0, 0.0, 0.0], walls, landmark, steps=2000, dt=P.dt, record=record
+    )
+    events = [(rec[0], rec[3].state.events) for rec in record if rec[3].state.events]
+    give_up = [i for i, e in events if EVENT_GAVE_UP in e]
+    assert len(give_up) == 1, events
+    # nothing else to explore in the closed box: giving up ends the exploration
+    assert cmd.done and cmd.state.events == (EVENT_GAVE_UP, EVENT_DONE)
+    np.testing.assert_allclose(cmd.state.blacklist, [goal])
+    # it really was stuck: in front of the landmark, outside its r_O
+    d_lm = np.hypot(*(pose[:2] - landmark[0, :2]))
+    assert landmark[0, 0] - pose[0] > P.r_O and d_lm > P.r_O
+    # the documented bound: given up at most stall_steps after the last step that was
+    # stall_progress closer than the reference, and within (d0/progress + 1) * stall_steps
+    dists = [float(np.hypot(*(goal - rec[1][:2]))) for rec in record]
+    ref, last_progress = math.inf, 0
+    for i, d in enumerate(dists):
+        if d < ref - P.stall_progress:
+            ref, last_progress = d, i
+    assert give_up[0] - last_progress <= P.stall_steps
+    assert give_up[0] <= (math.floor(dists[0] / P.stall_progress) + 1) * P.stall_steps
+    assert cmd.state.n_given_up == 1
+
+
+def test_goal_inside_an_obstacle_is_given_up_too():
+    walls = box(-0.6, -0.6, 2.0, 0.6)
+    landmark = np.array([[1.2, 0.0, 0.06]])
+    goal = np.array([1.25, 0.02])  # within r_O of the landmark: unreachable
+    core = ExplorerCore(P)
+    core.frontier_map.add(goal)
+    record: list = []
+    _, _, cmd = simulate(core, [0.0, 0.0, 0.0], walls, landmark, steps=3000, record=record)
+    first = next(rec[0] for rec in record if EVENT_GAVE_UP in rec[3].state.events)
+    assert first <= (math.floor(np.hypot(*goal) / P.stall_progress) + 1) * P.stall_steps
+    np.testing.assert_allclose(cmd.state.blacklist[0], goal)
+    # turning on the spot showed a few more frontiers along the box; all handled
+    assert cmd.done
+
+
+# ---------------------------------------------------------------------- enclosed start
+def test_enclosed_start_is_done_immediately_and_cleanly():
+    walls = box(-0.35, -0.35, 0.35, 0.35)  # every beam hits within 0.5 m
+    core = ExplorerCore(P)
+    ranges = cast(np.zeros(3), ANGLES, R, walls)
+    assert ranges.max() < R - 0.5
+    cmd = core.step([0.0, 0.0, 0.0], np.zeros((0, 2)), ranges, ANGLES, R)
+    v, omega, done = cmd
+    assert done is True and v == 0.0 and omega == 0.0
+    assert cmd.state.events == (EVENT_DONE,) and cmd.state.goal is None
+    assert cmd.state.frontiers.shape == (0, 2)
+    assert np.all(np.isfinite(cmd.state.field))
+    # latched: later steps stay done with a zero command
+    cmd2 = core.step([0.0, 0.0, 0.5], np.zeros((0, 2)), ranges, ANGLES, R)
+    assert cmd2.done and cmd2.v == 0.0 and cmd2.omega == 0.0
+    core.reset()
+    assert not core.done and core.state is None
+
+
+# ---------------------------------------------------------------------- API details
+def test_step_uses_the_estimated_pose():
+    core = ExplorerCore(P)
+    free = np.full(181, R)
+    cmd = core.step([10.0, -3.0, math.pi / 2], None, free, ANGLES, R)
+    f = cmd.state.frontiers
+    assert f.shape == (5, 2)
+    np.testing.assert_allclose(np.hypot(*(f - [10.0, -3.0]).T), R)
+    # goal = straight ahead (the nearest, ties broken by bearing)
+    np.testing.assert_allclose(cmd.state.goal, [10.0, -3.0 + R], atol=1e-12)
+    assert cmd.v > 0 and cmd.omega == pytest.approx(0.0, abs=1e-9)
+
+
+def test_landmark_mask_and_state_fields():
+    core = ExplorerCore(P)
+    free = np.full(181, R)
+    lms = np.array([[0.5, 0.1], [np.nan, np.nan]])
+    cmd = core.step([0.0, 0.0, 0.0], lms, free, ANGLES, R, landmarks_mask=[True, False])
+    s = cmd.state
+    np.testing.assert_allclose(s.obstacles, [[0.5, 0.1]])
+    np.testing.assert_allclose(s.field, s.attractive + s.repulsive + s.wall_repulsive)
+    assert np.linalg.norm(s.repulsive) > 0
+    np.testing.assert_allclose(cmd.as_array(), [cmd.v, cmd.omega])
+    X, Y, U, V = core.field_grid([0.0, 0.0], 1.0, 7)
+    assert U.shape == (7, 7) and np.all(np.isfinite(U)) and np.all(np.isfinite(V))
+
+
+def test_wall_points_drop_hits_on_landmarks():
+    hits = np.array([[0.94, 0.0], [2.0, 2.0]])
+    out = wall_points(hits, np.array([[1.0, 0.0]]), None, P)
+    np.testing.assert_allclose(out, [[2.0, 2.0]])
+
+
+@pytest.mark.parametrize(
+    "pose, lms, kwargs, match",
+    [
+        ([np.nan, 0.0, 0.0], None, {}, "pose"),
+        ([0.0, 0.0], None, {}, "pose"),
+        ([0.0, 0.0, 0.0], np.zeros((3, 3)), {}, "est_landmarks"),
+        ([0.0, 0.0, 0.0], [[np.nan, 1.0]], {}, "est_landmarks"),
+        ([0.0, 0.0, 0.0], [[1.0, 1.0]], {"landmarks_mask": [True, True]}, "mask"),
+        ([0.0, 0.0, 0.0], [[1.0, 1.0]], {"landmark_radii": [0.1, 0.1]}, "landmark_radii"),
+    ],
+)
+def test_step_rejects_bad_inputs(pose, lms, kwargs, match):
+    core = ExplorerCore(P)
+    with pytest.raises(ValueError, match=match):
+        core.step(pose, lms, np.full(181, R), ANGLES, R, **kwargs)
+
+
+def test_step_rejects_bad_scan():
+    core = ExplorerCore(P)
+    with pytest.raises(ValueError, match="angles"):
+        core.step([0.0, 0.0, 0.0], None, np.full(181, R), ANGLES[:10], R)

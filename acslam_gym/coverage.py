@@ -9,6 +9,8 @@ farther than the beam that points at it (plus half a cell for beams that hit som
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
@@ -44,8 +46,23 @@ def rasterise_obstacles(spec: MapSpec, resolution: float) -> NDArray[np.bool_]:
     return blocked
 
 
+#: Heading sectors of the precomputed scan windows (each covers 360 / N degrees of heading).
+_SECTORS = 32
+#: Angular slack (rad) of the window culling, far above the rounding of the tests it guards.
+_ANGLE_SLACK = 1e-6
+
+
 class CoverageGrid:
-    """Seen / reachable cells of one map; ``update`` marks what a scan covers."""
+    """Seen / reachable cells of one map; ``update`` marks what a scan covers.
+
+    ``seen`` and ``reachable`` are (rows = y, cols = x) boolean grids; treat them as read-only
+    (``update`` keeps a flat "reachable and not yet seen" copy next to them).
+
+    The grids live inside a border of ``pad`` cells, flattened, so a scan's window is one
+    gather at precomputed flat offsets, with no bounds checks. The windows are precomputed per
+    heading sector: only the cells that can be in the field of view from somewhere in the
+    robot's cell, for some heading of the sector, within ``max_range`` plus half a cell.
+    """
 
     def __init__(
         self,
@@ -74,14 +91,60 @@ class CoverageGrid:
             free = np.argwhere(labels > 0)
             k = np.argmin(np.hypot(free[:, 0] - iy, free[:, 1] - ix))
             lab = labels[tuple(free[k])]
-        self.reachable = labels == lab
+        # the window: cells up to k away from the robot's cell
+        self._k = k = int(np.ceil(self.max_range / self.resolution)) + 1
+        self._pad = pad = k + 1
+        ny, nx = self.shape
+        self._row = nx + 2 * pad
+        inner = (slice(pad, pad + ny), slice(pad, pad + nx))
+        self._reachable_pad = np.zeros((ny + 2 * pad, nx + 2 * pad), dtype=bool)
+        self._reachable_pad[inner] = labels == lab
+        self._seen_pad = np.zeros_like(self._reachable_pad)
+        self._todo_pad = self._reachable_pad.copy()  # reachable and not seen
+        self.reachable = self._reachable_pad[inner]
+        self.seen = self._seen_pad[inner]
+        self._seen_flat = self._seen_pad.reshape(-1)
+        self._todo_flat = self._todo_pad.reshape(-1)
         self.n_reachable = int(self.reachable.sum())
-        self.seen = np.zeros(self.shape, dtype=bool)
         self.n_seen = 0
-        k = int(np.ceil(self.max_range / self.resolution)) + 1
+        # cell centres of the padded grid, exactly as (index + 0.5) * resolution
+        cols = np.arange(-pad, nx + pad)
+        rows = np.arange(-pad, ny + pad)
+        self._cx_flat = np.tile((cols + 0.5) * self.resolution, ny + 2 * pad)
+        self._cy_flat = np.repeat((rows + 0.5) * self.resolution, nx + 2 * pad)
+        # a beam index (rint of the angle over the beam spacing) is looked up in a table that
+        # has room for every angle in [-pi, pi]; beams outside the scan reach nothing
+        extreme = max(abs(-np.pi - self._a0), abs(np.pi - self._a0)) / abs(self._da)
+        self._beam_pad = int(np.ceil(extreme)) + 2
+        self._reach = self._reach_table(len(self.angles))
+        self._windows = self._sector_windows()
+
+    def _reach_table(self, n_beams: int) -> NDArray[np.float64]:
+        """Per-beam reach with ``_beam_pad`` unreachable entries (-1 m) on both sides."""
+        return np.full(n_beams + 2 * self._beam_pad, -1.0)
+
+    def _sector_windows(self) -> list[NDArray[np.intp]]:
+        """Flat offsets of the window cells that can be seen, one array per heading sector."""
+        k, res = self._k, self.resolution
         oy, ox = np.mgrid[-k : k + 1, -k : k + 1]
-        self._off_x = ox.ravel()
-        self._off_y = oy.ravel()
+        ox, oy = ox.ravel(), oy.ravel()
+        # a cell at offset o has its centre in the unit square around o (cell units) relative
+        # to the robot: test the disc around o that holds that square
+        half_diag = 0.5 * np.sqrt(2.0)
+        dist = np.hypot(ox, oy)
+        near = dist - half_diag <= (self.max_range + 0.5 * res) / res + 1e-9
+        spread = np.arcsin(np.minimum(1.0, half_diag / np.maximum(dist, 1e-12)))
+        spread = np.where(dist <= half_diag, np.pi, spread)
+        bearing = np.arctan2(oy, ox)
+        width = 2.0 * np.pi / _SECTORS
+        flat = oy * self._row + ox
+        windows = []
+        for sector in range(_SECTORS):
+            heading = -np.pi + (sector + 0.5) * width
+            off = np.abs(np.mod(bearing - heading + np.pi, 2.0 * np.pi) - np.pi)
+            fov = off - (self._half_fov + 0.5 * width) <= spread + _ANGLE_SLACK
+            windows.append(flat[near & fov].astype(np.intp))
+        return windows
 
     @property
     def fraction(self) -> float:
@@ -93,33 +156,74 @@ class CoverageGrid:
         return self.n_seen * self.resolution**2
 
     def reset(self) -> None:
-        self.seen[:] = False
+        self._seen_pad[:] = False
+        self._todo_pad[:] = self._reachable_pad
         self.n_seen = 0
 
     def update(self, pose: NDArray[np.float64], ranges: NDArray[np.float64]) -> int:
         """Mark the cells a scan taken at ``pose`` covers; returns the newly seen cell count."""
         res = self.resolution
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        ix = self._off_x + int(x / res)
-        iy = self._off_y + int(y / res)
-        inside = (ix >= 0) & (iy >= 0) & (ix < self.shape[1]) & (iy < self.shape[0])
-        ix, iy = ix[inside], iy[inside]
-        cand = self.reachable[iy, ix] & ~self.seen[iy, ix]
-        if not np.any(cand):
+        ix, iy = int(x / res), int(y / res)
+        if not math.isfinite(th):  # no cell is in the field of view of an undefined heading
             return 0
-        ix, iy = ix[cand], iy[cand]
-        dx = (ix + 0.5) * res - x
-        dy = (iy + 0.5) * res - y
+        ny, nx = self.shape
+        if not (0.0 <= x and 0.0 <= y and ix < nx and iy < ny):
+            return self._update_outside(x, y, th, ranges)
+        sector = int((th + math.pi) % (2.0 * math.pi) / (2.0 * math.pi / _SECTORS)) % _SECTORS
+        cells = self._windows[sector] + ((iy + self._pad) * self._row + ix + self._pad)
+        cells = cells[self._todo_flat[cells]]
+        if cells.size == 0:
+            return 0
+        return self._mark(cells, x, y, th, ranges)
+
+    def _update_outside(self, x: float, y: float, th: float, ranges: NDArray[np.float64]) -> int:
+        """``update`` from a pose outside the grid: the plain window, bounds-checked."""
+        res, k = self.resolution, self._k
+        ny, nx = self.shape
+        ix0, iy0 = int(x / res), int(y / res)
+        iy, ix = np.mgrid[iy0 - k : iy0 + k + 1, ix0 - k : ix0 + k + 1]
+        inside = (ix >= 0) & (iy >= 0) & (ix < nx) & (iy < ny)
+        cells = (iy[inside] + self._pad) * self._row + ix[inside] + self._pad
+        cells = cells[self._todo_flat[cells]]
+        if cells.size == 0:
+            return 0
+        return self._mark(cells, x, y, th, ranges)
+
+    def _mark(
+        self,
+        cells: NDArray[np.intp],
+        x: float,
+        y: float,
+        th: float,
+        ranges: NDArray[np.float64],
+    ) -> int:
+        """Mark the candidate ``cells`` (flat, padded) that the scan covers."""
+        res = self.resolution
+        dx = self._cx_flat[cells] - x
+        dy = self._cy_flat[cells] - y
         dist = np.hypot(dx, dy)
-        rel = np.mod(np.arctan2(dy, dx) - th + np.pi, 2 * np.pi) - np.pi
-        beam = np.rint((rel - self._a0) / self._da).astype(np.int64)
-        in_fov = (np.abs(rel) <= self._half_fov) & (beam >= 0) & (beam < len(ranges))
-        beam = np.clip(beam, 0, len(ranges) - 1)
-        r = ranges[beam]
-        reach = np.where(r >= self.max_range, self.max_range, r + 0.5 * res)
-        hit = in_fov & (dist <= reach)
-        new = int(hit.sum())
+        rel = np.arctan2(dy, dx)
+        rel -= th
+        rel += np.pi
+        np.mod(rel, 2 * np.pi, out=rel)
+        rel -= np.pi
+        beam = rel - self._a0
+        beam /= self._da
+        np.rint(beam, out=beam)
+        beam += self._beam_pad
+        # how far each beam sees: its range plus half a cell if it hit something
+        n = len(ranges)
+        table = self._reach if n == len(self.angles) else self._reach_table(n)
+        reach = table[self._beam_pad : self._beam_pad + n]
+        np.add(ranges, 0.5 * res, out=reach)
+        np.copyto(reach, self.max_range, where=ranges >= self.max_range)
+        hit = dist <= table[beam.astype(np.intp)]
+        hit &= np.abs(rel) <= self._half_fov
+        cells = cells[hit]
+        new = cells.size
         if new:
-            self.seen[iy[hit], ix[hit]] = True
+            self._seen_flat[cells] = True
+            self._todo_flat[cells] = False
             self.n_seen += new
         return new

@@ -2,14 +2,29 @@
 
 The paper's LRF covers 180 degrees (0..180 deg of the scan, -90..+90 deg around the
 heading) with 1.10 m range (110 px at 1 px = 1 cm, see PAPER-NOTES): that is the default.
+
+Performance notes (a scan is a few dozen numpy calls on (n_shapes, B) arrays, so the cost is
+the number of calls, not the arithmetic):
+
+* :class:`LidarScene` buckets a static map's walls and circles on a grid once, so a scan only
+  looks at the shapes that can be within range of the robot's grid cell (no per-scan culling).
+* :func:`_cast` puts every outer product (wall denominators, wall ``s`` numerators, circle
+  projections) into one ``einsum`` and keeps the other operations on same-shape arrays with
+  ``out=`` buffers. ``einsum`` (not ``@``) is used on purpose: BLAS kernels fuse multiply-adds
+  depending on the matrix size, ``einsum`` evaluates ``a0 * d0 + a1 * d1`` exactly like the
+  written formula, so results do not depend on how many shapes are near.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -52,18 +67,164 @@ class LidarParams:
         return cls(range_noise_var=0.0, **kw)
 
     @property
-    def angles(self) -> NDArray[np.float64]:
+    def angles(self) -> FloatArray:
         """Beam angles in the robot frame (rad), from right (-fov/2) to left (+fov/2)."""
         return np.linspace(-self.fov / 2.0, self.fov / 2.0, int(self.n_beams))
 
 
-def raycast(
-    origin: NDArray[np.float64],
-    directions: NDArray[np.float64],
+class _Candidates:
+    """The walls and circles one cast tests, with their per-shape constants laid out for
+    :func:`_cast`, which only has to add the origin.
+
+    :func:`_cast` multiplies one (2 nw + nc, 2) matrix by the beam directions (2, B). Its
+    rows are ``[ey, -ex]`` per wall (origin-free, stored in ``rows``), ``o - c`` per circle
+    and ``[-ay, ax] = [oy - y0, x0 - ox]`` per wall; the last two blocks are
+    ``origin_base + (ox, oy, -ox)[origin_pick]``.
+    """
+
+    __slots__ = (
+        "n_walls",
+        "n_circles",
+        "rows",
+        "origin_base",
+        "origin_pick",
+        "wall_dir",
+        "circle_r2",
+        "wall_lut",
+        "circle_lut",
+    )
+
+    def __init__(
+        self,
+        segments: FloatArray,
+        circles: FloatArray,
+        wall_ids: IntArray,
+        circle_ids: IntArray,
+    ) -> None:
+        wall_ids = np.asarray(wall_ids, dtype=np.int64)
+        circle_ids = np.asarray(circle_ids, dtype=np.int64)
+        self.n_walls = nw = len(wall_ids)
+        self.n_circles = nc = len(circle_ids)
+        seg = segments[wall_ids]
+        cir = circles[circle_ids]
+        ex, ey = seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]
+        self.rows = np.zeros((2 * nw + nc, 2))
+        self.rows[:nw, 0] = ey
+        self.rows[:nw, 1] = -ex
+        # o - c = (-cx + ox, -cy + oy); [oy - y0, x0 - ox] = (-y0 + oy, x0 + (-ox))
+        self.origin_base = np.concatenate([-cir[:, :2], np.column_stack([-seg[:, 1], seg[:, 0]])])
+        self.origin_pick = np.array([[0, 1]] * nc + [[1, 2]] * nw, dtype=np.intp).reshape(-1, 2)
+        self.wall_dir = np.column_stack([ex, ey])  # (nw, 2): [-ay, ax] * [ex, ey] sums to q x e
+        self.circle_r2 = cir[:, 2] ** 2
+        # the row of the hit (n_walls + n_circles = no hit) -> wall / circle index, -1 else
+        self.wall_lut = np.concatenate([wall_ids, np.full(nc + 1, -1, dtype=np.int64)])
+        self.circle_lut = np.concatenate(
+            [np.full(nw, -1, dtype=np.int64), circle_ids, np.full(1, -1, dtype=np.int64)]
+        )
+
+
+def _as_shapes(segments: FloatArray, circles: FloatArray) -> tuple[FloatArray, FloatArray]:
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    cir = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+    return seg, cir
+
+
+def _near_shapes(
+    origin: tuple[float, float],
     max_range: float,
-    segments: NDArray[np.float64],
-    circles: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    segments: FloatArray,
+    circles: FloatArray,
+) -> tuple[IntArray, IntArray]:
+    """Indices of the walls within ``max_range`` of ``origin`` and of the circles whose
+    surface is (the exact per-cast culling of the generic path)."""
+    ox, oy = origin
+    walls = np.zeros(0, dtype=np.int64)
+    if len(segments):
+        ax, ay = segments[:, 0] - ox, segments[:, 1] - oy
+        ex, ey = segments[:, 2] - segments[:, 0], segments[:, 3] - segments[:, 1]
+        len2 = ex * ex + ey * ey
+        t = np.minimum(np.maximum(-(ax * ex + ay * ey) / np.where(len2 > 0, len2, 1.0), 0.0), 1.0)
+        walls = np.flatnonzero((ax + t * ex) ** 2 + (ay + t * ey) ** 2 <= max_range * max_range)
+    circ = np.zeros(0, dtype=np.int64)
+    if len(circles):
+        fx, fy = ox - circles[:, 0], oy - circles[:, 1]
+        circ = np.flatnonzero(fx * fx + fy * fy <= (max_range + circles[:, 2]) ** 2)
+    return walls, circ
+
+
+def _cast(
+    origin: tuple[float, float],
+    dirs: FloatArray,
+    max_range: float,
+    cand: _Candidates,
+) -> tuple[FloatArray, IntArray, IntArray]:
+    """Cast the rays ``dirs`` (2, B) (rows dx, dy) from ``origin`` against ``cand``.
+
+    Same formulas as pymunk's queries: for a wall ``o + t d = a + s e`` gives
+    ``t = (q x e) / (d x e)``, ``s = (q x d) / (d x e)`` with ``q = a - o``, a hit needs
+    ``0 <= s <= 1`` and ``t >= 0``; for a circle ``t = -b - sqrt(b^2 - c)`` with
+    ``b = (o - c) . d``, ``c = |o - c|^2 - r^2``.
+    """
+    b = dirs.shape[1]
+    nw, nc = cand.n_walls, cand.n_circles
+    n = nw + nc
+    if n == 0:
+        return (
+            np.full(b, float(max_range)),
+            np.full(b, -1, dtype=np.int64),
+            np.full(b, -1, dtype=np.int64),
+        )
+    ox, oy = origin
+    rows = cand.rows.copy()  # the (2 nw + nc, 2) left factor of the one outer product
+    shifted = rows[nw:]  # circles' o - c, then walls' [-ay, ax]
+    np.add(cand.origin_base, np.array((ox, oy, -ox))[cand.origin_pick], out=shifted)
+    if nw:
+        qe = shifted[nc:] * cand.wall_dir
+        cross_qe = qe[:, 0] + qe[:, 1]  # q x e = ax ey - ay ex, per wall
+    if nc:
+        ff = shifted[:nc] * shifted[:nc]
+        c = ff[:, 0] + ff[:, 1]  # |o - c|^2 - r^2, per circle
+        c -= cand.circle_r2
+    p = np.einsum("ik,kj->ij", rows, dirs)  # (2 nw + nc, B): [d x e ; b ; q x d]
+    hits = p[:n]  # becomes the hit distance of every candidate, inf where none
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if nw:
+            inv = np.divide(1.0, p[:nw], out=p[:nw])  # +-inf for parallel beams
+            s = np.multiply(p[n:], inv, out=p[n:])
+            np.multiply(cross_qe[:, None], inv, out=hits[:nw])
+            # 0 <= s <= 1  <=>  s (s - 1) <= 0; NaN s comes with an inf/NaN distance anyway
+            out_of_segment = np.subtract(s, 1.0)
+            out_of_segment *= s
+            np.putmask(hits[:nw], out_of_segment > 0.0, np.nan)
+        if nc:
+            bb = p[nw:n]
+            disc = bb * bb
+            disc -= c[:, None]
+            np.sqrt(disc, out=disc)  # NaN where the ray misses (disc < 0)
+            bb += disc
+            np.negative(bb, out=bb)  # -b - sqrt(disc): >= 0 iff the circle is ahead
+            if min(c.tolist()) <= 0.0:  # origin inside a circle: the ray hits at once
+                bb[c <= 0.0] = 0.0
+        np.putmask(hits, ~(hits >= 0.0), np.inf)  # misses, behind the origin, NaN
+    if n == 1:
+        best = hits[0]
+        j = np.zeros(b, dtype=np.intp)
+    else:
+        j = hits.argmin(axis=0)
+        best = hits[j, np.arange(b)]
+    none = best > max_range
+    ranges = np.minimum(best, max_range)
+    np.putmask(j, none, n)
+    return ranges, cand.wall_lut[j], cand.circle_lut[j]
+
+
+def raycast(
+    origin: FloatArray,
+    directions: FloatArray,
+    max_range: float,
+    segments: FloatArray,
+    circles: FloatArray,
+) -> tuple[FloatArray, IntArray, IntArray]:
     """Cast rays from ``origin`` along unit ``directions`` (B, 2).
 
     Args:
@@ -77,70 +238,107 @@ def raycast(
         ranges (B,), the index of the wall hit (-1 if none) and the index of the circle hit
         (-1 if none). At most one of the two indices is >= 0 per beam.
     """
-    ox, oy = float(origin[0]), float(origin[1])
-    b = directions.shape[0]
-    # layout (n_shapes, B): the beam axis is contiguous, which numpy broadcasts fastest
-    dx = directions[:, 0]
-    dy = directions[:, 1]
-    inf = np.inf
-    best = np.full(b, inf)
-    wall_id = np.full(b, -1, dtype=np.int64)
-    circle_id = np.full(b, -1, dtype=np.int64)
-    if len(segments):
-        # cull: only segments whose distance to the origin is within range
-        ax, ay = segments[:, 0] - ox, segments[:, 1] - oy
-        ex, ey = segments[:, 2] - segments[:, 0], segments[:, 3] - segments[:, 1]
-        len2 = ex * ex + ey * ey
-        t = np.minimum(np.maximum(-(ax * ex + ay * ey) / np.where(len2 > 0, len2, 1.0), 0.0), 1.0)
-        near = np.flatnonzero((ax + t * ex) ** 2 + (ay + t * ey) ** 2 <= max_range * max_range)
-        if near.size:
-            ax, ay = ax[near, None], ay[near, None]
-            ex, ey = ex[near, None], ey[near, None]
-            # o + t d = a + s e  ->  t = (q x e) / (d x e), s = (q x d) / (d x e), q = a - o
-            with np.errstate(divide="ignore", invalid="ignore"):
-                inv = 1.0 / (ey * dx - ex * dy)  # (n, B); +-inf for parallel beams
-                tr = (ax * ey - ay * ex) * inv
-                s = (ax * dy - ay * dx) * inv
-            np.putmask(tr, ~((s >= 0.0) & (s <= 1.0) & (tr >= 0.0)), inf)
-            if near.size == 1:
-                best = tr[0]
-                wall_id[best < inf] = near[0]
-            else:
-                j = np.argmin(tr, axis=0)
-                best = tr[j, np.arange(b)]
-                wall_id = np.where(best < inf, near[j], -1)
-    if len(circles):
-        fx, fy = ox - circles[:, 0], oy - circles[:, 1]
-        cr = circles[:, 2]
-        f2 = fx * fx + fy * fy
-        near = np.flatnonzero(f2 <= (max_range + cr) ** 2)
-        if near.size:
-            fx, fy = fx[near, None], fy[near, None]
-            c = (f2[near] - cr[near] ** 2)[:, None]
-            bb = fx * dx + fy * dy  # (n, B)
-            disc = bb * bb - c
-            tr = -bb - np.sqrt(np.maximum(disc, 0.0))
-            np.putmask(tr, (disc < 0.0) | (tr < 0.0), inf)
-            inside = c[:, 0] <= 0
-            if np.any(inside):  # origin inside a circle: the ray hits at once
-                tr[inside] = 0.0
-            j = np.argmin(tr, axis=0) if near.size > 1 else np.zeros(b, dtype=np.int64)
-            tc = tr[j, np.arange(b)]
-            closer = tc < best
-            best = np.where(closer, tc, best)
-            circle_id[closer] = near[j[closer]]
-            wall_id[closer] = -1
-    none = best > max_range
-    ranges = np.where(none, float(max_range), best)
-    wall_id[none] = -1
-    circle_id[none] = -1
-    return ranges, wall_id, circle_id
+    seg, cir = _as_shapes(segments, circles)
+    o = (float(origin[0]), float(origin[1]))
+    walls, circ = _near_shapes(o, float(max_range), seg, cir)
+    dirs = np.ascontiguousarray(np.asarray(directions, dtype=np.float64).T)
+    return _cast(o, dirs, float(max_range), _Candidates(seg, cir, walls, circ))
 
 
-def beam_directions(theta: float, angles: NDArray[np.float64]) -> NDArray[np.float64]:
+def beam_directions(theta: float, angles: FloatArray) -> FloatArray:
     """Unit vectors (B, 2) of beams at robot-frame ``angles`` for a robot heading ``theta``."""
     a = theta + angles
     return np.column_stack([np.cos(a), np.sin(a)])
+
+
+class LidarScene:
+    """A static map's walls and circles, bucketed for fast scans from anywhere in it.
+
+    The bounding box of the shapes is cut into square cells of ``cell`` metres; each cell
+    keeps the walls within ``max_range`` and the circles whose surface is within
+    ``max_range`` of some point of the cell (tested from the cell centre with half the cell
+    diagonal of margin). Cells with the same shapes share one :class:`_Candidates`. A scan
+    from outside the box tests every shape.
+
+    A candidate set is a superset of the exact per-position culling of :func:`raycast`, and
+    a shape that is culled there cannot be hit within ``max_range``, so both give the same
+    scans.
+    """
+
+    def __init__(
+        self,
+        segments: FloatArray,
+        circles: FloatArray,
+        max_range: float,
+        cell: float = 0.1,
+    ) -> None:
+        if not (np.isfinite(cell) and cell > 0):
+            raise ValueError(f"LidarScene cell must be > 0 m, got {cell!r}")
+        seg, cir = _as_shapes(segments, circles)
+        self.segments, self.circles = seg, cir
+        self.max_range = float(max_range)
+        self.cell = float(cell)
+        self.all_shapes = _Candidates(
+            seg, cir, np.arange(len(seg), dtype=np.int64), np.arange(len(cir), dtype=np.int64)
+        )
+        xs = np.concatenate([seg[:, 0], seg[:, 2], cir[:, 0] - cir[:, 2], cir[:, 0] + cir[:, 2]])
+        ys = np.concatenate([seg[:, 1], seg[:, 3], cir[:, 1] - cir[:, 2], cir[:, 1] + cir[:, 2]])
+        if xs.size == 0:
+            self._x0 = self._y0 = 0.0
+            self._nx = self._ny = 0
+            self._cells: list[_Candidates] = []
+            return
+        self._x0, self._y0 = float(xs.min()), float(ys.min())
+        self._nx = max(1, math.ceil((float(xs.max()) - self._x0) / self.cell))
+        self._ny = max(1, math.ceil((float(ys.max()) - self._y0) / self.cell))
+        self._cells = self._bucket()
+
+    def _bucket(self) -> list[_Candidates]:
+        nx, ny, g = self._nx, self._ny, self.cell
+        reach = self.max_range + 0.5 * math.sqrt(2.0) * g + 1e-9
+        cx = self._x0 + (np.arange(nx) + 0.5) * g
+        cy = self._y0 + (np.arange(ny) + 0.5) * g
+        walls_of: list[list[int]] = [[] for _ in range(nx * ny)]
+        circles_of: list[list[int]] = [[] for _ in range(nx * ny)]
+
+        def window(lo: float, hi: float, origin: float, n: int) -> slice:
+            return slice(max(0, int((lo - origin) / g) - 1), min(n, int((hi - origin) / g) + 2))
+
+        for i, (x0, y0, x1, y1) in enumerate(self.segments):
+            sx = window(min(x0, x1) - reach, max(x0, x1) + reach, self._x0, nx)
+            sy = window(min(y0, y1) - reach, max(y0, y1) + reach, self._y0, ny)
+            gx, gy = np.meshgrid(cx[sx], cy[sy])
+            ex, ey = x1 - x0, y1 - y0
+            len2 = ex * ex + ey * ey
+            t = ((gx - x0) * ex + (gy - y0) * ey) / len2 if len2 > 0 else np.zeros_like(gx)
+            t = np.minimum(np.maximum(t, 0.0), 1.0)
+            d = np.hypot(gx - (x0 + t * ex), gy - (y0 + t * ey))
+            for iy, ix in np.argwhere(d <= reach):
+                walls_of[(iy + sy.start) * nx + ix + sx.start].append(i)
+        for i, (x, y, r) in enumerate(self.circles):
+            sx = window(x - reach - r, x + reach + r, self._x0, nx)
+            sy = window(y - reach - r, y + reach + r, self._y0, ny)
+            gx, gy = np.meshgrid(cx[sx], cy[sy])
+            for iy, ix in np.argwhere(np.hypot(gx - x, gy - y) <= reach + r):
+                circles_of[(iy + sy.start) * nx + ix + sx.start].append(i)
+        unique: dict[tuple[tuple[int, ...], tuple[int, ...]], _Candidates] = {}
+        cells = []
+        for w, c in zip(walls_of, circles_of, strict=True):
+            key = (tuple(w), tuple(c))
+            if key not in unique:
+                unique[key] = _Candidates(
+                    self.segments, self.circles, np.array(w, np.int64), np.array(c, np.int64)
+                )
+            cells.append(unique[key])
+        return cells
+
+    def candidates(self, x: float, y: float) -> _Candidates:
+        """The shapes a scan from (x, y) has to test."""
+        ix = math.floor((x - self._x0) / self.cell)
+        iy = math.floor((y - self._y0) / self.cell)
+        if 0 <= ix < self._nx and 0 <= iy < self._ny:
+            return self._cells[iy * self._nx + ix]
+        return self.all_shapes
 
 
 class Lidar:
@@ -151,28 +349,72 @@ class Lidar:
         self.angles = self.params.angles
         self._cos = np.cos(self.angles)
         self._sin = np.sin(self.angles)
+        self._max_range = float(self.params.max_range)
+        self._noise_std = math.sqrt(self.params.range_noise_var)
+
+    def scene(self, segments: FloatArray, circles: FloatArray) -> LidarScene:
+        """Bucket a static map for :meth:`scan_scene` (build it once per map)."""
+        return LidarScene(segments, circles, self._max_range)
+
+    def _directions(self, theta: float) -> FloatArray:
+        """Beam unit vectors (2, B), rows dx, dy, for a robot heading ``theta``."""
+        c, s = math.cos(theta), math.sin(theta)
+        d = np.empty((2, self._cos.shape[0]))
+        dx, dy = d[0], d[1]
+        np.multiply(self._cos, c, out=dx)
+        dx -= s * self._sin
+        np.multiply(self._cos, s, out=dy)
+        dy += c * self._sin
+        return d
 
     def scan(
         self,
-        pose: NDArray[np.float64],
-        segments: NDArray[np.float64],
-        circles: NDArray[np.float64],
+        pose: FloatArray,
+        segments: FloatArray,
+        circles: FloatArray,
         rng: np.random.Generator | None = None,
-    ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    ) -> tuple[FloatArray, IntArray, IntArray]:
         """Ranges (B,), wall ids and landmark ids seen from ``pose`` (x, y, theta).
 
         Range noise (if ``range_noise_var`` > 0) is drawn from ``rng``, on hits only.
         """
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        dirs = np.column_stack([c * self._cos - s * self._sin, s * self._cos + c * self._sin])
-        ranges, wall_id, lm_id = raycast(pose[:2], dirs, self.params.max_range, segments, circles)
-        var = self.params.range_noise_var
-        if var > 0:
-            if rng is None:
-                raise ValueError("a noisy lidar (range_noise_var > 0) needs an rng")
-            hit = ranges < self.params.max_range
-            noise = rng.standard_normal(ranges.shape[0])
-            noise *= np.sqrt(var)
-            noisy = np.clip(ranges + noise, 0.0, self.params.max_range)
-            ranges = np.where(hit, noisy, ranges)
+        self._check_rng(rng)
+        seg, cir = _as_shapes(segments, circles)
+        o = (float(pose[0]), float(pose[1]))
+        walls, circ = _near_shapes(o, self._max_range, seg, cir)
+        cand = _Candidates(seg, cir, walls, circ)
+        return self._scan(o, float(pose[2]), cand, rng)
+
+    def scan_scene(
+        self,
+        pose: FloatArray,
+        scene: LidarScene,
+        rng: np.random.Generator | None = None,
+    ) -> tuple[FloatArray, IntArray, IntArray]:
+        """:meth:`scan` of a prebuilt :class:`LidarScene` (the same scan, faster)."""
+        self._check_rng(rng)
+        x, y = float(pose[0]), float(pose[1])
+        return self._scan((x, y), float(pose[2]), scene.candidates(x, y), rng)
+
+    def _check_rng(self, rng: np.random.Generator | None) -> None:
+        if rng is None and self._noise_std > 0:
+            raise ValueError("a noisy lidar (range_noise_var > 0) needs an rng")
+
+    def _scan(
+        self,
+        origin: tuple[float, float],
+        theta: float,
+        cand: _Candidates,
+        rng: np.random.Generator | None,
+    ) -> tuple[FloatArray, IntArray, IntArray]:
+        mr = self._max_range
+        ranges, wall_id, lm_id = _cast(origin, self._directions(theta), mr, cand)
+        if self._noise_std > 0:
+            hit = ranges < mr
+            noisy = rng.standard_normal(ranges.shape[0])
+            noisy *= self._noise_std
+            noisy += ranges
+            np.maximum(noisy, 0.0, out=noisy)
+            np.minimum(noisy, mr, out=noisy)
+            np.copyto(ranges, noisy, where=hit)
         return ranges, wall_id, lm_id

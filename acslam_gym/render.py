@@ -2,9 +2,15 @@
 optional overlays that SLAM wrappers and explorer policies publish.
 
 Overlay keys (all optional, world coordinates in metres):
-    ``particles`` (M, 3) poses; ``est_pose`` (3,); ``est_path`` (T, 2);
-    ``est_landmarks`` (K, 2); ``frontiers`` (N, 2) kept frontiers (red); ``goal`` (2,)
-    current goal (green); ``field`` (P, 4) rows ``x, y, dx, dy`` of potential-field vectors.
+    ``particles`` (M, 3) poses (green dots, drawn over the robot); ``est_pose`` (3,) (grey
+    outline); ``est_path`` (T, 2) (grey; the true path is pink); ``est_landmarks`` (K, 2)
+    (red rings around the true posts' brown discs); ``frontiers`` (N, 2) kept frontiers
+    (red dots); ``goal`` (2,) current goal (green disc); ``blacklist`` (P, 2) given-up
+    frontiers (grey crosses); ``path`` (P, 2) planned path (green line); ``waypoint`` (2,)
+    the point the attraction aims at (green ring); ``field`` (P, 4) rows ``x, y, dx, dy``
+    of potential-field vectors (black arrows, Fig. 18: length grows with the magnitude,
+    as the square root of its share of the largest, up to one grid spacing); ``text``
+    (list of str) status lines drawn in the top-left corner.
 """
 
 from __future__ import annotations
@@ -29,6 +35,9 @@ EST_LANDMARK = (220, 30, 30)
 FRONTIER = (220, 30, 30)
 GOAL = (20, 180, 40)
 FIELD = (0, 0, 0)
+BLACKLIST = (110, 110, 110)
+PLAN = (20, 150, 40)
+TEXT = (0, 0, 0)
 
 
 def import_pygame():
@@ -56,6 +65,7 @@ class SceneRenderer:
         self.pygame = import_pygame()
         self.surface = self.pygame.Surface(self.size)
         self._static = None
+        self._font = None
 
     def to_px(self, xy: NDArray[np.float64]) -> NDArray[np.int64]:
         """World (x, y) metres -> pixel coordinates (y down)."""
@@ -108,18 +118,14 @@ class SceneRenderer:
             pg.draw.lines(surf, TRUE_PATH, False, self.to_px(true_path).tolist(), 2)
         if "est_path" in ov and len(ov["est_path"]) > 1:
             pg.draw.lines(surf, EST_PATH, False, self.to_px(np.asarray(ov["est_path"])).tolist(), 2)
-        if "field" in ov and len(ov["field"]):
-            f = np.asarray(ov["field"], dtype=np.float64)
-            mag = np.hypot(f[:, 2], f[:, 3])
-            scale = 0.12 / max(float(mag.max()), 1e-9)
-            a = self.to_px(f[:, :2])
-            b = self.to_px(f[:, :2] + f[:, 2:4] * scale)
-            for p, q in zip(a, b, strict=True):
-                pg.draw.line(surf, FIELD, p, q, 1)
-                pg.draw.circle(surf, FIELD, p, 1)
-        if "particles" in ov and len(ov["particles"]):
-            for p in self.to_px(np.asarray(ov["particles"])[:, :2]):
-                pg.draw.circle(surf, PARTICLE, p, 2)
+        if ov.get("field") is not None and len(ov["field"]):
+            self._draw_field(surf, np.asarray(ov["field"], dtype=np.float64).reshape(-1, 4))
+        if ov.get("path") is not None and len(ov["path"]) > 1:
+            pg.draw.lines(surf, PLAN, False, self.to_px(np.asarray(ov["path"])).tolist(), 1)
+        if ov.get("blacklist") is not None:
+            for c in self.to_px(np.asarray(ov["blacklist"]).reshape(-1, 2)):
+                pg.draw.line(surf, BLACKLIST, c - 4, c + 4, 2)
+                pg.draw.line(surf, BLACKLIST, (c[0] - 4, c[1] + 4), (c[0] + 4, c[1] - 4), 2)
         if "est_landmarks" in ov:
             for c in self.to_px(np.asarray(ov["est_landmarks"]).reshape(-1, 2)):
                 pg.draw.circle(surf, EST_LANDMARK, c, 7, 2)
@@ -128,10 +134,62 @@ class SceneRenderer:
                 pg.draw.circle(surf, FRONTIER, c, 4)
         if ov.get("goal") is not None:
             pg.draw.circle(surf, GOAL, self.to_px(np.asarray(ov["goal"])), 7)
+        if ov.get("waypoint") is not None:
+            pg.draw.circle(surf, GOAL, self.to_px(np.asarray(ov["waypoint"])), 4, 1)
         self._draw_robot(surf, pose, robot_radius, ROBOT)
         if ov.get("est_pose") is not None:
             self._draw_robot(surf, np.asarray(ov["est_pose"]), robot_radius, EST_PATH, width=2)
+        if ov.get("particles") is not None and len(ov["particles"]):
+            for p in self.to_px(np.asarray(ov["particles"])[:, :2]):
+                pg.draw.circle(surf, PARTICLE, p, 2)
+        if ov.get("text"):
+            self._draw_text(surf, [str(t) for t in ov["text"]])
         return surf
+
+    def _draw_field(self, surf, f: NDArray[np.float64]) -> None:
+        """Arrows of the potential field (Fig. 18) at rows ``x, y, dx, dy``."""
+        pg = self.pygame
+        mag = np.hypot(f[:, 2], f[:, 3])
+        top = float(mag.max())
+        if top <= 1e-12:
+            for p in self.to_px(f[:, :2]):
+                pg.draw.circle(surf, FIELD, p, 1)
+            return
+        n = len(f)
+        span = np.ptp(f[:, :2], axis=0)
+        side = float(np.sqrt(max(span[0], 1e-9) * max(span[1], 1e-9)))
+        spacing = side / max(np.sqrt(n) - 1.0, 1.0) if n > 1 else 0.1
+        length = 0.9 * spacing * np.sqrt(mag / top)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = np.where(mag[:, None] > 1e-12, f[:, 2:4] / mag[:, None], 0.0)
+        tail = f[:, :2] - 0.5 * length[:, None] * unit
+        head = f[:, :2] + 0.5 * length[:, None] * unit
+        normal = np.column_stack([-unit[:, 1], unit[:, 0]])
+        barb = 0.3 * length[:, None]
+        left = head - barb * unit + 0.5 * barb * normal
+        right = head - barb * unit - 0.5 * barb * normal
+        for t, h, a, b, m in zip(
+            self.to_px(tail), self.to_px(head), self.to_px(left), self.to_px(right), mag,
+            strict=True,
+        ):
+            if m <= 1e-12:
+                pg.draw.circle(surf, FIELD, t, 1)
+                continue
+            pg.draw.line(surf, FIELD, t, h, 1)
+            pg.draw.polygon(surf, FIELD, [h, a, b])
+
+    def _draw_text(self, surf, lines: list[str]) -> None:
+        pg = self.pygame
+        if self._font is None:
+            if not pg.font.get_init():
+                pg.font.init()
+            self._font = pg.font.Font(None, 22)
+            self._font.set_bold(True)
+        y = self.margin + 2
+        for line in lines:
+            img = self._font.render(line, True, TEXT)
+            surf.blit(img, (self.margin + 4, y))
+            y += img.get_height() + 1
 
     def _draw_unseen(self, surf, seen: NDArray[np.bool_], res: float) -> None:
         pg = self.pygame

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .angles import wrap_angle
 from .coverage import CoverageGrid
-from .landmarks import ExtractorParams, LandmarkObservations, extract_landmarks
+from .landmarks import ExtractorParams, LandmarkExtractor, LandmarkObservations
 from .lidar import Lidar, LidarParams
 from .maps.procedural import _point_segment_distance
 from .maps.spec import MapSpec
@@ -32,6 +32,19 @@ _QUERY_STATIC = pymunk.ShapeFilter(mask=0b01)
 
 #: A robot closer than this (m) beyond its radius to an obstacle is "in contact".
 CONTACT_TOLERANCE = 2e-3
+
+_TWO_PI = 2.0 * math.pi
+
+# pymunk.Body's property accessors, called directly in the per-substep velocity callback
+# (skips the attribute hook of ``body.x = ...``; the same public setters).
+_GET_ANGLE = pymunk.Body.angle.fget
+_SET_VELOCITY = pymunk.Body.velocity.fset
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset
+
+
+def _wrap(a: float) -> float:
+    """:func:`acslam_gym.angles.wrap_angle` of one float (same result, without numpy)."""
+    return math.pi - (math.pi - a) % _TWO_PI
 
 
 @dataclass(frozen=True)
@@ -84,6 +97,12 @@ class World:
         self.lidar = Lidar(self.config.lidar)
         self._walls = spec.walls
         self._circles = spec.landmarks
+        self._scene = self.lidar.scene(self._walls, self._circles)
+        self._extractor = LandmarkExtractor(
+            self.lidar.angles, self.lidar.params.max_range, self.config.extractor
+        )
+        odo = self.config.odometry
+        self._odo_std = None if odo.is_noiseless else odo.std
         self.space: pymunk.Space | None = None
         self.body: pymunk.Body | None = None
         self._cmd = (0.0, 0.0)
@@ -131,9 +150,9 @@ class World:
 
         def velocity_func(b: pymunk.Body, gravity, damping, dt) -> None:
             v, w = self._cmd
-            a = b.angle
-            b.velocity = (v * math.cos(a), v * math.sin(a))
-            b.angular_velocity = w
+            a = _GET_ANGLE(b)
+            _SET_VELOCITY(b, (v * math.cos(a), v * math.sin(a)))
+            _SET_ANGULAR_VELOCITY(b, w)
 
         body.velocity_func = velocity_func
         space.add(*shapes, body, robot_shape)
@@ -176,9 +195,13 @@ class World:
     @property
     def pose(self) -> NDArray[np.float64]:
         """True pose (x, y, theta), theta wrapped to (-pi, pi]."""
+        return np.array(self.pose_tuple())
+
+    def pose_tuple(self) -> tuple[float, float, float]:
+        """:attr:`pose` as Python floats (cheaper when no array is needed)."""
         b = self.body
         x, y = b.position
-        return np.array([x, y, wrap_angle(b.angle)])
+        return x, y, _wrap(b.angle)
 
     # ------------------------------------------------------------------ stepping
     def step(self, v: float, omega: float, rng: np.random.Generator) -> NDArray[np.float64]:
@@ -191,8 +214,8 @@ class World:
             raise RuntimeError("World.step called before reset")
         cfg = self.config
         rp = cfg.robot
-        v = float(np.clip(v, -rp.v_max, rp.v_max))
-        omega = float(np.clip(omega, -rp.omega_max, rp.omega_max))
+        v = min(max(float(v), -rp.v_max), rp.v_max)
+        omega = min(max(float(omega), -rp.omega_max), rp.omega_max)
         self._cmd = (v, omega)
         h = cfg.dt / cfg.substeps
         slip = cfg.odometry.wheel_slip
@@ -215,7 +238,6 @@ class World:
             ith += dth
             dist += math.hypot(x1 - x0, y1 - y0)
             x0, y0, a0 = x1, y1, a1
-        inc = np.array([ix, iy, ith])
         self.time += cfg.dt
         self.path_length += dist
         near = self.space.point_query_nearest(
@@ -225,18 +247,16 @@ class World:
         if contact and not self.in_contact:
             self.collisions += 1
         self.in_contact = contact
-        odo = cfg.odometry
-        if not odo.is_noiseless:
-            inc = inc + rng.normal(0.0, 1.0, 3) * odo.std
-        inc[2] = wrap_angle(inc[2])
-        return inc
+        if self._odo_std is not None:
+            inc = rng.normal(0.0, 1.0, 3)
+            inc *= self._odo_std
+            inc += (ix, iy, ith)
+            return np.array([inc[0], inc[1], _wrap(float(inc[2]))])
+        return np.array([ix, iy, _wrap(ith)])
 
     def sense(self, rng: np.random.Generator) -> SensorReading:
         """Scan from the current true pose and extract landmark observations."""
-        pose = self.pose
-        ranges, _, lm_hit = self.lidar.scan(pose, self._walls, self._circles, rng)
-        obs = extract_landmarks(
-            ranges, self.lidar.angles, self.lidar.params.max_range, self.config.extractor
-        )
+        ranges, _, lm_hit = self.lidar.scan_scene(self.pose_tuple(), self._scene, rng)
+        obs = self._extractor.extract(ranges)
         ids = lm_hit[obs.middle_beam] if len(obs) else np.zeros(0, dtype=np.int64)
         return SensorReading(ranges, obs, ids, lm_hit)

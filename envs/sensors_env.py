@@ -11,7 +11,7 @@ from acslam_gym.maps import DEFAULT_MAP, MapError, MapSpec, get_map
 from acslam_gym.render import SceneRenderer
 from acslam_gym.world import World, WorldConfig
 
-from .spaces import action_space, sensor_observation_space, validate_action
+from .spaces import MAX_ODOMETRY_STEP, action_space, sensor_observation_space, validate_action
 
 NOISE_PRESETS = ("paper", "none")
 
@@ -152,22 +152,23 @@ class ACSLAMSensorsEnv(gym.Env):
         self.world.reset(start)
         self._true_path = [self.world.pose[:2].copy()]
         self.overlay = {}
-        obs, info = self._observe(np.zeros(3), new_cells=0)
+        obs, info = self._observe(np.zeros(3))
         self._render_frame_if_human()
         return obs, info
 
     def step(self, action):
         a = validate_action(action)
-        a = np.clip(a, -1.0, 1.0)
         rp = self.world_config.robot
+        # out-of-range actions are clipped to [-1, 1]
+        v = min(max(float(a[0]), -1.0), 1.0) * rp.v_max
+        omega = min(max(float(a[1]), -1.0), 1.0) * rp.omega_max
         collisions_before = self.world.collisions
-        odo = self.world.step(a[0] * rp.v_max, a[1] * rp.omega_max, self.np_random)
-        new_cells = -1  # computed in _observe
-        obs, info = self._observe(odo, new_cells)
+        odo = self.world.step(v, omega, self.np_random)
+        obs, info = self._observe(odo)
         new_collision = self.world.collisions > collisions_before
         reward = info["new_area_m2"] - self.collision_penalty * float(new_collision)
         terminated = info["coverage"] >= self.coverage_threshold
-        self._true_path.append(self.world.pose[:2].copy())
+        self._true_path.append(info["true_pose"][:2].copy())
         self._render_frame_if_human()
         return obs, float(reward), bool(terminated), False, info
 
@@ -177,7 +178,7 @@ class ACSLAMSensorsEnv(gym.Env):
         self.world = World(spec, self.world_config)
         self._renderer = None
 
-    def _observe(self, odo: np.ndarray, new_cells: int):
+    def _observe(self, odo: np.ndarray):
         world = self.world
         reading = world.sense(self.np_random)
         pose = world.pose
@@ -186,13 +187,19 @@ class ACSLAMSensorsEnv(gym.Env):
         lms = reading.landmarks
         n = len(lms)
         L = self.max_landmarks
-        order = np.argsort(lms.ranges, kind="stable")[:L] if n > L else np.arange(n)
-        lm_obs = np.column_stack([lms.ranges, lms.bearings]) if n else np.zeros((0, 2))
+        lm_obs = np.empty((n, 2))
+        lm_obs[:, 0] = lms.ranges
+        lm_obs[:, 1] = lms.bearings
+        lm_ids = reading.landmark_ids
+        if n > L:  # keep the nearest L
+            order = np.argsort(lms.ranges, kind="stable")[:L]
+            lm_obs, lm_ids = lm_obs[order], lm_ids[order]
+        k = len(lm_obs)
         landmarks = np.zeros((L, 2), dtype=np.float32)
         mask = np.zeros(L, dtype=np.int8)
-        landmarks[: len(order)] = lm_obs[order]
-        mask[: len(order)] = 1
-        if np.any(np.abs(odo[:2]) > 1.0):
+        landmarks[:k] = lm_obs
+        mask[:k] = 1
+        if abs(odo[0]) > MAX_ODOMETRY_STEP or abs(odo[1]) > MAX_ODOMETRY_STEP:
             raise RuntimeError(
                 f"odometry increment {odo.tolist()} exceeds the 1 m observation bound"
             )
@@ -207,8 +214,8 @@ class ACSLAMSensorsEnv(gym.Env):
             "coverage": world.coverage.fraction,
             "collisions": world.collisions,
             "in_contact": world.in_contact,
-            "landmark_ids": reading.landmark_ids[order],
-            "landmark_obs": lm_obs[order],
+            "landmark_ids": lm_ids,
+            "landmark_obs": lm_obs,
             "odometry": odo,
             "new_area_m2": new * world.coverage.resolution**2,
             "sim_time": world.time,

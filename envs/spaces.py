@@ -9,9 +9,32 @@ from gymnasium import spaces
 MAX_ODOMETRY_STEP = 1.0
 
 
+class UniformBox(spaces.Box):
+    """A float :class:`gymnasium.spaces.Box` whose :meth:`sample` is one ``uniform`` call.
+
+    When every coordinate has the same finite bounds, :meth:`gymnasium.spaces.Box.sample`
+    reduces to ``np_random.uniform(low, high, size=shape)`` cast to the dtype, after a dozen
+    mask operations that cost more than an env step's physics; this class draws the same
+    values from the same generator without them. Anything else falls back to ``Box``.
+    """
+
+    def __init__(self, low: float, high: float, shape: tuple[int, ...], dtype=np.float32):
+        super().__init__(low, high, shape=shape, dtype=dtype)
+        lo, hi = np.unique(self.low), np.unique(self.high)
+        scalar = self.dtype.kind == "f" and lo.size == 1 and hi.size == 1
+        finite = scalar and bool(np.isfinite(lo[0]) and np.isfinite(hi[0]))
+        self._bounds = (float(lo[0]), float(hi[0])) if finite else None
+
+    def sample(self, mask: None = None, probability: None = None) -> np.ndarray:
+        if self._bounds is None or mask is not None or probability is not None:
+            return super().sample(mask, probability)
+        lo, hi = self._bounds
+        return self.np_random.uniform(lo, hi, size=self.shape).astype(self.dtype)
+
+
 def action_space() -> spaces.Box:
     """Normalised (v, omega) in [-1, 1]^2; scaled by the robot's speed limits."""
-    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+    return UniformBox(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
 def sensor_observation_space(n_beams: int, max_range: float, max_landmarks: int) -> spaces.Dict:
@@ -40,6 +63,6 @@ def validate_action(action, shape: tuple[int, ...] = (2,)) -> np.ndarray:
         raise ValueError(f"action must be numeric with shape {shape}, got {action!r}") from exc
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got shape {a.shape}: {action!r}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError(f"action must be finite, got {a.tolist()}")
     return a

@@ -1,13 +1,30 @@
 """The main job: an autonomous exploration run on the default map, with a report and pictures.
 
     python -m scripts.demo --out runs/demo [--map case1] [--seed 0] [--filter acslam]
+        [--noise paper|none] [--max-steps 5000] [--gif-every 10] [--render none|human]
+
+The paper's explorer (:class:`agents.explorer.FrontierExplorer`: frontiers of Section 4,
+potential field of Section 5 with the planner extension) drives ``ACSLAMExplore-v0``
+(simulated robot + SLAM filter) on what the SLAM filter estimates, until no frontier is
+left or the step cap. Writes to ``--out``:
+
+* ``summary.json``: steps, simulated and wall time, coverage, path length, collisions,
+  localisation error, particles, the explorer's counters, the command and the machine;
+* ``final.png``: the last frame (true map and path in black / pink, the estimate in grey,
+  estimated landmarks as red rings, particles green, frontiers red, goal green, the
+  potential field as arrows around the robot, unseen space shaded);
+* ``run.gif``: every ``--gif-every``-th frame at half size (``--gif-every 0``: none).
+
+The run ends when the explorer reports that no frontier is left; reaching the env's
+coverage threshold does not end it (the env is built with ``coverage_threshold=1.0``).
 """
 
 from __future__ import annotations
 
 import argparse
-import time
+import math
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -15,83 +32,196 @@ from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.maps import DEFAULT_MAP
+from agents.explorer import EpisodeResult, FrontierExplorer, run_episode
+from envs.sensors_env import NOISE_PRESETS
+from envs.slam_wrapper import FILTER_NAMES
 
 from ._common import command_line, machine_info, out_dir, write_json
 
+#: Frames of run.gif are shrunk by this factor.
+GIF_SCALE = 0.6
+#: Display time of one GIF frame (ms).
+GIF_FRAME_MS = 80
+
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m scripts.demo",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--map", default=DEFAULT_MAP, help="preset name, 'procedural', .png or .yaml")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-steps", type=int, default=5000)
+    p.add_argument("--seed", type=int, default=0, help="env seed (sensor noise, filter RNG)")
+    p.add_argument("--filter", choices=FILTER_NAMES, default="acslam", help="SLAM filter")
+    p.add_argument("--noise", choices=NOISE_PRESETS, default="paper",
+                   help="'paper': variance 1e-5 m^2 on ranges and odometry; 'none': exact")
+    p.add_argument("--max-steps", type=int, default=5000, help="step cap (0.1 s per step)")
     p.add_argument("--out", default="runs/demo", help="output folder")
     p.add_argument("--render", choices=["none", "human"], default="none",
-                   help="'human' opens a window while running")
+                   help="'human' also shows the run in a window (10 frames/s)")
     p.add_argument("--gif-every", type=int, default=10,
                    help="record every n-th step into run.gif (0: no animation)")
     return p
 
 
-def run(args: argparse.Namespace) -> dict:
-    out = out_dir(args.out)
-    render_mode = "human" if args.render == "human" else "rgb_array"
-    env = gym.make("ACSLAMSensors-v0", map=args.map, render_mode=render_mode,
-                   max_episode_steps=args.max_steps)
-    from agents.reactive import ReactiveWanderer
+def _check_args(args: argparse.Namespace) -> None:
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.gif_every < 0:
+        raise ValueError(f"--gif-every must be >= 0, got {args.gif_every}")
 
-    policy = ReactiveWanderer(env.unwrapped.beam_angles, rng=np.random.default_rng(args.seed))
-    obs, info = env.reset(seed=args.seed)
-    policy.reset()
-    frames = []
-    t0 = time.perf_counter()
-    steps = 0
-    with tqdm(total=args.max_steps, desc="exploring", unit="step", mininterval=0.5) as bar:
-        while True:
-            action = policy.act(obs)
-            obs, reward, term, trunc, info = env.step(action)
-            steps += 1
-            bar.update(1)
-            bar.set_postfix(coverage=f"{info['coverage']:.1%}", refresh=False)
-            if args.gif_every and steps % args.gif_every == 0 and render_mode == "rgb_array":
-                frames.append(env.render())
-            if term or trunc or policy.done:
-                break
-    wall = time.perf_counter() - t0
-    summary = {
+
+def _status(step: int, info: dict[str, Any], explorer: FrontierExplorer) -> list[str]:
+    st = explorer.state
+    n_front = 0 if st is None else len(st.frontiers)
+    return [
+        f"step {step}  t = {info.get('sim_time', 0.0):.1f} s  "
+        f"coverage {info['coverage']:.1%}  frontiers {n_front}",
+        f"pose error {100 * info.get('pose_error_m', math.nan):.1f} cm  "
+        f"particles {info.get('n_particles', 0)}",
+    ]
+
+
+def summarise(
+    result: EpisodeResult, args: argparse.Namespace, info: dict[str, Any], n_true: int
+) -> dict[str, Any]:
+    """The summary.json content of a run."""
+    perr = result.trace["pose_error_m"]
+    return {
         "map": str(args.map),
         "seed": args.seed,
-        "policy": type(policy).__name__,
-        "steps": steps,
-        "sim_time_s": info["sim_time"],
-        "wall_time_s": wall,
-        "coverage": info["coverage"],
-        "path_length_m": info["path_length"],
-        "collisions": info["collisions"],
-        "terminated": bool(term),
+        "filter": args.filter,
+        "noise": args.noise,
+        "policy": "FrontierExplorer",
+        "steps": result.steps,
+        "sim_time_s": result.sim_time_s,
+        "wall_time_s": result.wall_time_s,
+        "cpu_time_s": result.cpu_time_s,
+        "policy_time_s": result.policy_time_s,
+        "coverage": result.coverage,
+        "steps_to_90": result.steps_to(0.90),
+        "steps_to_99": result.steps_to(0.99),
+        "path_length_m": result.path_length_m,
+        "collisions": result.collisions,
+        "exploration_done": result.done,
+        "frontiers_left": result.frontiers_left,
+        "truncated": result.truncated,
+        "frontiers_given_up": result.n_given_up,
+        "frontier_updates": result.n_updates,
+        "mean_pose_error_m": result.mean_of("pose_error_m"),
+        "mean_pose_error_px": 100.0 * result.mean_of("pose_error_m"),
+        "max_pose_error_m": float(np.nanmax(perr)) if perr.size else None,
+        "mean_particles": result.mean_of("n_particles"),
+        "estimated_landmarks": info.get("n_est_landmarks"),
+        "true_landmarks": n_true,
+        "map_error_m": info.get("map_error_m"),
         "command": command_line(),
         "machine": machine_info(),
     }
-    write_json(out / "summary.json", summary)
-    if render_mode == "rgb_array":
-        from PIL import Image
 
-        Image.fromarray(env.render()).save(out / "final.png")
-        if frames:
-            imgs = [Image.fromarray(f).resize((f.shape[1] // 2, f.shape[0] // 2)) for f in frames]
-            imgs[0].save(out / "run.gif", save_all=True, append_images=imgs[1:], duration=80,
-                         loop=0)
-    env.close()
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the demo; returns the summary (also written to ``summary.json``)."""
+    _check_args(args)
+    out = out_dir(args.out)
+    env = gym.make(
+        "ACSLAMExplore-v0",
+        map=args.map,
+        noise=args.noise,
+        filter=args.filter,
+        coverage_threshold=1.0,
+        render_mode="rgb_array",
+        max_episode_steps=args.max_steps,
+    )
+    shown = gym.wrappers.HumanRendering(env) if args.render == "human" else env
+    explorer = FrontierExplorer.for_env(env)
+    explorer.attach_overlay(env)
+    base = env.unwrapped
+    frames: list[np.ndarray] = []
+    last_info: dict[str, Any] = {}
+
+    def frame(step: int, info: dict[str, Any]) -> np.ndarray:
+        base.overlay["text"] = _status(step, info, explorer)
+        return env.render()
+
+    with tqdm(total=args.max_steps, desc="exploring", unit="step", mininterval=0.5) as bar:
+
+        def on_step(step: int, obs: Any, info: dict[str, Any]) -> None:
+            last_info.clear()
+            last_info.update(info)
+            bar.update(1)
+            st = explorer.state
+            bar.set_postfix(
+                coverage=f"{info['coverage']:.1%}",
+                frontiers=0 if st is None else len(st.frontiers),
+                refresh=False,
+            )
+            if args.gif_every and step % args.gif_every == 0:
+                frames.append(frame(step, info))
+
+        result = run_episode(shown, explorer, seed=args.seed, max_steps=args.max_steps,
+                             callback=on_step)
+    info = last_info or {"coverage": result.coverage}
+    summary = summarise(result, args, info, base.map_spec.n_landmarks)
+    from PIL import Image
+
+    final = frame(result.steps, info)
+    Image.fromarray(final).save(out / "final.png")
+    files = ["summary.json", "final.png"]
+    if frames:
+        frames.append(final)
+        size = (int(final.shape[1] * GIF_SCALE), int(final.shape[0] * GIF_SCALE))
+        imgs = [
+            Image.fromarray(f).resize(size, Image.Resampling.LANCZOS).quantize(
+                colors=48, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+            )
+            for f in frames
+        ]
+        imgs[0].save(out / "run.gif", save_all=True, append_images=imgs[1:],
+                     duration=GIF_FRAME_MS, loop=0, optimize=True)
+        files.append("run.gif")
+    summary["files"] = files
+    write_json(out / "summary.json", summary)
+    shown.close()
     return summary
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3f}"
+    return str(v)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     s = run(args)
-    print(f"\nExploration run on map {s['map']!r} (seed {s['seed']}, policy {s['policy']})")
-    for key in ("steps", "sim_time_s", "wall_time_s", "coverage", "path_length_m", "collisions"):
-        v = s[key]
-        print(f"  {key:<16} {v:.3f}" if isinstance(v, float) else f"  {key:<16} {v}")
-    print(f"  written to {Path(args.out).resolve()}: summary.json, final.png, run.gif")
+    print(f"\nExploration of map {s['map']!r} (seed {s['seed']}, filter {s['filter']}, "
+          f"noise {s['noise']}, FrontierExplorer)")
+    rows = [
+        ("steps", "steps"),
+        ("simulated time (s)", "sim_time_s"),
+        ("wall time (s)", "wall_time_s"),
+        ("coverage", "coverage"),
+        ("steps to 90 % / 99 %", None),
+        ("path length (m)", "path_length_m"),
+        ("collisions", "collisions"),
+        ("no frontier left", "exploration_done"),
+        ("frontiers given up", "frontiers_given_up"),
+        ("mean localisation error (m)", "mean_pose_error_m"),
+        ("mean particles", "mean_particles"),
+        ("landmarks estimated / true", None),
+    ]
+    for label, key in rows:
+        if key is not None:
+            value = _fmt(s[key])
+        elif label.startswith("steps to"):
+            value = f"{_fmt(s['steps_to_90'])} / {_fmt(s['steps_to_99'])}"
+        else:
+            value = f"{_fmt(s['estimated_landmarks'])} / {_fmt(s['true_landmarks'])}"
+        print(f"  {label:<30} {value}")
+    print(f"  written to {Path(args.out).resolve()}: {', '.join(s['files'])}")
     return 0
 
 

@@ -3,6 +3,8 @@
 - :mod:`.params`: :class:`ExploreParams`, every knob with documented defaults.
 - :mod:`.frontiers`: frontier creation / deletion / merging / give-up, :class:`FrontierMap`.
 - :mod:`.potential_field`: Eq. 17-22 and the conversion to ``(v, omega)``.
+- :mod:`.planner`: extension: :class:`GridPlanner`, shortest paths over the known free
+  space, to escape the field's local minima (``ExploreParams.use_planner``).
 - :mod:`.controller`: :class:`ExplorerCore`, the whole explorer per control step.
 """
 
@@ -11,9 +13,12 @@ from .controller import (
     EVENT_DONE,
     EVENT_GAVE_UP,
     EVENT_REACHED,
+    EVENT_REPLANNED,
     ExploreCommand,
     ExplorerCore,
     ExploreState,
+    discard_on_obstacles,
+    merge_landmarks,
     validate_landmarks,
 )
 from .frontiers import (
@@ -27,8 +32,10 @@ from .frontiers import (
     validate_scan,
 )
 from .params import PAPER_FRONTIER_ANGLES, ExploreParams
+from .planner import GridPlanner, Plan, lookahead_point, path_length
 from .potential_field import (
     attractive,
+    attractive_along,
     field_on_grid,
     repulsive,
     repulsive_points,
@@ -45,6 +52,7 @@ __all__ = [
     "EVENT_DONE",
     "EVENT_GAVE_UP",
     "EVENT_REACHED",
+    "EVENT_REPLANNED",
     "PAPER_FRONTIER_ANGLES",
     "ExploreCommand",
     "ExploreParams",
@@ -52,13 +60,20 @@ __all__ = [
     "ExplorerCore",
     "FrontierController",
     "FrontierMap",
+    "GridPlanner",
+    "Plan",
     "attractive",
+    "attractive_along",
     "beam_endpoints",
     "covered_mask",
     "create_frontiers",
     "default_scan_angles",
+    "discard_on_obstacles",
     "field_on_grid",
     "hit_points",
+    "lookahead_point",
+    "merge_landmarks",
+    "path_length",
     "repulsive",
     "repulsive_points",
     "repulsive_terms",

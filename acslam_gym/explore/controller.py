@@ -28,9 +28,22 @@ One control step (:meth:`ExplorerCore.step`):
    for at most ``(floor(d0 / stall_progress) + 1) * stall_steps`` steps, ``d0`` being the
    distance at which it was chosen;
 6. field = attraction to the goal (Eq. 17-18) + repulsion of the estimated landmarks
-   (Eq. 19-20) + repulsion of the scan's hit points that are not on an estimated landmark
-   (extension, :func:`wall_points`), summed (Eq. 21-22), and
+   (Eq. 19-20; copies closer than ``landmark_merge_distance`` merged first, extension,
+   :func:`merge_landmarks`) + repulsion of the scan's hit points that are not on an
+   estimated landmark (extension, :func:`wall_points`), summed (Eq. 21-22), and
    converted to ``(v, omega)`` (:func:`to_velocity_command`).
+
+Extension ``params.use_planner`` (:mod:`.planner`): the scans of the frontier updates also
+build a grid of the known free space and walls; after each update the frontiers on a known
+obstacle are removed (:func:`discard_on_obstacles`); at step 3 the goal is the frontier
+with the shortest path through it (the straight-line nearest if none has a path), the path
+is re-planned at least every ``replan_steps`` steps, the attraction of Eq. 17-18 aims at a
+look-ahead point on the path with the magnitude for the remaining path length
+(:func:`~.potential_field.attractive_along`), and the stall rule of step 5 measures
+progress along the path. At a stall, after the forced update, the path is re-planned once
+per goal: if the goal now has a path (the forced update showed a way around), it is kept
+(event ``"replanned"``) and the stall count starts again; the bound of step 5 then applies
+at most twice per goal, the second time from the remaining path length.
 """
 
 from __future__ import annotations
@@ -44,8 +57,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from .frontiers import FrontierMap, hit_points, validate_pose, validate_scan
 from .params import ExploreParams
+from .planner import GridPlanner, lookahead_point
 from .potential_field import (
     attractive,
+    attractive_along,
     field_on_grid,
     repulsive,
     repulsive_points,
@@ -61,6 +76,7 @@ EVENT_REACHED = "reached"
 EVENT_GAVE_UP = "gave_up"
 EVENT_COVERED = "covered"
 EVENT_DONE = "done"
+EVENT_REPLANNED = "replanned"
 
 _SAME_POINT = 1e-9
 
@@ -79,19 +95,26 @@ class ExploreState:
         attractive: (2,) goal term, Eq. 17-18.
         repulsive: (2,) sum of the landmark terms, Eq. 19-20.
         wall_repulsive: (2,) hit-point term (extension; zero when disabled).
-        obstacles: (K, 2) the landmark positions used.
+        obstacles: (K, 2) the landmark positions used (after :func:`merge_landmarks`).
         hit_points: (H, 2) the scan's hit points in the world frame that are not on an
             estimated landmark (:func:`wall_points`); they feed the hit-point term.
         updated: whether a frontier update ran this step.
         events: what happened this step, in order (usually empty): ``"reached"`` (the
             goal was within ``reach_radius``), ``"covered"`` (stalled, and the forced update
-            found the goal covered by the scan), ``"gave_up"`` (stalled and blacklisted),
+            found the goal covered by the scan), ``"replanned"`` (stalled, and with
+            ``use_planner`` the re-plan after the forced update found a path: the goal is
+            kept for one more stall period, once per goal), ``"gave_up"`` (stalled and
+            blacklisted),
             ``"done"`` (no frontier left; also reported on every later step).
         stall_count: stalled steps in a row for the current goal.
         n_reached: frontiers removed because the robot came within ``reach_radius`` (the
             goal or any other), since the last reset.
         n_given_up: goals given up (blacklisted) since the last reset.
         n_updates: frontier updates since the last reset.
+        path: (P, 2) the planned path from the robot to the goal (``use_planner``), or None
+            (no planner, or the goal has no path: the paper's straight attraction).
+        waypoint: (2,) the point the attraction aims at: the path's look-ahead point, or
+            the goal itself; None without a goal.
     """
 
     frontiers: FloatArray
@@ -111,6 +134,8 @@ class ExploreState:
     n_reached: int
     n_given_up: int
     n_updates: int
+    path: FloatArray | None = None
+    waypoint: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -167,6 +192,64 @@ def validate_landmarks(
     return lms, rad
 
 
+def merge_landmarks(
+    landmarks: FloatArray,
+    radii: FloatArray | None,
+    position: ArrayLike,
+    distance: float,
+) -> tuple[FloatArray, FloatArray | None]:
+    """Merge estimated landmarks closer than ``distance`` (m) into one obstacle each.
+
+    Extension (``ExploreParams.landmark_merge_distance``): greedy, in order of distance
+    from ``position`` (2,): a landmark is kept unless a kept one lies within ``distance``
+    of it. Of each group the landmark nearest to the robot survives, so the strongest
+    push of Eq. 19-20 is kept and copies of one post no longer add up. Ties keep the input
+    order. Returns the kept landmarks (K', 2) (and their radii), nearest first.
+    """
+    n = landmarks.shape[0]
+    if n < 2 or distance <= 0:
+        return landmarks, radii
+    p = np.asarray(position, dtype=np.float64)[:2]
+    order = np.argsort(np.hypot(*(landmarks - p).T), kind="stable")
+    pts = landmarks[order]
+    diff = pts[:, None, :] - pts[None, :, :]
+    close = np.hypot(diff[..., 0], diff[..., 1]) <= distance
+    np.fill_diagonal(close, False)
+    keep = np.ones(n, dtype=bool)
+    for i in np.flatnonzero(close.any(axis=1)):  # only landmarks with a close neighbour
+        if keep[i]:
+            keep &= ~close[i]
+            keep[i] = True
+    kept = order[keep]
+    return landmarks[kept], None if radii is None else radii[kept]
+
+
+def discard_on_obstacles(
+    frontier_map: FrontierMap,
+    planner: GridPlanner,
+    landmarks: FloatArray,
+    radii: FloatArray | None,
+    params: ExploreParams,
+) -> FloatArray:
+    """Remove the kept frontiers that lie on a known obstacle; return them (R, 2).
+
+    Extension (with ``use_planner``, run after every frontier update): a frontier within
+    ``frontier_clearance`` of a wall hit of any update scan (:meth:`GridPlanner.near_obstacle`)
+    or of an estimated landmark's surface marks an obstacle, not unknown space. It can be
+    neither reached (the robot cannot get within ``reach_radius`` of it) nor covered (Fig. 7
+    needs ``coverage_margin`` of free beam beyond it), so it would only go after a stall and
+    a give-up. ``frontier_clearance = 0`` disables this.
+    """
+    if not len(frontier_map) or params.frontier_clearance <= 0:
+        return np.zeros((0, 2))
+    on = planner.near_obstacle(frontier_map.frontiers, params.frontier_clearance, landmarks, radii)
+    if not on.any():
+        return np.zeros((0, 2))
+    removed = frontier_map.discard(on)
+    logger.debug("%d frontiers on known obstacles removed", len(removed))
+    return removed
+
+
 def wall_points(
     hits: FloatArray, landmarks: FloatArray, radii: FloatArray | None, params: ExploreParams
 ) -> FloatArray:
@@ -201,12 +284,19 @@ class ExplorerCore:
     def __init__(self, params: ExploreParams | None = None) -> None:
         self.params = params if params is not None else ExploreParams()
         self.frontier_map = FrontierMap(self.params)
+        self.planner = GridPlanner(self.params)
         self.reset()
 
     def reset(self) -> None:
         """Start a new exploration: no frontiers, no blacklist, not done."""
         self.frontier_map.reset()
+        self.planner.reset()
         self._goal: FloatArray | None = None
+        self._path: FloatArray | None = None
+        self._waypoint: FloatArray | None = None
+        self._remaining = np.inf
+        self._since_plan = 0
+        self._rescued = False
         self._best = np.inf
         self._stall = 0
         self._done = False
@@ -241,18 +331,95 @@ class ExplorerCore:
     def _goal_present(self) -> bool:
         return self._goal is not None and self.frontier_map.contains(self._goal, _SAME_POINT)
 
+    def _update(
+        self, pose: FloatArray, r: FloatArray, a: FloatArray, mr: float, force: bool = False
+    ) -> bool:
+        """Frontier update if due (or forced); its scan also feeds the planner's grid."""
+        fm = self.frontier_map
+        updated = fm.update(pose, r, a, mr, force=force)
+        if updated and self.params.use_planner:
+            self.planner.add_scan(pose, r, a, mr)
+            lms, radii, _ = self._last_inputs
+            discard_on_obstacles(fm, self.planner, lms, radii, self.params)
+        return updated
+
     def _choose(self, pose: FloatArray) -> None:
-        i = self.frontier_map.nearest(pose)
-        new_goal = None if i is None else self.frontier_map.frontiers[i]
+        """Goal = the nearest kept frontier (Section 5): along the planned path with
+        ``use_planner`` (straight-line nearest if no frontier has a path), else by the
+        straight line (:meth:`FrontierMap.nearest`)."""
+        fm = self.frontier_map
+        path = None
+        if self.params.use_planner and len(fm):
+            lms, radii, hits = self._last_inputs
+            frontiers = fm.frontiers
+            plan = self.planner.plan(pose, frontiers, lms, radii, hits)
+            order = fm.ordered(pose)  # tie-break: straight-line order
+            reachable = order[np.isfinite(plan.distances[order])]
+            if reachable.size:
+                i = int(reachable[np.argmin(plan.distances[reachable])])
+                path = plan.paths[i]
+            else:
+                i = int(order[0])
+            self._since_plan = 0
+        else:
+            j = fm.nearest(pose)
+            i = -1 if j is None else j
+        new_goal = None if i < 0 else fm.frontiers[i]
         changed = (
             new_goal is None
             or self._goal is None
             or float(np.hypot(*(new_goal - self._goal))) > _SAME_POINT
         )
         self._goal = new_goal
+        self._path = path if new_goal is not None else None
         if changed:
             self._best = np.inf
             self._stall = 0
+            self._rescued = False
+
+    def _rescue(self, pose: FloatArray) -> bool:
+        """Stalled (``use_planner``): re-plan once per goal with what the forced update
+        showed; if the goal now has a path, pursue it for one more stall period."""
+        if not self.params.use_planner or self._rescued:
+            return False
+        self._replan(pose)
+        if self._path is None:
+            return False
+        self._rescued = True
+        self._best = np.inf
+        self._stall = 0
+        logger.debug("stalled on frontier %s: re-planned", self._goal.round(3).tolist())
+        return True
+
+    def _replan(self, pose: FloatArray) -> None:
+        """Refresh the path to the current goal (``use_planner``), keeping the goal."""
+        fm = self.frontier_map
+        self._since_plan = 0
+        if self._goal is None or not len(fm):
+            self._path = None
+            return
+        frontiers = fm.frontiers
+        i = int(np.argmin(np.hypot(*(frontiers - self._goal).T)))
+        lms, radii, hits = self._last_inputs
+        plan = self.planner.plan(pose, frontiers, lms, radii, hits, want=[i])
+        self._path = plan.paths[i]
+
+    def _progress_distance(self, pose: FloatArray) -> float:
+        """Distance still to go to the goal: along the path if there is one, else
+        straight; also sets the attraction's aim point (:attr:`ExploreState.waypoint`)."""
+        if self._goal is None:
+            self._waypoint = None
+            self._remaining = np.inf
+            return np.inf
+        if self._path is not None:
+            point, remaining = lookahead_point(
+                self._path, pose[:2], self.params.planner_lookahead
+            )
+            self._waypoint, self._remaining = point, remaining
+            return remaining
+        d = float(np.hypot(*(self._goal - pose[:2])))
+        self._waypoint, self._remaining = self._goal.copy(), d
+        return d
 
     def _reach(self, pose: FloatArray) -> bool:
         """Remove the frontiers within ``reach_radius``; True if the goal was among them."""
@@ -292,6 +459,7 @@ class ExplorerCore:
         prm = self.params
         pose = validate_pose(est_pose)
         lms, radii = validate_landmarks(est_landmarks, landmarks_mask, landmark_radii)
+        lms, radii = merge_landmarks(lms, radii, pose, prm.landmark_merge_distance)
         r, a, mr = validate_scan(ranges, angles, max_range)
         hits = wall_points(hit_points(pose, r, a, mr, prm.max_range_tol), lms, radii, prm)
         self._n_steps += 1
@@ -302,7 +470,7 @@ class ExplorerCore:
 
         fm = self.frontier_map
         events: list[str] = []
-        updated = fm.update(pose, r, a, mr)
+        updated = self._update(pose, r, a, mr)
         if self._reach(pose):
             events.append(EVENT_REACHED)
         if updated or not self._goal_present():
@@ -310,12 +478,17 @@ class ExplorerCore:
 
         if len(fm) == 0 and not updated:
             # the last frontier went between updates: look once more with this scan
-            updated = fm.update(pose, r, a, mr, force=True)
+            updated = self._update(pose, r, a, mr, force=True)
             self._reach(pose)
             self._choose(pose)
 
+        if prm.use_planner and self._goal is not None:
+            self._since_plan += 1
+            if self._since_plan >= prm.replan_steps:
+                self._replan(pose)
+
         if self._goal is not None:
-            d = float(np.hypot(*(self._goal - pose[:2])))
+            d = self._progress_distance(pose)
             if d < self._best - prm.stall_progress:
                 self._best = d
                 self._stall = 0
@@ -325,9 +498,11 @@ class ExplorerCore:
                 # look once more first: a forced update deletes the goal if the scan now
                 # covers it (Fig. 7), which is not a failure
                 if not updated:
-                    updated = fm.update(pose, r, a, mr, force=True)
+                    updated = self._update(pose, r, a, mr, force=True)
                     self._reach(pose)
-                if self._goal_present():
+                if self._goal_present() and self._rescue(pose):
+                    events.append(EVENT_REPLANNED)
+                elif self._goal_present():
                     logger.info(
                         "stalled %d steps on frontier %s at %.3f m: giving it up",
                         self._stall,
@@ -339,13 +514,15 @@ class ExplorerCore:
                     events.append(EVENT_GAVE_UP)
                 else:
                     events.append(EVENT_COVERED)
-                self._goal = None
-                self._choose(pose)
-                if len(fm) == 0:
-                    updated = fm.update(pose, r, a, mr, force=True) or updated
-                    self._reach(pose)
+                if EVENT_REPLANNED not in events:
+                    self._goal = None
                     self._choose(pose)
+                    if len(fm) == 0:
+                        updated = self._update(pose, r, a, mr, force=True) or updated
+                        self._reach(pose)
+                        self._choose(pose)
 
+        self._progress_distance(pose)  # aim point for the field (goal may have changed)
         if self._goal is None:
             self._done = True
             logger.info(
@@ -371,7 +548,12 @@ class ExplorerCore:
         prm = self.params
         pos = pose[:2]
         fallback = np.array([-np.cos(pose[2]), -np.sin(pose[2])])  # back off the way we came
-        att = attractive(pos, None if self._done else self._goal, prm)
+        if self._done or self._goal is None:
+            att = attractive(pos, None, prm)
+        elif self._path is not None and self._waypoint is not None:
+            att = attractive_along(pos, self._waypoint, self._remaining, prm, goal=self._goal)
+        else:
+            att = attractive(pos, self._goal, prm)
         rep = repulsive(pos, lms, prm, radii=radii, fallback=fallback)
         wall = (
             repulsive_points(pos, hits, prm, fallback=fallback)
@@ -402,6 +584,8 @@ class ExplorerCore:
             n_reached=self._n_reached,
             n_given_up=self._n_given_up,
             n_updates=fm.n_updates,
+            path=None if self._done or self._path is None else self._path.copy(),
+            waypoint=None if self._done or self._waypoint is None else self._waypoint.copy(),
         )
         return ExploreCommand(v=v, omega=omega, done=self._done, state=self._state)
 
@@ -410,7 +594,8 @@ class ExplorerCore:
         self, center: ArrayLike, half_width: float, n: int
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Eq. 21-22 on an ``n x n`` grid (Fig. 18) with the last step's goal, landmarks and
-        hit points. Returns ``X, Y, U, V`` (n, n) for ``quiver``."""
+        hit points. With a planned path the attraction is drawn towards its aim point
+        (:attr:`ExploreState.waypoint`). Returns ``X, Y, U, V`` (n, n) for ``quiver``."""
         if self._last_inputs is None:
             lms, radii, hits = np.zeros((0, 2)), None, np.zeros((0, 2))
         else:
@@ -419,7 +604,7 @@ class ExplorerCore:
             center,
             half_width,
             n,
-            None if self._done else self._goal,
+            None if self._done else (self._waypoint if self._path is not None else self._goal),
             lms,
             self.params,
             hit_points=hits,

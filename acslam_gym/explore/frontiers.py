@@ -478,6 +478,17 @@ class FrontierMap:
         self._ages = self._ages[~hit]
         return removed
 
+    def discard(self, mask: ArrayLike) -> FloatArray:
+        """Remove the kept frontiers where ``mask`` (N,) is True, without blacklisting
+        (e.g. frontiers found to lie on an obstacle); return them (R, 2)."""
+        m = np.asarray(mask, dtype=bool).reshape(-1)
+        if m.shape != (len(self),):
+            raise ValueError(f"mask must have shape ({len(self)},), got shape {m.shape}")
+        removed = self._points[m]
+        self._points = self._points[~m]
+        self._ages = self._ages[~m]
+        return removed
+
     def give_up(self, index_or_point: int | ArrayLike) -> FloatArray:
         """Give a frontier up: blacklist its position and remove it.
 

@@ -72,6 +72,15 @@ class ExploreParams:
             obstacle. ``"paper"``: Eq. 19-20 literally, ``(-sign(cos th), -sign(sin th)) *
             repulsion_cap`` (a diagonal vector of length up to ``sqrt(2) * cap``).
 
+        landmark_merge_distance: extension: estimated landmarks closer than this (m) to
+            one another are one obstacle; of each such group only the landmark nearest to
+            the robot repels (greedy, nearest first). Default 0.2 m. A SLAM map can hold
+            several copies of one post (a failed data association); Eq. 19-22 sums the
+            copies, and a post copied k times repels k times as hard, which traps the robot
+            between the posts of a dense map. Two real posts this close leave no gap for
+            the robot anyway (``2 * robot_radius`` = 0.5 m), so merging them loses no
+            passage; keeping the nearest copy keeps the strongest push. 0 disables it.
+
     Repulsion from the scan's hit points (an extension; the paper's obstacles are only the
     landmarks, its maps' walls are not in the SLAM map):
         use_scan_points: add the hit-point term to Eq. 21-22. Default True. Set False for
@@ -125,6 +134,32 @@ class ExploreParams:
             (paper preset maps) 0.1 m halves the give-ups and the exploration time at equal
             coverage; 0.15 m and more starve dense maps of frontiers. 0 disables it.
 
+    Path planning (extension, :mod:`acslam_gym.explore.planner`; the paper uses the field
+    alone, PAPER-NOTES asks to recover from its local minima):
+        use_planner: plan on a grid of the known free space (the update scans) and steer
+            the attraction of Eq. 17-18 along the path; the goal is the frontier with the
+            shortest path (frontiers with none fall back to the straight-line nearest and
+            the paper's field). Default False here (the paper's explorer);
+            :class:`agents.explorer.FrontierExplorer` switches it on.
+        planner_resolution: grid cell size (m). Default 0.05 m (the coverage grid's).
+        planner_margin: hard clearance beyond the robot's radius (m): a cell is
+            traversable when its distance to a wall hit, or to a landmark's surface, is at
+            least ``robot_radius + planner_margin``. Default 0.03 m, so that the robot
+            fits between posts 0.9 m apart and between a post and a wall 0.59 m apart.
+        planner_soft_clearance: within this distance (m) beyond the hard clearance a cell
+            costs more, up to ``1 + planner_clearance_cost``. Defaults 0.25 m and 4.0:
+            paths keep to the middle of passages.
+        planner_goal_radius: a frontier is reachable when a traversable cell lies within
+            this distance (m) of it (frontiers lie just outside the known area). Default
+            0.35 m.
+        planner_start_radius: cells this close (m) to the robot are traversable with any
+            positive clearance (the robot may stand nearer a wall than the hard clearance).
+            Default 0.3 m.
+        planner_lookahead: distance (m) along the path of the point the attraction aims
+            at (pure pursuit). Default 0.4 m.
+        replan_steps: the path is re-planned at every frontier update, when the goal
+            changes, and at least every this many control steps. Default 10 (1 s).
+
     Differential-drive command (Eq. 22 -> (v, omega)):
         v_max: forward speed limit (m/s). Default 0.5.
         omega_max: turn-rate limit (rad/s). Default 1.5.
@@ -154,6 +189,7 @@ class ExploreParams:
     s_O: float = 0.25
     repulsion_cap: float = 2.0
     repulsion_style: RepulsionStyle = "radial"
+    landmark_merge_distance: float = 0.2
     # extension: scan hit points
     use_scan_points: bool = True
     wall_margin: float = 0.05
@@ -172,6 +208,16 @@ class ExploreParams:
     coverage_margin: float = 0.05
     remember_scans: bool = True
     frontier_clearance: float = 0.1
+    # extension: path planning
+    use_planner: bool = False
+    planner_resolution: float = 0.05
+    planner_margin: float = 0.03
+    planner_soft_clearance: float = 0.25
+    planner_clearance_cost: float = 4.0
+    planner_goal_radius: float = 0.35
+    planner_start_radius: float = 0.3
+    planner_lookahead: float = 0.4
+    replan_steps: int = 10
     # robot limits
     v_max: float = 0.5
     omega_max: float = 1.5
@@ -200,12 +246,16 @@ class ExploreParams:
             "stall_time",
             "stall_progress",
             "robot_radius",
+            "planner_resolution",
+            "planner_goal_radius",
+            "planner_lookahead",
         )
         non_negative = (
             "r_G",
             "goal_tolerance",
             "landmark_radius",
             "obstacle_margin",
+            "landmark_merge_distance",
             "wall_margin",
             "merge_distance",
             "blacklist_radius",
@@ -213,6 +263,10 @@ class ExploreParams:
             "frontier_angle_tol",
             "max_range_tol",
             "coverage_margin",
+            "planner_margin",
+            "planner_soft_clearance",
+            "planner_clearance_cost",
+            "planner_start_radius",
         )
         for f in fields(self):
             value = getattr(self, f.name)
@@ -246,6 +300,14 @@ class ExploreParams:
             raise ValueError(
                 "ExploreParams.wall_normalisation must be 'strongest', 'mean' or 'sum', "
                 f"got {self.wall_normalisation!r}"
+            )
+        if (
+            isinstance(self.replan_steps, bool)
+            or int(self.replan_steps) != self.replan_steps
+            or self.replan_steps < 1
+        ):
+            raise ValueError(
+                f"ExploreParams.replan_steps must be an integer >= 1, got {self.replan_steps!r}"
             )
         angles = tuple(float(a) for a in self.frontier_angles)
         if len(angles) == 0 or not all(math.isfinite(a) for a in angles):
@@ -300,12 +362,13 @@ class ExploreParams:
     def paper_literal(cls, max_range: float = 1.10, **overrides: object) -> ExploreParams:
         """:meth:`paper` with every extension switched off, for ablations.
 
-        No hit-point repulsion, no known-area memory, no frontier clearance, updates only
-        after ``step_length`` of travel. Beware: in a closed room this explorer never runs
-        out of frontiers (see ``remember_scans``).
+        No hit-point repulsion, no merging of close landmarks, no known-area memory, no
+        frontier clearance, updates only after ``step_length`` of travel. Beware: in a
+        closed room this explorer never runs out of frontiers (see ``remember_scans``).
         """
         values: dict[str, object] = {
             "use_scan_points": False,
+            "landmark_merge_distance": 0.0,
             "remember_scans": False,
             "frontier_clearance": 0.0,
             "update_angle": math.inf,

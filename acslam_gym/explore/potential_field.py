@@ -106,6 +106,46 @@ def attractive(pos: ArrayLike, goal: ArrayLike | None, params: ExploreParams) ->
     return magnitude[..., None] * unit
 
 
+def attractive_along(
+    pos: ArrayLike,
+    waypoint: ArrayLike,
+    remaining: float,
+    params: ExploreParams,
+    *,
+    goal: ArrayLike | None = None,
+) -> FloatArray:
+    """Eq. 17-18 along a planned path (extension, :mod:`.planner`).
+
+    The magnitude is that of Eq. 17-18 for a goal ``remaining`` metres away along the path
+    (0 inside ``r_G``, ``alpha (d - r_G)`` on the ramp, ``alpha s_G`` beyond), the direction
+    points from ``pos`` (2,) to ``waypoint`` (2,), the path's look-ahead point. When the
+    waypoint is the goal and the path is straight this is :func:`attractive` exactly. If
+    ``pos`` is on the waypoint, the direction to ``goal`` is used (zero without one).
+    Returns (2,) in m/s.
+    """
+    p = _as_points(pos, "pos")
+    w = _as_points(waypoint, "waypoint")
+    if p.shape != (2,) or w.shape != (2,):
+        raise ValueError(f"pos and waypoint must have shape (2,), got {p.shape} and {w.shape}")
+    d = float(remaining)
+    if not (math.isfinite(d) and d >= 0):
+        raise ValueError(f"remaining must be a finite distance >= 0 m, got {remaining!r}")
+    if d < params.r_G:
+        magnitude = 0.0  # Eq. 17-18, first case
+    elif d <= params.s_G + params.r_G:
+        magnitude = params.alpha * (d - params.r_G)  # second case
+    else:
+        magnitude = params.alpha * params.s_G  # third case
+    delta = w - p
+    n = math.hypot(delta[0], delta[1])
+    if n <= _ZERO_DISTANCE and goal is not None:
+        delta = _as_points(goal, "goal") - p
+        n = math.hypot(delta[0], delta[1])
+    if n <= _ZERO_DISTANCE:
+        return np.zeros(2)
+    return magnitude * delta / n
+
+
 # ---------------------------------------------------------------------- Eq. 19-20
 def _repulsion_terms(
     pos: FloatArray,

@@ -1,11 +1,13 @@
 """The FastSLAM family (FastSLAM 1.0 / 2.0, CESLAM, ACSLAM) in numpy, with recorded logs.
 
-Numpy only (no gymnasium). See :mod:`.filters` for the algorithms, :mod:`.steps` for the
-equations, :mod:`.particles` for the particle-set layout, :mod:`.log` for the log format and
-:mod:`.mrclam` / :mod:`.replay` for the UTIAS MRCLAM dataset.
+Numpy only (no gymnasium). :mod:`.filters` has the four algorithms, :mod:`.steps` the
+equations of the paper, :mod:`.particles` the particle-set layout, :mod:`.log` the log
+format, :mod:`.mrclam` the UTIAS MRCLAM loader and :mod:`.replay` the ``acslam replay`` CLI.
 """
 
 from .filters import ACSLAM, CESLAM, FILTERS, FastSLAM1, FastSLAM2, SLAMFilter, make_filter
+from .log import RunResult, SLAMLog, odometry_from_controls, position_rmse, run_filter_on_log
+from .mrclam import load_mrclam, load_mrclam_log, mrclam_to_log
 from .params import SLAMParams, p0_from_mahalanobis
 from .particles import ParticleSet
 
@@ -16,8 +18,16 @@ __all__ = [
     "FastSLAM1",
     "FastSLAM2",
     "ParticleSet",
+    "RunResult",
     "SLAMFilter",
+    "SLAMLog",
     "SLAMParams",
+    "load_mrclam",
+    "load_mrclam_log",
     "make_filter",
+    "mrclam_to_log",
+    "odometry_from_controls",
     "p0_from_mahalanobis",
+    "position_rmse",
+    "run_filter_on_log",
 ]

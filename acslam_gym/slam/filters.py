@@ -76,19 +76,17 @@ from .steps import (
     FloatArray,
     IntArray,
     association_log_likelihood,
+    association_log_likelihood_parts,
     compose,
     ekf_update,
-    effective_sample_size,
+    in_sensor_footprint_parts,
     init_landmark,
-    innovation,
     innovation_covariance,
-    jacobian_landmark,
-    jacobian_pose,
+    linearise,
     low_variance_resample,
     motion_covariance,
     normalise_log_weights,
     population_size,
-    predict_measurement,
     refine_pose,
     sample_gaussian,
     sample_motion,
@@ -103,19 +101,30 @@ _QUERY_SLACK = 0.1
 
 @dataclass
 class _Candidates:
-    """Landmarks that may be associated this step: slots (C,) or None for 0..C-1."""
+    """The landmarks that may be associated this step, as contiguous (M, C) components.
 
-    slots: IntArray | None
-    mu: FloatArray  # (M, C, 2)
-    sigma: FloatArray  # (M, C, 2, 2)
-    valid: np.ndarray  # (M, C) bool: slot exists in that particle
+    ``ok`` marks the (particle, candidate) pairs still available: the slot exists in that
+    particle and has not been matched earlier in this step.
+    """
+
+    slots: IntArray  # (C,)
+    lx: FloatArray
+    ly: FloatArray
+    s00: FloatArray
+    s01: FloatArray
+    s11: FloatArray
+    ok: np.ndarray
+
+    @classmethod
+    def from_arrays(cls, slots: IntArray, mu: FloatArray, sigma: FloatArray,
+                    ok: np.ndarray) -> _Candidates:
+        c = np.ascontiguousarray
+        return cls(slots, c(mu[..., 0]), c(mu[..., 1]), c(sigma[..., 0, 0]),
+                   c(sigma[..., 0, 1]), c(sigma[..., 1, 1]), ok)
 
     @property
     def size(self) -> int:
-        return int(self.mu.shape[1])
-
-    def slot_ids(self) -> IntArray:
-        return np.arange(self.size) if self.slots is None else self.slots
+        return int(self.slots.shape[0])
 
 
 @dataclass
@@ -128,24 +137,43 @@ class _Match:
     mu: FloatArray  # (M, 2) matched landmark mean
     sigma: FloatArray  # (M, 2, 2) matched landmark covariance
 
+    @property
+    def all_found(self) -> bool:
+        return bool(self.found.all())
 
-def _check_vector(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
+
+def _as_float_array(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a numeric array of shape {shape_text}, "
                          f"got {value!r}") from exc
-    return arr
 
 
 def validate_pose(pose: ArrayLike, name: str = "initial_pose") -> FloatArray:
     """A finite (x, y, theta) pose as a (3,) array, or ValueError naming it."""
-    arr = _check_vector(name, pose, "(3,)")
+    arr = _as_float_array(name, pose, "(3,)")
     if arr.shape != (3,):
         raise ValueError(f"{name} must have shape (3,) (x, y, theta), got shape {arr.shape}")
     if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+def _validate_ids(ids: ArrayLike | None, shape: tuple[int, ...]) -> IntArray:
+    if ids is None:
+        raise ValueError(
+            f"ids of shape {shape} are required with known_correspondence=True, got None"
+        )
+    raw = np.asarray(ids)
+    if raw.shape != shape:
+        raise ValueError(f"ids must have the shape of ranges {shape}, got shape {raw.shape}")
+    if raw.size and not np.issubdtype(raw.dtype, np.integer):
+        ok = np.issubdtype(raw.dtype, np.floating) and bool(
+            np.isfinite(raw).all() and (raw == np.round(raw)).all())
+        if not ok:
+            raise ValueError(f"ids must be integers, got {raw.tolist()}")
+    return raw.astype(np.int64)
 
 
 def validate_step_inputs(
@@ -155,45 +183,33 @@ def validate_step_inputs(
     ids: ArrayLike | None,
     known_correspondence: bool,
 ) -> tuple[FloatArray, FloatArray, IntArray | None]:
-    """Checked (odometry (3,), measurements (J, 2), ids (J,) or None)."""
-    odo = _check_vector("odometry", odometry, "(3,)")
+    """Checked (odometry (3,), measurements (J, 2), ids (J,) or None); ValueError naming the
+    bad value and the expected shape otherwise."""
+    odo = _as_float_array("odometry", odometry, "(3,)")
     if odo.shape != (3,):
         raise ValueError(
             f"odometry must have shape (3,) (dx, dy, dtheta), got shape {odo.shape}"
         )
-    if not np.isfinite(odo).all():
-        raise ValueError(f"odometry must be finite, got {odo.tolist()}")
-    r = _check_vector("ranges", ranges, "(J,)")
-    b = _check_vector("bearings", bearings, "(J,)")
+    r = _as_float_array("ranges", ranges, "(J,)")
+    b = _as_float_array("bearings", bearings, "(J,)")
     if r.ndim != 1:
         raise ValueError(f"ranges must have shape (J,), got shape {r.shape}")
     if b.shape != r.shape:
         raise ValueError(
             f"bearings must have the shape of ranges {r.shape}, got shape {b.shape}"
         )
-    if not np.isfinite(r).all():
-        raise ValueError(f"ranges must be finite, got {r.tolist()}")
-    if not np.isfinite(b).all():
-        raise ValueError(f"bearings must be finite, got {b.tolist()}")
-    if (r < 0.0).any():
+    z = np.empty((r.shape[0], 2))
+    z[:, 0] = r
+    z[:, 1] = b
+    if not (np.isfinite(odo).all() and np.isfinite(z).all() and (r >= 0.0).all()):
+        if not np.isfinite(odo).all():
+            raise ValueError(f"odometry must be finite, got {odo.tolist()}")
+        if not np.isfinite(r).all():
+            raise ValueError(f"ranges must be finite, got {r.tolist()}")
+        if not np.isfinite(b).all():
+            raise ValueError(f"bearings must be finite, got {b.tolist()}")
         raise ValueError(f"ranges must be >= 0, got {r.tolist()}")
-    id_arr: IntArray | None = None
-    if known_correspondence:
-        if ids is None:
-            raise ValueError(
-                f"ids of shape {r.shape} are required with known_correspondence=True, got None"
-            )
-        raw = np.asarray(ids)
-        if raw.shape != r.shape:
-            raise ValueError(f"ids must have the shape of ranges {r.shape}, got shape {raw.shape}")
-        if raw.size and not (
-            np.issubdtype(raw.dtype, np.integer)
-            or (np.issubdtype(raw.dtype, np.floating) and np.isfinite(raw).all()
-                and (raw == np.round(raw)).all())
-        ):
-            raise ValueError(f"ids must be integers, got {raw.tolist()}")
-        id_arr = raw.astype(np.int64)
-    z = np.stack([r, b], axis=-1)
+    id_arr = _validate_ids(ids, r.shape) if known_correspondence else None
     return odo, z, id_arr
 
 
@@ -244,7 +260,6 @@ class SLAMFilter:
         self._pose_cov: FloatArray | None = None
         self._score = np.zeros(n)
         self._ess = float(n)
-        self._used: list[IntArray] = []
 
     def preload_map(
         self, means: ArrayLike, covariances: ArrayLike | None = None, ids: ArrayLike | None = None
@@ -346,7 +361,6 @@ class SLAMFilter:
             z = z[keep]
             id_arr = None if id_arr is None else id_arr[keep]
         self._predict(odo)
-        self._used = []
         if z.shape[0]:
             candidates = None if known else self._candidates()
             for j in range(z.shape[0]):
@@ -391,102 +405,127 @@ class SLAMFilter:
         counts = ps.counts
         if not self.gated:
             c = ps.max_count
-            valid = np.arange(c)[None, :] < counts[:, None]
-            return _Candidates(None, ps.means[:, :c], ps.covariances[:, :c], valid)
+            slots = np.arange(c)
+            ok = slots[None, :] < counts[:, None]
+            return _Candidates.from_arrays(slots, ps.means[:, :c], ps.covariances[:, :c], ok)
         p = self.params
         lo, hi = sector_bounds(
             ps.poses, p.gate_range + _QUERY_SLACK, min(p.gate_half_fov + _QUERY_SLACK, math.pi)
         )
         slots = ps.grid.query(lo, hi)
         mu, sigma = ps.gather_columns(slots)
-        return _Candidates(slots, mu, sigma, slots[None, :] < counts[:, None])
-
-    def _excluded(self, cand: _Candidates) -> np.ndarray | None:
-        """(M, C) mask of candidates already matched or created earlier this step."""
-        if not self._used:
-            return None
-        slot_ids = cand.slot_ids()
-        mask = np.zeros(cand.valid.shape, dtype=bool)
-        for used in self._used:
-            mask |= slot_ids[None, :] == used[:, None]
-        return mask
+        return _Candidates.from_arrays(slots, mu, sigma, slots[None, :] < counts[:, None])
 
     def _associate(self, z: FloatArray, cand: _Candidates) -> _Match:
-        """Maximum-likelihood data association with the new-landmark threshold p0."""
+        """Maximum-likelihood data association with the new-landmark threshold p0.
+
+        The matched candidates are marked used in ``cand`` (one observation per landmark
+        and step).
+        """
         ps = self._ps
         m = ps.n
-        poses = ps.poses
         if cand.size == 0:
             return _Match(np.zeros(m, bool), np.zeros(m, np.int64), np.full(m, -np.inf),
                           np.zeros((m, 2)), np.zeros((m, 2, 2)))
-        ok = cand.valid
-        excluded = self._excluded(cand)
-        if excluded is not None:
-            ok = ok & ~excluded
-        pose_cov = self._pose_cov
         if self.gated:
-            ll = self._gated_log_likelihood(z, cand, ok)
+            ll = self._gated_log_likelihood(z, cand)
         else:
-            ll = association_log_likelihood(
-                poses[:, None, :], cand.mu, cand.sigma, z, self._r,
-                None if pose_cov is None else pose_cov[:, None],
+            poses = ps.poses
+            pose_cov = None if self._pose_cov is None else self._pose_cov[:, None]
+            ll = association_log_likelihood_parts(
+                poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
+                cand.s00, cand.s01, cand.s11, z, self._r, pose_cov,
             )
-            ll = np.where(ok, ll, -np.inf)
+            ll = np.where(cand.ok, ll, -np.inf)
         rows = np.arange(m)
         col = np.argmax(ll, axis=1)
         best = ll[rows, col]
         found = best >= self.params.log_p0
-        return _Match(found, cand.slot_ids()[col], best, cand.mu[rows, col],
-                      cand.sigma[rows, col])
+        cand.ok[rows[found], col[found]] = False
+        slots = cand.slots[col]
+        mu, sigma = ps.gather(rows, slots)
+        return _Match(found, slots, best, mu, sigma)
 
-    def _gated_log_likelihood(self, z: FloatArray, cand: _Candidates, ok: np.ndarray):
-        """Eq. 5 only for candidates whose Eq. 4 prediction is inside range and FOV."""
+    def _gated_log_likelihood(self, z: FloatArray, cand: _Candidates) -> FloatArray:
+        """Eq. 5 only for candidates whose Eq. 4 prediction is inside range and FOV; the
+        others keep likelihood 0 (log -inf) and get no further arithmetic."""
         p = self.params
         poses = self._ps.poses
-        z_hat = predict_measurement(poses[:, None, :], cand.mu)
-        gate = ok & (z_hat[..., 0] <= p.gate_range) & (np.abs(z_hat[..., 1]) <= p.gate_half_fov)
-        rows, cols = np.nonzero(gate)
+        gate = cand.ok & in_sensor_footprint_parts(
+            poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
+            p.gate_range, p.gate_half_fov,
+        )
+        flat = np.flatnonzero(gate)
         ll = np.full(gate.shape, -np.inf)
-        if rows.size:
-            pose_cov = None if self._pose_cov is None else self._pose_cov[rows]
-            ll[rows, cols] = association_log_likelihood(
-                poses[rows], cand.mu[rows, cols], cand.sigma[rows, cols], z, self._r, pose_cov
+        if flat.size:
+            rows = flat // cand.size
+            sub = poses.take(rows, axis=0)
+            pose_cov = None if self._pose_cov is None else self._pose_cov.take(rows, axis=0)
+            ll.ravel()[flat] = association_log_likelihood_parts(
+                sub[:, 0], sub[:, 1], sub[:, 2],
+                cand.lx.ravel().take(flat), cand.ly.ravel().take(flat),
+                cand.s00.ravel().take(flat), cand.s01.ravel().take(flat),
+                cand.s11.ravel().take(flat), z, self._r, pose_cov,
             )
         return ll
 
     def _measure(self, poses: FloatArray, mu: FloatArray, sigma: FloatArray, z: FloatArray):
         """Innovation, Jacobians (Eq. 7, 10) and V (Eq. 6) of one landmark per row."""
-        nu = innovation(z, predict_measurement(poses, mu))
-        h_lm = jacobian_landmark(poses, mu)
-        h_s = jacobian_pose(poses, mu)
+        nu, h_lm, h_s = linearise(poses, mu, z)
         return nu, h_lm, h_s, innovation_covariance(h_lm, sigma, self._r)
 
-    def _update_landmarks(self, rows: IntArray, slots: IntArray, z: FloatArray) -> None:
+    def _update_landmarks(
+        self, rows: IntArray | None, slots: IntArray, z: FloatArray,
+        mu: FloatArray | None = None, sigma: FloatArray | None = None,
+    ) -> None:
         """Eq. 11-13 for landmark (row, slot) pairs seen as z ((2,) or (N, 2)) from the
-        rows' current poses."""
-        if rows.size == 0:
-            return
+        rows' current poses. ``rows=None`` means every particle; ``mu``/``sigma`` may pass
+        the landmarks when the caller already has them."""
         ps = self._ps
-        mu, sigma = ps.gather(rows, slots)
-        poses = ps.poses[rows]
+        if rows is None:
+            rows, poses = np.arange(ps.n), ps.poses
+        elif rows.size == 0:
+            return
+        else:
+            poses = ps.poses.take(rows, axis=0)
+        if mu is None or sigma is None:
+            mu, sigma = ps.gather(rows, slots)
         nu, h_lm, _, v = self._measure(poses, mu, sigma, z)
         new_mu, new_sigma = ekf_update(mu, sigma, h_lm, v, self._r, nu)
         ps.write_landmarks(rows, slots, new_mu, new_sigma)
 
     def _new_landmarks(self, rows: IntArray, z: FloatArray) -> IntArray:
         """Initialise landmarks for ``rows`` from z (inverse of g); returns their slots."""
-        mean, cov = init_landmark(self._ps.poses[rows], z, self._r)
+        mean, cov = init_landmark(self._ps.poses.take(rows, axis=0), z, self._r)
         return self._ps.append_landmarks(rows, mean, cov)
 
-    def _record_used(self, rows: IntArray, slots: IntArray) -> None:
-        used = np.full(self._ps.n, -1, dtype=np.int64)
-        used[rows] = slots
-        self._used.append(used)
+    def _new_known_landmark(self, z: FloatArray, landmark_id: int) -> None:
+        ps = self._ps
+        mean, cov = init_landmark(ps.poses, z, self._r)
+        ps.append_known(landmark_id, mean, cov)
+
+    def _known_match(self, z: FloatArray, landmark_id: int) -> _Match | None:
+        """Known correspondence: the landmark with this id in every particle (None if new)."""
+        ps = self._ps
+        slot = ps.slot_of_id.get(landmark_id)
+        if slot is None:
+            return None
+        rows = np.arange(ps.n)
+        slots = np.full(ps.n, slot)
+        mu, sigma = ps.gather(rows, slots)
+        log_lik = association_log_likelihood(ps.poses, mu, sigma, z, self._r, self._pose_cov)
+        return _Match(np.ones(ps.n, bool), slots, log_lik, mu, sigma)
+
+    def _weigh(self, match: _Match) -> None:
+        """Multiply in Eq. 5 of the match, or p0 for a new landmark."""
+        inc = match.log_lik if match.all_found else np.where(
+            match.found, match.log_lik, self.params.log_p0)
+        self._add_log_weights(inc)
 
     def _weigh_and_resample(self, had_observations: bool) -> None:
         ps = self._ps
         log_w, w = normalise_log_weights(ps.log_weights)
-        self._ess = effective_sample_size(log_w)
+        self._ess = float(min(max(1.0 / float(np.dot(w, w)), 1.0), w.shape[0]))
         if not had_observations:
             return
         n_next = self._population(self._ess)
@@ -509,27 +548,22 @@ class FastSLAM1(SLAMFilter):
         ps.set_poses(sample_motion(ps.poses, odometry, self._motion_var, self._rng))
 
     def _observe(self, z: FloatArray, match: _Match) -> None:
+        self._weigh(match)
+        if match.all_found:
+            self._update_landmarks(None, match.slots, z, match.mu, match.sigma)
+            return
         rows_old = np.flatnonzero(match.found)
-        rows_new = np.flatnonzero(~match.found)
-        self._update_landmarks(rows_old, match.slots[rows_old], z)
-        slots_new = self._new_landmarks(rows_new, z)
-        self._add_log_weights(np.where(match.found, match.log_lik, self.params.log_p0))
-        self._record_used(np.concatenate([rows_old, rows_new]),
-                          np.concatenate([match.slots[rows_old], slots_new]))
+        self._update_landmarks(rows_old, match.slots[rows_old], z,
+                               match.mu[rows_old], match.sigma[rows_old])
+        self._new_landmarks(np.flatnonzero(~match.found), z)
 
     def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
-        ps = self._ps
-        slot = ps.slot_of_id.get(landmark_id)
-        if slot is None:
-            mean, cov = init_landmark(ps.poses, z, self._r)
-            ps.append_known(landmark_id, mean, cov)
-            self._add_log_weights(np.full(ps.n, self.params.log_p0))
+        match = self._known_match(z, landmark_id)
+        if match is None:
+            self._add_log_weights(np.full(self._ps.n, self.params.log_p0))
+            self._new_known_landmark(z, landmark_id)
             return
-        rows = np.arange(ps.n)
-        slots = np.full(ps.n, slot)
-        mu, sigma = ps.gather(rows, slots)
-        self._add_log_weights(association_log_likelihood(ps.poses, mu, sigma, z, self._r))
-        self._update_landmarks(rows, slots, z)
+        self._observe(z, match)
 
 
 class FastSLAM2(SLAMFilter):
@@ -546,44 +580,54 @@ class FastSLAM2(SLAMFilter):
         mean = compose(ps.poses, odometry)
         ps.set_poses(mean)
         self._pose_cov = motion_covariance(mean, self._motion_var)
-        self._pending: list[tuple[FloatArray, IntArray, IntArray, IntArray, int | None]] = []
+        # (z, rows matched, their slots, rows with a new landmark, landmark id or None)
+        self._pending: list[tuple[FloatArray, IntArray | None, IntArray, IntArray,
+                                  int | None]] = []
 
-    def _refine(self, rows: IntArray, mu: FloatArray, sigma: FloatArray, z: FloatArray) -> None:
-        """Eq. 8-9 for ``rows``: replace their pose Gaussian by the refined one."""
-        if rows.size == 0:
-            return
+    def _refine(self, rows: IntArray | None, mu: FloatArray, sigma: FloatArray,
+                z: FloatArray) -> None:
+        """Eq. 8-9 for ``rows`` (None: all): replace their pose Gaussian by the refined one."""
         ps = self._ps
-        poses = ps.poses[rows]
+        if rows is None:
+            poses, pose_cov = ps.poses, self._pose_cov
+        elif rows.size == 0:
+            return
+        else:
+            poses, pose_cov = ps.poses.take(rows, axis=0), self._pose_cov.take(rows, axis=0)
         nu, _, h_s, v = self._measure(poses, mu, sigma, z)
-        mean, cov = refine_pose(poses, self._pose_cov[rows], h_s, v, nu)
-        all_poses = ps.poses.copy()
-        all_poses[rows] = mean
-        ps.set_poses(all_poses)
-        self._pose_cov[rows] = cov
+        mean, cov = refine_pose(poses, pose_cov, h_s, v, nu)
+        if rows is None:
+            ps.set_poses(mean)
+            self._pose_cov = cov
+        else:
+            ps.set_pose_rows(rows, mean)
+            self._pose_cov[rows] = cov
+
+    def _split(self, match: _Match):
+        """(rows matched or None for all, their slots, mu, sigma, rows needing a new one)."""
+        if match.all_found:
+            return None, match.slots, match.mu, match.sigma, np.zeros(0, np.int64)
+        rows = np.flatnonzero(match.found)
+        return (rows, match.slots[rows], match.mu[rows], match.sigma[rows],
+                np.flatnonzero(~match.found))
 
     def _observe(self, z: FloatArray, match: _Match) -> None:
-        rows_old = np.flatnonzero(match.found)
-        rows_new = np.flatnonzero(~match.found)
-        self._refine(rows_old, match.mu[rows_old], match.sigma[rows_old], z)
-        self._add_log_weights(np.where(match.found, match.log_lik, self.params.log_p0))
-        self._pending.append((z, rows_old, match.slots[rows_old], rows_new, None))
-        self._record_used(rows_old, match.slots[rows_old])
+        self._weigh(match)
+        rows, slots, mu, sigma, rows_new = self._split(match)
+        self._refine(rows, mu, sigma, z)
+        self._pending.append((z, rows, slots, rows_new, None))
 
     def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
-        ps = self._ps
-        rows = np.arange(ps.n)
-        slot = ps.slot_of_id.get(landmark_id)
-        if slot is None:
-            self._add_log_weights(np.full(ps.n, self.params.log_p0))
-            self._pending.append((z, rows[:0], rows[:0], rows, landmark_id))
+        match = self._known_match(z, landmark_id)
+        if match is None:
+            n = self._ps.n
+            self._add_log_weights(np.full(n, self.params.log_p0))
+            self._pending.append((z, np.zeros(0, np.int64), np.zeros(0, np.int64),
+                                  np.arange(n), landmark_id))
             return
-        slots = np.full(ps.n, slot)
-        mu, sigma = ps.gather(rows, slots)
-        self._add_log_weights(
-            association_log_likelihood(ps.poses, mu, sigma, z, self._r, self._pose_cov)
-        )
-        self._refine(rows, mu, sigma, z)
-        self._pending.append((z, rows, slots, rows[:0], landmark_id))
+        self._weigh(match)
+        self._refine(None, match.mu, match.sigma, z)
+        self._pending.append((z, None, match.slots, np.zeros(0, np.int64), landmark_id))
 
     def _draw_poses(self) -> None:
         ps = self._ps
@@ -606,11 +650,14 @@ class FastSLAM2(SLAMFilter):
         pending = self._pending
         if not pending:
             return
-        rows = np.concatenate([p[1] for p in pending])
-        if rows.size:
-            slots = np.concatenate([p[2] for p in pending])
-            z = np.concatenate([np.broadcast_to(p[0], (p[1].size, 2)) for p in pending])
-            self._update_landmarks(rows, slots, z)
+        n = self._ps.n
+        every = np.arange(n)
+        rows = [every if p[1] is None else p[1] for p in pending]
+        counts = [r.size for r in rows]
+        if sum(counts):
+            z = np.repeat(np.stack([p[0] for p in pending]), counts, axis=0)
+            self._update_landmarks(np.concatenate(rows),
+                                   np.concatenate([p[2] for p in pending]), z)
         for z_j, _, _, rows_new, _ in pending:
             if rows_new.size:
                 self._new_landmarks(rows_new, z_j)
@@ -622,10 +669,9 @@ class FastSLAM2(SLAMFilter):
             if rows_new.size:
                 slot = ps.slot_of_id.get(landmark_id)
                 if slot is None:
-                    mean, cov = init_landmark(ps.poses, z, self._r)
-                    ps.append_known(landmark_id, mean, cov)
+                    self._new_known_landmark(z, landmark_id)
                     continue
-                rows, slots = rows_new, np.full(rows_new.size, slot)
+                rows, slots = None, np.full(ps.n, slot)
             self._update_landmarks(rows, slots, z)
 
 
@@ -658,32 +704,20 @@ class ACSLAM(CESLAM):
         self._pose_cov = motion_covariance(ps.poses, self._motion_var)
 
     def _observe(self, z: FloatArray, match: _Match) -> None:
-        rows_old = np.flatnonzero(match.found)
-        rows_new = np.flatnonzero(~match.found)
-        slots_old = match.slots[rows_old]
-        self._refine(rows_old, match.mu[rows_old], match.sigma[rows_old], z)
-        self._update_landmarks(rows_old, slots_old, z)
-        slots_new = self._new_landmarks(rows_new, z)
-        self._add_log_weights(np.where(match.found, match.log_lik, self.params.log_p0))
-        self._record_used(np.concatenate([rows_old, rows_new]),
-                          np.concatenate([slots_old, slots_new]))
+        self._weigh(match)
+        rows, slots, mu, sigma, rows_new = self._split(match)
+        self._refine(rows, mu, sigma, z)
+        self._update_landmarks(rows, slots, z, mu, sigma)
+        if rows_new.size:
+            self._new_landmarks(rows_new, z)
 
     def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
-        ps = self._ps
-        slot = ps.slot_of_id.get(landmark_id)
-        if slot is None:
-            mean, cov = init_landmark(ps.poses, z, self._r)
-            ps.append_known(landmark_id, mean, cov)
-            self._add_log_weights(np.full(ps.n, self.params.log_p0))
+        match = self._known_match(z, landmark_id)
+        if match is None:
+            self._add_log_weights(np.full(self._ps.n, self.params.log_p0))
+            self._new_known_landmark(z, landmark_id)
             return
-        rows = np.arange(ps.n)
-        slots = np.full(ps.n, slot)
-        mu, sigma = ps.gather(rows, slots)
-        self._add_log_weights(
-            association_log_likelihood(ps.poses, mu, sigma, z, self._r, self._pose_cov)
-        )
-        self._refine(rows, mu, sigma, z)
-        self._update_landmarks(rows, slots, z)
+        self._observe(z, match)
 
     def _finish(self) -> None:
         self._pose_cov = None

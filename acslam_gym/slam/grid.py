@@ -79,7 +79,9 @@ class SlotGrid:
         return out
 
 
-def sector_bounds(poses: FloatArray, radius: float, half_fov: float) -> tuple[FloatArray, FloatArray]:
+def sector_bounds(
+    poses: FloatArray, radius: float, half_fov: float
+) -> tuple[FloatArray, FloatArray]:
     """Axis-aligned box (lo, hi) around the sensor sectors of all poses (M, 3).
 
     Each sector is the disc sector of ``radius`` spanning ``heading +- half_fov``; its box

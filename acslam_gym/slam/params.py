@@ -165,6 +165,26 @@ class SLAMParams:
         )
         return replace(base, **overrides)
 
+    @classmethod
+    def mrclam(cls, **overrides: Any) -> SLAMParams:
+        """A starting point for the UTIAS MRCLAM dataset (camera range-bearing to barcoded
+        landmarks, 0.02 s odometry steps). Rough, documented guesses: range sd 0.14 m,
+        bearing sd 0.05 rad, 1 mm / 2 mrad increment noise per step, gate out to 10 m over
+        180 degrees (a superset of the camera's view; the gate only saves work)."""
+        var_range, var_bearing = 0.02, 0.05**2
+        base = cls(
+            var_dx=1e-6,
+            var_dy=1e-6,
+            var_dtheta=4e-6,
+            var_range=var_range,
+            var_bearing=var_bearing,
+            p0=p0_from_mahalanobis(DEFAULT_GATE_D2, var_range, var_bearing),
+            max_range=10.0,
+            fov=math.pi,
+            grid_cell=2.0,
+        )
+        return replace(base, **overrides)
+
     # -- derived quantities --------------------------------------------------------------
 
     @property

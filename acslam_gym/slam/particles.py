@@ -74,10 +74,22 @@ class ParticleSet:
         self._sigma = np.tile(np.eye(2), (rows, cap, 1, 1))
         self._n_obs = np.zeros((rows, cap), dtype=np.int64)
         self._dirty: set[int] = set()
+        self._written: set[int] = set()
         self.grid = grid
         #: Known correspondence: landmark id -> slot, shared by all particles.
         self.slot_of_id: dict[int, int] = {}
         self._id_of_slot: list[int] = []
+        self._refresh_views()
+
+    def _refresh_views(self) -> None:
+        """Cache the read-only views (after any reallocation or change of M)."""
+        n = self._n
+        self._v_poses = _readonly(self._poses[:n])
+        self._v_log_w = _readonly(self._log_w[:n])
+        self._v_count = _readonly(self._count[:n])
+        self._v_mu = _readonly(self._mu[:n])
+        self._v_sigma = _readonly(self._sigma[:n])
+        self._v_n_obs = _readonly(self._n_obs[:n])
 
     # -- sizes ------------------------------------------------------------------------------
 
@@ -103,28 +115,28 @@ class ParticleSet:
 
     @property
     def poses(self) -> FloatArray:
-        return _readonly(self._poses[: self._n])
+        return self._v_poses
 
     @property
     def log_weights(self) -> FloatArray:
-        return _readonly(self._log_w[: self._n])
+        return self._v_log_w
 
     @property
     def counts(self) -> IntArray:
-        return _readonly(self._count[: self._n])
+        return self._v_count
 
     @property
     def means(self) -> FloatArray:
         """Landmark means (M, K, 2); only slots below ``counts[m]`` are meaningful."""
-        return _readonly(self._mu[: self._n])
+        return self._v_mu
 
     @property
     def covariances(self) -> FloatArray:
-        return _readonly(self._sigma[: self._n])
+        return self._v_sigma
 
     @property
     def observation_counts(self) -> IntArray:
-        return _readonly(self._n_obs[: self._n])
+        return self._v_n_obs
 
     @property
     def dirty_slots(self) -> frozenset[int]:
@@ -140,6 +152,9 @@ class ParticleSet:
 
     def set_poses(self, poses: FloatArray) -> None:
         self._poses[: self._n] = poses
+
+    def set_pose_rows(self, rows: IntArray, poses: FloatArray) -> None:
+        self._poses[rows] = poses
 
     def set_log_weights(self, log_weights: FloatArray) -> None:
         self._log_w[: self._n] = log_weights
@@ -161,6 +176,7 @@ class ParticleSet:
         sigma[:, :cap] = self._sigma
         n_obs[:, :cap] = self._n_obs
         self._mu, self._sigma, self._n_obs = mu, sigma, n_obs
+        self._refresh_views()
 
     def _flat(self, rows: IntArray, slots: IntArray) -> IntArray:
         return rows * self.capacity + slots
@@ -177,6 +193,12 @@ class ParticleSet:
         n = self._n
         return self._mu[:n].take(slots, axis=1), self._sigma[:n].take(slots, axis=1)
 
+    def _touch(self, slots: IntArray) -> None:
+        """Mark slots written: dirty, and not worth an equality check at the next resample."""
+        written = slots.tolist()
+        self._dirty.update(written)
+        self._written.update(written)
+
     def write_landmarks(
         self, rows: IntArray, slots: IntArray, mean: FloatArray, cov: FloatArray
     ) -> None:
@@ -188,7 +210,7 @@ class ParticleSet:
         mu[flat] = mean
         self._sigma.reshape(-1, 2, 2)[flat] = cov
         self._n_obs.reshape(-1)[flat] += 1
-        self._dirty.update(np.unique(slots).tolist())
+        self._touch(slots)
 
     def append_landmarks(self, rows: IntArray, mean: FloatArray, cov: FloatArray) -> IntArray:
         """Add one new landmark to each of ``rows`` (distinct); returns the new slots."""
@@ -200,7 +222,7 @@ class ParticleSet:
         self._sigma.reshape(-1, 2, 2)[flat] = cov
         self._n_obs.reshape(-1)[flat] = 1
         self._count[rows] += 1
-        self._dirty.update(np.unique(slots).tolist())
+        self._touch(slots)
         if self.grid is not None:
             self.grid.register(slots, mean)
         return slots
@@ -259,22 +281,33 @@ class ParticleSet:
         if p > self.row_capacity:
             self._grow_rows(p)
         rows = self.row_capacity
-        source = np.full(rows, idx[0], dtype=np.int64)
-        source[:p] = idx
+        if p == rows:
+            source = idx
+        else:
+            source = np.empty(rows, dtype=np.int64)
+            source[:p] = idx
+            source[p:] = idx[0]
         self._poses[:] = self._poses[source]
         self._count[:] = self._count[source]
         if self._dirty:
-            cols = np.fromiter(sorted(self._dirty), dtype=np.int64, count=len(self._dirty))
+            cols = np.fromiter(self._dirty, dtype=np.int64, count=len(self._dirty))
             self._copy_columns(source, cols)
-            self._mark_identical_clean(cols)
+            # Slots written since the last resampling almost surely still differ; check the
+            # others, which become identical once all particles share their ancestor.
+            quiet = self._dirty - self._written
+            if quiet:
+                self._mark_identical_clean(
+                    np.fromiter(quiet, dtype=np.int64, count=len(quiet)))
+        self._written = set()
+        changed = p != self._n
         self._n = p
         self._log_w[:] = -math.log(p)
+        if changed:
+            self._refresh_views()
 
     def _copy_columns(self, source: IntArray, cols: IntArray) -> None:
-        src, dst = source[:, None], np.arange(source.shape[0])[:, None]
-        self._mu[dst, cols] = self._mu[src, cols]
-        self._sigma[dst, cols] = self._sigma[src, cols]
-        self._n_obs[dst, cols] = self._n_obs[src, cols]
+        for arr in (self._mu, self._sigma, self._n_obs):
+            arr[:, cols] = arr.take(cols, axis=1).take(source, axis=0)
 
     def _mark_identical_clean(self, cols: IntArray) -> None:
         mu = self._mu[:, cols]
@@ -297,3 +330,4 @@ class ParticleSet:
         self._mu = np.concatenate([self._mu, np.repeat(self._mu[:1], extra, 0)])
         self._sigma = np.concatenate([self._sigma, np.repeat(self._sigma[:1], extra, 0)])
         self._n_obs = np.concatenate([self._n_obs, np.repeat(self._n_obs[:1], extra, 0)])
+        self._refresh_views()

@@ -45,18 +45,15 @@ def _symmetrise(m: FloatArray) -> FloatArray:
     return 0.5 * (m + _t(m))
 
 
+_ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])
+
+
 def inv2(m: FloatArray) -> FloatArray:
-    """Closed-form inverse of (..., 2, 2) matrices."""
-    a, b = m[..., 0, 0], m[..., 0, 1]
-    c, d = m[..., 1, 0], m[..., 1, 1]
-    det = a * d - b * c
-    det = np.where(np.abs(det) < _MIN_DET, _MIN_DET, det)
-    out = np.empty_like(m)
-    out[..., 0, 0] = d / det
-    out[..., 0, 1] = -b / det
-    out[..., 1, 0] = -c / det
-    out[..., 1, 1] = a / det
-    return out
+    """Closed-form inverse of (..., 2, 2) matrices with a positive determinant (covariances);
+    the determinant is floored at a tiny positive value."""
+    det = m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0]
+    inv_det = 1.0 / np.maximum(det, _MIN_DET)
+    return m[..., ::-1, ::-1] * _ADJ_SIGN * inv_det[..., None, None]
 
 
 def cholesky_psd3(cov: FloatArray) -> FloatArray:
@@ -151,15 +148,14 @@ def motion_covariance(poses: FloatArray, variances: ArrayLike) -> FloatArray:
     """
     poses = np.asarray(poses, dtype=np.float64)
     vx, vy, vt = (float(v) for v in np.asarray(variances, dtype=np.float64))
-    out = np.zeros(poses.shape[:-1] + (3, 3))
     if vx == vy:
-        out[..., 0, 0] = vx
-        out[..., 1, 1] = vx
-    else:
-        c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
-        out[..., 0, 0] = c * c * vx + s * s * vy
-        out[..., 0, 1] = out[..., 1, 0] = c * s * (vx - vy)
-        out[..., 1, 1] = s * s * vx + c * c * vy
+        base = np.diag([vx, vx, vt])
+        return np.broadcast_to(base, poses.shape[:-1] + (3, 3)).copy()
+    out = np.zeros(poses.shape[:-1] + (3, 3))
+    c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
+    out[..., 0, 0] = c * c * vx + s * s * vy
+    out[..., 0, 1] = out[..., 1, 0] = c * s * (vx - vy)
+    out[..., 1, 1] = s * s * vx + c * c * vy
     out[..., 2, 2] = vt
     return out
 
@@ -262,9 +258,73 @@ def likelihood(innov: ArrayLike, cov: FloatArray) -> FloatArray:
 
 def _log_gauss2(n0, n1, a, b, c):
     """log N(nu; 0, [[a, b], [b, c]]) per component (Eq. 5 in log form)."""
-    det = np.maximum(a * c - b * b, _MIN_DET)
-    d2 = (c * n0 * n0 - 2.0 * b * n0 * n1 + a * n1 * n1) / det
-    return -0.5 * d2 - LOG_2PI - 0.5 * np.log(det)
+    det = a * c - b * b
+    det = np.maximum(det, _MIN_DET)
+    d2 = (c * n0 * n0 + (a * n1 - 2.0 * b * n0) * n1) / det
+    d2 += np.log(det)
+    d2 *= -0.5
+    d2 -= LOG_2PI
+    return d2
+
+
+def bearing_innovation(poses: FloatArray, dx: FloatArray, dy: FloatArray, bearing: ArrayLike):
+    """``wrap(bearing - (atan2(dy, dx) - th))`` without any wrapping arithmetic.
+
+    The innovation is the angle from the landmark direction d = (dx, dy) to the observed
+    direction u = (cos(th + b), sin(th + b)), i.e. ``atan2(u x d, u . d)`` with the
+    opposite sign, which ``atan2`` already returns in (-pi, pi].
+    """
+    phi = poses[..., 2] + bearing
+    ux, uy = np.cos(phi), np.sin(phi)
+    return np.arctan2(uy * dx - ux * dy, ux * dx + uy * dy)
+
+
+def linearise(
+    poses: FloatArray, landmarks: FloatArray, z: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Eq. 4, 7 and 10 at once: (innovation z - g (..., 2), H_theta (..., 2, 2), H_s (..., 2, 3)).
+
+    Same values as :func:`innovation` of :func:`predict_measurement`,
+    :func:`jacobian_landmark` and :func:`jacobian_pose`, sharing the geometry.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    dx, dy, q, r = _geometry(poses, landmarks)
+    innov = np.stack([z[..., 0] - r, bearing_innovation(poses, dx, dy, z[..., 1])], axis=-1)
+    a, b, c, d = dx / r, dy / r, -dy / q, dx / q
+    zero = np.zeros_like(a)
+    h_lm = np.stack([a, b, c, d], axis=-1).reshape(a.shape + (2, 2))
+    h_s = np.stack([-a, -b, zero, -c, -d, zero - 1.0], axis=-1).reshape(a.shape + (2, 3))
+    return innov, h_lm, h_s
+
+
+def in_sensor_footprint(
+    poses: FloatArray, landmarks: FloatArray, max_range: float, half_fov: float
+) -> np.ndarray:
+    """True where the predicted measurement (Eq. 4) lies within ``max_range`` and
+    ``|bearing| <= half_fov``.
+
+    Evaluated without the square root and ``atan2`` of Eq. 4: ``|d|^2 <= max_range^2`` and
+    ``h . d >= |d| cos(half_fov)`` with ``h`` the heading direction.
+    """
+    return in_sensor_footprint_parts(
+        poses[..., 0], poses[..., 1], poses[..., 2], landmarks[..., 0], landmarks[..., 1],
+        max_range, half_fov,
+    )
+
+
+def in_sensor_footprint_parts(x, y, th, lx, ly, max_range: float, half_fov: float) -> np.ndarray:
+    """:func:`in_sensor_footprint` on pose and landmark components (broadcast)."""
+    dx = lx - x
+    dy = ly - y
+    q = dx * dx + dy * dy
+    inside = q <= max_range * max_range
+    if half_fov >= math.pi:
+        return inside
+    along = np.cos(th) * dx + np.sin(th) * dy
+    cos2 = math.cos(half_fov) ** 2
+    if half_fov <= 0.5 * math.pi:
+        return inside & (along >= 0.0) & (along * along >= q * cos2)
+    return inside & ((along >= 0.0) | (along * along <= q * cos2))
 
 
 def association_log_likelihood(
@@ -279,40 +339,54 @@ def association_log_likelihood(
 
     Equal to ``log_likelihood(innovation(z, g), innovation_covariance(H_theta, Sigma, R
     [, H_s, Sigma_s]))`` but written per component, because this is the inner loop of data
-    association (all particles x all candidate landmarks). Using ``H_s = [-H_theta | e]``
-    with ``e = (0, -1)``, the pose term ``H_s Sigma_s H_s^T`` is folded in as
-    ``H_theta (Sigma_k + P) H_theta^T`` plus the heading and cross terms, where ``P`` is the
-    position block of ``Sigma_s``.
+    association (all particles x all candidate landmarks). Shapes broadcast: poses (..., 3),
+    landmarks (..., 2), landmark_cov (..., 2, 2), pose_cov (..., 3, 3) or None.
     """
-    dx, dy, q, r = _geometry(poses, landmarks)
+    return association_log_likelihood_parts(
+        poses[..., 0], poses[..., 1], poses[..., 2],
+        landmarks[..., 0], landmarks[..., 1],
+        landmark_cov[..., 0, 0], landmark_cov[..., 0, 1], landmark_cov[..., 1, 1],
+        z, noise_cov, pose_cov,
+    )
+
+
+def association_log_likelihood_parts(
+    x, y, th, lx, ly, s00, s01, s11, z, noise_cov, pose_cov=None
+) -> FloatArray:
+    """:func:`association_log_likelihood` on components (pose x, y, th; landmark mean lx,
+    ly and covariance s00, s01, s11; all broadcast), so callers can keep them contiguous.
+
+    With d = (dx, dy), q = |d|^2 and S = Sigma_k + P (P the position block of Sigma_s;
+    ``H_s = [-H_theta | (0, -1)^T]`` makes the position part of the pose term
+    ``H_theta P H_theta^T``): ``H S H^T = [[d.Sd / q, (d x Sd) / (r q)],
+    [., (q tr S - d.Sd) / q^2]]``, plus the heading and cross terms of Sigma_s, plus R.
+    """
+    dx = lx - x
+    dy = ly - y
+    q = dx * dx + dy * dy
+    q = np.maximum(q, MIN_RANGE * MIN_RANGE)
+    r = np.sqrt(q)
     n0 = z[0] - r
-    n1 = wrap_angle(z[1] - (np.arctan2(dy, dx) - poses[..., 2]))
-    s00 = landmark_cov[..., 0, 0]
-    s01 = landmark_cov[..., 0, 1]
-    s11 = landmark_cov[..., 1, 1]
+    phi = th + z[1]
+    ux, uy = np.cos(phi), np.sin(phi)
+    n1 = np.arctan2(uy * dx - ux * dy, ux * dx + uy * dy)
     if pose_cov is not None:
         s00 = s00 + pose_cov[..., 0, 0]
         s01 = s01 + pose_cov[..., 0, 1]
         s11 = s11 + pose_cov[..., 1, 1]
-    # H_theta = [[c, s], [-s / r, c / r]] with c = dx / r, s = dy / r.
-    c = dx / r
-    s = dy / r
-    # Rotate the 2x2 covariance into (radial, tangential) components.
-    cs00 = c * s00 + s * s01
-    cs01 = c * s01 + s * s11
-    rad = c * cs00 + s * cs01
-    cross = (c * (c * s01 - s * s00) + s * (c * s11 - s * s01)) / r
-    tan = (s * (s * s00 - c * s01) - c * (s * s01 - c * s11)) / q
-    v00 = rad + noise_cov[0, 0]
-    v01 = cross + noise_cov[0, 1]
-    v11 = tan + noise_cov[1, 1]
+    sd0 = s00 * dx + s01 * dy  # S d
+    sd1 = s01 * dx + s11 * dy
+    dsd = dx * sd0 + dy * sd1
+    cross = dx * sd1 - dy * sd0
+    tang = (s00 + s11) * q - dsd
     if pose_cov is not None:
-        # -(H p) e^T - e (H p)^T + s_tt e e^T with p the (x, y)-heading covariance column.
+        # -(H p) e^T - e (H p)^T + s_tt e e^T, p = the position-heading covariance column.
         p0, p1 = pose_cov[..., 0, 2], pose_cov[..., 1, 2]
-        hp0 = c * p0 + s * p1
-        hp1 = (c * p1 - s * p0) / r
-        v01 = v01 + hp0
-        v11 = v11 + 2.0 * hp1 + pose_cov[..., 2, 2]
+        cross = cross + q * (dx * p0 + dy * p1)
+        tang = tang + q * (2.0 * (dx * p1 - dy * p0) + q * pose_cov[..., 2, 2])
+    v00 = dsd / q + noise_cov[0, 0]
+    v01 = cross / (r * q) + noise_cov[0, 1]
+    v11 = tang / (q * q) + noise_cov[1, 1]
     return _log_gauss2(n0, n1, v00, v01, v11)
 
 
@@ -331,19 +405,20 @@ def refine_pose(
     Eq. 8 ``Sigma' = [H_s^T V^-1 H_s + Sigma^-1]^-1`` and Eq. 9
     ``mu' = Sigma' H_s^T V^-1 (z - z_hat) + mu`` are evaluated in their equivalent Kalman
     form (matrix inversion lemma): ``K = Sigma H_s^T (H_s Sigma H_s^T + V)^-1`` (which equals
-    ``Sigma' H_s^T V^-1``), ``mu' = mu + K nu`` and the Joseph form
-    ``Sigma' = (I - K H_s) Sigma (I - K H_s)^T + K V K^T``. This never inverts ``Sigma``, so a
-    zero motion noise (Case II) is fine, and keeps ``Sigma'`` symmetric positive semi-definite.
+    ``Sigma' H_s^T V^-1``), ``mu' = mu + K nu`` and ``Sigma' = Sigma - K H_s Sigma``,
+    symmetrised. This never inverts ``Sigma``, so a zero motion noise (Case II) is fine. (The
+    pose covariance is only sampled from, by a Cholesky factorisation that tolerates
+    semi-definite input, so the cheaper standard form is used here; the landmark
+    covariances, which are inverted, use the Joseph form in :func:`ekf_update`.)
 
     Shapes: pose_mean (M, 3), pose_cov (M, 3, 3), h_pose (M, 2, 3), v (M, 2, 2) (Eq. 6,
     without the pose term), innov (M, 2). Returns (mean (M, 3), cov (M, 3, 3)).
     """
-    sht = pose_cov @ _t(h_pose)
+    sht = pose_cov @ np.ascontiguousarray(_t(h_pose))
     gain = sht @ inv2(h_pose @ sht + v)
     mean = pose_mean + (gain @ innov[..., None])[..., 0]
     mean[..., 2] = wrap_angle(mean[..., 2])
-    i_kh = np.eye(3) - gain @ h_pose
-    cov = i_kh @ pose_cov @ _t(i_kh) + gain @ v @ _t(gain)
+    cov = pose_cov - gain @ np.ascontiguousarray(_t(sht))
     return mean, _symmetrise(cov)
 
 
@@ -411,8 +486,8 @@ def normalise_log_weights(log_weights: ArrayLike) -> tuple[FloatArray, FloatArra
     n = lw.shape[0]
     if n == 0:
         return lw.copy(), lw.copy()
-    top = np.max(lw)
-    if not np.isfinite(top) or np.isnan(lw).any():
+    top = lw.max()  # NaN propagates into top
+    if not math.isfinite(top):
         uniform = np.full(n, -math.log(n))
         return uniform, np.full(n, 1.0 / n)
     w = np.exp(lw - top)
@@ -455,12 +530,13 @@ def low_variance_resample(weights: ArrayLike, n_out: int, rng: np.random.Generat
     zero weight are never chosen; the indices come out sorted.
     """
     w = np.asarray(weights, dtype=np.float64)
-    total = float(np.sum(w))
-    if not (w.ndim == 1 and w.shape[0] > 0 and np.isfinite(total) and total > 0.0):
-        raise ValueError(
-            f"weights must be a non-empty 1-D array with a positive finite sum, got {w!r}"
-        )
-    cum = np.cumsum(w / total)
+    if w.ndim != 1 or w.shape[0] == 0:
+        raise ValueError(f"weights must be a non-empty 1-D array, got shape {w.shape}")
+    cum = np.cumsum(w)
+    total = cum[-1]
+    if not (math.isfinite(total) and total > 0.0):
+        raise ValueError(f"weights must have a positive finite sum, got {w!r}")
+    cum /= total
     cum[-1] = 1.0
     pointers = (rng.random() + np.arange(n_out)) / n_out
     idx = np.searchsorted(cum, pointers, side="left")

@@ -22,6 +22,7 @@ from __future__ import annotations
 import collections
 import logging
 import math
+import socket
 import struct
 import threading
 import time
@@ -723,6 +724,14 @@ class ArcosClient:
                                                write_timeout=self.timeout)
         except (serial.SerialException, OSError) as e:
             raise ConnectionLost(f"cannot open ARCOS link {self.url!r}: {e}") from e
+        # socket:// links: disable Nagle so small command packets are not held back ~40 ms
+        # (pyserial keeps the socket in a private attribute; best effort)
+        sock = getattr(self._port, "_socket", None)
+        if sock is not None:
+            try:
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            except OSError:
+                pass
         self.buffer.clear()
         self._error = None
         self._reset_pending = False
@@ -1027,9 +1036,10 @@ class ArcosClient:
             step += 1
         log.info("synced with %s", self.identity)
         self._unwrapper.reset()
-        self._write(encode_command(Command.OPEN))
+        opening = encode_command(Command.OPEN)
         if self.enable_motors:
-            self._write(encode_command(Command.ENABLE, 1))
+            opening += encode_command(Command.ENABLE, 1)
+        self._write(opening)
         now = time.monotonic()
         with self._cond:
             self._packets.clear()

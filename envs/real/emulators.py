@@ -202,7 +202,9 @@ class FakeLMS100:
         self.world: LockedWorld = locked(world if world is not None else SquareRoomWorld())
         self.dialect = normalize_dialect(dialect)
         self.faults = faults or LmsFaults()
-        self.rng = np.random.default_rng(seed)
+        # independent streams: per-scan fault decisions do not depend on thread timing
+        self.rng = np.random.default_rng([seed, 1])
+        self._link_rng = np.random.default_rng([seed, 2])
         self.noise_std_m = float(noise_std_m)
         self.max_range_m = float(max_range_m)
         self.password = int(password)
@@ -354,7 +356,7 @@ class FakeLMS100:
         self.connections += 1
         f = self.faults
         self._conn = _LmsConn(sock=sock, ident=self._conn_ids,
-                              outbox=_Outbox(self.rng, split=f.split_frames,
+                              outbox=_Outbox(self._link_rng, split=f.split_frames,
                                              merge=f.merge_frames, garbage_prob=f.garbage_prob,
                                              delay_s=f.delay_s),
                               buffer=make_buffer(self.dialect))
@@ -677,7 +679,9 @@ class FakePioneer:
         self.watchdog_s = float(watchdog_s)
         self.physics_dt = float(physics_dt)
         self.faults = faults or ArcosFaults()
-        self.rng = np.random.default_rng(seed)
+        # independent streams: per-SIP fault decisions do not depend on thread timing
+        self.rng = np.random.default_rng([seed, 1])
+        self._link_rng = np.random.default_rng([seed, 2])
         self.name, self.robot_class, self.subclass = name, robot_class, subclass
         self.battery_v = float(battery_v)
         self.sonar_on = sonar
@@ -693,7 +697,7 @@ class FakePioneer:
         self.pty_path: str | None = None
         self._link = "pty" if pty else "tcp"
         f = self.faults
-        self._outbox = _Outbox(self.rng, split=f.split_packets, merge=f.merge_packets,
+        self._outbox = _Outbox(self._link_rng, split=f.split_packets, merge=f.merge_packets,
                                garbage_prob=f.garbage_prob, delay_s=f.delay_s)
         self._buffers = {"tcp": ArcosBuffer(), "pty": ArcosBuffer()}
         self.received: collections.deque[ReceivedCommand] = collections.deque(maxlen=20000)

@@ -141,6 +141,8 @@ class Param:
         k = self.kind
         if k == "str":
             raw = self.value.encode("latin-1") if isinstance(self.value, str) else self.value
+            if not raw:
+                return b"0"
             return f"{len(raw):X} ".encode() + raw  # type: ignore[operator]
         if k == "f32":
             return struct.pack(">f", float(self.value)).hex().upper().encode()  # type: ignore[arg-type]

@@ -11,6 +11,7 @@ from acslam_gym.angles import wrap_angle
 
 MAX_RANGE = 1.10
 HALF_FOV = np.pi / 2
+CLEARANCE = 0.2
 
 
 @dataclass
@@ -34,6 +35,18 @@ def grid_landmarks(spacing: float = 0.7, jitter: float = 0.08, seed: int = 7) ->
     xx, yy = np.meshgrid(ticks, ticks)
     pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
     return pts + rng.uniform(-jitter, jitter, pts.shape)
+
+
+def scattered_landmarks(n: int = 70, min_sep: float = 0.4, seed: int = 7) -> np.ndarray:
+    """Up to ``n`` landmarks in the 5 m x 5 m square, at least ``min_sep`` apart."""
+    rng = np.random.default_rng(seed)
+    pts: list[np.ndarray] = []
+    for cand in rng.uniform(0.2, 4.8, (40 * n, 2)):
+        if all(np.hypot(*(cand - p)) >= min_sep for p in pts):
+            pts.append(cand)
+            if len(pts) == n:
+                break
+    return np.array(pts)
 
 
 def loop_controls(loops: int = 2, step: float = 0.05, radius: float = 0.5) -> np.ndarray:
@@ -76,16 +89,23 @@ def make_scenario(
     landmarks: np.ndarray | None = None,
 ) -> Scenario:
     rng = np.random.default_rng(seed)
-    lms = grid_landmarks() if landmarks is None else landmarks
     controls = loop_controls(loops)
     pose = np.array([1.5, 1.0, 0.0])
     poses = [pose]
-    true_odo, odo, ranges, bearings, ids = [], [], [], [], []
+    true_odo = []
     for ds, dth in controls:
         inc = integrate(pose, ds, dth)
         pose = compose(pose, inc)
         poses.append(pose)
         true_odo.append(inc)
+    poses_arr = np.array(poses)
+    lms = scattered_landmarks() if landmarks is None else landmarks
+    # No landmark on the robot's path (the robot would drive through it).
+    gap = np.min(np.hypot(*(lms[:, None, :] - poses_arr[None, :, :2]).transpose(2, 0, 1)),
+                 axis=1)
+    lms = lms[gap >= CLEARANCE]
+    odo, ranges, bearings, ids = [], [], [], []
+    for inc, pose in zip(true_odo, poses_arr[1:], strict=True):
         noisy = inc + (rng.standard_normal(3) * np.sqrt(odo_var) if noise else 0.0)
         odo.append(noisy)
         r, b, i = observe(pose, lms)
@@ -95,8 +115,7 @@ def make_scenario(
         ranges.append(r)
         bearings.append(np.asarray(b, dtype=np.float64).reshape(-1))
         ids.append(i)
-    return Scenario(lms, np.array(poses), np.array(true_odo), np.array(odo), ranges,
-                    bearings, ids)
+    return Scenario(lms, poses_arr, np.array(true_odo), np.array(odo), ranges, bearings, ids)
 
 
 def dead_reckoning(scn: Scenario) -> np.ndarray:

@@ -161,10 +161,10 @@ def test_sip_stall_estop(arcos_vectors):
 
 def test_sip_without_and_with_partial_trailing_fields():
     base = encode_sip(x_mm=10, y_mm=20, theta_units=-2048, left_mm_s=-5, right_mm_s=5,
-                      battery_dv=118, trailing=False)
+                      battery_dv=115, trailing=False)
     s = parse_sip(decode_packet(base))
     assert s.battery_x10 is None and s.rot_velocity is None and s.fault_flags is None
-    assert s.battery_v == pytest.approx(11.8)  # from the u8 field
+    assert s.battery_v == pytest.approx(11.5)  # from the u8 field
     assert s.theta == pytest.approx(math.pi)  # -2048 units = -pi, wrapped to (-pi, pi]
     assert s.battery_low and not s.battery_critical
     # only battery x10 + charge state present: rotvel stays None

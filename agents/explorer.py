@@ -1,0 +1,440 @@
+"""The paper's autonomous explorer as a policy: frontiers (Section 4) + potential field
+(Section 5, Eq. 17-22) on the SLAM estimate of ``ACSLAMExplore-v0``.
+
+:class:`FrontierExplorer` wraps :class:`acslam_gym.explore.ExplorerCore` behind the policy
+interface of this package (``reset()``, ``act(observation) -> action``, SB3-style
+``predict``), so benchmarks can treat it like a learned policy.
+
+What it reads: only the observation, i.e. what the robot knows:
+
+* ``est_pose`` (3,): the SLAM estimate of the pose (the frontier and field geometry are
+  computed in the estimate's frame, PAPER-NOTES);
+* ``est_landmarks`` (K, 2) with ``est_landmarks_mask`` (K,): the SLAM map, the obstacles of
+  Eq. 19-20;
+* ``scan`` (B,): the laser ranges (frontiers of Section 4.1, covered area of Fig. 7, the
+  hit-point repulsion extension).
+
+Never the simulator's truth (``info["true_pose"]``, the map). The beam angles, the LRF
+range and the robot's limits are configuration, given to the constructor or read from the
+env's configuration by :meth:`FrontierExplorer.for_env`.
+
+Usage::
+
+    env = gym.make("ACSLAMExplore-v0", render_mode="rgb_array")
+    explorer = FrontierExplorer.for_env(env)
+    explorer.attach_overlay(env)        # optional: frontiers, goal, field in render()
+    obs, info = env.reset(seed=0)
+    explorer.reset()
+    while not explorer.done:
+        obs, reward, terminated, truncated, info = env.step(explorer.act(obs))
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from acslam_gym.explore import ExploreCommand, ExploreParams, ExplorerCore, ExploreState
+
+FloatArray = NDArray[np.float64]
+
+#: Observation keys the explorer reads (``est_landmarks_mask`` is optional).
+OBSERVATION_KEYS = ("est_pose", "est_landmarks", "scan")
+#: Overlay keys :meth:`FrontierExplorer.attach_overlay` publishes.
+OVERLAY_KEYS = ("frontiers", "goal", "blacklist", "path", "waypoint", "field")
+
+
+def _positive(name: str, value: float) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+class FrontierExplorer:
+    """Frontier exploration driven by the potential field, as a policy object.
+
+    Per call of :meth:`act`: one :meth:`ExplorerCore.step` (frontier update every
+    ``step_length``, nearest-frontier goal, Eq. 17-22 field, stall give-up; see
+    :mod:`acslam_gym.explore.controller`) on the observation's estimate, and the command
+    ``(v, omega)`` (m/s, rad/s) normalised by the robot's limits into the env's action
+    ``(v / v_max, omega / omega_max)`` in [-1, 1], float32.
+
+    Args:
+        beam_angles: (B,) robot-frame beam angles (rad) of the scan in the observation.
+        max_range: LRF range (m); a beam that hits nothing reports it.
+        v_max: the robot's forward speed limit (m/s): the action's scale.
+        omega_max: the robot's turn-rate limit (rad/s): the action's scale.
+        dt: control period (s): turns the stall time into control steps.
+        robot_radius: the robot's radius (m), used for ``r_O`` and ``r_W``.
+        params: explorer parameters. Default ``ExploreParams.paper(max_range)`` with the
+            robot's ``v_max``, ``omega_max``, ``dt`` and ``robot_radius``. When given, it is
+            used as is except that its ``v_max`` / ``omega_max`` are lowered to the robot's
+            limits if larger (a command beyond them would be clipped by the env anyway)
+            and ``dt`` / ``robot_radius`` are taken from the arguments.
+        field_grid: ``(half_width m, n)`` of the Fig. 18 vector grid published by
+            :meth:`attach_overlay`; default ``(0.6, 9)``.
+
+    Attributes:
+        core: the :class:`ExplorerCore` (frontier map, goal, stall counter).
+        params: the :class:`ExploreParams` in use.
+    """
+
+    def __init__(
+        self,
+        beam_angles: ArrayLike,
+        max_range: float,
+        *,
+        v_max: float,
+        omega_max: float,
+        dt: float = 0.1,
+        robot_radius: float = 0.25,
+        params: ExploreParams | None = None,
+        field_grid: tuple[float, int] = (0.6, 9),
+    ) -> None:
+        angles = np.asarray(beam_angles, dtype=np.float64)
+        if angles.ndim != 1 or angles.size < 2 or not np.all(np.isfinite(angles)):
+            raise ValueError(
+                f"beam_angles must be a finite (B,) array with B >= 2, got shape {angles.shape}"
+            )
+        self.beam_angles = angles
+        self.max_range = _positive("max_range", max_range)
+        self.v_max = _positive("v_max", v_max)
+        self.omega_max = _positive("omega_max", omega_max)
+        dt = _positive("dt", dt)
+        robot_radius = _positive("robot_radius", robot_radius)
+        half, n = field_grid
+        if not (math.isfinite(half) and half > 0) or int(n) != n or n < 2:
+            raise ValueError(
+                f"field_grid must be (half_width > 0 m, n >= 2 samples), got {field_grid!r}"
+            )
+        self.field_grid_spec = (float(half), int(n))
+        if params is None:
+            params = ExploreParams.paper(
+                self.max_range,
+                use_planner=True,
+                v_max=self.v_max,
+                omega_max=self.omega_max,
+                dt=dt,
+                robot_radius=robot_radius,
+            )
+        else:
+            params = replace(
+                params,
+                v_max=min(params.v_max, self.v_max),
+                omega_max=min(params.omega_max, self.omega_max),
+                dt=dt,
+                robot_radius=robot_radius,
+            )
+        self.params = params
+        self.core = ExplorerCore(params)
+        self._overlay_env: Any = None
+        self._overlay_field = True
+        self._last: ExploreCommand | None = None
+        self._last_pose: FloatArray | None = None
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def for_env(
+        cls, env: Any, params: ExploreParams | None = None, **kwargs: Any
+    ) -> FrontierExplorer:
+        """Build the explorer from an env's configuration (never its state).
+
+        Reads ``env.unwrapped.world_config``: the LRF's beam angles and range
+        (``lidar``), the robot's ``v_max``, ``omega_max`` and ``radius`` (``robot``) and the
+        control period ``dt``. Any env of this package with a ``world_config`` works
+        (``ACSLAMExplore-v0`` through its wrappers, ``ACSLAMSensors-v0``). ``kwargs`` go to
+        the constructor (e.g. ``field_grid``).
+        """
+        base = getattr(env, "unwrapped", env)
+        cfg = getattr(base, "world_config", None)
+        if cfg is None:
+            raise ValueError(
+                f"env {type(base).__name__} has no world_config; build FrontierExplorer "
+                "with explicit beam_angles, max_range, v_max and omega_max"
+            )
+        lp, rp = cfg.lidar, cfg.robot
+        return cls(
+            lp.angles,
+            float(lp.max_range),
+            v_max=float(rp.v_max),
+            omega_max=float(rp.omega_max),
+            dt=float(cfg.dt),
+            robot_radius=float(rp.radius),
+            params=params,
+            **kwargs,
+        )
+
+    # ------------------------------------------------------------------ policy API
+    def reset(self) -> None:
+        """Start a new exploration (call after ``env.reset``): no frontiers, not done."""
+        self.core.reset()
+        self._last = None
+        self._last_pose = None
+        self._publish()
+
+    @property
+    def done(self) -> bool:
+        """True once no frontier is left (exploration finished); latched until reset."""
+        return self.core.done
+
+    @property
+    def state(self) -> ExploreState | None:
+        """The explorer's state after the last :meth:`act` (frontiers, goal, field, events)."""
+        return self.core.state
+
+    @property
+    def last_command(self) -> ExploreCommand | None:
+        """The last command in SI units (``v`` m/s, ``omega`` rad/s), or None."""
+        return self._last
+
+    def act(self, observation: Mapping[str, Any]) -> NDArray[np.float32]:
+        """One control step on an observation of ``ACSLAMExplore-v0``.
+
+        Reads ``est_pose``, ``est_landmarks`` (rows where ``est_landmarks_mask`` is 1; all
+        rows if the mask is absent) and ``scan``. Returns the normalised action
+        ``(v / v_max, omega / omega_max)``, float32 in [-1, 1]; ``(0, 0)`` once done.
+        """
+        missing = [k for k in OBSERVATION_KEYS if k not in observation]
+        if missing:
+            raise ValueError(
+                f"observation lacks {missing}; FrontierExplorer needs {list(OBSERVATION_KEYS)} "
+                "(the observation of ACSLAMExplore-v0)"
+            )
+        pose = np.asarray(observation["est_pose"], dtype=np.float64).reshape(-1)
+        lms = np.asarray(observation["est_landmarks"], dtype=np.float64)
+        mask = observation.get("est_landmarks_mask")
+        scan = np.asarray(observation["scan"], dtype=np.float64)
+        if scan.shape != self.beam_angles.shape:
+            raise ValueError(
+                f"scan must have the shape of the beam angles {self.beam_angles.shape}, "
+                f"got shape {scan.shape}"
+            )
+        cmd = self.core.step(
+            pose,
+            lms,
+            scan,
+            self.beam_angles,
+            self.max_range,
+            landmarks_mask=None if mask is None else np.asarray(mask).astype(bool),
+        )
+        self._last = cmd
+        self._last_pose = pose.copy()
+        self._publish()
+        action = np.array([cmd.v / self.v_max, cmd.omega / self.omega_max], dtype=np.float64)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    def predict(
+        self,
+        observation: Mapping[str, Any],
+        state: Any = None,
+        episode_start: ArrayLike | None = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], Any]:
+        """Stable-Baselines3-style ``predict``: ``(action, state)``; ``state`` is passed through.
+
+        A true ``episode_start`` (a bool or a one-element array) resets the explorer
+        first, as a recurrent SB3 policy would. The explorer is deterministic, so
+        ``deterministic`` is ignored.
+        """
+        if episode_start is not None and bool(np.any(np.asarray(episode_start))):
+            self.reset()
+        return self.act(observation), state
+
+    # ------------------------------------------------------------------ drawing
+    def attach_overlay(self, env: Any | None, *, field: bool = True) -> None:
+        """Publish the explorer's state into ``env.unwrapped.overlay`` after every step.
+
+        Keys (see :mod:`acslam_gym.render`): ``frontiers`` (kept frontiers, red), ``goal``
+        (green), ``blacklist`` (given-up points), ``path`` and ``waypoint`` (the planned
+        path and the attraction's aim point), and with ``field`` the potential field
+        ``field`` (rows ``x, y, dx, dy``: Eq. 21-22 on the :attr:`field_grid_spec` grid
+        around the estimated position, Fig. 18). ``env=None`` detaches. The env's own
+        ``render_mode`` decides whether anything is drawn; the SLAM layer adds particles,
+        the estimated pose, path and landmarks.
+        """
+        self._overlay_env = None if env is None else getattr(env, "unwrapped", env)
+        self._overlay_field = bool(field)
+        self._publish()
+
+    def field_vectors(self) -> FloatArray:
+        """(n*n, 4) rows ``x, y, dx, dy`` of Eq. 21-22 around the last estimated position
+        (the vector plot of Fig. 18); empty before the first step."""
+        st = self.core.state
+        if st is None or self._last_pose is None:
+            return np.zeros((0, 4))
+        half, n = self.field_grid_spec
+        X, Y, U, V = self.core.field_grid(self._last_pose[:2], half, n)
+        return np.column_stack([X.ravel(), Y.ravel(), U.ravel(), V.ravel()])
+
+    def _publish(self) -> None:
+        env = self._overlay_env
+        if env is None:
+            return
+        ov = getattr(env, "overlay", None)
+        if ov is None:
+            return
+        st = self.core.state
+        if st is None:
+            for key in OVERLAY_KEYS:
+                ov.pop(key, None)
+            return
+        ov["frontiers"] = st.frontiers
+        ov["goal"] = st.goal
+        ov["blacklist"] = st.blacklist
+        ov["path"] = st.path
+        ov["waypoint"] = st.waypoint
+        if self._overlay_field:
+            ov["field"] = self.field_vectors()
+        else:
+            ov.pop("field", None)
+
+
+# ---------------------------------------------------------------------- evaluation harness
+@dataclass
+class EpisodeResult:
+    """One exploration run of a policy, scored against the simulator's truth.
+
+    The policy sees only observations; this record is written by :func:`run_episode` from
+    ``info`` (ground truth) for scoring.
+
+    Attributes:
+        steps: env steps taken.
+        sim_time_s: simulated time (s).
+        wall_time_s: wall-clock time of the loop (env + SLAM + policy), s.
+        cpu_time_s: CPU time of this process during the loop (s); less sensitive than the
+            wall time to other processes sharing the machine.
+        policy_time_s: the part of it spent in the policy's ``act``.
+        coverage: final seen share of the reachable free space.
+        path_length_m: distance the robot travelled (m).
+        collisions: contacts with obstacles.
+        done: the policy reported exploration finished (no frontier left).
+        terminated, truncated: the env's flags at the last step (``terminated`` by the
+            coverage threshold, ``truncated`` by the step limit).
+        frontiers_left: frontiers the explorer still kept at the end (0 when done).
+        n_given_up, n_reached, n_updates: the explorer's counters (0 for other policies).
+        trace: per step (after each env step): ``coverage``, ``path_length``,
+            ``pose_error_m``, ``n_particles`` as float arrays (T,).
+    """
+
+    steps: int
+    sim_time_s: float
+    wall_time_s: float
+    cpu_time_s: float
+    policy_time_s: float
+    coverage: float
+    path_length_m: float
+    collisions: int
+    done: bool
+    terminated: bool
+    truncated: bool
+    frontiers_left: int
+    n_given_up: int
+    n_reached: int
+    n_updates: int
+    trace: dict[str, FloatArray] = field(default_factory=dict)
+
+    def steps_to(self, fraction: float) -> int | None:
+        """First step (1-based) at which the coverage reached ``fraction``, or None."""
+        cov = self.trace.get("coverage")
+        if cov is None or cov.size == 0:
+            return None
+        hit = np.flatnonzero(cov >= fraction)
+        return int(hit[0]) + 1 if hit.size else None
+
+    def path_to(self, fraction: float) -> float | None:
+        """Path length (m) travelled when the coverage reached ``fraction``, or None."""
+        k = self.steps_to(fraction)
+        return None if k is None else float(self.trace["path_length"][k - 1])
+
+    def mean_of(self, key: str) -> float:
+        """Mean of a trace (NaN-aware; NaN if empty)."""
+        v = self.trace.get(key)
+        if v is None or v.size == 0 or not np.any(np.isfinite(v)):
+            return float("nan")
+        return float(np.nanmean(v))
+
+
+def run_episode(
+    env: Any,
+    policy: Any,
+    *,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+    stop_on_terminated: bool = False,
+    callback: Callable[[int, Mapping[str, Any], dict[str, Any]], None] | None = None,
+) -> EpisodeResult:
+    """Reset ``env`` and run ``policy`` until it is done, the step cap, or truncation.
+
+    ``policy`` needs ``reset()`` and ``act(observation)``; a ``done`` property (as on
+    :class:`FrontierExplorer`) ends the run when it turns true. The env's ``terminated``
+    (``ACSLAMExplore-v0``: the coverage threshold) only ends the run with
+    ``stop_on_terminated``: the explorer's own end is "no frontier left" (Section 4), and
+    this env stays valid after the flag. ``callback(step, observation, info)`` runs after
+    every env step (progress bars, GIF frames).
+
+    Returns:
+        :class:`EpisodeResult`.
+    """
+    if max_steps is not None and (int(max_steps) != max_steps or max_steps < 0):
+        raise ValueError(f"max_steps must be an integer >= 0 or None, got {max_steps!r}")
+    obs, info = env.reset(seed=seed, options=options)
+    policy.reset()
+    cov: list[float] = []
+    path: list[float] = []
+    perr: list[float] = []
+    npart: list[float] = []
+    steps = 0
+    terminated = truncated = False
+    t_policy = 0.0
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    while max_steps is None or steps < max_steps:
+        t1 = time.perf_counter()
+        action = policy.act(obs)
+        t_policy += time.perf_counter() - t1
+        if getattr(policy, "done", False):
+            break
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        cov.append(float(info["coverage"]))
+        path.append(float(info["path_length"]))
+        perr.append(float(info.get("pose_error_m", np.nan)))
+        npart.append(float(info.get("n_particles", np.nan)))
+        if callback is not None:
+            callback(steps, obs, info)
+        if truncated or (terminated and stop_on_terminated):
+            break
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    st = getattr(policy, "state", None)
+    return EpisodeResult(
+        steps=steps,
+        sim_time_s=float(info.get("sim_time", 0.0)),
+        wall_time_s=wall,
+        cpu_time_s=cpu,
+        policy_time_s=t_policy,
+        coverage=float(info["coverage"]),
+        path_length_m=float(info["path_length"]),
+        collisions=int(info["collisions"]),
+        done=bool(getattr(policy, "done", False)),
+        terminated=bool(terminated),
+        truncated=bool(truncated),
+        frontiers_left=0 if st is None else int(len(st.frontiers)),
+        n_given_up=0 if st is None else int(st.n_given_up),
+        n_reached=0 if st is None else int(st.n_reached),
+        n_updates=0 if st is None else int(st.n_updates),
+        trace={
+            "coverage": np.asarray(cov, dtype=np.float64),
+            "path_length": np.asarray(path, dtype=np.float64),
+            "pose_error_m": np.asarray(perr, dtype=np.float64),
+            "n_particles": np.asarray(npart, dtype=np.float64),
+        },
+    )

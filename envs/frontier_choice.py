@@ -1,0 +1,936 @@
+"""``ACSLAMFrontierChoice-v0``: choose which frontier to explore next (a macro-action env).
+
+The env composes the pieces of ``ACSLAMExplore-v0`` (:func:`envs.explore.make_explore_env`:
+the sensor env seen through the SLAM observation layer) with the frontier bookkeeping of
+Section 4 (:class:`acslam_gym.explore.FrontierMap`) and the potential-field controller of
+Section 5 (:func:`acslam_gym.explore.total_field` terms and
+:func:`acslam_gym.explore.to_velocity_command`). The agent picks a frontier; the
+controller then drives the robot there, one 0.1 s control step at a time, with SLAM running
+underneath, until the frontier is reached, given up, or a step budget runs out.
+
+Also here: :class:`ProceduralMapSeeds`, a wrapper that draws procedural map seeds from a
+fixed range, and the disjoint seed ranges used for training, validation and testing.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import weakref
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from acslam_gym.coverage import CoverageGrid
+from acslam_gym.explore import (
+    ExploreParams,
+    FrontierMap,
+    attractive,
+    hit_points,
+    merge_landmarks,
+    repulsive,
+    repulsive_points,
+    to_velocity_command,
+    validate_landmarks,
+    validate_scan,
+)
+from acslam_gym.explore.controller import wall_points
+from acslam_gym.explore.planner import GridPlanner, lookahead_point
+from acslam_gym.explore.potential_field import attractive_along
+from acslam_gym.maps import DEFAULT_MAP, MapSpec
+from acslam_gym.slam import SLAMParams
+
+from .explore import make_explore_env
+
+logger = logging.getLogger(__name__)
+
+#: Procedural map seeds by purpose, as half-open ranges ``[low, high)``. They are disjoint:
+#: a policy trained on ``TRAIN_MAP_SEEDS`` and selected on ``VALIDATION_MAP_SEEDS`` is
+#: benchmarked on ``TEST_MAP_SEEDS``, maps it never saw.
+TRAIN_MAP_SEEDS: tuple[int, int] = (0, 1_000_000)
+VALIDATION_MAP_SEEDS: tuple[int, int] = (1_000_000, 1_001_000)
+TEST_MAP_SEEDS: tuple[int, int] = (2_000_000, 2_001_000)
+
+#: Outcomes of one macro step, reported in ``info["outcome"]``.
+OUTCOMES = ("reached", "covered", "gave_up", "budget", "update", "coverage", "time_limit")
+#: When a macro step hands control back to the agent (argument ``replan``).
+REPLAN_MODES = ("goal", "update")
+
+#: Features per frontier slot (columns of ``obs["frontiers"]``).
+FRONTIER_FEATURES = (
+    "x_r",
+    "y_r",
+    "distance",
+    "bearing",
+    "age",
+    "gain",
+    "path_distance",
+    "reachable",
+)
+#: Entries of ``obs["map_summary"]``.
+MAP_SUMMARY = (
+    "known_fraction",
+    "n_frontiers",
+    "n_landmarks",
+    *(f"unseen_sector_{i}" for i in range(8)),
+)
+N_SECTORS = 8
+
+_SAME_POINT = 1e-9
+
+
+class MaskedDiscrete(spaces.Discrete):
+    """``Discrete(n)`` whose :meth:`sample` draws among the valid actions of its env.
+
+    Generic code (``check_env``, random rollouts) calls ``action_space.sample()`` without a
+    mask; this space then asks its env for the current action mask, so a sampled action is
+    always a valid frontier slot. An explicit ``mask`` works as for ``Discrete``. The env
+    link is a weak reference and is dropped when the space is copied or pickled (the copy
+    is a plain ``Discrete`` in behaviour).
+    """
+
+    def __init__(self, n: int, seed: int | np.random.Generator | None = None) -> None:
+        super().__init__(n, seed=seed)
+        self._owner: weakref.ReferenceType | None = None
+
+    def attach(self, env: ACSLAMFrontierChoiceEnv) -> None:
+        """Make :meth:`sample` use ``env.action_masks()`` when no mask is given."""
+        self._owner = weakref.ref(env)
+
+    def sample(self, mask: NDArray[np.int8] | None = None, probability=None) -> np.int64:
+        if mask is None and probability is None and self._owner is not None:
+            env = self._owner()
+            if env is not None and env._mask is not None and env._mask.any():
+                mask = env._mask.astype(np.int8)
+        return super().sample(mask=mask, probability=probability)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_owner"] = None
+        return state
+
+    def __repr__(self) -> str:
+        return f"MaskedDiscrete({self.n})"
+
+
+def _estimate_spec(spec: MapSpec) -> MapSpec:
+    """An empty world of the map's size: the a-priori known arena for the estimated grid."""
+    return MapSpec(
+        name=f"{spec.name}-estimate",
+        size=spec.size,
+        walls=np.zeros((0, 4)),
+        landmarks=np.zeros((0, 3)),
+        start_pose=spec.start_pose,
+    )
+
+
+class ACSLAMFrontierChoiceEnv(gym.Env):
+    """
+    ## Description
+    Frontier-choice exploration: the robot of ``ACSLAMExplore-v0`` (differential drive,
+    the paper's 180-degree 1.10 m LRF, ACSLAM running on its odometry and landmark
+    observations) keeps the frontier set of Section 4 (``Frontier temp``, computed from the
+    SLAM estimate, not the ground truth). At every step the agent chooses one of the up to
+    ``K`` kept frontiers nearest to the estimated pose; the potential-field controller of
+    Section 5 (attraction to the goal, repulsion from the estimated landmarks and the
+    scan's hit points) then drives there. One step is a macro action of many 0.1 s control
+    steps; SLAM, the frontier updates and the ground-truth coverage run at every control
+    step. The paper's rule (always the nearest frontier) is slot 0.
+
+    A macro step ends when the goal is *reached* (the robot within ``r_G +
+    goal_tolerance``), when a frontier update finds it *covered* by the scan (Fig. 7), when
+    the controller *gives it up* (no ``stall_progress`` of progress for ``stall_time``: the
+    rule of :class:`acslam_gym.explore.ExplorerCore`, the goal is blacklisted), when
+    ``macro_step_budget`` control steps have passed (the goal is kept), or when the episode
+    ends (coverage threshold, control-step limit).
+
+    ## Action Space
+    ``Discrete(K)`` (``K = n_slots``, default 8): slot ``i`` is the ``i``-th kept frontier
+    in a fixed order: by distance from the estimated position, then by ``|bearing|``, then
+    by bearing (right before left); distances within 1e-6 m count as equal
+    (:meth:`FrontierMap.ordered`). With the planner (``use_planner``, on by default as in
+    ``FrontierExplorer``) the distance is the planned path length through the known free
+    space and frontiers without a path come last (in straight-line order), so slot 0 is
+    always the goal the scripted explorer would choose. Slots ``>= n_frontiers`` are
+    masked. The mask is ``action_masks()`` (found by sb3-contrib's ``MaskablePPO``, also
+    through ``SubprocVecEnv``), ``info["action_mask"]`` and ``obs["frontier_mask"]``.
+    Choosing a masked slot or a value outside ``0..K-1`` raises ``ValueError``.
+    ``action_space.sample()`` draws among the valid slots (see :class:`MaskedDiscrete`).
+
+    ## Observation Space
+    A ``Dict`` of finite ``Box`` es (float32 unless noted):
+
+    | key | shape | meaning |
+    |-----|-------|---------|
+    | ``frontiers`` | (K, 8) | per slot, see below; zero rows for masked slots |
+    | ``frontier_mask`` | (K,) int8 | 1 where the slot holds a frontier |
+    | ``est_pose`` | (3,) | the SLAM estimate ``(x, y, theta)`` (m, m, rad), world frame |
+    | ``coverage`` | (1,) | ground-truth coverage so far, in [0, 1] (the env's metric) |
+    | ``map_summary`` | (11,) | summary of the estimated map, see below |
+    | ``budget_used`` | (1,) | control steps so far / ``max_control_steps`` |
+
+    ``frontiers`` columns: ``x_r, y_r`` (m, robot frame of the estimated pose, x ahead, y
+    left); ``distance`` (m, straight line); ``bearing`` (rad); ``age`` (frontier updates
+    survived / ``age_scale``, capped at 1); ``gain`` (share of the disc of radius
+    ``gain_radius`` around the frontier that the estimated map has not seen, in [0, 1]);
+    ``path_distance`` (m, planned path length; the straight distance when there is no
+    path or no planner); ``reachable`` (1 if the planner found a path, or without planner).
+
+    ``map_summary``: ``known_fraction`` (seen share of the arena in the estimated map),
+    ``n_frontiers / K`` (all kept frontiers, capped at 4), ``n_landmarks /
+    max_map_landmarks`` (size of the SLAM map), then for 8 robot-frame sectors of 45
+    degrees (the first starts behind the robot at bearing -pi, counter-clockwise) the
+    unseen share of the estimated map within ``2 * max_range``.
+
+    The *estimated map* is a ``map_resolution`` grid over the arena's bounding box (the
+    map's size, known a priori like the paper's 500 x 500 px bitmap; the walls and
+    landmarks inside are not used), marked seen where the scans cover it, placed at the
+    *estimated* poses. It is the robot's own knowledge, not the ground-truth coverage.
+
+    ## Rewards
+    Per macro step: the newly seen free area (m^2, ground-truth coverage grid of
+    ``ACSLAMSensors-v0``) minus ``collision_penalty`` per new contact (both summed over
+    the control steps) minus ``distance_cost`` (default 0.1 m^2 per metre) times the
+    distance driven (m, true path).
+
+    ## Starting State
+    The map's start pose (or ``options["start_pose"]``); with ``map="procedural"`` a new
+    world per reset (``options["map_seed"]`` picks one). The first scan makes the first
+    frontiers. If it makes none, the robot turns on the spot (counted as control steps)
+    until a frontier appears, at most one full turn.
+
+    ## Episode End
+    ``terminated`` when no frontier is left (after one more forced frontier update with
+    the last scan, as in ``ExplorerCore``) or when the ground-truth coverage reaches
+    ``coverage_threshold``. ``truncated`` when ``max_control_steps`` control steps have
+    passed (default 5000 = 500 s, the limit of ``ACSLAMExplore-v0``), and by the
+    ``TimeLimit`` of ``gym.make`` (``max_episode_steps=200`` macro steps). The mask is never
+    all False while an action is due: a state without frontiers is terminal.
+
+    ## Info
+    ``action_mask`` (K,) int8, ``n_frontiers``, ``outcome`` (one of ``"reached"``,
+    ``"covered"``, ``"gave_up"``, ``"budget"``, ``"update"``, ``"coverage"``,
+    ``"time_limit"``; reset:
+    ``"reset"``), ``goal`` (2,) the chosen frontier, ``control_steps`` (this macro step),
+    ``total_control_steps``, ``distance_m`` (this macro step), ``new_area_m2``,
+    ``coverage``, ``path_length`` (m), ``collisions``, ``sim_time`` (s), ``true_pose``,
+    ``est_pose``, ``pose_error_m``, ``no_frontier`` (True when the episode ended for lack
+    of frontiers), and with ``record_trace=True`` a ``trace`` dict of per-control-step
+    ``coverage``, ``path_length`` and ``collisions`` arrays (one entry per control step of
+    the macro step; at reset the state of the first scan followed by the turning steps).
+
+    ## Arguments
+    ``gym.make("ACSLAMFrontierChoice-v0", map="case1", noise="paper", n_slots=8,
+    filter="acslam", distance_cost=0.1, macro_step_budget=300, max_control_steps=5000,
+    coverage_threshold=0.99, collision_penalty=0.5, explore_params=None, gain_radius=None,
+    map_resolution=0.1, age_scale=50, record_trace=False, replan="goal", render_mode=None,
+    **kwargs)``
+
+    * ``map``, ``noise``, ``coverage_threshold``, ``collision_penalty``: as
+      ``ACSLAMSensors-v0`` (``"procedural"`` draws a world per reset).
+    * ``n_slots``: ``K``, the number of frontier slots.
+    * ``filter``, ``slam_params``, ``known_correspondence``, ``max_map_landmarks``: as
+      ``ACSLAMExplore-v0``.
+    * ``explore_params``: :class:`ExploreParams` of the frontiers and the controller;
+      default ``ExploreParams.paper(max_range)`` (the same as the scripted explorer).
+    * ``gain_radius``: radius (m) of the gain disc; default the LRF range.
+    * ``macro_step_budget``: control steps per macro step before it ends (``"budget"``).
+    * ``record_trace``: add per-control-step curves to ``info`` (for benchmarks).
+    * ``replan``: ``"goal"`` (default): a macro step runs until the goal is reached,
+      covered, given up or the budget is spent. ``"update"``: it also ends after every
+      frontier update, so the agent re-decides whenever the frontier set changes; then the
+      nearest-slot policy reproduces ``FrontierExplorer`` on ``ACSLAMExplore-v0`` control
+      step for control step.
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        map: str | MapSpec = DEFAULT_MAP,
+        noise: str = "paper",
+        n_slots: int = 8,
+        filter: str = "acslam",
+        distance_cost: float = 0.1,
+        macro_step_budget: int = 300,
+        max_control_steps: int = 5000,
+        coverage_threshold: float = 0.99,
+        collision_penalty: float = 0.5,
+        explore_params: ExploreParams | None = None,
+        gain_radius: float | None = None,
+        map_resolution: float = 0.1,
+        age_scale: float = 50.0,
+        record_trace: bool = False,
+        replan: str = "goal",
+        slam_params: SLAMParams | None = None,
+        known_correspondence: bool = False,
+        max_map_landmarks: int = 64,
+        render_mode: str | None = None,
+        **sensor_kwargs: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        _check_int(n_slots, "n_slots", 1)
+        _check_int(macro_step_budget, "macro_step_budget", 1)
+        _check_int(max_control_steps, "max_control_steps", 1)
+        if not (math.isfinite(distance_cost) and distance_cost >= 0):
+            raise ValueError(f"distance_cost must be a finite number >= 0, got {distance_cost!r}")
+        if not (math.isfinite(map_resolution) and map_resolution > 0):
+            raise ValueError(f"map_resolution must be > 0 m, got {map_resolution!r}")
+        if not (math.isfinite(age_scale) and age_scale > 0):
+            raise ValueError(f"age_scale must be > 0, got {age_scale!r}")
+        self._env = make_explore_env(
+            filter=filter,
+            slam_params=slam_params,
+            known_correspondence=known_correspondence,
+            max_map_landmarks=max_map_landmarks,
+            map=map,
+            noise=noise,
+            coverage_threshold=coverage_threshold,
+            collision_penalty=collision_penalty,
+            render_mode=render_mode,
+            **sensor_kwargs,
+        )
+        base = self._env.unwrapped
+        lidar = base.world_config.lidar
+        self.max_range = float(lidar.max_range)
+        self.beam_angles = np.asarray(base.beam_angles, dtype=np.float64)
+        self.robot_params = base.world_config.robot
+        self.dt = float(base.world_config.dt)
+        rp = self.robot_params
+        if explore_params is None:
+            explore_params = ExploreParams.paper(
+                self.max_range,
+                use_planner=True,
+                v_max=rp.v_max,
+                omega_max=rp.omega_max,
+                dt=self.dt,
+                robot_radius=rp.radius,
+            )
+        elif isinstance(explore_params, ExploreParams):
+            explore_params = replace(
+                explore_params,
+                v_max=min(explore_params.v_max, rp.v_max),
+                omega_max=min(explore_params.omega_max, rp.omega_max),
+                dt=self.dt,
+                robot_radius=rp.radius,
+            )
+        else:
+            raise ValueError(f"explore_params must be an ExploreParams, got {explore_params!r}")
+        self.explore_params = explore_params
+        if gain_radius is None:
+            gain_radius = self.max_range
+        if not (math.isfinite(gain_radius) and gain_radius > 0):
+            raise ValueError(f"gain_radius must be > 0 m, got {gain_radius!r}")
+        self.n_slots = int(n_slots)
+        self.distance_cost = float(distance_cost)
+        self.macro_step_budget = int(macro_step_budget)
+        self.max_control_steps = int(max_control_steps)
+        self.gain_radius = float(gain_radius)
+        self.map_resolution = float(map_resolution)
+        self.age_scale = float(age_scale)
+        self.record_trace = bool(record_trace)
+        if replan not in REPLAN_MODES:
+            raise ValueError(f"replan must be one of {REPLAN_MODES}, got {replan!r}")
+        self.replan = replan
+        self.max_map_landmarks = int(max_map_landmarks)
+        self.render_mode = render_mode
+
+        k = self.n_slots
+        pose_space = self._env.observation_space["est_pose"]
+        span = float(np.hypot(*(pose_space.high[:2] - pose_space.low[:2])))
+        self._span = span
+        far = 4.0 * span  # a planned path is longer than the straight line
+        f_lo = np.tile(
+            np.array([-span, -span, 0.0, -np.pi, 0.0, 0.0, 0.0, 0.0], np.float32), (k, 1)
+        )
+        f_hi = np.tile(np.array([span, span, span, np.pi, 1.0, 1.0, far, 1.0], np.float32), (k, 1))
+        s_hi = np.ones(len(MAP_SUMMARY), dtype=np.float32)
+        s_hi[1] = 4.0
+        self.observation_space = spaces.Dict(
+            {
+                "frontiers": spaces.Box(f_lo, f_hi, dtype=np.float32),
+                "frontier_mask": spaces.Box(0, 1, shape=(k,), dtype=np.int8),
+                "est_pose": spaces.Box(pose_space.low, pose_space.high, dtype=np.float32),
+                "coverage": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
+                "map_summary": spaces.Box(np.zeros_like(s_hi), s_hi, dtype=np.float32),
+                "budget_used": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
+            }
+        )
+        self.action_space = MaskedDiscrete(k)
+        self.action_space.attach(self)
+
+        self.frontier_map = FrontierMap(self.explore_params)
+        self.planner = GridPlanner(self.explore_params) if self.explore_params.use_planner else None
+        self._slot_paths: list = []
+        self._inputs: tuple = ()
+        self._after_stall = False
+        self._mask: NDArray[np.int8] | None = None
+        self._slots = np.zeros((0, 2))
+        self._low_obs: dict[str, Any] | None = None
+        self._low_info: dict[str, Any] = {}
+        self._grid: CoverageGrid | None = None
+        self._last_removed = np.zeros((0, 2))
+        self._last_updated = False
+        self._total_steps = 0
+        self._done = False
+        self._goal: NDArray[np.float64] | None = None
+        self._gain_offsets = _disc_offsets(self.gain_radius, self.map_resolution)
+        self._sector_offsets = _disc_offsets(2.0 * self.max_range, self.map_resolution)
+        self._sector_angles = np.arctan2(self._sector_offsets[:, 1], self._sector_offsets[:, 0])
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def explore_env(self) -> gym.Env:
+        """The composed ``ACSLAMExplore-v0`` env (sensor env + SLAM observation layer)."""
+        return self._env
+
+    @property
+    def map_spec(self) -> MapSpec:
+        """The current world's map."""
+        return self._env.unwrapped.map_spec
+
+    @property
+    def slam(self):
+        """The running SLAM filter."""
+        return self._env.slam
+
+    @property
+    def total_control_steps(self) -> int:
+        """Control steps (0.1 s each) since the last reset."""
+        return self._total_steps
+
+    @property
+    def slot_frontiers(self) -> NDArray[np.float64]:
+        """(n, 2) world positions of the frontiers in the valid slots, slot order (a copy)."""
+        return self._slots.copy()
+
+    def action_masks(self) -> NDArray[np.bool_]:
+        """(K,) bool: True for the slots that hold a kept frontier (sb3-contrib's hook)."""
+        if self._mask is None:
+            raise RuntimeError("action_masks() called before reset()")
+        return self._mask.astype(bool)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        obs_low, info_low = self._env.reset(seed=seed, options=options)
+        self.frontier_map.reset()
+        if self.planner is not None:
+            self.planner.reset()
+        self._after_stall = False
+        self._grid = CoverageGrid(
+            _estimate_spec(self.map_spec),
+            self.beam_angles,
+            self.max_range,
+            self.map_resolution,
+        )
+        self._total_steps = 0
+        self._done = False
+        self._goal = None
+        self._stall_goal = None
+        self._stall_best, self._stall_count = math.inf, 0
+        trace = _Trace(self.record_trace)
+        self._ingest(obs_low, info_low)
+        trace.add(info_low)  # at reset the trace starts with the first scan's state
+        turn = self._turn_until_frontier(trace)
+        no_frontier = len(self.frontier_map) == 0
+        if no_frontier:
+            raise RuntimeError(
+                f"no frontier at the start of map {self.map_spec.name!r} after a full turn "
+                f"at pose {np.round(self._low_info['true_pose'], 3).tolist()}"
+            )
+        obs = self._observe()
+        info = self._info(
+            outcome="reset",
+            control_steps=turn["steps"],
+            distance_m=turn["distance"],
+            new_area_m2=0.0,
+            trace=trace,
+        )
+        self._publish_overlay()
+        return obs, info
+
+    def step(self, action):
+        if self._mask is None:
+            raise RuntimeError("step() called before reset()")
+        slot = self._validate_action(action)
+        goal = self._slots[slot].copy()
+        path = self._slot_paths[slot]
+        self._goal = goal
+        self._publish_overlay()
+        prm = self.explore_params
+        fm = self.frontier_map
+        trace = _Trace(self.record_trace)
+        start_path = float(self._low_info["path_length"])
+        reward_env = 0.0
+        new_area = 0.0
+        steps = 0
+        if self._stall_goal is not None and np.hypot(*(goal - self._stall_goal)) <= _SAME_POINT:
+            best, stall = self._stall_best, self._stall_count  # same goal again: keep counting
+        else:
+            best, stall = math.inf, 0
+        # right after a give-up ExplorerCore re-chooses without a stall check on that step
+        skip_check = self._after_stall
+        self._after_stall = False
+        since_plan = 0
+        outcome = ""
+        terminated = truncated = False
+        while True:
+            if not fm.contains(goal, _SAME_POINT):
+                outcome = "reached" if self._was_removed(goal) else "covered"
+                break
+            if steps and self._last_updated:
+                if self.replan == "update":
+                    outcome = "update"
+                    break
+                if self.planner is not None:
+                    path, since_plan = self._plan_to(goal), 0
+            if not skip_check:
+                if self.planner is not None:
+                    since_plan += 1
+                    if since_plan >= prm.replan_steps:
+                        path, since_plan = self._plan_to(goal), 0
+                waypoint, remaining = self._aim(goal, path)
+                if remaining < best - prm.stall_progress:
+                    best, stall = remaining, 0
+                else:
+                    stall += 1
+                if stall >= prm.stall_steps:
+                    outcome = self._stalled(goal)
+                    self._after_stall = True
+                    break
+            else:
+                waypoint, remaining = self._aim(goal, path)
+            skip_check = False
+            if steps >= self.macro_step_budget:
+                outcome = "budget"
+                break
+            if self._total_steps >= self.max_control_steps:
+                outcome = "time_limit"
+                truncated = True
+                break
+            action_low = self._command(goal, waypoint, remaining, path)
+            obs_low, r, term, trunc, info_low = self._env.step(action_low)
+            steps += 1
+            self._total_steps += 1
+            reward_env += float(r)
+            new_area += float(info_low["new_area_m2"])
+            self._ingest(obs_low, info_low)
+            trace.add(info_low)
+            if term:
+                outcome = "coverage"
+                terminated = True
+                break
+            if trunc:  # pragma: no cover - the composed env has no time limit of its own
+                outcome = "time_limit"
+                truncated = True
+                break
+        distance = float(self._low_info["path_length"]) - start_path
+        self._goal = None
+        self._stall_goal, self._stall_best, self._stall_count = goal, best, stall
+        if not terminated:
+            self._settle(always=outcome == "gave_up")
+            if len(fm) == 0:
+                terminated = True
+                self._done = True
+        obs = self._observe()
+        info = self._info(
+            outcome=outcome,
+            control_steps=steps,
+            distance_m=distance,
+            new_area_m2=new_area,
+            trace=trace,
+        )
+        info["goal"] = goal
+        info["slot"] = slot
+        reward = reward_env - self.distance_cost * distance
+        self._publish_overlay()
+        return obs, float(reward), bool(terminated), bool(truncated), info
+
+    def render(self):
+        return self._env.render()
+
+    def close(self) -> None:
+        self._env.close()
+        super().close()
+
+    # ------------------------------------------------------------------ internals
+    def _validate_action(self, action) -> int:
+        try:
+            a = np.asarray(action)
+        except (TypeError, ValueError) as exc:  # pragma: no cover - asarray accepts nearly all
+            raise ValueError(f"action must be an integer slot, got {action!r}") from exc
+        if a.size != 1 or not (
+            np.issubdtype(a.dtype, np.integer)
+            or (np.issubdtype(a.dtype, np.floating) and np.isfinite(a).all() and a == np.round(a))
+        ):
+            raise ValueError(
+                f"action must be one integer slot in 0..{self.n_slots - 1}, got {action!r}"
+            )
+        slot = int(a.reshape(-1)[0])
+        if not 0 <= slot < self.n_slots:
+            raise ValueError(f"action {slot} is outside the slots 0..{self.n_slots - 1}")
+        if not self._mask[slot]:
+            valid = np.flatnonzero(self._mask).tolist()
+            raise ValueError(
+                f"action {slot} chooses a masked slot: only slots {valid} hold a frontier "
+                "(use action_masks() or info['action_mask'])"
+            )
+        return slot
+
+    def _est_pose(self) -> NDArray[np.float64]:
+        # the observation's (float32) estimate, exactly what FrontierExplorer reads
+        return np.asarray(self._low_obs["est_pose"], dtype=np.float64)
+
+    def _scan(self) -> NDArray[np.float64]:
+        return np.asarray(self._low_obs["scan"], dtype=np.float64)
+
+    def _ingest(self, obs_low: dict[str, Any], info_low: dict[str, Any]) -> None:
+        """Take in one control step's observation, as ExplorerCore does: the controller's
+        inputs, the estimated map, the frontier update (if due) and the reached frontiers."""
+        self._low_obs, self._low_info = obs_low, info_low
+        prm = self.explore_params
+        pose = self._est_pose()
+        lms, radii = validate_landmarks(obs_low["est_landmarks"], obs_low["est_landmarks_mask"])
+        lms, radii = merge_landmarks(lms, radii, pose, prm.landmark_merge_distance)
+        r, a, mr = validate_scan(obs_low["scan"], self.beam_angles, self.max_range)
+        hits = wall_points(hit_points(pose, r, a, mr, prm.max_range_tol), lms, radii, prm)
+        self._inputs = (pose, lms, radii, hits, r, a)
+        self._grid.update(pose, r)
+        self._last_updated = self._update(force=False)
+        self._last_removed = self.frontier_map.remove_within(pose[:2], prm.reach_radius)
+
+    def _update(self, force: bool) -> bool:
+        """Frontier update if due (or forced); its scan also feeds the planner's grid."""
+        pose, _lms, _radii, _hits, r, a = self._inputs
+        updated = self.frontier_map.update(pose, r, a, self.max_range, force=force)
+        if updated and self.planner is not None:
+            self.planner.add_scan(pose, r, a, self.max_range)
+        return updated
+
+    def _was_removed(self, goal: NDArray[np.float64]) -> bool:
+        r = self._last_removed
+        return bool(r.shape[0] and np.any(np.hypot(*(r - goal).T) <= _SAME_POINT))
+
+    def _force_update(self) -> None:
+        self._update(force=True)
+        self._last_updated = True
+        self._last_removed = self.frontier_map.remove_within(
+            self._inputs[0][:2], self.explore_params.reach_radius
+        )
+
+    def _plan_to(self, goal: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The planned path (P, 2) to ``goal`` through the known free space, or None."""
+        fm = self.frontier_map
+        if self.planner is None or not len(fm):
+            return None
+        pose, lms, radii, hits, _r, _a = self._inputs
+        frontiers = fm.frontiers
+        i = int(np.argmin(np.hypot(*(frontiers - goal).T)))
+        return self.planner.plan(pose, frontiers, lms, radii, hits, want=[i]).paths[i]
+
+    def _aim(
+        self, goal: NDArray[np.float64], path: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], float]:
+        """The attraction's aim point and the distance still to go (along the path)."""
+        pos = self._inputs[0][:2]
+        if path is not None:
+            point, remaining = lookahead_point(path, pos, self.explore_params.planner_lookahead)
+            return point, float(remaining)
+        return goal, float(np.hypot(*(goal - pos)))
+
+    def _stalled(self, goal: NDArray[np.float64]) -> str:
+        """The stall rule of ExplorerCore: look once more, then give the goal up."""
+        if not self._last_updated:
+            self._force_update()
+        if self.frontier_map.contains(goal, _SAME_POINT):
+            self.frontier_map.give_up(goal)
+            logger.debug("gave up frontier %s", goal.round(3).tolist())
+            return "gave_up"
+        return "reached" if self._was_removed(goal) else "covered"
+
+    def _settle(self, always: bool = False) -> None:
+        """After a macro step: with no frontier left, one forced update with the last scan
+        (unless this scan was just used for one; ``always`` after a give-up, as the core)."""
+        if len(self.frontier_map) == 0 and (always or not self._last_updated):
+            self._force_update()
+
+    def _turn_until_frontier(self, trace: _Trace) -> dict[str, float]:
+        """Starting state: turn on the spot (at most one full turn) until a frontier exists."""
+        start_path = float(self._low_info["path_length"])
+        max_turn = math.ceil(2 * math.pi / (self.robot_params.omega_max * self.dt)) + 1
+        steps = 0
+        while len(self.frontier_map) == 0 and steps < max_turn:
+            self._settle()
+            if len(self.frontier_map):
+                break
+            obs_low, _r, term, _trunc, info_low = self._env.step(
+                np.array([0.0, 1.0], dtype=np.float32)
+            )
+            steps += 1
+            self._total_steps += 1
+            self._ingest(obs_low, info_low)
+            trace.add(info_low)
+            if term:  # pragma: no cover - a scan cannot reach 99 % while turning at the start
+                break
+        return {"steps": steps, "distance": float(self._low_info["path_length"]) - start_path}
+
+    def _command(
+        self,
+        goal: NDArray[np.float64],
+        waypoint: NDArray[np.float64],
+        remaining: float,
+        path: NDArray[np.float64] | None,
+    ) -> NDArray[np.float32]:
+        """Section 5: the potential-field command towards ``goal``, normalised to [-1, 1].
+
+        The field of ``ExplorerCore``: attraction (Eq. 17-18; along the planned path with
+        ``use_planner``) + repulsion of the merged estimated landmarks (Eq. 19-20) + of the
+        scan's wall hits (extension), Eq. 21-22, turned into ``(v, omega)``.
+        """
+        prm = self.explore_params
+        pose, lms, radii, hits, _r, _a = self._inputs
+        pos = pose[:2]
+        fallback = np.array([-np.cos(pose[2]), -np.sin(pose[2])])
+        if path is not None:
+            att = attractive_along(pos, waypoint, remaining, prm, goal=goal)
+        else:
+            att = attractive(pos, goal, prm)
+        field = att + repulsive(pos, lms, prm, radii=radii, fallback=fallback)
+        if prm.use_scan_points:
+            field = field + repulsive_points(pos, hits, prm, fallback=fallback)  # Eq. 21-22
+        v, omega = to_velocity_command(field[0], field[1], pose, prm)
+        rp = self.robot_params
+        return np.clip(np.array([v / rp.v_max, omega / rp.omega_max]), -1.0, 1.0).astype(
+            np.float32
+        )
+
+    def _gains(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Share of the gain disc around each point that the estimated map has not seen."""
+        if points.shape[0] == 0:
+            return np.zeros(0)
+        res = self.map_resolution
+        grid = self._grid
+        ny, nx = grid.shape
+        off = self._gain_offsets
+        ix = np.floor(points[:, 0] / res).astype(np.int64)[:, None] + off[None, :, 0]
+        iy = np.floor(points[:, 1] / res).astype(np.int64)[:, None] + off[None, :, 1]
+        inside = (ix >= 0) & (iy >= 0) & (ix < nx) & (iy < ny)
+        unseen = np.zeros(ix.shape, dtype=bool)
+        unseen[inside] = ~grid.seen[iy[inside], ix[inside]]
+        area = math.pi * self.gain_radius**2
+        return np.minimum(unseen.sum(axis=1) * res * res / area, 1.0)
+
+    def _sectors(self, pose: NDArray[np.float64]) -> NDArray[np.float64]:
+        res = self.map_resolution
+        grid = self._grid
+        ny, nx = grid.shape
+        off = self._sector_offsets
+        ix = int(math.floor(pose[0] / res)) + off[:, 0]
+        iy = int(math.floor(pose[1] / res)) + off[:, 1]
+        inside = (ix >= 0) & (iy >= 0) & (ix < nx) & (iy < ny)
+        rel = np.mod(self._sector_angles[inside] - pose[2] + np.pi, 2 * np.pi)
+        sector = np.minimum((rel / (2 * np.pi / N_SECTORS)).astype(np.int64), N_SECTORS - 1)
+        unseen = ~grid.seen[iy[inside], ix[inside]]
+        total = np.bincount(sector, minlength=N_SECTORS)
+        miss = np.bincount(sector, weights=unseen, minlength=N_SECTORS)
+        return np.where(total > 0, miss / np.maximum(total, 1), 0.0)
+
+    def _observe(self) -> dict[str, NDArray]:
+        k = self.n_slots
+        fm = self.frontier_map
+        pose = self._est_pose()
+        order = fm.ordered(pose)
+        frontiers = fm.frontiers
+        path_d = np.full(len(fm), np.nan)
+        paths: tuple = (None,) * len(fm)
+        if self.planner is not None and len(fm):
+            _pose, lms, radii, hits, _r, _a = self._inputs
+            plan = self.planner.plan(pose, frontiers, lms, radii, hits)
+            path_d, paths = plan.distances, plan.paths
+            # by path length (ExplorerCore's goal first), unreachable ones last, each
+            # group in the straight-line order
+            order = order[np.argsort(path_d[order], kind="stable")]
+        order = order[:k]
+        pts = frontiers[order]
+        ages = fm.ages[order]
+        rel = fm.relative(pose)[order] if order.size else np.zeros((0, 2))
+        m = order.size
+        feats = np.zeros((k, len(FRONTIER_FEATURES)), dtype=np.float64)
+        if m:
+            d, b = rel[:, 0], rel[:, 1]
+            pd = path_d[order]
+            reachable = np.isfinite(pd) if self.planner is not None else np.ones(m, bool)
+            feats[:m, 0] = d * np.cos(b)
+            feats[:m, 1] = d * np.sin(b)
+            feats[:m, 2] = d
+            feats[:m, 3] = b
+            feats[:m, 4] = np.minimum(ages / self.age_scale, 1.0)
+            feats[:m, 5] = self._gains(pts)
+            feats[:m, 6] = np.where(reachable, np.nan_to_num(pd, nan=0.0, posinf=0.0), d)
+            feats[:m, 7] = reachable
+        self._slot_paths = [paths[i] for i in order]
+        space = self.observation_space
+        feats = np.clip(feats, space["frontiers"].low, space["frontiers"].high)
+        mask = np.zeros(k, dtype=np.int8)
+        mask[:m] = 1
+        self._mask = mask
+        self._slots = pts
+        grid = self._grid
+        summary = np.zeros(len(MAP_SUMMARY), dtype=np.float64)
+        summary[0] = grid.fraction
+        summary[1] = min(len(fm) / k, 4.0)
+        summary[2] = min(self._low_info["n_est_landmarks"] / self.max_map_landmarks, 1.0)
+        summary[3:] = self._sectors(pose)
+        ps = space["est_pose"]
+        return {
+            "frontiers": feats.astype(np.float32),
+            "frontier_mask": mask.copy(),
+            "est_pose": np.clip(pose, ps.low, ps.high).astype(np.float32),
+            "coverage": np.array([self._low_info["coverage"]], dtype=np.float32),
+            "map_summary": np.clip(summary, 0.0, space["map_summary"].high).astype(np.float32),
+            "budget_used": np.array(
+                [min(self._total_steps / self.max_control_steps, 1.0)], dtype=np.float32
+            ),
+        }
+
+    def _info(
+        self,
+        *,
+        outcome: str,
+        control_steps: int,
+        distance_m: float,
+        new_area_m2: float,
+        trace: _Trace,
+    ) -> dict[str, Any]:
+        li = self._low_info
+        info: dict[str, Any] = {
+            "action_mask": self._mask.copy(),
+            "n_frontiers": len(self.frontier_map),
+            "outcome": outcome,
+            "control_steps": int(control_steps),
+            "total_control_steps": int(self._total_steps),
+            "distance_m": float(distance_m),
+            "new_area_m2": float(new_area_m2),
+            "coverage": float(li["coverage"]),
+            "path_length": float(li["path_length"]),
+            "collisions": int(li["collisions"]),
+            "sim_time": float(li["sim_time"]),
+            "true_pose": np.asarray(li["true_pose"], dtype=np.float64).copy(),
+            "est_pose": self._est_pose().copy(),
+            "pose_error_m": float(li["pose_error_m"]),
+            "no_frontier": bool(self._done),
+        }
+        if self.record_trace:
+            info["trace"] = trace.as_dict()
+        return info
+
+    def _publish_overlay(self) -> None:
+        if self.render_mode is None:
+            return
+        ov = self._env.unwrapped.overlay
+        ov["frontiers"] = self.frontier_map.frontiers
+        if self._goal is not None:
+            ov["goal"] = self._goal.copy()
+        else:
+            ov.pop("goal", None)
+
+
+class _Trace:
+    """Per-control-step coverage, path length and collisions (``record_trace``)."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.coverage: list[float] = []
+        self.path: list[float] = []
+        self.collisions: list[int] = []
+
+    def add(self, info: dict[str, Any]) -> None:
+        if self.enabled:
+            self.coverage.append(float(info["coverage"]))
+            self.path.append(float(info["path_length"]))
+            self.collisions.append(int(info["collisions"]))
+
+    def as_dict(self) -> dict[str, NDArray]:
+        return {
+            "coverage": np.asarray(self.coverage, dtype=np.float64),
+            "path_length": np.asarray(self.path, dtype=np.float64),
+            "collisions": np.asarray(self.collisions, dtype=np.int64),
+        }
+
+
+def _disc_offsets(radius: float, res: float) -> NDArray[np.int64]:
+    """Integer cell offsets (N, 2) whose centres lie within ``radius`` of a cell centre."""
+    k = int(math.ceil(radius / res))
+    oy, ox = np.mgrid[-k : k + 1, -k : k + 1]
+    keep = np.hypot(ox, oy) * res <= radius
+    return np.column_stack([ox[keep], oy[keep]]).astype(np.int64)
+
+
+def _check_int(value: Any, name: str, minimum: int) -> None:
+    if isinstance(value, bool) or int(value) != value or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def _sensor_env(env: gym.Env) -> gym.Env:
+    """The raw ``ACSLAMSensors-v0`` env inside ``env`` (also inside the frontier env)."""
+    u = env.unwrapped
+    return u.explore_env.unwrapped if isinstance(u, ACSLAMFrontierChoiceEnv) else u
+
+
+class ProceduralMapSeeds(gym.Wrapper):
+    """Draw the procedural map of every reset from a fixed seed range ``[low, high)``.
+
+    For training and evaluation on disjoint sets of worlds (:data:`TRAIN_MAP_SEEDS`,
+    :data:`VALIDATION_MAP_SEEDS`, :data:`TEST_MAP_SEEDS`). Works with every env id built
+    with ``map="procedural"``. ``mode="random"``: seeds drawn uniformly with a Generator
+    seeded from the ``seed`` of ``reset`` (or, before the first seeded reset, from the
+    env's ``np_random``); ``mode="cycle"``: ``low, low + 1, ...`` in turn (fixed
+    evaluation sets). An explicit ``options["map_seed"]`` wins. The seed used is
+    ``info["map_seed"]``.
+    """
+
+    def __init__(self, env: gym.Env, low: int, high: int, mode: str = "random") -> None:
+        super().__init__(env)
+        if int(low) != low or int(high) != high or not 0 <= low < high:
+            raise ValueError(f"need integers 0 <= low < high, got low={low!r}, high={high!r}")
+        if mode not in ("random", "cycle"):
+            raise ValueError(f"mode must be 'random' or 'cycle', got {mode!r}")
+        if _sensor_env(env).map_name != "procedural":
+            raise ValueError(
+                "ProceduralMapSeeds needs an env built with map='procedural', got map "
+                f"{_sensor_env(env).map_name!r}"
+            )
+        self.low, self.high, self.mode = int(low), int(high), mode
+        self._rng: np.random.Generator | None = None
+        self._next = self.low
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        options = dict(options or {})
+        if "map_seed" not in options:
+            if self.mode == "cycle":
+                options["map_seed"] = self._next
+                self._next = self.low + (self._next + 1 - self.low) % (self.high - self.low)
+            else:
+                if seed is not None:
+                    self._rng = np.random.default_rng([int(seed), 0x5EED])
+                elif self._rng is None:
+                    self._rng = np.random.default_rng(
+                        int(self.env.unwrapped.np_random.integers(2**63 - 1))
+                    )
+                options["map_seed"] = int(self._rng.integers(self.low, self.high))
+        obs, info = self.env.reset(seed=seed, options=options)
+        info = dict(info)
+        info["map_seed"] = int(options["map_seed"])
+        return obs, info

@@ -1,0 +1,206 @@
+"""Steps per second of the simulated envs with random actions.
+
+    python -m scripts.bench_env --out FILE.json [--steps 5000] [--map case1] [--repeats 5]
+        [--warmup 300] [--slow-steps N] [--seed 0]
+
+Four cases, each run once for warm-up and then ``--repeats`` times (the median is the
+figure; best and worst are kept too):
+
+* ``sensors``: ``gym.make("ACSLAMSensors-v0")`` with its wrappers (time limit, order
+  enforcing, passive checker), ``env.action_space.sample()`` every step, no rendering;
+* ``sensors_unwrapped``: the same env's ``env.unwrapped``;
+* ``sensors_render``: ``render_mode="rgb_array"``, ``env.render()`` after every step;
+* ``explore``: ``gym.make("ACSLAMExplore-v0")`` (the sensor env plus the SLAM layer).
+
+A run steps ``--steps`` times (``--slow-steps`` for the two slow cases, a tenth of
+``--steps`` by default), resetting when an episode ends (resets are part of the time).
+Wall-clock and CPU-time rates are both reported: on a shared machine the CPU-time rate is
+the steadier one. The load average before and after the runs is recorded with the machine,
+the command, and the numpy / pymunk / gymnasium versions. Prints a table and writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import pymunk
+from tqdm import tqdm
+
+import acslam_gym  # noqa: F401  (registers the env ids)
+from acslam_gym.maps import DEFAULT_MAP
+
+from ._common import command_line, machine_info, write_json
+
+#: Progress-bar refresh interval (steps): rarely enough not to show in the timings.
+PROGRESS_EVERY = 250
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m scripts.bench_env",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", required=True, help="JSON file to write")
+    p.add_argument("--steps", type=int, default=5000, help="steps per run of the fast cases")
+    p.add_argument("--slow-steps", type=int, default=None,
+                   help="steps per run of the render and explore cases (default: steps / 10)")
+    p.add_argument("--map", default=DEFAULT_MAP, help="map of every case")
+    p.add_argument("--repeats", type=int, default=5, help="timed runs per case")
+    p.add_argument("--warmup", type=int, default=300, help="untimed steps before the runs")
+    p.add_argument("--seed", type=int, default=0, help="env and action-space seed")
+    p.add_argument("--cases", nargs="+", default=None,
+                   help="subset of: sensors sensors_unwrapped sensors_render explore")
+    return p
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    for name in ("steps", "repeats"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if args.slow_steps is not None and args.slow_steps < 1:
+        raise ValueError(f"--slow-steps must be >= 1, got {args.slow_steps}")
+    if args.warmup < 0:
+        raise ValueError(f"--warmup must be >= 0, got {args.warmup}")
+
+
+def _cases(args: argparse.Namespace) -> dict[str, tuple[Callable[[], gym.Env], bool, int]]:
+    """name -> (env factory, render every step, steps per run)."""
+    slow = args.slow_steps if args.slow_steps is not None else max(1, args.steps // 10)
+    m = args.map
+    cases = {
+        "sensors": (lambda: gym.make("ACSLAMSensors-v0", map=m), False, args.steps),
+        "sensors_unwrapped": (
+            lambda: gym.make("ACSLAMSensors-v0", map=m).unwrapped,
+            False,
+            args.steps,
+        ),
+        "sensors_render": (
+            lambda: gym.make("ACSLAMSensors-v0", map=m, render_mode="rgb_array"),
+            True,
+            slow,
+        ),
+        "explore": (lambda: gym.make("ACSLAMExplore-v0", map=m), False, slow),
+    }
+    if args.cases is None:
+        return cases
+    unknown = sorted(set(args.cases) - set(cases))
+    if unknown:
+        raise ValueError(f"unknown case(s) {unknown}; expected some of {sorted(cases)}")
+    return {k: v for k, v in cases.items() if k in args.cases}
+
+
+def _run(env: gym.Env, steps: int, render: bool, bar: tqdm) -> tuple[float, float, int]:
+    """Step ``env`` ``steps`` times with random actions: (wall s, CPU s, resets)."""
+    sample = env.action_space.sample
+    step = env.step
+    resets = 0
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    for i in range(steps):
+        _, _, terminated, truncated, _ = step(sample())
+        if render:
+            env.render()
+        if terminated or truncated:
+            env.reset()
+            resets += 1
+        if i % PROGRESS_EVERY == PROGRESS_EVERY - 1:
+            bar.update(PROGRESS_EVERY)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    bar.update(steps % PROGRESS_EVERY)
+    return wall, cpu, resets
+
+
+def bench_case(
+    name: str,
+    make: Callable[[], gym.Env],
+    render: bool,
+    steps: int,
+    args: argparse.Namespace,
+) -> dict[str, Any]:
+    """Warm up, then time ``args.repeats`` runs of ``steps`` steps."""
+    env = make()
+    env.reset(seed=args.seed)
+    env.action_space.seed(args.seed)
+    total = args.warmup + args.repeats * steps
+    walls, cpus, resets = [], [], 0
+    with tqdm(total=total, desc=name, unit="step", leave=False, file=sys.stderr) as bar:
+        if args.warmup:
+            _run(env, args.warmup, render, bar)
+        for _ in range(args.repeats):
+            wall, cpu, r = _run(env, steps, render, bar)
+            walls.append(steps / wall)
+            cpus.append(steps / cpu if cpu > 0 else float("nan"))
+            resets += r
+    env.close()
+    return {
+        "steps_per_run": steps,
+        "repeats": args.repeats,
+        "render_every_step": render,
+        "steps_per_s_median": statistics.median(walls),
+        "steps_per_s_best": max(walls),
+        "steps_per_s_worst": min(walls),
+        "steps_per_s_runs": walls,
+        "cpu_steps_per_s_median": statistics.median(cpus),
+        "us_per_step_median": 1e6 / statistics.median(walls),
+        "resets": resets,
+    }
+
+
+def _table(results: dict[str, dict[str, Any]]) -> str:
+    head = (
+        f"{'case':20s} {'steps/s':>9s} {'best':>9s} {'worst':>9s} "
+        f"{'CPU steps/s':>12s} {'us/step':>8s}"
+    )
+    rows = [head, "-" * len(head)]
+    for name, r in results.items():
+        rows.append(
+            f"{name:20s} {r['steps_per_s_median']:9.0f} {r['steps_per_s_best']:9.0f} "
+            f"{r['steps_per_s_worst']:9.0f} {r['cpu_steps_per_s_median']:12.0f} "
+            f"{r['us_per_step_median']:8.1f}"
+        )
+    return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _check_args(args)
+    cases = _cases(args)
+    command = command_line()
+    machine = {
+        **machine_info(),
+        "pymunk": pymunk.version,
+        "gymnasium": gym.__version__,
+        "loadavg_before": list(os.getloadavg()),
+    }
+    print(f"command: {command}")
+    print(", ".join(f"{k}: {v}" for k, v in machine.items()))
+    results = {}
+    for name, (make, render, steps) in cases.items():
+        results[name] = bench_case(name, make, render, steps, args)
+    machine["loadavg_after"] = list(os.getloadavg())
+    print(f"map {args.map}, median of {args.repeats} runs after {args.warmup} warm-up steps")
+    print(_table(results))
+    path = write_json(
+        args.out,
+        {
+            "command": command,
+            "machine": machine,
+            "map": str(args.map),
+            "seed": args.seed,
+            "warmup_steps": args.warmup,
+            "results": results,
+        },
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,635 @@
+"""Benchmark scripted against learned exploration on held-out maps, with paired seeds.
+
+    python -m scripts.benchmark_exploration --seeds 10 --out runs/benchmark_exploration
+    python -m scripts.benchmark_exploration --speed --out runs/benchmark_exploration
+
+Every policy runs on the same maps with the same seeds: the held-out procedural maps
+(map seed ``TEST_MAP_SEEDS[0] + i``, disjoint from the training and validation maps of
+``scripts.train_ppo``) and the paper's Case II maps ``sparse`` and ``compressed`` (never
+used in training), each with reset seed ``i`` for ``i < --seeds``. All policies get the
+same budget of ``--max-control-steps`` control steps of 0.1 s, and every step count below
+is in those control steps: a macro step of the frontier-choice env counts as the control
+steps it took.
+
+Policies (``--policies``):
+
+* ``frontier_explorer``: the paper's explorer (``agents.explorer.FrontierExplorer``) on
+  ``ACSLAMExplore-v0``; it stops when no frontier is left;
+* ``nearest``, ``random``, ``greedy_gain``: scripted frontier choices on
+  ``ACSLAMFrontierChoice-v0`` (``agents.baselines``; ``random`` is seeded with the run's
+  seed);
+* ``maskable_ppo``: the MaskablePPO frontier-choice model (``--frontier-model``, default
+  the shipped ``agents/models/frontier_maskable_ppo.zip``);
+* ``ppo_lowlevel``: PPO on the (v, omega) actions of ``ACSLAMExplore-v0``
+  (``--lowlevel-model``; skipped with a note if there is no model);
+* ``reactive``: the reactive wanderer (``agents.reactive``), not in the default set.
+
+Metrics per run: coverage against control steps and against path length (whole curves),
+control steps and path length to 90 % and 99 % coverage (null when never reached), final
+coverage, path length, collisions, wall time. Written to ``--out``: ``results.json`` (per
+policy the per-seed values, means and 95 % confidence intervals, per map and overall, and
+the mean curves), ``results.md`` (tables), ``coverage_vs_steps.png``,
+``coverage_vs_path.png``, ``steps_to_coverage.png``. ``--speed`` measures env throughput
+instead and writes ``speed.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from ._common import command_line, machine_info, out_dir, write_json
+
+FRONTIER_POLICIES = ("nearest", "random", "greedy_gain", "maskable_ppo")
+LOWLEVEL_POLICIES = ("frontier_explorer", "ppo_lowlevel", "reactive")
+ALL_POLICIES = (*LOWLEVEL_POLICIES[:1], *FRONTIER_POLICIES, *LOWLEVEL_POLICIES[1:])
+DEFAULT_POLICIES = ("frontier_explorer", "nearest", "random", "greedy_gain", "maskable_ppo",
+                    "ppo_lowlevel")
+DEFAULT_MAPS = ("procedural", "sparse", "compressed")
+THRESHOLDS = (0.90, 0.99)
+#: Metrics aggregated per policy (name -> run key).
+METRICS = {
+    "coverage_final": "coverage_final",
+    "path_length_m": "path_length_m",
+    "steps_to_90": "steps_to_90",
+    "steps_to_99": "steps_to_99",
+    "path_to_90_m": "path_to_90_m",
+    "path_to_99_m": "path_to_99_m",
+    "collisions": "collisions",
+    "control_steps": "control_steps",
+    "wall_time_s": "wall_time_s",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--seeds", type=int, default=10, help="paired seeds per map (default 10)")
+    p.add_argument("--out", default="runs/benchmark_exploration", help="output folder")
+    p.add_argument("--maps", default=",".join(DEFAULT_MAPS),
+                   help="comma-separated: 'procedural' (held-out test maps) and/or presets")
+    p.add_argument("--policies", default=",".join(DEFAULT_POLICIES),
+                   help=f"comma-separated subset of {','.join(ALL_POLICIES)}")
+    p.add_argument("--max-control-steps", type=int, default=5000,
+                   help="budget per run in 0.1 s control steps (default 5000 = 500 s)")
+    p.add_argument("--noise", choices=["paper", "none"], default="paper",
+                   help="sensor / odometry noise ('none' is the paper's Case II exactly)")
+    p.add_argument("--frontier-model", default=None,
+                   help="MaskablePPO model (default: agents/models/frontier_maskable_ppo.zip)")
+    p.add_argument("--lowlevel-model", default=None,
+                   help="low-level PPO model (default: agents/models/lowlevel_ppo.zip if present)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="parallel processes (spawn); wall times are per run either way")
+    p.add_argument("--curve-every", type=int, default=10,
+                   help="store the coverage curve every this many control steps")
+    p.add_argument("--path-bin", type=float, default=0.25,
+                   help="bin width (m) of the coverage-against-path-length curve")
+    p.add_argument("--speed", action="store_true",
+                   help="measure env throughput instead (writes speed.json)")
+    p.add_argument("--speed-seconds", type=float, default=10.0,
+                   help="duration of each --speed measurement (s)")
+    return p
+
+
+# ---------------------------------------------------------------------- one run
+@functools.lru_cache(maxsize=4)
+def _load_learned(kind: str, path: str):
+    if kind == "maskable_ppo":
+        from agents.ppo import MaskablePPOFrontierPolicy
+
+        return MaskablePPOFrontierPolicy(path)
+    from agents.ppo import LowLevelPPOPolicy
+
+    return LowLevelPPOPolicy(path)
+
+
+def _first_reach(cov: np.ndarray, level: float) -> int | None:
+    hit = np.flatnonzero(cov >= level - 1e-12)
+    return int(hit[0]) if hit.size else None
+
+
+def run_episode(job: dict[str, Any]) -> dict[str, Any]:
+    """Run one policy on one map with one seed; return the metrics and curves.
+
+    ``job``: ``policy``, ``map``, ``seed``, ``map_seed`` (procedural) or None, ``noise``,
+    ``max_control_steps``, ``curve_every``, ``path_bin``, ``models`` (name -> path).
+    """
+    import gymnasium as gym
+
+    import acslam_gym  # noqa: F401
+
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is only needed for learned policies
+        pass
+    name = job["policy"]
+    budget = int(job["max_control_steps"])
+    options = {} if job["map_seed"] is None else {"map_seed": int(job["map_seed"])}
+    seed = int(job["seed"])
+    t0 = time.perf_counter()
+    if name in FRONTIER_POLICIES:
+        env = gym.make("ACSLAMFrontierChoice-v0", map=job["map"], noise=job["noise"],
+                       max_control_steps=budget, record_trace=True, max_episode_steps=10**6)
+        if name == "maskable_ppo":
+            policy = _load_learned(name, job["models"][name])
+        else:
+            from agents.baselines import make_baseline
+
+            policy = make_baseline(name, **({"seed": seed} if name == "random" else {}))
+        obs, info = env.reset(seed=seed, options=options)
+        policy.reset()
+        cov, path, coll = [], [], []
+        _extend(cov, path, coll, info)  # the first scan (and any turn at the start)
+        macro = 0
+        while True:
+            action, _ = policy.predict(obs, deterministic=True)
+            obs, _r, term, trunc, info = env.step(action)
+            macro += 1
+            _extend(cov, path, coll, info)
+            if term or trunc:
+                break
+        end = "no_frontier" if info["no_frontier"] else ("coverage" if term else "budget")
+    else:
+        env = gym.make("ACSLAMExplore-v0", map=job["map"], noise=job["noise"],
+                       max_episode_steps=budget)
+        if name == "frontier_explorer":
+            from agents.explorer import FrontierExplorer
+
+            policy = FrontierExplorer.for_env(env)
+        elif name == "reactive":
+            from agents.reactive import ReactiveWanderer
+
+            policy = ReactiveWanderer(env.unwrapped.beam_angles, rng=np.random.default_rng(seed))
+        else:
+            policy = _load_learned(name, job["models"][name])
+        obs, info = env.reset(seed=seed, options=options)
+        policy.reset()
+        cov, path, coll = [info["coverage"]], [info["path_length"]], [info["collisions"]]
+        macro = None
+        end = "budget"
+        while len(cov) - 1 < budget:
+            action, _ = policy.predict(obs, deterministic=True)
+            if getattr(policy, "done", False):
+                end = "no_frontier"
+                break
+            obs, _r, term, trunc, info = env.step(action)
+            cov.append(info["coverage"])
+            path.append(info["path_length"])
+            coll.append(info["collisions"])
+            if term:
+                end = "coverage"
+                break
+            if trunc:
+                break
+    wall = time.perf_counter() - t0
+    env.close()
+    cov_a = np.asarray(cov, dtype=np.float64)
+    path_a = np.asarray(path, dtype=np.float64)
+    out: dict[str, Any] = {
+        "policy": name,
+        "map": job["map"],
+        "seed": seed,
+        "map_seed": job["map_seed"],
+        "control_steps": int(cov_a.size - 1),
+        "macro_steps": macro,
+        "end": end,
+        "coverage_final": float(cov_a[-1]),
+        "path_length_m": float(path_a[-1]),
+        "collisions": int(coll[-1]),
+        "wall_time_s": wall,
+    }
+    for level in THRESHOLDS:
+        k = _first_reach(cov_a, level)
+        tag = f"{round(level * 100):d}"
+        out[f"steps_to_{tag}"] = k
+        out[f"path_to_{tag}_m"] = None if k is None else float(path_a[k])
+    every = int(job["curve_every"])
+    grid = np.arange(0, budget + 1, every)
+    padded = np.concatenate([cov_a, np.full(max(0, budget + 1 - cov_a.size), cov_a[-1])])
+    out["curve_steps"] = np.round(padded[grid], 5).tolist()
+    out["curve_path"] = _coverage_vs_path(cov_a, path_a, float(job["path_bin"])).tolist()
+    return out
+
+
+def _extend(cov: list, path: list, coll: list, info: dict) -> None:
+    """Append a macro step's per-control-step trace."""
+    tr = info["trace"]
+    cov.extend(float(c) for c in tr["coverage"])
+    path.extend(float(p) for p in tr["path_length"])
+    coll.extend(int(c) for c in tr["collisions"])
+
+
+def _coverage_vs_path(cov: np.ndarray, path: np.ndarray, bin_m: float) -> np.ndarray:
+    """Best coverage reached within each path length ``0, bin, 2 bin, ...`` (m)."""
+    n = int(math.ceil(path[-1] / bin_m)) + 1
+    edges = np.arange(n) * bin_m
+    idx = np.searchsorted(path, edges, side="right") - 1
+    return np.round(np.maximum.accumulate(cov)[np.clip(idx, 0, cov.size - 1)], 5)
+
+
+# ---------------------------------------------------------------------- statistics
+def mean_ci(values: list[float | None]) -> dict[str, Any]:
+    """Mean and 95 % t-interval of the non-null values; ``n`` counts them."""
+    from scipy import stats
+
+    v = np.asarray([x for x in values if x is not None], dtype=np.float64)
+    out: dict[str, Any] = {"n": int(v.size), "mean": None, "ci95": None, "std": None}
+    if v.size:
+        out["mean"] = float(v.mean())
+        out["std"] = float(v.std(ddof=1)) if v.size > 1 else 0.0
+        if v.size > 1:
+            half = float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
+            out["ci95"] = [out["mean"] - half, out["mean"] + half]
+        else:
+            out["ci95"] = [out["mean"], out["mean"]]
+    return out
+
+
+def summarise(runs: list[dict[str, Any]], budget: int) -> dict[str, Any]:
+    """Per-seed values, mean and CI of every metric; steps/paths to a threshold also as
+    'censored' means (a run that never reached it counts as the budget / its path)."""
+    out: dict[str, Any] = {"n_runs": len(runs)}
+    for metric, key in METRICS.items():
+        vals = [r[key] for r in runs]
+        entry = {"per_seed": vals, **mean_ci(vals)}
+        if metric.startswith("steps_to"):
+            entry["n_reached"] = sum(v is not None for v in vals)
+            entry["censored"] = mean_ci([budget if v is None else v for v in vals])
+        if metric.startswith("path_to"):
+            entry["n_reached"] = sum(v is not None for v in vals)
+        out[metric] = entry
+    out["seeds"] = [r["seed"] for r in runs]
+    out["maps"] = [r["map"] for r in runs]
+    out["ends"] = [r["end"] for r in runs]
+    return out
+
+
+def _mean_curve(curves: list[list[float]]) -> dict[str, list[float]]:
+    n = max(len(c) for c in curves)
+    arr = np.array([np.concatenate([c, np.full(n - len(c), c[-1])]) for c in curves])
+    m = arr.mean(axis=0)
+    if arr.shape[0] > 1:
+        from scipy import stats
+
+        half = stats.t.ppf(0.975, arr.shape[0] - 1) * arr.std(axis=0, ddof=1) / math.sqrt(
+            arr.shape[0]
+        )
+    else:
+        half = np.zeros_like(m)
+    return {"mean": np.round(m, 5).tolist(), "lo": np.round(m - half, 5).tolist(),
+            "hi": np.round(m + half, 5).tolist()}
+
+
+def paired_difference(a: list, b: list) -> dict[str, Any]:
+    """Mean and 95 % CI of the per-seed difference ``a - b`` over pairs with both values."""
+    d = [x - y for x, y in zip(a, b, strict=True) if x is not None and y is not None]
+    return mean_ci(d)
+
+
+# ---------------------------------------------------------------------- reporting
+def _fmt(entry: dict[str, Any], scale: float = 1.0, digits: int = 1, pct: bool = False) -> str:
+    if entry["mean"] is None:
+        return "never"
+    m = entry["mean"] * scale
+    lo, hi = (c * scale for c in entry["ci95"])
+    if pct:
+        return f"{m:.{digits}f} % [{lo:.{digits}f}, {hi:.{digits}f}]"
+    return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def markdown(results: dict[str, Any]) -> str:
+    cfg = results["config"]
+    lines = [
+        "# Exploration benchmark: scripted against learned",
+        "",
+        f"Command: `{results['command']}`  ",
+        f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores, "
+        f"Python {results['machine']['python']}, {cfg['workers']} worker process(es)  ",
+        f"Maps: {', '.join(cfg['maps'])}; {cfg['seeds']} paired seeds per map "
+        f"(procedural: held-out test map seeds {cfg['test_map_seeds'][0]}..); noise "
+        f"{cfg['noise']!r}; budget {cfg['max_control_steps']} control steps of 0.1 s.",
+        "",
+        "Means with 95 % t-intervals over the runs. Steps are 0.1 s control steps (macro "
+        "steps expanded). *Steps to 90 / 99 %*: over the runs that reached it (reached / "
+        "runs); *censored*: a run that never reached it counts as the budget.",
+        "",
+    ]
+    skipped = results.get("skipped", {})
+    for scope in ["all", *cfg["maps"]]:
+        title = "All maps" if scope == "all" else f"Map `{scope}`"
+        lines += [f"## {title}", "",
+                  "| policy | final coverage | steps to 90 % | (reached) | steps to 90 % censored "
+                  "| steps to 99 % | (reached) | steps to 99 % censored | path to 90 % (m) "
+                  "| path length (m) | collisions | wall time / run (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for name, res in results["policies"].items():
+            s = res if scope == "all" else res["per_map"].get(scope)
+            if s is None:
+                continue
+            lines.append(
+                f"| {name} | {_fmt(s['coverage_final'], 100, 1, pct=True)} "
+                f"| {_fmt(s['steps_to_90'], digits=0)} "
+                f"| {s['steps_to_90']['n_reached']}/{s['n_runs']} "
+                f"| {_fmt(s['steps_to_90']['censored'], digits=0)} "
+                f"| {_fmt(s['steps_to_99'], digits=0)} "
+                f"| {s['steps_to_99']['n_reached']}/{s['n_runs']} "
+                f"| {_fmt(s['steps_to_99']['censored'], digits=0)} "
+                f"| {_fmt(s['path_to_90_m'])} | {_fmt(s['path_length_m'])} "
+                f"| {_fmt(s['collisions'], digits=2)} | {_fmt(s['wall_time_s'], digits=2)} |"
+            )
+        lines.append("")
+    if results.get("paired"):
+        ref = results["paired_reference"]
+        lines += [f"## Paired differences against `{ref}` (all maps)", "",
+                  "Per-seed difference (policy minus reference), mean and 95 % CI; an interval "
+                  "that excludes 0 is a significant difference.", "",
+                  "| policy | final coverage (points of %) | steps to 90 % censored "
+                  "| path length (m) |", "|---|---|---|---|"]
+        for name, d in results["paired"].items():
+            lines.append(f"| {name} | {_fmt(d['coverage_final'], 100, 2)} "
+                         f"| {_fmt(d['steps_to_90_censored'], digits=0)} "
+                         f"| {_fmt(d['path_length_m'], digits=2)} |")
+        lines.append("")
+    if skipped:
+        lines += ["## Skipped policies", ""]
+        lines += [f"* `{k}`: {v}" for k, v in skipped.items()]
+        lines.append("")
+    lines += ["Plots: `coverage_vs_steps.png`, `coverage_vs_path.png`, "
+              "`steps_to_coverage.png`.", ""]
+    return "\n".join(lines)
+
+
+def plot(results: dict[str, Any], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cfg = results["config"]
+    maps = cfg["maps"]
+    written = []
+    for kind, xlabel, fname in (
+        ("steps", "control steps (0.1 s)", "coverage_vs_steps.png"),
+        ("path", "path length (m)", "coverage_vs_path.png"),
+    ):
+        fig, axes = plt.subplots(1, len(maps), figsize=(5 * len(maps), 4), squeeze=False)
+        for ax, m in zip(axes[0], maps, strict=True):
+            for name, res in results["policies"].items():
+                c = res["per_map"].get(m, {}).get("curves", {}).get(kind)
+                if not c:
+                    continue
+                step = cfg["curve_every"] if kind == "steps" else cfg["path_bin"]
+                x = np.arange(len(c["mean"])) * step
+                ax.plot(x, c["mean"], label=name)
+                ax.fill_between(x, c["lo"], c["hi"], alpha=0.2)
+            ax.set(title=f"map {m}", xlabel=xlabel, ylabel="coverage", ylim=(0, 1.02))
+            ax.axhline(0.9, color="grey", lw=0.5, ls="--")
+            ax.axhline(0.99, color="grey", lw=0.5, ls=":")
+            ax.grid(alpha=0.3)
+        axes[0][0].legend(fontsize=8, loc="lower right")
+        fig.suptitle("coverage (mean, 95 % CI band over seeds)")
+        fig.tight_layout()
+        fig.savefig(out / fname, dpi=110)
+        plt.close(fig)
+        written.append(out / fname)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    names = list(results["policies"])
+    for ax, key, title in ((axes[0], "steps_to_90", "steps to 90 %"),
+                           (axes[1], "steps_to_99", "steps to 99 %")):
+        for i, name in enumerate(names):
+            e = results["policies"][name][key]["censored"]
+            if e["mean"] is None:
+                continue
+            lo, hi = e["ci95"]
+            ax.bar(i, e["mean"], yerr=[[e["mean"] - lo], [hi - e["mean"]]], capsize=4)
+        ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
+        ax.set(title=f"{title} (censored at the budget), all maps", ylabel="control steps")
+        ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(out / "steps_to_coverage.png", dpi=110)
+    plt.close(fig)
+    written.append(out / "steps_to_coverage.png")
+    return written
+
+
+# ---------------------------------------------------------------------- main flow
+def _models(args: argparse.Namespace, policies: list[str]) -> tuple[dict, dict]:
+    """Model paths per learned policy, and the policies skipped (with the reason)."""
+    models: dict[str, str] = {}
+    skipped: dict[str, str] = {}
+    root = Path(__file__).resolve().parent.parent / "agents" / "models"
+    for name, arg, default in (
+        ("maskable_ppo", args.frontier_model, root / "frontier_maskable_ppo.zip"),
+        ("ppo_lowlevel", args.lowlevel_model, root / "lowlevel_ppo.zip"),
+    ):
+        if name not in policies:
+            continue
+        path = Path(arg) if arg else default
+        if path.exists():
+            models[name] = str(path)
+        elif arg:
+            raise ValueError(f"--{'frontier' if name == 'maskable_ppo' else 'lowlevel'}-model "
+                             f"{arg!r} does not exist")
+        else:
+            skipped[name] = (f"no model at {path}; train one with python -m scripts.train_ppo "
+                             f"--algo {'maskable-ppo' if name == 'maskable_ppo' else 'ppo-lowlevel'}"
+                             " and pass it with --"
+                             f"{'frontier' if name == 'maskable_ppo' else 'lowlevel'}-model")
+    return models, skipped
+
+
+def benchmark(args: argparse.Namespace) -> dict[str, Any]:
+    from envs.frontier_choice import TEST_MAP_SEEDS
+
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds!r}")
+    if args.max_control_steps < 1:
+        raise ValueError(f"--max-control-steps must be >= 1, got {args.max_control_steps!r}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
+    if args.curve_every < 1 or not args.path_bin > 0:
+        raise ValueError("--curve-every must be >= 1 and --path-bin > 0, got "
+                         f"{args.curve_every!r} and {args.path_bin!r}")
+    policies = [p for p in args.policies.split(",") if p]
+    bad = [p for p in policies if p not in ALL_POLICIES]
+    if bad or not policies:
+        raise ValueError(f"unknown policies {bad}; expected a subset of {list(ALL_POLICIES)}")
+    maps = [m for m in args.maps.split(",") if m]
+    if not maps:
+        raise ValueError("--maps is empty")
+    from acslam_gym.maps import map_names
+
+    unknown = [m for m in maps if m not in map_names() and not Path(m).exists()]
+    if unknown:
+        raise ValueError(f"unknown maps {unknown}; expected names of {map_names()} or files")
+    models, skipped = _models(args, policies)
+    policies = [p for p in policies if p not in skipped]
+    jobs = []
+    for m in maps:
+        for i in range(args.seeds):
+            for name in policies:
+                jobs.append({
+                    "policy": name, "map": m, "seed": i,
+                    "map_seed": TEST_MAP_SEEDS[0] + i if m == "procedural" else None,
+                    "noise": args.noise, "max_control_steps": args.max_control_steps,
+                    "curve_every": args.curve_every, "path_bin": args.path_bin,
+                    "models": models,
+                })
+    runs: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(jobs), desc="benchmark", unit="run", file=sys.stderr,
+               mininterval=0.5 if sys.stderr.isatty() else 30.0)
+    if args.workers == 1:
+        for job in jobs:
+            runs.append(run_episode(job))
+            bar.update(1)
+            bar.set_postfix(policy=job["policy"], map=job["map"], refresh=False)
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
+            for r in pool.map(run_episode, jobs):
+                runs.append(r)
+                bar.update(1)
+                bar.set_postfix(policy=r["policy"], map=r["map"], refresh=False)
+    bar.close()
+    total_wall = time.perf_counter() - t0
+    per_policy: dict[str, Any] = {}
+    for name in policies:
+        mine = [r for r in runs if r["policy"] == name]
+        entry = summarise(mine, args.max_control_steps)
+        entry["per_map"] = {}
+        for m in maps:
+            sub = [r for r in mine if r["map"] == m]
+            e = summarise(sub, args.max_control_steps)
+            e["curves"] = {"steps": _mean_curve([r["curve_steps"] for r in sub]),
+                           "path": _mean_curve([r["curve_path"] for r in sub])}
+            entry["per_map"][m] = e
+        per_policy[name] = entry
+    ref = "frontier_explorer" if "frontier_explorer" in policies else policies[0]
+    paired = {}
+    for name in policies:
+        if name == ref:
+            continue
+        a, b = per_policy[name], per_policy[ref]
+        paired[name] = {
+            "coverage_final": paired_difference(a["coverage_final"]["per_seed"],
+                                                b["coverage_final"]["per_seed"]),
+            "steps_to_90_censored": paired_difference(
+                [args.max_control_steps if v is None else v for v in a["steps_to_90"]["per_seed"]],
+                [args.max_control_steps if v is None else v for v in b["steps_to_90"]["per_seed"]]),
+            "path_length_m": paired_difference(a["path_length_m"]["per_seed"],
+                                               b["path_length_m"]["per_seed"]),
+        }
+    results = {
+        "command": command_line(),
+        "machine": machine_info(),
+        "config": {
+            "seeds": args.seeds, "maps": maps, "policies": policies, "noise": args.noise,
+            "max_control_steps": args.max_control_steps, "control_period_s": 0.1,
+            "curve_every": args.curve_every, "path_bin": args.path_bin,
+            "workers": args.workers, "models": models,
+            "test_map_seeds": [TEST_MAP_SEEDS[0] + i for i in range(args.seeds)]
+            if "procedural" in maps else [],
+        },
+        "total_wall_time_s": total_wall,
+        "policies": per_policy,
+        "paired_reference": ref,
+        "paired": paired,
+        "skipped": skipped,
+        "runs": [{k: v for k, v in r.items() if not k.startswith("curve")} for r in runs],
+        "curves_per_run": [{"policy": r["policy"], "map": r["map"], "seed": r["seed"],
+                            "steps": r["curve_steps"], "path": r["curve_path"]} for r in runs],
+    }
+    return results
+
+
+def speed(args: argparse.Namespace) -> dict[str, Any]:
+    """Throughput of the frontier-choice env (nearest policy) and of the low-level env
+    (random actions) with ACSLAM, on procedural test maps, one process."""
+    import gymnasium as gym
+
+    import acslam_gym  # noqa: F401
+    from agents.baselines import NearestFrontierPolicy
+    from envs.frontier_choice import TEST_MAP_SEEDS
+
+    dur = float(args.speed_seconds)
+    if not dur > 0:
+        raise ValueError(f"--speed-seconds must be > 0, got {args.speed_seconds!r}")
+    res: dict[str, Any] = {}
+    env = gym.make("ACSLAMFrontierChoice-v0", map="procedural")
+    pol = NearestFrontierPolicy()
+    obs, _ = env.reset(seed=0, options={"map_seed": TEST_MAP_SEEDS[0]})
+    n = ctrl = eps = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < dur:
+        obs, _r, term, trunc, info = env.step(pol.act(obs))
+        n += 1
+        ctrl += info["control_steps"]
+        if term or trunc:
+            eps += 1
+            obs, _ = env.reset(seed=eps, options={"map_seed": TEST_MAP_SEEDS[0] + eps})
+    t = time.perf_counter() - t0
+    env.close()
+    res["frontier_choice"] = {"macro_steps_per_s": n / t, "control_steps_per_s": ctrl / t,
+                              "control_steps_per_macro_step": ctrl / max(n, 1),
+                              "seconds": t, "target_macro_steps_per_s": 50}
+    env = gym.make("ACSLAMExplore-v0", map="procedural")
+    env.action_space.seed(0)
+    env.reset(seed=0, options={"map_seed": TEST_MAP_SEEDS[0]})
+    n = eps = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < dur:
+        _o, _r, term, trunc, _i = env.step(env.action_space.sample())
+        n += 1
+        if term or trunc:
+            eps += 1
+            env.reset(seed=eps, options={"map_seed": TEST_MAP_SEEDS[0] + eps})
+    t = time.perf_counter() - t0
+    env.close()
+    res["lowlevel_acslam"] = {"steps_per_s": n / t, "seconds": t, "target_steps_per_s": 1500}
+    res["command"] = command_line()
+    res["machine"] = machine_info()
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    out = out_dir(args.out)
+    if args.speed:
+        s = speed(args)
+        write_json(out / "speed.json", s)
+        fc, ll = s["frontier_choice"], s["lowlevel_acslam"]
+        print(f"\nThroughput on {s['machine']['cpu']} (one process)")
+        print(f"  ACSLAMFrontierChoice-v0  {fc['macro_steps_per_s']:8.1f} macro steps/s "
+              f"({fc['control_steps_per_s']:.0f} control steps/s, "
+              f"{fc['control_steps_per_macro_step']:.1f} per macro step; target 50)")
+        print(f"  ACSLAMExplore-v0 (ACSLAM) {ll['steps_per_s']:7.0f} steps/s (target 1500)")
+        print(f"  written to {(out / 'speed.json').resolve()}")
+        return 0
+    results = benchmark(args)
+    write_json(out / "results.json", results)
+    md = markdown(results)
+    (out / "results.md").write_text(md)
+    plot(results, out)
+    print()
+    print(md.split("## ", 2)[0].strip())
+    overall = md.split("## All maps", 1)[1].split("## ", 1)[0]
+    print("\n## All maps" + overall.rstrip())
+    print(f"\nwritten to {out.resolve()}: results.json, results.md, coverage_vs_steps.png, "
+          "coverage_vs_path.png, steps_to_coverage.png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

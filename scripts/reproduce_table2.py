@@ -1,0 +1,530 @@
+"""Reproduce Table 2 (Case II): explore the ``sparse`` and ``compressed`` maps until no
+frontier remains, without noise, over several seeds.
+
+    python -m scripts.reproduce_table2 --out runs/table2 [--seeds 10] [--filter acslam]
+        [--max-steps 6000] [--maps sparse compressed]
+
+Each run: ``ACSLAMExplore-v0`` with ``noise="none"`` (the paper's Case II) and the SLAM
+filter, driven by :class:`agents.explorer.FrontierExplorer` from the SLAM estimate until
+the explorer reports that no frontier is left (or ``--max-steps``).
+
+Seeds: seed ``s`` seeds the env (``env.reset(seed=s)``: the filter's RNG) and perturbs the
+map's start pose with ``numpy.random.default_rng(s)``: ``dx, dy ~ U(-0.05, 0.05)`` m and
+``dtheta ~ U(-30, 30)`` degrees. Without noise the filter's RNG alone would give nearly
+the same run every time; the start perturbation makes the seeds differ.
+
+Writes to ``--out``:
+
+* ``table2.json``: per map (``sparse``, ``compressed``) the runs (``wall_time_s``,
+  ``sim_time_s``, ``steps``, ``coverage_final``, ``steps_to_90``, ``steps_to_99`` (null if
+  never reached), ``path_length_m``, ``collisions``, ``frontiers_left``, ...) and their
+  summaries (mean and 95 % confidence interval, Student t), the targets, the paper's
+  values, the machine and the command;
+* ``table2.md``: the table against the paper's Table 2 (854 s sparse, 1577 s compressed);
+* ``table2_coverage.png``: coverage against steps and against path length, both maps;
+* ``table2_snapshots.png``: Figs. 16-18 style snapshots of seed ``--snapshot-seed`` of each
+  map when its coverage first reaches ``--snapshot-coverage``: the robot with the
+  estimated landmarks (Fig. 16), the frontiers and the goal (Fig. 17), the potential-field
+  vectors near the robot (Fig. 18).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import acslam_gym  # noqa: F401  (registers the env ids)
+from acslam_gym.maps import get_map
+from agents.explorer import EpisodeResult, FrontierExplorer, run_episode
+from envs.slam_wrapper import FILTER_NAMES
+
+from ._common import command_line, machine_info, out_dir, write_json
+
+MAPS = ("sparse", "compressed")
+#: Table 2 of the paper: time to explore until no frontier remains, on the authors' PC (s).
+PAPER_TABLE2_S = {"sparse": 854.0, "compressed": 1577.0}
+#: Start-pose perturbation per seed: position (m) and heading (rad) half-widths.
+START_JITTER_M = 0.05
+START_JITTER_RAD = math.radians(30.0)
+#: Targets of the issue.
+TARGET_COVERAGE = 0.95
+TARGET_SPARSE_WALL_S = 10.0
+METRICS = (
+    "wall_time_s",
+    "cpu_time_s",
+    "sim_time_s",
+    "steps",
+    "coverage_final",
+    "steps_to_90",
+    "steps_to_99",
+    "path_length_m",
+    "collisions",
+    "frontiers_left",
+    "frontiers_given_up",
+    "policy_time_s",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m scripts.reproduce_table2",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--seeds", type=int, default=10, help="number of seeds per map (0..N-1)")
+    p.add_argument("--out", default="runs/table2", help="output folder")
+    p.add_argument("--filter", choices=FILTER_NAMES, default="acslam", help="SLAM filter")
+    p.add_argument("--max-steps", type=int, default=6000, help="step cap per run (0.1 s each)")
+    p.add_argument("--maps", nargs="+", choices=MAPS, default=list(MAPS), help="maps to run")
+    p.add_argument("--snapshot-seed", type=int, default=0, help="seed of the Figs. 16-18 panels")
+    p.add_argument("--snapshot-coverage", type=float, default=0.5,
+                   help="coverage at which the Figs. 16-18 snapshot is taken")
+    return p
+
+
+def start_pose(map_name: str, seed: int) -> np.ndarray:
+    """The perturbed start pose of ``seed`` (see the module docstring)."""
+    spec = get_map(map_name)
+    rng = np.random.default_rng(seed)
+    d = np.concatenate(
+        [rng.uniform(-START_JITTER_M, START_JITTER_M, 2),
+         rng.uniform(-START_JITTER_RAD, START_JITTER_RAD, 1)]
+    )
+    pose = np.asarray(spec.start_pose, dtype=np.float64) + d
+    pose[2] = (pose[2] + math.pi) % (2 * math.pi) - math.pi
+    return pose
+
+
+def ci95(values: list[Any], lo: float | None = 0.0, hi: float | None = None) -> dict[str, Any]:
+    """Mean and 95 % confidence interval (Student t) of the non-null values, the interval
+    clipped to the metric's range ``[lo, hi]`` (``None``: open)."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=np.float64)
+    n = int(v.size)
+    if n == 0:
+        return {"n": 0, "mean": None, "ci95_low": None, "ci95_high": None, "std": None}
+    mean = float(v.mean())
+    if n == 1:
+        return {"n": 1, "mean": mean, "ci95_low": None, "ci95_high": None, "std": None}
+    from scipy import stats
+
+    sd = float(v.std(ddof=1))
+    half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    low, high = mean - half, mean + half
+    if lo is not None:
+        low = max(low, lo)
+    if hi is not None:
+        high = min(high, hi)
+    return {"n": n, "mean": mean, "ci95_low": low, "ci95_high": high, "std": sd}
+
+
+def _snapshot(explorer: FrontierExplorer, obs: Any, info: dict[str, Any], step: int,
+              spec: Any) -> dict[str, Any]:
+    st = explorer.state
+    est = np.asarray(obs["est_pose"], dtype=np.float64)
+    mask = np.asarray(obs["est_landmarks_mask"]).astype(bool)
+    X, Y, U, V = explorer.core.field_grid(est[:2], 0.8, 15)
+    return {
+        "step": step,
+        "coverage": float(info["coverage"]),
+        "est_pose": est,
+        "true_pose": np.asarray(info["true_pose"], dtype=np.float64),
+        "est_landmarks": np.asarray(obs["est_landmarks"], dtype=np.float64)[mask],
+        "true_landmarks": spec.landmarks[:, :2].copy(),
+        "frontiers": st.frontiers if st is not None else np.zeros((0, 2)),
+        "goal": None if st is None else st.goal,
+        "path": None if st is None else st.path,
+        "hits": np.zeros((0, 2)) if st is None else st.hit_points,
+        "field": (X, Y, U, V),
+        "walls": spec.walls.copy(),
+        "size": spec.size,
+        "robot_radius": explorer.params.robot_radius,
+    }
+
+
+def run_one(map_name: str, seed: int, args: argparse.Namespace,
+            snapshot: dict[str, Any] | None) -> tuple[dict[str, Any], EpisodeResult]:
+    """Explore ``map_name`` from seed ``seed``; fills ``snapshot`` if given."""
+    env = gym.make(
+        "ACSLAMExplore-v0",
+        map=map_name,
+        noise="none",
+        filter=args.filter,
+        coverage_threshold=1.0,
+        max_episode_steps=args.max_steps,
+    )
+    explorer = FrontierExplorer.for_env(env)
+    spec = env.unwrapped.map_spec
+    pose0 = start_pose(map_name, seed)
+
+    def on_step(step: int, obs: Any, info: dict[str, Any]) -> None:
+        if snapshot is not None and not snapshot and info["coverage"] >= args.snapshot_coverage:
+            snapshot.update(_snapshot(explorer, obs, info, step, spec))
+
+    result = run_episode(env, explorer, seed=seed, options={"start_pose": pose0},
+                         max_steps=args.max_steps,
+                         callback=on_step if snapshot is not None else None)
+    env.close()
+    record = {
+        "seed": seed,
+        "start_pose": pose0,
+        "wall_time_s": result.wall_time_s,
+        "cpu_time_s": result.cpu_time_s,
+        "sim_time_s": result.sim_time_s,
+        "steps": result.steps,
+        "coverage_final": result.coverage,
+        "steps_to_90": result.steps_to(0.90),
+        "steps_to_99": result.steps_to(0.99),
+        "path_to_90_m": result.path_to(0.90),
+        "path_length_m": result.path_length_m,
+        "collisions": result.collisions,
+        "frontiers_left": result.frontiers_left,
+        "exploration_done": result.done,
+        "truncated": result.truncated,
+        "frontiers_given_up": result.n_given_up,
+        "frontier_updates": result.n_updates,
+        "policy_time_s": result.policy_time_s,
+        "mean_particles": result.mean_of("n_particles"),
+        "mean_pose_error_m": result.mean_of("pose_error_m"),
+    }
+    record["success"] = bool(
+        record["coverage_final"] >= TARGET_COVERAGE
+        and record["frontiers_left"] == 0
+        and record["exploration_done"]
+        and record["collisions"] == 0
+    )
+    return record, result
+
+
+def summarise_map(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        m: ci95([r[m] for r in runs], 0.0, 1.0 if m == "coverage_final" else None)
+        for m in METRICS
+    }
+    out["wall_ms_per_step"] = ci95([1e3 * r["wall_time_s"] / max(r["steps"], 1) for r in runs])
+    out["never_reached_99"] = sum(r["steps_to_99"] is None for r in runs)
+    out["successes"] = sum(r["success"] for r in runs)
+    out["runs"] = len(runs)
+    return out
+
+
+# ---------------------------------------------------------------------- pictures
+def plot_coverage(curves: dict[str, list[EpisodeResult]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    colours = {"sparse": "tab:blue", "compressed": "tab:red"}
+    for name, results in curves.items():
+        for k, r in enumerate(results):
+            cov = 100.0 * r.trace["coverage"]
+            steps = np.arange(1, cov.size + 1)
+            lab = f"{name} ({len(results)} seeds)" if k == 0 else None
+            axes[0].plot(steps, cov, color=colours.get(name), alpha=0.6, lw=1, label=lab)
+            axes[1].plot(r.trace["path_length"], cov, color=colours.get(name), alpha=0.6, lw=1,
+                         label=lab)
+    for ax, xl in zip(axes, ("control steps (0.1 s)", "path length (m)"), strict=True):
+        ax.axhline(100 * TARGET_COVERAGE, color="grey", ls="--", lw=0.8)
+        ax.set_xlabel(xl)
+        ax.set_ylabel("coverage of the reachable free space (%)")
+        ax.set_ylim(0, 101)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right")
+    axes[0].set_title("coverage against steps")
+    axes[1].set_title("coverage against path length")
+    fig.suptitle("Case II exploration (noise off), FrontierExplorer on ACSLAMExplore-v0")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_snapshots(snaps: dict[str, dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    names = [n for n in snaps if snaps[n]]
+    if not names:
+        return
+    fig, axes = plt.subplots(len(names), 3, figsize=(14, 4.7 * len(names)), squeeze=False)
+    for row, name in zip(axes, names, strict=True):
+        s = snaps[name]
+        w, h = s["size"]
+        est, true = s["est_pose"], s["true_pose"]
+        robot_radius = s["robot_radius"]
+        for ax in row:
+            for x0, y0, x1, y1 in s["walls"]:
+                ax.plot([x0, x1], [y0, y1], color="k", lw=1.5)
+            ax.set_aspect("equal")
+        # Fig. 16: robot and estimated landmarks
+        ax = row[0]
+        ax.scatter(*s["true_landmarks"].T, s=40, c="saddlebrown", label="true landmarks")
+        if len(s["est_landmarks"]):
+            ax.scatter(*s["est_landmarks"].T, s=90, facecolors="none", edgecolors="red",
+                       label="estimated landmarks")
+        ax.add_patch(Circle(true[:2], robot_radius, color="tab:blue", alpha=0.5, label="robot"))
+        ax.add_patch(Circle(est[:2], robot_radius, fill=False, color="grey", lw=1.5,
+                            label="estimated pose"))
+        ax.set_xlim(0, w)
+        ax.set_ylim(0, h)
+        ax.set_title(f"{name}: robot and estimated landmarks (Fig. 16)\n"
+                     f"step {s['step']}, coverage {s['coverage']:.0%}")
+        ax.legend(loc="upper right", fontsize=7)
+        # Fig. 17: frontiers and goal
+        ax = row[1]
+        ax.scatter(*s["true_landmarks"].T, s=25, c="saddlebrown")
+        if len(s["hits"]):
+            ax.scatter(*s["hits"].T, s=3, c="k", label="scan hits")
+        if len(s["frontiers"]):
+            ax.scatter(*s["frontiers"].T, s=30, c="red", label="frontiers (kept)")
+        if s["path"] is not None:
+            ax.plot(*s["path"].T, color="green", lw=1, label="planned path")
+        if s["goal"] is not None:
+            ax.scatter(*s["goal"], s=120, c="limegreen", edgecolors="k", label="goal", zorder=5)
+        ax.add_patch(Circle(est[:2], robot_radius, fill=False, color="tab:blue", lw=1.5))
+        ax.set_xlim(0, w)
+        ax.set_ylim(0, h)
+        ax.set_title(f"{name}: frontiers and goal (Fig. 17)")
+        ax.legend(loc="upper right", fontsize=7)
+        # Fig. 18: potential field around the robot
+        ax = row[2]
+        X, Y, U, V = s["field"]
+        mag = np.hypot(U, V)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            Un = np.where(mag > 1e-12, U / mag, 0.0)
+            Vn = np.where(mag > 1e-12, V / mag, 0.0)
+        q = ax.quiver(X, Y, Un, Vn, mag, cmap="viridis", scale=25, width=0.004)
+        fig.colorbar(q, ax=ax, label="|field| (m/s)")
+        ax.scatter(*s["true_landmarks"].T, s=25, c="saddlebrown")
+        if len(s["est_landmarks"]):
+            ax.scatter(*s["est_landmarks"].T, s=60, facecolors="none", edgecolors="red")
+        if len(s["hits"]):
+            ax.scatter(*s["hits"].T, s=3, c="k")
+        if s["goal"] is not None:
+            ax.scatter(*s["goal"], s=120, c="limegreen", edgecolors="k", zorder=5)
+        ax.add_patch(Circle(est[:2], robot_radius, fill=False, color="tab:blue", lw=1.5))
+        ax.set_xlim(X.min() - 0.1, X.max() + 0.1)
+        ax.set_ylim(Y.min() - 0.1, Y.max() + 0.1)
+        ax.set_title(f"{name}: potential field near the robot (Fig. 18)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------- report
+def _f(x: Any, nd: int = 1) -> str:
+    return "-" if x is None else f"{x:.{nd}f}"
+
+
+def _ci(s: dict[str, Any], nd: int = 1) -> str:
+    if s["mean"] is None:
+        return "-"
+    if s["ci95_low"] is None:
+        return _f(s["mean"], nd)
+    return f"{_f(s['mean'], nd)} [{_f(s['ci95_low'], nd)}, {_f(s['ci95_high'], nd)}]"
+
+
+def markdown(report: dict[str, Any]) -> str:
+    maps = [m for m in MAPS if m in report["maps"]]
+    lines = [
+        "# Table 2 (Case II) reproduction",
+        "",
+        f"Command: `{report['command']}`",
+        "",
+        f"Machine: {report['machine']['cpu']}, {report['machine']['cores']} cores, "
+        f"Python {report['machine']['python']}, numpy {report['machine']['numpy']}.",
+        "",
+        f"Settings: `ACSLAMExplore-v0`, `noise=\"none\"`, filter `{report['settings']['filter']}`,"
+        f" FrontierExplorer, {report['settings']['seeds']} seeds per map, step cap "
+        f"{report['settings']['max_steps']} (0.1 s per step). "
+        f"{report['settings']['seed_variation']}",
+        "",
+        "Mean [95 % CI] over the seeds:",
+        "",
+        "| map | paper (s) | wall time (s) | CPU time (s) | simulated time (s) | steps "
+        "| coverage (%) | steps to 90 % | steps to 99 % | path (m) | collisions "
+        "| frontiers left | success |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in maps:
+        s = report[m]["summary"]
+        cov = {k: (None if v is None else 100 * v) if k in ("mean", "ci95_low", "ci95_high")
+               else v for k, v in s["coverage_final"].items()}
+        miss = s["never_reached_99"]
+        s99 = _ci(s["steps_to_99"], 0) + (f" ({miss} never)" if miss else "")
+        lines.append(
+            f"| {m} | {PAPER_TABLE2_S[m]:.0f} | {_ci(s['wall_time_s'], 2)} | "
+            f"{_ci(s['cpu_time_s'], 2)} | "
+            f"{_ci(s['sim_time_s'])} | {_ci(s['steps'], 0)} | {_ci(cov, 1)} | "
+            f"{_ci(s['steps_to_90'], 0)} | {s99} | {_ci(s['path_length_m'])} | "
+            f"{_f(s['collisions']['mean'], 1)} | {_f(s['frontiers_left']['mean'], 1)} | "
+            f"{s['successes']}/{s['runs']} |"
+        )
+    load = report.get("load_average")
+    lines += ["", "Success = coverage >= 95 % of the reachable free space, no frontier left, "
+              "no collision. Wall time = the whole loop (simulation, SLAM filter, explorer); "
+              "CPU time = this process's CPU time in it."]
+    if load:
+        lines += ["", f"1-minute load average of the machine: {load['start']:.2f} at the start, "
+                  f"{load['end']:.2f} at the end ({report['machine']['cores']} cores; other "
+                  "jobs running at the same time inflate the wall time)."]
+    lines += ["", "## Against the paper", ""]
+    t = report["targets"]
+    for m in maps:
+        s = report[m]["summary"]
+        wall, sim = s["wall_time_s"]["mean"], s["sim_time_s"]["mean"]
+        lines.append(
+            f"* **{m}**: the paper reports {PAPER_TABLE2_S[m]:.0f} s on the authors' PC; "
+            f"here {_f(wall, 2)} s of wall time (explorer {_f(s['policy_time_s']['mean'], 2)} s"
+            f" of it; {_f(s['wall_ms_per_step']['mean'], 2)} ms per step) for {_f(sim)} s of "
+            "simulated robot time."
+        )
+    if all(m in maps for m in MAPS):
+        sp, co = report["sparse"]["summary"], report["compressed"]["summary"]
+        r_paper = PAPER_TABLE2_S["compressed"] / PAPER_TABLE2_S["sparse"]
+        r_wall = co["wall_time_s"]["mean"] / sp["wall_time_s"]["mean"]
+        r_sim = co["sim_time_s"]["mean"] / sp["sim_time_s"]["mean"]
+        r_step = co["wall_ms_per_step"]["mean"] / sp["wall_ms_per_step"]["mean"]
+        lines.append(
+            f"* Ratio compressed / sparse: paper {r_paper:.2f}, here {r_wall:.2f} (wall time) "
+            f"and {r_sim:.2f} (simulated time). The dense map takes longer in both: here the "
+            f"robot drives {r_sim:.2f} times as long, and each step costs {r_step:.2f} times "
+            "as much (more landmarks in view for the filter and in the field, more planning)."
+        )
+    lines += [
+        "* The absolute times do not compare. The paper does not say whether its times are "
+        "computation or robot time, nor its robot's speed, its field gains, its step "
+        "length or its hardware beyond \"PC\"; its maps are lost with its figures and are "
+        "rebuilt here from the text (5 m room, 1.10 m LRF, see PAPER-NOTES). This run's "
+        "robot drives at up to 0.4 m/s (Pioneer 3-DX limit of the env) and the simulation "
+        "runs faster than real time.",
+        "* What differs in the explorer: the paper's frontiers and field (Eq. 17-22) are "
+        "used, with documented extensions (`acslam_gym.explore`): repulsion from scan hit "
+        "points (walls), a memory of the scanned area, frontier clearance, merging of "
+        "duplicated SLAM landmarks, deletion of frontiers on known obstacles, and a grid "
+        "planner over the known free space that steers the attraction around obstacles "
+        "(the field alone stalls behind posts next to walls and in the dense map's "
+        "passages).",
+        "",
+        "## Targets",
+        "",
+        "* >= 95 % coverage, no frontier left, no collision on every seed: "
+        + ", ".join(f"{m} {report[m]['summary']['successes']}/{report[m]['summary']['runs']}"
+                    for m in maps)
+        + (" (met)" if t["all_success"] else " (NOT met)"),
+    ]
+    if "sparse" in maps:
+        lines.append(
+            f"* sparse map in <= {TARGET_SPARSE_WALL_S:.0f} s wall time: mean "
+            f"{_f(t['sparse_wall_mean_s'], 2)} s, max {_f(t['sparse_wall_max_s'], 2)} s"
+            + (" (met)" if t["sparse_wall_ok"] else " (NOT met)")
+        )
+    lines += ["", "Files: `table2.json`, `table2_coverage.png`, `table2_snapshots.png`.", ""]
+    return "\n".join(lines)
+
+
+def _load() -> float | None:
+    try:
+        return float(os.getloadavg()[0])
+    except (AttributeError, OSError):  # pragma: no cover - not on every OS
+        return None
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Run every map and seed; write the files; return the report."""
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if not 0.0 < args.snapshot_coverage <= 1.0:
+        raise ValueError(f"--snapshot-coverage must be in (0, 1], got {args.snapshot_coverage}")
+    out = out_dir(args.out)
+    maps = [m for m in MAPS if m in args.maps]
+    load_start = _load()
+    report: dict[str, Any] = {
+        "command": command_line(),
+        "machine": machine_info(),
+        "settings": {
+            "env": "ACSLAMExplore-v0",
+            "noise": "none",
+            "filter": args.filter,
+            "policy": "agents.explorer.FrontierExplorer",
+            "seeds": args.seeds,
+            "max_steps": args.max_steps,
+            "seed_variation": (
+                "Seed s seeds the env (filter RNG) and perturbs the start pose with "
+                f"numpy.random.default_rng(s): dx, dy ~ U(-{START_JITTER_M}, "
+                f"{START_JITTER_M}) m, dtheta ~ U(-30, 30) deg."
+            ),
+        },
+        "paper_s": PAPER_TABLE2_S,
+        "maps": maps,
+    }
+    curves: dict[str, list[EpisodeResult]] = {m: [] for m in maps}
+    snaps: dict[str, dict[str, Any]] = {m: {} for m in maps}
+    with tqdm(total=len(maps) * args.seeds, desc="table 2", unit="run", mininterval=1.0) as bar:
+        for m in maps:
+            runs = []
+            for seed in range(args.seeds):
+                snap = snaps[m] if seed == args.snapshot_seed else None
+                record, result = run_one(m, seed, args, snap)
+                runs.append(record)
+                curves[m].append(result)
+                bar.update(1)
+                bar.set_postfix(map=m, seed=seed, coverage=f"{record['coverage_final']:.1%}",
+                                wall=f"{record['wall_time_s']:.1f}s", refresh=False)
+            report[m] = {"runs": runs, "summary": summarise_map(runs)}
+    all_success = all(report[m]["summary"]["successes"] == args.seeds for m in maps)
+    targets: dict[str, Any] = {"coverage": TARGET_COVERAGE, "all_success": all_success}
+    if "sparse" in maps:
+        walls = [r["wall_time_s"] for r in report["sparse"]["runs"]]
+        targets.update(
+            sparse_wall_target_s=TARGET_SPARSE_WALL_S,
+            sparse_wall_mean_s=float(np.mean(walls)),
+            sparse_wall_max_s=float(np.max(walls)),
+            sparse_wall_ok=bool(np.max(walls) <= TARGET_SPARSE_WALL_S),
+        )
+    report["targets"] = targets
+    load_end = _load()
+    if load_start is not None and load_end is not None:
+        report["load_average"] = {"start": load_start, "end": load_end}
+    write_json(out / "table2.json", report)
+    (out / "table2.md").write_text(markdown(report))
+    plot_coverage(curves, out / "table2_coverage.png")
+    plot_snapshots(snaps, out / "table2_snapshots.png")
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    report = run(args)
+    print()
+    print(f"{'map':<11} {'paper s':>8} {'wall s':>8} {'sim s':>8} {'steps':>7} {'cov %':>6} "
+          f"{'to 90%':>7} {'to 99%':>7} {'path m':>7} {'coll':>5} {'left':>5} {'ok':>6}")
+    for m in report["maps"]:
+        s = report[m]["summary"]
+        print(
+            f"{m:<11} {PAPER_TABLE2_S[m]:>8.0f} {s['wall_time_s']['mean']:>8.2f} "
+            f"{s['sim_time_s']['mean']:>8.1f} {s['steps']['mean']:>7.0f} "
+            f"{100 * s['coverage_final']['mean']:>6.1f} {_f(s['steps_to_90']['mean'], 0):>7} "
+            f"{_f(s['steps_to_99']['mean'], 0):>7} {s['path_length_m']['mean']:>7.1f} "
+            f"{s['collisions']['mean']:>5.1f} {s['frontiers_left']['mean']:>5.1f} "
+            f"{s['successes']:>3}/{s['runs']:<2}"
+        )
+    print(f"\nwritten to {Path(args.out).resolve()}: table2.json, table2.md, "
+          "table2_coverage.png, table2_snapshots.png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

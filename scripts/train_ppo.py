@@ -1,0 +1,360 @@
+"""Train a learned explorer on procedural maps: MaskablePPO over frontier choice, or PPO on
+the low-level (v, omega) actions.
+
+    python -m scripts.train_ppo --algo maskable-ppo --timesteps 8192 --n-envs 2 --seed 0 \\
+        --out runs/train_frontier
+    python -m scripts.train_ppo --algo ppo-lowlevel --timesteps 200000 --out runs/train_lowlevel
+
+Maps: training episodes draw procedural map seeds from ``TRAIN_MAP_SEEDS`` = [0, 1e6); the
+periodic evaluation runs the same ``--eval-episodes`` maps of ``VALIDATION_MAP_SEEDS`` =
+[1e6, 1e6 + 1000) every time (map seed 1e6 + i, reset seed i); the benchmark
+(``scripts.benchmark_exploration``) tests on ``TEST_MAP_SEEDS`` = [2e6, 2e6 + 1000) and on
+the paper's Case II maps. The three ranges are disjoint: the policy is benchmarked on maps
+it never saw.
+
+Writes to ``--out``: ``model.zip`` (final), ``best_model.zip`` (best mean validation
+return), ``checkpoints/``, ``evaluations.json``, ``train_summary.json`` (command, machine,
+configuration, timings), ``learning_curve.png``; for ``ppo-lowlevel`` also the
+observation normaliser ``<model>.vecnormalize.pkl`` next to each model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from ._common import command_line, machine_info, out_dir, write_json
+
+DEFAULTS: dict[str, dict[str, Any]] = {
+    "maskable-ppo": {
+        "timesteps": 8_192,
+        "n_steps": 128,
+        "batch_size": 64,
+        "n_epochs": 10,
+        "learning_rate": 3e-4,
+        "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "ent_coef": 0.01,
+        "eval_freq": 2_048,
+        "checkpoint_freq": 2_048,
+    },
+    "ppo-lowlevel": {
+        "timesteps": 200_000,
+        "n_steps": 1024,
+        "batch_size": 256,
+        "n_epochs": 5,
+        "learning_rate": 3e-4,
+        "gamma": 0.995,
+        "gae_lambda": 0.95,
+        "ent_coef": 0.0,
+        "eval_freq": 50_000,
+        "checkpoint_freq": 50_000,
+    },
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--algo", choices=["maskable-ppo", "ppo-lowlevel"], default="maskable-ppo",
+                   help="maskable-ppo: ACSLAMFrontierChoice-v0; ppo-lowlevel: ACSLAMExplore-v0")
+    p.add_argument("--timesteps", type=int, default=None,
+                   help="env steps (macro steps for maskable-ppo); default per algo")
+    p.add_argument("--n-envs", type=int, default=2)
+    p.add_argument("--vec", choices=["subproc", "dummy"], default="subproc",
+                   help="SubprocVecEnv (spawn, one process per env) or DummyVecEnv")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/train_ppo", help="output folder")
+    p.add_argument("--n-steps", type=int, default=None, help="rollout length per env")
+    p.add_argument("--batch-size", type=int, default=None)
+    p.add_argument("--n-epochs", type=int, default=None)
+    p.add_argument("--learning-rate", type=float, default=None)
+    p.add_argument("--gamma", type=float, default=None)
+    p.add_argument("--gae-lambda", type=float, default=None)
+    p.add_argument("--ent-coef", type=float, default=None)
+    p.add_argument("--eval-freq", type=int, default=None,
+                   help="evaluate every this many env steps (0: never)")
+    p.add_argument("--eval-episodes", type=int, default=4)
+    p.add_argument("--checkpoint-freq", type=int, default=None,
+                   help="checkpoint every this many env steps (0: never)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _resolve(args: argparse.Namespace) -> dict[str, Any]:
+    cfg = dict(DEFAULTS[args.algo])
+    for key in cfg:
+        v = getattr(args, key, None)
+        if v is not None:
+            cfg[key] = v
+    for key in ("timesteps", "n_steps", "batch_size", "n_epochs"):
+        if int(cfg[key]) < 1:
+            raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {cfg[key]!r}")
+    for key in ("eval_freq", "checkpoint_freq"):
+        if int(cfg[key]) < 0:
+            raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {cfg[key]!r}")
+    if args.n_envs < 1:
+        raise ValueError(f"--n-envs must be >= 1, got {args.n_envs!r}")
+    if args.eval_episodes < 1:
+        raise ValueError(f"--eval-episodes must be >= 1, got {args.eval_episodes!r}")
+    return cfg
+
+
+def _make_env(algo: str, seed_range: tuple[int, int]):
+    """Top-level factory (picklable for SubprocVecEnv with spawn)."""
+    from agents.ppo import make_frontier_env, make_lowlevel_env
+
+    return (make_frontier_env if algo == "maskable-ppo" else make_lowlevel_env)(seed_range)
+
+
+def evaluate(
+    model: Any,
+    algo: str,
+    n_episodes: int,
+    obs_normaliser: Any = None,
+    deterministic: bool = True,
+) -> dict[str, Any]:
+    """Run ``model`` on the first ``n_episodes`` validation maps (map seed V0 + i, reset
+    seed i); return per-episode return, final coverage and control steps, and the means."""
+    from agents.ppo import make_frontier_env, make_lowlevel_env
+    from envs.frontier_choice import VALIDATION_MAP_SEEDS
+
+    maker = make_frontier_env if algo == "maskable-ppo" else make_lowlevel_env
+    env = maker(VALIDATION_MAP_SEEDS, monitor=False)
+    returns, coverage, steps = [], [], []
+    for i in range(n_episodes):
+        obs, info = env.reset(seed=i, options={"map_seed": VALIDATION_MAP_SEEDS[0] + i})
+        total, n = 0.0, 0
+        while True:
+            if algo == "maskable-ppo":
+                action, _ = model.predict(
+                    obs, action_masks=info["action_mask"].astype(bool), deterministic=deterministic
+                )
+            else:
+                o = obs_normaliser.normalize_obs(obs) if obs_normaliser is not None else obs
+                action, _ = model.predict(o, deterministic=deterministic)
+            obs, r, term, trunc, info = env.step(action)
+            total += float(r)
+            n += 1
+            if term or trunc:
+                break
+        returns.append(total)
+        coverage.append(float(info["coverage"]))
+        steps.append(int(info.get("total_control_steps", n)))
+    env.close()
+    return {
+        "returns": returns,
+        "coverage": coverage,
+        "control_steps": steps,
+        "mean_return": float(np.mean(returns)),
+        "mean_coverage": float(np.mean(coverage)),
+        "mean_control_steps": float(np.mean(steps)),
+    }
+
+
+def _callbacks(args, cfg, out: Path, n_envs: int, history: list, episodes: list):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.ppo import vecnormalize_path
+
+    class Progress(BaseCallback):
+        """tqdm progress bar (sparse updates when stderr is not a terminal)."""
+
+        def _on_training_start(self) -> None:
+            tty = sys.stderr.isatty()
+            self.bar = tqdm(
+                total=cfg["timesteps"], desc=f"training {args.algo}", unit="step",
+                mininterval=0.5 if tty else 30.0, disable=args.no_progress, file=sys.stderr,
+            )
+
+        def _on_step(self) -> bool:
+            self.bar.update(n_envs)
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is not None:
+                    episodes.append(
+                        {"timesteps": int(self.num_timesteps), "return": float(ep["r"]),
+                         "length": int(ep["l"]), "coverage": float(info.get("coverage", np.nan))}
+                    )
+            if episodes:
+                recent = episodes[-20:]
+                self.bar.set_postfix(
+                    ret=f"{np.mean([e['return'] for e in recent]):.2f}",
+                    cov=f"{np.nanmean([e['coverage'] for e in recent]):.1%}", refresh=False,
+                )
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    class Periodic(BaseCallback):
+        """Validation runs, best model and checkpoints every ``*_freq`` env steps."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.best = -np.inf
+            self.next_eval = cfg["eval_freq"] or None
+            self.next_ckpt = cfg["checkpoint_freq"] or None
+
+        def _save(self, path: Path) -> None:
+            self.model.save(path)
+            if args.algo == "ppo-lowlevel":
+                self.model.get_vec_normalize_env().save(str(vecnormalize_path(path)))
+
+        def _on_step(self) -> bool:
+            t = self.num_timesteps
+            if self.next_ckpt is not None and t >= self.next_ckpt:
+                self._save(out / "checkpoints" / f"model_{t}_steps.zip")
+                self.next_ckpt += cfg["checkpoint_freq"]
+            if self.next_eval is not None and t >= self.next_eval:
+                self.next_eval += cfg["eval_freq"]
+                self.run_eval()
+            return True
+
+        def run_eval(self) -> None:
+            t0 = time.perf_counter()
+            res = evaluate(self.model, args.algo, args.eval_episodes,
+                           self.model.get_vec_normalize_env())
+            res["timesteps"] = int(self.num_timesteps)
+            res["wall_time_s"] = time.perf_counter() - t0
+            history.append(res)
+            write_json(out / "evaluations.json", {"evaluations": history})
+            if res["mean_return"] > self.best:
+                self.best = res["mean_return"]
+                self._save(out / "best_model.zip")
+            tqdm.write(
+                f"[eval @ {res['timesteps']}] return {res['mean_return']:.2f}  coverage "
+                f"{res['mean_coverage']:.1%}  control steps {res['mean_control_steps']:.0f}",
+                file=sys.stderr,
+            )
+
+    return Progress(), Periodic()
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    import torch
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+
+    from agents.ppo import SlotScoringPolicy, vecnormalize_path
+    from envs.frontier_choice import TEST_MAP_SEEDS, TRAIN_MAP_SEEDS, VALIDATION_MAP_SEEDS
+
+    torch.set_num_threads(1)
+    cfg = _resolve(args)
+    out = out_dir(args.out)
+    fns = [functools.partial(_make_env, args.algo, TRAIN_MAP_SEEDS) for _ in range(args.n_envs)]
+    if args.vec == "subproc":
+        venv = SubprocVecEnv(fns, start_method="spawn")
+    else:
+        venv = DummyVecEnv(fns)
+    venv.seed(args.seed)
+    common = {
+        "n_steps": cfg["n_steps"],
+        "batch_size": cfg["batch_size"],
+        "n_epochs": cfg["n_epochs"],
+        "learning_rate": cfg["learning_rate"],
+        "gamma": cfg["gamma"],
+        "gae_lambda": cfg["gae_lambda"],
+        "ent_coef": cfg["ent_coef"],
+        "seed": args.seed,
+        "device": "cpu",
+        "verbose": 0,
+    }
+    if args.algo == "maskable-ppo":
+        model = MaskablePPO(SlotScoringPolicy, venv, **common)
+    else:
+        float_keys = [k for k, s in venv.observation_space.spaces.items()
+                      if np.issubdtype(s.dtype, np.floating)]
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, norm_obs_keys=float_keys)
+        model = PPO("MultiInputPolicy", venv, policy_kwargs={"net_arch": [64, 64]}, **common)
+    history: list[dict[str, Any]] = []
+    episodes: list[dict[str, Any]] = []
+    progress, periodic = _callbacks(args, cfg, out, args.n_envs, history, episodes)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=cfg["timesteps"], callback=[progress, periodic])
+    train_time = time.perf_counter() - t0
+    model.save(out / "model.zip")
+    if args.algo == "ppo-lowlevel":
+        venv.save(str(vecnormalize_path(out / "model.zip")))
+    if cfg["eval_freq"]:
+        periodic.run_eval()  # final evaluation
+    venv.close()
+    summary = {
+        "algo": args.algo,
+        "env_id": "ACSLAMFrontierChoice-v0" if args.algo == "maskable-ppo" else "ACSLAMExplore-v0",
+        "seed": args.seed,
+        "n_envs": args.n_envs,
+        "vec": args.vec,
+        "config": cfg,
+        "map_seeds": {"train": TRAIN_MAP_SEEDS, "validation": VALIDATION_MAP_SEEDS,
+                      "test": TEST_MAP_SEEDS},
+        "timesteps_done": int(model.num_timesteps),
+        "train_wall_time_s": train_time,
+        "steps_per_s": model.num_timesteps / train_time,
+        "n_train_episodes": len(episodes),
+        "final_evaluation": history[-1] if history else None,
+        "best_mean_return": max((h["mean_return"] for h in history), default=None),
+        "command": command_line(),
+        "machine": machine_info(),
+        "torch_threads": torch.get_num_threads(),
+    }
+    write_json(out / "train_summary.json", summary)
+    write_json(out / "train_episodes.json", {"episodes": episodes})
+    _plot(out / "learning_curve.png", episodes, history, args.algo)
+    return summary
+
+
+def _plot(path: Path, episodes: list, history: list, algo: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    if episodes:
+        t = np.array([e["timesteps"] for e in episodes])
+        r = np.array([e["return"] for e in episodes])
+        c = np.array([e["coverage"] for e in episodes])
+        axes[0].plot(t, r, ".", alpha=0.3, label="training episodes")
+        axes[1].plot(t, c, ".", alpha=0.3, label="training episodes")
+    if history:
+        t = [h["timesteps"] for h in history]
+        axes[0].plot(t, [h["mean_return"] for h in history], "o-", label="validation mean")
+        axes[1].plot(t, [h["mean_coverage"] for h in history], "o-", label="validation mean")
+    axes[0].set(xlabel="env steps", ylabel="episode return", title=f"{algo}: return")
+    axes[1].set(xlabel="env steps", ylabel="final coverage", title=f"{algo}: coverage")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    s = train(args)
+    print(f"\nTrained {s['algo']} on {s['env_id']} (seed {s['seed']}, {s['n_envs']} envs, "
+          f"{s['vec']})")
+    print(f"  timesteps        {s['timesteps_done']}")
+    print(f"  wall time        {s['train_wall_time_s']:.1f} s ({s['steps_per_s']:.1f} steps/s)")
+    ev = s["final_evaluation"]
+    if ev is not None:
+        print(f"  validation       return {ev['mean_return']:.2f}, coverage "
+              f"{ev['mean_coverage']:.1%}, control steps {ev['mean_control_steps']:.0f} "
+              f"({len(ev['returns'])} maps)")
+    print(f"  written to       {Path(args.out).resolve()}")
+    print(json.dumps({"command": s["command"]}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -9,6 +9,7 @@ farther than the beam that points at it (plus half a cell for beams that hit som
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -50,6 +51,34 @@ def rasterise_obstacles(spec: MapSpec, resolution: float) -> NDArray[np.bool_]:
 _SECTORS = 32
 #: Angular slack (rad) of the window culling, far above the rounding of the tests it guards.
 _ANGLE_SLACK = 1e-6
+
+
+@functools.lru_cache(maxsize=32)
+def _sector_offsets(
+    k: int, res: float, max_range: float, half_fov: float
+) -> tuple[tuple[NDArray[np.intp], NDArray[np.intp]], ...]:
+    """Cell offsets (x, y) from the robot's cell of the window cells that can be seen, per
+    heading sector (read-only, shared by every grid with the same scanner)."""
+    oy, ox = np.mgrid[-k : k + 1, -k : k + 1]
+    ox, oy = ox.ravel(), oy.ravel()
+    # a cell at offset o has its centre in the unit square around o (cell units) relative
+    # to the robot: test the disc around o that holds that square
+    half_diag = 0.5 * np.sqrt(2.0)
+    dist = np.hypot(ox, oy)
+    near = dist - half_diag <= (max_range + 0.5 * res) / res + 1e-9
+    spread = np.arcsin(np.minimum(1.0, half_diag / np.maximum(dist, 1e-12)))
+    spread = np.where(dist <= half_diag, np.pi, spread)
+    bearing = np.arctan2(oy, ox)
+    width = 2.0 * np.pi / _SECTORS
+    offsets = []
+    for sector in range(_SECTORS):
+        heading = -np.pi + (sector + 0.5) * width
+        off = np.abs(np.mod(bearing - heading + np.pi, 2.0 * np.pi) - np.pi)
+        keep = near & (off - (half_fov + 0.5 * width) <= spread + _ANGLE_SLACK)
+        sx, sy = ox[keep].astype(np.intp), oy[keep].astype(np.intp)
+        sx.flags.writeable = sy.flags.writeable = False
+        offsets.append((sx, sy))
+    return tuple(offsets)
 
 
 class CoverageGrid:
@@ -117,34 +146,14 @@ class CoverageGrid:
         extreme = max(abs(-np.pi - self._a0), abs(np.pi - self._a0)) / abs(self._da)
         self._beam_pad = int(np.ceil(extreme)) + 2
         self._reach = self._reach_table(len(self.angles))
-        self._windows = self._sector_windows()
+        self._windows = [
+            oy * self._row + ox
+            for ox, oy in _sector_offsets(self._k, self.resolution, self.max_range, self._half_fov)
+        ]
 
     def _reach_table(self, n_beams: int) -> NDArray[np.float64]:
         """Per-beam reach with ``_beam_pad`` unreachable entries (-1 m) on both sides."""
         return np.full(n_beams + 2 * self._beam_pad, -1.0)
-
-    def _sector_windows(self) -> list[NDArray[np.intp]]:
-        """Flat offsets of the window cells that can be seen, one array per heading sector."""
-        k, res = self._k, self.resolution
-        oy, ox = np.mgrid[-k : k + 1, -k : k + 1]
-        ox, oy = ox.ravel(), oy.ravel()
-        # a cell at offset o has its centre in the unit square around o (cell units) relative
-        # to the robot: test the disc around o that holds that square
-        half_diag = 0.5 * np.sqrt(2.0)
-        dist = np.hypot(ox, oy)
-        near = dist - half_diag <= (self.max_range + 0.5 * res) / res + 1e-9
-        spread = np.arcsin(np.minimum(1.0, half_diag / np.maximum(dist, 1e-12)))
-        spread = np.where(dist <= half_diag, np.pi, spread)
-        bearing = np.arctan2(oy, ox)
-        width = 2.0 * np.pi / _SECTORS
-        flat = oy * self._row + ox
-        windows = []
-        for sector in range(_SECTORS):
-            heading = -np.pi + (sector + 0.5) * width
-            off = np.abs(np.mod(bearing - heading + np.pi, 2.0 * np.pi) - np.pi)
-            fov = off - (self._half_fov + 0.5 * width) <= spread + _ANGLE_SLACK
-            windows.append(flat[near & fov].astype(np.intp))
-        return windows
 
     @property
     def fraction(self) -> float:

@@ -9,10 +9,11 @@ the number of calls, not the arithmetic):
 * :class:`LidarScene` buckets a static map's walls and circles on a grid once, so a scan only
   looks at the shapes that can be within range of the robot's grid cell (no per-scan culling).
 * :func:`_cast` puts every outer product (wall denominators, wall ``s`` numerators, circle
-  projections) into one ``einsum`` and keeps the other operations on same-shape arrays with
-  ``out=`` buffers. ``einsum`` (not ``@``) is used on purpose: BLAS kernels fuse multiply-adds
-  depending on the matrix size, ``einsum`` evaluates ``a0 * d0 + a1 * d1`` exactly like the
-  written formula, so results do not depend on how many shapes are near.
+  projections) into one ``einsum`` and works in place on the result. ``einsum`` (not ``@``)
+  is used on purpose: BLAS kernels fuse multiply-adds depending on the matrix size,
+  ``einsum`` evaluates ``a0 * d0 + a1 * d1`` exactly like the written formula, so a scan is
+  bit-for-bit the same whichever shapes are near (and the same as the formulas of the first
+  implementation, one numpy operation per term).
 """
 
 from __future__ import annotations
@@ -251,14 +252,37 @@ def beam_directions(theta: float, angles: FloatArray) -> FloatArray:
     return np.column_stack([np.cos(a), np.sin(a)])
 
 
+def _distinct_rows(rows: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    """``np.unique(rows, axis=0, return_inverse=True)`` reversed (inverse, distinct rows),
+    on bit-packed rows (``np.unique`` on boolean rows is slow)."""
+    n = rows.shape[0]
+    packed = np.packbits(rows, axis=1)
+    words = np.zeros((n, -(-packed.shape[1] // 8) * 8), dtype=np.uint8)
+    words[:, : packed.shape[1]] = packed
+    words = words.view(np.uint64)
+    order = np.lexsort(words.T[::-1])
+    ordered = words[order]
+    first = np.ones(n, dtype=bool)
+    first[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    set_of_row = np.empty(n, dtype=np.intp)
+    set_of_row[order] = np.cumsum(first) - 1
+    return set_of_row, rows[order[first]]
+
+
+#: Largest cell-by-shape membership table (entries) a :class:`LidarScene` builds; bigger
+#: maps get coarser cells.
+_MAX_MEMBERSHIP = 1 << 25
+
+
 class LidarScene:
     """A static map's walls and circles, bucketed for fast scans from anywhere in it.
 
-    The bounding box of the shapes is cut into square cells of ``cell`` metres; each cell
-    keeps the walls within ``max_range`` and the circles whose surface is within
-    ``max_range`` of some point of the cell (tested from the cell centre with half the cell
-    diagonal of margin). Cells with the same shapes share one :class:`_Candidates`. A scan
-    from outside the box tests every shape.
+    The bounding box of the shapes is cut into square cells of ``cell`` metres (coarser if
+    the map is huge); each cell keeps the walls within ``max_range`` and the circles whose
+    surface is within ``max_range`` of some point of the cell (tested from the cell centre
+    with half the cell diagonal of margin). Cells with the same shapes share one
+    :class:`_Candidates`, built the first time a scan needs it. A scan from outside the box
+    tests every shape.
 
     A candidate set is a superset of the exact per-position culling of :func:`raycast`, and
     a shape that is culled there cannot be hit within ``max_range``, so both give the same
@@ -277,34 +301,45 @@ class LidarScene:
         seg, cir = _as_shapes(segments, circles)
         self.segments, self.circles = seg, cir
         self.max_range = float(max_range)
-        self.cell = float(cell)
         self.all_shapes = _Candidates(
             seg, cir, np.arange(len(seg), dtype=np.int64), np.arange(len(cir), dtype=np.int64)
         )
         xs = np.concatenate([seg[:, 0], seg[:, 2], cir[:, 0] - cir[:, 2], cir[:, 0] + cir[:, 2]])
         ys = np.concatenate([seg[:, 1], seg[:, 3], cir[:, 1] - cir[:, 2], cir[:, 1] + cir[:, 2]])
-        if xs.size == 0:
-            self._x0 = self._y0 = 0.0
-            self._nx = self._ny = 0
-            self._cells: list[_Candidates] = []
-            return
-        self._x0, self._y0 = float(xs.min()), float(ys.min())
-        self._nx = max(1, math.ceil((float(xs.max()) - self._x0) / self.cell))
-        self._ny = max(1, math.ceil((float(ys.max()) - self._y0) / self.cell))
-        self._cells = self._bucket()
+        self._x0 = float(xs.min()) if xs.size else 0.0
+        self._y0 = float(ys.min()) if ys.size else 0.0
+        width = float(xs.max()) - self._x0 if xs.size else 0.0
+        height = float(ys.max()) - self._y0 if ys.size else 0.0
+        n_shapes = len(seg) + len(cir)
+        while True:
+            self._nx = max(1, math.ceil(width / cell)) if n_shapes else 0
+            self._ny = max(1, math.ceil(height / cell)) if n_shapes else 0
+            if self._nx * self._ny * n_shapes <= _MAX_MEMBERSHIP:
+                break
+            cell *= 2.0
+        self.cell = float(cell)
+        # cell -> set index (a list: cheaper to index than an array), set -> member shapes
+        self._set_of_cell: list[int] = []
+        self._members = np.zeros((0, n_shapes), dtype=bool)
+        if n_shapes:
+            set_of_cell, self._members = self._bucket()
+            self._set_of_cell = set_of_cell.tolist()
+        self._sets: list[_Candidates | None] = [None] * len(self._members)
 
-    def _bucket(self) -> list[_Candidates]:
+    def _bucket(self) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+        """The set index of every cell and the member shapes (walls, then circles) of every
+        distinct set."""
         nx, ny, g = self._nx, self._ny, self.cell
+        n_walls = len(self.segments)
         reach = self.max_range + 0.5 * math.sqrt(2.0) * g + 1e-9
         cx = self._x0 + (np.arange(nx) + 0.5) * g
         cy = self._y0 + (np.arange(ny) + 0.5) * g
-        walls_of: list[list[int]] = [[] for _ in range(nx * ny)]
-        circles_of: list[list[int]] = [[] for _ in range(nx * ny)]
+        member = np.zeros((ny, nx, n_walls + len(self.circles)), dtype=bool)
 
         def window(lo: float, hi: float, origin: float, n: int) -> slice:
             return slice(max(0, int((lo - origin) / g) - 1), min(n, int((hi - origin) / g) + 2))
 
-        for i, (x0, y0, x1, y1) in enumerate(self.segments):
+        for i, (x0, y0, x1, y1) in enumerate(self.segments.tolist()):
             sx = window(min(x0, x1) - reach, max(x0, x1) + reach, self._x0, nx)
             sy = window(min(y0, y1) - reach, max(y0, y1) + reach, self._y0, ny)
             gx, gy = np.meshgrid(cx[sx], cy[sy])
@@ -312,33 +347,28 @@ class LidarScene:
             len2 = ex * ex + ey * ey
             t = ((gx - x0) * ex + (gy - y0) * ey) / len2 if len2 > 0 else np.zeros_like(gx)
             t = np.minimum(np.maximum(t, 0.0), 1.0)
-            d = np.hypot(gx - (x0 + t * ex), gy - (y0 + t * ey))
-            for iy, ix in np.argwhere(d <= reach):
-                walls_of[(iy + sy.start) * nx + ix + sx.start].append(i)
-        for i, (x, y, r) in enumerate(self.circles):
+            member[sy, sx, i] = np.hypot(gx - (x0 + t * ex), gy - (y0 + t * ey)) <= reach
+        for i, (x, y, r) in enumerate(self.circles.tolist()):
             sx = window(x - reach - r, x + reach + r, self._x0, nx)
             sy = window(y - reach - r, y + reach + r, self._y0, ny)
             gx, gy = np.meshgrid(cx[sx], cy[sy])
-            for iy, ix in np.argwhere(np.hypot(gx - x, gy - y) <= reach + r):
-                circles_of[(iy + sy.start) * nx + ix + sx.start].append(i)
-        unique: dict[tuple[tuple[int, ...], tuple[int, ...]], _Candidates] = {}
-        cells = []
-        for w, c in zip(walls_of, circles_of, strict=True):
-            key = (tuple(w), tuple(c))
-            if key not in unique:
-                unique[key] = _Candidates(
-                    self.segments, self.circles, np.array(w, np.int64), np.array(c, np.int64)
-                )
-            cells.append(unique[key])
-        return cells
+            member[sy, sx, n_walls + i] = np.hypot(gx - x, gy - y) <= reach + r
+        return _distinct_rows(member.reshape(nx * ny, -1))
 
     def candidates(self, x: float, y: float) -> _Candidates:
         """The shapes a scan from (x, y) has to test."""
         ix = math.floor((x - self._x0) / self.cell)
         iy = math.floor((y - self._y0) / self.cell)
-        if 0 <= ix < self._nx and 0 <= iy < self._ny:
-            return self._cells[iy * self._nx + ix]
-        return self.all_shapes
+        if not (0 <= ix < self._nx and 0 <= iy < self._ny):
+            return self.all_shapes
+        k = self._set_of_cell[iy * self._nx + ix]
+        cand = self._sets[k]
+        if cand is None:
+            ids = np.flatnonzero(self._members[k])
+            n_walls = len(self.segments)
+            walls, circles = ids[ids < n_walls], ids[ids >= n_walls] - n_walls
+            cand = self._sets[k] = _Candidates(self.segments, self.circles, walls, circles)
+        return cand
 
 
 class Lidar:
@@ -349,6 +379,7 @@ class Lidar:
         self.angles = self.params.angles
         self._cos = np.cos(self.angles)
         self._sin = np.sin(self.angles)
+        self._cos_sin = np.stack([self._cos, self._sin])
         self._max_range = float(self.params.max_range)
         self._noise_std = math.sqrt(self.params.range_noise_var)
 
@@ -359,13 +390,8 @@ class Lidar:
     def _directions(self, theta: float) -> FloatArray:
         """Beam unit vectors (2, B), rows dx, dy, for a robot heading ``theta``."""
         c, s = math.cos(theta), math.sin(theta)
-        d = np.empty((2, self._cos.shape[0]))
-        dx, dy = d[0], d[1]
-        np.multiply(self._cos, c, out=dx)
-        dx -= s * self._sin
-        np.multiply(self._cos, s, out=dy)
-        dy += c * self._sin
-        return d
+        # (c cos - s sin, s cos + c sin), evaluated term by term like the formula
+        return np.einsum("ik,kj->ij", np.array(((c, -s), (s, c))), self._cos_sin)
 
     def scan(
         self,

@@ -185,9 +185,16 @@ class SceneRenderer:
                 pg.font.init()
             self._font = pg.font.Font(None, 22)
             self._font.set_bold(True)
+        imgs = [self._font.render(line, True, TEXT) for line in lines]
+        if not imgs:
+            return
+        w = max(i.get_width() for i in imgs) + 6
+        h = sum(i.get_height() + 1 for i in imgs) + 3
+        box = pg.Surface((w, h), pg.SRCALPHA)
+        box.fill((255, 255, 255, 190))  # keep the text legible over the map
+        surf.blit(box, (self.margin + 1, self.margin + 1))
         y = self.margin + 2
-        for line in lines:
-            img = self._font.render(line, True, TEXT)
+        for img in imgs:
             surf.blit(img, (self.margin + 4, y))
             y += img.get_height() + 1
 

@@ -7,6 +7,11 @@ contact solver runs, so contacts stay physical: the robot slides along walls and
 pushed through them (a kinematic body or ``body.velocity`` set between steps would pass
 through walls). A consequence: a new command takes effect one physics substep later
 (``dt / substeps``, 25 ms by default), like a motor controller's latency.
+
+Per map the world prepares its sensors once: a :class:`~acslam_gym.lidar.LidarScene` (the
+shapes bucketed by position) and a :class:`~acslam_gym.landmarks.LandmarkExtractor`; the
+coverage grid precomputes its scan windows. A step then costs a few hundred microseconds,
+most of it numpy call overhead (see those modules).
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from numpy.typing import NDArray
 from .angles import wrap_angle
 from .coverage import CoverageGrid
 from .landmarks import ExtractorParams, LandmarkExtractor, LandmarkObservations
-from .lidar import Lidar, LidarParams
+from .lidar import Lidar, LidarParams, LidarScene
 from .maps.procedural import _point_segment_distance
 from .maps.spec import MapSpec
 from .robot import OdometryParams, RobotParams
@@ -86,6 +91,7 @@ class SensorReading:
     landmarks: LandmarkObservations
     landmark_ids: NDArray[np.int64]  # true map index of each extraction, -1 if none
     beam_landmark: NDArray[np.int64]  # (B,) map index of the landmark each beam hit, -1 else
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # true pose of the scan (x, y, theta)
 
 
 class World:
@@ -102,7 +108,7 @@ class World:
             self.lidar.angles, self.lidar.params.max_range, self.config.extractor
         )
         odo = self.config.odometry
-        self._odo_std = None if odo.is_noiseless else odo.std
+        self._odo_std = None if odo.is_noiseless else tuple(odo.std.tolist())
         self.space: pymunk.Space | None = None
         self.body: pymunk.Body | None = None
         self._cmd = (0.0, 0.0)
@@ -111,6 +117,16 @@ class World:
         self.collisions = 0
         self.time = 0.0
         self.path_length = 0.0
+
+    @property
+    def lidar_scene(self) -> LidarScene:
+        """The map's walls and landmarks as the lidar scans them (built once per map)."""
+        return self._scene
+
+    @property
+    def landmark_extractor(self) -> LandmarkExtractor:
+        """The landmark extractor of this world's lidar."""
+        return self._extractor
 
     # ------------------------------------------------------------------ building
     def clearance(self, xy: NDArray[np.float64]) -> float:
@@ -247,16 +263,15 @@ class World:
         if contact and not self.in_contact:
             self.collisions += 1
         self.in_contact = contact
-        if self._odo_std is not None:
-            inc = rng.normal(0.0, 1.0, 3)
-            inc *= self._odo_std
-            inc += (ix, iy, ith)
-            return np.array([inc[0], inc[1], _wrap(float(inc[2]))])
+        if self._odo_std is not None:  # increment + N(0, 1) * std, per component
+            (nx, ny, nth), (sx, sy, sth) = rng.normal(0.0, 1.0, 3).tolist(), self._odo_std
+            ix, iy, ith = ix + nx * sx, iy + ny * sy, ith + nth * sth
         return np.array([ix, iy, _wrap(ith)])
 
     def sense(self, rng: np.random.Generator) -> SensorReading:
         """Scan from the current true pose and extract landmark observations."""
-        ranges, _, lm_hit = self.lidar.scan_scene(self.pose_tuple(), self._scene, rng)
+        pose = self.pose_tuple()
+        ranges, _, lm_hit = self.lidar.scan_scene(pose, self._scene, rng)
         obs = self._extractor.extract(ranges)
         ids = lm_hit[obs.middle_beam] if len(obs) else np.zeros(0, dtype=np.int64)
-        return SensorReading(ranges, obs, ids, lm_hit)
+        return SensorReading(ranges, obs, ids, lm_hit, pose)

@@ -18,6 +18,12 @@ Never the simulator's truth (``info["true_pose"]``, the map). The beam angles, t
 range and the robot's limits are configuration, given to the constructor or read from the
 env's configuration by :meth:`FrontierExplorer.for_env`.
 
+Extensions switched on by default (see :class:`acslam_gym.explore.ExploreParams`): the grid
+planner over the known free space (``use_planner``; the potential field alone stalls
+behind posts next to walls and in narrow passages) and a look-around turn at the start
+(``initial_turn``). :func:`run_episode` is the evaluation loop of the scripts: it scores a
+policy against the env's ``info`` (ground truth), which the policy never sees.
+
 Usage::
 
     env = gym.make("ACSLAMExplore-v0", render_mode="rgb_array")
@@ -74,7 +80,10 @@ class FrontierExplorer:
         dt: control period (s): turns the stall time into control steps.
         robot_radius: the robot's radius (m), used for ``r_O`` and ``r_W``.
         params: explorer parameters. Default ``ExploreParams.paper(max_range)`` with the
-            robot's ``v_max``, ``omega_max``, ``dt`` and ``robot_radius``. When given, it is
+            robot's ``v_max``, ``omega_max``, ``dt`` and ``robot_radius``, and two of its
+            extensions on: ``use_planner`` (paths through the known free space, to escape
+            the field's local minima) and ``initial_turn = 2 pi - fov`` (look all round at
+            the start; pi for the 180-degree LRF). When given, it is
             used as is except that its ``v_max`` / ``omega_max`` are lowered to the robot's
             limits if larger (a command beyond them would be clipped by the env anyway)
             and ``dt`` / ``robot_radius`` are taken from the arguments.
@@ -116,9 +125,11 @@ class FrontierExplorer:
             )
         self.field_grid_spec = (float(half), int(n))
         if params is None:
+            fov = float(angles.max() - angles.min())
             params = ExploreParams.paper(
                 self.max_range,
                 use_planner=True,
+                initial_turn=max(0.0, 2.0 * math.pi - fov),
                 v_max=self.v_max,
                 omega_max=self.omega_max,
                 dt=dt,
@@ -321,6 +332,7 @@ class EpisodeResult:
         n_given_up, n_reached, n_updates: the explorer's counters (0 for other policies).
         trace: per step (after each env step): ``coverage``, ``path_length``,
             ``pose_error_m``, ``n_particles`` as float arrays (T,).
+        info: the env's last ``info`` (after the last step, or the reset's).
     """
 
     steps: int
@@ -339,6 +351,7 @@ class EpisodeResult:
     n_reached: int
     n_updates: int
     trace: dict[str, FloatArray] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
     def steps_to(self, fraction: float) -> int | None:
         """First step (1-based) at which the coverage reached ``fraction``, or None."""
@@ -437,4 +450,5 @@ def run_episode(
             "pose_error_m": np.asarray(perr, dtype=np.float64),
             "n_particles": np.asarray(npart, dtype=np.float64),
         },
+        info=dict(info),
     )

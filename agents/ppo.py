@@ -4,11 +4,11 @@ This module imports torch, stable-baselines3 and sb3-contrib (the ``rl`` extra);
 else in ``acslam_gym``, ``envs`` or ``agents`` imports it.
 
 * :class:`FrontierSlotExtractor` / :class:`SlotScoringPolicy`: the policy network of the
-  frontier-choice agent. One small MLP scores every frontier slot from the slot's own
-  features and a global context (coverage, map summary, budget, pose); the scores are the
-  logits of the ``Discrete(K)`` action, so the policy treats all slots alike (permutation
-  equivariant) and learns from few samples. The value head reads the masked mean of the
-  slot embeddings and the context.
+  frontier-choice agent. One small MLP, shared by all slots, scores every frontier slot
+  from the slot's own features, its rank and a global context (coverage, map summary,
+  budget, pose); the scores are the logits of the ``Discrete(K)`` action, so the policy
+  learns from few samples. The value head reads the masked mean of the slot embeddings
+  and the context.
 * :func:`make_frontier_env`, :func:`make_lowlevel_env`: the training / evaluation envs on
   procedural maps from a seed range (``envs.frontier_choice.TRAIN_MAP_SEEDS`` etc.).
 * :class:`MaskablePPOFrontierPolicy`, :class:`LowLevelPPOPolicy`: trained models behind
@@ -70,9 +70,14 @@ _FEATURE_SCALE = {
 class FrontierSlotExtractor(BaseFeaturesExtractor):
     """Per-slot scores and value features for the ``ACSLAMFrontierChoice-v0`` observation.
 
-    Output (features_dim = K + hidden + context): ``[score_0 .. score_{K-1}, masked mean
-    of the slot embeddings, context]``. :class:`SlotScoringPolicy` uses the first ``K``
-    entries as the action logits and the rest (and the scores) for the value.
+    Each slot is scored by one shared MLP from: the slot's features (scaled), its rank in
+    the env's order (one-hot: slot 0 is the nearest frontier, the paper's choice), its
+    path distance minus the smallest one of the valid slots, and the global context
+    (coverage, map summary, budget used, pose). Output (features_dim = K + hidden +
+    context): ``[score_0 .. score_{K-1}, masked mean of the slot embeddings, context]``;
+    :class:`SlotScoringPolicy` uses the first ``K`` entries as the action logits and the
+    rest (and the scores) for the value. Masked slots do not affect the valid slots'
+    scores or the value.
 
     Args:
         observation_space: the env's ``Dict`` space.
@@ -94,8 +99,10 @@ class FrontierSlotExtractor(BaseFeaturesExtractor):
             "scale",
             torch.tensor([_FEATURE_SCALE[name] for name in FRONTIER_FEATURES], dtype=torch.float32),
         )
+        self.register_buffer("rank", torch.eye(k, dtype=torch.float32))
+        self._path_col = FRONTIER_FEATURES.index("path_distance")
         self.slot_net = nn.Sequential(
-            nn.Linear(f + n_ctx, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh()
+            nn.Linear(f + k + 1 + n_ctx, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh()
         )
         self.score = nn.Linear(hidden, 1)
 
@@ -115,9 +122,21 @@ class FrontierSlotExtractor(BaseFeaturesExtractor):
 
     def forward(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         ctx = self.context(obs)
-        slots = obs["frontiers"] * self.scale
         mask = obs["frontier_mask"].float()
-        x = torch.cat([slots, ctx[:, None, :].expand(-1, self.n_slots, -1)], dim=2)
+        slots = obs["frontiers"] * self.scale
+        pd = slots[..., self._path_col]
+        nearest = torch.where(mask > 0, pd, torch.full_like(pd, 1e6)).min(dim=1).values
+        rel = ((pd - nearest[:, None]) * mask)[..., None]
+        b = slots.shape[0]
+        x = torch.cat(
+            [
+                slots,
+                self.rank.expand(b, -1, -1),
+                rel,
+                ctx[:, None, :].expand(-1, self.n_slots, -1),
+            ],
+            dim=2,
+        )
         h = self.slot_net(x)  # (B, K, H)
         scores = self.score(h).squeeze(-1)  # (B, K)
         w = mask / mask.sum(dim=1, keepdim=True).clamp(min=1.0)

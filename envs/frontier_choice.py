@@ -2,9 +2,11 @@
 
 The env composes the pieces of ``ACSLAMExplore-v0`` (:func:`envs.explore.make_explore_env`:
 the sensor env seen through the SLAM observation layer) with the frontier bookkeeping of
-Section 4 (:class:`acslam_gym.explore.FrontierMap`) and the potential-field controller of
-Section 5 (:func:`acslam_gym.explore.total_field` terms and
-:func:`acslam_gym.explore.to_velocity_command`). The agent picks a frontier; the
+Section 4 (:class:`acslam_gym.explore.FrontierMap`), the grid planner extension
+(:class:`acslam_gym.explore.planner.GridPlanner`) and the potential field of Section 5
+(Eq. 17-22: ``attractive`` / ``attractive_along``, ``repulsive``, ``repulsive_points``,
+``to_velocity_command``), exactly as :class:`acslam_gym.explore.ExplorerCore` combines
+them, except that the goal is the agent's choice. The agent picks a frontier; the
 controller then drives the robot there, one 0.1 s control step at a time, with SLAM running
 underneath, until the frontier is reached, given up, or a step budget runs out.
 
@@ -29,8 +31,11 @@ from acslam_gym.coverage import CoverageGrid
 from acslam_gym.explore import (
     ExploreParams,
     FrontierMap,
+    GridPlanner,
     attractive,
+    attractive_along,
     hit_points,
+    lookahead_point,
     merge_landmarks,
     repulsive,
     repulsive_points,
@@ -39,8 +44,6 @@ from acslam_gym.explore import (
     validate_scan,
 )
 from acslam_gym.explore.controller import wall_points
-from acslam_gym.explore.planner import GridPlanner, lookahead_point
-from acslam_gym.explore.potential_field import attractive_along
 from acslam_gym.maps import DEFAULT_MAP, MapSpec
 from acslam_gym.slam import SLAMParams
 

@@ -181,7 +181,7 @@ class ACSLAMSensorsEnv(gym.Env):
     def _observe(self, odo: np.ndarray):
         world = self.world
         reading = world.sense(self.np_random)
-        pose = world.pose
+        pose = np.array(reading.pose)
         new = world.coverage.update(pose, reading.scan)
         self._last_scan = reading.scan
         lms = reading.landmarks

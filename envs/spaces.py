@@ -18,8 +18,15 @@ class UniformBox(spaces.Box):
     values from the same generator without them. Anything else falls back to ``Box``.
     """
 
-    def __init__(self, low: float, high: float, shape: tuple[int, ...], dtype=np.float32):
-        super().__init__(low, high, shape=shape, dtype=dtype)
+    def __init__(
+        self,
+        low: float,
+        high: float,
+        shape: tuple[int, ...],
+        dtype: type[np.floating] = np.float32,
+        seed: int | np.random.Generator | None = None,
+    ):
+        super().__init__(low, high, shape=shape, dtype=dtype, seed=seed)
         lo, hi = np.unique(self.low), np.unique(self.high)
         scalar = self.dtype.kind == "f" and lo.size == 1 and hi.size == 1
         finite = scalar and bool(np.isfinite(lo[0]) and np.isfinite(hi[0]))

@@ -14,6 +14,10 @@ figure; best and worst are kept too):
 
 A run steps ``--steps`` times (``--slow-steps`` for the two slow cases, a tenth of
 ``--steps`` by default), resetting when an episode ends (resets are part of the time).
+``--components`` also times the parts of a raw-env step one by one (microseconds per call,
+median of the repeats) on a recorded random-action trajectory of ``--steps`` steps from a
+fresh episode: ``World.step`` (physics and odometry), the lidar scan, the landmark
+extraction and the coverage update.
 Wall-clock and CPU-time rates are both reported: on a shared machine the CPU-time rate is
 the steadier one. The load average before and after the runs is recorded with the machine,
 the command, and the numpy / pymunk / gymnasium versions. Prints a table and writes JSON.
@@ -30,6 +34,7 @@ from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import pymunk
 from tqdm import tqdm
 
@@ -50,14 +55,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, help="JSON file to write")
     p.add_argument("--steps", type=int, default=5000, help="steps per run of the fast cases")
-    p.add_argument("--slow-steps", type=int, default=None,
-                   help="steps per run of the render and explore cases (default: steps / 10)")
+    p.add_argument(
+        "--slow-steps",
+        type=int,
+        default=None,
+        help="steps per run of the render and explore cases (default: steps / 10)",
+    )
     p.add_argument("--map", default=DEFAULT_MAP, help="map of every case")
     p.add_argument("--repeats", type=int, default=5, help="timed runs per case")
     p.add_argument("--warmup", type=int, default=300, help="untimed steps before the runs")
     p.add_argument("--seed", type=int, default=0, help="env and action-space seed")
-    p.add_argument("--cases", nargs="+", default=None,
-                   help="subset of: sensors sensors_unwrapped sensors_render explore")
+    p.add_argument(
+        "--cases",
+        nargs="+",
+        default=None,
+        help="subset of: sensors sensors_unwrapped sensors_render explore",
+    )
+    p.add_argument(
+        "--components",
+        action="store_true",
+        help="also time World.step, the scan, the extraction and the coverage update",
+    )
     return p
 
 
@@ -153,6 +171,60 @@ def bench_case(
     }
 
 
+def bench_components(args: argparse.Namespace) -> dict[str, float]:
+    """Per-call time (us, median of ``args.repeats``) of the parts of a raw-env step."""
+    env = gym.make("ACSLAMSensors-v0", map=args.map).unwrapped
+    env.reset(seed=args.seed)
+    env.action_space.seed(args.seed)
+    world = env.world
+    rp = world.config.robot
+    commands, poses, scans = [], [], []
+    for _ in range(args.steps):  # the trajectory: commands, then the pose and scan after each
+        a = env.action_space.sample()
+        commands.append((float(a[0]) * rp.v_max, float(a[1]) * rp.omega_max))
+        env.step(a)
+        poses.append(world.pose)
+        scans.append(env._last_scan.copy())
+    lidar, scene, extractor = world.lidar, world.lidar_scene, world.landmark_extractor
+    rng = np.random.default_rng(args.seed)
+
+    def physics() -> None:
+        world.reset()
+        for v, w in commands:
+            world.step(v, w, rng)
+
+    def scan() -> None:
+        for pose in poses:
+            lidar.scan_scene(pose, scene, rng)
+
+    def extract() -> None:
+        for ranges in scans:
+            extractor.extract(ranges)
+
+    def coverage() -> None:
+        world.coverage.reset()
+        for pose, ranges in zip(poses, scans, strict=True):
+            world.coverage.update(pose, ranges)
+
+    parts = {
+        "World.step": physics,
+        "Lidar.scan_scene": scan,
+        "LandmarkExtractor.extract": extract,
+        "CoverageGrid.update": coverage,
+    }
+    out = {}
+    for name, fn in tqdm(parts.items(), desc="components", leave=False, file=sys.stderr):
+        fn()  # warm-up
+        runs = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            fn()
+            runs.append((time.perf_counter() - t0) / args.steps * 1e6)
+        out[name] = statistics.median(runs)
+    env.close()
+    return out
+
+
 def _table(results: dict[str, dict[str, Any]]) -> str:
     head = (
         f"{'case':20s} {'steps/s':>9s} {'best':>9s} {'worst':>9s} "
@@ -184,9 +256,12 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for name, (make, render, steps) in cases.items():
         results[name] = bench_case(name, make, render, steps, args)
+    components = bench_components(args) if args.components else None
     machine["loadavg_after"] = list(os.getloadavg())
     print(f"map {args.map}, median of {args.repeats} runs after {args.warmup} warm-up steps")
     print(_table(results))
+    if components:
+        print("per call (us): " + ", ".join(f"{k} {v:.1f}" for k, v in components.items()))
     path = write_json(
         args.out,
         {
@@ -196,6 +271,7 @@ def main(argv: list[str] | None = None) -> int:
             "seed": args.seed,
             "warmup_steps": args.warmup,
             "results": results,
+            "components_us_per_call": components,
         },
     )
     print(f"wrote {path}")

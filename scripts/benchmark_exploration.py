@@ -309,15 +309,16 @@ def _fmt(entry: dict[str, Any], scale: float = 1.0, digits: int = 1, pct: bool =
 
 def markdown(results: dict[str, Any]) -> str:
     cfg = results["config"]
+    tms = cfg["test_map_seeds"]
+    held_out = f" (procedural: held-out test map seeds {tms[0]}..{tms[-1]})" if tms else ""
     lines = [
         "# Exploration benchmark: scripted against learned",
         "",
         f"Command: `{results['command']}`  ",
         f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores, "
         f"Python {results['machine']['python']}, {cfg['workers']} worker process(es)  ",
-        f"Maps: {', '.join(cfg['maps'])}; {cfg['seeds']} paired seeds per map "
-        f"(procedural: held-out test map seeds {cfg['test_map_seeds'][0]}..); noise "
-        f"{cfg['noise']!r}; budget {cfg['max_control_steps']} control steps of 0.1 s.",
+        f"Maps: {', '.join(cfg['maps'])}; {cfg['seeds']} paired seeds per map{held_out}; "
+        f"noise {cfg['noise']!r}; budget {cfg['max_control_steps']} control steps of 0.1 s.",
         "",
         "Means with 95 % t-intervals over the runs. Steps are 0.1 s control steps (macro "
         "steps expanded). *Steps to 90 / 99 %*: over the runs that reached it (reached / "
@@ -435,16 +436,15 @@ def _models(args: argparse.Namespace, policies: list[str]) -> tuple[dict, dict]:
         if name not in policies:
             continue
         path = Path(arg) if arg else default
+        algo, opt = ("maskable-ppo", "frontier") if name == "maskable_ppo" else ("ppo-lowlevel",
+                                                                                 "lowlevel")
         if path.exists():
             models[name] = str(path)
         elif arg:
-            raise ValueError(f"--{'frontier' if name == 'maskable_ppo' else 'lowlevel'}-model "
-                             f"{arg!r} does not exist")
+            raise ValueError(f"--{opt}-model {arg!r} does not exist")
         else:
             skipped[name] = (f"no model at {path}; train one with python -m scripts.train_ppo "
-                             f"--algo {'maskable-ppo' if name == 'maskable_ppo' else 'ppo-lowlevel'}"
-                             " and pass it with --"
-                             f"{'frontier' if name == 'maskable_ppo' else 'lowlevel'}-model")
+                             f"--algo {algo} and pass it with --{opt}-model")
     return models, skipped
 
 

@@ -4,9 +4,9 @@
         [--noise paper|none] [--max-steps 5000] [--gif-every 10] [--render none|human]
 
 The paper's explorer (:class:`agents.explorer.FrontierExplorer`: frontiers of Section 4,
-potential field of Section 5 with the planner extension) drives ``ACSLAMExplore-v0``
-(simulated robot + SLAM filter) on what the SLAM filter estimates, until no frontier is
-left or the step cap. Writes to ``--out``:
+potential field of Section 5, with the planner and look-around extensions) drives
+``ACSLAMExplore-v0`` (simulated robot + SLAM filter) on what the SLAM filter estimates,
+until no frontier is left or the step cap. Writes to ``--out``:
 
 * ``summary.json``: steps, simulated and wall time, coverage, path length, collisions,
   localisation error, particles, the explorer's counters, the command and the machine;
@@ -62,6 +62,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gif-every", type=int, default=10,
                    help="record every n-th step into run.gif (0: no animation)")
     return p
+
+
+def gif_palette():
+    """A fixed GIF palette: the renderer's colours, their blends with white and black
+    (the edges of a shrunk frame) and a grey ramp; small goals and frontiers keep their
+    colour (an adaptive palette merges them into the greys)."""
+    from PIL import Image
+
+    from acslam_gym import render
+
+    base = [v for k, v in vars(render).items()
+            if k.isupper() and isinstance(v, tuple) and len(v) == 3]
+    cols: list[tuple[int, int, int]] = []
+    for c in dict.fromkeys(base):
+        for t in (0.0, 0.35, 0.7):  # towards white
+            cols.append(tuple(int(round(x + t * (255 - x))) for x in c))
+        cols.append(tuple(int(round(0.6 * x)) for x in c))  # towards black
+    cols += [(g, g, g) for g in np.linspace(0, 255, 24).astype(int)]
+    cols = list(dict.fromkeys(cols))[:256]
+    flat = [v for c in cols for v in c]
+    flat += flat[-3:] * (256 - len(cols))
+    img = Image.new("P", (1, 1))
+    img.putpalette(flat)
+    return img
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -138,7 +162,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     explorer.attach_overlay(env)
     base = env.unwrapped
     frames: list[np.ndarray] = []
-    last_info: dict[str, Any] = {}
 
     def frame(step: int, info: dict[str, Any]) -> np.ndarray:
         base.overlay["text"] = _status(step, info, explorer)
@@ -147,8 +170,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     with tqdm(total=args.max_steps, desc="exploring", unit="step", mininterval=0.5) as bar:
 
         def on_step(step: int, obs: Any, info: dict[str, Any]) -> None:
-            last_info.clear()
-            last_info.update(info)
             bar.update(1)
             st = explorer.state
             bar.set_postfix(
@@ -161,7 +182,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
         result = run_episode(shown, explorer, seed=args.seed, max_steps=args.max_steps,
                              callback=on_step)
-    info = last_info or {"coverage": result.coverage}
+    info = result.info
     summary = summarise(result, args, info, base.map_spec.n_landmarks)
     from PIL import Image
 
@@ -169,11 +190,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     Image.fromarray(final).save(out / "final.png")
     files = ["summary.json", "final.png"]
     if frames:
-        frames.append(final)
+        if result.steps % args.gif_every:
+            frames.append(final)  # the end, unless the last recorded frame is the end
         size = (int(final.shape[1] * GIF_SCALE), int(final.shape[0] * GIF_SCALE))
+        pal = gif_palette()
         imgs = [
             Image.fromarray(f).resize(size, Image.Resampling.LANCZOS).quantize(
-                colors=48, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+                palette=pal, dither=Image.Dither.NONE
             )
             for f in frames
         ]

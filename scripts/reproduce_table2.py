@@ -192,6 +192,9 @@ def run_one(map_name: str, seed: int, args: argparse.Namespace,
         "policy_time_s": result.policy_time_s,
         "mean_particles": result.mean_of("n_particles"),
         "mean_pose_error_m": result.mean_of("pose_error_m"),
+        "estimated_landmarks": result.info.get("n_est_landmarks"),
+        "true_landmarks": spec.n_landmarks,
+        "map_error_m": result.info.get("map_error_m"),
     }
     record["success"] = bool(
         record["coverage_final"] >= TARGET_COVERAGE
@@ -208,6 +211,7 @@ def summarise_map(runs: list[dict[str, Any]]) -> dict[str, Any]:
         for m in METRICS
     }
     out["wall_ms_per_step"] = ci95([1e3 * r["wall_time_s"] / max(r["steps"], 1) for r in runs])
+    out["cpu_ms_per_step"] = ci95([1e3 * r["cpu_time_s"] / max(r["steps"], 1) for r in runs])
     out["never_reached_99"] = sum(r["steps_to_99"] is None for r in runs)
     out["successes"] = sum(r["success"] for r in runs)
     out["runs"] = len(runs)
@@ -277,8 +281,8 @@ def plot_snapshots(snaps: dict[str, dict[str, Any]], path: Path) -> None:
                             label="estimated pose"))
         ax.set_xlim(0, w)
         ax.set_ylim(0, h)
-        ax.set_title(f"{name}: robot and estimated landmarks (Fig. 16)\n"
-                     f"step {s['step']}, coverage {s['coverage']:.0%}")
+        ax.set_title(f"{name}, Fig. 16: robot and estimated landmarks\n"
+                     f"step {s['step']}, coverage {s['coverage']:.0%}", fontsize=10)
         ax.legend(loc="upper right", fontsize=7)
         # Fig. 17: frontiers and goal
         ax = row[1]
@@ -294,7 +298,7 @@ def plot_snapshots(snaps: dict[str, dict[str, Any]], path: Path) -> None:
         ax.add_patch(Circle(est[:2], robot_radius, fill=False, color="tab:blue", lw=1.5))
         ax.set_xlim(0, w)
         ax.set_ylim(0, h)
-        ax.set_title(f"{name}: frontiers and goal (Fig. 17)")
+        ax.set_title(f"{name}, Fig. 17: frontiers and goal", fontsize=10)
         ax.legend(loc="upper right", fontsize=7)
         # Fig. 18: potential field around the robot
         ax = row[2]
@@ -315,7 +319,8 @@ def plot_snapshots(snaps: dict[str, dict[str, Any]], path: Path) -> None:
         ax.add_patch(Circle(est[:2], robot_radius, fill=False, color="tab:blue", lw=1.5))
         ax.set_xlim(X.min() - 0.1, X.max() + 0.1)
         ax.set_ylim(Y.min() - 0.1, Y.max() + 0.1)
-        ax.set_title(f"{name}: potential field near the robot (Fig. 18)")
+        ax.set_title(f"{name}, Fig. 18: field near the robot\n(arrows: direction)",
+                     fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -386,20 +391,22 @@ def markdown(report: dict[str, Any]) -> str:
         lines.append(
             f"* **{m}**: the paper reports {PAPER_TABLE2_S[m]:.0f} s on the authors' PC; "
             f"here {_f(wall, 2)} s of wall time (explorer {_f(s['policy_time_s']['mean'], 2)} s"
-            f" of it; {_f(s['wall_ms_per_step']['mean'], 2)} ms per step) for {_f(sim)} s of "
+            f" of it; {_f(s['wall_ms_per_step']['mean'], 2)} ms wall, "
+            f"{_f(s['cpu_ms_per_step']['mean'], 2)} ms CPU per step) for {_f(sim)} s of "
             "simulated robot time."
         )
     if all(m in maps for m in MAPS):
         sp, co = report["sparse"]["summary"], report["compressed"]["summary"]
         r_paper = PAPER_TABLE2_S["compressed"] / PAPER_TABLE2_S["sparse"]
         r_wall = co["wall_time_s"]["mean"] / sp["wall_time_s"]["mean"]
+        r_cpu = co["cpu_time_s"]["mean"] / sp["cpu_time_s"]["mean"]
         r_sim = co["sim_time_s"]["mean"] / sp["sim_time_s"]["mean"]
-        r_step = co["wall_ms_per_step"]["mean"] / sp["wall_ms_per_step"]["mean"]
+        r_step = co["cpu_ms_per_step"]["mean"] / sp["cpu_ms_per_step"]["mean"]
         lines.append(
-            f"* Ratio compressed / sparse: paper {r_paper:.2f}, here {r_wall:.2f} (wall time) "
-            f"and {r_sim:.2f} (simulated time). The dense map takes longer in both: here the "
-            f"robot drives {r_sim:.2f} times as long, and each step costs {r_step:.2f} times "
-            "as much (more landmarks in view for the filter and in the field, more planning)."
+            f"* Ratio compressed / sparse: paper {r_paper:.2f}, here {r_wall:.2f} (wall time), "
+            f"{r_cpu:.2f} (CPU time) and {r_sim:.2f} (simulated time). The dense map takes "
+            f"longer in both: here the robot drives {r_sim:.2f} times as long, and each step "
+            f"costs {r_step:.2f} times the CPU time of a sparse-map step."
         )
     lines += [
         "* The absolute times do not compare. The paper does not say whether its times are "
@@ -411,7 +418,8 @@ def markdown(report: dict[str, Any]) -> str:
         "* What differs in the explorer: the paper's frontiers and field (Eq. 17-22) are "
         "used, with documented extensions (`acslam_gym.explore`): repulsion from scan hit "
         "points (walls), a memory of the scanned area, frontier clearance, merging of "
-        "duplicated SLAM landmarks, deletion of frontiers on known obstacles, and a grid "
+        "duplicated SLAM landmarks, deletion of frontiers on known obstacles, a half turn on "
+        "the spot at the start (the 180-degree LRF then has seen all round), and a grid "
         "planner over the known free space that steers the attraction around obstacles "
         "(the field alone stalls behind posts next to walls and in the dense map's "
         "passages).",
@@ -428,6 +436,22 @@ def markdown(report: dict[str, Any]) -> str:
             f"* sparse map in <= {TARGET_SPARSE_WALL_S:.0f} s wall time: mean "
             f"{_f(t['sparse_wall_mean_s'], 2)} s, max {_f(t['sparse_wall_max_s'], 2)} s"
             + (" (met)" if t["sparse_wall_ok"] else " (NOT met)")
+        )
+    lines += ["", "## The SLAM estimate", ""]
+    for m in maps:
+        runs = report[m]["runs"]
+        est = [r["estimated_landmarks"] for r in runs if r["estimated_landmarks"] is not None]
+        merr = [r["map_error_m"] for r in runs if r["map_error_m"] is not None]
+        perr = [r["mean_pose_error_m"] for r in runs if r["mean_pose_error_m"] is not None]
+        lines.append(
+            f"* {m}: {_f(float(np.mean(est)) if est else None)} estimated landmarks at the end "
+            f"for {runs[0]['true_landmarks']} true ones (mean over the seeds); mean distance "
+            f"from an estimated landmark to the nearest true one "
+            f"{_f(float(np.mean(merr)) if merr else None, 4)} m; mean localisation error "
+            f"{_f(float(np.mean(perr)) if perr else None, 4)} m. More estimated than true "
+            "landmarks at (nearly) the true positions are duplicates from the filter's data "
+            "association; the explorer merges landmarks closer than "
+            "`landmark_merge_distance` so that copies do not add up in Eq. 19-22."
         )
     lines += ["", "Files: `table2.json`, `table2_coverage.png`, `table2_snapshots.png`.", ""]
     return "\n".join(lines)

@@ -5,6 +5,13 @@ the low-level (v, omega) actions.
         --out runs/train_frontier
     python -m scripts.train_ppo --algo ppo-lowlevel --timesteps 200000 --out runs/train_lowlevel
 
+The frontier-choice agent is warm-started by behaviour cloning of a scripted rule
+(``--bc-teacher``, default the greedy information-gain-per-distance rule; ``--bc-episodes``,
+default 8 training episodes, 0 trains PPO from scratch), then trained with MaskablePPO.
+``gamma`` is per decision; the default 0.999 makes the return
+nearly the undiscounted total (area minus the cost of the path), since a per-decision
+discount would reward long macro steps (more area per decision) over fast exploration.
+
 Maps: training episodes draw procedural map seeds from ``TRAIN_MAP_SEEDS`` = [0, 1e6); the
 periodic evaluation runs the same ``--eval-episodes`` maps of ``VALIDATION_MAP_SEEDS`` =
 [1e6, 1e6 + 1000) every time (map seed 1e6 + i, reset seed i); the benchmark
@@ -33,6 +40,9 @@ from tqdm import tqdm
 
 from ._common import command_line, machine_info, out_dir, write_json
 
+#: Learning rate of the behaviour-cloning warm start (Adam, the PPO optimizer).
+BC_LEARNING_RATE = 3e-3
+
 DEFAULTS: dict[str, dict[str, Any]] = {
     "maskable-ppo": {
         "timesteps": 8_192,
@@ -40,9 +50,11 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "batch_size": 64,
         "n_epochs": 10,
         "learning_rate": 3e-4,
-        "gamma": 0.99,
+        "gamma": 0.999,
         "gae_lambda": 0.95,
         "ent_coef": 0.01,
+        "bc_episodes": 8,
+        "bc_epochs": 30,
         "eval_freq": 2_048,
         "checkpoint_freq": 2_048,
     },
@@ -55,6 +67,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "gamma": 0.995,
         "gae_lambda": 0.95,
         "ent_coef": 0.0,
+        "bc_episodes": 0,
+        "bc_epochs": 0,
         "eval_freq": 50_000,
         "checkpoint_freq": 50_000,
     },
@@ -79,6 +93,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gamma", type=float, default=None)
     p.add_argument("--gae-lambda", type=float, default=None)
     p.add_argument("--ent-coef", type=float, default=None)
+    p.add_argument("--bc-episodes", type=int, default=None,
+                   help="maskable-ppo: warm start by behaviour cloning of the nearest-frontier "
+                        "rule on this many training episodes (0: PPO from scratch)")
+    p.add_argument("--bc-epochs", type=int, default=None, help="epochs of behaviour cloning")
+    p.add_argument("--bc-teacher", choices=["greedy_gain", "nearest"], default="greedy_gain",
+                   help="the scripted rule cloned by the warm start")
     p.add_argument("--eval-freq", type=int, default=None,
                    help="evaluate every this many env steps (0: never)")
     p.add_argument("--eval-episodes", type=int, default=4)
@@ -97,7 +117,10 @@ def _resolve(args: argparse.Namespace) -> dict[str, Any]:
     for key in ("timesteps", "n_steps", "batch_size", "n_epochs"):
         if int(cfg[key]) < 1:
             raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {cfg[key]!r}")
-    for key in ("eval_freq", "checkpoint_freq"):
+    cfg["bc_teacher"] = args.bc_teacher
+    if args.algo == "ppo-lowlevel" and cfg["bc_episodes"]:
+        raise ValueError("--bc-episodes is only available with --algo maskable-ppo")
+    for key in ("eval_freq", "checkpoint_freq", "bc_episodes", "bc_epochs"):
         if int(cfg[key]) < 0:
             raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {cfg[key]!r}")
     if args.n_envs < 1:
@@ -157,6 +180,83 @@ def evaluate(
         "mean_coverage": float(np.mean(coverage)),
         "mean_control_steps": float(np.mean(steps)),
     }
+
+
+def behaviour_clone(model: Any, venv: Any, n_episodes: int, epochs: int, gamma: float,
+                    batch_size: int, progress: bool = True,
+                    teacher_name: str = "greedy_gain") -> dict[str, Any]:
+    """Warm start: fit the policy to a scripted rule of ``agents.baselines`` (cross-entropy
+    on its slot choices) and the value to the rule's discounted returns, on ``n_episodes``
+    training episodes run in ``venv``. Returns the dataset size and the final losses."""
+    import torch
+
+    from agents.baselines import make_baseline
+
+    teacher = make_baseline(teacher_name)
+    obs = venv.reset()
+    n = venv.num_envs
+    open_eps: list[list[tuple[dict, int, float]]] = [[] for _ in range(n)]
+    data_obs: list[dict] = []
+    data_act: list[int] = []
+    data_ret: list[float] = []
+    done_eps = 0
+    bar = tqdm(total=n_episodes, desc="behaviour cloning: episodes", unit="ep",
+               disable=not progress, file=sys.stderr,
+               mininterval=0.5 if sys.stderr.isatty() else 30.0)
+    while done_eps < n_episodes:
+        actions = teacher.act(obs)
+        new_obs, rewards, dones, _infos = venv.step(actions)
+        for i in range(n):
+            open_eps[i].append(({k: v[i] for k, v in obs.items()}, int(actions[i]),
+                                float(rewards[i])))
+            if dones[i]:
+                g = 0.0
+                rets = []
+                for _o, _a, r in reversed(open_eps[i]):
+                    g = r + gamma * g
+                    rets.append(g)
+                rets.reverse()
+                for (o, a, _r), ret in zip(open_eps[i], rets, strict=True):
+                    data_obs.append(o)
+                    data_act.append(a)
+                    data_ret.append(ret)
+                open_eps[i] = []
+                done_eps += 1
+                bar.update(1)
+        obs = new_obs
+    bar.close()
+    policy = model.policy
+    keys = list(data_obs[0])
+    stacked = {k: np.stack([o[k] for o in data_obs]) for k in keys}
+    acts = torch.as_tensor(np.asarray(data_act), dtype=torch.long)
+    rets = torch.as_tensor(np.asarray(data_ret), dtype=torch.float32)
+    rng = np.random.default_rng(model.seed)
+    m = len(data_act)
+    ce = vf = float("nan")
+    policy.set_training_mode(True)
+    lrs = [g["lr"] for g in policy.optimizer.param_groups]
+    for g in policy.optimizer.param_groups:
+        g["lr"] = BC_LEARNING_RATE
+    for _ in range(epochs):
+        perm = rng.permutation(m)
+        for start in range(0, m, batch_size):
+            idx = perm[start:start + batch_size]
+            obs_t, _ = policy.obs_to_tensor({k: v[idx] for k, v in stacked.items()})
+            masks = stacked["frontier_mask"][idx].astype(bool)
+            values, log_prob, _ent = policy.evaluate_actions(obs_t, acts[idx], action_masks=masks)
+            loss_pi = -log_prob.mean()
+            loss_v = torch.nn.functional.mse_loss(values.flatten(), rets[idx])
+            loss = loss_pi + 0.5 * loss_v
+            policy.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), model.max_grad_norm)
+            policy.optimizer.step()
+            ce, vf = float(loss_pi.detach()), float(loss_v.detach())
+    policy.set_training_mode(False)
+    for g, lr in zip(policy.optimizer.param_groups, lrs, strict=True):
+        g["lr"] = lr
+    return {"teacher": teacher_name, "samples": m, "episodes": done_eps,
+            "final_cross_entropy": ce, "final_value_mse": vf}
 
 
 def _callbacks(args, cfg, out: Path, n_envs: int, history: list, episodes: list):
@@ -268,8 +368,15 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "device": "cpu",
         "verbose": 0,
     }
+    bc = None
     if args.algo == "maskable-ppo":
         model = MaskablePPO(SlotScoringPolicy, venv, **common)
+        if cfg["bc_episodes"]:
+            bc = behaviour_clone(model, venv, cfg["bc_episodes"], cfg["bc_epochs"],
+                                 cfg["gamma"], cfg["batch_size"], not args.no_progress,
+                                 args.bc_teacher)
+            tqdm.write(f"behaviour cloning: {bc['samples']} samples, cross-entropy "
+                       f"{bc['final_cross_entropy']:.3f}", file=sys.stderr)
     else:
         float_keys = [k for k, s in venv.observation_space.spaces.items()
                       if np.issubdtype(s.dtype, np.floating)]
@@ -296,6 +403,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "config": cfg,
         "map_seeds": {"train": TRAIN_MAP_SEEDS, "validation": VALIDATION_MAP_SEEDS,
                       "test": TEST_MAP_SEEDS},
+        "behaviour_cloning": bc,
         "timesteps_done": int(model.num_timesteps),
         "train_wall_time_s": train_time,
         "steps_per_s": model.num_timesteps / train_time,

@@ -3,7 +3,7 @@
 - :mod:`.params`: :class:`ExploreParams`, every knob with documented defaults.
 - :mod:`.frontiers`: frontier creation / deletion / merging / give-up, :class:`FrontierMap`.
 - :mod:`.potential_field`: Eq. 17-22 and the conversion to ``(v, omega)``.
-- :mod:`.planner`: extension: :class:`GridPlanner`, shortest paths over the known free
+- :mod:`.planner`: extension: :class:`GridPlanner`, cheapest paths over the known free
   space, to escape the field's local minima (``ExploreParams.use_planner``).
 - :mod:`.controller`: :class:`ExplorerCore`, the whole explorer per control step.
 """

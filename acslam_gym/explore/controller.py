@@ -7,6 +7,13 @@ flag (no frontier left) and its state for drawing (frontiers, goal, field vector
 
 One control step (:meth:`ExplorerCore.step`):
 
+0. extension ``initial_turn`` (default 0: off): first turn on the spot counter-clockwise
+   at ``omega_max`` until the estimated heading has turned ``initial_turn`` (at most twice
+   the steps that takes), with frontier updates every ``update_angle`` and a forced one at
+   the end; a 180-degree LRF sees all round after a half turn. The paper's frontiers point
+   only along free beams, so the space behind the start is otherwise never looked at when
+   walls bound it;
+
 1. frontier update if due (:meth:`FrontierMap.update`: first step, every ``step_length``
    of travel, or a turn of ``update_angle``);
 2. every kept frontier within ``reach_radius = r_G + goal_tolerance`` of the estimated
@@ -36,7 +43,7 @@ One control step (:meth:`ExplorerCore.step`):
 Extension ``params.use_planner`` (:mod:`.planner`): the scans of the frontier updates also
 build a grid of the known free space and walls; after each update the frontiers on a known
 obstacle are removed (:func:`discard_on_obstacles`); at step 3 the goal is the frontier
-with the shortest path through it (the straight-line nearest if none has a path), the path
+with the cheapest path through it (the straight-line nearest if none has a path), the path
 is re-planned at least every ``replan_steps`` steps, the attraction of Eq. 17-18 aims at a
 look-ahead point on the path with the magnitude for the remaining path length
 (:func:`~.potential_field.attractive_along`), and the stall rule of step 5 measures
@@ -49,11 +56,14 @@ at most twice per goal, the second time from the remaining path length.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from acslam_gym.angles import wrap_angle
 
 from .frontiers import FrontierMap, hit_points, validate_pose, validate_scan
 from .params import ExploreParams
@@ -297,6 +307,15 @@ class ExplorerCore:
         self._remaining = np.inf
         self._since_plan = 0
         self._rescued = False
+        prm = self.params
+        self._turn_left = float(prm.initial_turn)
+        self._turn_heading: float | None = None
+        # at most twice the steps a turn at omega_max needs (+1 for the first step)
+        self._turn_steps_left = (
+            int(math.ceil(2.0 * prm.initial_turn / (prm.omega_max * prm.dt))) + 1
+            if prm.initial_turn > 0
+            else 0
+        )
         self._best = np.inf
         self._stall = 0
         self._done = False
@@ -376,6 +395,21 @@ class ExplorerCore:
             self._best = np.inf
             self._stall = 0
             self._rescued = False
+
+    def _look_around(self, pose: FloatArray) -> bool:
+        """Extension ``initial_turn``: True while the initial turn on the spot runs (and at
+        the step that ends it); counts the turned angle from the estimated heading."""
+        if self._turn_left <= 0 and self._turn_steps_left <= 0:
+            return False
+        if self._turn_heading is not None:
+            self._turn_left -= abs(float(wrap_angle(pose[2] - self._turn_heading)))
+        self._turn_heading = float(pose[2])
+        self._turn_steps_left -= 1
+        if self._turn_steps_left <= 0:  # bound: the estimate does not follow the turn
+            self._turn_left = 0.0
+        if self._turn_left <= 0:
+            self._turn_steps_left = 0
+        return True
 
     def _rescue(self, pose: FloatArray) -> bool:
         """Stalled (``use_planner``): re-plan once per goal with what the forced update
@@ -470,7 +504,18 @@ class ExplorerCore:
 
         fm = self.frontier_map
         events: list[str] = []
-        updated = self._update(pose, r, a, mr)
+        if self._look_around(pose):
+            # extension: turn on the spot first (frontier updates every update_angle)
+            updated = self._update(pose, r, a, mr)
+            self._reach(pose)
+            if self._turn_left > 0:
+                return self._finish(pose, lms, radii, hits, updated=updated, events=[],
+                                    turning=True)
+            updated = self._update(pose, r, a, mr, force=True) or updated
+            self._reach(pose)
+            self._choose(pose)
+        else:
+            updated = self._update(pose, r, a, mr)
         if self._reach(pose):
             events.append(EVENT_REACHED)
         if updated or not self._goal_present():
@@ -544,6 +589,7 @@ class ExplorerCore:
         *,
         updated: bool,
         events: list[str],
+        turning: bool = False,
     ) -> ExploreCommand:
         prm = self.params
         pos = pose[:2]
@@ -563,6 +609,8 @@ class ExplorerCore:
         field = att + rep + wall  # Eq. 21-22
         if self._done:
             v, omega = 0.0, 0.0
+        elif turning:
+            v, omega = 0.0, prm.omega_max  # initial look-around, counter-clockwise
         else:
             v, omega = to_velocity_command(field[0], field[1], pose, prm)
         fm = self.frontier_map

@@ -101,6 +101,10 @@ class ExploreParams:
             on the real robot with a 20 m laser). Default 0.55 m = 0.5 x 1.10 m: each new
             half-disc overlaps the previous one by half. :meth:`paper` scales it with the
             LRF range.
+        initial_turn: extension: before exploring, turn on the spot counter-clockwise by
+            this angle (rad) at ``omega_max`` (:class:`.ExplorerCore`, step 0). Default 0
+            (off, the paper). ``2 pi - fov`` looks all round; :class:`agents.explorer.
+            FrontierExplorer` uses that (pi for the 180-degree LRF).
         update_angle: extension: an update also happens when the heading has turned by more
             than this (rad) since the last update, so that turning on the spot deletes the
             frontiers the scan now covers. Default pi/2. ``math.inf`` disables it (the
@@ -138,7 +142,7 @@ class ExploreParams:
     alone, PAPER-NOTES asks to recover from its local minima):
         use_planner: plan on a grid of the known free space (the update scans) and steer
             the attraction of Eq. 17-18 along the path; the goal is the frontier with the
-            shortest path (frontiers with none fall back to the straight-line nearest and
+            cheapest path (frontiers with none fall back to the straight-line nearest and
             the paper's field). Default False here (the paper's explorer);
             :class:`agents.explorer.FrontierExplorer` switches it on.
         planner_resolution: grid cell size (m). Default 0.05 m (the coverage grid's).
@@ -200,6 +204,7 @@ class ExploreParams:
     # Section 4
     step_length: float = STEP_FRACTION * 1.10
     update_angle: float = math.pi / 2.0
+    initial_turn: float = 0.0
     merge_distance: float = MERGE_FRACTION * 1.10
     blacklist_radius: float = BLACKLIST_FRACTION * 1.10
     frontier_angles: tuple[float, ...] = PAPER_FRONTIER_ANGLES
@@ -256,6 +261,7 @@ class ExploreParams:
             "landmark_radius",
             "obstacle_margin",
             "landmark_merge_distance",
+            "initial_turn",
             "wall_margin",
             "merge_distance",
             "blacklist_radius",

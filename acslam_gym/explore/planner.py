@@ -20,11 +20,11 @@ costs ``l * (1 + planner_clearance_cost * max(0, 1 - (c - c_hard) / planner_soft
 with ``c`` the mean clearance of the two cells and ``c_hard`` the hard clearance, so paths
 keep away from obstacles where they can.
 
-One Dijkstra search (``scipy.sparse.csgraph``) from the robot's cell gives the path length
+One Dijkstra search (``scipy.sparse.csgraph``) from the robot's cell gives the path cost
 to every frontier at once: a frontier's distance is the smallest ``path + straight line``
 over the traversable cells within ``planner_goal_radius`` of it (frontiers lie just outside
 the known area, at the end of a free beam), infinite if there is none. The core then takes
-the frontier with the shortest path as its goal (Section 5's "nearest" frontier, measured
+the frontier with the cheapest path as its goal (Section 5's "nearest" frontier, measured
 along the way there) and steers the attraction of Eq. 17-18 towards a look-ahead point on
 the path (:func:`lookahead_point`); with a straight, unobstructed way to the goal this is
 the paper's field exactly.
@@ -58,7 +58,10 @@ class Plan:
     """The outcome of one :meth:`GridPlanner.plan`.
 
     Attributes:
-        distances: (N,) path length (m) from the robot to each frontier, ``inf`` if none.
+        distances: (N,) path cost (m) from the robot's cell to each frontier, ``inf`` if
+            none: the path length with each step weighted by its clearance cost (see the
+            module docstring), so it equals the length where the path keeps
+            ``planner_soft_clearance`` away from obstacles and is larger near them.
         paths: per frontier, its (P, 2) waypoints from the robot's position to the frontier
             (the robot's position first, the frontier last) or None if unreachable. Only
             computed for the frontiers asked for in ``plan(..., want=...)``; others None.
@@ -283,7 +286,7 @@ class GridPlanner:
         hits: FloatArray | None = None,
         want: ArrayLike | None = None,
     ) -> Plan:
-        """Shortest paths from the robot to every frontier (see the module docstring).
+        """Cheapest paths from the robot to every frontier (see the module docstring).
 
         Args:
             pose: (3,) estimated pose; only (x, y) is used.

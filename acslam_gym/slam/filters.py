@@ -16,22 +16,33 @@ ACSLAM         Eq. 3, refined by Eq. 8-9 mean  in range and FOV     Eq. 14-16
 
 1. Predict every particle from the odometry increment (Eq. 3). FastSLAM 2.0 / CESLAM keep
    the deterministic prediction as the mean of a pose Gaussian with the motion covariance;
-   FastSLAM 1.0 / ACSLAM sample Eq. 3.
+   FastSLAM 1.0 / ACSLAM sample Eq. 3 (ACSLAM keeps the motion covariance as the prior of
+   its refinement).
 2. For each observation, in order (each vectorised over particles): data association,
-   weight, and the filter's pose/landmark update (below).
-3. FastSLAM 2.0 / CESLAM draw each particle's pose from its refined Gaussian (Eq. 8-9) and
-   then apply the landmark updates (Eq. 11-13) and initialisations at the drawn pose.
+   weight, and for FastSLAM 2.0 / CESLAM / ACSLAM the refinement of the pose Gaussian by
+   the matched landmark (Eq. 8-9), so the next observation is associated from the refined
+   pose.
+3. FastSLAM 2.0 / CESLAM draw each particle's pose from its refined Gaussian; ACSLAM's pose
+   is the refined mean. Then, as the paper orders it ("after updating the pose of particles,
+   landmarks are updated"), every matched landmark is updated (Eq. 11-13) and every new one
+   initialised from the particle's final pose. A landmark is matched at most once per step,
+   so these updates are independent and are applied in one vectorised call (identical to
+   applying them one observation at a time; known correspondence with an id repeated in a
+   step is applied in order).
 4. On a step with observations: ESS (Eq. 14-15) and low-variance resampling, to M particles
    (fixed filters; every such step by default, see ``SLAMParams.resample_ess_ratio``) or
    to the Eq. 16 population P (ACSLAM, every step with observations). A step without
    observations leaves the weights alone, so there is nothing to resample.
 
 **Data association** (unknown correspondence): for each particle, the log of Eq. 5 is
-computed for its candidate landmarks (all of them, or for CESLAM / ACSLAM only those whose
-predicted measurement lies within ``max_range`` and the FOV, plus the gate margins; the
-others get likelihood 0 and no arithmetic beyond the prediction Eq. 4 that decides the
-gate). If the largest likelihood is below ``p0`` a new landmark is initialised from the
-measurement, otherwise the maximum-likelihood landmark is the one observed (PAPER-NOTES).
+computed for its candidate landmarks: all of them (FastSLAM 1.0 / 2.0), or for CESLAM /
+ACSLAM only those whose measurement predicted from the step's predicted pose (Eq. 4 with
+``s_hat_t``) lies within ``max_range`` and the FOV, plus the gate margins. The others get
+likelihood 0 and no arithmetic: a spatial index (:mod:`.grid`) gathers the landmarks near
+the sensor footprint once per step, the gate is evaluated on those, and each observation
+computes Eq. 5-7 on the gated pairs only. If the largest likelihood is below ``p0`` a new
+landmark is initialised from the measurement, otherwise the maximum-likelihood landmark is
+the one observed (PAPER-NOTES).
 A landmark produces at most one observation per step: a landmark already matched or created
 by an earlier observation of the same step is not a candidate again. With known
 correspondence the observation's id selects the slot directly.
@@ -45,8 +56,10 @@ landmark contributes ``p0`` to the weight.
 are updated only when an expected measurement has a maximum likelihood". Each particle is
 drawn from the odometry motion model (Eq. 3), with the motion covariance as its pose prior;
 each observation whose maximum-likelihood landmark passes p0 refines the pose to the MEAN
-of Eq. 8-9 (no second draw: the only randomness is the odometry) and updates that landmark
-(Eq. 11-13) at the refined pose; the population of the next generation is P of Eq. 16.
+of Eq. 8-9 (no second draw: the only randomness is the odometry), and that landmark is
+updated (Eq. 11-13) from the refined pose; the population of the next generation is P of
+Eq. 16. The paper resamples to P every step; its simulated steps all carry observations,
+and here a step without any leaves the weights (hence ESS and P) unchanged.
 
 **Estimates**: ``best_pose()`` is the particle with the largest importance weight of the
 last update (tracked through resampling), ``mean_pose()`` the weighted mean (heading by the
@@ -75,27 +88,25 @@ from .particles import ParticleSet
 from .steps import (
     FloatArray,
     IntArray,
-    association_log_likelihood,
-    association_log_likelihood_parts,
+    MeasurementTerms,
     compose,
-    ekf_update,
+    ekf_update_terms,
     in_sensor_footprint_parts,
     init_landmark,
-    innovation_covariance,
-    linearise,
     low_variance_resample,
+    measurement_terms,
     motion_covariance,
     normalise_log_weights,
     population_size,
-    refine_pose,
+    refine_pose_terms,
     sample_gaussian,
     sample_motion,
 )
 
 logger = logging.getLogger(__name__)
 
-#: Extra radius (m) and angle (rad) of the grid query over the gate, so the candidates stay
-#: a superset while the pose is refined during a step.
+#: Extra radius (m) and angle (rad) of the grid query beyond the gate, so the candidates are
+#: a safe superset of the gated landmarks (the exact gate is applied to them).
 _QUERY_SLACK = 0.1
 
 
@@ -104,7 +115,9 @@ class _Candidates:
     """The landmarks that may be associated this step, as contiguous (M, C) components.
 
     ``ok`` marks the (particle, candidate) pairs still available: the slot exists in that
-    particle and has not been matched earlier in this step.
+    particle and has not been matched earlier in this step. For the gated filters, ``flat``
+    lists the pairs inside the gate and ``sub`` holds their components (N,) so each
+    observation computes only on them; ``pos`` maps a flat (M, C) pair to its index there.
     """
 
     slots: IntArray  # (C,)
@@ -114,6 +127,10 @@ class _Candidates:
     s01: FloatArray
     s11: FloatArray
     ok: np.ndarray
+    flat: IntArray | None = None
+    rows: IntArray | None = None
+    sub: tuple[FloatArray, ...] | None = None
+    pos: IntArray | None = None
 
     @classmethod
     def from_arrays(cls, slots: IntArray, mu: FloatArray, sigma: FloatArray,
@@ -126,6 +143,16 @@ class _Candidates:
     def size(self) -> int:
         return int(self.slots.shape[0])
 
+    def restrict(self, gate: np.ndarray) -> None:
+        """Keep the pairs where ``gate`` (M, C) holds for the per-observation work."""
+        flat = np.flatnonzero(gate)
+        self.flat = flat
+        self.rows = flat // max(self.size, 1)
+        self.sub = tuple(a.ravel().take(flat) for a in (self.lx, self.ly, self.s00, self.s01,
+                                                         self.s11))
+        self.pos = np.zeros(gate.size, dtype=np.int64)
+        self.pos[flat] = np.arange(flat.size)
+
 
 @dataclass
 class _Match:
@@ -134,12 +161,21 @@ class _Match:
     found: np.ndarray  # (M,) bool: an existing landmark passed p0
     slots: IntArray  # (M,) slot of the matched landmark (meaningless where not found)
     log_lik: FloatArray  # (M,) log Eq. 5 of the match
-    mu: FloatArray  # (M, 2) matched landmark mean
-    sigma: FloatArray  # (M, 2, 2) matched landmark covariance
+    terms: MeasurementTerms | None  # (M,) Eq. 4-7 of the match, from the association
 
     @property
     def all_found(self) -> bool:
         return bool(self.found.all())
+
+    def subset(self) -> tuple[IntArray | None, _Match, IntArray]:
+        """(rows matched or None for all, the match restricted to them, rows needing a new
+        landmark)."""
+        if self.all_found:
+            return None, self, np.zeros(0, np.int64)
+        rows = np.flatnonzero(self.found)
+        sub = _Match(self.found[rows], self.slots[rows], self.log_lik[rows],
+                     None if self.terms is None else self.terms.take(rows))
+        return rows, sub, np.flatnonzero(~self.found)
 
 
 def _as_float_array(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
@@ -260,6 +296,10 @@ class SLAMFilter:
         self._pose_cov: FloatArray | None = None
         self._score = np.zeros(n)
         self._ess = float(n)
+        # Per step: (z, rows matched or None for all, their slots, rows with a new landmark,
+        # landmark id or None), applied after the observation loop.
+        self._pending: list[tuple[FloatArray, IntArray | None, IntArray, IntArray,
+                                  int | None]] = []
 
     def preload_map(
         self, means: ArrayLike, covariances: ArrayLike | None = None, ids: ArrayLike | None = None
@@ -361,6 +401,7 @@ class SLAMFilter:
             z = z[keep]
             id_arr = None if id_arr is None else id_arr[keep]
         self._predict(odo)
+        self._pending = []
         if z.shape[0]:
             candidates = None if known else self._candidates()
             for j in range(z.shape[0]):
@@ -371,19 +412,94 @@ class SLAMFilter:
         self._finish()
         self._weigh_and_resample(had_observations=z.shape[0] > 0)
 
-    # -- hooks the filters override ---------------------------------------------------------
+    # -- what the filters change ----------------------------------------------------------
+
+    #: Refine the pose Gaussian by each matched measurement (Eq. 8-9).
+    refines_pose: ClassVar[bool] = False
 
     def _predict(self, odometry: FloatArray) -> None:
-        raise NotImplementedError
-
-    def _observe(self, z: FloatArray, match: _Match) -> None:
-        raise NotImplementedError
-
-    def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
+        """Eq. 3 for every particle (and the pose prior of Eq. 8-9 if the filter refines)."""
         raise NotImplementedError
 
     def _finish(self) -> None:
-        """End of the observation loop (FastSLAM 2.0 draws its poses here)."""
+        """After the observation loop: apply the step's landmark updates (Eq. 11-13) and
+        initialisations at the particles' final poses."""
+        if self.params.known_correspondence:
+            self._apply_pending_known()
+        else:
+            self._apply_pending()
+        self._pose_cov = None
+
+    # -- one observation ---------------------------------------------------------------------
+
+    def _observe(self, z: FloatArray, match: _Match) -> None:
+        """Weigh by Eq. 5 (p0 for a new landmark), refine the pose where matched, and queue
+        the landmark update / initialisation."""
+        self._weigh(match)
+        rows, sub, rows_new = match.subset()
+        if self.refines_pose:
+            self._refine(rows, sub.terms)
+        self._pending.append((z, rows, sub.slots, rows_new, None))
+
+    def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
+        """Known correspondence: the id selects the landmark in every particle."""
+        match = self._known_match(z, landmark_id)
+        n = self._ps.n
+        if match is None:
+            self._add_log_weights(np.full(n, self.params.log_p0))
+            self._pending.append((z, np.zeros(0, np.int64), np.zeros(0, np.int64),
+                                  np.arange(n), landmark_id))
+            return
+        self._weigh(match)
+        if self.refines_pose:
+            self._refine(None, match.terms)
+        self._pending.append((z, None, match.slots, np.zeros(0, np.int64), landmark_id))
+
+    def _refine(self, rows: IntArray | None, terms: MeasurementTerms) -> None:
+        """Eq. 8-9 for ``rows`` (None: all) from the association's terms (which include the
+        pose covariance): replace their pose Gaussian by the refined one."""
+        ps = self._ps
+        if rows is None:
+            mean, cov = refine_pose_terms(ps.poses, self._pose_cov, terms)
+            ps.set_poses(mean)
+            self._pose_cov = cov
+        elif rows.size:
+            mean, cov = refine_pose_terms(ps.poses.take(rows, axis=0),
+                                          self._pose_cov.take(rows, axis=0), terms)
+            ps.set_pose_rows(rows, mean)
+            self._pose_cov[rows] = cov
+
+    def _apply_pending(self) -> None:
+        """The step's landmark updates and initialisations, at the particles' final poses.
+
+        The updates touch distinct (particle, slot) pairs (a landmark is matched at most once
+        per step), so one vectorised call equals applying them one observation at a time.
+        """
+        pending = self._pending
+        if not pending:
+            return
+        every = np.arange(self._ps.n)
+        rows = [every if p[1] is None else p[1] for p in pending]
+        counts = [r.size for r in rows]
+        if sum(counts):
+            z = np.repeat(np.array([p[0] for p in pending]), counts, axis=0)
+            self._update_landmarks(np.concatenate(rows),
+                                   np.concatenate([p[2] for p in pending]), z)
+        for z_j, _, _, rows_new, _ in pending:
+            if rows_new.size:
+                self._new_landmarks(rows_new, z_j)
+
+    def _apply_pending_known(self) -> None:
+        """Known correspondence: in order (an id may be seen twice in a step)."""
+        ps = self._ps
+        for z, rows, slots, rows_new, landmark_id in self._pending:
+            if rows_new.size:
+                slot = ps.slot_of_id.get(landmark_id)
+                if slot is None:
+                    self._new_known_landmark(z, landmark_id)
+                    continue
+                rows, slots = None, np.full(ps.n, slot)
+            self._update_landmarks(rows, slots, z)
 
     def _population(self, ess: float) -> int | None:
         """Size of the next generation, or None for no resampling this step."""
@@ -414,7 +530,18 @@ class SLAMFilter:
         )
         slots = ps.grid.query(lo, hi)
         mu, sigma = ps.gather_columns(slots)
-        return _Candidates.from_arrays(slots, mu, sigma, slots[None, :] < counts[:, None])
+        cand = _Candidates.from_arrays(slots, mu, sigma, slots[None, :] < counts[:, None])
+        # The gate: Eq. 4 from the step's predicted poses inside range and FOV (+ margins).
+        poses = ps.poses
+        cand.restrict(cand.ok & in_sensor_footprint_parts(
+            poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
+            p.gate_range, p.gate_half_fov,
+        ))
+        return cand
+
+    def _no_match(self) -> _Match:
+        m = self._ps.n
+        return _Match(np.zeros(m, bool), np.zeros(m, np.int64), np.full(m, -np.inf), None)
 
     def _associate(self, z: FloatArray, cand: _Candidates) -> _Match:
         """Maximum-likelihood data association with the new-landmark threshold p0.
@@ -422,77 +549,83 @@ class SLAMFilter:
         The matched candidates are marked used in ``cand`` (one observation per landmark
         and step).
         """
+        if cand.size == 0:
+            return self._no_match()
         ps = self._ps
         m = ps.n
-        if cand.size == 0:
-            return _Match(np.zeros(m, bool), np.zeros(m, np.int64), np.full(m, -np.inf),
-                          np.zeros((m, 2)), np.zeros((m, 2, 2)))
+        poses = ps.poses
+        rows = np.arange(m)
         if self.gated:
-            ll = self._gated_log_likelihood(z, cand)
+            found_any, ll, terms, pos = self._gated_terms(z, cand)
+            if not found_any:
+                return self._no_match()
         else:
-            poses = ps.poses
             pose_cov = None if self._pose_cov is None else self._pose_cov[:, None]
-            ll = association_log_likelihood_parts(
+            terms = measurement_terms(
                 poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
                 cand.s00, cand.s01, cand.s11, z, self._r, pose_cov,
             )
-            ll = np.where(cand.ok, ll, -np.inf)
-        rows = np.arange(m)
+            ll = np.where(cand.ok, terms.log_lik, -np.inf)
         col = np.argmax(ll, axis=1)
         best = ll[rows, col]
         found = best >= self.params.log_p0
         cand.ok[rows[found], col[found]] = False
-        slots = cand.slots[col]
-        mu, sigma = ps.gather(rows, slots)
-        return _Match(found, slots, best, mu, sigma)
+        flat = rows * cand.size + col
+        terms = terms.take(flat if not self.gated else pos[flat])
+        return _Match(found, cand.slots[col], best, terms)
 
-    def _gated_log_likelihood(self, z: FloatArray, cand: _Candidates) -> FloatArray:
-        """Eq. 5 only for candidates whose Eq. 4 prediction is inside range and FOV; the
-        others keep likelihood 0 (log -inf) and get no further arithmetic."""
-        p = self.params
-        poses = self._ps.poses
-        gate = cand.ok & in_sensor_footprint_parts(
-            poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
-            p.gate_range, p.gate_half_fov,
+    def _gated_terms(self, z: FloatArray, cand: _Candidates):
+        """Eq. 4-7 and 5 only for the candidates inside the gate (their Eq. 4 prediction from
+        the step's predicted pose is within range and FOV); the others keep likelihood 0
+        (log -inf) and get no further arithmetic.
+
+        Returns (any gated, (M, C) log-likelihoods, terms of the gated pairs, position of
+        each (M, C) pair in those terms).
+        """
+        flat = cand.flat
+        if flat.size == 0:
+            return False, None, None, None
+        available = cand.ok.ravel().take(flat)
+        poses = self._ps.poses.take(cand.rows, axis=0)
+        pose_cov = None if self._pose_cov is None else self._pose_cov.take(cand.rows, axis=0)
+        lx, ly, s00, s01, s11 = cand.sub
+        terms = measurement_terms(poses[:, 0], poses[:, 1], poses[:, 2], lx, ly, s00, s01,
+                                  s11, z, self._r, pose_cov)
+        ll = np.full(cand.ok.shape, -np.inf)
+        ll.ravel()[flat] = np.where(available, terms.log_lik, -np.inf)
+        return True, ll, terms, cand.pos
+
+    def _terms_at(self, rows: IntArray | None, mu: FloatArray, sigma: FloatArray,
+                  z: FloatArray, with_pose_cov: bool = False) -> MeasurementTerms:
+        """Eq. 4-7 of landmark (mu, sigma) per row, seen as z from the rows' current poses."""
+        ps = self._ps
+        poses = ps.poses if rows is None else ps.poses.take(rows, axis=0)
+        pose_cov = None
+        if with_pose_cov and self._pose_cov is not None:
+            pose_cov = self._pose_cov if rows is None else self._pose_cov.take(rows, axis=0)
+        z = np.asarray(z)
+        return measurement_terms(
+            poses[:, 0], poses[:, 1], poses[:, 2], mu[:, 0], mu[:, 1],
+            sigma[:, 0, 0], sigma[:, 0, 1], sigma[:, 1, 1], z.T, self._r, pose_cov,
         )
-        flat = np.flatnonzero(gate)
-        ll = np.full(gate.shape, -np.inf)
-        if flat.size:
-            rows = flat // cand.size
-            sub = poses.take(rows, axis=0)
-            pose_cov = None if self._pose_cov is None else self._pose_cov.take(rows, axis=0)
-            ll.ravel()[flat] = association_log_likelihood_parts(
-                sub[:, 0], sub[:, 1], sub[:, 2],
-                cand.lx.ravel().take(flat), cand.ly.ravel().take(flat),
-                cand.s00.ravel().take(flat), cand.s01.ravel().take(flat),
-                cand.s11.ravel().take(flat), z, self._r, pose_cov,
-            )
-        return ll
-
-    def _measure(self, poses: FloatArray, mu: FloatArray, sigma: FloatArray, z: FloatArray):
-        """Innovation, Jacobians (Eq. 7, 10) and V (Eq. 6) of one landmark per row."""
-        nu, h_lm, h_s = linearise(poses, mu, z)
-        return nu, h_lm, h_s, innovation_covariance(h_lm, sigma, self._r)
 
     def _update_landmarks(
         self, rows: IntArray | None, slots: IntArray, z: FloatArray,
         mu: FloatArray | None = None, sigma: FloatArray | None = None,
+        terms: MeasurementTerms | None = None,
     ) -> None:
-        """Eq. 11-13 for landmark (row, slot) pairs seen as z ((2,) or (N, 2)) from the
-        rows' current poses. ``rows=None`` means every particle; ``mu``/``sigma`` may pass
-        the landmarks when the caller already has them."""
+        """Eq. 11-13 for landmark (row, slot) pairs seen as z ((2,) or (N, 2)) from the rows'
+        current poses. ``rows=None`` means every particle. ``mu``/``sigma`` and the
+        measurement ``terms`` (without pose covariance) may be passed when already known."""
         ps = self._ps
-        if rows is None:
-            rows, poses = np.arange(ps.n), ps.poses
-        elif rows.size == 0:
+        if rows is not None and rows.size == 0:
             return
-        else:
-            poses = ps.poses.take(rows, axis=0)
         if mu is None or sigma is None:
-            mu, sigma = ps.gather(rows, slots)
-        nu, h_lm, _, v = self._measure(poses, mu, sigma, z)
-        new_mu, new_sigma = ekf_update(mu, sigma, h_lm, v, self._r, nu)
-        ps.write_landmarks(rows, slots, new_mu, new_sigma)
+            mu, sigma = ps.gather(np.arange(ps.n) if rows is None else rows, slots)
+        if terms is None:
+            terms = self._terms_at(rows, mu, sigma, z)
+        new_mu, new_sigma = ekf_update_terms(mu, sigma, terms, self._r)
+        ps.write_landmarks(np.arange(ps.n) if rows is None else rows, slots, new_mu, new_sigma)
 
     def _new_landmarks(self, rows: IntArray, z: FloatArray) -> IntArray:
         """Initialise landmarks for ``rows`` from z (inverse of g); returns their slots."""
@@ -513,8 +646,8 @@ class SLAMFilter:
         rows = np.arange(ps.n)
         slots = np.full(ps.n, slot)
         mu, sigma = ps.gather(rows, slots)
-        log_lik = association_log_likelihood(ps.poses, mu, sigma, z, self._r, self._pose_cov)
-        return _Match(np.ones(ps.n, bool), slots, log_lik, mu, sigma)
+        terms = self._terms_at(None, mu, sigma, z, with_pose_cov=True)
+        return _Match(np.ones(ps.n, bool), slots, terms.log_lik, terms)
 
     def _weigh(self, match: _Match) -> None:
         """Multiply in Eq. 5 of the match, or p0 for a new landmark."""
@@ -547,24 +680,6 @@ class FastSLAM1(SLAMFilter):
         ps = self._ps
         ps.set_poses(sample_motion(ps.poses, odometry, self._motion_var, self._rng))
 
-    def _observe(self, z: FloatArray, match: _Match) -> None:
-        self._weigh(match)
-        if match.all_found:
-            self._update_landmarks(None, match.slots, z, match.mu, match.sigma)
-            return
-        rows_old = np.flatnonzero(match.found)
-        self._update_landmarks(rows_old, match.slots[rows_old], z,
-                               match.mu[rows_old], match.sigma[rows_old])
-        self._new_landmarks(np.flatnonzero(~match.found), z)
-
-    def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
-        match = self._known_match(z, landmark_id)
-        if match is None:
-            self._add_log_weights(np.full(self._ps.n, self.params.log_p0))
-            self._new_known_landmark(z, landmark_id)
-            return
-        self._observe(z, match)
-
 
 class FastSLAM2(SLAMFilter):
     """FastSLAM 2.0: the proposal uses the measurements. Each particle's pose Gaussian
@@ -574,105 +689,18 @@ class FastSLAM2(SLAMFilter):
     motion noise."""
 
     name = "fastslam2"
+    refines_pose = True
 
     def _predict(self, odometry: FloatArray) -> None:
         ps = self._ps
         mean = compose(ps.poses, odometry)
         ps.set_poses(mean)
         self._pose_cov = motion_covariance(mean, self._motion_var)
-        # (z, rows matched, their slots, rows with a new landmark, landmark id or None)
-        self._pending: list[tuple[FloatArray, IntArray | None, IntArray, IntArray,
-                                  int | None]] = []
-
-    def _refine(self, rows: IntArray | None, mu: FloatArray, sigma: FloatArray,
-                z: FloatArray) -> None:
-        """Eq. 8-9 for ``rows`` (None: all): replace their pose Gaussian by the refined one."""
-        ps = self._ps
-        if rows is None:
-            poses, pose_cov = ps.poses, self._pose_cov
-        elif rows.size == 0:
-            return
-        else:
-            poses, pose_cov = ps.poses.take(rows, axis=0), self._pose_cov.take(rows, axis=0)
-        nu, _, h_s, v = self._measure(poses, mu, sigma, z)
-        mean, cov = refine_pose(poses, pose_cov, h_s, v, nu)
-        if rows is None:
-            ps.set_poses(mean)
-            self._pose_cov = cov
-        else:
-            ps.set_pose_rows(rows, mean)
-            self._pose_cov[rows] = cov
-
-    def _split(self, match: _Match):
-        """(rows matched or None for all, their slots, mu, sigma, rows needing a new one)."""
-        if match.all_found:
-            return None, match.slots, match.mu, match.sigma, np.zeros(0, np.int64)
-        rows = np.flatnonzero(match.found)
-        return (rows, match.slots[rows], match.mu[rows], match.sigma[rows],
-                np.flatnonzero(~match.found))
-
-    def _observe(self, z: FloatArray, match: _Match) -> None:
-        self._weigh(match)
-        rows, slots, mu, sigma, rows_new = self._split(match)
-        self._refine(rows, mu, sigma, z)
-        self._pending.append((z, rows, slots, rows_new, None))
-
-    def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
-        match = self._known_match(z, landmark_id)
-        if match is None:
-            n = self._ps.n
-            self._add_log_weights(np.full(n, self.params.log_p0))
-            self._pending.append((z, np.zeros(0, np.int64), np.zeros(0, np.int64),
-                                  np.arange(n), landmark_id))
-            return
-        self._weigh(match)
-        self._refine(None, match.mu, match.sigma, z)
-        self._pending.append((z, None, match.slots, np.zeros(0, np.int64), landmark_id))
-
-    def _draw_poses(self) -> None:
-        ps = self._ps
-        ps.set_poses(sample_gaussian(ps.poses, self._pose_cov, self._rng))
 
     def _finish(self) -> None:
-        self._draw_poses()
-        if self.params.known_correspondence:
-            self._apply_pending_known()
-        else:
-            self._apply_pending()
-        self._pose_cov = None
-
-    def _apply_pending(self) -> None:
-        """Landmark updates and initialisations of the step, at the drawn poses.
-
-        The updates touch distinct (particle, slot) pairs (a landmark is matched at most once
-        per step), so applying them in one vectorised call equals applying them in order.
-        """
-        pending = self._pending
-        if not pending:
-            return
-        n = self._ps.n
-        every = np.arange(n)
-        rows = [every if p[1] is None else p[1] for p in pending]
-        counts = [r.size for r in rows]
-        if sum(counts):
-            z = np.repeat(np.stack([p[0] for p in pending]), counts, axis=0)
-            self._update_landmarks(np.concatenate(rows),
-                                   np.concatenate([p[2] for p in pending]), z)
-        for z_j, _, _, rows_new, _ in pending:
-            if rows_new.size:
-                self._new_landmarks(rows_new, z_j)
-
-    def _apply_pending_known(self) -> None:
-        """Known correspondence: in order (an id may be seen twice in a step)."""
         ps = self._ps
-        for z, rows, slots, rows_new, landmark_id in self._pending:
-            if rows_new.size:
-                slot = ps.slot_of_id.get(landmark_id)
-                if slot is None:
-                    self._new_known_landmark(z, landmark_id)
-                    continue
-                rows, slots = None, np.full(ps.n, slot)
-            self._update_landmarks(rows, slots, z)
+        ps.set_poses(sample_gaussian(ps.poses, self._pose_cov, self._rng))
+        super()._finish()
 
 
 class CESLAM(FastSLAM2):
@@ -686,8 +714,8 @@ class CESLAM(FastSLAM2):
 
 class ACSLAM(CESLAM):
     """ACSLAM: CESLAM whose particles are predicted by odometry only (Eq. 3), refined to the
-    Eq. 8-9 mean and landmark-updated (Eq. 11-13) only through the maximum-likelihood
-    landmark, with the next population P from the ESS (Eq. 14-16)."""
+    Eq. 8-9 mean (no second draw) and landmark-updated (Eq. 11-13) only through the
+    maximum-likelihood landmark, with the next population P from the ESS (Eq. 14-16)."""
 
     name = "acslam"
 
@@ -703,24 +731,8 @@ class ACSLAM(CESLAM):
         ps.set_poses(sample_motion(ps.poses, odometry, self._motion_var, self._rng))
         self._pose_cov = motion_covariance(ps.poses, self._motion_var)
 
-    def _observe(self, z: FloatArray, match: _Match) -> None:
-        self._weigh(match)
-        rows, slots, mu, sigma, rows_new = self._split(match)
-        self._refine(rows, mu, sigma, z)
-        self._update_landmarks(rows, slots, z, mu, sigma)
-        if rows_new.size:
-            self._new_landmarks(rows_new, z)
-
-    def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
-        match = self._known_match(z, landmark_id)
-        if match is None:
-            self._add_log_weights(np.full(self._ps.n, self.params.log_p0))
-            self._new_known_landmark(z, landmark_id)
-            return
-        self._observe(z, match)
-
     def _finish(self) -> None:
-        self._pose_cov = None
+        SLAMFilter._finish(self)  # the refined means are the poses: no draw
 
     def _population(self, ess: float) -> int:
         p = self.params

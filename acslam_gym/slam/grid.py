@@ -82,23 +82,25 @@ class SlotGrid:
 def sector_bounds(
     poses: FloatArray, radius: float, half_fov: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Axis-aligned box (lo, hi) around the sensor sectors of all poses (M, 3).
+    """Axis-aligned box (lo, hi) containing the sensor sectors of all poses (M, 3).
 
-    Each sector is the disc sector of ``radius`` spanning ``heading +- half_fov``; its box
-    is spanned by the pose, the two edge points and any axis-extreme point (0, 90, 180, 270
-    degrees) inside the arc.
+    Each sector is the disc sector of ``radius`` spanning ``heading +- half_fov``. The
+    particles' headings lie within ``spread`` of the first one, so every sector lies in the
+    sector of half-angle ``half_fov + spread`` around that heading, placed anywhere in the
+    box of the particles' positions. That sector's box is spanned by its apex, its two edge
+    points and the axis-extreme points (0, 90, 180, 270 degrees) inside its arc.
     """
     x, y, th = poses[:, 0], poses[:, 1], poses[:, 2]
-    if half_fov >= math.pi:
-        return (np.array([x.min() - radius, y.min() - radius]),
-                np.array([x.max() + radius, y.max() + radius]))
-    offsets = [th - half_fov, th + half_fov]
+    th0 = float(th[0])
+    rel = th - th0
+    spread = float(np.abs(np.arctan2(np.sin(rel), np.cos(rel))).max())
+    half = min(half_fov + spread, math.pi)
+    angles = [th0 - half, th0 + half]
     for axis in (0.0, 0.5 * math.pi, math.pi, -0.5 * math.pi):
-        rel = np.pi - np.mod(np.pi - (axis - th), 2.0 * np.pi)
-        inside = np.abs(rel) <= half_fov
-        # Points outside the arc are replaced by an edge point (already in the set).
-        offsets.append(np.where(inside, axis, th - half_fov))
-    ang = np.stack(offsets)
-    px = np.concatenate([x, (x + radius * np.cos(ang)).ravel()])
-    py = np.concatenate([y, (y + radius * np.sin(ang)).ravel()])
-    return np.array([px.min(), py.min()]), np.array([px.max(), py.max()])
+        if abs(math.remainder(axis - th0, 2.0 * math.pi)) <= half:
+            angles.append(axis)
+    px = [0.0] + [radius * math.cos(a) for a in angles]
+    py = [0.0] + [radius * math.sin(a) for a in angles]
+    lo = np.array([float(x.min()) + min(px), float(y.min()) + min(py)])
+    hi = np.array([float(x.max()) + max(px), float(y.max()) + max(py)])
+    return lo, hi

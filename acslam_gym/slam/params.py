@@ -26,8 +26,14 @@ from typing import Any
 
 import numpy as np
 
-#: Chi-square 2-dof quantile at 99.9 %: the Mahalanobis distance^2 that the default p0 maps to.
-DEFAULT_GATE_D2 = 13.8155
+#: The Mahalanobis distance^2 (at V = R) that the default new-landmark threshold p0 maps to.
+#: Not the 3-sigma chi-square gate (13.8 at 99.9 %): after resampling, a particle cloud of
+#: 10-20 particles is overconfident (it forgets its map uncertainty, Bailey et al. 2006), so
+#: on returning to a mapped area a tight gate rejects the old landmarks and duplicates them.
+#: d^2 = 50 (about 7 sigma: 7 cm in range, 7 degrees in bearing with the default R) closes
+#: those loops on the synthetic benchmark, and stays far below the spacing of the paper's
+#: landmark posts. Lower it for densely packed landmarks.
+DEFAULT_GATE_D2 = 50.0
 
 
 def p0_from_mahalanobis(d2: float, var_range: float, var_bearing: float) -> float:
@@ -68,8 +74,9 @@ class SLAMParams:
             LARGEST likelihood over the (gated) landmarks is below p0, the measurement makes
             a new landmark; otherwise the maximum-likelihood landmark is updated
             (PAPER-NOTES; the paper states the rule backwards). The default equals a
-            Mahalanobis gate of d^2 = 13.8 (chi^2, 2 dof, 99.9 %) at V = R, see
-            :func:`p0_from_mahalanobis`. A new landmark contributes ``p0`` to the weight.
+            Mahalanobis gate of d^2 = 50 at V = R (:func:`p0_from_mahalanobis`; see
+            :data:`DEFAULT_GATE_D2` for why not the chi^2 99.9 % value 13.8). A new landmark
+            contributes ``p0`` to the weight.
         max_range: LRF range (m); paper preset 110 px = 1.10 m.
         fov: LRF field of view (rad), centred on the heading; paper: pi (-pi/2 .. pi/2).
         gate_range_margin: CESLAM / ACSLAM evaluate a landmark only when its predicted range is
@@ -153,7 +160,7 @@ class SLAMParams:
     @classmethod
     def noise_free(cls, **overrides: Any) -> SLAMParams:
         """Case II (no noise anywhere): zero motion noise, and a small but positive R (it
-        must stay invertible) with p0 rescaled so the gate stays at d^2 = 13.8."""
+        must stay invertible) with p0 rescaled so the gate stays at the same d^2."""
         var_range, var_bearing = 1e-8, math.radians(0.01) ** 2
         base = cls(
             var_dx=0.0,

@@ -23,8 +23,9 @@ proportional to the landmarks that actually differ, the set tracks *dirty* slots
 clean when all rows hold bit-identical values for it (true after landmarks have not been
 touched for a while, because all particles then descend from one ancestor). Resampling
 copies the dirty columns only; clean columns are already equal in every row, so copying
-them would not change a single byte. After the copy, columns that became identical are
-marked clean again. The result is exactly that of copying whole maps.
+them would not change a single byte. Every few resamplings, dirty columns that have become
+identical in every row are marked clean again. The result is exactly that of copying whole
+maps, at a cost that depends on the recently touched landmarks, not on the map size.
 
 The arrays are exposed read-only; write through the methods, which keep the dirty set
 (and the optional :class:`~acslam_gym.slam.grid.SlotGrid`) up to date.
@@ -39,6 +40,9 @@ from numpy.typing import ArrayLike
 
 from .grid import SlotGrid
 from .steps import FloatArray, IntArray
+
+#: Resamplings between two checks for dirty slots that became identical in every row.
+_CLEAN_CHECK_EVERY = 8
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -75,6 +79,7 @@ class ParticleSet:
         self._n_obs = np.zeros((rows, cap), dtype=np.int64)
         self._dirty: set[int] = set()
         self._written: set[int] = set()
+        self._resamples = 0
         self.grid = grid
         #: Known correspondence: landmark id -> slot, shared by all particles.
         self.slot_of_id: dict[int, int] = {}
@@ -292,13 +297,16 @@ class ParticleSet:
         if self._dirty:
             cols = np.fromiter(self._dirty, dtype=np.int64, count=len(self._dirty))
             self._copy_columns(source, cols)
-            # Slots written since the last resampling almost surely still differ; check the
-            # others, which become identical once all particles share their ancestor.
-            quiet = self._dirty - self._written
-            if quiet:
-                self._mark_identical_clean(
-                    np.fromiter(quiet, dtype=np.int64, count=len(quiet)))
-        self._written = set()
+            # Slots written since the last check almost surely still differ; the others
+            # become identical once all particles share their ancestor. Checking them on
+            # every 8th resampling keeps the check's cost negligible.
+            self._resamples += 1
+            if self._resamples % _CLEAN_CHECK_EVERY == 0:
+                quiet = self._dirty - self._written
+                if quiet:
+                    self._mark_identical_clean(
+                        np.fromiter(quiet, dtype=np.int64, count=len(quiet)))
+                self._written = set()
         changed = p != self._n
         self._n = p
         self._log_w[:] = -math.log(p)

@@ -16,6 +16,7 @@ of this filter that is far cheaper than batched ``matmul``/``inv`` calls.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -86,9 +87,13 @@ def sample_gaussian(mean: FloatArray, cov: FloatArray, rng: np.random.Generator)
     """One draw per row from N(mean, cov) for poses: mean (M, 3), cov (M, 3, 3).
 
     The heading of the draw is wrapped. Used by FastSLAM 2.0 / CESLAM to sample the
-    Eq. 8-9 proposal.
+    Eq. 8-9 proposal. LAPACK's Cholesky is used when every covariance is positive definite,
+    :func:`cholesky_psd3` otherwise (zero motion noise).
     """
-    chol = cholesky_psd3(cov)
+    try:
+        chol = np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        chol = cholesky_psd3(cov)
     eps = rng.standard_normal(mean.shape)
     out = mean + (chol @ eps[..., None])[..., 0]
     out[:, 2] = wrap_angle(out[:, 2])
@@ -289,11 +294,21 @@ def linearise(
     """
     z = np.asarray(z, dtype=np.float64)
     dx, dy, q, r = _geometry(poses, landmarks)
-    innov = np.stack([z[..., 0] - r, bearing_innovation(poses, dx, dy, z[..., 1])], axis=-1)
-    a, b, c, d = dx / r, dy / r, -dy / q, dx / q
-    zero = np.zeros_like(a)
-    h_lm = np.stack([a, b, c, d], axis=-1).reshape(a.shape + (2, 2))
-    h_s = np.stack([-a, -b, zero, -c, -d, zero - 1.0], axis=-1).reshape(a.shape + (2, 3))
+    shape = r.shape
+    innov = np.empty(shape + (2,))
+    innov[..., 0] = z[..., 0] - r
+    innov[..., 1] = bearing_innovation(poses, dx, dy, z[..., 1])
+    inv_r = 1.0 / r
+    inv_q = inv_r * inv_r
+    h_lm = np.empty(shape + (2, 2))
+    h_lm[..., 0, 0] = dx * inv_r
+    h_lm[..., 0, 1] = dy * inv_r
+    h_lm[..., 1, 0] = -dy * inv_q
+    h_lm[..., 1, 1] = dx * inv_q
+    h_s = np.empty(shape + (2, 3))
+    np.negative(h_lm, out=h_s[..., :2])
+    h_s[..., 0, 2] = 0.0
+    h_s[..., 1, 2] = -1.0
     return innov, h_lm, h_s
 
 
@@ -338,33 +353,70 @@ def association_log_likelihood(
     """Eq. 4-7 (and 10) fused: log Eq. 5 of measurement ``z`` for every pose/landmark pair.
 
     Equal to ``log_likelihood(innovation(z, g), innovation_covariance(H_theta, Sigma, R
-    [, H_s, Sigma_s]))`` but written per component, because this is the inner loop of data
-    association (all particles x all candidate landmarks). Shapes broadcast: poses (..., 3),
-    landmarks (..., 2), landmark_cov (..., 2, 2), pose_cov (..., 3, 3) or None.
+    [, H_s, Sigma_s]))``, computed by :func:`measurement_terms`. Shapes broadcast: poses
+    (..., 3), landmarks (..., 2), landmark_cov (..., 2, 2), pose_cov (..., 3, 3) or None.
     """
-    return association_log_likelihood_parts(
+    return measurement_terms(
         poses[..., 0], poses[..., 1], poses[..., 2],
         landmarks[..., 0], landmarks[..., 1],
         landmark_cov[..., 0, 0], landmark_cov[..., 0, 1], landmark_cov[..., 1, 1],
         z, noise_cov, pose_cov,
-    )
+    ).log_lik
 
 
-def association_log_likelihood_parts(
-    x, y, th, lx, ly, s00, s01, s11, z, noise_cov, pose_cov=None
-) -> FloatArray:
-    """:func:`association_log_likelihood` on components (pose x, y, th; landmark mean lx,
-    ly and covariance s00, s01, s11; all broadcast), so callers can keep them contiguous.
+# -- component form: the filters' inner loops --------------------------------------------
+#
+# Data association evaluates Eq. 4-7 for all particles x all candidate landmarks, and each
+# observation then refines every particle's pose (Eq. 8-9) or updates its landmark
+# (Eq. 11-13). With 2x2 and 3x3 matrices per particle, per-component arithmetic on (M, K)
+# arrays is far cheaper than stacking matrices, and the association's intermediate values
+# (offsets, innovation, innovation covariance) are reused by the update of the matched
+# landmark instead of being computed twice. The matrix-form functions above are the
+# reference these are tested against.
 
-    With d = (dx, dy), q = |d|^2 and S = Sigma_k + P (P the position block of Sigma_s;
-    ``H_s = [-H_theta | (0, -1)^T]`` makes the position part of the pose term
-    ``H_theta P H_theta^T``): ``H S H^T = [[d.Sd / q, (d x Sd) / (r q)],
-    [., (q tr S - d.Sd) / q^2]]``, plus the heading and cross terms of Sigma_s, plus R.
+
+class MeasurementTerms(NamedTuple):
+    """Eq. 4-7 (and 10) of a measurement for pose/landmark pairs, per component.
+
+    ``dx, dy`` landmark minus pose position; ``q = |d|^2`` and ``r = |d|`` (clamped to
+    :data:`MIN_RANGE`); ``n0, n1`` the innovation ``z - g`` (Eq. 4; bearing wrapped);
+    ``v00, v01, v11`` the innovation covariance (Eq. 6, plus ``H_s Sigma_s H_s^T`` when a
+    pose covariance was given); ``log_lik`` log Eq. 5. The Jacobians are
+    ``H_theta = [[dx/r, dy/r], [-dy/q, dx/q]]`` (Eq. 7) and ``H_s = [-H_theta | (0, -1)^T]``
+    (Eq. 10).
+    """
+
+    dx: FloatArray
+    dy: FloatArray
+    q: FloatArray
+    r: FloatArray
+    n0: FloatArray
+    n1: FloatArray
+    v00: FloatArray
+    v01: FloatArray
+    v11: FloatArray
+    log_lik: FloatArray
+
+    def take(self, index: IntArray) -> MeasurementTerms:
+        """The terms of the pairs at flat ``index``."""
+        return MeasurementTerms(*(np.ravel(a).take(index) for a in self))
+
+
+def measurement_terms(
+    x, y, th, lx, ly, s00, s01, s11, z: FloatArray, noise_cov: FloatArray, pose_cov=None
+) -> MeasurementTerms:
+    """Eq. 4-7 (with Eq. 10 when ``pose_cov`` is given) and log Eq. 5, per component.
+
+    Pose components ``x, y, th``, landmark mean ``lx, ly`` and covariance ``s00, s01, s11``
+    broadcast against each other; ``pose_cov`` (..., 3, 3) broadcasts too. With S = Sigma_k
+    + P (P the position block of Sigma_s; ``H_s = [-H_theta | e]``, e = (0, -1), makes the
+    position part of the pose term ``H_theta P H_theta^T``):
+    ``H S H^T = [[d.Sd / q, (d x Sd) / (r q)], [., (q tr S - d.Sd) / q^2]]``, plus the
+    heading terms ``-(H p) e^T - e (H p)^T + s_tt e e^T`` of Sigma_s, plus R.
     """
     dx = lx - x
     dy = ly - y
-    q = dx * dx + dy * dy
-    q = np.maximum(q, MIN_RANGE * MIN_RANGE)
+    q = np.maximum(dx * dx + dy * dy, MIN_RANGE * MIN_RANGE)
     r = np.sqrt(q)
     n0 = z[0] - r
     phi = th + z[1]
@@ -380,14 +432,79 @@ def association_log_likelihood_parts(
     cross = dx * sd1 - dy * sd0
     tang = (s00 + s11) * q - dsd
     if pose_cov is not None:
-        # -(H p) e^T - e (H p)^T + s_tt e e^T, p = the position-heading covariance column.
         p0, p1 = pose_cov[..., 0, 2], pose_cov[..., 1, 2]
         cross = cross + q * (dx * p0 + dy * p1)
         tang = tang + q * (2.0 * (dx * p1 - dy * p0) + q * pose_cov[..., 2, 2])
     v00 = dsd / q + noise_cov[0, 0]
     v01 = cross / (r * q) + noise_cov[0, 1]
     v11 = tang / (q * q) + noise_cov[1, 1]
-    return _log_gauss2(n0, n1, v00, v01, v11)
+    return MeasurementTerms(dx, dy, q, r, n0, n1, v00, v01, v11,
+                            _log_gauss2(n0, n1, v00, v01, v11))
+
+
+def _inv_sym2(a: FloatArray, b: FloatArray, c: FloatArray):
+    """Components of the inverse of [[a, b], [b, c]] (positive determinant)."""
+    inv_det = 1.0 / np.maximum(a * c - b * b, _MIN_DET)
+    return c * inv_det, -b * inv_det, a * inv_det
+
+
+def refine_pose_terms(
+    pose_mean: FloatArray, pose_cov: FloatArray, t: MeasurementTerms
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 8-9 from :class:`MeasurementTerms` computed WITH the pose covariance.
+
+    The same Kalman form as :func:`refine_pose`: ``K = Sigma_s H_s^T L^-1`` with ``L`` the
+    terms' innovation covariance (``H_s Sigma_s H_s^T + V``), ``mu' = mu + K nu``,
+    ``Sigma' = Sigma_s - K (Sigma_s H_s^T)^T`` (symmetrised). Shapes (M, 3), (M, 3, 3), (M,).
+    """
+    a, b = (t.dx / t.r)[:, None], (t.dy / t.r)[:, None]
+    c, d = (-t.dy / t.q)[:, None], (t.dx / t.q)[:, None]
+    p_x, p_y, p_t = pose_cov[:, :, 0], pose_cov[:, :, 1], pose_cov[:, :, 2]
+    col0 = -(p_x * a + p_y * b)  # Sigma_s H_s^T, first column (range row of H_s)
+    col1 = -(p_x * c + p_y * d + p_t)  # second column (bearing row)
+    i00, i01, i11 = _inv_sym2(t.v00, t.v01, t.v11)
+    i00, i01, i11 = i00[:, None], i01[:, None], i11[:, None]
+    k0 = col0 * i00 + col1 * i01
+    k1 = col0 * i01 + col1 * i11
+    mean = pose_mean + k0 * t.n0[:, None] + k1 * t.n1[:, None]
+    mean[:, 2] = wrap_angle(mean[:, 2])
+    cov = pose_cov - (k0[:, :, None] * col0[:, None, :] + k1[:, :, None] * col1[:, None, :])
+    return mean, _symmetrise(cov)
+
+
+def ekf_update_terms(
+    mean: FloatArray, cov: FloatArray, t: MeasurementTerms, noise_cov: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 11-13 (Joseph form) from :class:`MeasurementTerms` computed WITHOUT the pose
+    covariance (so ``v`` is Eq. 6), per component; the same values as :func:`ekf_update`.
+
+    Shapes: mean (N, 2), cov (N, 2, 2), terms (N,). Returns (mean (N, 2), cov (N, 2, 2)).
+    """
+    a, b = t.dx / t.r, t.dy / t.r
+    c, d = -t.dy / t.q, t.dx / t.q
+    s00, s01, s11 = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    w00, w01, w11 = _inv_sym2(t.v00, t.v01, t.v11)
+    a00, a01 = s00 * a + s01 * b, s00 * c + s01 * d  # Sigma H^T
+    a10, a11 = s01 * a + s11 * b, s01 * c + s11 * d
+    k00, k01 = a00 * w00 + a01 * w01, a00 * w01 + a01 * w11  # Eq. 11
+    k10, k11 = a10 * w00 + a11 * w01, a10 * w01 + a11 * w11
+    out_mean = np.empty_like(mean)
+    out_mean[:, 0] = mean[:, 0] + k00 * t.n0 + k01 * t.n1  # Eq. 12
+    out_mean[:, 1] = mean[:, 1] + k10 * t.n0 + k11 * t.n1
+    b00, b01 = 1.0 - (k00 * a + k01 * c), -(k00 * b + k01 * d)  # I - K H
+    b10, b11 = -(k10 * a + k11 * c), 1.0 - (k10 * b + k11 * d)
+    c00, c01 = b00 * s00 + b01 * s01, b00 * s01 + b01 * s11  # (I - K H) Sigma
+    c10, c11 = b10 * s00 + b11 * s01, b10 * s01 + b11 * s11
+    r00, r01, r11 = noise_cov[0, 0], noise_cov[0, 1], noise_cov[1, 1]
+    out = np.empty_like(cov)  # Eq. 13, Joseph form: (I-KH) Sigma (I-KH)^T + K R K^T
+    out[:, 0, 0] = c00 * b00 + c01 * b01 + k00 * (k00 * r00 + k01 * r01) + k01 * (
+        k00 * r01 + k01 * r11)
+    off = c00 * b10 + c01 * b11 + k10 * (k00 * r00 + k01 * r01) + k11 * (k00 * r01 + k01 * r11)
+    out[:, 0, 1] = off
+    out[:, 1, 0] = off
+    out[:, 1, 1] = c10 * b10 + c11 * b11 + k10 * (k10 * r00 + k11 * r01) + k11 * (
+        k10 * r01 + k11 * r11)
+    return out_mean, out
 
 
 # -- pose refinement (Eq. 8-9) and landmark EKF (Eq. 11-13) ------------------------------

@@ -680,6 +680,7 @@ class ArcosClient:
         self._opened = False
         self._error: RealRobotError | None = None
         self._reset_pending = False
+        self._closing = False
         self._latest: SIP | None = None
         self._seq = 0
         self._returned_seq = 0
@@ -739,6 +740,7 @@ class ArcosClient:
         self._seq = self._returned_seq = 0
         self._origin = (0.0, 0.0, 0.0)
         self._stop_evt.clear()
+        self._closing = False
         self._thread = threading.Thread(target=self._run, name=f"arcos-reader[{self.url}]",
                                         daemon=True)
         self._thread.start()
@@ -820,7 +822,11 @@ class ArcosClient:
         self._write(encode_command(Command.ENABLE, 1 if on else 0))
 
     def close(self) -> None:
-        """Stop the robot, send CLOSE and close the port. Never raises (errors are logged)."""
+        """Stop the robot, send CLOSE and close the port. Never raises (errors are logged).
+
+        On ``socket://`` links the socket is half-closed first and drained until the peer
+        closes (at most 0.5 s), so the stop commands cannot be lost to a TCP reset.
+        """
         if self._port is None:
             return
         try:
@@ -846,9 +852,20 @@ class ArcosClient:
         with self._cond:
             self._opened = False
             self._syncing = False
+            self._closing = True
+        thread = self._thread if self._thread is not threading.current_thread() else None
+        sock = getattr(self._port, "_socket", None)
+        if sock is not None and thread is not None and thread.is_alive():
+            # TCP: half-close and let the reader drain until the peer closes (bounded). Closing
+            # with unread data would send RST, and the peer may then drop our last commands.
+            try:
+                sock.shutdown(socket.SHUT_WR)
+                thread.join(timeout=0.5)
+            except OSError:
+                pass
         self._stop_evt.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
+        if thread is not None:
+            thread.join(timeout=2.0)
         self._thread = None
         port, self._port = self._port, None
         if port is not None:
@@ -897,7 +914,7 @@ class ArcosClient:
                 n = port.in_waiting
                 data = port.read(n if n > 0 else 1)
             except Exception as e:  # noqa: BLE001 - any port failure ends the link
-                if not self._stop_evt.is_set():
+                if not (self._stop_evt.is_set() or self._closing):
                     self._fail(ConnectionLost(f"ARCOS link {self.url} failed: {e}"))
                 return
             now = time.monotonic()

@@ -13,7 +13,10 @@ an ephemeral port, loop with short timeouts and stop within a fraction of a seco
             scan = lms.read_scan()
 
 Timing (defaults match the devices): SIPs every 100 ms, robot watchdog 2 s, scans at 50 Hz
-(0.5 deg, 541 points) or 25 Hz (0.25 deg, 1081 points).
+(0.5 deg, 541 points) or 25 Hz (0.25 deg, 1081 points). When the laser's thread was not
+scheduled for a while (a loaded machine), it sends the scans it missed at once (up to 10),
+so the average scan rate holds, as on the device, where the network delays but the mirror
+keeps turning.
 """
 
 from __future__ import annotations
@@ -70,6 +73,8 @@ __all__ = ["ArcosFaults", "FakeLMS100", "FakePioneer", "LmsFaults", "ReceivedCom
 log = logging.getLogger(__name__)
 
 _LOOPBACK = "127.0.0.1"
+#: Scans a late FakeLMS100 thread produces at once to keep its rate (0.2 s at 50 Hz).
+_MAX_SCAN_CATCH_UP = 10
 
 
 class _Outbox:
@@ -332,10 +337,15 @@ class FakeLMS100:
                         self._read(sel, key.fileobj)  # type: ignore[arg-type]
                 now = time.monotonic()
                 if now >= next_scan:
+                    # a real scanner keeps its rate: scans missed while this thread was not
+                    # scheduled are produced now (up to _MAX_SCAN_CATCH_UP, then resync)
                     period = 1.0 / self.frequency_hz
-                    self._produce_scan(now)
-                    next_scan += period
-                    if next_scan < now:
+                    for _ in range(_MAX_SCAN_CATCH_UP):
+                        self._produce_scan(next_scan)
+                        next_scan += period
+                        if next_scan > now:
+                            break
+                    if next_scan <= now:
                         next_scan = now + period
                 self._flush(time.monotonic(), sel)
         except Exception:  # pragma: no cover - a bug in the emulator must not hang tests

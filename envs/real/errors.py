@@ -11,7 +11,8 @@
     |   +-- HandshakeError the robot did not complete SYNC0/1/2 + OPEN
     |   +-- ScanTimeout    no scan within a few periods and reconnecting did not help
     +-- ReadTimeout        nothing arrived within the caller's timeout (link not yet lost);
-                           also a ``TimeoutError``
+    |                      also a ``TimeoutError``
+    +-- OdometryError      the robot's odometry jumped implausibly far within one env step
 
 Library code raises only these (plus ``ValueError`` for bad arguments from the caller).
 """
@@ -24,6 +25,7 @@ __all__ = [
     "DeviceError",
     "DeviceNotReady",
     "HandshakeError",
+    "OdometryError",
     "ProtocolError",
     "ReadTimeout",
     "RealRobotError",
@@ -139,3 +141,8 @@ class ScanTimeout(ConnectionLost):
 
 class ReadTimeout(RealRobotError, TimeoutError):
     """Nothing arrived within the timeout the caller asked for; the link may still be fine."""
+
+
+class OdometryError(RealRobotError):
+    """The odometry increment of one env step exceeds what the robot can physically drive
+    (a corrupt SIP stream or a position counter reset the client did not see)."""

@@ -27,7 +27,7 @@ import math
 import socket
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -492,7 +492,9 @@ class LMS100Client:
     periods, at least ``min_scan_timeout`` s); if no scan comes, it logs a warning and, with
     ``auto_reconnect``, reconnects and re-runs :meth:`start` up to ``max_reconnects`` times,
     sleeping ``backoff_initial * 2**k`` s (capped at ``backoff_max``) before attempt ``k``.
-    If that fails it raises :class:`ScanTimeout`.
+    If that fails it raises :class:`ScanTimeout`. ``on_stall(reason)``, if given, is called
+    once per detected stall before the reconnect attempts (the gym env uses it to halt the
+    robot while the laser recovers); an exception it raises is logged, not propagated.
 
     As a context manager it connects and starts on entry and stops/closes on exit.
     """
@@ -505,7 +507,8 @@ class LMS100Client:
                  backoff_initial: float = 0.5, backoff_max: float = 8.0,
                  remission: bool = False, time_block: bool = False, name_block: bool = False,
                  access_level: int = 3, password: int = DEFAULT_PASSWORD,
-                 stop_measurement_on_close: bool = True) -> None:
+                 stop_measurement_on_close: bool = True,
+                 on_stall: Callable[[str], None] | None = None) -> None:
         if not timeout > 0:
             raise ValueError(f"timeout must be > 0 s, got {timeout}")
         if scan_timeout is not None and not scan_timeout > 0:
@@ -531,6 +534,7 @@ class LMS100Client:
         self.access_level = int(access_level)
         self.password = int(password)
         self.stop_measurement_on_close = stop_measurement_on_close
+        self.on_stall = on_stall
         self.scan_config: ScanConfig | None = None
         self.output_range: OutputRange | None = None
         self.states_seen: list[tuple[int, str]] = []
@@ -659,6 +663,11 @@ class LMS100Client:
         why = str(self._error) if self._error is not None else (
             f"no LMDscandata for {wait:.2f} s")
         log.warning("LMS100 %s:%d: %s", self.host, self.port, why)
+        if self.on_stall is not None:
+            try:
+                self.on_stall(why)
+            except Exception as e:  # noqa: BLE001 - a failing hook must not hide the stall
+                log.error("LMS100 on_stall hook failed: %s", e)
         if not self.auto_reconnect:
             raise ScanTimeout(f"LMS100 at {self.host}:{self.port}: {why}")
         return self._recover(why)

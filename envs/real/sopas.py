@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import re
 import struct
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +38,7 @@ __all__ = [
     "ColaBReader",
     "Param",
     "Telegram",
+    "encode_payload",
     "encode_telegram",
     "frame_cola_a",
     "frame_cola_b",
@@ -651,10 +652,3 @@ def make_buffer(dialect: str, max_frame: int = MAX_FRAME_BYTES) -> ColaABuffer |
     """The streaming buffer for ``dialect``."""
     d = normalize_dialect(dialect)
     return ColaABuffer(max_frame) if d == COLA_A else ColaBBuffer(max_frame)
-
-
-def params_from_kinds(kinds: Sequence[str], values: Sequence[int | float | str]) -> list[Param]:
-    """Pair kinds and values into :class:`Param` objects."""
-    if len(kinds) != len(values):
-        raise ValueError(f"{len(kinds)} kinds for {len(values)} values")
-    return [Param(k, v) for k, v in zip(kinds, values, strict=True)]

@@ -43,22 +43,23 @@ def _episode(policy, map_name, seed, **kw):
             "coverage": float(cov[-1]), "path": info["path_length"]}
 
 
-def test_slot_scores_are_permutation_equivariant():
+def test_masked_slots_do_not_change_the_valid_scores_or_the_value_features():
     torch.set_num_threads(1)
     env = gym.make(ID, map="small_room")
     ext = FrontierSlotExtractor(env.observation_space)
     obs, _ = env.reset(seed=0)
-    batch = {k: torch.as_tensor(v[None], dtype=torch.float32) for k, v in obs.items()}
-    batch["frontier_mask"] = torch.ones_like(batch["frontier_mask"])
     k = env.unwrapped.n_slots
-    perm = torch.randperm(k, generator=torch.Generator().manual_seed(0))
-    permuted = dict(batch)
-    permuted["frontiers"] = batch["frontiers"][:, perm]
+    n = int(obs["frontier_mask"].sum())
+    assert 0 < n < k
+    batch = {key: torch.as_tensor(v[None], dtype=torch.float32) for key, v in obs.items()}
+    noisy = dict(batch)
+    noisy["frontiers"] = batch["frontiers"].clone()
+    noisy["frontiers"][:, n:] = torch.rand(1, k - n, batch["frontiers"].shape[2])
     with torch.no_grad():
-        a = ext(batch)
-        b = ext(permuted)
-    torch.testing.assert_close(a[:, :k][:, perm], b[:, :k])
-    torch.testing.assert_close(a[:, k:], b[:, k:], atol=1e-6, rtol=1e-5)  # pooled value input
+        a, b = ext(batch), ext(noisy)
+    torch.testing.assert_close(a[:, :n], b[:, :n])
+    torch.testing.assert_close(a[:, k:], b[:, k:])
+    assert a.shape == (1, ext.features_dim)
     env.close()
 
 

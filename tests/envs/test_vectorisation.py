@@ -41,7 +41,11 @@ def test_sb3_subproc_vec_env_with_spawn(env_id):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    venv = make_vec_env(env_id, n_envs=N_ENVS, seed=0, vec_env_cls=SubprocVecEnv,
+    # a spawned worker starts a fresh interpreter: the module-prefixed id imports
+    # acslam_gym (and so registers the ids) there
+    # two workers for the masked env (masks gathered across processes), one for the others
+    n = N_ENVS if "FrontierChoice" in env_id else 1
+    venv = make_vec_env(f"acslam_gym:{env_id}", n_envs=n, seed=0, vec_env_cls=SubprocVecEnv,
                         vec_env_kwargs={"start_method": "spawn"})
     try:
         obs = venv.reset()
@@ -52,8 +56,8 @@ def test_sb3_subproc_vec_env_with_spawn(env_id):
             assert masks.shape == obs["frontier_mask"].shape
             assert np.array_equal(masks, obs["frontier_mask"].astype(bool))
         for _ in range(2):
-            actions = _actions(env_id, obs, venv.action_space, N_ENVS)
+            actions = _actions(env_id, obs, venv.action_space, n)
             obs, reward, done, infos = venv.step(actions)
-            assert reward.shape == (N_ENVS,) and len(infos) == N_ENVS
+            assert reward.shape == (n,) and len(infos) == n
     finally:
         venv.close()

@@ -87,7 +87,11 @@ def make_scenario(
     bearing_var: float = np.radians(0.5) ** 2,
     noise: bool = True,
     landmarks: np.ndarray | None = None,
+    odo_bias: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> Scenario:
+    """A run of ``loops`` laps. ``odo_bias`` is a systematic error added to every odometry
+    increment (a mis-calibrated wheel base turns it into a heading drift), on top of the
+    zero-mean noise of variance ``odo_var``."""
     rng = np.random.default_rng(seed)
     controls = loop_controls(loops)
     pose = np.array([1.5, 1.0, 0.0])
@@ -107,6 +111,7 @@ def make_scenario(
     odo, ranges, bearings, ids = [], [], [], []
     for inc, pose in zip(true_odo, poses_arr[1:], strict=True):
         noisy = inc + (rng.standard_normal(3) * np.sqrt(odo_var) if noise else 0.0)
+        noisy = noisy + np.asarray(odo_bias)
         odo.append(noisy)
         r, b, i = observe(pose, lms)
         if noise:

@@ -165,7 +165,8 @@ def test_preload_gives_every_particle_the_same_clean_map():
     ps.write_landmarks(np.array([0]), np.array([7]), mean[7:8] + 0.01, cov[7:8])
     assert ps.dirty_slots == frozenset({7})
     ps.resample([1, 2, 3, 4, 4])  # particle 0 (the only one that differs) is dropped
-    ps.resample([0, 1, 2, 3, 4])
+    for _ in range(16):  # dirty slots are re-checked every few resamplings
+        ps.resample([0, 1, 2, 3, 4])
     assert ps.dirty_slots == frozenset()
     with pytest.raises(ValueError, match="without landmarks"):
         ps.preload(mean, cov)

@@ -353,3 +353,63 @@ def test_cholesky_psd3_factorises_and_tolerates_zero_noise():
     mean = np.array([[1.0, 2.0, 3.0]])
     np.testing.assert_allclose(
         steps.sample_gaussian(mean, np.zeros((1, 3, 3)), np.random.default_rng(0)), mean)
+
+
+# -- the component forms used by the filters equal the matrix forms ---------------------
+
+
+def _random_pairs(seed: int, n: int = 12):
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack([rng.uniform(-1, 1, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    ang = rng.uniform(-np.pi, np.pi, n)
+    lms = poses[:, :2] + rng.uniform(0.2, 1.5, (n, 1)) * np.column_stack([np.cos(ang),
+                                                                             np.sin(ang)])
+    sig = np.stack([random_spd(rng, 2, 1e-4) for _ in range(n)])
+    pose_cov = np.stack([random_spd(rng, 3, 1e-5) for _ in range(n)])
+    z = steps.predict_measurement(poses, lms) + rng.normal(0, 0.01, (n, 2))
+    return poses, lms, sig, pose_cov, z
+
+
+def _terms(poses, lms, sig, z, pose_cov=None):
+    return steps.measurement_terms(poses[:, 0], poses[:, 1], poses[:, 2], lms[:, 0], lms[:, 1],
+                                   sig[:, 0, 0], sig[:, 0, 1], sig[:, 1, 1], z.T, R, pose_cov)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_measurement_terms_equal_the_matrix_forms(seed):
+    poses, lms, sig, pose_cov, z = _random_pairs(seed)
+    t = _terms(poses, lms, sig, z, pose_cov)
+    nu, h, hs = steps.linearise(poses, lms, z)
+    np.testing.assert_allclose(np.column_stack([t.n0, t.n1]), nu, atol=1e-12)
+    np.testing.assert_allclose(t.r, steps.predict_measurement(poses, lms)[:, 0], rtol=1e-12)
+    v = steps.innovation_covariance(h, sig, R, hs, pose_cov)
+    np.testing.assert_allclose(t.v00, v[:, 0, 0], rtol=1e-10)
+    np.testing.assert_allclose(t.v01, v[:, 0, 1], rtol=1e-8, atol=1e-14)
+    np.testing.assert_allclose(t.v11, v[:, 1, 1], rtol=1e-10)
+    np.testing.assert_allclose(t.log_lik, steps.log_likelihood(nu, v), rtol=1e-10)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_refine_pose_terms_equals_refine_pose(seed):
+    poses, lms, sig, pose_cov, z = _random_pairs(seed)
+    mean, cov = steps.refine_pose_terms(poses, pose_cov, _terms(poses, lms, sig, z, pose_cov))
+    nu, h, hs = steps.linearise(poses, lms, z)
+    ref_mean, ref_cov = steps.refine_pose(poses, pose_cov, hs,
+                                          steps.innovation_covariance(h, sig, R), nu)
+    np.testing.assert_allclose(mean, ref_mean, rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(cov, ref_cov, rtol=1e-7, atol=1e-16)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_ekf_update_terms_equals_ekf_update(seed):
+    poses, lms, sig, _, z = _random_pairs(seed)
+    mean, cov = steps.ekf_update_terms(lms, sig, _terms(poses, lms, sig, z), R)
+    nu, h, _ = steps.linearise(poses, lms, z)
+    ref_mean, ref_cov = steps.ekf_update(lms, sig, h, steps.innovation_covariance(h, sig, R),
+                                         R, nu)
+    np.testing.assert_allclose(mean, ref_mean, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(cov, ref_cov, rtol=1e-8, atol=1e-16)
+    np.testing.assert_array_equal(cov, np.swapaxes(cov, -1, -2))

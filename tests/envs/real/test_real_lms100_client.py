@@ -171,10 +171,13 @@ def test_short_pause_in_stream_is_not_a_failure():
 def test_newest_scan_is_returned():
     with FakeLMS100() as laser, client(laser) as lms:
         a = lms.read_scan()
-        time.sleep(0.15)  # ~7 scans at 50 Hz
+        received = lms.stats["scans"]
+        deadline = time.monotonic() + 5.0
+        while lms.stats["scans"] < received + 5 and time.monotonic() < deadline:
+            time.sleep(0.01)  # let five more scans arrive unread
         b = lms.read_scan()
-        assert b.scan_counter - a.scan_counter >= 3
-        assert lms.scans_skipped >= 2
+        assert b.scan_counter - a.scan_counter >= 5  # the newest, not the next one
+        assert lms.scans_skipped >= 4
 
 
 def test_unreachable_device():

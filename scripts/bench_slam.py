@@ -1,0 +1,254 @@
+"""Per-step cost of the four SLAM filters (FastSLAM 1.0 / 2.0, CESLAM, ACSLAM).
+
+Scenarios (unknown correspondence, default :class:`SLAMParams` except ``--particles``):
+
+* ``room``: the paper's 5 m x 5 m room, landmarks scattered at a density that puts about 6 of
+  them inside the 1.10 m / 180-degree LRF; the robot drives loops and every filter builds its
+  map online (the map ends at about 80 landmarks). This is ``ms_per_step``.
+* ``local``: the robot turns on a tight circle (radius 0.3 m) and the pre-populated map
+  holds only the landmarks it can see from there (about 14, ~6 in range each step): the
+  cost of a step without any map-size effect.
+* map sizes 100, 1000, 10000: pre-populated maps (the true landmarks, small covariance) at
+  the same density, so the same number is in range; the robot circles in the middle. This
+  is ``ms_per_step_by_map_size``.
+
+Every timing is the mean wall time per step of one run, the best of ``--repeats`` runs
+(the machine may be shared); CPU time per step is reported too. Peak memory is measured by
+``tracemalloc`` in a separate short run at the largest map size.
+
+Usage: ``python scripts/bench_slam.py --out bench.json [--particles 20] [--steps 300]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from acslam_gym.angles import wrap_angle  # noqa: E402
+from acslam_gym.slam import SLAMParams, make_filter  # noqa: E402
+from acslam_gym.slam.steps import compose  # noqa: E402
+
+NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam")
+MAX_RANGE = 1.10
+HALF_FOV = np.pi / 2
+IN_RANGE = 6.0
+# Landmarks per m^2 for IN_RANGE in the half disc (x1.2: spacing and the keep-out path thin it).
+DENSITY = 1.2 * IN_RANGE / (0.5 * np.pi * MAX_RANGE**2)
+ODO_VAR = np.array([1e-5, 1e-5, 1.2e-5])
+RANGE_VAR, BEARING_VAR = 1e-5, np.radians(0.5) ** 2
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def machine_info() -> dict:
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "load_average": list(os.getloadavg()),
+    }
+
+
+def scatter(n: int, side: float, rng: np.random.Generator, keep_out=None) -> np.ndarray:
+    """n landmarks uniformly in a side x side square centred on the origin, at least 0.25 m
+    apart (rejection on a grid) and away from the ``keep_out(points)`` mask."""
+    pts = rng.uniform(-side / 2, side / 2, (3 * n, 2))
+    if keep_out is not None:
+        pts = pts[~keep_out(pts)]
+    cell = 0.25
+    taken: dict[tuple[int, int], np.ndarray] = {}
+    out = []
+    for p in pts:
+        i, j = int(np.floor(p[0] / cell)), int(np.floor(p[1] / cell))
+        near = [taken.get((i + a, j + b)) for a in (-1, 0, 1) for b in (-1, 0, 1)]
+        if all(q is None or np.hypot(*(p - q)) >= cell for q in near):
+            taken[(i, j)] = p
+            out.append(p)
+            if len(out) == n:
+                break
+    return np.array(out)
+
+
+def circle_run(steps: int, radius: float, step_len: float = 0.05):
+    """True poses and noise-free increments of a counter-clockwise circle about the origin."""
+    dth = step_len / radius
+    inc = np.array([radius * np.sin(dth), radius * (1 - np.cos(dth)), dth])
+    pose = np.array([radius, 0.0, np.pi / 2])
+    poses = [pose]
+    for _ in range(steps):
+        pose = compose(pose[None], inc)[0]
+        poses.append(pose)
+    return np.array(poses), np.tile(inc, (steps, 1))
+
+
+def observations(poses: np.ndarray, landmarks: np.ndarray, rng: np.random.Generator):
+    """Noisy (ranges, bearings) of the landmarks in range and FOV, per pose."""
+    out = []
+    for pose in poses:
+        d = landmarks - pose[:2]
+        near = np.flatnonzero((np.abs(d[:, 0]) <= MAX_RANGE) & (np.abs(d[:, 1]) <= MAX_RANGE))
+        d = d[near]
+        r = np.hypot(d[:, 0], d[:, 1])
+        b = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])
+        seen = (r <= MAX_RANGE) & (np.abs(b) <= HALF_FOV) & (r > 0.05)
+        r = r[seen] + rng.normal(0, np.sqrt(RANGE_VAR), int(seen.sum()))
+        b = np.asarray(b)[seen] + rng.normal(0, np.sqrt(BEARING_VAR), int(seen.sum()))
+        out.append((np.abs(r), wrap_angle(b).reshape(-1)))
+    return out
+
+
+def make_case(n_landmarks: int | None, steps: int, seed: int):
+    """(landmarks to preload or None, start pose, odometry (T, 3), observations)."""
+    rng = np.random.default_rng(seed)
+    radius = 1.5
+    poses, inc = circle_run(steps, radius)
+
+    def on_path(p):
+        return np.abs(np.hypot(p[:, 0], p[:, 1]) - radius) < 0.15
+
+    if n_landmarks is None:  # the room: built online
+        landmarks = scatter(int(DENSITY * 25), 5.0, rng, on_path)
+        preload = None
+    elif n_landmarks == 0:  # local: a tight circle, only the landmarks around it exist
+        radius = 0.3
+        poses, inc = circle_run(steps, radius, step_len=0.03)
+        disc = scatter(int(DENSITY * 16), 4.0, rng, on_path)
+        landmarks = disc[np.hypot(disc[:, 0], disc[:, 1]) < radius + MAX_RANGE]
+        preload = landmarks
+    else:
+        side = float(np.sqrt(n_landmarks / DENSITY))
+        landmarks = scatter(n_landmarks, side, rng, on_path)
+        preload = landmarks
+    odo = inc + rng.normal(0, np.sqrt(ODO_VAR), inc.shape)
+    return preload, poses[0], odo, observations(poses[1:], landmarks, rng), len(landmarks)
+
+
+def time_filter(name: str, case, particles: int, seed: int, steps: int | None = None):
+    """Mean wall and CPU seconds per step of one run, and the mean number of observations."""
+    preload, start, odo, obs, _ = case
+    f = make_filter(name, SLAMParams(n_particles=particles), rng=np.random.default_rng(seed))
+    f.reset(start)
+    if preload is not None:
+        f.preload_map(preload)
+    n = len(odo) if steps is None else min(steps, len(odo))
+    wall = cpu = 0.0
+    for t in range(n):
+        r, b = obs[t]
+        w0, c0 = time.perf_counter(), time.process_time()
+        f.step(odo[t], r, b)
+        wall += time.perf_counter() - w0
+        cpu += time.process_time() - c0
+    return wall / n, cpu / n, float(np.mean([len(o[0]) for o in obs[:n]])), f
+
+
+def best_of(repeats: int, fn):
+    runs = [fn() for _ in range(repeats)]
+    return min(runs, key=lambda r: r[0])
+
+
+def peak_memory_mb(name: str, case, particles: int, steps: int) -> float:
+    tracemalloc.start()
+    time_filter(name, case, particles, 0, steps)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak / 2**20
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="JSON output file")
+    parser.add_argument("--particles", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=300, help="steps per timed run")
+    parser.add_argument("--steps-large", type=int, default=40,
+                        help="steps per run of FastSLAM 1.0 / 2.0 at 1000+ landmarks")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--map-sizes", type=int, nargs="+", default=[100, 1000, 10000])
+    parser.add_argument("--filters", nargs="+", default=list(NAMES), choices=NAMES)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+
+    info = machine_info()
+    command = " ".join([Path(sys.executable).name, *sys.argv])
+    print(f"command: {command}")
+    for key, value in info.items():
+        print(f"{key:>12}: {value}")
+
+    room = make_case(None, args.steps, args.seed)
+    local = make_case(0, args.steps, args.seed)
+    sized = {k: make_case(k, args.steps, args.seed) for k in args.map_sizes}
+    results: dict[str, dict] = {}
+    for name in args.filters:
+        entry: dict = {}
+        wall, cpu, n_obs, f = best_of(
+            args.repeats, lambda name=name: time_filter(name, room, args.particles, args.seed))
+        entry.update(ms_per_step=1e3 * wall, cpu_ms_per_step=1e3 * cpu,
+                     observations_per_step=n_obs, room_map_size=int(f.landmark_map()[0].shape[0]),
+                     final_particles=f.n_particles)
+        wall, cpu, n_obs, _ = best_of(
+            args.repeats, lambda name=name: time_filter(name, local, args.particles, args.seed))
+        entry.update(ms_per_step_local=1e3 * wall, cpu_ms_per_step_local=1e3 * cpu,
+                     local_map_size=local[4], local_observations_per_step=n_obs)
+        by_size, cpu_by_size, obs_by_size = {}, {}, {}
+        for k, case in sized.items():
+            # FastSLAM evaluates every landmark: fewer steps at large maps keep it bearable.
+            steps = args.steps_large if name.startswith("fastslam") and k >= 1000 else None
+            wall, cpu, n_obs, _ = best_of(
+                args.repeats, lambda name=name, case=case, steps=steps: time_filter(
+                    name, case, args.particles, args.seed, steps))
+            by_size[str(k)], cpu_by_size[str(k)], obs_by_size[str(k)] = \
+                1e3 * wall, 1e3 * cpu, n_obs
+        entry.update(ms_per_step_by_map_size=by_size, cpu_ms_per_step_by_map_size=cpu_by_size,
+                     observations_per_step_by_map_size=obs_by_size)
+        largest = max(sized)
+        entry["peak_memory_mb"] = peak_memory_mb(name, sized[largest], args.particles, 20)
+        entry["peak_memory_map_size"] = largest
+        results[name] = entry
+
+    ru = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    info["load_average_end"] = list(os.getloadavg())
+    doc = {"command": command, "machine": info, "particles": args.particles,
+           "steps": args.steps, "repeats": args.repeats, "max_rss_mb": ru,
+           "filters": results}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(doc, indent=2))
+
+    sizes = [str(k) for k in args.map_sizes]
+    head = f"{'filter':<10} {'room ms':>8} {'local ms':>9} " + " ".join(
+        f"{'K=' + s:>9}" for s in sizes) + f" {'10k/100':>8} {'peak MB':>8}"
+    print("\n" + head)
+    for name, e in results.items():
+        row = e["ms_per_step_by_map_size"]
+        ratio = (row[sizes[-1]] / row[sizes[0]]) if len(sizes) > 1 else float("nan")
+        print(f"{name:<10} {e['ms_per_step']:8.3f} {e['ms_per_step_local']:9.3f} " +
+              " ".join(f"{row[s]:9.3f}" for s in sizes) +
+              f" {ratio:8.2f} {e['peak_memory_mb']:8.1f}")
+    print(f"\nobservations per step (room): "
+          f"{results[next(iter(results))]['observations_per_step']:.1f}; max RSS {ru:.0f} MB;"
+          f" load average {info['load_average']} -> {info['load_average_end']}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

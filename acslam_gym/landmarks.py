@@ -132,7 +132,15 @@ class LandmarkExtractor:
         fits: list[tuple[float, float, float]] = []
         first: list[int] = []
         last: list[int] = []
+        last_beam = r.shape[0] - 1
         for s, e in zip(starts, ends, strict=True):
+            # a post stands in front of its background: a neighbour beam that is valid and
+            # nearer than the cluster's end means the cluster continues a nearer surface
+            # (a wall seen at a grazing angle), not an isolated object
+            if s > 0 and valid[s - 1] and r[s - 1] < r[s]:
+                continue
+            if e < last_beam and valid[e + 1] and r[e + 1] < r[e]:
+                continue
             if e - s + 1 >= p.min_points and self._could_be_circle(r, s, e):
                 fit = self._fit(r, s, e)
                 if fit is not None:
@@ -185,6 +193,9 @@ class LandmarkExtractor:
         if not (lo <= rad <= hi):
             return None
         cx, cy = mx + cu, my + cv
+        # a convex post: its centre lies beyond the hits (a concave fit is a corner or wall)
+        if math.hypot(cx, cy) <= float(r[s : e + 1].min()):
+            return None
         if p.radius is None:
             fit_r = rad
         else:

@@ -22,7 +22,8 @@ class SLAMObservation(gym.Wrapper):
     the odometry and landmark observations the base env reports in ``info``).
 
     The filter (``"acslam"`` by default, or ``"fastslam1"``, ``"fastslam2"``, ``"ceslam"``)
-    starts at the true start pose: the estimate's frame is the world frame, anchored where
+    starts at the true start pose (``info["true_pose"]`` at reset, or ``info["start_pose"]``
+    for backends without ground truth): the estimate's frame is the world frame, anchored where
     the robot starts, so estimates and truth compare directly. Its random numbers come from
     a Generator seeded from the base env's ``np_random`` on every reset.
 
@@ -55,7 +56,9 @@ class SLAMObservation(gym.Wrapper):
         if estimate not in ("best", "mean"):
             raise ValueError(f"estimate must be 'best' or 'mean', got {estimate!r}")
         if int(max_map_landmarks) != max_map_landmarks or max_map_landmarks < 1:
-            raise ValueError(f"max_map_landmarks must be an integer >= 1, got {max_map_landmarks!r}")
+            raise ValueError(
+                f"max_map_landmarks must be an integer >= 1, got {max_map_landmarks!r}"
+            )
         base = env.unwrapped
         if params is None:
             lidar = getattr(base, "world_config", None)
@@ -99,7 +102,10 @@ class SLAMObservation(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         rng = np.random.default_rng(int(self.env.unwrapped.np_random.integers(2**63 - 1)))
         self.slam = make_filter(self.filter_name, self.params, rng=rng)
-        self.slam.reset(np.asarray(info["true_pose"], dtype=np.float64), rng=rng)
+        # the estimate's frame: anchored at the true start (simulation) or at the start pose
+        # the backend reports (the real robot's odometry origin)
+        start = info["true_pose"] if "true_pose" in info else info["start_pose"]
+        self.slam.reset(np.asarray(start, dtype=np.float64), rng=rng)
         self._est_path = []
         return self._augment(obs, info)
 

@@ -8,7 +8,8 @@ figure; best and worst are kept too):
 
 * ``sensors``: ``gym.make("ACSLAMSensors-v0")`` with its wrappers (time limit, order
   enforcing, passive checker), ``env.action_space.sample()`` every step, no rendering;
-* ``sensors_unwrapped``: the same env's ``env.unwrapped``;
+* ``sensors_unwrapped``: the same env's ``env.unwrapped`` (truncated by hand at the same
+  episode length);
 * ``sensors_render``: ``render_mode="rgb_array"``, ``env.render()`` after every step;
 * ``explore``: ``gym.make("ACSLAMExplore-v0")`` (the sensor env plus the SLAM layer).
 
@@ -115,24 +116,42 @@ def _cases(args: argparse.Namespace) -> dict[str, tuple[Callable[[], gym.Env], b
     return {k: v for k, v in cases.items() if k in args.cases}
 
 
-def _run(env: gym.Env, steps: int, render: bool, bar: tqdm) -> tuple[float, float, int]:
-    """Step ``env`` ``steps`` times with random actions: (wall s, CPU s, resets)."""
-    sample = env.action_space.sample
-    step = env.step
-    resets = 0
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    for i in range(steps):
-        _, _, terminated, truncated, _ = step(sample())
-        if render:
-            env.render()
-        if terminated or truncated:
-            env.reset()
-            resets += 1
-        if i % PROGRESS_EVERY == PROGRESS_EVERY - 1:
-            bar.update(PROGRESS_EVERY)
-    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    bar.update(steps % PROGRESS_EVERY)
-    return wall, cpu, resets
+class _Runner:
+    """Steps one env with random actions, resetting at episode ends.
+
+    ``env.unwrapped`` has no time limit, so it is truncated by hand at the registered
+    ``max_episode_steps``: both raw-env cases then run the same episodes (a long episode
+    covers more of the map, which makes the coverage update cheaper).
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env
+        wrapped = isinstance(env, gym.Wrapper)
+        spec = env.unwrapped.spec
+        self.limit = None if wrapped or spec is None else spec.max_episode_steps
+        self.elapsed = 0
+
+    def run(self, steps: int, render: bool, bar: tqdm) -> tuple[float, float, int]:
+        """``steps`` steps: (wall s, CPU s, resets)."""
+        env = self.env
+        sample = env.action_space.sample
+        step = env.step
+        resets = 0
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        for i in range(steps):
+            _, _, terminated, truncated, _ = step(sample())
+            if render:
+                env.render()
+            self.elapsed += 1
+            if terminated or truncated or self.elapsed == self.limit:
+                env.reset()
+                self.elapsed = 0
+                resets += 1
+            if i % PROGRESS_EVERY == PROGRESS_EVERY - 1:
+                bar.update(PROGRESS_EVERY)
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        bar.update(steps % PROGRESS_EVERY)
+        return wall, cpu, resets
 
 
 def bench_case(
@@ -148,11 +167,12 @@ def bench_case(
     env.action_space.seed(args.seed)
     total = args.warmup + args.repeats * steps
     walls, cpus, resets = [], [], 0
+    runner = _Runner(env)
     with tqdm(total=total, desc=name, unit="step", leave=False, file=sys.stderr) as bar:
         if args.warmup:
-            _run(env, args.warmup, render, bar)
+            runner.run(args.warmup, render, bar)
         for _ in range(args.repeats):
-            wall, cpu, r = _run(env, steps, render, bar)
+            wall, cpu, r = runner.run(steps, render, bar)
             walls.append(steps / wall)
             cpus.append(steps / cpu if cpu > 0 else float("nan"))
             resets += r
@@ -184,7 +204,7 @@ def bench_components(args: argparse.Namespace) -> dict[str, float]:
         commands.append((float(a[0]) * rp.v_max, float(a[1]) * rp.omega_max))
         env.step(a)
         poses.append(world.pose)
-        scans.append(env._last_scan.copy())
+        scans.append(env._last_scan.copy())  # the float64 scan (obs["scan"] is float32)
     lidar, scene, extractor = world.lidar, world.lidar_scene, world.landmark_extractor
     rng = np.random.default_rng(args.seed)
 

@@ -26,6 +26,7 @@ import json
 import os
 import platform
 import resource
+import shlex
 import sys
 import time
 import tracemalloc
@@ -59,6 +60,19 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+def small_op_us() -> float:
+    """Cost (us) of one numpy multiply of two 20-element arrays: a per-call overhead gauge.
+    A filter step is a few hundred such calls, so this shows how loaded the machine was."""
+    a, b = np.random.default_rng(0).random((2, 20))
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(20000):
+            a * b
+        best = min(best, (time.perf_counter() - t0) / 20000)
+    return 1e6 * best
+
+
 def machine_info() -> dict:
     return {
         "platform": platform.platform(),
@@ -67,6 +81,7 @@ def machine_info() -> dict:
         "python": sys.version.split()[0],
         "numpy": np.__version__,
         "load_average": list(os.getloadavg()),
+        "numpy_small_op_us": small_op_us(),
     }
 
 
@@ -189,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     info = machine_info()
-    command = " ".join([Path(sys.executable).name, *sys.argv])
+    command = shlex.join([sys.executable, *sys.argv])
     print(f"command: {command}")
     for key, value in info.items():
         print(f"{key:>12}: {value}")
@@ -227,6 +242,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ru = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     info["load_average_end"] = list(os.getloadavg())
+    info["numpy_small_op_us_end"] = small_op_us()
     doc = {"command": command, "machine": info, "particles": args.particles,
            "steps": args.steps, "repeats": args.repeats, "max_rss_mb": ru,
            "filters": results}
@@ -243,9 +259,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<10} {e['ms_per_step']:8.3f} {e['ms_per_step_local']:9.3f} " +
               " ".join(f"{row[s]:9.3f}" for s in sizes) +
               f" {ratio:8.2f} {e['peak_memory_mb']:8.1f}")
-    print(f"\nobservations per step (room): "
-          f"{results[next(iter(results))]['observations_per_step']:.1f}; max RSS {ru:.0f} MB;"
-          f" load average {info['load_average']} -> {info['load_average_end']}")
+    first = results[next(iter(results))]
+    print(f"\nobservations per step: room {first['observations_per_step']:.1f}, local "
+          f"{first['local_observations_per_step']:.1f}; max RSS {ru:.0f} MB")
+    print(f"load average {info['load_average']} -> {info['load_average_end']}; numpy 20-element "
+          f"multiply {info['numpy_small_op_us']:.2f} -> {info['numpy_small_op_us_end']:.2f} us")
     print(f"wrote {args.out}")
     return 0
 

@@ -304,7 +304,7 @@ def explore(env: gym.Env, explorer: FrontierExplorer, args: argparse.Namespace,
     except RealRobotError as e:
         res["stop_reason"] = "error"
         res["error"] = f"{type(e).__name__}: {e}"
-        log.error("device failure, robot stopped: %s", res["error"])
+        log.error("device failure: %s", res["error"])
     finally:
         if t0 is not None:
             res["wall_time_s"] = time.perf_counter() - t0
@@ -409,7 +409,7 @@ def plot_final(path: Path, res: dict[str, Any], summary: dict[str, Any],
             ax.add_patch(_circle((x, y), r, color="black", fill=True, alpha=0.6))
         if trace.true:
             tp = np.asarray(trace.true)
-            ax.plot(tp[:, 0], tp[:, 1], color="hotpink", lw=1.2, label="true path")
+            ax.plot(tp[:, 0], tp[:, 1], color="hotpink", lw=0.9, label="true path", zorder=4)
     if trace.odo:
         op = np.asarray(trace.odo)
         ax.plot(op[:, 0], op[:, 1], color="orange", lw=1.0, ls="--", label="odometry")
@@ -444,7 +444,8 @@ def plot_final(path: Path, res: dict[str, Any], summary: dict[str, Any],
     ax.set_title(f"{summary['mode']}: {summary['steps']} steps, {summary['wall_time_s']:.1f} s, "
                  f"{summary['estimated_landmarks']} landmarks mapped, "
                  f"stop: {summary['stop_reason']}", fontsize=9)
-    ax.legend(loc="upper right", fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     fig.savefig(path)
 

@@ -161,11 +161,19 @@ class _Match:
     found: np.ndarray  # (M,) bool: an existing landmark passed p0
     slots: IntArray  # (M,) slot of the matched landmark (meaningless where not found)
     log_lik: FloatArray  # (M,) log Eq. 5 of the match
-    terms: MeasurementTerms | None  # (M,) Eq. 4-7 of the match, from the association
+    all_terms: MeasurementTerms | None  # Eq. 4-7 of the association's pairs ...
+    index: IntArray | None = None  # ... and the flat index of each particle's match in them
+    all_found: bool = False  # every particle matched an existing landmark
+
+    def __post_init__(self) -> None:
+        self.all_found = bool(self.found.all())
 
     @property
-    def all_found(self) -> bool:
-        return bool(self.found.all())
+    def terms(self) -> MeasurementTerms | None:
+        """(M,) Eq. 4-7 of each particle's match (taken from the association on demand)."""
+        if self.all_terms is None or self.index is None:
+            return self.all_terms
+        return self.all_terms.take(self.index)
 
     def subset(self) -> tuple[IntArray | None, _Match, IntArray]:
         """(rows matched or None for all, the match restricted to them, rows needing a new
@@ -173,8 +181,9 @@ class _Match:
         if self.all_found:
             return None, self, np.zeros(0, np.int64)
         rows = np.flatnonzero(self.found)
-        sub = _Match(self.found[rows], self.slots[rows], self.log_lik[rows],
-                     None if self.terms is None else self.terms.take(rows))
+        index = rows if self.index is None else self.index[rows]
+        sub = _Match(self.found[rows], self.slots[rows], self.log_lik[rows], self.all_terms,
+                     None if self.all_terms is None else index)
         return rows, sub, np.flatnonzero(~self.found)
 
 
@@ -567,12 +576,11 @@ class SLAMFilter:
             )
             ll = np.where(cand.ok, terms.log_lik, -np.inf)
         col = np.argmax(ll, axis=1)
-        best = ll[rows, col]
-        found = best >= self.params.log_p0
-        cand.ok[rows[found], col[found]] = False
         flat = rows * cand.size + col
-        terms = terms.take(flat if not self.gated else pos[flat])
-        return _Match(found, cand.slots[col], best, terms)
+        best = ll.ravel().take(flat)
+        found = best >= self.params.log_p0
+        cand.ok.ravel()[flat[found]] = False  # one observation per landmark and step
+        return _Match(found, cand.slots[col], best, terms, flat if not self.gated else pos[flat])
 
     def _gated_terms(self, z: FloatArray, cand: _Candidates):
         """Eq. 4-7 and 5 only for the candidates inside the gate (their Eq. 4 prediction from
@@ -596,17 +604,20 @@ class SLAMFilter:
         return True, ll, terms, cand.pos
 
     def _terms_at(self, rows: IntArray | None, mu: FloatArray, sigma: FloatArray,
-                  z: FloatArray, with_pose_cov: bool = False) -> MeasurementTerms:
-        """Eq. 4-7 of landmark (mu, sigma) per row, seen as z from the rows' current poses."""
+                  z: FloatArray, for_association: bool = False) -> MeasurementTerms:
+        """Eq. 4-7 of landmark (mu, sigma) per row, seen as z from the rows' current poses:
+        for association (with the pose covariance, if any, and Eq. 5) or for the landmark
+        update (Eq. 6 only)."""
         ps = self._ps
         poses = ps.poses if rows is None else ps.poses.take(rows, axis=0)
         pose_cov = None
-        if with_pose_cov and self._pose_cov is not None:
+        if for_association and self._pose_cov is not None:
             pose_cov = self._pose_cov if rows is None else self._pose_cov.take(rows, axis=0)
         z = np.asarray(z)
         return measurement_terms(
             poses[:, 0], poses[:, 1], poses[:, 2], mu[:, 0], mu[:, 1],
             sigma[:, 0, 0], sigma[:, 0, 1], sigma[:, 1, 1], z.T, self._r, pose_cov,
+            with_log_lik=for_association,
         )
 
     def _update_landmarks(
@@ -646,7 +657,7 @@ class SLAMFilter:
         rows = np.arange(ps.n)
         slots = np.full(ps.n, slot)
         mu, sigma = ps.gather(rows, slots)
-        terms = self._terms_at(None, mu, sigma, z, with_pose_cov=True)
+        terms = self._terms_at(None, mu, sigma, z, for_association=True)
         return _Match(np.ones(ps.n, bool), slots, terms.log_lik, terms)
 
     def _weigh(self, match: _Match) -> None:

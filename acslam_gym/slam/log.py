@@ -105,10 +105,12 @@ def _arc_increments(ds: FloatArray, dth: FloatArray) -> FloatArray:
 class SLAMLog:
     """A recorded run: odometry per step, observations, optional ground truth.
 
-    See the module docstring for the meaning and shape of every field.
+    See the module docstring for the meaning and shape of every field. ``odometry`` may be
+    None when ``controls`` (v, omega per step) are given: the increments are then their exact
+    unicycle arcs over ``dt`` (:func:`odometry_from_controls`).
     """
 
-    odometry: FloatArray
+    odometry: FloatArray | None
     obs_step: IntArray
     obs_range: FloatArray
     obs_bearing: FloatArray
@@ -122,6 +124,10 @@ class SLAMLog:
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.odometry is None:
+            if self.controls is None:
+                raise ValueError("a SLAM log needs odometry (T, 3) or controls (T, 2)")
+            self.odometry = odometry_from_controls(self.controls, self.dt)
         self.odometry = _float_array("odometry", self.odometry, (None, 3))
         t = self.odometry.shape[0]
         self.obs_step = _int_array("obs_step", self.obs_step)

@@ -395,17 +395,22 @@ class MeasurementTerms(NamedTuple):
     v00: FloatArray
     v01: FloatArray
     v11: FloatArray
-    log_lik: FloatArray
+    log_lik: FloatArray | None
 
     def take(self, index: IntArray) -> MeasurementTerms:
         """The terms of the pairs at flat ``index``."""
-        return MeasurementTerms(*(np.ravel(a).take(index) for a in self))
+        return MeasurementTerms(*(None if a is None else np.ravel(a).take(index)
+                                  for a in self))
 
 
 def measurement_terms(
-    x, y, th, lx, ly, s00, s01, s11, z: FloatArray, noise_cov: FloatArray, pose_cov=None
+    x, y, th, lx, ly, s00, s01, s11, z: FloatArray, noise_cov: FloatArray, pose_cov=None,
+    with_log_lik: bool = True,
 ) -> MeasurementTerms:
     """Eq. 4-7 (with Eq. 10 when ``pose_cov`` is given) and log Eq. 5, per component.
+
+    ``with_log_lik=False`` skips Eq. 5 (``log_lik`` is None) when only the update needs the
+    terms.
 
     Pose components ``x, y, th``, landmark mean ``lx, ly`` and covariance ``s00, s01, s11``
     broadcast against each other; ``pose_cov`` (..., 3, 3) broadcasts too. With S = Sigma_k
@@ -438,8 +443,8 @@ def measurement_terms(
     v00 = dsd / q + noise_cov[0, 0]
     v01 = cross / (r * q) + noise_cov[0, 1]
     v11 = tang / (q * q) + noise_cov[1, 1]
-    return MeasurementTerms(dx, dy, q, r, n0, n1, v00, v01, v11,
-                            _log_gauss2(n0, n1, v00, v01, v11))
+    log_lik = _log_gauss2(n0, n1, v00, v01, v11) if with_log_lik else None
+    return MeasurementTerms(dx, dy, q, r, n0, n1, v00, v01, v11, log_lik)
 
 
 def _inv_sym2(a: FloatArray, b: FloatArray, c: FloatArray):
@@ -457,16 +462,19 @@ def refine_pose_terms(
     terms' innovation covariance (``H_s Sigma_s H_s^T + V``), ``mu' = mu + K nu``,
     ``Sigma' = Sigma_s - K (Sigma_s H_s^T)^T`` (symmetrised). Shapes (M, 3), (M, 3, 3), (M,).
     """
-    a, b = (t.dx / t.r)[:, None], (t.dy / t.r)[:, None]
-    c, d = (-t.dy / t.q)[:, None], (t.dx / t.q)[:, None]
+    inv_r = 1.0 / t.r
+    inv_q = inv_r * inv_r
+    a, b = (t.dx * inv_r)[:, None], (t.dy * inv_r)[:, None]  # H_theta row 0 = (a, b)
+    c, d = (t.dy * inv_q)[:, None], (t.dx * inv_q)[:, None]  # H_theta row 1 = (-c, d)
     p_x, p_y, p_t = pose_cov[:, :, 0], pose_cov[:, :, 1], pose_cov[:, :, 2]
-    col0 = -(p_x * a + p_y * b)  # Sigma_s H_s^T, first column (range row of H_s)
-    col1 = -(p_x * c + p_y * d + p_t)  # second column (bearing row)
+    # Sigma_s H_s^T = -[col0 | col1] with H_s = [[-a, -b, 0], [c, -d, -1]].
+    col0 = p_x * a + p_y * b
+    col1 = p_y * d - p_x * c + p_t
     i00, i01, i11 = _inv_sym2(t.v00, t.v01, t.v11)
     i00, i01, i11 = i00[:, None], i01[:, None], i11[:, None]
-    k0 = col0 * i00 + col1 * i01
+    k0 = col0 * i00 + col1 * i01  # -K = [col0 | col1] L^-1
     k1 = col0 * i01 + col1 * i11
-    mean = pose_mean + k0 * t.n0[:, None] + k1 * t.n1[:, None]
+    mean = pose_mean - k0 * t.n0[:, None] - k1 * t.n1[:, None]
     mean[:, 2] = wrap_angle(mean[:, 2])
     cov = pose_cov - (k0[:, :, None] * col0[:, None, :] + k1[:, :, None] * col1[:, None, :])
     return mean, _symmetrise(cov)

@@ -6,6 +6,10 @@
 * :mod:`envs.real.lms100`    -- ``LMDscandata`` decoding, :class:`LMS100Client`
 * :mod:`envs.real.world`     -- the world protocol the emulators drive, a default square room
 * :mod:`envs.real.emulators` -- loopback fake LMS100 and fake Pioneer with fault injection
+* :mod:`envs.real.sim_world` -- :class:`SimulatorWorld`: the emulators' world on the pymunk
+  simulator (walls stop the fake robot, the fake laser scans the same map)
+* :mod:`envs.real.env`       -- ``ACSLAMExploreReal-v0`` (:func:`make_real_env`,
+  :class:`ACSLAMRealSensorsEnv`); imported on demand (it needs gymnasium and the SLAM layer)
 
 pyserial (extra ``real``) is only imported when an :class:`ArcosClient` connects.
 """
@@ -16,6 +20,7 @@ from .errors import (
     DeviceError,
     DeviceNotReady,
     HandshakeError,
+    OdometryError,
     ProtocolError,
     ReadTimeout,
     RealRobotError,
@@ -31,6 +36,7 @@ __all__ = [
     "DeviceNotReady",
     "HandshakeError",
     "LMS100Client",
+    "OdometryError",
     "ProtocolError",
     "ReadTimeout",
     "RealRobotError",

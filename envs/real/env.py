@@ -36,13 +36,13 @@ from acslam_gym.landmarks import ExtractorParams, LandmarkExtractor
 from acslam_gym.lidar import LidarParams
 from acslam_gym.maps import MapSpec
 from acslam_gym.robot import OdometryParams, RobotParams, relative_increment
-from acslam_gym.slam import SLAMParams, make_filter
+from acslam_gym.slam import SLAMParams
 from acslam_gym.world import WorldConfig
 
 from ..slam_wrapper import SLAMObservation
 from ..spaces import MAX_ODOMETRY_STEP, action_space, sensor_observation_space, validate_action
 from .arcos import P3DX_SH, SIP, ArcosClient
-from .errors import OdometryError, RealRobotError
+from .errors import OdometryError, ReadTimeout, RealRobotError, ScanTimeout
 from .lms100 import LMS100Client, Scan
 from .sopas import normalize_dialect
 
@@ -50,7 +50,6 @@ __all__ = [
     "DEFAULT_LASER_HOST",
     "DEFAULT_ROBOT_PORT",
     "ACSLAMRealSensorsEnv",
-    "RealSLAMObservation",
     "make_real_env",
 ]
 
@@ -91,7 +90,8 @@ class ACSLAMRealSensorsEnv(gym.Env):
     seen through the observation of ``ACSLAMSensors-v0``: the laser scan, the odometry
     increment and the landmarks extracted from the scan. Nothing is simulated: a step takes
     wall-clock time. ``gym.make("ACSLAMExploreReal-v0")`` wraps this env in the SLAM
-    observation layer (:class:`RealSLAMObservation`); ``slam=False`` gives this raw env.
+    observation layer (:class:`~envs.slam_wrapper.SLAMObservation`); ``slam=False`` gives
+    this raw env.
 
     **Safety**: on :meth:`close`, on any exception inside :meth:`step` or :meth:`reset`
     (including ``KeyboardInterrupt``) the robot is sent STOP, zero velocities and ENABLE 0
@@ -157,9 +157,11 @@ class ACSLAMRealSensorsEnv(gym.Env):
     0.1 s) since the previous step's tick has elapsed (a fixed-rate schedule: the agent's
     compute time is part of the period; after an overrun of more than one period the
     schedule restarts from now), then waits for a SIP and a scan that arrived since the
-    previous step, at most ``sensor_timeout`` s each. No SIP in time raises ``ReadTimeout``;
-    a stalled scan stream halts the robot (zero velocity), reconnects the laser up to
-    ``laser_reconnects`` times with back-off, and raises ``ScanTimeout`` if that fails.
+    previous step, at most ``sensor_timeout`` s in all. If they are more than
+    ``halt_timeout`` s (0.3) late, the robot is halted (zero velocity) while the env waits:
+    it never drives on blind for longer. No SIP in time raises ``ReadTimeout``; a stalled
+    scan stream (halted as well) reconnects the laser up to ``laser_reconnects`` times with
+    back-off, and raises ``ScanTimeout`` if that fails. The next action drives again.
 
     ## Info
     ``odometry`` (3,) float64, ``odometry_pose`` (x, y, theta) since reset, ``landmark_obs``
@@ -169,7 +171,8 @@ class ACSLAMRealSensorsEnv(gym.Env):
     ``scan_counter`` (the device's), ``scans_received`` / ``sips_received`` since reset,
     ``scans_skipped`` (arrived but superseded), ``scan_rate_hz`` / ``sip_rate_hz`` (since
     reset), ``laser_reconnects``, ``scan_age_s`` (age of the scan when the step returned),
-    ``step_time_s``, ``overruns`` (late steps), ``sim_time`` (wall-clock s since reset),
+    ``step_time_s``, ``overruns`` (late steps), ``halts`` (steps in which the robot was
+    halted for late sensors), ``sim_time`` (wall-clock s since reset),
     ``path_length`` (m, from odometry), ``collisions`` (stall onsets), ``in_contact``
     (= ``stalled``), ``coverage`` (NaN), ``start_pose``. There is no ``true_pose``.
 
@@ -193,7 +196,8 @@ class ACSLAMRealSensorsEnv(gym.Env):
     * ``arena_size`` ((20, 20) m) and ``start_pose``: bound and anchor of the SLAM frame
       (``est_pose`` lies in ``[-5, w + 5] x [-5, h + 5]``).
     * Timeouts (s): ``connect_timeout`` (2.0: each handshake reply and each SOPAS answer),
-      ``sensor_timeout`` (1.0: fresh SIP / scan per step), ``laser_ready_timeout`` (30.0:
+      ``sensor_timeout`` (1.0: fresh SIP / scan per step), ``halt_timeout`` (0.3: halt the
+      robot while sensors are this late), ``laser_ready_timeout`` (30.0:
       LMS100 reaching state 7), ``sip_silence_timeout`` (2.0: link declared lost),
       ``command_timeout`` (1.0: velocity zeroed without commands); ``laser_reconnects`` (3)
       and ``laser_backoff`` (0.5 s, doubled per attempt up to 4 s).
@@ -229,6 +233,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
         start_pose: Sequence[float] | None = None,
         connect_timeout: float = 2.0,
         sensor_timeout: float = 1.0,
+        halt_timeout: float = 0.3,
         laser_ready_timeout: float = 30.0,
         sip_silence_timeout: float = 2.0,
         command_timeout: float = 1.0,
@@ -270,6 +275,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
         self.dialect = normalize_dialect(dialect)
         self.connect_timeout = _positive("connect_timeout", connect_timeout)
         self.sensor_timeout = _positive("sensor_timeout", sensor_timeout)
+        self.halt_timeout = min(_positive("halt_timeout", halt_timeout), self.sensor_timeout)
         self.laser_ready_timeout = _positive("laser_ready_timeout", laser_ready_timeout)
         self.sip_silence_timeout = _positive("sip_silence_timeout", sip_silence_timeout)
         self.command_timeout = _positive("command_timeout", command_timeout)
@@ -319,6 +325,8 @@ class ACSLAMRealSensorsEnv(gym.Env):
         self._collisions = 0
         self._was_stalled = False
         self._overruns = 0
+        self._halts = 0
+        self._halted = False
         self._command = (0.0, 0.0)
         self._sips0 = 0
         self._scans0 = 0
@@ -357,6 +365,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
         try:
             a = np.clip(validate_action(action), -1.0, 1.0)
             rp = self.world_config.robot
+            self._halted = False
             self._command = self._robot.set_velocity(float(a[0]) * rp.v_max,
                                                      float(a[1]) * rp.omega_max)
             self._wait_period()
@@ -404,6 +413,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
         log.info("connected: robot %s (%s), laser %s:%d (%s)", self.robot_port, robot.identity,
                  self.laser_host, self.laser_port, self.dialect)
         self._command = robot.set_velocity(0.0, 0.0)
+        self._halted = False
         sip, scan = self._read_sensors()
         pose = self._pose_at(sip, scan)
         self._origin = self._prev_pose = pose
@@ -412,6 +422,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
         self._path = 0.0
         self._collisions = 0
         self._overruns = 0
+        self._halts = 0
         self._was_stalled = sip.stalled
         self._sips0 = robot.stats["sips"]
         self._scans0 = laser.stats["scans"]
@@ -441,10 +452,17 @@ class ACSLAMRealSensorsEnv(gym.Env):
             log.error("could not stop the robot (%s): %s", reason, e)
 
     def _on_laser_stall(self, why: str) -> None:
+        self._halt(f"laser stalled ({why}); it reconnects")
+
+    def _halt(self, reason: str) -> None:
+        """Zero the velocity (motors stay enabled) once per step while sensors are late."""
         robot = self._robot
-        if robot is not None and robot.connected:
-            robot.set_velocity(0.0, 0.0)
-            log.warning("laser stalled (%s): robot halted while the laser recovers", why)
+        if self._halted or robot is None or not robot.connected:
+            return
+        self._halted = True
+        self._halts += 1
+        self._command = robot.set_velocity(0.0, 0.0)
+        log.warning("robot halted: %s", reason)
 
     def _wait_period(self) -> None:
         self._tick += self.control_period
@@ -457,9 +475,26 @@ class ACSLAMRealSensorsEnv(gym.Env):
             self._tick = now
 
     def _read_sensors(self) -> tuple[SIP, Scan]:
-        assert self._robot is not None and self._laser is not None
-        sip = self._robot.read_sip(timeout=self.sensor_timeout)
-        scan = self._laser.read_scan(timeout=self.sensor_timeout)
+        """A SIP and a scan that arrived since the last call; the robot is halted once they
+        are ``halt_timeout`` late, and the wait fails after ``sensor_timeout``."""
+        robot, laser = self._robot, self._laser
+        assert robot is not None and laser is not None
+        start = time.monotonic()
+        halt_at, end = start + self.halt_timeout, start + self.sensor_timeout
+        try:
+            sip = robot.read_sip(timeout=self.halt_timeout)
+        except ReadTimeout:
+            self._halt(f"no SIP for {self.halt_timeout:.2f} s")
+            sip = robot.read_sip(timeout=max(end - time.monotonic(), 1e-3))
+        scan = None
+        if not self._halted:
+            try:
+                scan = laser.read_scan(timeout=max(halt_at - time.monotonic(), 0.0),
+                                       recover=False)
+            except ScanTimeout:
+                self._halt(f"no scan for {time.monotonic() - start:.2f} s")
+        if scan is None:  # the full wait, reconnecting the laser if it stays silent
+            scan = laser.read_scan(timeout=max(end - time.monotonic(), 1e-3))
         return sip, scan
 
     def _pose_at(self, sip: SIP, scan: Scan) -> tuple[float, float, float]:
@@ -571,6 +606,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
             "scan_age_s": now - scan.received_at if scan.received_at is not None else math.nan,
             "step_time_s": 0.0,
             "overruns": self._overruns,
+            "halts": self._halts,
             "steps": self._steps,
             "sim_time": elapsed,
             "path_length": self._path,
@@ -585,24 +621,6 @@ class ACSLAMRealSensorsEnv(gym.Env):
         return obs, info
 
 
-class RealSLAMObservation(SLAMObservation):
-    """:class:`~envs.slam_wrapper.SLAMObservation` for an env without ground truth.
-
-    The only difference: :meth:`reset` starts the filter at ``info["start_pose"]`` (the SLAM
-    frame's anchor) instead of ``info["true_pose"]``, which a real robot cannot report.
-    Every step is the parent's; ``pose_error_m`` and ``map_error_m`` are NaN.
-    """
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        obs, info = self.env.reset(seed=seed, options=options)
-        start = info.get("true_pose", info["start_pose"])
-        rng = np.random.default_rng(int(self.env.unwrapped.np_random.integers(2**63 - 1)))
-        self.slam = make_filter(self.filter_name, self.params, rng=rng)
-        self.slam.reset(np.asarray(start, dtype=np.float64), rng=rng)
-        self._est_path = []
-        return self._augment(obs, info)
-
-
 def make_real_env(
     slam: bool = True,
     filter: str = "acslam",
@@ -612,7 +630,8 @@ def make_real_env(
     **kwargs: Any,
 ) -> gym.Env:
     """Build ``ACSLAMExploreReal-v0``: :class:`ACSLAMRealSensorsEnv` (``**kwargs``, see its
-    env card) wrapped in :class:`RealSLAMObservation` running ``filter``, the same layer
+    env card) wrapped in :class:`~envs.slam_wrapper.SLAMObservation` running ``filter`` (it
+    anchors the estimate at ``info["start_pose"]``: there is no ground truth), the same layer
     and observation as ``ACSLAMExplore-v0``; ``slam=False`` returns the raw sensor env.
 
     Nothing connects until ``reset()``.
@@ -620,5 +639,5 @@ def make_real_env(
     env = ACSLAMRealSensorsEnv(**kwargs)
     if not slam:
         return env
-    return RealSLAMObservation(env, filter=filter, params=slam_params,
-                               max_map_landmarks=max_map_landmarks, estimate=estimate)
+    return SLAMObservation(env, filter=filter, params=slam_params,
+                           max_map_landmarks=max_map_landmarks, estimate=estimate)

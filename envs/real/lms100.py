@@ -646,13 +646,15 @@ class LMS100Client:
             self._last_scan_time = time.monotonic()
             self._started = True
 
-    def read_scan(self, timeout: float | None = None) -> Scan:
+    def read_scan(self, timeout: float | None = None, *, recover: bool | None = None) -> Scan:
         """Return the newest scan not returned before, waiting up to ``timeout`` (default
         :attr:`scan_timeout`). Older unread scans are skipped (counted in ``scans_skipped``).
 
-        A stalled stream or a dropped link is reported (log warning) and, with
+        A stalled stream or a dropped link is reported (log warning, ``on_stall``) and, with
         ``auto_reconnect``, recovered by reconnecting with back-off; otherwise or if that fails
-        :class:`ScanTimeout` is raised.
+        :class:`ScanTimeout` is raised. ``recover=False`` is a plain bounded wait: no scan in
+        time raises :class:`ScanTimeout` at once (logged at debug level, no ``on_stall``, no
+        reconnect; call again to recover); ``None`` follows ``auto_reconnect``.
         """
         if self._sock is None and not self.auto_reconnect:
             raise ConnectionLost("LMS100Client is not connected; call connect() and start()")
@@ -662,6 +664,9 @@ class LMS100Client:
             return scan
         why = str(self._error) if self._error is not None else (
             f"no LMDscandata for {wait:.2f} s")
+        if recover is False:
+            log.debug("LMS100 %s:%d: %s", self.host, self.port, why)
+            raise ScanTimeout(f"LMS100 at {self.host}:{self.port}: {why}")
         log.warning("LMS100 %s:%d: %s", self.host, self.port, why)
         if self.on_stall is not None:
             try:

@@ -93,7 +93,9 @@ def test_shipped_model_loads_and_beats_random_frontier_on_a_fixed_map():
     learned = load_shipped_frontier_policy()
     assert SHIPPED_FRONTIER_MODEL.stat().st_size < 400_000
     seeds = (0, 1)
-    mine = [_episode(learned, "small_room", s) for s in seeds]
-    rand = [_episode(RandomFrontierPolicy(seed=s), "small_room", s) for s in seeds]
+    # the paper's 5 m Case I room: small, but with enough frontiers for the choice to matter
+    mine = [_episode(learned, "case1", s, max_control_steps=1500) for s in seeds]
+    rand = [_episode(RandomFrontierPolicy(seed=s), "case1", s, max_control_steps=1500)
+            for s in seeds]
     assert sum(m["return"] for m in mine) > sum(r["return"] for r in rand)
-    assert sum(m["path"] for m in mine) < sum(r["path"] for r in rand)
+    assert sum(m["steps_to_90"] for m in mine) < sum(r["steps_to_90"] for r in rand)

@@ -130,3 +130,11 @@ def test_known_correspondence_needs_ids():
     log.obs_id = None
     with pytest.raises(ValueError, match="obs_id"):
         run_filter_on_log(make_filter("acslam", SLAMParams(known_correspondence=True)), log)
+
+
+def test_log_from_controls_only():
+    controls = np.array([[0.5, 0.0], [0.5, 1.0]])
+    log = SLAMLog(None, [1], [0.7], [0.1], dt=0.2, controls=controls)
+    np.testing.assert_allclose(log.odometry, odometry_from_controls(controls, 0.2))
+    with pytest.raises(ValueError, match="odometry"):
+        SLAMLog(None, [], [], [])

@@ -20,10 +20,12 @@ import acslam_gym  # noqa: F401  (registers the env ids)
 from agents.explorer import FrontierExplorer
 from envs.real.arcos import Command
 from envs.real.emulators import ArcosFaults, FakeLMS100, FakePioneer, LmsFaults
-from envs.real.env import ACSLAMRealSensorsEnv, RealSLAMObservation, make_real_env
+from envs.real.env import ACSLAMRealSensorsEnv, make_real_env
 from envs.real.errors import ReadTimeout, ScanTimeout
-from envs.real.lms100 import Scan
+from envs.real.lms100 import LMS100Client, Scan
 from envs.real.sim_world import SimulatorWorld
+from envs.real.world import SquareRoomWorld
+from envs.slam_wrapper import SLAMObservation
 
 MAP = "case1"
 #: Generous for loaded test machines; the defaults (1 s / 2 s) suit a dedicated computer.
@@ -135,8 +137,7 @@ def test_spaces_are_those_of_the_simulated_envs():
     raw = gym.make("ACSLAMExploreReal-v0", slam=False)  # nothing connects before reset
     real = gym.make("ACSLAMExploreReal-v0", arena_size=spec.size, start_pose=spec.start_pose)
     assert isinstance(raw.unwrapped, ACSLAMRealSensorsEnv)
-    assert isinstance(real.env.env.env, RealSLAMObservation) or any(
-        isinstance(w, RealSLAMObservation) for w in _wrappers(real))
+    assert any(isinstance(w, SLAMObservation) for w in _wrappers(real))
     assert raw.observation_space == sim_sensors.observation_space
     assert raw.action_space == sim_sensors.action_space
     assert real.observation_space == sim_explore.observation_space
@@ -299,21 +300,45 @@ def test_a_device_failure_in_step_stops_the_robot(fault):
         assert_stopped(robot)
 
 
-def test_laser_recovers_within_its_budget_and_the_robot_halts_meanwhile():
-    faults = LmsFaults(disconnect_after_scans=30)
+@pytest.mark.parametrize("fault", ["disconnect", "stall"])
+def test_late_or_lost_scans_halt_the_robot_until_the_laser_is_back(fault):
+    if fault == "disconnect":  # the link drops once: one reconnect within the budget
+        faults = LmsFaults(disconnect_after_scans=30)
+    else:  # the stream pauses for 1 s: longer than halt_timeout, shorter than sensor_timeout
+        faults = LmsFaults(stall_after_scans=30, stall_s=1.0)
     with rig(laser_faults=faults) as (sim, robot, laser):
         env = make_real_env(slam=False, **env_args(sim, robot, laser, laser_reconnects=2,
-                                                   laser_backoff=0.1))
+                                                   laser_backoff=0.1, halt_timeout=0.3))
         try:
             env.reset(seed=0)
-            _, info = drive(env, (0.3, 0.0), 15)  # 30 scans in, the link drops once
-            assert info["laser_reconnects"] == 1 and laser.connections == 2
-            halted = [c for c in robot.commands(Command.VEL) if c.arg == 0]
-            assert halted, "the robot was not halted while the laser reconnected"
+            _, info = drive(env, (0.3, 0.0), 15)  # 30 scans in, the fault strikes once
+            assert info["laser_reconnects"] == (1 if fault == "disconnect" else 0)
+            assert laser.connections == (2 if fault == "disconnect" else 1)
+            assert info["halts"] >= 1
+            vel = [c.arg for c in robot.commands() if c.cmd in (Command.VEL, Command.STOP)]
+            first = vel.index(120)  # the first motion command (0.3 * 0.4 m/s)
+            assert 0 in vel[first:], "the robot was not halted while the laser was silent"
+            assert vel[-1] == 120  # ... and drove on afterwards
             assert env.unwrapped.stop_events == 0
         finally:
             env.close()
         assert_stopped(robot)
+
+
+def test_lms_client_bounded_wait_and_stall_hook():
+    faults = LmsFaults(stall_after_scans=5, stall_s=None)  # silent until a new connection
+    with FakeLMS100(SquareRoomWorld(), faults=faults) as laser:
+        stalls: list[str] = []
+        with LMS100Client(*laser.address, max_reconnects=1, backoff_initial=0.05,
+                          on_stall=stalls.append) as lms:
+            got = 0
+            with pytest.raises(ScanTimeout):
+                for _ in range(10):
+                    lms.read_scan(timeout=0.5, recover=False)
+                    got += 1
+            assert 1 <= got <= 5 and stalls == [] and lms.reconnects == 0
+            assert lms.read_scan(timeout=0.3).num_points == 541  # recovers by reconnecting
+            assert len(stalls) == 1 and lms.reconnects == 1
 
 
 def test_keyboard_interrupt_inside_step_stops_the_robot():
@@ -324,7 +349,7 @@ def test_keyboard_interrupt_inside_step_stops_the_robot():
             drive(env, (0.4, 0.0), 3)
             lms = env.unwrapped.laser
 
-            def ctrl_c(timeout=None):
+            def ctrl_c(timeout=None, **kw):
                 raise KeyboardInterrupt  # Ctrl-C while the env waits for a scan
 
             lms.read_scan = ctrl_c

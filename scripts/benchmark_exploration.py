@@ -238,8 +238,10 @@ def _coverage_vs_path(cov: np.ndarray, path: np.ndarray, bin_m: float) -> np.nda
 
 
 # ---------------------------------------------------------------------- statistics
-def mean_ci(values: list[float | None]) -> dict[str, Any]:
-    """Mean and 95 % t-interval of the non-null values; ``n`` counts them."""
+def mean_ci(values: list[float | None], lo: float | None = None,
+            hi: float | None = None) -> dict[str, Any]:
+    """Mean and 95 % t-interval of the non-null values; ``n`` counts them. The interval is
+    clipped to the metric's range ``[lo, hi]`` when given (coverage cannot exceed 1)."""
     from scipy import stats
 
     v = np.asarray([x for x in values if x is not None], dtype=np.float64)
@@ -247,24 +249,27 @@ def mean_ci(values: list[float | None]) -> dict[str, Any]:
     if v.size:
         out["mean"] = float(v.mean())
         out["std"] = float(v.std(ddof=1)) if v.size > 1 else 0.0
+        half = 0.0
         if v.size > 1:
             half = float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
-            out["ci95"] = [out["mean"] - half, out["mean"] + half]
-        else:
-            out["ci95"] = [out["mean"], out["mean"]]
+        a, b = out["mean"] - half, out["mean"] + half
+        out["ci95"] = [a if lo is None else max(a, lo), b if hi is None else min(b, hi)]
     return out
 
 
 def summarise(runs: list[dict[str, Any]], budget: int) -> dict[str, Any]:
     """Per-seed values, mean and CI of every metric; steps/paths to a threshold also as
     'censored' means (a run that never reached it counts as the budget / its path)."""
+    bounds = {"coverage_final": (0.0, 1.0), "steps_to_90": (0.0, budget),
+              "steps_to_99": (0.0, budget), "control_steps": (0.0, budget)}
     out: dict[str, Any] = {"n_runs": len(runs)}
     for metric, key in METRICS.items():
         vals = [r[key] for r in runs]
-        entry = {"per_seed": vals, **mean_ci(vals)}
+        lo, hi = bounds.get(metric, (0.0, None))
+        entry = {"per_seed": vals, **mean_ci(vals, lo, hi)}
         if metric.startswith("steps_to"):
             entry["n_reached"] = sum(v is not None for v in vals)
-            entry["censored"] = mean_ci([budget if v is None else v for v in vals])
+            entry["censored"] = mean_ci([budget if v is None else v for v in vals], lo, hi)
         if metric.startswith("path_to"):
             entry["n_reached"] = sum(v is not None for v in vals)
         out[metric] = entry
@@ -320,9 +325,10 @@ def markdown(results: dict[str, Any]) -> str:
         f"Maps: {', '.join(cfg['maps'])}; {cfg['seeds']} paired seeds per map{held_out}; "
         f"noise {cfg['noise']!r}; budget {cfg['max_control_steps']} control steps of 0.1 s.",
         "",
-        "Means with 95 % t-intervals over the runs. Steps are 0.1 s control steps (macro "
-        "steps expanded). *Steps to 90 / 99 %*: over the runs that reached it (reached / "
-        "runs); *censored*: a run that never reached it counts as the budget.",
+        "Means with 95 % t-intervals over the runs (clipped to the metric's range). Steps "
+        "are 0.1 s control steps (macro steps expanded). *Steps to 90 / 99 %*: over the "
+        "runs that reached it (reached / runs); *censored*: a run that never reached it "
+        "counts as the budget.",
         "",
     ]
     skipped = results.get("skipped", {})

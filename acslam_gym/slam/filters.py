@@ -404,15 +404,19 @@ class SLAMFilter:
         """
         known = self.params.known_correspondence
         odo, z, id_arr = validate_step_inputs(odometry, ranges, bearings, ids, known)
-        keep = z[:, 0] >= self.params.min_range
+        p = self.params
+        keep = z[:, 0] >= p.min_range
+        if p.drop_edge_observations:  # clipped-arc fits at the edge of the scan (SLAMParams)
+            keep &= (z[:, 0] <= p.max_range) & (np.abs(z[:, 1]) <= 0.5 * p.fov)
         if not keep.all():
-            logger.debug("dropping %d observations closer than min_range", int((~keep).sum()))
+            logger.debug("dropping %d observations (closer than min_range or at the scan "
+                         "edge)", int((~keep).sum()))
             z = z[keep]
             id_arr = None if id_arr is None else id_arr[keep]
         self._predict(odo)
         self._pending = []
         if z.shape[0]:
-            candidates = None if known else self._candidates()
+            candidates = None if known else self._candidates(z)
             for j in range(z.shape[0]):
                 if known:
                     self._observe_known(z[j], int(id_arr[j]))
@@ -524,8 +528,18 @@ class SLAMFilter:
         self._ps.add_log_weights(increments)
         self._score = self._score + increments
 
-    def _candidates(self) -> _Candidates:
-        """All landmarks (ungated filters) or those near the sensor footprint (gated)."""
+    def _candidates(self, z: FloatArray | None = None) -> _Candidates:
+        """All landmarks (ungated filters) or those near the sensor footprint (gated).
+
+        The gate covers the step's measurements ``z`` (J, 2) as well as the LRF's range and
+        FOV: a landmark is observed at the range and bearing of its CENTRE, which for a post
+        seen at the edge of the scan lies beyond ``max_range`` (by up to its radius) or
+        beyond ``fov / 2`` (by up to ``asin(radius / range)``: about 7 degrees for the
+        presets' posts at 1 m, 20 degrees close by). A fixed gate drops those landmarks
+        from the association while they are being observed, so each such observation
+        duplicated its landmark; the gate is therefore widened to the step's largest
+        measured range and bearing plus the margins.
+        """
         ps = self._ps
         counts = ps.counts
         if not self.gated:
@@ -534,8 +548,13 @@ class SLAMFilter:
             ok = slots[None, :] < counts[:, None]
             return _Candidates.from_arrays(slots, ps.means[:, :c], ps.covariances[:, :c], ok)
         p = self.params
+        gate_range, gate_half_fov = p.gate_range, p.gate_half_fov
+        if z is not None and z.shape[0]:
+            gate_range = max(gate_range, float(z[:, 0].max()) + p.gate_range_margin)
+            gate_half_fov = min(math.pi, max(
+                gate_half_fov, float(np.abs(z[:, 1]).max()) + p.gate_bearing_margin))
         lo, hi = sector_bounds(
-            ps.poses, p.gate_range + _QUERY_SLACK, min(p.gate_half_fov + _QUERY_SLACK, math.pi)
+            ps.poses, gate_range + _QUERY_SLACK, min(gate_half_fov + _QUERY_SLACK, math.pi)
         )
         slots = ps.grid.query(lo, hi)
         mu, sigma = ps.gather_columns(slots)
@@ -544,7 +563,7 @@ class SLAMFilter:
         poses = ps.poses
         cand.restrict(cand.ok & in_sensor_footprint_parts(
             poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
-            p.gate_range, p.gate_half_fov,
+            gate_range, gate_half_fov,
         ))
         return cand
 

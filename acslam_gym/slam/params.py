@@ -89,6 +89,15 @@ class SLAMParams:
             dropped (their bearing is meaningless); predicted ranges are clamped to
             :data:`acslam_gym.slam.steps.MIN_RANGE` in the Jacobians so a particle sitting on
             a landmark never gives NaN.
+        drop_edge_observations: drop observations whose measured centre lies beyond
+            ``max_range`` or outside ``fov / 2``. Such a landmark is seen only in part (its
+            arc is clipped by the LRF's range or FOV) and the circle fit of its centre is
+            biased and noisy: measured on ``case1`` with paper noise (3 runs, 6906
+            observations), range sd 21-31 mm and bearing sd up to 2.1 deg with 99th
+            percentiles of 83-100 mm / 8 deg, against 5-9 mm and 0.1-0.6 deg inside the
+            scan. Such outliers sit at d^2 >> 50 from their landmark, so they made new
+            (duplicate) landmarks or dragged the matched one. Default True; it changes
+            nothing for a point-landmark sensor without that effect.
         known_correspondence: use landmark ids given with the observations instead of
             maximum-likelihood data association.
         resample_ess_ratio: the fixed-size filters resample on a step with observations when
@@ -115,6 +124,7 @@ class SLAMParams:
     gate_range_margin: float = 0.05
     gate_bearing_margin: float = 0.05
     min_range: float = 1e-3
+    drop_edge_observations: bool = True
     known_correspondence: bool = False
     resample_ess_ratio: float = 1.0
     initial_capacity: int = 16

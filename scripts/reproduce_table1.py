@@ -1,0 +1,362 @@
+"""Reproduce Table 1 (Case I) and Figs. 11-14: the four SLAM filters on the same recorded runs.
+
+    python -m scripts.reproduce_table1 --out runs/table1 [--runs 10] [--steps 1500] [--seed 0]
+
+Each run ``i``: the simulated robot (``ACSLAMSensors-v0``, ``case1`` map, paper noise) drives
+the map's closed tour (``meta["tour"]``) with a waypoint controller for ``--steps`` steps
+of 0.1 s (:func:`envs.recording.record_tour`, env seed ``seed + i``); ONE log is recorded
+(odometry, landmark observations, true poses and landmarks) and FastSLAM 1.0, FastSLAM 2.0,
+CESLAM and ACSLAM are run on it (:func:`acslam_gym.slam.run_filter_on_log`), with unknown
+correspondence (maximum-likelihood association), :meth:`SLAMParams.paper` (16 particles for
+the fixed-size filters, ACSLAM M in [10, 20]). The filter of index k gets the generator
+``numpy.random.default_rng([seed, i, k])``: seeded runs are bit-identical.
+
+Metrics per filter and run: ``runtime_s`` (sum of the filter's step wall times, the
+recording and the simulator excluded), ``mean_position_error_m`` (mean over poses 0..T of
+the distance between the best particle's position and the true one; the paper's "average
+localization error"), ``mean_position_error_px`` (1 px = 1 cm, PAPER-NOTES),
+``mean_particles``, ``final_landmarks`` (map size of the best particle). Summaries: mean
+and 95 % confidence interval (Student t) over the runs.
+
+Writes to ``--out``: ``table1.json``, ``table1.md`` (beside the paper's Table 1),
+``table1_population.png`` (Fig. 11), ``table1_xy_error.png`` (Figs. 13-14: mean and
+variance of the x and y errors per step over the runs), ``table1_trajectories.png``
+(Fig. 12: estimated against true trajectory and landmarks, run 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from acslam_gym.slam import SLAMParams, make_filter, run_filter_on_log
+from acslam_gym.slam.log import RunResult
+from envs.recording import record_tour
+
+from ._common import command_line, machine_info, out_dir, write_json
+from .reproduce_table2 import ci95
+
+FILTERS = ("fastslam1", "fastslam2", "ceslam", "acslam")
+LABELS = {"fastslam1": "FastSLAM 1.0", "fastslam2": "FastSLAM 2.0", "ceslam": "CESLAM",
+          "acslam": "ACSLAM"}
+#: Table 1 of the paper: runtime (s) and average localisation error (px = cm).
+PAPER_TABLE1 = {
+    "fastslam1": {"runtime_s": 67.26, "error_px": 6.42},
+    "fastslam2": {"runtime_s": 99.46, "error_px": 2.15},
+    "ceslam": {"runtime_s": 56.53, "error_px": 1.95},
+    "acslam": {"runtime_s": 56.64, "error_px": 1.15},
+}
+PX_PER_M = 100.0
+METRICS = ("runtime_s", "mean_position_error_m", "mean_position_error_px", "mean_particles",
+           "final_landmarks", "ms_per_step")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m scripts.reproduce_table1",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--runs", type=int, default=10, help="independent runs (paper: 10)")
+    p.add_argument("--steps", type=int, default=1500,
+                   help="steps of 0.1 s per run (about 720 per lap of the tour)")
+    p.add_argument("--seed", type=int, default=0, help="base seed (run i uses seed + i)")
+    p.add_argument("--out", default="runs/table1", help="output folder")
+    return p
+
+
+def run_one(i: int, args: argparse.Namespace, params: SLAMParams) -> tuple[Any, dict]:
+    """Record run ``i`` and run the four filters on it: (log, {filter: RunResult})."""
+    log = record_tour("case1", "paper", seed=args.seed + i, steps=args.steps)
+    results: dict[str, RunResult] = {}
+    for k, name in enumerate(FILTERS):
+        rng = np.random.default_rng([args.seed, i, k])
+        filt = make_filter(name, params, rng=rng, initial_pose=log.initial_pose())
+        results[name] = run_filter_on_log(filt, log, rng=rng)
+    return log, results
+
+
+def run_record(log: Any, res: RunResult) -> dict[str, Any]:
+    err = np.hypot(*(res.best[:, :2] - log.true_poses[:, :2]).T)
+    return {
+        "runtime_s": res.runtime_s,
+        "ms_per_step": 1e3 * res.runtime_s / max(log.n_steps, 1),
+        "mean_position_error_m": float(err.mean()),
+        "mean_position_error_px": float(PX_PER_M * err.mean()),
+        "max_position_error_m": float(err.max()),
+        "final_position_error_m": float(err[-1]),
+        "rmse_m": res.rmse(log.true_poses),
+        "mean_particles": float(res.n_particles.mean()),
+        "final_landmarks": int(len(res.landmarks)),
+    }
+
+
+# ---------------------------------------------------------------------- pictures
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_population(pop: dict[str, np.ndarray], path: Path) -> None:
+    """Fig. 11: population per step (ACSLAM: each run thin, the mean thick)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    steps = np.arange(1, pop["acslam"].shape[1] + 1)
+    for row in pop["acslam"]:
+        ax.plot(steps, row, color="tab:red", alpha=0.15, lw=0.7)
+    ax.plot(steps, pop["acslam"].mean(axis=0), color="tab:red", lw=1.6,
+            label=f"ACSLAM, mean over {pop['acslam'].shape[0]} runs "
+                  f"(overall {pop['acslam'].mean():.2f})")
+    ax.plot(steps, pop["fastslam2"].mean(axis=0), color="k", ls="--", lw=1,
+            label="FastSLAM 1.0 / 2.0, CESLAM (fixed)")
+    ax.set_xlabel("step (0.1 s)")
+    ax.set_ylabel("particles")
+    ax.set_ylim(0, 22)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title("Fig. 11: dynamic number of particles (Case I)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_xy_error(err: dict[str, np.ndarray], path: Path) -> None:
+    """Figs. 13-14: mean (m) and variance (v) over runs of the x and y error per step."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, len(FILTERS), figsize=(4.2 * len(FILTERS), 6.4), sharex=True,
+                             squeeze=False)
+    for col, name in enumerate(FILTERS):
+        e = err[name]  # (runs, T + 1, 2) in cm
+        steps = np.arange(e.shape[1])
+        for row, (axis, fig_no) in enumerate((("x", 13), ("y", 14))):
+            ax = axes[row, col]
+            ax.plot(steps, e[:, :, row].mean(axis=0), color="tab:blue", lw=1.2, label="mean m (cm)")
+            ax.plot(steps, e[:, :, row].var(axis=0), color="k", lw=0.9,
+                    label="variance v (cm$^2$)")
+            ax.axhline(0, color="grey", lw=0.6)
+            ax.grid(alpha=0.3)
+            ax.set_title(f"Fig. {fig_no}: {axis} error, {LABELS[name]}", fontsize=9)
+            if row == 1:
+                ax.set_xlabel("step (0.1 s)")
+            if col == 0:
+                ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"Best-particle error per step over {err['acslam'].shape[0]} runs")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_trajectories(log: Any, results: dict[str, RunResult], path: Path) -> None:
+    """Fig. 12: best-particle path (grey) against the truth (pink), landmarks."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(FILTERS), figsize=(4.3 * len(FILTERS), 4.6), squeeze=False)
+    truth = log.true_poses
+    lms = log.true_landmarks
+    size = 5.0
+    for ax, name in zip(axes[0], FILTERS, strict=True):
+        res = results[name]
+        ax.plot([0, size, size, 0, 0], [0, 0, size, size, 0], color="k", lw=1.2)
+        ax.scatter(*lms.T, s=60, c="saddlebrown", edgecolors="k", label="true landmarks")
+        if len(res.landmarks):
+            ax.scatter(*res.landmarks.T, s=110, facecolors="none", edgecolors="red",
+                       label=f"estimated ({len(res.landmarks)})")
+        ax.plot(*truth[:, :2].T, color="hotpink", lw=1.4, label="true path")
+        ax.plot(*res.best[:, :2].T, color="grey", lw=1.0, label="best particle")
+        err = 100 * np.hypot(*(res.best[:, :2] - truth[:, :2]).T).mean()
+        ax.set_title(f"{LABELS[name]}: mean error {err:.2f} cm", fontsize=10)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.1, size + 0.1)
+        ax.set_ylim(-0.1, size + 0.1)
+        ax.legend(loc="center", fontsize=7)
+    fig.suptitle("Fig. 12: estimated against true trajectory and landmarks (run 0)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------- report
+def _f(x: Any, nd: int = 2) -> str:
+    return "-" if x is None else f"{x:.{nd}f}"
+
+
+def _ci(s: dict[str, Any], nd: int = 2) -> str:
+    if s["mean"] is None:
+        return "-"
+    if s["ci95_low"] is None:
+        return _f(s["mean"], nd)
+    return f"{_f(s['mean'], nd)} [{_f(s['ci95_low'], nd)}, {_f(s['ci95_high'], nd)}]"
+
+
+def _order(names: list[str]) -> str:
+    return " < ".join(LABELS[n] for n in names)
+
+
+def markdown(report: dict[str, Any]) -> str:
+    m = report["machine"]
+    st = report["settings"]
+    lines = [
+        "# Table 1 (Case I) reproduction",
+        "",
+        f"Command: `{report['command']}`",
+        "",
+        f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}.",
+        "",
+        f"Settings: `case1` map, paper noise, {st['runs']} runs of {st['steps']} steps "
+        f"(0.1 s) driving the closed tour, the four filters on each run's one recorded log, "
+        f"unknown correspondence, 16 particles (fixed filters), ACSLAM M in "
+        f"[{st['m_min']}, {st['m_max']}].",
+        "",
+        "Mean [95 % CI] over the runs; runtime = the filter's own step time per run.",
+        "",
+        "| filter | paper runtime (s) | runtime (s) | ms / step | paper error (px) "
+        "| error (px = cm) | particles | landmarks (true "
+        f"{report['true_landmarks']}) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name in FILTERS:
+        s = report["filters"][name]
+        lines.append(
+            f"| {LABELS[name]} | {PAPER_TABLE1[name]['runtime_s']:.2f} | {_ci(s['runtime_s'])} "
+            f"| {_ci(s['ms_per_step'])} | {PAPER_TABLE1[name]['error_px']:.2f} | "
+            f"{_ci(s['mean_position_error_px'])} | {_f(s['mean_particles']['mean'])} | "
+            f"{_f(s['final_landmarks']['mean'], 1)} |"
+        )
+    c = report["comparison"]
+    lines += [
+        "",
+        "## Against the paper",
+        "",
+        "Runtime relative to FastSLAM 2.0 (what carries over to another machine):",
+        "",
+        "| filter | paper | here |",
+        "|---|---|---|",
+    ]
+    for name in FILTERS:
+        lines.append(f"| {LABELS[name]} | {c['paper_runtime_ratio'][name]:.2f} | "
+                     f"{c['runtime_ratio'][name]:.2f} |")
+    lines += [
+        "",
+        f"* Error ordering (best first): paper {_order(c['paper_error_order'])}; "
+        f"here {_order(c['error_order'])}"
+        f" ({'same' if c['error_order'] == c['paper_error_order'] else 'different'}).",
+        f"* Runtime ordering (fastest first): paper "
+        f"{_order(c['paper_runtime_order'])}; here {_order(c['runtime_order'])}.",
+        f"* ACSLAM has the lowest error: {'yes' if c['acslam_lowest_error'] else 'no'}; "
+        f"ACSLAM / FastSLAM 2.0 runtime {c['runtime_ratio']['acslam']:.2f} (paper "
+        f"{c['paper_runtime_ratio']['acslam']:.2f}).",
+        "* The absolute figures do not compare: the paper's runtimes are on the authors' PC "
+        "(language and trajectory length not given) and its map and tour are rebuilt from "
+        "the text. Our filters are vectorised numpy; FastSLAM 1.0 is the cheapest per "
+        "step here (no Eq. 8-9 refinement), while the paper's FastSLAM 1.0 is slower than "
+        "CESLAM (it evaluates every landmark, which only costs in proportion to the map).",
+        "",
+        "Files: `table1.json`, `table1_population.png` (Fig. 11), `table1_xy_error.png` "
+        "(Figs. 13-14), `table1_trajectories.png` (Fig. 12).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def compare(summary: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    rt = {n: summary[n]["runtime_s"]["mean"] for n in FILTERS}
+    er = {n: summary[n]["mean_position_error_px"]["mean"] for n in FILTERS}
+    p_rt = {n: PAPER_TABLE1[n]["runtime_s"] for n in FILTERS}
+    p_er = {n: PAPER_TABLE1[n]["error_px"] for n in FILTERS}
+    return {
+        "runtime_ratio": {n: rt[n] / rt["fastslam2"] for n in FILTERS},
+        "paper_runtime_ratio": {n: p_rt[n] / p_rt["fastslam2"] for n in FILTERS},
+        "error_ratio": {n: er[n] / er["fastslam2"] for n in FILTERS},
+        "paper_error_ratio": {n: p_er[n] / p_er["fastslam2"] for n in FILTERS},
+        "error_order": sorted(FILTERS, key=er.get),
+        "paper_error_order": sorted(FILTERS, key=p_er.get),
+        "runtime_order": sorted(FILTERS, key=rt.get),
+        "paper_runtime_order": sorted(FILTERS, key=p_rt.get),
+        "acslam_lowest_error": bool(min(er, key=er.get) == "acslam"),
+    }
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Run every run; write the files; return the report."""
+    if args.runs < 1:
+        raise ValueError(f"--runs must be >= 1, got {args.runs}")
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    out = out_dir(args.out)
+    params = SLAMParams.paper()
+    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in FILTERS}
+    pop = {n: np.empty((args.runs, args.steps)) for n in FILTERS}
+    err = {n: np.empty((args.runs, args.steps + 1, 2)) for n in FILTERS}
+    example = None
+    laps, collisions = [], []
+    with tqdm(total=args.runs, desc="table 1", unit="run", mininterval=1.0) as bar:
+        for i in range(args.runs):
+            log, results = run_one(i, args, params)
+            laps.append(log.metadata["laps_completed"])
+            collisions.append(log.metadata["collisions"])
+            for name, res in results.items():
+                rec = run_record(log, res)
+                rec["run"] = i
+                rec["env_seed"] = args.seed + i
+                runs[name].append(rec)
+                pop[name][i] = res.n_particles
+                err[name][i] = PX_PER_M * (res.best[:, :2] - log.true_poses[:, :2])
+            if i == 0:
+                example = (log, results)
+            bar.update(1)
+            bar.set_postfix(acslam_px=f"{runs['acslam'][-1]['mean_position_error_px']:.2f}",
+                            fs2_px=f"{runs['fastslam2'][-1]['mean_position_error_px']:.2f}",
+                            refresh=False)
+    summary = {n: {k: ci95([r[k] for r in runs[n]]) for k in METRICS} for n in FILTERS}
+    report: dict[str, Any] = {
+        "command": command_line(),
+        "machine": machine_info(),
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "settings": {
+            "map": "case1", "noise": "paper", "runs": args.runs, "steps": args.steps,
+            "seed": args.seed, "dt_s": 0.1, "correspondence": "unknown (maximum likelihood)",
+            "n_particles": params.n_particles, "m_min": params.m_min, "m_max": params.m_max,
+            "params": {k: getattr(params, k) for k in params.__dataclass_fields__},
+            "laps_completed": laps, "collisions": collisions,
+        },
+        "true_landmarks": int(len(example[0].true_landmarks)),
+        "paper": PAPER_TABLE1,
+        "filters": {n: {**summary[n], "runs": runs[n]} for n in FILTERS},
+    }
+    report["comparison"] = compare(summary)
+    write_json(out / "table1.json", report)
+    (out / "table1.md").write_text(markdown(report))
+    plot_population(pop, out / "table1_population.png")
+    plot_xy_error(err, out / "table1_xy_error.png")
+    plot_trajectories(*example, out / "table1_trajectories.png")
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    report = run(args)
+    print()
+    print(f"{'filter':<13} {'paper s':>8} {'s':>8} {'ratio':>6} {'paper px':>9} {'px':>7} "
+          f"{'M':>6} {'lms':>5}")
+    c = report["comparison"]
+    for n in FILTERS:
+        s = report["filters"][n]
+        print(f"{LABELS[n]:<13} {PAPER_TABLE1[n]['runtime_s']:>8.2f} "
+              f"{s['runtime_s']['mean']:>8.3f} {c['runtime_ratio'][n]:>6.2f} "
+              f"{PAPER_TABLE1[n]['error_px']:>9.2f} {s['mean_position_error_px']['mean']:>7.2f} "
+              f"{s['mean_particles']['mean']:>6.2f} {s['final_landmarks']['mean']:>5.1f}")
+    print(f"\nwritten to {Path(args.out).resolve()}: table1.json, table1.md, "
+          "table1_population.png, table1_xy_error.png, table1_trajectories.png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,56 @@
+"""scripts.reproduce_table1 end to end on tiny settings."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from scripts import reproduce_table1 as t1
+
+FILTER_KEYS = ("runtime_s", "mean_position_error_m", "mean_position_error_px", "mean_particles",
+               "final_landmarks", "runs")
+
+
+def test_table1_writes_json_md_and_pngs(tmp_path, capsys):
+    out = tmp_path / "t1"
+    assert t1.main(["--runs", "2", "--steps", "60", "--out", str(out)]) == 0
+    report = json.loads((out / "table1.json").read_text())
+    assert set(report["filters"]) == set(t1.FILTERS)
+    for name in t1.FILTERS:
+        f = report["filters"][name]
+        for key in FILTER_KEYS:
+            assert key in f, (name, key)
+        assert len(f["runs"]) == 2
+        for key in ("mean", "ci95_low", "ci95_high", "n"):
+            assert key in f["runtime_s"]
+        assert f["mean_position_error_px"]["mean"] == pytest.approx(
+            100 * f["mean_position_error_m"]["mean"])
+        assert f["runtime_s"]["mean"] > 0
+    assert report["filters"]["fastslam2"]["mean_particles"]["mean"] == 16
+    assert 10 <= report["filters"]["acslam"]["mean_particles"]["mean"] <= 20
+    assert report["paper"]["acslam"] == {"runtime_s": 56.64, "error_px": 1.15}
+    assert report["comparison"]["runtime_ratio"]["fastslam2"] == pytest.approx(1.0)
+    assert "machine" in report and "command" in report
+    md = (out / "table1.md").read_text()
+    assert "| ACSLAM | 56.64 |" in md and "| FastSLAM 2.0 | 99.46 |" in md
+    for png in ("table1_population.png", "table1_xy_error.png", "table1_trajectories.png"):
+        assert (out / png).stat().st_size > 10_000
+    assert "written to" in capsys.readouterr().out
+
+
+def test_table1_seeded_runs_are_identical(tmp_path):
+    args = t1.build_parser().parse_args(["--runs", "1", "--steps", "40"])
+    params = t1.SLAMParams.paper()
+    log_a, res_a = t1.run_one(0, args, params)
+    log_b, res_b = t1.run_one(0, args, params)
+    for name in t1.FILTERS:
+        assert (res_a[name].best == res_b[name].best).all()
+        assert (res_a[name].n_particles == res_b[name].n_particles).all()
+
+
+def test_table1_rejects_bad_options(tmp_path):
+    with pytest.raises(ValueError, match="--runs"):
+        t1.main(["--runs", "0", "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match="--steps"):
+        t1.main(["--steps", "0", "--out", str(tmp_path)])

@@ -27,6 +27,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from acslam_gym.angles import wrap_angle
 from acslam_gym.coverage import CoverageGrid
 from acslam_gym.explore import (
     ExploreParams,
@@ -34,6 +35,7 @@ from acslam_gym.explore import (
     GridPlanner,
     attractive,
     attractive_along,
+    discard_on_obstacles,
     hit_points,
     lookahead_point,
     merge_landmarks,
@@ -146,10 +148,16 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
 
     A macro step ends when the goal is *reached* (the robot within ``r_G +
     goal_tolerance``), when a frontier update finds it *covered* by the scan (Fig. 7), when
-    the controller *gives it up* (no ``stall_progress`` of progress for ``stall_time``: the
-    rule of :class:`acslam_gym.explore.ExplorerCore`, the goal is blacklisted), when
+    the controller *gives it up* (no ``stall_progress`` of progress for ``stall_time``,
+    after one forced update and, with the planner, one re-planned try: the rule of
+    :class:`acslam_gym.explore.ExplorerCore`; the goal is blacklisted), when
     ``macro_step_budget`` control steps have passed (the goal is kept), or when the episode
-    ends (coverage threshold, control-step limit).
+    ends (coverage threshold, control-step limit). The controller is ExplorerCore's, step
+    for step, with the goal imposed: frontier updates with the planner's grid and the
+    removal of frontiers on known obstacles, path following (``attractive_along``),
+    re-planning every ``replan_steps``, the stall counter (kept when the agent picks the
+    same goal again). ``tests/envs/test_frontier_choice.py`` checks that always choosing
+    slot 0 with ``replan="update"`` reproduces ``FrontierExplorer`` exactly.
 
     ## Action Space
     ``Discrete(K)`` (``K = n_slots``, default 8): slot ``i`` is the ``i``-th kept frontier
@@ -202,9 +210,11 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
 
     ## Starting State
     The map's start pose (or ``options["start_pose"]``); with ``map="procedural"`` a new
-    world per reset (``options["map_seed"]`` picks one). The first scan makes the first
-    frontiers. If it makes none, the robot turns on the spot (counted as control steps)
-    until a frontier appears, at most one full turn.
+    world per reset (``options["map_seed"]`` picks one). As ``FrontierExplorer``, the robot
+    first turns on the spot by ``initial_turn`` (default ``2 pi - fov`` = pi for the
+    180-degree LRF: it looks all round), making the first frontiers; these control steps
+    count (``info["total_control_steps"]``, ``info["trace"]``). If there is still no
+    frontier, it keeps turning until one appears, at most one more full turn.
 
     ## Episode End
     ``terminated`` when no frontier is left (after one more forced frontier update with
@@ -239,7 +249,10 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     * ``filter``, ``slam_params``, ``known_correspondence``, ``max_map_landmarks``: as
       ``ACSLAMExplore-v0``.
     * ``explore_params``: :class:`ExploreParams` of the frontiers and the controller;
-      default ``ExploreParams.paper(max_range)`` (the same as the scripted explorer).
+      default that of ``FrontierExplorer``: ``ExploreParams.paper(max_range,
+      use_planner=True, initial_turn=2 pi - fov)`` with the robot's ``v_max``,
+      ``omega_max``, ``radius`` and ``dt``. A given one gets the robot's ``dt`` and
+      radius, and its speed limits lowered to the robot's.
     * ``gain_radius``: radius (m) of the gain disc; default the LRF range.
     * ``macro_step_budget``: control steps per macro step before it ends (``"budget"``).
     * ``record_trace``: add per-control-step curves to ``info`` (for benchmarks).
@@ -315,6 +328,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             explore_params = ExploreParams.paper(
                 self.max_range,
                 use_planner=True,
+                initial_turn=max(0.0, 2.0 * math.pi - float(lidar.fov)),
                 v_max=rp.v_max,
                 omega_max=rp.omega_max,
                 dt=self.dt,
@@ -442,11 +456,15 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self._done = False
         self._goal = None
         self._stall_goal = None
-        self._stall_best, self._stall_count = math.inf, 0
+        self._stall_best, self._stall_count, self._stall_rescued = math.inf, 0, False
         trace = _Trace(self.record_trace)
         self._ingest(obs_low, info_low)
         trace.add(info_low)  # at reset the trace starts with the first scan's state
+        start_path = float(self._low_info["path_length"])
+        n_look = self._look_around(trace)
         turn = self._turn_until_frontier(trace)
+        turn["steps"] += n_look
+        turn["distance"] = float(self._low_info["path_length"]) - start_path
         no_frontier = len(self.frontier_map) == 0
         if no_frontier:
             raise RuntimeError(
@@ -480,9 +498,10 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         new_area = 0.0
         steps = 0
         if self._stall_goal is not None and np.hypot(*(goal - self._stall_goal)) <= _SAME_POINT:
-            best, stall = self._stall_best, self._stall_count  # same goal again: keep counting
+            # the same goal again: keep counting (as ExplorerCore keeps an unchanged goal)
+            best, stall, rescued = self._stall_best, self._stall_count, self._stall_rescued
         else:
-            best, stall = math.inf, 0
+            best, stall, rescued = math.inf, 0, False
         # right after a give-up ExplorerCore re-chooses without a stall check on that step
         skip_check = self._after_stall
         self._after_stall = False
@@ -510,9 +529,20 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
                 else:
                     stall += 1
                 if stall >= prm.stall_steps:
-                    outcome = self._stalled(goal)
-                    self._after_stall = True
-                    break
+                    if not self._last_updated:  # look once more first (Fig. 7)
+                        self._force_update()
+                    rescue = None
+                    if (self.planner is not None and not rescued
+                            and fm.contains(goal, _SAME_POINT)):
+                        rescue = self._plan_to(goal)  # re-plan once with what it showed
+                    if rescue is not None:
+                        path, since_plan = rescue, 0
+                        rescued, best, stall = True, math.inf, 0
+                        waypoint, remaining = self._aim(goal, path)
+                    else:
+                        outcome = self._stalled(goal)
+                        self._after_stall = True
+                        break
             else:
                 waypoint, remaining = self._aim(goal, path)
             skip_check = False
@@ -542,6 +572,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         distance = float(self._low_info["path_length"]) - start_path
         self._goal = None
         self._stall_goal, self._stall_best, self._stall_count = goal, best, stall
+        self._stall_rescued = rescued
         if not terminated:
             self._settle(always=outcome == "gave_up")
             if len(fm) == 0:
@@ -616,10 +647,11 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
 
     def _update(self, force: bool) -> bool:
         """Frontier update if due (or forced); its scan also feeds the planner's grid."""
-        pose, _lms, _radii, _hits, r, a = self._inputs
+        pose, lms, radii, _hits, r, a = self._inputs
         updated = self.frontier_map.update(pose, r, a, self.max_range, force=force)
         if updated and self.planner is not None:
             self.planner.add_scan(pose, r, a, self.max_range)
+            discard_on_obstacles(self.frontier_map, self.planner, lms, radii, self.explore_params)
         return updated
 
     def _was_removed(self, goal: NDArray[np.float64]) -> bool:
@@ -654,9 +686,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         return goal, float(np.hypot(*(goal - pos)))
 
     def _stalled(self, goal: NDArray[np.float64]) -> str:
-        """The stall rule of ExplorerCore: look once more, then give the goal up."""
-        if not self._last_updated:
-            self._force_update()
+        """The stall rule of ExplorerCore (after its forced update and re-plan): give the
+        goal up (blacklist it) unless the update found it covered or reached."""
         if self.frontier_map.contains(goal, _SAME_POINT):
             self.frontier_map.give_up(goal)
             logger.debug("gave up frontier %s", goal.round(3).tolist())
@@ -668,6 +699,38 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         (unless this scan was just used for one; ``always`` after a give-up, as the core)."""
         if len(self.frontier_map) == 0 and (always or not self._last_updated):
             self._force_update()
+
+    def _look_around(self, trace: _Trace) -> int:
+        """Extension ``initial_turn`` (as ExplorerCore): turn on the spot counter-clockwise
+        until the estimated heading has turned ``initial_turn`` (at most twice the steps
+        that takes), then force a frontier update. Returns the control steps used."""
+        prm = self.explore_params
+        if prm.initial_turn <= 0:
+            return 0
+        left = float(prm.initial_turn)
+        steps_left = int(math.ceil(2.0 * prm.initial_turn / (prm.omega_max * prm.dt))) + 1
+        heading: float | None = None
+        steps = 0
+        while True:
+            theta = float(self._est_pose()[2])
+            if heading is not None:
+                left -= abs(float(wrap_angle(theta - heading)))
+            heading = theta
+            steps_left -= 1
+            if steps_left <= 0:  # bound: the estimate does not follow the turn
+                left = 0.0
+            if left <= 0:
+                break
+            omega = prm.omega_max / self.robot_params.omega_max
+            obs_low, _r, _term, _trunc, info_low = self._env.step(
+                np.array([0.0, min(omega, 1.0)], dtype=np.float32)
+            )
+            steps += 1
+            self._total_steps += 1
+            self._ingest(obs_low, info_low)
+            trace.add(info_low)
+        self._force_update()
+        return steps
 
     def _turn_until_frontier(self, trace: _Trace) -> dict[str, float]:
         """Starting state: turn on the spot (at most one full turn) until a frontier exists."""

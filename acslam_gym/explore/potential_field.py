@@ -349,7 +349,11 @@ def field_on_grid(
         center: (2,) grid centre (m), e.g. the robot position.
         half_width: the grid spans ``center +- half_width`` on both axes (m).
         n: samples per axis (>= 2).
-        goal, obstacles, params, hit_points, radii: as in :func:`total_field`.
+        goal: as in :func:`total_field`.
+        obstacles: as in :func:`total_field`.
+        params: as in :func:`total_field`.
+        hit_points: as in :func:`total_field`.
+        radii: as in :func:`total_field`.
 
     Returns:
         ``X, Y, U, V``, each (n, n), ready for ``matplotlib.pyplot.quiver(X, Y, U, V)``.
@@ -387,7 +391,8 @@ def to_velocity_command(
     ``(0, 0)``.
 
     Args:
-        dx, dy: field vector (m/s), world frame.
+        dx: field vector x component (m/s), world frame.
+        dy: field vector y component (m/s), world frame.
         pose: (3,) ``(x, y, theta)``; only ``theta`` is used.
         params: ``v_max``, ``omega_max``, ``k_omega``.
 

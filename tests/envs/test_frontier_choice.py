@@ -166,7 +166,7 @@ def test_nearest_slot_with_update_replanning_reproduces_the_scripted_explorer():
     always picks slot 0 and re-decides at every frontier update."""
     from agents.explorer import FrontierExplorer
 
-    n = 250
+    n = 400
     low = gym.make("ACSLAMExplore-v0", map="small_room")
     obs, info = low.reset(seed=5)
     explorer = FrontierExplorer.for_env(low)

@@ -1,10 +1,11 @@
 """Steps per second of the simulated envs with random actions.
 
     python -m scripts.bench_env --out FILE.json [--steps 5000] [--map case1] [--repeats 5]
-        [--warmup 300] [--slow-steps N] [--seed 0]
+        [--warmup 300] [--slow-steps N] [--seed 0] [--cases NAME ...] [--components]
 
-Four cases, each run once for warm-up and then ``--repeats`` times (the median is the
-figure; best and worst are kept too):
+Four cases, each run ``--repeats`` times, round robin, each run on a fresh env (seed
+``--seed`` plus the round) after ``--warmup`` untimed steps; the median of the runs is the
+figure (best and worst are kept too):
 
 * ``sensors``: ``gym.make("ACSLAMSensors-v0")`` with its wrappers (time limit, order
   enforcing, passive checker), ``env.action_space.sample()`` every step, no rendering;
@@ -14,7 +15,8 @@ figure; best and worst are kept too):
 * ``explore``: ``gym.make("ACSLAMExplore-v0")`` (the sensor env plus the SLAM layer).
 
 A run steps ``--steps`` times (``--slow-steps`` for the two slow cases, a tenth of
-``--steps`` by default), resetting when an episode ends (resets are part of the time).
+``--steps`` by default), resetting when an episode ends (resets are part of the time;
+with the default 5000 steps plus warm-up, each run crosses one episode end).
 ``--components`` also times the parts of a raw-env step one by one (microseconds per call,
 median of the repeats) on a recorded random-action trajectory of ``--steps`` steps from a
 fresh episode: ``World.step`` (physics and odometry), the lidar scan, the landmark
@@ -27,6 +29,7 @@ the command, and the numpy / pymunk / gymnasium versions. Prints a table and wri
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import statistics
 import sys
@@ -154,41 +157,49 @@ class _Runner:
         return wall, cpu, resets
 
 
-def bench_case(
-    name: str,
-    make: Callable[[], gym.Env],
-    render: bool,
-    steps: int,
-    args: argparse.Namespace,
-) -> dict[str, Any]:
-    """Warm up, then time ``args.repeats`` runs of ``steps`` steps."""
-    env = make()
-    env.reset(seed=args.seed)
-    env.action_space.seed(args.seed)
-    total = args.warmup + args.repeats * steps
-    walls, cpus, resets = [], [], 0
-    runner = _Runner(env)
-    with tqdm(total=total, desc=name, unit="step", leave=False, file=sys.stderr) as bar:
-        if args.warmup:
-            runner.run(args.warmup, render, bar)
-        for _ in range(args.repeats):
-            wall, cpu, r = runner.run(steps, render, bar)
-            walls.append(steps / wall)
-            cpus.append(steps / cpu if cpu > 0 else float("nan"))
-            resets += r
-    env.close()
-    return {
-        "steps_per_run": steps,
-        "repeats": args.repeats,
-        "render_every_step": render,
-        "steps_per_s_median": statistics.median(walls),
-        "steps_per_s_best": max(walls),
-        "steps_per_s_worst": min(walls),
-        "steps_per_s_runs": walls,
-        "cpu_steps_per_s_median": statistics.median(cpus),
-        "us_per_step_median": 1e6 / statistics.median(walls),
-        "resets": resets,
-    }
+def bench_cases(
+    cases: dict[str, tuple[Callable[[], gym.Env], bool, int]], args: argparse.Namespace
+) -> dict[str, dict[str, Any]]:
+    """``args.repeats`` rounds; a round runs each case once (round robin, so a change in the
+    machine's load affects every case alike) on a fresh env: made, reset with seed
+    ``args.seed + round``, warmed up, timed, closed. Only one env lives at a time: another
+    env's objects would slow the garbage collector down for this one."""
+    walls: dict[str, list[float]] = {name: [] for name in cases}
+    cpus: dict[str, list[float]] = {name: [] for name in cases}
+    resets = dict.fromkeys(cases, 0)
+    total = args.repeats * sum(args.warmup + steps for _, _, steps in cases.values())
+    with tqdm(total=total, desc="envs", unit="step", leave=False, file=sys.stderr) as bar:
+        for k in range(args.repeats):
+            for name, (make, render, steps) in cases.items():
+                env = make()
+                env.reset(seed=args.seed + k)
+                env.action_space.seed(args.seed + k)
+                runner = _Runner(env)
+                if args.warmup:
+                    runner.run(args.warmup, render, bar)
+                wall, cpu, r = runner.run(steps, render, bar)
+                walls[name].append(steps / wall)
+                cpus[name].append(steps / cpu if cpu > 0 else float("nan"))
+                resets[name] += r
+                env.close()
+                del env, runner
+                gc.collect()
+    results = {}
+    for name, (_, render, steps) in cases.items():
+        w = walls[name]
+        results[name] = {
+            "steps_per_run": steps,
+            "repeats": args.repeats,
+            "render_every_step": render,
+            "steps_per_s_median": statistics.median(w),
+            "steps_per_s_best": max(w),
+            "steps_per_s_worst": min(w),
+            "steps_per_s_runs": w,
+            "cpu_steps_per_s_median": statistics.median(cpus[name]),
+            "us_per_step_median": 1e6 / statistics.median(w),
+            "resets": resets[name],
+        }
+    return results
 
 
 def bench_components(args: argparse.Namespace) -> dict[str, float]:
@@ -273,9 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(f"command: {command}")
     print(", ".join(f"{k}: {v}" for k, v in machine.items()))
-    results = {}
-    for name, (make, render, steps) in cases.items():
-        results[name] = bench_case(name, make, render, steps, args)
+    results = bench_cases(cases, args)
     components = bench_components(args) if args.components else None
     machine["loadavg_after"] = list(os.getloadavg())
     print(f"map {args.map}, median of {args.repeats} runs after {args.warmup} warm-up steps")

@@ -441,7 +441,8 @@ def _plot(path: Path, episodes: list, history: list, algo: str) -> None:
     axes[1].set(xlabel="env steps", ylabel="final coverage", title=f"{algo}: coverage")
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -5,8 +5,8 @@ from gymnasium.utils.env_checker import check_env
 
 import acslam_gym  # noqa: F401
 from agents.reactive import ReactiveWanderer
-from envs.slam_wrapper import FILTER_NAMES, SLAMObservation
 from envs.sensors_env import ACSLAMSensorsEnv
+from envs.slam_wrapper import FILTER_NAMES, SLAMObservation
 
 
 def _drive(env, n, seed=0):

@@ -1,0 +1,42 @@
+"""The benchmark scripts run end to end on tiny settings and write their JSON.
+
+They print figures; no test asserts a speed (timing asserts are flaky on shared machines).
+"""
+
+import json
+
+from scripts import bench_env, bench_lms_decode, bench_slam, cli
+
+
+def test_bench_env_writes_every_case(tmp_path, capsys):
+    out = tmp_path / "env.json"
+    assert bench_env.main(["--out", str(out), "--steps", "40", "--slow-steps", "5",
+                           "--repeats", "1", "--warmup", "5"]) == 0
+    data = json.loads(out.read_text())
+    assert set(data["results"]) == {"sensors", "sensors_unwrapped", "sensors_render", "explore"}
+    assert all(r["steps_per_s_median"] > 0 for r in data["results"].values())
+    assert "cpu" in data["machine"] and data["command"]
+    assert "steps/s" in capsys.readouterr().out
+
+
+def test_bench_slam_writes_per_filter_figures(tmp_path):
+    out = tmp_path / "slam.json"
+    assert bench_slam.main(["--out", str(out), "--steps", "10", "--steps-large", "3",
+                            "--repeats", "1", "--map-sizes", "100", "1000"]) == 0
+    data = json.loads(out.read_text())
+    for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
+        entry = data["filters"][name]
+        assert entry["ms_per_step"] > 0
+        assert set(entry["ms_per_step_by_map_size"]) == {"100", "1000"}
+
+
+def test_bench_lms_decode_writes_figures(tmp_path):
+    out = tmp_path / "lms.json"
+    assert bench_lms_decode.main(["--out", str(out), "--number", "5", "--repeat", "1"]) == 0
+    assert json.loads(out.read_text())
+
+
+def test_acslam_cli_dispatches_and_rejects_unknown_commands(capsys):
+    assert cli.main(["--help"]) == 0
+    assert "acslam demo" in capsys.readouterr().out
+    assert cli.main(["no-such-command"]) == 2

@@ -40,3 +40,11 @@ def test_acslam_cli_dispatches_and_rejects_unknown_commands(capsys):
     assert cli.main(["--help"]) == 0
     assert "acslam demo" in capsys.readouterr().out
     assert cli.main(["no-such-command"]) == 2
+
+
+def test_docs_figures_are_made_by_a_script(tmp_path):
+    from scripts import make_docs_figures
+
+    assert make_docs_figures.main(["--out", str(tmp_path)]) == 0
+    for name in ("tutorial_frontiers.png", "tutorial_field.png", "tutorial_slam.png"):
+        assert (tmp_path / name).stat().st_size > 1000

@@ -101,19 +101,22 @@ def test_explorer_drives_the_emulated_robot_end_to_end():
                 assert reward == 0.0 and not terminated and not truncated
                 assert "true_pose" not in info and math.isnan(info["coverage"])
             elapsed = time.monotonic() - t0
+            end = np.array(sim.pose())  # the truth as the last step ended, before the stop
         finally:
             env.close()
         assert_stopped(robot)
-    end = np.array(sim.pose())
     # the robot moved: the explorer's look-around turn, then driving
     turned = abs(math.remainder(end[2] - start[2], 2 * math.pi))
     assert turned > 0.5 or np.hypot(*(end[:2] - start[:2])) > 0.05
-    # odometry (SIPs, zeroed at reset) follows the true motion, in the start frame
+    # odometry (SIPs, zeroed at reset) follows the true motion, in the start frame. The last
+    # odometry is from a SIP up to one SIP period (0.1 s) plus scheduling delays older than
+    # `end`: allow the distance the robot covers at its speed caps in 0.25 s.
     c, s = math.cos(start[2]), math.sin(start[2])
     d = end[:2] - start[:2]
     odo = info["odometry_pose"]
-    assert odo[:2] == pytest.approx([c * d[0] + s * d[1], -s * d[0] + c * d[1]], abs=0.05)
-    assert abs(math.remainder(odo[2] - (end[2] - start[2]), 2 * math.pi)) < 0.1
+    assert odo[:2] == pytest.approx([c * d[0] + s * d[1], -s * d[0] + c * d[1]],
+                                    abs=0.4 * 0.25 + 0.01)
+    assert abs(math.remainder(odo[2] - (end[2] - start[2]), 2 * math.pi)) < 1.5 * 0.25 + 0.02
     # 10 steps/s nominal; scans at 50 Hz, SIPs at 10 Hz (+-20 %)
     assert steps >= 0.5 * elapsed / 0.1
     assert 40.0 <= info["scan_rate_hz"] <= 60.0, info["scan_rate_hz"]

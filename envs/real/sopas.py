@@ -185,10 +185,10 @@ def encode_telegram(dialect: str, cmd_type: str, name: str, params: Iterable[Par
 # readers
 
 
-class ColaAReader:
-    """Sequential reader of CoLa-A parameters (ASCII tokens separated by single spaces)."""
+class _Reader:
+    """What both dialects' readers share: position, the telegram for errors, cloning."""
 
-    dialect = COLA_A
+    label = ""
 
     def __init__(self, data: bytes, pos: int = 0, context: bytes | None = None) -> None:
         self._d = bytes(data)
@@ -196,11 +196,11 @@ class ColaAReader:
         self._ctx = self._d if context is None else context
 
     def _err(self, msg: str) -> ProtocolError:
-        return ProtocolError(f"CoLa-A: {msg}", self._ctx)
+        return ProtocolError(f"{self.label}: {msg}", self._ctx)
 
-    def clone(self) -> ColaAReader:
+    def clone(self):
         """An independent reader at the same position."""
-        return ColaAReader(self._d, self._p, self._ctx)
+        return type(self)(self._d, self._p, self._ctx)
 
     @property
     def context(self) -> bytes:
@@ -216,6 +216,13 @@ class ColaAReader:
     def remaining(self) -> int:
         """Bytes not yet consumed."""
         return max(0, len(self._d) - self._p)
+
+
+class ColaAReader(_Reader):
+    """Sequential reader of CoLa-A parameters (ASCII tokens separated by single spaces)."""
+
+    dialect = COLA_A
+    label = "CoLa-A"
 
     def token(self) -> bytes:
         """The next raw token."""
@@ -330,37 +337,11 @@ class ColaAReader:
         return arr
 
 
-class ColaBReader:
+class ColaBReader(_Reader):
     """Sequential reader of CoLa-B big-endian binary parameters."""
 
     dialect = COLA_B
-
-    def __init__(self, data: bytes, pos: int = 0, context: bytes | None = None) -> None:
-        self._d = bytes(data)
-        self._p = pos
-        self._ctx = self._d if context is None else context
-
-    def _err(self, msg: str) -> ProtocolError:
-        return ProtocolError(f"CoLa-B: {msg}", self._ctx)
-
-    def clone(self) -> ColaBReader:
-        """An independent reader at the same position."""
-        return ColaBReader(self._d, self._p, self._ctx)
-
-    @property
-    def context(self) -> bytes:
-        """The whole telegram (shown in error messages)."""
-        return self._ctx
-
-    @property
-    def at_end(self) -> bool:
-        """True when every byte was consumed."""
-        return self._p >= len(self._d)
-
-    @property
-    def remaining(self) -> int:
-        """Bytes not yet consumed."""
-        return max(0, len(self._d) - self._p)
+    label = "CoLa-B"
 
     def _take(self, fmt: str, size: int) -> int | float:
         p = self._p

@@ -25,7 +25,9 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
+
+from .policy import Policy
 
 #: Column indices of ``obs["frontiers"]`` (see ``envs.frontier_choice.FRONTIER_FEATURES``).
 DISTANCE, GAIN, PATH_DISTANCE = 2, 5, 6
@@ -63,7 +65,7 @@ def _out(actions: NDArray[np.int64], single: bool) -> NDArray[np.int64]:
     return np.asarray(actions[0] if single else actions, dtype=np.int64)
 
 
-class FrontierPolicy:
+class FrontierPolicy(Policy):
     """Base class: the SB3 interface on top of :meth:`choose` (batched)."""
 
     name = "frontier_policy"
@@ -75,20 +77,11 @@ class FrontierPolicy:
         """(n,) slots for a batch: ``mask`` (n, K) bool, ``features`` (n, K, F)."""
         raise NotImplementedError
 
-    def act(self, observation: Mapping[str, Any]) -> NDArray[np.int64]:
-        """The slot(s) for one observation (or a VecEnv batch)."""
+    def act(self, observation: Mapping[str, Any], deterministic: bool = True) -> NDArray[np.int64]:
+        """The slot(s) for one observation (or a VecEnv batch); the rules are fixed, so
+        ``deterministic`` changes nothing."""
         mask, feats, single = _batch(observation)
         return _out(self.choose(mask, feats), single)
-
-    def predict(
-        self,
-        observation: Mapping[str, Any],
-        state: Any = None,
-        episode_start: ArrayLike | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.int64], Any]:
-        """SB3-style ``predict``: ``(action, state)``; ``state`` is passed through."""
-        return self.act(observation), state
 
 
 class NearestFrontierPolicy(FrontierPolicy):

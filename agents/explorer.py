@@ -48,6 +48,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from acslam_gym.explore import ExploreCommand, ExploreParams, ExplorerCore, ExploreState
 
+from .policy import Policy
+
 FloatArray = NDArray[np.float64]
 
 #: Observation keys the explorer reads (``est_landmarks_mask`` is optional).
@@ -63,7 +65,7 @@ def _positive(name: str, value: float) -> float:
     return v
 
 
-class FrontierExplorer:
+class FrontierExplorer(Policy):
     """Frontier exploration driven by the potential field, as a policy object.
 
     Per call of :meth:`act`: one :meth:`ExplorerCore.step` (frontier update every
@@ -205,8 +207,11 @@ class FrontierExplorer:
         """The last command in SI units (``v`` m/s, ``omega`` rad/s), or None."""
         return self._last
 
-    def act(self, observation: Mapping[str, Any]) -> NDArray[np.float32]:
-        """One control step on an observation of ``ACSLAMExplore-v0``.
+    def act(
+        self, observation: Mapping[str, Any], deterministic: bool = True
+    ) -> NDArray[np.float32]:
+        """One control step on an observation of ``ACSLAMExplore-v0`` (the explorer is
+        deterministic: ``deterministic`` changes nothing).
 
         Reads ``est_pose``, ``est_landmarks`` (rows where ``est_landmarks_mask`` is 1; all
         rows if the mask is absent) and ``scan``. Returns the normalised action
@@ -256,7 +261,7 @@ class FrontierExplorer:
         """
         if episode_start is not None and bool(np.any(np.asarray(episode_start))):
             self.reset()
-        return self.act(observation), state
+        return super().predict(observation, state, episode_start, deterministic)
 
     # ------------------------------------------------------------------ drawing
     def attach_overlay(self, env: Any | None, *, field: bool = True) -> None:

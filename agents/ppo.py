@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium import spaces
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3 import PPO
@@ -38,6 +38,8 @@ from torch import nn
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from envs.frontier_choice import FRONTIER_FEATURES, ProceduralMapSeeds
+
+from .policy import Policy
 
 logger = logging.getLogger(__name__)
 
@@ -213,7 +215,7 @@ def _as_path(path: str | Path) -> Path:
     return p
 
 
-class MaskablePPOFrontierPolicy:
+class MaskablePPOFrontierPolicy(Policy):
     """A trained MaskablePPO frontier-choice model behind the baselines' interface.
 
     ``predict`` passes ``obs["frontier_mask"]`` as the action mask, so it never picks an
@@ -236,18 +238,8 @@ class MaskablePPOFrontierPolicy:
         )
         return np.asarray(action, dtype=np.int64)
 
-    def predict(
-        self,
-        observation: Mapping[str, Any],
-        state: Any = None,
-        episode_start: ArrayLike | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.int64], Any]:
-        """SB3-style ``predict``: ``(action, state)``."""
-        return self.act(observation, deterministic=deterministic), state
 
-
-class LowLevelPPOPolicy:
+class LowLevelPPOPolicy(Policy):
     """A trained PPO model on ``ACSLAMExplore-v0`` (normalised (v, omega) actions).
 
     If a ``<model>.vecnormalize.pkl`` file sits next to the model (written by
@@ -291,16 +283,6 @@ class LowLevelPPOPolicy:
     def act(self, observation: Mapping[str, Any], deterministic: bool = True) -> NDArray:
         action, _ = self.model.predict(self._normalise(observation), deterministic=deterministic)
         return np.asarray(action, dtype=np.float32)
-
-    def predict(
-        self,
-        observation: Mapping[str, Any],
-        state: Any = None,
-        episode_start: ArrayLike | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], Any]:
-        """SB3-style ``predict``: ``(action, state)``."""
-        return self.act(observation, deterministic=deterministic), state
 
 
 def vecnormalize_path(model_path: str | Path) -> Path:

@@ -6,8 +6,10 @@ from typing import Any
 
 import numpy as np
 
+from .policy import Policy
 
-class ReactiveWanderer:
+
+class ReactiveWanderer(Policy):
     """Drive forward; when the scan shows an obstacle ahead, turn towards the freer side.
 
     Reads only ``observation["scan"]``; works with every env of this package whose action is
@@ -30,7 +32,7 @@ class ReactiveWanderer:
         self._turn = 0.0
         self.done = False
 
-    def act(self, observation: dict[str, Any]) -> np.ndarray:
+    def act(self, observation: dict[str, Any], deterministic: bool = True) -> np.ndarray:
         scan = np.asarray(observation["scan"], dtype=np.float64)
         front = np.abs(self.angles) < np.deg2rad(35)
         # distance to the nearest obstacle ahead, measured along the heading's normal
@@ -44,7 +46,3 @@ class ReactiveWanderer:
         self._turn = 0.0
         wobble = float(self.rng.uniform(-0.3, 0.3))
         return np.array([1.0, wobble], dtype=np.float32)
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        """SB3-style interface: returns (action, state)."""
-        return self.act(observation), state

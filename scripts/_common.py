@@ -74,3 +74,17 @@ def out_dir(path: str | Path) -> Path:
     p = Path(path)
     p.mkdir(parents=True, exist_ok=True)
     return p
+
+
+def fmt(x: Any, nd: int) -> str:
+    """A number with ``nd`` decimals, ``-`` for None (tables of the reports)."""
+    return "-" if x is None else f"{x:.{nd}f}"
+
+
+def fmt_ci(s: dict[str, Any], nd: int) -> str:
+    """``mean [ci95_low, ci95_high]`` of a summary dict, ``-`` when there is no mean."""
+    if s["mean"] is None:
+        return "-"
+    if s["ci95_low"] is None:
+        return fmt(s["mean"], nd)
+    return f"{fmt(s['mean'], nd)} [{fmt(s['ci95_low'], nd)}, {fmt(s['ci95_high'], nd)}]"

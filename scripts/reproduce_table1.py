@@ -38,7 +38,7 @@ from acslam_gym.slam import SLAMParams, make_filter, run_filter_on_log
 from acslam_gym.slam.log import RunResult
 from envs.recording import record_tour
 
-from ._common import command_line, machine_info, out_dir, write_json
+from ._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
 from .reproduce_table2 import ci95
 
 FILTERS = ("fastslam1", "fastslam2", "ceslam", "acslam")
@@ -185,15 +185,11 @@ def plot_trajectories(log: Any, results: dict[str, RunResult], path: Path) -> No
 
 # ---------------------------------------------------------------------- report
 def _f(x: Any, nd: int = 2) -> str:
-    return "-" if x is None else f"{x:.{nd}f}"
+    return fmt(x, nd)
 
 
 def _ci(s: dict[str, Any], nd: int = 2) -> str:
-    if s["mean"] is None:
-        return "-"
-    if s["ci95_low"] is None:
-        return _f(s["mean"], nd)
-    return f"{_f(s['mean'], nd)} [{_f(s['ci95_low'], nd)}, {_f(s['ci95_high'], nd)}]"
+    return fmt_ci(s, nd)
 
 
 def _order(names: list[str]) -> str:

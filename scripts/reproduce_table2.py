@@ -45,7 +45,7 @@ from acslam_gym.maps import get_map
 from agents.explorer import EpisodeResult, FrontierExplorer, run_episode
 from envs.slam_wrapper import FILTER_NAMES
 
-from ._common import command_line, machine_info, out_dir, write_json
+from ._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
 
 MAPS = ("sparse", "compressed")
 #: Table 2 of the paper: time to explore until no frontier remains, on the authors' PC (s).
@@ -328,15 +328,11 @@ def plot_snapshots(snaps: dict[str, dict[str, Any]], path: Path) -> None:
 
 # ---------------------------------------------------------------------- report
 def _f(x: Any, nd: int = 1) -> str:
-    return "-" if x is None else f"{x:.{nd}f}"
+    return fmt(x, nd)
 
 
 def _ci(s: dict[str, Any], nd: int = 1) -> str:
-    if s["mean"] is None:
-        return "-"
-    if s["ci95_low"] is None:
-        return _f(s["mean"], nd)
-    return f"{_f(s['mean'], nd)} [{_f(s['ci95_low'], nd)}, {_f(s['ci95_high'], nd)}]"
+    return fmt_ci(s, nd)
 
 
 def markdown(report: dict[str, Any]) -> str:

@@ -179,7 +179,56 @@ class _LmsConn:
     scans_sent: int = 0
 
 
-class FakeLMS100:
+class _LoopbackServer:
+    """What both emulators share: a listening socket on 127.0.0.1, one background thread
+    running ``_run``, and the context-manager protocol around ``start`` / ``stop``."""
+
+    _listen: socket.socket | None
+    _thread: threading.Thread | None
+    _stop: threading.Event
+    _req_port: int
+
+    def _listen_on_loopback(self, backlog: int) -> None:
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind((_LOOPBACK, self._req_port))
+        s.listen(backlog)
+        s.setblocking(False)
+        self._listen = s
+
+    def _start_thread(self, name: str) -> None:
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def _stop_thread(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self._thread = None
+
+    def _close_listener(self) -> None:
+        if self._listen is not None:
+            self._listen.close()
+            self._listen = None
+
+    def _run(self) -> None:  # pragma: no cover - every emulator defines its loop
+        raise NotImplementedError
+
+    def start(self):  # pragma: no cover - every emulator defines its start-up
+        raise NotImplementedError
+
+    def stop(self) -> None:  # pragma: no cover - every emulator defines its shut-down
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+class FakeLMS100(_LoopbackServer):
     """A fake LMS100 serving SOPAS (one dialect) on 127.0.0.1.
 
     Implements SetAccessMode, LMPscancfg, mLMPsetscancfg, LMPoutputRange, LMDscandatacfg,
@@ -264,33 +313,15 @@ class FakeLMS100:
         """Bind and start the server thread."""
         if self._thread is not None:
             return self
-        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        s.bind((_LOOPBACK, self._req_port))
-        s.listen(4)
-        s.setblocking(False)
-        self._listen = s
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="fake-lms100", daemon=True)
-        self._thread.start()
+        self._listen_on_loopback(4)
+        self._start_thread("fake-lms100")
         return self
 
     def stop(self) -> None:
         """Stop the thread and close every socket."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self._thread = None
+        self._stop_thread()
         self._drop_conn()
-        if self._listen is not None:
-            self._listen.close()
-            self._listen = None
-
-    def __enter__(self) -> FakeLMS100:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+        self._close_listener()
 
     def drop_client(self) -> None:
         """Close the current client connection (from any thread)."""
@@ -661,7 +692,7 @@ class ReceivedCommand:
 _SONAR_DEG = (90.0, 50.0, 30.0, 10.0, -10.0, -30.0, -50.0, -90.0)
 
 
-class FakePioneer:
+class FakePioneer(_LoopbackServer):
     """A fake Pioneer 3-DX speaking ARCOS over TCP (``socket://127.0.0.1:PORT``) and a
     pseudo-terminal (:attr:`pty_path`), both served at once.
 
@@ -753,33 +784,21 @@ class FakePioneer:
         if self._thread is not None:
             return self
         if self.use_tcp:
-            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            s.bind((_LOOPBACK, self._req_port))
-            s.listen(2)
-            s.setblocking(False)
-            self._listen = s
+            self._listen_on_loopback(2)
         if self.use_pty:
             master, slave = os.openpty()
             tty.setraw(slave)
             os.set_blocking(master, False)
             self._pty_master, self._pty_slave = master, slave
             self.pty_path = os.ttyname(slave)
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="fake-pioneer", daemon=True)
-        self._thread.start()
+        self._start_thread("fake-pioneer")
         return self
 
     def stop(self) -> None:
         """Stop the thread and close every transport."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self._thread = None
+        self._stop_thread()
         self._close_client()
-        if self._listen is not None:
-            self._listen.close()
-            self._listen = None
+        self._close_listener()
         for fd in (self._pty_master, self._pty_slave):
             if fd is not None:
                 try:
@@ -787,12 +806,6 @@ class FakePioneer:
                 except OSError:
                     pass
         self._pty_master = self._pty_slave = None
-
-    def __enter__(self) -> FakePioneer:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     # ---- inspection ----------------------------------------------------------------------
     def commands(self, cmd: int | None = None) -> list[ReceivedCommand]:

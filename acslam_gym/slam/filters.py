@@ -86,9 +86,11 @@ from .grid import SlotGrid, sector_bounds
 from .params import SLAMParams
 from .particles import ParticleSet
 from .steps import (
+    LOG_2PI,
     FloatArray,
     IntArray,
     MeasurementTerms,
+    PairTerms,
     compose,
     ekf_update_terms,
     in_sensor_footprint_parts,
@@ -97,7 +99,12 @@ from .steps import (
     measurement_terms,
     motion_covariance,
     normalise_log_weights,
+    pair_innovations,
+    pair_log_likelihood,
+    pair_terms,
     population_size,
+    pose_term,
+    refine_pose_joint,
     refine_pose_terms,
     sample_gaussian,
     sample_motion,
@@ -105,9 +112,16 @@ from .steps import (
 
 logger = logging.getLogger(__name__)
 
+_NO_ROWS = np.zeros(0, np.int64)
+_NO_ROWS.flags.writeable = False
+
 #: Extra radius (m) and angle (rad) of the grid query beyond the gate, so the candidates are
 #: a safe superset of the gated landmarks (the exact gate is applied to them).
 _QUERY_SLACK = 0.1
+#: Up to this many landmark slots the gated filters test every slot against the gate
+#: directly: on small maps that costs less than the grid query (the gated pairs, and so
+#: every result, are the same either way).
+_GRID_MIN_SLOTS = 64
 
 
 @dataclass
@@ -185,6 +199,32 @@ class _Match:
         sub = _Match(self.found[rows], self.slots[rows], self.log_lik[rows], self.all_terms,
                      None if self.all_terms is None else index)
         return rows, sub, np.flatnonzero(~self.found)
+
+
+def _exclusive_argmax(ll: FloatArray, log_p0: float) -> tuple[IntArray, FloatArray]:
+    """Per observation j and particle m of ``ll`` (J, M, C): the column of the largest
+    log-likelihood and its value, where a column that passed ``log_p0`` for an earlier
+    observation of the same particle is no longer available (one observation per landmark
+    and step). Sequential over j only when two observations of a particle want the same
+    column (rare); otherwise one argmax. The matches (values >= ``log_p0``) are those of
+    taking the observations in order; below ``log_p0`` (a new landmark) the value returned
+    may be the unrestricted maximum."""
+    cols = ll.argmax(axis=2)
+    best = np.take_along_axis(ll, cols[..., None], axis=2)[..., 0]
+    n_obs, m, _ = ll.shape
+    if n_obs > 1:
+        key = np.where(best >= log_p0, cols, -1 - np.arange(n_obs)[:, None])
+        srt = np.sort(key, axis=0)
+        if (srt[1:] == srt[:-1]).any():
+            rows = np.arange(m)
+            available = np.ones(ll.shape[1:], bool)
+            for j in range(n_obs):
+                llj = np.where(available, ll[j], -np.inf)
+                cols[j] = llj.argmax(axis=1)
+                best[j] = llj[rows, cols[j]]
+                taken = best[j] >= log_p0
+                available[rows[taken], cols[j, taken]] = False
+    return cols, best
 
 
 def _as_float_array(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
@@ -416,12 +456,11 @@ class SLAMFilter:
         self._predict(odo)
         self._pending = []
         if z.shape[0]:
-            candidates = None if known else self._candidates(z)
-            for j in range(z.shape[0]):
-                if known:
+            if known:
+                for j in range(z.shape[0]):
                     self._observe_known(z[j], int(id_arr[j]))
-                else:
-                    self._observe(z[j], self._associate(z[j], candidates))
+            else:
+                self._observe_all(z, self._candidates(z))
         self._finish()
         self._weigh_and_resample(had_observations=z.shape[0] > 0)
 
@@ -429,6 +468,11 @@ class SLAMFilter:
 
     #: Refine the pose Gaussian by each matched measurement (Eq. 8-9).
     refines_pose: ClassVar[bool] = False
+    #: Keep the refined pose covariance (FastSLAM 2.0 / CESLAM draw the pose from it).
+    samples_refined_pose: ClassVar[bool] = False
+    #: Associate and weigh with ``V + H_s Sigma_s H_s^T`` (FastSLAM 2.0 / CESLAM: the
+    #: innovation covariance "that includes the motion noise") instead of Eq. 6's V.
+    association_pose_term: ClassVar[bool] = False
 
     def _predict(self, odometry: FloatArray) -> None:
         """Eq. 3 for every particle (and the pose prior of Eq. 8-9 if the filter refines)."""
@@ -445,14 +489,151 @@ class SLAMFilter:
 
     # -- one observation ---------------------------------------------------------------------
 
-    def _observe(self, z: FloatArray, match: _Match) -> None:
-        """Weigh by Eq. 5 (p0 for a new landmark), refine the pose where matched, and queue
-        the landmark update / initialisation."""
-        self._weigh(match)
-        rows, sub, rows_new = match.subset()
-        if self.refines_pose:
-            self._refine(rows, sub.terms)
-        self._pending.append((z, rows, sub.slots, rows_new, None))
+    def _observe_all(self, z: FloatArray, cand: _Candidates) -> None:
+        """Unknown correspondence: associate, weigh and (if the filter refines) fuse the
+        step's J observations ``z`` (J, 2) together, and queue the landmark updates and
+        initialisations.
+
+        Eq. 4-7 of every candidate pair are computed once from the predicted poses; the
+        innovations and Eq. 5 of all J observations against them in one broadcast. Each
+        observation takes its maximum-likelihood landmark if that passes p0, in observation
+        order and at most one observation per landmark (a landmark taken by an earlier
+        observation of the step is not a candidate again). The refining filters then fuse
+        all matched observations in one joint Kalman update (Eq. 8-9,
+        :func:`.steps.refine_pose_joint`) and are weighted by their joint likelihood with
+        the motion noise; FastSLAM 1.0 multiplies the Eq. 5 likelihoods of its matches.
+        A new landmark contributes p0.
+        """
+        p = self.params
+        ps = self._ps
+        m, n_obs = ps.n, z.shape[0]
+        log_p0 = p.log_p0
+        poses = ps.poses
+        pose_cov = self._pose_cov if self.association_pose_term else None
+        c = cand.size
+        if c == 0 or (cand.flat is not None and cand.flat.size == 0):
+            found = np.zeros((n_obs, m), bool)
+            cols = np.zeros((n_obs, m), np.int64)
+            best = np.full((n_obs, m), -np.inf)
+            terms = n0 = n1 = pos = None
+        else:
+            if cand.flat is None:  # every (particle, slot) pair as one (M, C) block
+                terms = pair_terms(poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx,
+                                   cand.ly, cand.s00, cand.s01, cand.s11, self._r,
+                                   None if pose_cov is None else pose_cov[:, None])
+                n0, n1 = pair_innovations(poses[:, 2:3], terms, z)
+                ll = pair_log_likelihood(n0, n1, terms)
+                ll[:, ~cand.ok] = -np.inf
+            else:  # only the gated pairs (large maps, through the grid)
+                rows = cand.rows
+                lx, ly, s00, s01, s11 = cand.sub
+                th = poses[:, 2].take(rows)
+                terms = pair_terms(poses[:, 0].take(rows), poses[:, 1].take(rows), th, lx, ly,
+                                   s00, s01, s11, self._r,
+                                   None if pose_cov is None else pose_cov.take(rows, axis=0))
+                n0, n1 = pair_innovations(th, terms, z)
+                sub = pair_log_likelihood(n0, n1, terms)
+                sub[:, ~cand.ok.ravel().take(cand.flat)] = -np.inf
+                ll = np.full((n_obs, m * c), -np.inf)
+                ll[:, cand.flat] = sub
+            ll = ll.reshape(n_obs, m, c)
+            cols, best = _exclusive_argmax(ll, log_p0)
+            found = best >= log_p0
+            pos = np.arange(m) * c + cols  # flat (M, C) pair of each (observation, particle)
+            if cand.flat is not None:
+                pos = cand.pos[pos]
+        if not self.refines_pose:
+            inc = np.where(found, best, log_p0).sum(axis=0)
+        elif found.any():
+            inc = self._refine_all(z, found, pos, terms, n0, n1, best)
+        else:
+            inc = np.full(m, n_obs * log_p0)
+        self._add_log_weights(inc)
+        for j in range(n_obs):
+            f = found[j]
+            if f.all():
+                self._pending.append((z[j], None, cand.slots[cols[j]], _NO_ROWS, None))
+            else:
+                rows_j = np.flatnonzero(f)
+                self._pending.append((z[j], rows_j, cand.slots[cols[j, rows_j]],
+                                      np.flatnonzero(~f), None))
+
+    def _refine_all(self, z: FloatArray, found: np.ndarray, pos: IntArray, terms: PairTerms,
+                    n0: FloatArray, n1: FloatArray, best: FloatArray) -> FloatArray:
+        """Eq. 8-9 of all matched observations, linearised at the predicted pose; returns the
+        log-weight increments: the likelihood of the matches including the motion noise,
+        plus log p0 per new landmark.
+
+        A particle with one match gets the closed-form 2x2 update (its weight is the
+        association's Eq. 5 with L); when some particle has several, all particles get the
+        joint Kalman update of :func:`.steps.refine_pose_joint` and its joint likelihood
+        (the same update, and for one match the same likelihood).
+        """
+        ps = self._ps
+        m = ps.n
+        n_obs = z.shape[0]
+        log_p0 = self.params.log_p0
+        n_found = found.sum(axis=0)
+        n0 = n0.reshape(n_obs, -1)
+        n1 = n1.reshape(n_obs, -1)
+        if n_found.max() <= 1:
+            rows = np.flatnonzero(n_found)
+            obs = found.argmax(axis=0).take(rows)
+            sel = pos[obs, rows]
+            all_rows = rows.size == m
+            dx, dy, q, r = (a.ravel().take(sel) for a in terms[:4])
+            if self.association_pose_term:  # the association's L includes the pose term
+                l00, l01, l11 = (a.ravel().take(sel) for a in (terms.l00, terms.l01,
+                                                               terms.l11))
+            else:
+                e00, e01, e11 = pose_term(dx, dy, q, r, self._pose_cov if all_rows
+                                          else self._pose_cov.take(rows, axis=0))
+                l00 = terms.v00.ravel().take(sel) + e00
+                l01 = terms.v01.ravel().take(sel) + e01
+                l11 = terms.v11.ravel().take(sel) + e11
+            t = MeasurementTerms(dx, dy, q, r, n0[obs, sel], n1[obs, sel], l00, l01, l11, None)
+            mean, cov = refine_pose_terms(ps.poses if all_rows else ps.poses.take(rows, axis=0),
+                                          self._pose_cov if all_rows
+                                          else self._pose_cov.take(rows, axis=0), t)
+            if all_rows:
+                ps.set_poses(mean)
+                self._pose_cov = cov
+            else:
+                ps.set_pose_rows(rows, mean)
+                self._pose_cov[rows] = cov
+            return np.where(found, best, log_p0).sum(axis=0)
+        obs = np.arange(n_obs)[:, None]
+        t = terms.take(pos)  # (J, M) terms of each observation's match
+        inv_r = 1.0 / t.r
+        inv_q = inv_r * inv_r
+        fm = found.T  # (M, J)
+        h = np.zeros((m, n_obs, 2, 3))
+        h[:, :, 0, 0] = np.where(fm, -(t.dx * inv_r).T, 0.0)
+        h[:, :, 0, 1] = np.where(fm, -(t.dy * inv_r).T, 0.0)
+        h[:, :, 1, 0] = np.where(fm, (t.dy * inv_q).T, 0.0)
+        h[:, :, 1, 1] = np.where(fm, -(t.dx * inv_q).T, 0.0)
+        h[:, :, 1, 2] = np.where(fm, -1.0, 0.0)
+        k = 2 * n_obs
+        v = np.zeros((m, k, k))
+        i0 = 2 * np.arange(n_obs)
+        v[:, i0, i0] = np.where(fm, t.v00.T, 1.0)
+        v[:, i0 + 1, i0 + 1] = np.where(fm, t.v11.T, 1.0)
+        off = np.where(fm, t.v01.T, 0.0)
+        v[:, i0, i0 + 1] = off
+        v[:, i0 + 1, i0] = off
+        nu = np.empty((m, n_obs, 2))
+        nu[:, :, 0] = np.where(fm, n0[obs, pos].T, 0.0)
+        nu[:, :, 1] = np.where(fm, n1[obs, pos].T, 0.0)
+        mean, cov, log_lik = refine_pose_joint(
+            ps.poses, self._pose_cov, h.reshape(m, k, 3), v, nu.reshape(m, k),
+            with_cov=self.samples_refined_pose, with_log_lik=self.association_pose_term,
+        )
+        ps.set_poses(mean)
+        if cov is not None:
+            self._pose_cov = cov
+        if not self.association_pose_term:
+            return np.where(found, best, log_p0).sum(axis=0)
+        return log_lik + (n_obs - n_found) * (LOG_2PI + log_p0)
 
     def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
         """Known correspondence: the id selects the landmark in every particle."""
@@ -553,74 +734,33 @@ class SLAMFilter:
             gate_range = max(gate_range, float(z[:, 0].max()) + p.gate_range_margin)
             gate_half_fov = min(math.pi, max(
                 gate_half_fov, float(np.abs(z[:, 1]).max()) + p.gate_bearing_margin))
+        poses = ps.poses
+        c = ps.max_count
+        if c <= _GRID_MIN_SLOTS:
+            # Small map: gate every slot, and evaluate Eq. 4-7 on the whole (M, C) block with
+            # the pairs outside the gate masked to likelihood 0. Elementwise arithmetic gives
+            # the gated pairs the same values as the subset path below, and on a few dozen
+            # slots one block costs less than gathering the subset.
+            slots = np.arange(c)
+            cand = _Candidates.from_arrays(slots, ps.means[:, :c], ps.covariances[:, :c],
+                                           slots[None, :] < counts[:, None])
+            cand.ok &= in_sensor_footprint_parts(
+                poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
+                gate_range, gate_half_fov,
+            )
+            return cand
         lo, hi = sector_bounds(
-            ps.poses, gate_range + _QUERY_SLACK, min(gate_half_fov + _QUERY_SLACK, math.pi)
+            poses, gate_range + _QUERY_SLACK, min(gate_half_fov + _QUERY_SLACK, math.pi)
         )
         slots = ps.grid.query(lo, hi)
         mu, sigma = ps.gather_columns(slots)
         cand = _Candidates.from_arrays(slots, mu, sigma, slots[None, :] < counts[:, None])
         # The gate: Eq. 4 from the step's predicted poses inside range and FOV (+ margins).
-        poses = ps.poses
         cand.restrict(cand.ok & in_sensor_footprint_parts(
             poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
             gate_range, gate_half_fov,
         ))
         return cand
-
-    def _no_match(self) -> _Match:
-        m = self._ps.n
-        return _Match(np.zeros(m, bool), np.zeros(m, np.int64), np.full(m, -np.inf), None)
-
-    def _associate(self, z: FloatArray, cand: _Candidates) -> _Match:
-        """Maximum-likelihood data association with the new-landmark threshold p0.
-
-        The matched candidates are marked used in ``cand`` (one observation per landmark
-        and step).
-        """
-        if cand.size == 0:
-            return self._no_match()
-        ps = self._ps
-        m = ps.n
-        poses = ps.poses
-        rows = np.arange(m)
-        if self.gated:
-            found_any, ll, terms, pos = self._gated_terms(z, cand)
-            if not found_any:
-                return self._no_match()
-        else:
-            pose_cov = None if self._pose_cov is None else self._pose_cov[:, None]
-            terms = measurement_terms(
-                poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
-                cand.s00, cand.s01, cand.s11, z, self._r, pose_cov,
-            )
-            ll = np.where(cand.ok, terms.log_lik, -np.inf)
-        col = np.argmax(ll, axis=1)
-        flat = rows * cand.size + col
-        best = ll.ravel().take(flat)
-        found = best >= self.params.log_p0
-        cand.ok.ravel()[flat[found]] = False  # one observation per landmark and step
-        return _Match(found, cand.slots[col], best, terms, flat if not self.gated else pos[flat])
-
-    def _gated_terms(self, z: FloatArray, cand: _Candidates):
-        """Eq. 4-7 and 5 only for the candidates inside the gate (their Eq. 4 prediction from
-        the step's predicted pose is within range and FOV); the others keep likelihood 0
-        (log -inf) and get no further arithmetic.
-
-        Returns (any gated, (M, C) log-likelihoods, terms of the gated pairs, position of
-        each (M, C) pair in those terms).
-        """
-        flat = cand.flat
-        if flat.size == 0:
-            return False, None, None, None
-        available = cand.ok.ravel().take(flat)
-        poses = self._ps.poses.take(cand.rows, axis=0)
-        pose_cov = None if self._pose_cov is None else self._pose_cov.take(cand.rows, axis=0)
-        lx, ly, s00, s01, s11 = cand.sub
-        terms = measurement_terms(poses[:, 0], poses[:, 1], poses[:, 2], lx, ly, s00, s01,
-                                  s11, z, self._r, pose_cov)
-        ll = np.full(cand.ok.shape, -np.inf)
-        ll.ravel()[flat] = np.where(available, terms.log_lik, -np.inf)
-        return True, ll, terms, cand.pos
 
     def _terms_at(self, rows: IntArray | None, mu: FloatArray, sigma: FloatArray,
                   z: FloatArray, for_association: bool = False) -> MeasurementTerms:
@@ -720,6 +860,8 @@ class FastSLAM2(SLAMFilter):
 
     name = "fastslam2"
     refines_pose = True
+    samples_refined_pose = True
+    association_pose_term = True
 
     def _predict(self, odometry: FloatArray) -> None:
         ps = self._ps
@@ -748,6 +890,8 @@ class ACSLAM(CESLAM):
     maximum-likelihood landmark, with the next population P from the ESS (Eq. 14-16)."""
 
     name = "acslam"
+    samples_refined_pose = False
+    association_pose_term = False
 
     def _initial_population(self) -> int:
         p = self.params

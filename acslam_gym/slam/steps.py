@@ -32,6 +32,7 @@ MIN_RANGE = 1e-6
 #: Floor on 2x2 determinants (V is at least R, so this only guards round-off).
 _MIN_DET = 1e-300
 LOG_2PI = math.log(2.0 * math.pi)
+TWO_PI = 2.0 * math.pi
 
 
 # -- small linear algebra helpers ---------------------------------------------------------
@@ -666,3 +667,157 @@ def low_variance_resample(weights: ArrayLike, n_out: int, rng: np.random.Generat
     pointers = (rng.random() + np.arange(n_out)) / n_out
     idx = np.searchsorted(cum, pointers, side="left")
     return np.minimum(idx, w.shape[0] - 1).astype(np.int64)
+
+
+# -- one step's observations at once ---------------------------------------------------
+#
+# A step's J observations are associated and fused together: the parts of Eq. 4-7 that do
+# not depend on the measurement (geometry, Jacobians, innovation covariance and its inverse)
+# are computed once per pose/landmark pair, the innovations and Eq. 5 for all J x pairs in
+# one broadcast, and the pose refinement of all matched observations in one joint Kalman
+# update. The cost of a step is then a fixed number of numpy calls, whatever J is.
+
+
+class PairTerms(NamedTuple):
+    """The measurement-independent part of Eq. 4-7 (and 10) for pose/landmark pairs.
+
+    ``dx, dy, q, r`` as in :class:`MeasurementTerms`; ``alpha = atan2(dy, dx)`` the world
+    direction of the landmark (the predicted bearing is ``alpha - theta``); ``v00, v01,
+    v11`` Eq. 6 (landmark
+    covariance and R); ``i00, i01, i11`` the inverse of the association covariance (Eq. 6,
+    plus ``H_s Sigma_s H_s^T`` when a pose covariance was given) and ``log_norm`` its
+    ``-1/2 log |2 pi L|``, so that log Eq. 5 of an innovation is one quadratic form;
+    ``l00, l01, l11`` that covariance L itself.
+    """
+
+    dx: FloatArray
+    dy: FloatArray
+    q: FloatArray
+    r: FloatArray
+    alpha: FloatArray
+    v00: FloatArray
+    v01: FloatArray
+    v11: FloatArray
+    l00: FloatArray
+    l01: FloatArray
+    l11: FloatArray
+    i00: FloatArray
+    i01: FloatArray
+    i11: FloatArray
+    log_norm: FloatArray
+
+    def take(self, index: IntArray) -> PairTerms:
+        """The terms of the pairs at flat ``index``."""
+        return PairTerms(*(np.ravel(a).take(index) for a in self))
+
+
+def pair_terms(
+    x, y, th, lx, ly, s00, s01, s11, noise_cov: FloatArray, pose_cov=None
+) -> PairTerms:
+    """Eq. 4, 6, 7 (and 10) of pose/landmark pairs, per component, before any measurement.
+
+    Arguments broadcast like :func:`measurement_terms`; ``pose_cov`` (..., 3, 3) adds the
+    pose term to the association covariance (the V of Eq. 6 itself is returned without it).
+    """
+    dx = lx - x
+    dy = ly - y
+    q = np.maximum(dx * dx + dy * dy, MIN_RANGE * MIN_RANGE)
+    r = np.sqrt(q)
+    inv_q = 1.0 / q
+    sd0 = s00 * dx + s01 * dy
+    sd1 = s01 * dx + s11 * dy
+    dsd = dx * sd0 + dy * sd1
+    v00 = dsd * inv_q + noise_cov[0, 0]
+    v01 = (dx * sd1 - dy * sd0) * (inv_q / r) + noise_cov[0, 1]
+    v11 = ((s00 + s11) * q - dsd) * (inv_q * inv_q) + noise_cov[1, 1]
+    if pose_cov is None:
+        a, b, c = v00, v01, v11
+    else:
+        e00, e01, e11 = pose_term(dx, dy, q, r, pose_cov)
+        a, b, c = v00 + e00, v01 + e01, v11 + e11
+    det = np.maximum(a * c - b * b, _MIN_DET)
+    inv_det = 1.0 / det
+    log_norm = -0.5 * np.log(det) - LOG_2PI
+    return PairTerms(dx, dy, q, r, np.arctan2(dy, dx), v00, v01, v11, a, b, c, c * inv_det,
+                     -b * inv_det, a * inv_det, log_norm)
+
+
+def pose_term(dx, dy, q, r, pose_cov: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Components (00, 01, 11) of ``H_s Sigma_s H_s^T`` (Eq. 10) for pairs with landmark
+    offset (dx, dy), squared range q and range r; ``pose_cov`` (..., 3, 3) broadcasts.
+    Written out as in :func:`measurement_terms`."""
+    inv_q = 1.0 / q
+    p00, p01, p11 = pose_cov[..., 0, 0], pose_cov[..., 0, 1], pose_cov[..., 1, 1]
+    p02, p12 = pose_cov[..., 0, 2], pose_cov[..., 1, 2]
+    pd0 = p00 * dx + p01 * dy
+    pd1 = p01 * dx + p11 * dy
+    dpd = dx * pd0 + dy * pd1
+    cross = dx * pd1 - dy * pd0 + q * (dx * p02 + dy * p12)
+    tang = (p00 + p11) * q - dpd + q * (2.0 * (dx * p12 - dy * p02) + q * pose_cov[..., 2, 2])
+    return dpd * inv_q, cross * (inv_q / r), tang * (inv_q * inv_q)
+
+
+def pair_innovations(th, t: PairTerms, z: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Innovations ``z_j - g`` (Eq. 4) of every measurement of ``z`` (J, 2) against every
+    pair: (range part, bearing part), each of shape (J,) + the pairs' shape.
+
+    ``th`` is the pairs' pose heading (broadcasting against ``t.dx``). The bearing part
+    ``(th + b_j) - alpha`` is wrapped by subtracting the nearest multiple of 2 pi, into
+    [-pi, pi] (-pi only for an exact half turn, where the sign does not matter to Eq. 5).
+    """
+    lead = (z.shape[0],) + (1,) * np.ndim(t.dx)
+    n0 = z[:, 0].reshape(lead) - t.r
+    n1 = (th + z[:, 1].reshape(lead)) - t.alpha
+    n1 -= TWO_PI * np.rint(n1 * (1.0 / TWO_PI))
+    return n0, n1
+
+
+def pair_log_likelihood(n0: FloatArray, n1: FloatArray, t: PairTerms) -> FloatArray:
+    """log Eq. 5 of innovations (n0, n1) with the pairs' association covariance."""
+    d2 = t.i00 * n0 * n0 + (2.0 * t.i01 * n0 + t.i11 * n1) * n1
+    d2 *= -0.5
+    d2 += t.log_norm
+    return d2
+
+
+def refine_pose_joint(
+    pose_mean: FloatArray,
+    pose_cov: FloatArray,
+    h_pose: FloatArray,
+    v: FloatArray,
+    innov: FloatArray,
+    with_cov: bool = True,
+    with_log_lik: bool = True,
+) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+    """Eq. 8-9 for several measurements of one step at once, and their joint likelihood.
+
+    ``h_pose`` (M, K, 3) stacks the H_s rows (Eq. 10) of the step's matched measurements,
+    ``v`` (M, K, K) their Eq. 6 covariances (block diagonal) and ``innov`` (M, K) their
+    innovations, all linearised at ``pose_mean``. With ``S = H Sigma H^T + V`` and
+    ``K = Sigma H^T S^-1``: ``mu' = mu + K nu``, ``Sigma' = Sigma - K H Sigma``. This equals
+    applying Eq. 8-9 measurement by measurement at the same linearisation point (Kalman
+    form, no inverse of Sigma, so zero motion noise is fine). Rows of a measurement that is
+    not to be used carry ``H = 0``, ``V = I``, ``nu = 0``: they change nothing and add
+    ``-log(2 pi)`` per pair of rows to the log-likelihood.
+
+    Returns (mean (M, 3), cov (M, 3, 3) or None, log N(nu; 0, S) (M,) or None): the last
+    is the weight "that includes the motion noise" of all the measurements together.
+    """
+    hc = h_pose @ pose_cov  # (M, K, 3) = H Sigma
+    s = hc @ np.swapaxes(h_pose, -1, -2) + v
+    if with_cov:
+        sol = np.linalg.solve(s, np.concatenate([innov[..., None], hc], axis=-1))
+        s_nu = sol[..., 0]  # S^-1 nu, and S^-1 H Sigma in the other columns
+    else:
+        s_nu = np.linalg.solve(s, innov[..., None])[..., 0]
+    mean = pose_mean + np.einsum("mki,mk->mi", hc, s_nu)
+    mean[:, 2] = wrap_angle(mean[:, 2])
+    cov = None
+    if with_cov:
+        cov = _symmetrise(pose_cov - np.swapaxes(hc, -1, -2) @ sol[..., 1:])
+    log_lik = None
+    if with_log_lik:
+        _, logdet = np.linalg.slogdet(s)
+        k = innov.shape[-1]
+        log_lik = -0.5 * (np.einsum("mk,mk->m", innov, s_nu) + logdet + k * LOG_2PI)
+    return mean, cov, log_lik

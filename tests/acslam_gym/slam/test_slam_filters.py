@@ -265,14 +265,16 @@ def test_resampled_filter_maps_are_independent(name):
 
 
 def _count_likelihood_pairs(monkeypatch) -> list[int]:
+    """Spy on the data association's Eq. 4-7 (``pair_terms``): the number of
+    (particle, landmark) pairs of each call."""
     sizes: list[int] = []
-    original = filters_module.measurement_terms
+    original = filters_module.pair_terms
 
     def spy(x, y, th, lx, *args, **kwargs):
         sizes.append(int(np.broadcast(x, lx).size))
         return original(x, y, th, lx, *args, **kwargs)
 
-    monkeypatch.setattr(filters_module, "measurement_terms", spy)
+    monkeypatch.setattr(filters_module, "pair_terms", spy)
     return sizes
 
 
@@ -324,3 +326,25 @@ def test_acslam_population_follows_eq_16():
         assert f.n_particles == expected
         sizes.append(f.n_particles)
     assert min(sizes) < max(sizes)  # it does adapt
+
+
+def test_exclusive_argmax_equals_the_sequential_rule():
+    """One observation per landmark and step: the same matches as taking the observations
+    in order."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        n_obs, m, c = rng.integers(1, 5), rng.integers(1, 4), rng.integers(1, 4)
+        ll = rng.normal(size=(n_obs, m, c))
+        ll[rng.random(ll.shape) < 0.2] = -np.inf
+        cols, best = filters_module._exclusive_argmax(ll.copy(), -0.5)
+        available = np.ones((m, c), bool)
+        for j in range(n_obs):
+            for row in range(m):
+                cand = np.where(available[row], ll[j, row], -np.inf)
+                col = int(np.argmax(cand))
+                taken = cand[col] >= -0.5
+                # the same match where one passes p0; below p0 only "new landmark" matters
+                assert (best[j, row] >= -0.5) == taken
+                if taken:
+                    assert cols[j, row] == col and best[j, row] == cand[col]
+                    available[row, col] = False

@@ -413,3 +413,90 @@ def test_ekf_update_terms_equals_ekf_update(seed):
     np.testing.assert_allclose(mean, ref_mean, rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(cov, ref_cov, rtol=1e-8, atol=1e-16)
     np.testing.assert_array_equal(cov, np.swapaxes(cov, -1, -2))
+
+
+# -- a step's observations at once -------------------------------------------------------
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_pair_terms_innovations_and_likelihood_equal_measurement_terms(seed, with_pose):
+    poses, lms, sig, pose_cov, z = _random_pairs(seed)
+    pc = pose_cov if with_pose else None
+    t = steps.pair_terms(poses[:, 0], poses[:, 1], poses[:, 2], lms[:, 0], lms[:, 1],
+                         sig[:, 0, 0], sig[:, 0, 1], sig[:, 1, 1], R, pc)
+    ref = _terms(poses, lms, sig, z, pc)
+    ref_v = _terms(poses, lms, sig, z)
+    np.testing.assert_allclose(t.r, ref.r, rtol=1e-14)
+    np.testing.assert_allclose([t.v00, t.v01, t.v11], [ref_v.v00, ref_v.v01, ref_v.v11],
+                               rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose([t.l00, t.l01, t.l11], [ref.v00, ref.v01, ref.v11],
+                               rtol=1e-10, atol=1e-14)
+    # every measurement against every pair: (J, N); the diagonal is measurement_terms
+    n0, n1 = steps.pair_innovations(poses[:, 2], t, z)
+    assert n0.shape == n1.shape == (z.shape[0], z.shape[0])
+    np.testing.assert_allclose(np.diagonal(n0), ref.n0, atol=1e-12)
+    np.testing.assert_allclose(np.diagonal(n1), ref.n1, atol=1e-12)
+    assert np.all(np.abs(n1) <= np.pi)
+    ll = steps.pair_log_likelihood(n0, n1, t)
+    np.testing.assert_allclose(np.diagonal(ll), ref.log_lik, rtol=1e-10)
+
+
+def test_pair_innovations_wrap_the_bearing():
+    t = steps.pair_terms(0.0, 0.0, np.pi - 0.01, -1.0, 0.02, 1e-4, 0.0, 1e-4, R)
+    # landmark at ~179 degrees world, seen at bearing +0.03 from a heading of ~179.4 degrees
+    n0, n1 = steps.pair_innovations(np.pi - 0.01, t, np.array([[1.0, 0.03]]))
+    expected = wrap_angle(0.03 - (math.atan2(0.02, -1.0) - (np.pi - 0.01)))
+    assert n1[0] == pytest.approx(expected, abs=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 4))
+def test_refine_pose_joint_equals_sequential_updates(seed, n_obs):
+    """The joint Kalman update of J measurements equals J sequential Eq. 8-9 updates at the
+    same linearisation, and its likelihood is the chain-rule product of theirs."""
+    rng = np.random.default_rng(seed)
+    m = 5
+    mean = np.column_stack([rng.uniform(-1, 1, (m, 2)), rng.uniform(-3, 3, m)])
+    cov = np.stack([random_spd(rng, 3, 1e-4) for _ in range(m)])
+    h = rng.normal(size=(m, n_obs, 2, 3))
+    v = np.stack([[random_spd(rng, 2, 1e-3) for _ in range(n_obs)] for _ in range(m)])
+    nu = rng.normal(0, 0.05, (m, n_obs, 2))
+    big_v = np.zeros((m, 2 * n_obs, 2 * n_obs))
+    for j in range(n_obs):
+        big_v[:, 2 * j:2 * j + 2, 2 * j:2 * j + 2] = v[:, j]
+    got_mean, got_cov, got_ll = steps.refine_pose_joint(
+        mean, cov, h.reshape(m, -1, 3), big_v, nu.reshape(m, -1))
+    seq_mean, seq_cov, seq_ll = mean.copy(), cov.copy(), np.zeros(m)
+    lin = mean.copy()  # fixed linearisation point
+    for j in range(n_obs):
+        innov = nu[:, j] - np.einsum("mki,mi->mk", h[:, j], seq_mean - lin)
+        s = h[:, j] @ seq_cov @ np.swapaxes(h[:, j], -1, -2) + v[:, j]
+        seq_ll += steps.log_likelihood(innov, s)
+        seq_mean, seq_cov = steps.refine_pose(seq_mean, seq_cov, h[:, j], v[:, j], innov)
+    np.testing.assert_allclose(got_mean[:, :2], seq_mean[:, :2], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(wrap_angle(got_mean[:, 2] - seq_mean[:, 2]), 0.0, atol=1e-10)
+    np.testing.assert_allclose(got_cov, seq_cov, rtol=1e-7, atol=1e-14)
+    np.testing.assert_allclose(got_ll, seq_ll, rtol=1e-9)
+    only_mean = steps.refine_pose_joint(mean, cov, h.reshape(m, -1, 3), big_v,
+                                        nu.reshape(m, -1), with_cov=False, with_log_lik=False)
+    np.testing.assert_allclose(only_mean[0], got_mean, rtol=1e-12, atol=1e-15)
+    assert only_mean[1] is None and only_mean[2] is None
+
+
+def test_refine_pose_joint_unused_rows_change_nothing():
+    rng = np.random.default_rng(3)
+    mean = np.array([[0.2, -0.1, 0.3]])
+    cov = random_spd(rng, 3, 1e-4)[None]
+    h1 = rng.normal(size=(1, 2, 3))
+    v1 = random_spd(rng, 2, 1e-3)[None]
+    nu1 = rng.normal(0, 0.05, (1, 2))
+    one = steps.refine_pose_joint(mean, cov, h1, v1, nu1)
+    h2 = np.concatenate([h1, np.zeros((1, 2, 3))], axis=1)
+    v2 = np.zeros((1, 4, 4))
+    v2[:, :2, :2] = v1
+    v2[:, 2:, 2:] = np.eye(2)
+    two = steps.refine_pose_joint(mean, cov, h2, v2, np.concatenate([nu1, [[0.0, 0.0]]], 1))
+    np.testing.assert_allclose(two[0], one[0], rtol=1e-12)
+    np.testing.assert_allclose(two[1], one[1], rtol=1e-10, atol=1e-18)
+    assert two[2][0] == pytest.approx(one[2][0] - math.log(2 * math.pi), rel=1e-12)

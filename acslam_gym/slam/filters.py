@@ -86,7 +86,6 @@ from .grid import SlotGrid, sector_bounds
 from .params import SLAMParams
 from .particles import ParticleSet
 from .steps import (
-    LOG_2PI,
     FloatArray,
     IntArray,
     MeasurementTerms,
@@ -98,6 +97,7 @@ from .steps import (
     low_variance_resample,
     measurement_terms,
     motion_covariance,
+    motion_covariance_sqrt,
     normalise_log_weights,
     pair_innovations,
     pair_log_likelihood,
@@ -149,9 +149,9 @@ class _Candidates:
     @classmethod
     def from_arrays(cls, slots: IntArray, mu: FloatArray, sigma: FloatArray,
                     ok: np.ndarray) -> _Candidates:
-        c = np.ascontiguousarray
-        return cls(slots, c(mu[..., 0]), c(mu[..., 1]), c(sigma[..., 0, 0]),
-                   c(sigma[..., 0, 1]), c(sigma[..., 1, 1]), ok)
+        """Component views of means (M, C, 2) and covariances (M, C, 2, 2)."""
+        return cls(slots, mu[..., 0], mu[..., 1], sigma[..., 0, 0], sigma[..., 0, 1],
+                   sigma[..., 1, 1], ok)
 
     @property
     def size(self) -> int:
@@ -162,7 +162,7 @@ class _Candidates:
         flat = np.flatnonzero(gate)
         self.flat = flat
         self.rows = flat // max(self.size, 1)
-        self.sub = tuple(a.ravel().take(flat) for a in (self.lx, self.ly, self.s00, self.s01,
+        self.sub = tuple(a.take(flat) for a in (self.lx, self.ly, self.s00, self.s01,
                                                          self.s11))
         self.pos = np.zeros(gate.size, dtype=np.int64)
         self.pos[flat] = np.arange(flat.size)
@@ -314,6 +314,9 @@ class SLAMFilter:
         self.params = params if params is not None else SLAMParams()
         self._rng = rng if rng is not None else np.random.default_rng()
         self._motion_var = self.params.motion_variances
+        vx, vy, vt = (float(v) for v in self._motion_var)
+        #: (var_xy, var_theta) when the motion covariance is diag(var_xy, var_xy, var_theta)
+        self._isotropic_motion = (vx, vt) if vx == vy else None
         self._r = self.params.measurement_noise
         self.reset(initial_pose)
 
@@ -510,6 +513,9 @@ class SLAMFilter:
         log_p0 = p.log_p0
         poses = ps.poses
         pose_cov = self._pose_cov if self.association_pose_term else None
+        iso = None
+        if pose_cov is not None and self._isotropic_motion is not None:
+            iso, pose_cov = self._isotropic_motion, None  # the prior is the motion noise
         c = cand.size
         if c == 0 or (cand.flat is not None and cand.flat.size == 0):
             found = np.zeros((n_obs, m), bool)
@@ -520,7 +526,7 @@ class SLAMFilter:
             if cand.flat is None:  # every (particle, slot) pair as one (M, C) block
                 terms = pair_terms(poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx,
                                    cand.ly, cand.s00, cand.s01, cand.s11, self._r,
-                                   None if pose_cov is None else pose_cov[:, None])
+                                   None if pose_cov is None else pose_cov[:, None], iso)
                 n0, n1 = pair_innovations(poses[:, 2:3], terms, z)
                 ll = pair_log_likelihood(n0, n1, terms)
                 ll[:, ~cand.ok] = -np.inf
@@ -530,10 +536,11 @@ class SLAMFilter:
                 th = poses[:, 2].take(rows)
                 terms = pair_terms(poses[:, 0].take(rows), poses[:, 1].take(rows), th, lx, ly,
                                    s00, s01, s11, self._r,
-                                   None if pose_cov is None else pose_cov.take(rows, axis=0))
+                                   None if pose_cov is None else pose_cov.take(rows, axis=0),
+                                   iso)
                 n0, n1 = pair_innovations(th, terms, z)
                 sub = pair_log_likelihood(n0, n1, terms)
-                sub[:, ~cand.ok.ravel().take(cand.flat)] = -np.inf
+                sub[:, ~cand.ok.take(cand.flat)] = -np.inf
                 ll = np.full((n_obs, m * c), -np.inf)
                 ll[:, cand.flat] = sub
             ll = ll.reshape(n_obs, m, c)
@@ -581,16 +588,16 @@ class SLAMFilter:
             obs = found.argmax(axis=0).take(rows)
             sel = pos[obs, rows]
             all_rows = rows.size == m
-            dx, dy, q, r = (a.ravel().take(sel) for a in terms[:4])
+            dx, dy, q, r = (a.take(sel) for a in terms[:4])
             if self.association_pose_term:  # the association's L includes the pose term
-                l00, l01, l11 = (a.ravel().take(sel) for a in (terms.l00, terms.l01,
+                l00, l01, l11 = (a.take(sel) for a in (terms.l00, terms.l01,
                                                                terms.l11))
             else:
                 e00, e01, e11 = pose_term(dx, dy, q, r, self._pose_cov if all_rows
                                           else self._pose_cov.take(rows, axis=0))
-                l00 = terms.v00.ravel().take(sel) + e00
-                l01 = terms.v01.ravel().take(sel) + e01
-                l11 = terms.v11.ravel().take(sel) + e11
+                l00 = terms.v00.take(sel) + e00
+                l01 = terms.v01.take(sel) + e01
+                l11 = terms.v11.take(sel) + e11
             t = MeasurementTerms(dx, dy, q, r, n0[obs, sel], n1[obs, sel], l00, l01, l11, None)
             mean, cov = refine_pose_terms(ps.poses if all_rows else ps.poses.take(rows, axis=0),
                                           self._pose_cov if all_rows
@@ -606,34 +613,32 @@ class SLAMFilter:
         t = terms.take(pos)  # (J, M) terms of each observation's match
         inv_r = 1.0 / t.r
         inv_q = inv_r * inv_r
-        fm = found.T  # (M, J)
-        h = np.zeros((m, n_obs, 2, 3))
-        h[:, :, 0, 0] = np.where(fm, -(t.dx * inv_r).T, 0.0)
-        h[:, :, 0, 1] = np.where(fm, -(t.dy * inv_r).T, 0.0)
-        h[:, :, 1, 0] = np.where(fm, (t.dy * inv_q).T, 0.0)
-        h[:, :, 1, 1] = np.where(fm, -(t.dx * inv_q).T, 0.0)
-        h[:, :, 1, 2] = np.where(fm, -1.0, 0.0)
-        k = 2 * n_obs
-        v = np.zeros((m, k, k))
-        i0 = 2 * np.arange(n_obs)
-        v[:, i0, i0] = np.where(fm, t.v00.T, 1.0)
-        v[:, i0 + 1, i0 + 1] = np.where(fm, t.v11.T, 1.0)
-        off = np.where(fm, t.v01.T, 0.0)
-        v[:, i0, i0 + 1] = off
-        v[:, i0 + 1, i0] = off
+        h = np.zeros((m, n_obs, 2, 3))  # Eq. 10 of each match
+        h[:, :, 0, 0] = -(t.dx * inv_r).T
+        h[:, :, 0, 1] = -(t.dy * inv_r).T
+        h[:, :, 1, 0] = (t.dy * inv_q).T
+        h[:, :, 1, 1] = -(t.dx * inv_q).T
+        h[:, :, 1, 2] = -1.0
+        det = (t.v00 * t.v11 - t.v01 * t.v01).T  # Eq. 6 of each match; V^-1 zero if unused
+        scale = found.T / det
+        w = np.empty((m, n_obs, 2, 2))
+        w[:, :, 0, 0] = t.v11.T * scale
+        w[:, :, 1, 1] = t.v00.T * scale
+        w[:, :, 0, 1] = w[:, :, 1, 0] = -t.v01.T * scale
         nu = np.empty((m, n_obs, 2))
-        nu[:, :, 0] = np.where(fm, n0[obs, pos].T, 0.0)
-        nu[:, :, 1] = np.where(fm, n1[obs, pos].T, 0.0)
+        nu[:, :, 0] = n0[obs, pos].T
+        nu[:, :, 1] = n1[obs, pos].T
+        log_det_v = np.where(found.T, np.log(det), 0.0) if self.association_pose_term else None
         mean, cov, log_lik = refine_pose_joint(
-            ps.poses, self._pose_cov, h.reshape(m, k, 3), v, nu.reshape(m, k),
-            with_cov=self.samples_refined_pose, with_log_lik=self.association_pose_term,
+            ps.poses, motion_covariance_sqrt(ps.poses, self._motion_var), h, w, nu, log_det_v,
+            with_cov=self.samples_refined_pose,
         )
         ps.set_poses(mean)
         if cov is not None:
             self._pose_cov = cov
-        if not self.association_pose_term:
+        if log_lik is None:
             return np.where(found, best, log_p0).sum(axis=0)
-        return log_lik + (n_obs - n_found) * (LOG_2PI + log_p0)
+        return log_lik + (n_obs - n_found) * log_p0
 
     def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
         """Known correspondence: the id selects the landmark in every particle."""

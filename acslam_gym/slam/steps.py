@@ -115,10 +115,12 @@ def compose(poses: FloatArray, increments: ArrayLike) -> FloatArray:
     th = poses[..., 2]
     c, s = np.cos(th), np.sin(th)
     dx, dy = inc[..., 0], inc[..., 1]
-    out = np.empty(np.broadcast_shapes(poses.shape, inc.shape))
+    shape = poses.shape if inc.shape == (3,) else np.broadcast_shapes(poses.shape, inc.shape)
+    out = np.empty(shape)
     out[..., 0] = poses[..., 0] + c * dx - s * dy
     out[..., 1] = poses[..., 1] + s * dx + c * dy
-    out[..., 2] = wrap_angle(th + inc[..., 2])
+    head = th + inc[..., 2]
+    out[..., 2] = np.pi - np.mod(np.pi - head, TWO_PI)  # wrap_angle, inlined
     return out
 
 
@@ -137,11 +139,13 @@ def sample_motion(
     """
     poses = np.asarray(poses, dtype=np.float64)
     odo = np.asarray(odometry, dtype=np.float64)
-    std = np.sqrt(np.asarray(variances, dtype=np.float64))
-    if not np.any(std > 0.0):
+    var = np.asarray(variances, dtype=np.float64)
+    if not (var > 0.0).any():
         return compose(poses, odo)
-    noise = rng.standard_normal(poses.shape) * std
-    return compose(poses, odo + noise)
+    noise = rng.standard_normal(poses.shape)
+    noise *= np.sqrt(var)
+    noise += odo
+    return compose(poses, noise)
 
 
 def motion_covariance(poses: FloatArray, variances: ArrayLike) -> FloatArray:
@@ -400,7 +404,7 @@ class MeasurementTerms(NamedTuple):
 
     def take(self, index: IntArray) -> MeasurementTerms:
         """The terms of the pairs at flat ``index``."""
-        return MeasurementTerms(*(None if a is None else np.ravel(a).take(index)
+        return MeasurementTerms(*(None if a is None else a.take(index)
                                   for a in self))
 
 
@@ -484,35 +488,36 @@ def refine_pose_terms(
 def ekf_update_terms(
     mean: FloatArray, cov: FloatArray, t: MeasurementTerms, noise_cov: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Eq. 11-13 (Joseph form) from :class:`MeasurementTerms` computed WITHOUT the pose
-    covariance (so ``v`` is Eq. 6), per component; the same values as :func:`ekf_update`.
+    """Eq. 11-13 from :class:`MeasurementTerms` computed WITHOUT the pose covariance (so
+    ``v`` is Eq. 6), per component; the same values as :func:`ekf_update` up to round-off.
+
+    Eq. 13 is evaluated as ``Sigma - K V K^T = Sigma - A V^-1 A^T`` with ``A = Sigma H^T``
+    (equal to ``(I - K H) Sigma`` for the Kalman gain of Eq. 11), which is symmetric by
+    construction and, for these 2x2 blocks, needs a third of the arithmetic of the Joseph
+    form used by the matrix reference :func:`ekf_update`. ``noise_cov`` is not needed (it
+    is inside ``v``) and kept for the signature.
 
     Shapes: mean (N, 2), cov (N, 2, 2), terms (N,). Returns (mean (N, 2), cov (N, 2, 2)).
     """
-    a, b = t.dx / t.r, t.dy / t.r
-    c, d = -t.dy / t.q, t.dx / t.q
+    inv_r = 1.0 / t.r
+    inv_q = inv_r * inv_r
+    a, b = t.dx * inv_r, t.dy * inv_r  # H_theta = [[a, b], [-c, d]]
+    c, d = t.dy * inv_q, t.dx * inv_q
     s00, s01, s11 = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
     w00, w01, w11 = _inv_sym2(t.v00, t.v01, t.v11)
-    a00, a01 = s00 * a + s01 * b, s00 * c + s01 * d  # Sigma H^T
-    a10, a11 = s01 * a + s11 * b, s01 * c + s11 * d
-    k00, k01 = a00 * w00 + a01 * w01, a00 * w01 + a01 * w11  # Eq. 11
+    a00, a01 = s00 * a + s01 * b, s01 * d - s00 * c  # A = Sigma H^T
+    a10, a11 = s01 * a + s11 * b, s11 * d - s01 * c
+    k00, k01 = a00 * w00 + a01 * w01, a00 * w01 + a01 * w11  # Eq. 11: K = A V^-1
     k10, k11 = a10 * w00 + a11 * w01, a10 * w01 + a11 * w11
     out_mean = np.empty_like(mean)
     out_mean[:, 0] = mean[:, 0] + k00 * t.n0 + k01 * t.n1  # Eq. 12
     out_mean[:, 1] = mean[:, 1] + k10 * t.n0 + k11 * t.n1
-    b00, b01 = 1.0 - (k00 * a + k01 * c), -(k00 * b + k01 * d)  # I - K H
-    b10, b11 = -(k10 * a + k11 * c), 1.0 - (k10 * b + k11 * d)
-    c00, c01 = b00 * s00 + b01 * s01, b00 * s01 + b01 * s11  # (I - K H) Sigma
-    c10, c11 = b10 * s00 + b11 * s01, b10 * s01 + b11 * s11
-    r00, r01, r11 = noise_cov[0, 0], noise_cov[0, 1], noise_cov[1, 1]
-    out = np.empty_like(cov)  # Eq. 13, Joseph form: (I-KH) Sigma (I-KH)^T + K R K^T
-    out[:, 0, 0] = c00 * b00 + c01 * b01 + k00 * (k00 * r00 + k01 * r01) + k01 * (
-        k00 * r01 + k01 * r11)
-    off = c00 * b10 + c01 * b11 + k10 * (k00 * r00 + k01 * r01) + k11 * (k00 * r01 + k01 * r11)
+    out = np.empty_like(cov)  # Eq. 13
+    out[:, 0, 0] = s00 - (k00 * a00 + k01 * a01)
+    off = s01 - (k00 * a10 + k01 * a11)
     out[:, 0, 1] = off
     out[:, 1, 0] = off
-    out[:, 1, 1] = c10 * b10 + c11 * b11 + k10 * (k10 * r00 + k11 * r01) + k11 * (
-        k10 * r01 + k11 * r11)
+    out[:, 1, 1] = s11 - (k10 * a10 + k11 * a11)
     return out_mean, out
 
 
@@ -708,16 +713,21 @@ class PairTerms(NamedTuple):
 
     def take(self, index: IntArray) -> PairTerms:
         """The terms of the pairs at flat ``index``."""
-        return PairTerms(*(np.ravel(a).take(index) for a in self))
+        return PairTerms(*(a.take(index) for a in self))
 
 
 def pair_terms(
-    x, y, th, lx, ly, s00, s01, s11, noise_cov: FloatArray, pose_cov=None
+    x, y, th, lx, ly, s00, s01, s11, noise_cov: FloatArray, pose_cov=None,
+    isotropic_pose_var: tuple[float, float] | None = None,
 ) -> PairTerms:
     """Eq. 4, 6, 7 (and 10) of pose/landmark pairs, per component, before any measurement.
 
     Arguments broadcast like :func:`measurement_terms`; ``pose_cov`` (..., 3, 3) adds the
-    pose term to the association covariance (the V of Eq. 6 itself is returned without it).
+    pose term ``H_s Sigma_s H_s^T`` to the association covariance (the V of Eq. 6 itself is
+    returned without it). ``isotropic_pose_var = (var_xy, var_theta)`` does the same for
+    ``Sigma_s = diag(var_xy, var_xy, var_theta)`` (the motion covariance of equal x/y
+    noise), where the rows of H_theta are orthogonal and the term is
+    ``[[var_xy, 0], [0, var_xy / q + var_theta]]``.
     """
     dx = lx - x
     dy = ly - y
@@ -730,7 +740,10 @@ def pair_terms(
     v00 = dsd * inv_q + noise_cov[0, 0]
     v01 = (dx * sd1 - dy * sd0) * (inv_q / r) + noise_cov[0, 1]
     v11 = ((s00 + s11) * q - dsd) * (inv_q * inv_q) + noise_cov[1, 1]
-    if pose_cov is None:
+    if isotropic_pose_var is not None:
+        a, b, c = v00 + isotropic_pose_var[0], v01, v11 + (
+            isotropic_pose_var[0] * inv_q + isotropic_pose_var[1])
+    elif pose_cov is None:
         a, b, c = v00, v01, v11
     else:
         e00, e01, e11 = pose_term(dx, dy, q, r, pose_cov)
@@ -780,44 +793,93 @@ def pair_log_likelihood(n0: FloatArray, n1: FloatArray, t: PairTerms) -> FloatAr
     return d2
 
 
+def _inv_spd3(t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Inverse and determinant of symmetric positive definite (M, 3, 3) matrices, by the
+    adjugate (cheaper than batched LAPACK calls for 3 x 3)."""
+    t00, t01, t02 = t[:, 0, 0], t[:, 0, 1], t[:, 0, 2]
+    t11, t12, t22 = t[:, 1, 1], t[:, 1, 2], t[:, 2, 2]
+    c00 = t11 * t22 - t12 * t12
+    c01 = t02 * t12 - t01 * t22
+    c02 = t01 * t12 - t02 * t11
+    det = t00 * c00 + t01 * c01 + t02 * c02
+    inv = np.empty_like(t)
+    inv[:, 0, 0] = c00
+    inv[:, 0, 1] = inv[:, 1, 0] = c01
+    inv[:, 0, 2] = inv[:, 2, 0] = c02
+    inv[:, 1, 1] = t00 * t22 - t02 * t02
+    inv[:, 1, 2] = inv[:, 2, 1] = t01 * t02 - t00 * t12
+    inv[:, 2, 2] = t00 * t11 - t01 * t01
+    inv /= det[:, None, None]
+    return inv, det
+
+
+def motion_covariance_sqrt(poses: FloatArray, variances: ArrayLike) -> FloatArray:
+    """A square root C (M, 3, 3) of :func:`motion_covariance`: ``C C^T = Sigma_s``.
+
+    ``C = [R(th) diag(sd_x, sd_y)] (+) sd_theta``; with zero variances C is zero.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    sx, sy, st = (math.sqrt(max(float(v), 0.0)) for v in np.asarray(variances, np.float64))
+    out = np.zeros(poses.shape[:-1] + (3, 3))
+    if sx == sy:
+        out[..., 0, 0] = sx
+        out[..., 1, 1] = sx
+    else:
+        c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
+        out[..., 0, 0] = c * sx
+        out[..., 0, 1] = -s * sy
+        out[..., 1, 0] = s * sx
+        out[..., 1, 1] = c * sy
+    out[..., 2, 2] = st
+    return out
+
+
 def refine_pose_joint(
     pose_mean: FloatArray,
-    pose_cov: FloatArray,
+    pose_cov_sqrt: FloatArray,
     h_pose: FloatArray,
-    v: FloatArray,
+    v_inv: FloatArray,
     innov: FloatArray,
+    log_det_v: FloatArray | None = None,
     with_cov: bool = True,
-    with_log_lik: bool = True,
 ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
     """Eq. 8-9 for several measurements of one step at once, and their joint likelihood.
 
-    ``h_pose`` (M, K, 3) stacks the H_s rows (Eq. 10) of the step's matched measurements,
-    ``v`` (M, K, K) their Eq. 6 covariances (block diagonal) and ``innov`` (M, K) their
-    innovations, all linearised at ``pose_mean``. With ``S = H Sigma H^T + V`` and
-    ``K = Sigma H^T S^-1``: ``mu' = mu + K nu``, ``Sigma' = Sigma - K H Sigma``. This equals
-    applying Eq. 8-9 measurement by measurement at the same linearisation point (Kalman
-    form, no inverse of Sigma, so zero motion noise is fine). Rows of a measurement that is
-    not to be used carry ``H = 0``, ``V = I``, ``nu = 0``: they change nothing and add
-    ``-log(2 pi)`` per pair of rows to the log-likelihood.
+    ``h_pose`` (M, J, 2, 3) holds the H_s (Eq. 10) of each measurement, ``v_inv``
+    (M, J, 2, 2) the inverse of its Eq. 6 covariance V (ZERO for a measurement not to be
+    used) and ``innov`` (M, J, 2) its innovation, all linearised at ``pose_mean``; the pose
+    prior is ``Sigma = C C^T`` with ``C = pose_cov_sqrt`` (M, 3, 3). The result equals
+    applying Eq. 8-9 measurement by measurement at that linearisation point (Kalman form):
+    with ``G = H C`` and ``T = I + G^T V^-1 G`` (3 x 3), the matrix inversion lemma gives
+    ``mu' = mu + C T^-1 G^T V^-1 nu`` and ``Sigma' = C T^-1 C^T``. Only a 3 x 3 matrix per
+    particle is inverted, whatever J is, Sigma itself never is (zero motion noise: C = 0,
+    nothing moves), and the block-diagonal V is handled block by block.
 
-    Returns (mean (M, 3), cov (M, 3, 3) or None, log N(nu; 0, S) (M,) or None): the last
-    is the weight "that includes the motion noise" of all the measurements together.
+    With ``log_det_v`` (M, J) (log |V| of each used measurement, 0 for the others) the
+    joint log-likelihood ``log N(nu; 0, H Sigma H^T + V)`` of the used measurements is
+    returned too, from ``nu^T S^-1 nu = nu^T V^-1 nu - g^T T^-1 g`` (``g = G^T V^-1 nu``)
+    and ``|S| = |V| |T|``: the weight "that includes the motion noise" of them all.
+
+    Returns (mean (M, 3), cov (M, 3, 3) or None, log-likelihood (M,) or None).
     """
-    hc = h_pose @ pose_cov  # (M, K, 3) = H Sigma
-    s = hc @ np.swapaxes(h_pose, -1, -2) + v
-    if with_cov:
-        sol = np.linalg.solve(s, np.concatenate([innov[..., None], hc], axis=-1))
-        s_nu = sol[..., 0]  # S^-1 nu, and S^-1 H Sigma in the other columns
-    else:
-        s_nu = np.linalg.solve(s, innov[..., None])[..., 0]
-    mean = pose_mean + np.einsum("mki,mk->mi", hc, s_nu)
+    m, n_obs = h_pose.shape[:2]
+    g = h_pose @ pose_cov_sqrt[:, None]  # (M, J, 2, 3) = H C
+    wg = v_inv @ g  # V^-1 G per block
+    wnu = (v_inv @ innov[..., None])[..., 0]  # (M, J, 2) = V^-1 nu
+    g_flat = g.reshape(m, 2 * n_obs, 3)
+    t = np.swapaxes(g_flat, 1, 2) @ wg.reshape(m, 2 * n_obs, 3)
+    t += np.eye(3)
+    gv = np.einsum("mki,mk->mi", g_flat, wnu.reshape(m, 2 * n_obs))  # G^T V^-1 nu
+    t_inv, det_t = _inv_spd3(t)
+    t_inv_g = (t_inv @ gv[..., None])[..., 0]
+    mean = pose_mean + (pose_cov_sqrt @ t_inv_g[..., None])[..., 0]
     mean[:, 2] = wrap_angle(mean[:, 2])
     cov = None
     if with_cov:
-        cov = _symmetrise(pose_cov - np.swapaxes(hc, -1, -2) @ sol[..., 1:])
+        cov = _symmetrise(pose_cov_sqrt @ t_inv @ np.swapaxes(pose_cov_sqrt, -1, -2))
     log_lik = None
-    if with_log_lik:
-        _, logdet = np.linalg.slogdet(s)
-        k = innov.shape[-1]
-        log_lik = -0.5 * (np.einsum("mk,mk->m", innov, s_nu) + logdet + k * LOG_2PI)
+    if log_det_v is not None:
+        used = v_inv.reshape(m, n_obs, 4).any(axis=2).sum(axis=1)
+        maha = np.einsum("mjk,mjk->m", innov, wnu) - np.einsum("mi,mi->m", gv, t_inv_g)
+        log_lik = -0.5 * (maha + log_det_v.sum(axis=1) + np.log(det_t) + 2.0 * used * LOG_2PI)
     return mean, cov, log_lik

@@ -450,53 +450,57 @@ def test_pair_innovations_wrap_the_bearing():
     assert n1[0] == pytest.approx(expected, abs=1e-12)
 
 
+def test_motion_covariance_sqrt_squares_to_the_covariance():
+    poses = np.random.default_rng(2).uniform(-3, 3, (6, 3))
+    for var in ([1e-5, 1e-5, 2e-5], [1e-5, 4e-6, 2e-5], [0.0, 0.0, 0.0]):
+        c = steps.motion_covariance_sqrt(poses, var)
+        np.testing.assert_allclose(c @ np.swapaxes(c, -1, -2),
+                                   steps.motion_covariance(poses, var), atol=1e-20)
+
+
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(1, 4))
-def test_refine_pose_joint_equals_sequential_updates(seed, n_obs):
-    """The joint Kalman update of J measurements equals J sequential Eq. 8-9 updates at the
-    same linearisation, and its likelihood is the chain-rule product of theirs."""
+@given(st.integers(0, 2**32 - 1), st.integers(1, 5), st.booleans())
+def test_refine_pose_joint_equals_sequential_updates(seed, n_obs, zero_noise):
+    """The joint update of J measurements equals J sequential Eq. 8-9 updates at the same
+    linearisation, and its likelihood is the chain-rule product of theirs; measurements
+    with V^-1 = 0 take no part."""
     rng = np.random.default_rng(seed)
     m = 5
     mean = np.column_stack([rng.uniform(-1, 1, (m, 2)), rng.uniform(-3, 3, m)])
-    cov = np.stack([random_spd(rng, 3, 1e-4) for _ in range(m)])
+    c = np.stack([np.linalg.cholesky(random_spd(rng, 3, 1e-4)) for _ in range(m)])
+    if zero_noise:
+        c[:] = 0.0
     h = rng.normal(size=(m, n_obs, 2, 3))
     v = np.stack([[random_spd(rng, 2, 1e-3) for _ in range(n_obs)] for _ in range(m)])
     nu = rng.normal(0, 0.05, (m, n_obs, 2))
-    big_v = np.zeros((m, 2 * n_obs, 2 * n_obs))
+    use = rng.random((m, n_obs)) < 0.7
+    v_inv = np.where(use[..., None, None], np.linalg.inv(v), 0.0)
+    log_det_v = np.where(use, np.log(np.linalg.det(v)), 0.0)
+    got_mean, got_cov, got_ll = steps.refine_pose_joint(mean, c, h, v_inv, nu, log_det_v)
+    seq_mean, seq_cov, seq_ll = mean.copy(), c @ np.swapaxes(c, -1, -2), np.zeros(m)
     for j in range(n_obs):
-        big_v[:, 2 * j:2 * j + 2, 2 * j:2 * j + 2] = v[:, j]
-    got_mean, got_cov, got_ll = steps.refine_pose_joint(
-        mean, cov, h.reshape(m, -1, 3), big_v, nu.reshape(m, -1))
-    seq_mean, seq_cov, seq_ll = mean.copy(), cov.copy(), np.zeros(m)
-    lin = mean.copy()  # fixed linearisation point
-    for j in range(n_obs):
-        innov = nu[:, j] - np.einsum("mki,mi->mk", h[:, j], seq_mean - lin)
+        innov = nu[:, j] - np.einsum("mki,mi->mk", h[:, j], seq_mean - mean)
         s = h[:, j] @ seq_cov @ np.swapaxes(h[:, j], -1, -2) + v[:, j]
-        seq_ll += steps.log_likelihood(innov, s)
-        seq_mean, seq_cov = steps.refine_pose(seq_mean, seq_cov, h[:, j], v[:, j], innov)
+        new_mean, new_cov = steps.refine_pose(seq_mean, seq_cov, h[:, j], v[:, j], innov)
+        u = use[:, j]
+        seq_ll += np.where(u, steps.log_likelihood(innov, s), 0.0)
+        seq_mean = np.where(u[:, None], new_mean, seq_mean)
+        seq_cov = np.where(u[:, None, None], new_cov, seq_cov)
     np.testing.assert_allclose(got_mean[:, :2], seq_mean[:, :2], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(wrap_angle(got_mean[:, 2] - seq_mean[:, 2]), 0.0, atol=1e-10)
     np.testing.assert_allclose(got_cov, seq_cov, rtol=1e-7, atol=1e-14)
-    np.testing.assert_allclose(got_ll, seq_ll, rtol=1e-9)
-    only_mean = steps.refine_pose_joint(mean, cov, h.reshape(m, -1, 3), big_v,
-                                        nu.reshape(m, -1), with_cov=False, with_log_lik=False)
+    np.testing.assert_allclose(got_ll, seq_ll, rtol=1e-9, atol=1e-9)
+    only_mean = steps.refine_pose_joint(mean, c, h, v_inv, nu, with_cov=False)
     np.testing.assert_allclose(only_mean[0], got_mean, rtol=1e-12, atol=1e-15)
     assert only_mean[1] is None and only_mean[2] is None
 
 
-def test_refine_pose_joint_unused_rows_change_nothing():
-    rng = np.random.default_rng(3)
-    mean = np.array([[0.2, -0.1, 0.3]])
-    cov = random_spd(rng, 3, 1e-4)[None]
-    h1 = rng.normal(size=(1, 2, 3))
-    v1 = random_spd(rng, 2, 1e-3)[None]
-    nu1 = rng.normal(0, 0.05, (1, 2))
-    one = steps.refine_pose_joint(mean, cov, h1, v1, nu1)
-    h2 = np.concatenate([h1, np.zeros((1, 2, 3))], axis=1)
-    v2 = np.zeros((1, 4, 4))
-    v2[:, :2, :2] = v1
-    v2[:, 2:, 2:] = np.eye(2)
-    two = steps.refine_pose_joint(mean, cov, h2, v2, np.concatenate([nu1, [[0.0, 0.0]]], 1))
-    np.testing.assert_allclose(two[0], one[0], rtol=1e-12)
-    np.testing.assert_allclose(two[1], one[1], rtol=1e-10, atol=1e-18)
-    assert two[2][0] == pytest.approx(one[2][0] - math.log(2 * math.pi), rel=1e-12)
+def test_pair_terms_isotropic_pose_variance_equals_the_diagonal_covariance():
+    poses, lms, sig, _, _ = _random_pairs(5)
+    args = (poses[:, 0], poses[:, 1], poses[:, 2], lms[:, 0], lms[:, 1], sig[:, 0, 0],
+            sig[:, 0, 1], sig[:, 1, 1], R)
+    full = steps.pair_terms(*args, pose_cov=np.diag([2e-5, 2e-5, 3e-5]))
+    iso = steps.pair_terms(*args, isotropic_pose_var=(2e-5, 3e-5))
+    np.testing.assert_allclose([iso.l00, iso.l01, iso.l11], [full.l00, full.l01, full.l11],
+                               rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(iso.log_norm, full.log_norm, rtol=1e-12)

@@ -112,9 +112,6 @@ from .steps import (
 
 logger = logging.getLogger(__name__)
 
-_NO_ROWS = np.zeros(0, np.int64)
-_NO_ROWS.flags.writeable = False
-
 #: Extra radius (m) and angle (rad) of the grid query beyond the gate, so the candidates are
 #: a safe superset of the gated landmarks (the exact gate is applied to them).
 _QUERY_SLACK = 0.1
@@ -209,9 +206,9 @@ def _exclusive_argmax(ll: FloatArray, log_p0: float) -> tuple[IntArray, FloatArr
     column (rare); otherwise one argmax. The matches (values >= ``log_p0``) are those of
     taking the observations in order; below ``log_p0`` (a new landmark) the value returned
     may be the unrestricted maximum."""
+    n_obs, m, c = ll.shape
     cols = ll.argmax(axis=2)
-    best = np.take_along_axis(ll, cols[..., None], axis=2)[..., 0]
-    n_obs, m, _ = ll.shape
+    best = ll.reshape(-1).take(np.arange(0, n_obs * m * c, c).reshape(n_obs, m) + cols)
     if n_obs > 1:
         key = np.where(best >= log_p0, cols, -1 - np.arange(n_obs)[:, None])
         srt = np.sort(key, axis=0)
@@ -348,10 +345,11 @@ class SLAMFilter:
         self._pose_cov: FloatArray | None = None
         self._score = np.zeros(n)
         self._ess = float(n)
-        # Per step: (z, rows matched or None for all, their slots, rows with a new landmark,
-        # landmark id or None), applied after the observation loop.
-        self._pending: list[tuple[FloatArray, IntArray | None, IntArray, IntArray,
-                                  int | None]] = []
+        # Known correspondence, per observation of the step: (z, rows matched or None for
+        # all, their slots, rows with a new landmark, landmark id), applied in order after
+        # the observations. Unknown correspondence: (z (J, 2), found (J, M), slots (J, M)).
+        self._pending: list[tuple[FloatArray, IntArray | None, IntArray, IntArray, int]] = []
+        self._matches: tuple[FloatArray, np.ndarray, IntArray] | None = None
 
     def preload_map(
         self, means: ArrayLike, covariances: ArrayLike | None = None, ids: ArrayLike | None = None
@@ -486,8 +484,9 @@ class SLAMFilter:
         initialisations at the particles' final poses."""
         if self.params.known_correspondence:
             self._apply_pending_known()
-        else:
-            self._apply_pending()
+        elif self._matches is not None:
+            self._apply_matches(*self._matches)
+            self._matches = None
         self._pose_cov = None
 
     # -- one observation ---------------------------------------------------------------------
@@ -529,7 +528,8 @@ class SLAMFilter:
                                    None if pose_cov is None else pose_cov[:, None], iso)
                 n0, n1 = pair_innovations(poses[:, 2:3], terms, z)
                 ll = pair_log_likelihood(n0, n1, terms)
-                ll[:, ~cand.ok] = -np.inf
+                if not cand.ok.all():
+                    ll[:, ~cand.ok] = -np.inf
             else:  # only the gated pairs (large maps, through the grid)
                 rows = cand.rows
                 lx, ly, s00, s01, s11 = cand.sub
@@ -556,14 +556,7 @@ class SLAMFilter:
         else:
             inc = np.full(m, n_obs * log_p0)
         self._add_log_weights(inc)
-        for j in range(n_obs):
-            f = found[j]
-            if f.all():
-                self._pending.append((z[j], None, cand.slots[cols[j]], _NO_ROWS, None))
-            else:
-                rows_j = np.flatnonzero(f)
-                self._pending.append((z[j], rows_j, cand.slots[cols[j, rows_j]],
-                                      np.flatnonzero(~f), None))
+        self._matches = (z, found, cand.slots[cols] if c else cols)
 
     def _refine_all(self, z: FloatArray, found: np.ndarray, pos: IntArray, terms: PairTerms,
                     n0: FloatArray, n1: FloatArray, best: FloatArray) -> FloatArray:
@@ -610,29 +603,33 @@ class SLAMFilter:
                 self._pose_cov[rows] = cov
             return np.where(found, best, log_p0).sum(axis=0)
         obs = np.arange(n_obs)[:, None]
-        t = terms.take(pos)  # (J, M) terms of each observation's match
-        inv_r = 1.0 / t.r
+        # (M, J) terms of each observation's match
+        dx, dy, r, v00, v01, v11 = (a.take(pos).T for a in (terms.dx, terms.dy, terms.r,
+                                                             terms.v00, terms.v01, terms.v11))
+        inv_r = 1.0 / r
         inv_q = inv_r * inv_r
-        h = np.zeros((m, n_obs, 2, 3))  # Eq. 10 of each match
-        h[:, :, 0, 0] = -(t.dx * inv_r).T
-        h[:, :, 0, 1] = -(t.dy * inv_r).T
-        h[:, :, 1, 0] = (t.dy * inv_q).T
-        h[:, :, 1, 1] = -(t.dx * inv_q).T
+        h = np.empty((m, n_obs, 2, 3))  # Eq. 10 of each match
+        h[:, :, 0, 0] = -dx * inv_r
+        h[:, :, 0, 1] = -dy * inv_r
+        h[:, :, 0, 2] = 0.0
+        h[:, :, 1, 0] = dy * inv_q
+        h[:, :, 1, 1] = -dx * inv_q
         h[:, :, 1, 2] = -1.0
-        det = (t.v00 * t.v11 - t.v01 * t.v01).T  # Eq. 6 of each match; V^-1 zero if unused
+        det = v00 * v11 - v01 * v01  # Eq. 6 of each match; its inverse is zero if unused
         scale = found.T / det
         w = np.empty((m, n_obs, 2, 2))
-        w[:, :, 0, 0] = t.v11.T * scale
-        w[:, :, 1, 1] = t.v00.T * scale
-        w[:, :, 0, 1] = w[:, :, 1, 0] = -t.v01.T * scale
+        w[:, :, 0, 0] = v11 * scale
+        w[:, :, 1, 1] = v00 * scale
+        w[:, :, 0, 1] = w[:, :, 1, 0] = -v01 * scale
         nu = np.empty((m, n_obs, 2))
         nu[:, :, 0] = n0[obs, pos].T
         nu[:, :, 1] = n1[obs, pos].T
         log_det_v = np.where(found.T, np.log(det), 0.0) if self.association_pose_term else None
-        mean, cov, log_lik = refine_pose_joint(
-            ps.poses, motion_covariance_sqrt(ps.poses, self._motion_var), h, w, nu, log_det_v,
-            with_cov=self.samples_refined_pose,
-        )
+        iso = self._isotropic_motion
+        sqrt_cov = (np.sqrt([iso[0], iso[0], iso[1]]) if iso is not None
+                    else motion_covariance_sqrt(ps.poses, self._motion_var))
+        mean, cov, log_lik = refine_pose_joint(ps.poses, sqrt_cov, h, w, nu, log_det_v,
+                                               with_cov=self.samples_refined_pose)
         ps.set_poses(mean)
         if cov is not None:
             self._pose_cov = cov
@@ -668,25 +665,19 @@ class SLAMFilter:
             ps.set_pose_rows(rows, mean)
             self._pose_cov[rows] = cov
 
-    def _apply_pending(self) -> None:
+    def _apply_matches(self, z: FloatArray, found: np.ndarray, slots: IntArray) -> None:
         """The step's landmark updates and initialisations, at the particles' final poses.
 
         The updates touch distinct (particle, slot) pairs (a landmark is matched at most once
-        per step), so one vectorised call equals applying them one observation at a time.
+        per step), so one vectorised call equals applying them one observation at a time;
+        new landmarks are then added observation by observation, in order.
         """
-        pending = self._pending
-        if not pending:
-            return
-        every = np.arange(self._ps.n)
-        rows = [every if p[1] is None else p[1] for p in pending]
-        counts = [r.size for r in rows]
-        if sum(counts):
-            z = np.repeat(np.array([p[0] for p in pending]), counts, axis=0)
-            self._update_landmarks(np.concatenate(rows),
-                                   np.concatenate([p[2] for p in pending]), z)
-        for z_j, _, _, rows_new, _ in pending:
-            if rows_new.size:
-                self._new_landmarks(rows_new, z_j)
+        obs, rows = np.nonzero(found)
+        if obs.size:
+            self._update_landmarks(rows, slots[obs, rows], z[obs])
+        if obs.size < found.size:
+            for j in np.flatnonzero(~found.all(axis=1)).tolist():
+                self._new_landmarks(np.flatnonzero(~found[j]), z[j])
 
     def _apply_pending_known(self) -> None:
         """Known correspondence: in order (an id may be seen twice in a step)."""

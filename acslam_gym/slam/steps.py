@@ -781,13 +781,23 @@ def pair_innovations(th, t: PairTerms, z: FloatArray) -> tuple[FloatArray, Float
     lead = (z.shape[0],) + (1,) * np.ndim(t.dx)
     n0 = z[:, 0].reshape(lead) - t.r
     n1 = (th + z[:, 1].reshape(lead)) - t.alpha
-    n1 -= TWO_PI * np.rint(n1 * (1.0 / TWO_PI))
+    turns = n1 * (1.0 / TWO_PI)
+    np.rint(turns, out=turns)
+    turns *= TWO_PI
+    n1 -= turns
     return n0, n1
 
 
 def pair_log_likelihood(n0: FloatArray, n1: FloatArray, t: PairTerms) -> FloatArray:
     """log Eq. 5 of innovations (n0, n1) with the pairs' association covariance."""
-    d2 = t.i00 * n0 * n0 + (2.0 * t.i01 * n0 + t.i11 * n1) * n1
+    d2 = t.i00 * n0  # i00 n0^2 + 2 i01 n0 n1 + i11 n1^2, in place on the (J, ...) arrays
+    tmp = t.i01 * n1
+    tmp *= 2.0
+    d2 += tmp
+    d2 *= n0
+    np.multiply(t.i11, n1, out=tmp)
+    tmp *= n1
+    d2 += tmp
     d2 *= -0.5
     d2 += t.log_norm
     return d2
@@ -848,7 +858,8 @@ def refine_pose_joint(
     ``h_pose`` (M, J, 2, 3) holds the H_s (Eq. 10) of each measurement, ``v_inv``
     (M, J, 2, 2) the inverse of its Eq. 6 covariance V (ZERO for a measurement not to be
     used) and ``innov`` (M, J, 2) its innovation, all linearised at ``pose_mean``; the pose
-    prior is ``Sigma = C C^T`` with ``C = pose_cov_sqrt`` (M, 3, 3). The result equals
+    prior is ``Sigma = C C^T`` with ``C = pose_cov_sqrt`` (M, 3, 3), or ``C = diag(c)``
+    for a vector ``c`` (3,) (the same for every particle). The result equals
     applying Eq. 8-9 measurement by measurement at that linearisation point (Kalman form):
     with ``G = H C`` and ``T = I + G^T V^-1 G`` (3 x 3), the matrix inversion lemma gives
     ``mu' = mu + C T^-1 G^T V^-1 nu`` and ``Sigma' = C T^-1 C^T``. Only a 3 x 3 matrix per
@@ -863,7 +874,8 @@ def refine_pose_joint(
     Returns (mean (M, 3), cov (M, 3, 3) or None, log-likelihood (M,) or None).
     """
     m, n_obs = h_pose.shape[:2]
-    g = h_pose @ pose_cov_sqrt[:, None]  # (M, J, 2, 3) = H C
+    diagonal = pose_cov_sqrt.ndim == 1
+    g = h_pose * pose_cov_sqrt if diagonal else h_pose @ pose_cov_sqrt[:, None]  # H C
     wg = v_inv @ g  # V^-1 G per block
     wnu = (v_inv @ innov[..., None])[..., 0]  # (M, J, 2) = V^-1 nu
     g_flat = g.reshape(m, 2 * n_obs, 3)
@@ -872,11 +884,17 @@ def refine_pose_joint(
     gv = np.einsum("mki,mk->mi", g_flat, wnu.reshape(m, 2 * n_obs))  # G^T V^-1 nu
     t_inv, det_t = _inv_spd3(t)
     t_inv_g = (t_inv @ gv[..., None])[..., 0]
-    mean = pose_mean + (pose_cov_sqrt @ t_inv_g[..., None])[..., 0]
+    if diagonal:
+        mean = pose_mean + pose_cov_sqrt * t_inv_g
+    else:
+        mean = pose_mean + (pose_cov_sqrt @ t_inv_g[..., None])[..., 0]
     mean[:, 2] = wrap_angle(mean[:, 2])
     cov = None
     if with_cov:
-        cov = _symmetrise(pose_cov_sqrt @ t_inv @ np.swapaxes(pose_cov_sqrt, -1, -2))
+        if diagonal:  # C T^-1 C^T, symmetric as T^-1 is
+            cov = t_inv * (pose_cov_sqrt[:, None] * pose_cov_sqrt[None, :])
+        else:
+            cov = _symmetrise(pose_cov_sqrt @ t_inv @ np.swapaxes(pose_cov_sqrt, -1, -2))
     log_lik = None
     if log_det_v is not None:
         used = v_inv.reshape(m, n_obs, 4).any(axis=2).sum(axis=1)

@@ -490,6 +490,12 @@ def test_refine_pose_joint_equals_sequential_updates(seed, n_obs, zero_noise):
     np.testing.assert_allclose(wrap_angle(got_mean[:, 2] - seq_mean[:, 2]), 0.0, atol=1e-10)
     np.testing.assert_allclose(got_cov, seq_cov, rtol=1e-7, atol=1e-14)
     np.testing.assert_allclose(got_ll, seq_ll, rtol=1e-9, atol=1e-9)
+    diag = np.array([2e-3, 2e-3, 3e-3])
+    by_vector = steps.refine_pose_joint(mean, diag, h, v_inv, nu, log_det_v)
+    by_matrix = steps.refine_pose_joint(mean, np.tile(np.diag(diag), (m, 1, 1)), h, v_inv, nu,
+                                        log_det_v)
+    for a, b in zip(by_vector, by_matrix, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-18)
     only_mean = steps.refine_pose_joint(mean, c, h, v_inv, nu, with_cov=False)
     np.testing.assert_allclose(only_mean[0], got_mean, rtol=1e-12, atol=1e-15)
     assert only_mean[1] is None and only_mean[2] is None

@@ -3,6 +3,7 @@ landmark observations every step and adds its estimate to the observation."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -96,6 +97,7 @@ class SLAMObservation(gym.Wrapper):
         )
         self._lo, self._hi = lo, hi
         self._est_path: list[np.ndarray] = []
+        self._truth: np.ndarray | None = None  # true landmark positions (K, 2), if known
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -107,6 +109,9 @@ class SLAMObservation(gym.Wrapper):
         start = info["true_pose"] if "true_pose" in info else info["start_pose"]
         self.slam.reset(np.asarray(start, dtype=np.float64), rng=rng)
         self._est_path = []
+        spec = getattr(self.env.unwrapped, "map_spec", None)
+        self._truth = (np.ascontiguousarray(spec.landmarks[:, :2], dtype=np.float64)
+                       if spec is not None and spec.n_landmarks else None)
         return self._augment(obs, info)
 
     def step(self, action):
@@ -121,18 +126,19 @@ class SLAMObservation(gym.Wrapper):
     def _augment(self, obs: dict, info: dict):
         slam = self.slam
         pose = slam.best_pose() if self.estimate == "best" else slam.mean_pose()
-        means, _ = slam.landmark_map()
+        means = slam.landmark_means()
+        n = len(means)
         k = self.max_map_landmarks
         est = np.zeros((k, 2), dtype=np.float32)
         mask = np.zeros(k, dtype=np.int8)
-        if len(means):
-            order = np.argsort(np.hypot(means[:, 0] - pose[0], means[:, 1] - pose[1]),
-                               kind="stable")[:k]
-            est[: len(order)] = np.clip(means[order], self._lo[:2], self._hi[:2])
-            mask[: len(order)] = 1
-        pose32 = np.clip(pose, self._lo, self._hi).astype(np.float32)
+        if n:
+            dx = means[:, 0] - pose[0]
+            dy = means[:, 1] - pose[1]
+            order = np.argsort(dx * dx + dy * dy, kind="stable")[:k]
+            est[: order.size] = np.minimum(np.maximum(means[order], self._lo[:2]), self._hi[:2])
+            mask[: order.size] = 1
         obs = dict(obs)
-        obs["est_pose"] = pose32
+        obs["est_pose"] = np.minimum(np.maximum(pose, self._lo), self._hi).astype(np.float32)
         obs["est_landmarks"] = est
         obs["est_landmarks_mask"] = mask
         obs["n_particles"] = np.array([slam.n_particles], dtype=np.float32)
@@ -140,22 +146,23 @@ class SLAMObservation(gym.Wrapper):
         info["ess"] = float(slam.ess)
         info["n_particles"] = int(slam.n_particles)
         info["est_pose"] = pose
-        info["n_est_landmarks"] = int(len(means))
+        info["n_est_landmarks"] = n
         true_pose = info.get("true_pose")
-        info["pose_error_m"] = (
-            float(np.hypot(*(pose[:2] - true_pose[:2]))) if true_pose is not None else float("nan")
-        )
+        info["pose_error_m"] = (math.hypot(pose[0] - true_pose[0], pose[1] - true_pose[1])
+                                if true_pose is not None else float("nan"))
         info["map_error_m"] = self._map_error(means)
         self._publish_overlay(pose, means)
         return obs, info
 
     def _map_error(self, means: np.ndarray) -> float:
-        spec = getattr(self.env.unwrapped, "map_spec", None)
-        if spec is None or not len(means) or not spec.n_landmarks:
+        truth = self._truth
+        if truth is None or not len(means):
             return float("nan")
-        truth = spec.landmarks[:, :2]
-        d = np.hypot(means[:, None, 0] - truth[None, :, 0], means[:, None, 1] - truth[None, :, 1])
-        return float(d.min(axis=1).mean())
+        dx = means[:, 0:1] - truth[:, 0]
+        dy = means[:, 1:2] - truth[:, 1]
+        d2 = dx * dx
+        d2 += dy * dy
+        return float(np.sqrt(d2.min(axis=1)).mean())
 
     def _publish_overlay(self, pose: np.ndarray, means: np.ndarray) -> None:
         base = self.env.unwrapped

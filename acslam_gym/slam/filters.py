@@ -425,6 +425,12 @@ class SLAMFilter:
         k = int(self._ps.counts[best])
         return (self._ps.means[best, :k].copy(), self._ps.covariances[best, :k].copy())
 
+    def landmark_means(self) -> FloatArray:
+        """Means (K, 2) of the best particle's landmarks (:meth:`landmark_map` without the
+        covariances)."""
+        best = self.best_index
+        return self._ps.means[best, : int(self._ps.counts[best])].copy()
+
     def landmark_ids(self) -> IntArray:
         """Known correspondence: the id of each row of :meth:`landmark_map` (else empty)."""
         return self._ps.id_of_slot

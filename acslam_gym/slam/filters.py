@@ -314,6 +314,7 @@ class SLAMFilter:
         vx, vy, vt = (float(v) for v in self._motion_var)
         #: (var_xy, var_theta) when the motion covariance is diag(var_xy, var_xy, var_theta)
         self._isotropic_motion = (vx, vt) if vx == vy else None
+        self._isotropic_cov = np.diag([vx, vx, vt]) if vx == vy else None
         self._r = self.params.measurement_noise
         self.reset(initial_pose)
 
@@ -707,6 +708,12 @@ class SLAMFilter:
 
     # -- shared pieces --------------------------------------------------------------------
 
+    def _motion_prior(self, poses: FloatArray) -> FloatArray:
+        """The pose prior of Eq. 8-9: the motion covariance (M, 3, 3) at ``poses``."""
+        if self._isotropic_cov is not None:
+            return np.broadcast_to(self._isotropic_cov, poses.shape[:1] + (3, 3)).copy()
+        return motion_covariance(poses, self._motion_var)
+
     def _add_log_weights(self, increments: FloatArray) -> None:
         self._ps.add_log_weights(increments)
         self._score = self._score + increments
@@ -754,7 +761,7 @@ class SLAMFilter:
         lo, hi = sector_bounds(
             poses, gate_range + _QUERY_SLACK, min(gate_half_fov + _QUERY_SLACK, math.pi)
         )
-        slots = ps.grid.query(lo, hi)
+        slots = ps.grid_index().query(lo, hi)
         mu, sigma = ps.gather_columns(slots)
         cand = _Candidates.from_arrays(slots, mu, sigma, slots[None, :] < counts[:, None])
         # The gate: Eq. 4 from the step's predicted poses inside range and FOV (+ margins).
@@ -869,7 +876,7 @@ class FastSLAM2(SLAMFilter):
         ps = self._ps
         mean = compose(ps.poses, odometry)
         ps.set_poses(mean)
-        self._pose_cov = motion_covariance(mean, self._motion_var)
+        self._pose_cov = self._motion_prior(mean)
 
     def _finish(self) -> None:
         ps = self._ps
@@ -905,7 +912,7 @@ class ACSLAM(CESLAM):
     def _predict(self, odometry: FloatArray) -> None:
         ps = self._ps
         ps.set_poses(sample_motion(ps.poses, odometry, self._motion_var, self._rng))
-        self._pose_cov = motion_covariance(ps.poses, self._motion_var)
+        self._pose_cov = self._motion_prior(ps.poses)
 
     def _finish(self) -> None:
         SLAMFilter._finish(self)  # the refined means are the poses: no draw

@@ -80,7 +80,8 @@ class ParticleSet:
         self._dirty: set[int] = set()
         self._written: set[int] = set()
         self._resamples = 0
-        self.grid = grid
+        self._grid = grid
+        self._grid_live = False  # the grid is filled on first use (see grid_index)
         #: Known correspondence: landmark id -> slot, shared by all particles.
         self.slot_of_id: dict[int, int] = {}
         self._id_of_slot: list[int] = []
@@ -153,6 +154,28 @@ class ParticleSet:
         """Known correspondence: the landmark id of each slot (empty otherwise)."""
         return np.asarray(self._id_of_slot, dtype=np.int64)
 
+    @property
+    def has_grid(self) -> bool:
+        return self._grid is not None
+
+    def grid_index(self) -> SlotGrid:
+        """The spatial index of the landmark copies (a ValueError if the set has none).
+
+        It is filled on the first call, from every current copy, and kept up to date by the
+        writes from then on; until then the writes skip it (small maps never need it).
+        """
+        if self._grid is None:
+            raise ValueError("this particle set was created without a grid")
+        if not self._grid_live:
+            n = self._n
+            counts = self._count[:n]
+            k = int(counts.max()) if n else 0
+            slots = np.broadcast_to(np.arange(k), (n, k))
+            used = slots < counts[:, None]
+            self._grid.register(slots[used], self._mu[:n, :k][used])
+            self._grid_live = True
+        return self._grid
+
     # -- writes ------------------------------------------------------------------------------
 
     def set_poses(self, poses: FloatArray) -> None:
@@ -210,8 +233,8 @@ class ParticleSet:
         """Store updated landmarks (each (row, slot) once) and count the observation."""
         flat = self._flat(rows, slots)
         mu = self._mu.reshape(-1, 2)
-        if self.grid is not None:
-            self.grid.register_moved(slots, mu.take(flat, axis=0), mean)
+        if self._grid_live:
+            self._grid.register_moved(slots, mu.take(flat, axis=0), mean)
         mu[flat] = mean
         self._sigma.reshape(-1, 2, 2)[flat] = cov
         self._n_obs.reshape(-1)[flat] += 1
@@ -228,8 +251,8 @@ class ParticleSet:
         self._n_obs.reshape(-1)[flat] = 1
         self._count[rows] += 1
         self._touch(slots)
-        if self.grid is not None:
-            self.grid.register(slots, mean)
+        if self._grid_live:
+            self._grid.register(slots, mean)
         return slots
 
     def append_known(self, landmark_id: int, mean: FloatArray, cov: FloatArray) -> int:
@@ -265,8 +288,8 @@ class ParticleSet:
             for slot, lid in enumerate(np.asarray(ids).tolist()):
                 self.slot_of_id[int(lid)] = slot
                 self._id_of_slot.append(int(lid))
-        if self.grid is not None:
-            self.grid.register(np.arange(k), means)
+        if self._grid_live:
+            self._grid.register(np.arange(k), means)
 
     # -- resampling -----------------------------------------------------------------------
 

@@ -671,7 +671,8 @@ def low_variance_resample(weights: ArrayLike, n_out: int, rng: np.random.Generat
     cum[-1] = 1.0
     pointers = (rng.random() + np.arange(n_out)) / n_out
     idx = np.searchsorted(cum, pointers, side="left")
-    return np.minimum(idx, w.shape[0] - 1).astype(np.int64)
+    np.minimum(idx, w.shape[0] - 1, out=idx)
+    return idx.astype(np.int64, copy=False)
 
 
 # -- one step's observations at once ---------------------------------------------------

@@ -97,7 +97,10 @@ def test_resampling_equals_copying_whole_maps(spec, seed):
             ref_sigma = np.concatenate(
                 [ref_sigma, np.tile(np.eye(2), (ref_sigma.shape[0], extra, 1, 1))], axis=1)
 
-    for op in ops:
+    live_from = seed % (len(ops) + 1)  # the grid is filled on first use: at some step
+    for i, op in enumerate(ops):
+        if i == live_from:
+            ps.grid_index()
         m = ps.n
         if op[0] == "append":
             rows = np.array([r for r in op[1] if r < m], dtype=np.int64)
@@ -136,7 +139,7 @@ def test_resampling_equals_copying_whole_maps(spec, seed):
     for row in range(ps.n):
         for slot in range(ref_count[row]):
             p = ref_mu[row, slot]
-            assert slot in ps.grid.query(p - 1e-9, p + 1e-9)
+            assert slot in ps.grid_index().query(p - 1e-9, p + 1e-9)
 
 
 def test_known_correspondence_slots_are_shared():

@@ -18,10 +18,17 @@ ACSLAM         Eq. 3, refined by Eq. 8-9 mean  in range and FOV     Eq. 14-16
    the deterministic prediction as the mean of a pose Gaussian with the motion covariance;
    FastSLAM 1.0 / ACSLAM sample Eq. 3 (ACSLAM keeps the motion covariance as the prior of
    its refinement).
-2. For each observation, in order (each vectorised over particles): data association,
-   weight, and for FastSLAM 2.0 / CESLAM / ACSLAM the refinement of the pose Gaussian by
-   the matched landmark (Eq. 8-9), so the next observation is associated from the refined
-   pose.
+2. All of the step's J observations together (unknown correspondence): Eq. 4-7 of every
+   candidate (particle, landmark) pair are computed once from the predicted poses, and the
+   innovations and Eq. 5 of all J observations against them in one broadcast
+   (:func:`.steps.pair_terms`, :func:`.steps.pair_innovations`). Each observation takes
+   its maximum-likelihood landmark, in observation order and at most one observation per
+   landmark and step. FastSLAM 2.0 / CESLAM / ACSLAM then refine the pose by all matched
+   observations at once (Eq. 8-9 as one joint Kalman update at the predicted pose,
+   :func:`.steps.refine_pose_joint`: the same as applying them one after the other at
+   that linearisation point, and a closed 2x2 form when a particle has one match). With
+   known correspondence the observations are taken one at a time, each refining the pose
+   before the next.
 3. FastSLAM 2.0 / CESLAM draw each particle's pose from its refined Gaussian; ACSLAM's pose
    is the refined mean. Then, as the paper orders it ("after updating the pose of particles,
    landmarks are updated"), every matched landmark is updated (Eq. 11-13) and every new one
@@ -34,32 +41,38 @@ ACSLAM         Eq. 3, refined by Eq. 8-9 mean  in range and FOV     Eq. 14-16
    to the Eq. 16 population P (ACSLAM, every step with observations). A step without
    observations leaves the weights alone, so there is nothing to resample.
 
+The cost of a step is therefore a fixed number of numpy calls on (M, C) and (J, M, C)
+arrays, whatever J is; no Python loop runs over particles, landmarks or (except for new
+landmarks and the rare case of two observations wanting one landmark) observations.
+
 **Data association** (unknown correspondence): for each particle, the log of Eq. 5 is
 computed for its candidate landmarks: all of them (FastSLAM 1.0 / 2.0), or for CESLAM /
 ACSLAM only those whose measurement predicted from the step's predicted pose (Eq. 4 with
-``s_hat_t``) lies within ``max_range`` and the FOV, plus the gate margins. The others get
-likelihood 0 and no arithmetic: a spatial index (:mod:`.grid`) gathers the landmarks near
-the sensor footprint once per step, the gate is evaluated on those, and each observation
-computes Eq. 5-7 on the gated pairs only. If the largest likelihood is below ``p0`` a new
-landmark is initialised from the measurement, otherwise the maximum-likelihood landmark is
-the one observed (PAPER-NOTES).
-A landmark produces at most one observation per step: a landmark already matched or created
-by an earlier observation of the same step is not a candidate again. With known
-correspondence the observation's id selects the slot directly.
+``s_hat_t``) lies within ``max_range`` and the FOV, plus the gate margins; the others get
+likelihood 0. On a large map a spatial index (:mod:`.grid`) gathers the landmarks near the
+sensor footprint once per step and Eq. 5-7 are computed on the gated pairs only, so the
+cost depends on the landmarks in range and not on the map size; on a map of at most
+``_GRID_MIN_SLOTS`` (64) landmarks per particle the gate is applied to the whole (M, C)
+block instead (cheaper at that size, same result). If the largest likelihood is below
+``p0`` a new landmark is initialised from the measurement, otherwise the
+maximum-likelihood landmark is the one observed (PAPER-NOTES). With known correspondence
+the observation's id selects the slot directly.
 
-The likelihood used for association and weight is Eq. 5 with the innovation covariance of
-Eq. 6 for FastSLAM 1.0 (the pose is a sample), and Eq. 6 plus the pose term
-``H_s Sigma_s H_s^T`` for the others (the weight "that includes the motion noise"). A new
-landmark contributes ``p0`` to the weight.
+The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0 and
+ACSLAM (the pose is a sample of Eq. 3; for ACSLAM this is Eq. 5-6 as the paper prints
+them), and ``V + H_s Sigma_s H_s^T`` for FastSLAM 2.0 / CESLAM (the weight "that includes
+the motion noise"; with several matches, their joint likelihood). A new landmark
+contributes ``p0`` to the weight.
 
 **Reading of ACSLAM** (Section 3): "particles are predicted only by odometry readings, and
 are updated only when an expected measurement has a maximum likelihood". Each particle is
 drawn from the odometry motion model (Eq. 3), with the motion covariance as its pose prior;
-each observation whose maximum-likelihood landmark passes p0 refines the pose to the MEAN
-of Eq. 8-9 (no second draw: the only randomness is the odometry), and that landmark is
-updated (Eq. 11-13) from the refined pose; the population of the next generation is P of
-Eq. 16. The paper resamples to P every step; its simulated steps all carry observations,
-and here a step without any leaves the weights (hence ESS and P) unchanged.
+its observations are associated by Eq. 4-6 from that draw; the observations whose
+maximum-likelihood landmark passes p0 refine the pose to the MEAN of Eq. 8-9 (no second
+draw: the only randomness is the odometry), and those landmarks are updated (Eq. 11-13)
+from the refined pose; the population of the next generation is P of Eq. 16. The paper
+resamples to P every step; its simulated steps all carry observations, and here a step
+without any leaves the weights (hence ESS and P) unchanged.
 
 **Estimates**: ``best_pose()`` is the particle with the largest importance weight of the
 last update (tracked through resampling), ``mean_pose()`` the weighted mean (heading by the

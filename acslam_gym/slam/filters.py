@@ -605,22 +605,30 @@ class SLAMFilter:
             if self.association_pose_term:  # the association's L includes the pose term
                 l00, l01, l11 = (a.take(sel) for a in (terms.l00, terms.l01,
                                                                terms.l11))
-            else:
-                e00, e01, e11 = pose_term(dx, dy, q, r, self._pose_cov if all_rows
-                                          else self._pose_cov.take(rows, axis=0))
-                l00 = terms.v00.take(sel) + e00
-                l01 = terms.v01.take(sel) + e01
-                l11 = terms.v11.take(sel) + e11
+            else:  # ACSLAM: L = V + the pose term, for the matches only
+                l00, l01, l11 = (a.take(sel) for a in (terms.v00, terms.v01, terms.v11))
+                iso = self._isotropic_motion
+                if iso is not None:  # see pair_terms
+                    l00 = l00 + iso[0]
+                    l11 = l11 + (iso[0] / q + iso[1])
+                else:
+                    e00, e01, e11 = pose_term(dx, dy, q, r, self._pose_cov if all_rows
+                                              else self._pose_cov.take(rows, axis=0))
+                    l00, l01, l11 = l00 + e00, l01 + e01, l11 + e11
             t = MeasurementTerms(dx, dy, q, r, n0[obs, sel], n1[obs, sel], l00, l01, l11, None)
+            keep_cov = self.samples_refined_pose
             mean, cov = refine_pose_terms(ps.poses if all_rows else ps.poses.take(rows, axis=0),
                                           self._pose_cov if all_rows
-                                          else self._pose_cov.take(rows, axis=0), t)
+                                          else self._pose_cov.take(rows, axis=0), t, keep_cov)
             if all_rows:
                 ps.set_poses(mean)
-                self._pose_cov = cov
             else:
                 ps.set_pose_rows(rows, mean)
-                self._pose_cov[rows] = cov
+            if keep_cov:
+                if all_rows:
+                    self._pose_cov = cov
+                else:
+                    self._pose_cov[rows] = cov
             return np.where(found, best, log_p0).sum(axis=0)
         obs = np.arange(n_obs)[:, None]
         # (M, J) terms of each observation's match

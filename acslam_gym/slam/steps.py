@@ -459,13 +459,14 @@ def _inv_sym2(a: FloatArray, b: FloatArray, c: FloatArray):
 
 
 def refine_pose_terms(
-    pose_mean: FloatArray, pose_cov: FloatArray, t: MeasurementTerms
-) -> tuple[FloatArray, FloatArray]:
+    pose_mean: FloatArray, pose_cov: FloatArray, t: MeasurementTerms, with_cov: bool = True
+) -> tuple[FloatArray, FloatArray | None]:
     """Eq. 8-9 from :class:`MeasurementTerms` computed WITH the pose covariance.
 
     The same Kalman form as :func:`refine_pose`: ``K = Sigma_s H_s^T L^-1`` with ``L`` the
     terms' innovation covariance (``H_s Sigma_s H_s^T + V``), ``mu' = mu + K nu``,
-    ``Sigma' = Sigma_s - K (Sigma_s H_s^T)^T`` (symmetrised). Shapes (M, 3), (M, 3, 3), (M,).
+    ``Sigma' = Sigma_s - K (Sigma_s H_s^T)^T`` (symmetrised; None if not ``with_cov``).
+    Shapes (M, 3), (M, 3, 3), (M,).
     """
     inv_r = 1.0 / t.r
     inv_q = inv_r * inv_r
@@ -481,6 +482,8 @@ def refine_pose_terms(
     k1 = col0 * i01 + col1 * i11
     mean = pose_mean - k0 * t.n0[:, None] - k1 * t.n1[:, None]
     mean[:, 2] = wrap_angle(mean[:, 2])
+    if not with_cov:
+        return mean, None
     cov = pose_cov - (k0[:, :, None] * col0[:, None, :] + k1[:, :, None] * col1[:, None, :])
     return mean, _symmetrise(cov)
 

@@ -71,8 +71,13 @@ def test_robot_and_laser_share_the_world():
             for _ in range(8):
                 sip = base.read_sip(timeout=1.0)
             base.set_velocity(0.0, 0.0)
-            for _ in range(2):
+            # wait until the robot reports standing still (under load the emulator may take
+            # a few cycles to act on the stop), then one more cycle so the pose is settled
+            for _ in range(20):
                 sip = base.read_sip(timeout=1.0)
+                if not sip.moving and sip.velocity == 0.0:
+                    break
+            sip = base.read_sip(timeout=1.0)
             scan = lms.read_scan()
             # the laser sees the wall come closer by what odometry says the robot drove
             assert 0.3 < sip.x < 0.7

@@ -186,6 +186,76 @@ class CoverageGrid:
             return 0
         return self._mark(cells, x, y, th, ranges)
 
+    def update_many(self, poses: NDArray[np.float64], ranges: NDArray[np.float64]) -> int:
+        """:meth:`update` with each scan ``(poses[k], ranges[k])``, (U, 3) and (U, B), in one
+        vectorised pass; afterwards ``seen`` and ``n_seen`` are those of the U calls (a cell
+        is seen once any scan covers it). Returns the newly seen cell count."""
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        ranges = np.asarray(ranges, dtype=np.float64).reshape(poses.shape[0], -1)
+        res = self.resolution
+        ny, nx = self.shape
+        windows: list[NDArray[np.intp]] = []
+        scans: list[int] = []
+        outside: list[int] = []
+        for k, (x, y, th) in enumerate(poses.tolist()):
+            ix, iy = int(x / res), int(y / res)
+            if not math.isfinite(th):
+                continue
+            if not (0.0 <= x and 0.0 <= y and ix < nx and iy < ny):
+                outside.append(k)
+                continue
+            sector = int((th + math.pi) % (2.0 * math.pi) / (2.0 * math.pi / _SECTORS)) % _SECTORS
+            windows.append(self._windows[sector] + ((iy + self._pad) * self._row + ix + self._pad))
+            scans.append(k)
+        new = 0
+        if windows:
+            cells = np.concatenate(windows)
+            scan = np.repeat(np.asarray(scans, dtype=np.intp), [w.size for w in windows])
+            todo = self._todo_flat[cells]
+            if todo.any():
+                new += self._mark_many(cells[todo], scan[todo], poses, ranges)
+        for k in outside:
+            x, y, th = poses[k].tolist()
+            new += self._update_outside(x, y, th, ranges[k])
+        return new
+
+    def _mark_many(
+        self,
+        cells: NDArray[np.intp],
+        scan: NDArray[np.intp],
+        poses: NDArray[np.float64],
+        ranges: NDArray[np.float64],
+    ) -> int:
+        """:meth:`_mark` for candidate ``cells`` of the scans ``scan`` (one per cell): the
+        same per-cell arithmetic, with each cell's own scan."""
+        res = self.resolution
+        dx = self._cx_flat[cells] - poses[scan, 0]
+        dy = self._cy_flat[cells] - poses[scan, 1]
+        dist = np.hypot(dx, dy)
+        rel = np.arctan2(dy, dx)
+        rel -= poses[scan, 2]
+        rel += np.pi
+        np.mod(rel, 2 * np.pi, out=rel)
+        rel -= np.pi
+        beam = rel - self._a0
+        beam /= self._da
+        np.rint(beam, out=beam)
+        beam += self._beam_pad
+        n = ranges.shape[1]
+        table = np.full((ranges.shape[0], n + 2 * self._beam_pad), -1.0)
+        reach = table[:, self._beam_pad : self._beam_pad + n]
+        np.add(ranges, 0.5 * res, out=reach)
+        np.copyto(reach, self.max_range, where=ranges >= self.max_range)
+        hit = dist <= table[scan, beam.astype(np.intp)]
+        hit &= np.abs(rel) <= self._half_fov
+        cells = np.unique(cells[hit])  # a cell two scans cover counts once
+        new = cells.size
+        if new:
+            self._seen_flat[cells] = True
+            self._todo_flat[cells] = False
+            self.n_seen += new
+        return new
+
     def _update_outside(self, x: float, y: float, th: float, ranges: NDArray[np.float64]) -> int:
         """``update`` from a pose outside the grid: the plain window, bounds-checked."""
         res, k = self.resolution, self._k

@@ -33,19 +33,21 @@ from acslam_gym.explore import (
     ExploreParams,
     FrontierMap,
     GridPlanner,
+    Plan,
     attractive,
     attractive_along,
     discard_on_obstacles,
-    hit_points,
-    lookahead_point,
     merge_landmarks,
     repulsive,
     repulsive_points,
     to_velocity_command,
     validate_landmarks,
+    validate_pose,
     validate_scan,
 )
 from acslam_gym.explore.controller import wall_points
+from acslam_gym.explore.frontiers import hit_points_validated, order_of, validate_ranges
+from acslam_gym.explore.planner import PathGeometry
 from acslam_gym.maps import DEFAULT_MAP, MapSpec
 from acslam_gym.slam import SLAMParams
 
@@ -321,6 +323,11 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         lidar = base.world_config.lidar
         self.max_range = float(lidar.max_range)
         self.beam_angles = np.asarray(base.beam_angles, dtype=np.float64)
+        # the beam angles as validate_scan returns them (wrapped), once
+        self._angles = validate_scan(
+            np.zeros_like(self.beam_angles), self.beam_angles, self.max_range
+        )[1]
+        self._angles.flags.writeable = False
         self.robot_params = base.world_config.robot
         self.dt = float(base.world_config.dt)
         rp = self.robot_params
@@ -389,7 +396,9 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
 
         self.frontier_map = FrontierMap(self.explore_params)
         self.planner = GridPlanner(self.explore_params) if self.explore_params.use_planner else None
-        self._slot_paths: list = []
+        self._slot_plan: Plan | None = None  # the plan of the last observation
+        self._slot_index = np.zeros(0, dtype=np.int64)  # frontier index of each slot
+        self._path_geometry: PathGeometry | None = None  # of the path being followed
         self._inputs: tuple = ()
         self._after_stall = False
         self._mask: NDArray[np.int8] | None = None
@@ -397,6 +406,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self._low_obs: dict[str, Any] | None = None
         self._low_info: dict[str, Any] = {}
         self._grid: CoverageGrid | None = None
+        self._grid_scans: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
         self._last_removed = np.zeros((0, 2))
         self._last_updated = False
         self._total_steps = 0
@@ -446,6 +456,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         if self.planner is not None:
             self.planner.reset()
         self._after_stall = False
+        self._grid_scans = []
         self._grid = CoverageGrid(
             _estimate_spec(self.map_spec),
             self.beam_angles,
@@ -487,7 +498,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             raise RuntimeError("step() called before reset()")
         slot = self._validate_action(action)
         goal = self._slots[slot].copy()
-        path = self._slot_paths[slot]
+        plan = self._slot_plan
+        path = None if plan is None else plan.path(int(self._slot_index[slot]))
         self._goal = goal
         self._publish_overlay()
         prm = self.explore_params
@@ -638,17 +650,24 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         pose = self._est_pose()
         lms, radii = validate_landmarks(obs_low["est_landmarks"], obs_low["est_landmarks_mask"])
         lms, radii = merge_landmarks(lms, radii, pose, prm.landmark_merge_distance)
-        r, a, mr = validate_scan(obs_low["scan"], self.beam_angles, self.max_range)
-        hits = wall_points(hit_points(pose, r, a, mr, prm.max_range_tol), lms, radii, prm)
+        # validate_scan(scan, beam_angles, max_range) with the angles validated at __init__
+        r, a, mr = validate_ranges(obs_low["scan"], self.max_range), self._angles, self.max_range
+        if r.shape != a.shape:
+            raise ValueError(f"scan must have shape {a.shape}, got shape {r.shape}")
+        pose = validate_pose(pose)
+        hits = wall_points(
+            hit_points_validated(pose, r, a, mr, prm.max_range_tol), lms, radii, prm
+        )
         self._inputs = (pose, lms, radii, hits, r, a)
-        self._grid.update(pose, r)
+        # the estimated map is only read by observations: its updates wait for the next one
+        self._grid_scans.append((pose, r))
         self._last_updated = self._update(force=False)
         self._last_removed = self.frontier_map.remove_within(pose[:2], prm.reach_radius)
 
     def _update(self, force: bool) -> bool:
         """Frontier update if due (or forced); its scan also feeds the planner's grid."""
         pose, lms, radii, _hits, r, a = self._inputs
-        updated = self.frontier_map.update(pose, r, a, self.max_range, force=force)
+        updated = self.frontier_map.update_validated(pose, r, a, self.max_range, force=force)
         if updated and self.planner is not None:
             self.planner.add_scan(pose, r, a, self.max_range)
             discard_on_obstacles(self.frontier_map, self.planner, lms, radii, self.explore_params)
@@ -681,7 +700,10 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         """The attraction's aim point and the distance still to go (along the path)."""
         pos = self._inputs[0][:2]
         if path is not None:
-            point, remaining = lookahead_point(path, pos, self.explore_params.planner_lookahead)
+            geom = self._path_geometry
+            if geom is None or geom.path is not path:
+                geom = self._path_geometry = PathGeometry(path)
+            point, remaining = geom.lookahead(pos, self.explore_params.planner_lookahead)
             return point, float(remaining)
         return goal, float(np.hypot(*(goal - pos)))
 
@@ -778,8 +800,10 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             field = field + repulsive_points(pos, hits, prm, fallback=fallback)  # Eq. 21-22
         v, omega = to_velocity_command(field[0], field[1], pose, prm)
         rp = self.robot_params
-        return np.clip(np.array([v / rp.v_max, omega / rp.omega_max]), -1.0, 1.0).astype(
-            np.float32
+        # np.clip to [-1, 1] of two finite floats, then float32
+        return np.array(
+            [min(max(v / rp.v_max, -1.0), 1.0), min(max(omega / rp.omega_max, -1.0), 1.0)],
+            dtype=np.float32,
         )
 
     def _gains(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -813,25 +837,34 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         miss = np.bincount(sector, weights=unseen, minlength=N_SECTORS)
         return np.where(total > 0, miss / np.maximum(total, 1), 0.0)
 
+    def _flush_grid(self) -> None:
+        """Mark the scans taken since the last observation on the estimated map."""
+        if self._grid_scans:
+            poses, ranges = zip(*self._grid_scans, strict=True)
+            self._grid.update_many(np.stack(poses), np.stack(ranges))
+            self._grid_scans = []
+
     def _observe(self) -> dict[str, NDArray]:
+        self._flush_grid()
         k = self.n_slots
         fm = self.frontier_map
         pose = self._est_pose()
-        order = fm.ordered(pose)
+        rel_all = fm.relative(pose)
+        order = order_of(rel_all)
         frontiers = fm.frontiers
         path_d = np.full(len(fm), np.nan)
-        paths: tuple = (None,) * len(fm)
+        plan = None
         if self.planner is not None and len(fm):
             _pose, lms, radii, hits, _r, _a = self._inputs
-            plan = self.planner.plan(pose, frontiers, lms, radii, hits)
-            path_d, paths = plan.distances, plan.paths
+            plan = self.planner.plan(pose, frontiers, lms, radii, hits, want=())
+            path_d = plan.distances
             # by path length (ExplorerCore's goal first), unreachable ones last, each
             # group in the straight-line order
             order = order[np.argsort(path_d[order], kind="stable")]
         order = order[:k]
         pts = frontiers[order]
         ages = fm.ages[order]
-        rel = fm.relative(pose)[order] if order.size else np.zeros((0, 2))
+        rel = rel_all[order] if order.size else np.zeros((0, 2))
         m = order.size
         feats = np.zeros((k, len(FRONTIER_FEATURES)), dtype=np.float64)
         if m:
@@ -846,7 +879,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             feats[:m, 5] = self._gains(pts)
             feats[:m, 6] = np.where(reachable, np.nan_to_num(pd, nan=0.0, posinf=0.0), d)
             feats[:m, 7] = reachable
-        self._slot_paths = [paths[i] for i in order]
+        self._slot_plan = plan  # the chosen slot's path is traced in step()
+        self._slot_index = order
         space = self.observation_space
         feats = np.clip(feats, space["frontiers"].low, space["frontiers"].high)
         mask = np.zeros(k, dtype=np.int8)

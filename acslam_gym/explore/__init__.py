@@ -32,7 +32,7 @@ from .frontiers import (
     validate_scan,
 )
 from .params import PAPER_FRONTIER_ANGLES, ExploreParams
-from .planner import GridPlanner, Plan, lookahead_point, path_length
+from .planner import GridPlanner, PathGeometry, Plan, lookahead_point, path_length
 from .potential_field import (
     attractive,
     attractive_along,
@@ -61,6 +61,7 @@ __all__ = [
     "FrontierController",
     "FrontierMap",
     "GridPlanner",
+    "PathGeometry",
     "Plan",
     "attractive",
     "attractive_along",

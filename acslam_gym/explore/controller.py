@@ -63,11 +63,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from acslam_gym.angles import wrap_angle
-
-from .frontiers import FrontierMap, hit_points, validate_pose, validate_scan
+from .frontiers import (
+    FrontierMap,
+    hit_points_validated,
+    validate_pose,
+    validate_scan,
+    wrap_scalar,
+)
 from .params import ExploreParams
-from .planner import GridPlanner, lookahead_point
+from .planner import GridPlanner, PathGeometry
 from .potential_field import (
     attractive,
     attractive_along,
@@ -197,7 +201,7 @@ def validate_landmarks(
         m = m.astype(bool)
         lms = lms[m]
         rad = None if rad is None else rad[m]
-    if not np.all(np.isfinite(lms)):
+    if not np.isfinite(lms).all():
         raise ValueError(f"est_landmarks (used rows) must be finite, got {lms.tolist()!r}")
     return lms, rad
 
@@ -220,13 +224,18 @@ def merge_landmarks(
     if n < 2 or distance <= 0:
         return landmarks, radii
     p = np.asarray(position, dtype=np.float64)[:2]
-    order = np.argsort(np.hypot(*(landmarks - p).T), kind="stable")
+    rel = landmarks - p
+    order = np.argsort(np.hypot(rel[:, 0], rel[:, 1]), kind="stable")
     pts = landmarks[order]
-    diff = pts[:, None, :] - pts[None, :, :]
-    close = np.hypot(diff[..., 0], diff[..., 1]) <= distance
-    np.fill_diagonal(close, False)
+    dx = pts[:, 0, None] - pts[None, :, 0]
+    dy = pts[:, 1, None] - pts[None, :, 1]
+    close = np.hypot(dx, dy) <= distance
+    close.flat[:: n + 1] = False  # np.fill_diagonal
+    with_close = close.any(axis=1).nonzero()[0]  # only landmarks with a close neighbour
+    if with_close.size == 0:
+        return pts, None if radii is None else radii[order]
     keep = np.ones(n, dtype=bool)
-    for i in np.flatnonzero(close.any(axis=1)):  # only landmarks with a close neighbour
+    for i in with_close:
         if keep[i]:
             keep &= ~close[i]
             keep[i] = True
@@ -273,8 +282,9 @@ def wall_points(
         return hits
     rad = params.landmark_radius if radii is None else radii
     tol = np.asarray(rad, dtype=np.float64) + params.obstacle_margin
-    diff = hits[:, None, :] - landmarks[None, :, :]
-    on_landmark = (np.hypot(diff[..., 0], diff[..., 1]) <= tol).any(axis=1)
+    dx = hits[:, 0, None] - landmarks[None, :, 0]
+    dy = hits[:, 1, None] - landmarks[None, :, 1]
+    on_landmark = (np.hypot(dx, dy) <= tol).any(axis=1)
     return hits[~on_landmark]
 
 
@@ -303,6 +313,7 @@ class ExplorerCore:
         self.planner.reset()
         self._goal: FloatArray | None = None
         self._path: FloatArray | None = None
+        self._path_geometry: PathGeometry | None = None
         self._waypoint: FloatArray | None = None
         self._remaining = np.inf
         self._since_plan = 0
@@ -355,7 +366,7 @@ class ExplorerCore:
     ) -> bool:
         """Frontier update if due (or forced); its scan also feeds the planner's grid."""
         fm = self.frontier_map
-        updated = fm.update(pose, r, a, mr, force=force)
+        updated = fm.update_validated(pose, r, a, mr, force=force)
         if updated and self.params.use_planner:
             self.planner.add_scan(pose, r, a, mr)
             lms, radii, _ = self._last_inputs
@@ -371,12 +382,12 @@ class ExplorerCore:
         if self.params.use_planner and len(fm):
             lms, radii, hits = self._last_inputs
             frontiers = fm.frontiers
-            plan = self.planner.plan(pose, frontiers, lms, radii, hits)
+            plan = self.planner.plan(pose, frontiers, lms, radii, hits, want=())
             order = fm.ordered(pose)  # tie-break: straight-line order
             reachable = order[np.isfinite(plan.distances[order])]
             if reachable.size:
                 i = int(reachable[np.argmin(plan.distances[reachable])])
-                path = plan.paths[i]
+                path = plan.path(i)
             else:
                 i = int(order[0])
             self._since_plan = 0
@@ -402,7 +413,7 @@ class ExplorerCore:
         if self._turn_left <= 0 and self._turn_steps_left <= 0:
             return False
         if self._turn_heading is not None:
-            self._turn_left -= abs(float(wrap_angle(pose[2] - self._turn_heading)))
+            self._turn_left -= abs(wrap_scalar(float(pose[2]) - self._turn_heading))
         self._turn_heading = float(pose[2])
         self._turn_steps_left -= 1
         if self._turn_steps_left <= 0:  # bound: the estimate does not follow the turn
@@ -446,9 +457,10 @@ class ExplorerCore:
             self._remaining = np.inf
             return np.inf
         if self._path is not None:
-            point, remaining = lookahead_point(
-                self._path, pose[:2], self.params.planner_lookahead
-            )
+            geom = self._path_geometry
+            if geom is None or geom.path is not self._path:
+                geom = self._path_geometry = PathGeometry(self._path)
+            point, remaining = geom.lookahead(pose[:2], self.params.planner_lookahead)
             self._waypoint, self._remaining = point, remaining
             return remaining
         d = float(np.hypot(*(self._goal - pose[:2])))
@@ -495,7 +507,9 @@ class ExplorerCore:
         lms, radii = validate_landmarks(est_landmarks, landmarks_mask, landmark_radii)
         lms, radii = merge_landmarks(lms, radii, pose, prm.landmark_merge_distance)
         r, a, mr = validate_scan(ranges, angles, max_range)
-        hits = wall_points(hit_points(pose, r, a, mr, prm.max_range_tol), lms, radii, prm)
+        hits = wall_points(
+            hit_points_validated(pose, r, a, mr, prm.max_range_tol), lms, radii, prm
+        )
         self._n_steps += 1
         self._last_inputs = (lms, radii, hits)
 

@@ -33,6 +33,7 @@ IntArray = NDArray[np.int64]
 #: Distances closer than this (m) count as equal when ordering frontiers, so that the
 #: five frontiers of one update (all at ``max_range``) are ordered by bearing.
 DISTANCE_TIE = 1e-6
+_TWO_PI = 2.0 * math.pi
 
 
 # ---------------------------------------------------------------------- validation
@@ -41,9 +42,15 @@ def validate_pose(pose: ArrayLike) -> FloatArray:
     p = np.asarray(pose, dtype=np.float64)
     if p.shape != (3,):
         raise ValueError(f"pose must have shape (3,) (x, y, theta), got shape {p.shape}")
-    if not np.all(np.isfinite(p)):
+    x, y, th = p.tolist()
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
         raise ValueError(f"pose must be finite, got {p.tolist()!r}")
     return p
+
+
+def wrap_scalar(a: float) -> float:
+    """:func:`acslam_gym.angles.wrap_angle` of one float, bit for bit, without numpy."""
+    return math.pi - (math.pi - a) % _TWO_PI
 
 
 def validate_scan(
@@ -65,12 +72,30 @@ def validate_scan(
         raise ValueError(
             f"angles must have the same shape as ranges {r.shape}, got shape {a.shape}"
         )
-    if np.any(np.isnan(r)) or np.any(r < 0):
-        bad = r[np.isnan(r) | (r < 0)]
-        raise ValueError(f"ranges must be >= 0 and not NaN, got {bad.tolist()!r}")
-    if not np.all(np.isfinite(a)):
+    _check_ranges(r)
+    if not np.isfinite(a).all():
         raise ValueError(f"angles must be finite, got {a.tolist()!r}")
     return np.minimum(r, mr), np.asarray(wrap_angle(a), dtype=np.float64).reshape(r.shape), mr
+
+
+def _check_ranges(r: FloatArray) -> None:
+    if not r.min() >= 0:  # False for a NaN (min propagates it) or a negative range
+        bad = r[np.isnan(r) | (r < 0)]
+        raise ValueError(f"ranges must be >= 0 and not NaN, got {bad.tolist()!r}")
+
+
+def validate_ranges(ranges: ArrayLike, max_range: float) -> FloatArray:
+    """The ranges half of :func:`validate_scan`: checked and clipped to ``max_range``.
+
+    For a scanner whose beam angles were validated once: :func:`validate_scan` returns the
+    angles wrapped, and wrapping wrapped angles changes nothing, so they can be reused.
+    ``max_range`` must already be a valid float.
+    """
+    r = np.asarray(ranges, dtype=np.float64)
+    if r.ndim != 1 or r.size == 0:
+        raise ValueError(f"ranges must have shape (B,) with B >= 1, got shape {r.shape}")
+    _check_ranges(r)
+    return np.minimum(r, max_range)
 
 
 def _as_points(value: ArrayLike, name: str) -> FloatArray:
@@ -100,9 +125,18 @@ def default_scan_angles(n_beams: int, fov: float = math.pi) -> FloatArray:
 def beam_endpoints(pose: ArrayLike, ranges: ArrayLike, angles: ArrayLike) -> FloatArray:
     """World positions (B, 2) of the ends of the beams of a scan taken at ``pose``."""
     p = validate_pose(pose)
-    r = np.asarray(ranges, dtype=np.float64)
-    a = p[2] + np.asarray(angles, dtype=np.float64)
-    return np.column_stack([p[0] + r * np.cos(a), p[1] + r * np.sin(a)])
+    return _endpoints(p, np.asarray(ranges, dtype=np.float64), np.asarray(angles, dtype=np.float64))
+
+
+def _endpoints(p: FloatArray, r: FloatArray, angles: FloatArray) -> FloatArray:
+    """:func:`beam_endpoints` of a validated pose (3,) and float arrays."""
+    a = p[2] + angles
+    out = np.empty((r.shape[0], 2))
+    np.multiply(r, np.cos(a), out=out[:, 0])
+    out[:, 0] += p[0]
+    np.multiply(r, np.sin(a), out=out[:, 1])
+    out[:, 1] += p[1]
+    return out
 
 
 def hit_points(
@@ -110,8 +144,17 @@ def hit_points(
 ) -> FloatArray:
     """World positions (H, 2) of the beams that hit something (``range < max_range - tol``)."""
     r, a, mr = validate_scan(ranges, angles, max_range)
+    return hit_points_validated(validate_pose(pose), r, a, mr, tol)
+
+
+def hit_points_validated(
+    pose: FloatArray, ranges: FloatArray, angles: FloatArray, max_range: float, tol: float
+) -> FloatArray:
+    """:func:`hit_points` of a pose and a scan that were validated already
+    (:func:`validate_pose`, :func:`validate_scan`), without checking them again."""
+    p, r, a, mr = pose, ranges, angles, max_range
     hit = r < mr - tol
-    return beam_endpoints(pose, r[hit], a[hit])
+    return _endpoints(p, r[hit], a[hit])
 
 
 def create_frontiers(
@@ -131,17 +174,62 @@ def create_frontiers(
     """
     p = validate_pose(pose)
     r, a, mr = validate_scan(ranges, angles, max_range)
-    wanted = np.asarray(params.frontier_angles, dtype=np.float64)
-    diff = np.abs(np.asarray(wrap_angle(a[None, :] - wanted[:, None])).reshape(len(wanted), -1))
-    idx = np.argmin(diff, axis=1)
-    ok = diff[np.arange(len(wanted)), idx] <= params.frontier_angle_tol + 1e-12
-    ok &= r[idx] >= mr - params.max_range_tol
+    return _create(p, r, a, mr, params)
+
+
+#: :func:`_frontier_beams` by (angles, frontier directions, tolerance).
+_FRONTIER_BEAMS: dict[tuple, tuple[IntArray, NDArray[np.bool_]]] = {}
+
+
+def _frontier_beams(
+    angles: FloatArray, frontier_angles: tuple[float, ...], tol: float
+) -> tuple[IntArray, NDArray[np.bool_]]:
+    """For each frontier direction the nearest beam and whether it lies within ``tol``; a
+    scanner's beams do not change, so this is remembered per angle set (read-only)."""
+    key = (angles.dtype.str, angles.tobytes(), tuple(frontier_angles), tol)
+    found = _FRONTIER_BEAMS.get(key)
+    if found is None:
+        wanted = np.asarray(frontier_angles, dtype=np.float64)
+        diff = np.abs(
+            np.asarray(wrap_angle(angles[None, :] - wanted[:, None])).reshape(len(wanted), -1)
+        )
+        idx = np.argmin(diff, axis=1)
+        ok = diff[np.arange(len(wanted)), idx] <= tol + 1e-12
+        idx.flags.writeable = ok.flags.writeable = False
+        if len(_FRONTIER_BEAMS) >= 64:
+            _FRONTIER_BEAMS.clear()
+        found = _FRONTIER_BEAMS[key] = (idx, ok)
+    return found
+
+
+def _create(
+    p: FloatArray, r: FloatArray, a: FloatArray, mr: float, params: ExploreParams
+) -> FloatArray:
+    """:func:`create_frontiers` of a validated pose and scan."""
+    idx, ok = _frontier_beams(a, params.frontier_angles, params.frontier_angle_tol)
+    ok = ok & (r[idx] >= mr - params.max_range_tol)
     idx = idx[ok]
     # two frontier directions may map onto the same beam of a coarse scan
     _, first = np.unique(idx, return_index=True)
     idx = idx[np.sort(first)]
     world = p[2] + a[idx]
     return np.column_stack([p[0] + mr * np.cos(world), p[1] + mr * np.sin(world)])
+
+
+#: ``float(np.median(np.diff(angles)))`` by the bytes of ``angles`` (a scanner has one).
+_SPACINGS: dict[tuple[str, bytes], float] = {}
+
+
+def _median_spacing(angles: FloatArray) -> float:
+    """The median beam spacing of sorted ``angles`` (B > 1,), remembered per angle set."""
+    key = (angles.dtype.str, angles.tobytes())
+    spacing = _SPACINGS.get(key)
+    if spacing is None:
+        spacing = float(np.median(np.diff(angles)))
+        if len(_SPACINGS) >= 64:
+            _SPACINGS.clear()
+        _SPACINGS[key] = spacing
+    return spacing
 
 
 def _covered_core(
@@ -160,7 +248,7 @@ def _covered_core(
     rho = np.hypot(delta[..., 0], delta[..., 1])
     b = np.asarray(wrap_angle(np.arctan2(delta[..., 1], delta[..., 0]) - poses[:, 2:3]))
     b = b.reshape(rho.shape)
-    spacing = float(np.median(np.diff(angles))) if n > 1 else 0.0
+    spacing = _median_spacing(angles) if n > 1 else 0.0
     half = 0.5 * spacing
     i = np.searchsorted(angles, b)
     lo = np.clip(i - 1, 0, n - 1)
@@ -196,6 +284,13 @@ def covered_mask(
     pts = _as_points(points, "points")
     p = validate_pose(pose)
     r, a, _ = validate_scan(ranges, angles, max_range)
+    return _covered(pts, p, r, a, margin)
+
+
+def _covered(
+    pts: FloatArray, p: FloatArray, r: FloatArray, a: FloatArray, margin: float
+) -> NDArray[np.bool_]:
+    """:func:`covered_mask` of validated points (N, 2), pose and scan."""
     if pts.shape[0] == 0:
         return np.zeros(0, dtype=bool)
     order = np.argsort(a, kind="stable")
@@ -269,6 +364,14 @@ class ScanMemory:
             if k:
                 out |= _covered_core(points, poses[:k], ranges[:k], a, margin).any(axis=0)
         return out
+
+
+def order_of(rel: FloatArray) -> IntArray:
+    """:meth:`FrontierMap.ordered` from the frontiers' :meth:`FrontierMap.relative`."""
+    if rel.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    dist_key = np.round(rel[:, 0] / DISTANCE_TIE)
+    return np.lexsort((rel[:, 1], np.abs(rel[:, 1]), dist_key)).astype(np.int64)
 
 
 # ---------------------------------------------------------------------- the frontier set
@@ -362,11 +465,16 @@ class FrontierMap:
     # -------------------------------------------------------------- update
     def needs_update(self, pose: ArrayLike) -> bool:
         """True at the first call and after moving ``step_length`` / turning ``update_angle``."""
-        p = validate_pose(pose)
+        return self._due(validate_pose(pose))
+
+    def _due(self, p: FloatArray) -> bool:
+        """:meth:`needs_update` of a validated pose."""
         if self._last_pose is None:
             return True
-        moved = math.hypot(p[0] - self._last_pose[0], p[1] - self._last_pose[1])
-        turned = abs(float(wrap_angle(p[2] - self._last_pose[2])))
+        x, y, th = p.tolist()
+        lx, ly, lth = self._last_pose.tolist()
+        moved = math.hypot(x - lx, y - ly)
+        turned = abs(wrap_scalar(th - lth))
         return moved >= self.params.step_length or turned > self.params.update_angle
 
     def update(
@@ -381,18 +489,32 @@ class FrontierMap:
         """Run a frontier update (Section 4.1-4.2) if due; return whether it ran."""
         p = validate_pose(pose)
         r, a, mr = validate_scan(ranges, angles, max_range)
-        if not (force or self.needs_update(p)):
+        return self.update_validated(p, r, a, mr, force=force)
+
+    def update_validated(
+        self,
+        pose: FloatArray,
+        ranges: FloatArray,
+        angles: FloatArray,
+        max_range: float,
+        *,
+        force: bool = False,
+    ) -> bool:
+        """:meth:`update` of a pose and a scan that were validated already
+        (:func:`validate_pose`, :func:`validate_scan`), without checking them again."""
+        p, r, a, mr = pose, ranges, angles, max_range
+        if not (force or self._due(p)):
             return False
         prm = self.params
-        curr = create_frontiers(p, r, a, mr, prm)
+        curr = _create(p, r, a, mr, prm)
         curr = curr[~_near(curr, self._blacklist, prm.blacklist_radius)]
         if prm.frontier_clearance > 0:
-            hits = beam_endpoints(p, r, a)[r < mr - prm.max_range_tol]
+            hits = _endpoints(p, r, a)[r < mr - prm.max_range_tol]
             curr = curr[~_near(curr, hits, prm.frontier_clearance)]
         if prm.remember_scans:
             curr = curr[~self._memory.covered(curr, prm.coverage_margin)]
             self._memory.add(p, r, a)
-        keep = ~covered_mask(self._points, p, r, a, mr, prm.coverage_margin)
+        keep = ~_covered(self._points, p, r, a, prm.coverage_margin)
         n_deleted = int(np.count_nonzero(~keep))
         self._points = self._points[keep]
         self._ages = self._ages[keep] + 1
@@ -403,15 +525,16 @@ class FrontierMap:
         self._current = curr
         self._last_pose = p.copy()
         self._n_updates += 1
-        logger.debug(
-            "frontier update %d at %s: %d created, %d new, %d deleted, %d kept",
-            self._n_updates,
-            p.round(3).tolist(),
-            curr.shape[0],
-            new.shape[0],
-            n_deleted,
-            self._points.shape[0],
-        )
+        if logger.isEnabledFor(logging.DEBUG):
+            logger.debug(
+                "frontier update %d at %s: %d created, %d new, %d deleted, %d kept",
+                self._n_updates,
+                p.round(3).tolist(),
+                curr.shape[0],
+                new.shape[0],
+                n_deleted,
+                self._points.shape[0],
+            )
         return True
 
     def contains(self, point: ArrayLike, tol: float = 1e-9) -> bool:
@@ -419,7 +542,8 @@ class FrontierMap:
         q = np.asarray(point, dtype=np.float64)
         if len(self) == 0:
             return False
-        return bool(np.any(np.hypot(*(self._points - q).T) <= tol))
+        d = self._points - q
+        return bool((np.hypot(d[:, 0], d[:, 1]) <= tol).any())
 
     # -------------------------------------------------------------- editing
     def add(self, points: ArrayLike) -> int:
@@ -468,11 +592,14 @@ class FrontierMap:
     def remove_within(self, point: ArrayLike, radius: float) -> FloatArray:
         """Remove every frontier within ``radius`` of ``point`` (reached); return them (R, 2)."""
         q = np.asarray(point, dtype=np.float64).reshape(-1)[:2]
-        if q.shape != (2,) or not np.all(np.isfinite(q)):
+        if q.shape != (2,) or not np.isfinite(q).all():
             raise ValueError(f"point must be a finite (2,) position, got {point!r}")
         if len(self) == 0:
             return np.zeros((0, 2))
-        hit = np.hypot(*(self._points - q).T) <= radius
+        d = self._points - q
+        hit = np.hypot(d[:, 0], d[:, 1]) <= radius
+        if not hit.any():
+            return np.zeros((0, 2))
         removed = self._points[hit]
         self._points = self._points[~hit]
         self._ages = self._ages[~hit]
@@ -529,11 +656,7 @@ class FrontierMap:
         update (all at ``max_range``) come straight-ahead first. ``ordered(pose)[0]`` is
         the goal of Section 5.
         """
-        rel = self.relative(pose)
-        if rel.shape[0] == 0:
-            return np.zeros(0, dtype=np.int64)
-        dist_key = np.round(rel[:, 0] / DISTANCE_TIE)
-        return np.lexsort((rel[:, 1], np.abs(rel[:, 1]), dist_key)).astype(np.int64)
+        return order_of(self.relative(pose))
 
     def nearest(self, pose: ArrayLike) -> int | None:
         """Index of the nearest kept frontier (the goal of Section 5), or None if none."""

@@ -32,13 +32,14 @@ the paper's field exactly.
 
 from __future__ import annotations
 
+import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, dia_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .frontiers import _covered_core
@@ -65,10 +66,155 @@ class Plan:
         paths: per frontier, its (P, 2) waypoints from the robot's position to the frontier
             (the robot's position first, the frontier last) or None if unreachable. Only
             computed for the frontiers asked for in ``plan(..., want=...)``; others None.
+            :meth:`path` traces any frontier's path on demand (``want=()`` plans without
+            tracing one, for callers that need the distances and at most a few paths).
     """
 
     distances: FloatArray
     paths: tuple[FloatArray | None, ...]
+    _tree: _Tree | None = field(default=None, repr=False, compare=False)
+
+    def path(self, i: int) -> FloatArray | None:
+        """The (P, 2) path to frontier ``i``, traced on demand if ``want`` left it out;
+        None if the frontier has no path."""
+        i = int(i)
+        if self.paths[i] is not None or self._tree is None:
+            return self.paths[i]
+        return self._tree.path(i)
+
+
+@dataclass(frozen=True)
+class _Tree:
+    """The shortest-path tree of one search, to trace paths on demand."""
+
+    pred: NDArray[np.int32]  # predecessor of each cell of the searched box, -9999 if none
+    best: IntArray  # (N,) the searched-box cell each frontier's path ends in, -1 if none
+    start: int  # the robot's cell in the searched box
+    xs: FloatArray  # cell-centre x of the searched box's columns
+    ys: FloatArray  # cell-centre y of its rows
+    position: FloatArray  # (2,) the robot's position
+    frontiers: FloatArray  # (N, 2)
+
+    def path(self, i: int) -> FloatArray | None:
+        """Robot position, cell centres along the tree, frontier ``i``; None if unreachable."""
+        if not 0 <= i < self.best.shape[0] or self.best[i] < 0:
+            return None
+        pred = self.pred
+        s = self.start
+        chain = [int(self.best[i])]
+        while chain[-1] != s:
+            prev = int(pred[chain[-1]])
+            if prev < 0:
+                break
+            chain.append(prev)
+        chain.reverse()
+        cr, cc = np.divmod(np.asarray(chain, dtype=np.int64), self.xs.shape[0])
+        pts = np.empty((len(chain) + 1, 2))
+        pts[:-1, 0] = self.xs[cc]
+        pts[:-1, 1] = self.ys[cr]
+        pts[0] = self.position  # start exactly at the robot
+        pts[-1] = self.frontiers[i]
+        return pts
+
+
+def _maybe_covered(
+    pts: FloatArray, pose: FloatArray, angles: FloatArray, max_range: float, slack: float
+) -> NDArray[np.bool_]:
+    """(N,) False only for points that a scan from ``pose`` with the sorted beam ``angles``
+    cannot cover (:func:`.frontiers._covered_core`): farther than ``max_range``, or behind
+    the robot when the field of view spans at most a half turn plus a quarter turn of
+    slack. ``slack`` (m) widens both bounds."""
+    dx = pts[:, 0] - pose[0]
+    dy = pts[:, 1] - pose[1]
+    keep = dx * dx + dy * dy < (max_range + slack) ** 2
+    n = angles.shape[0]
+    if n > 1:
+        half = 0.5 * float(np.max(np.diff(angles)))
+        beyond = max(0.0, -math.pi / 2 - (float(angles[0]) - half),
+                     float(angles[-1]) + half - math.pi / 2)
+        if beyond < math.pi / 4:
+            # |bearing| <= pi/2 + beyond: the forward component is >= -range sin(beyond)
+            ahead = dx * math.cos(pose[2]) + dy * math.sin(pose[2])
+            keep &= ahead >= -((max_range + slack) * math.sin(beyond) + slack)
+    return keep
+
+
+def _lower_to(dist: FloatArray, rows: IntArray, cols: IntArray, cap: int) -> None:
+    """``dist = min(dist, distance to the cells (rows, cols))`` (in cells, as the EDT), on
+    the box of those cells widened by ``cap``: farther cells are at least ``cap`` away."""
+    ny, nx = dist.shape
+    r0, r1 = max(int(rows.min()) - cap, 0), min(int(rows.max()) + cap + 1, ny)
+    c0, c1 = max(int(cols.min()) - cap, 0), min(int(cols.max()) + cap + 1, nx)
+    occ = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+    occ[rows - r0, cols - c0] = True
+    sub = dist[r0:r1, c0:c1]
+    np.minimum(sub, ndimage.distance_transform_edt(~occ), out=sub)
+
+
+def _search(
+    free: NDArray[np.bool_], cost: FloatArray, h: float, start: tuple[int, int]
+) -> tuple[FloatArray, NDArray[np.int32], int]:
+    """Dijkstra over the 8-connected ``free`` cells (no corner cutting) from ``start``.
+
+    A step of length ``l`` between neighbouring cells ``a`` and ``b`` costs
+    ``l * 0.5 * (cost[a] + cost[b])``. Returns ``dist`` (rows, cols), ``pred`` (flat cell
+    indices, -9999 for none) and the start's flat index.
+    """
+    ny, nx = free.shape
+    n = ny * nx
+    if nx < 3:  # the diagonals below would coincide
+        graph = _graph_coo(free, cost, h)
+    else:
+        # the upper triangle as 4 diagonals: weight of the edge from cell j - offset to j
+        # at data[k, j] (scipy's DIA layout), zero where there is no edge
+        data = np.zeros((4, ny, nx))
+        straight, diagonal = h * 0.5, (h * math.sqrt(2.0)) * 0.5
+        east = free[:, :-1] & free[:, 1:]
+        south = free[:-1, :] & free[1:, :]
+        block = south[:, :-1] & south[:, 1:]  # 2 x 2 free: both diagonals, no corner cut
+        for k, (a, b, ok, step) in enumerate(
+            (
+                ((slice(None), slice(0, -1)), (slice(None), slice(1, None)), east, straight),
+                ((slice(0, -1), slice(1, None)), (slice(1, None), slice(0, -1)), block, diagonal),
+                ((slice(0, -1), slice(None)), (slice(1, None), slice(None)), south, straight),
+                ((slice(0, -1), slice(0, -1)), (slice(1, None), slice(1, None)), block, diagonal),
+            )
+        ):
+            w = data[k][b]  # stored at the edge's later cell b
+            np.add(cost[a], cost[b], out=w)
+            w *= step
+            w *= ok
+        graph = dia_matrix(
+            (data.reshape(4, n), np.array([1, nx - 1, nx, nx + 1])), shape=(n, n)
+        ).tocsr()  # rows sorted by column, explicit zeros dropped
+    s = start[0] * nx + start[1]
+    dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True)
+    return dist.reshape(ny, nx), pred, s
+
+
+def _graph_coo(free: NDArray[np.bool_], cost: FloatArray, h: float):
+    """The upper triangle of :func:`_search`'s graph, built edge list by edge list (CSR)."""
+    ny, nx = free.shape
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    rows: list[IntArray] = []
+    cols: list[IntArray] = []
+    wts: list[FloatArray] = []
+    for dr, dc in _NEIGHBOURS:
+        r0, r1 = max(0, -dr), ny - max(0, dr)
+        c0, c1 = max(0, -dc), nx - max(0, dc)
+        a = (slice(r0, r1), slice(c0, c1))
+        b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
+        ok = free[a] & free[b]
+        if dr and dc:  # no corner cutting
+            ok &= free[r0 + dr : r1 + dr, c0:c1] & free[r0:r1, c0 + dc : c1 + dc]
+        step = h * (math.sqrt(2.0) if dr and dc else 1.0)
+        rows.append(idx[a][ok])
+        cols.append(idx[b][ok])
+        wts.append(step * 0.5 * (cost[a][ok] + cost[b][ok]))
+    n = ny * nx
+    return coo_matrix(
+        (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tocsr()
 
 
 class GridPlanner:
@@ -90,6 +236,13 @@ class GridPlanner:
         self._known = np.zeros((0, 0), dtype=bool)
         self._wall = np.zeros((0, 0), dtype=bool)
         self._n_scans = 0
+        # distance (cells, as the EDT gives it) from each cell to the nearest wall cell,
+        # capped at _cap_cells(); None until a plan needs it (and after the grid grew)
+        self._wall_dist: FloatArray | None = None
+        self._disc_cache: dict[tuple[tuple[int, int], bytes], FloatArray] = {}
+        # rows and columns [r0, r1) x [c0, c1) holding every known cell (r0 = r1 if none);
+        # None: recompute from the grid
+        self._known_box: tuple[int, int, int, int] | None = None
 
     @property
     def resolution(self) -> float:
@@ -152,6 +305,8 @@ class GridPlanner:
             wall[oy : oy + ny, ox : ox + nx] = self._wall
         self._origin = new_lo
         self._known, self._wall = known, wall
+        self._wall_dist = None
+        self._known_box = None
 
     def _cell(self, xy: FloatArray) -> IntArray:
         """(..., 2) world points -> (..., 2) integer (col, row), not clipped."""
@@ -181,15 +336,42 @@ class GridPlanner:
         X, Y = np.meshgrid(xs, ys)
         pts = np.column_stack([X.ravel(), Y.ravel()])
         order = np.argsort(angles, kind="stable")
-        cov = _covered_core(pts, p[None, :], ranges[None, order], angles[order], 0.0)[0]
-        self._known[y0:y1, x0:x1] |= cov.reshape(X.shape)
+        a_sorted = angles[order]
+        # only cells that can be covered go through the test (it is per cell): nearer than
+        # max_range, and in front of the robot when the field of view is at most a half
+        # turn (plus a little); both bounds are loose
+        cand = _maybe_covered(pts, p, a_sorted, float(max_range), h)
+        cov = np.zeros(pts.shape[0], dtype=bool)
+        if cand.any():
+            cov[cand] = _covered_core(pts[cand], p[None, :], ranges[None, order], a_sorted, 0.0)[0]
+        cov = cov.reshape(X.shape)
+        self._known[y0:y1, x0:x1] |= cov
+        if self._known_box is not None:
+            rows = np.flatnonzero(cov.any(axis=1))
+            if rows.size:
+                cols = np.flatnonzero(cov.any(axis=0))
+                r0, r1, c0, c1 = self._known_box
+                box = (
+                    y0 + int(rows[0]),
+                    y0 + int(rows[-1]) + 1,
+                    x0 + int(cols[0]),
+                    x0 + int(cols[-1]) + 1,
+                )
+                if r0 < r1:  # grow the old box
+                    box = (min(r0, box[0]), max(r1, box[1]), min(c0, box[2]), max(c1, box[3]))
+                self._known_box = box
         hit = ranges < float(max_range) - prm.max_range_tol
         if np.any(hit):
             a = p[2] + angles[hit]
             ends = p[:2] + ranges[hit, None] * np.column_stack([np.cos(a), np.sin(a)])
             cells = self._cell(ends)
             ok = (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < nx) & (cells[:, 1] < ny)
-            self._wall[cells[ok, 1], cells[ok, 0]] = True
+            rows, cols = cells[ok, 1], cells[ok, 0]
+            if self._wall_dist is not None:
+                new = ~self._wall[rows, cols]
+                if new.any():
+                    _lower_to(self._wall_dist, rows[new], cols[new], self._cap_cells())
+            self._wall[rows, cols] = True
         self._n_scans += 1
 
     def clearance(
@@ -237,6 +419,117 @@ class GridPlanner:
         # distance between cell centres; an obstacle surface lies somewhere inside its cell
         return ndimage.distance_transform_edt(~occ) * h - 0.5 * h
 
+    def _known_bounds(self) -> tuple[int, int, int, int]:
+        """Rows and columns ``(r0, r1, c0, c1)`` of the box holding every known cell."""
+        if self._known_box is None:
+            rows = np.flatnonzero(self._known.any(axis=1))
+            if rows.size:
+                cols = np.flatnonzero(self._known.any(axis=0))
+                self._known_box = (
+                    int(rows[0]),
+                    int(rows[-1]) + 1,
+                    int(cols[0]),
+                    int(cols[-1]) + 1,
+                )
+            else:
+                self._known_box = (0, 0, 0, 0)
+        return self._known_box
+
+    def _cap_cells(self) -> int:
+        """Distance (cells) beyond which :meth:`plan` no longer tells clearances apart.
+
+        A cell whose clearance is at least ``robot_radius + planner_margin +
+        planner_soft_clearance`` costs 1 and is traversable if known; a distance of
+        ``_cap_cells()`` cells is a clearance of ``(cap - 0.5) h``, more than that. It is
+        also one cell more than the padding of the planning window, so walls outside the
+        window are at least that far from every cell the plan reads.
+        """
+        prm = self.params
+        hard_soft = prm.robot_radius + prm.planner_margin + prm.planner_soft_clearance
+        return int(math.ceil(hard_soft / self.resolution)) + 2
+
+    def _wall_distance(self) -> FloatArray:
+        """Distance (cells) to the nearest wall cell, capped at :meth:`_cap_cells`; kept up
+        to date by :meth:`add_scan` (recomputed after the grid grew)."""
+        if self._wall_dist is None or self._wall_dist.shape != self._wall.shape:
+            cap = float(self._cap_cells())
+            if self._wall.any():
+                dist = ndimage.distance_transform_edt(~self._wall)
+                np.minimum(dist, cap, out=dist)
+            else:
+                dist = np.full(self._wall.shape, cap)
+            self._wall_dist = dist
+        return self._wall_dist
+
+    def _plan_clearance(
+        self,
+        landmarks: FloatArray,
+        radii: FloatArray | None,
+        hits: FloatArray | None,
+        window: tuple[slice, slice],
+    ) -> FloatArray:
+        """:meth:`clearance` over ``window`` as far as :meth:`plan` can tell: equal where it
+        is below ``(cap - 0.5) h`` (:meth:`_cap_cells`), at least that elsewhere.
+
+        The walls' distance is kept between plans (:meth:`_wall_distance`); the current
+        scan's hits that are not on a wall and the landmark discs only lower it near them.
+        """
+        h = self.resolution
+        cap = self._cap_cells()
+        rs, cs = window
+        ny, nx = rs.stop - rs.start, cs.stop - cs.start
+        dist = self._wall_distance()[rs, cs].copy()
+        o = self._origin + np.array([cs.start, rs.start]) * h
+        if hits is not None and len(hits):
+            cells = np.floor((hits - o) / h).astype(np.int64)
+            ok = (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < nx) & (cells[:, 1] < ny)
+            rows, cols = cells[ok, 1], cells[ok, 0]
+            new = ~self._wall[rows + rs.start, cols + cs.start]
+            if new.any():
+                _lower_to(dist, rows[new], cols[new], cap)
+        if len(landmarks):
+            # the discs of clearance(), rasterised the same way
+            rad = self.params.landmark_radius if radii is None else radii
+            rad = np.broadcast_to(np.asarray(rad, dtype=np.float64), (len(landmarks),))
+            xs = o[0] + (np.arange(nx) + 0.5) * h
+            ys = o[1] + (np.arange(ny) + 0.5) * h
+            for (lx, ly), r in zip(landmarks.tolist(), rad.tolist(), strict=True):
+                reach = r + 0.5 * h
+                c0 = max(int(math.floor((lx - reach - o[0]) / h)), 0)
+                c1 = min(int(math.floor((lx + reach - o[0]) / h)) + 1, nx)
+                r0 = max(int(math.floor((ly - reach - o[1]) / h)), 0)
+                r1 = min(int(math.floor((ly + reach - o[1]) / h)) + 1, ny)
+                if c0 >= c1 or r0 >= r1:
+                    continue
+                d2 = (ys[r0:r1, None] - ly) ** 2 + (xs[None, c0:c1] - lx) ** 2
+                disc = d2 <= reach**2
+                if disc.any():
+                    self._lower_by_disc(dist, disc, r0, c0, cap)
+        dist *= h
+        dist -= 0.5 * h
+        return dist
+
+    def _lower_by_disc(
+        self, dist: FloatArray, disc: NDArray[np.bool_], r0: int, c0: int, cap: int
+    ) -> None:
+        """``dist = min(dist, distance to the disc cells)`` around a disc whose box starts at
+        cell (r0, c0); the distances around each disc shape are computed once."""
+        key = (disc.shape, disc.tobytes())
+        patch = self._disc_cache.get(key)
+        if patch is None:
+            occ = np.zeros((disc.shape[0] + 2 * cap, disc.shape[1] + 2 * cap), dtype=bool)
+            occ[cap : cap + disc.shape[0], cap : cap + disc.shape[1]] = disc
+            patch = ndimage.distance_transform_edt(~occ)
+            if len(self._disc_cache) >= 256:
+                self._disc_cache.clear()
+            self._disc_cache[key] = patch
+        ny, nx = dist.shape
+        top, left = r0 - cap, c0 - cap
+        a, b = max(top, 0), min(top + patch.shape[0], ny)
+        c, d = max(left, 0), min(left + patch.shape[1], nx)
+        sub = dist[a:b, c:d]
+        np.minimum(sub, patch[a - top : b - top, c - left : d - left], out=sub)
+
     def near_obstacle(
         self,
         points: FloatArray,
@@ -256,20 +549,18 @@ class GridPlanner:
             k = int(math.ceil(distance / h)) + 1
             cells = self._cell(points)
             xs, ys = self.cell_centres()
-            for i in range(n):
-                cx, cy = int(cells[i, 0]), int(cells[i, 1])
-                ra, rb = max(cy - k, 0), min(cy + k + 1, ny)
-                ca, cb = max(cx - k, 0), min(cx + k + 1, nx)
-                if ra >= rb or ca >= cb:
-                    continue
-                sub = self._wall[ra:rb, ca:cb]
-                if not sub.any():
-                    continue
-                jr, jc = np.nonzero(sub)
+            # every point's (2k + 1)^2 cells around its own cell, at once
+            off = np.arange(-k, k + 1)
+            rr = cells[:, 1, None, None] + off[None, :, None]  # (N, W, 1)
+            cc = cells[:, 0, None, None] + off[None, None, :]  # (N, 1, W)
+            inside = (rr >= 0) & (rr < ny) & (cc >= 0) & (cc < nx)
+            rr_c, cc_c = np.clip(rr, 0, ny - 1), np.clip(cc, 0, nx - 1)
+            wall = inside & self._wall[rr_c, cc_c]
+            if wall.any():
                 # nearest point of each wall cell (a box of side h) to the query point
-                dx = np.maximum(np.abs(xs[ca + jc] - points[i, 0]) - 0.5 * h, 0.0)
-                dy = np.maximum(np.abs(ys[ra + jr] - points[i, 1]) - 0.5 * h, 0.0)
-                out[i] = bool(np.any(np.hypot(dx, dy) <= distance))
+                dx = np.maximum(np.abs(xs[cc_c] - points[:, 0, None, None]) - 0.5 * h, 0.0)
+                dy = np.maximum(np.abs(ys[rr_c] - points[:, 1, None, None]) - 0.5 * h, 0.0)
+                out = (wall & (np.hypot(dx, dy) <= distance)).reshape(n, -1).any(axis=1)
         if landmarks is not None and len(landmarks):
             rad = self.params.landmark_radius if radii is None else np.asarray(radii)
             d = np.hypot(*(points[:, None, :] - landmarks[None, :, :]).transpose(2, 0, 1))
@@ -293,7 +584,8 @@ class GridPlanner:
             frontiers: (N, 2) kept frontiers.
             landmarks: (K, 2) estimated landmarks (after merging), ``radii`` optional (K,).
             hits: (H, 2) hit points of the current scan (not on a landmark).
-            want: indices of the frontiers whose paths are wanted; default all reachable.
+            want: indices of the frontiers whose paths are traced into ``Plan.paths``;
+                default all reachable (``Plan.path(i)`` traces the others on demand).
 
         Returns:
             :class:`Plan`.
@@ -309,58 +601,52 @@ class GridPlanner:
         self._ensure(lo, hi)
         # plan on the window holding the known cells, the robot and the frontiers
         gy, gx = self.shape
-        rows_any = np.flatnonzero(self._known.any(axis=1))
-        cols_any = np.flatnonzero(self._known.any(axis=0))
-        c_lo = self._cell(lo)
-        c_hi = self._cell(hi)
+        kr0, kr1, kc0, kc1 = self._known_bounds()
+        c_lo = self._cell(lo).tolist()
+        c_hi = self._cell(hi).tolist()
         pad = int(math.ceil((prm.robot_radius + prm.planner_margin + prm.planner_soft_clearance)
                             / h)) + 1
-        r_a = min([int(c_lo[1])] + ([int(rows_any[0])] if rows_any.size else [])) - pad
-        r_b = max([int(c_hi[1])] + ([int(rows_any[-1])] if rows_any.size else [])) + pad + 1
-        c_a = min([int(c_lo[0])] + ([int(cols_any[0])] if cols_any.size else [])) - pad
-        c_b = max([int(c_hi[0])] + ([int(cols_any[-1])] if cols_any.size else [])) + pad + 1
+        if kr0 < kr1:
+            r_a, r_b = min(c_lo[1], kr0) - pad, max(c_hi[1], kr1 - 1) + pad + 1
+            c_a, c_b = min(c_lo[0], kc0) - pad, max(c_hi[0], kc1 - 1) + pad + 1
+        else:
+            r_a, r_b = c_lo[1] - pad, c_hi[1] + pad + 1
+            c_a, c_b = c_lo[0] - pad, c_hi[0] + pad + 1
         win = (slice(max(r_a, 0), min(r_b, gy)), slice(max(c_a, 0), min(c_b, gx)))
         o = self._origin + np.array([win[1].start, win[0].start]) * h
         known = self._known[win]
         ny, nx = known.shape
-        clear = self.clearance(landmarks, radii, hits, window=win)
+        clear = self._plan_clearance(landmarks, radii, hits, win)
         hard = prm.robot_radius + prm.planner_margin
         xs = o[0] + (np.arange(nx) + 0.5) * h
         ys = o[1] + (np.arange(ny) + 0.5) * h
-        d_start = np.sqrt((ys[:, None] - p[1]) ** 2 + (xs[None, :] - p[0]) ** 2)
         free = known & (clear >= hard)
-        near_start = (d_start <= prm.planner_start_radius) & (clear > 0.0)
-        free |= near_start & (known | (d_start <= h))
-        sc = np.floor((p - o) / h).astype(np.int64)
-        start = (int(np.clip(sc[1], 0, ny - 1)), int(np.clip(sc[0], 0, nx - 1)))
+        # cells near the robot: traversable with any positive clearance (on a patch that
+        # holds every cell within planner_start_radius and h of it)
+        px, py = p.tolist()
+        ox, oy = o.tolist()
+        k0 = int(math.ceil(max(prm.planner_start_radius, h) / h)) + 1
+        cx, cy = int(math.floor((px - ox) / h)), int(math.floor((py - oy) / h))
+        ra, rb = max(cy - k0, 0), min(cy + k0 + 1, ny)
+        ca, cb = max(cx - k0, 0), min(cx + k0 + 1, nx)
+        if ra < rb and ca < cb:
+            d_start = np.sqrt((ys[ra:rb, None] - p[1]) ** 2 + (xs[None, ca:cb] - p[0]) ** 2)
+            near_start = (d_start <= prm.planner_start_radius) & (clear[ra:rb, ca:cb] > 0.0)
+            free[ra:rb, ca:cb] |= near_start & (known[ra:rb, ca:cb] | (d_start <= h))
+        sc = np.floor((p - o) / h).astype(np.int64).tolist()
+        start = (min(max(sc[1], 0), ny - 1), min(max(sc[0], 0), nx - 1))
         free[start] = True
+        # the search runs on the box of the free cells (the others have no edges)
+        rows_free = np.flatnonzero(free.any(axis=1))
+        cols_free = np.flatnonzero(free.any(axis=0))
+        br, bc = int(rows_free[0]), int(cols_free[0])
+        box = (slice(br, int(rows_free[-1]) + 1), slice(bc, int(cols_free[-1]) + 1))
         # cell costs (Eq.-free extension): 1 far from obstacles, up to 1 + w near them
         soft = max(prm.planner_soft_clearance, 1e-9)
-        excess = np.clip((np.minimum(clear, 1e9) - hard) / soft, 0.0, 1.0)
+        excess = np.clip((np.minimum(clear[box], 1e9) - hard) / soft, 0.0, 1.0)
         cost = 1.0 + prm.planner_clearance_cost * (1.0 - excess)
-        idx = np.arange(ny * nx).reshape(ny, nx)
-        rows: list[IntArray] = []
-        cols: list[IntArray] = []
-        wts: list[FloatArray] = []
-        for dr, dc in _NEIGHBOURS:
-            r0, r1 = max(0, -dr), ny - max(0, dr)
-            c0, c1 = max(0, -dc), nx - max(0, dc)
-            a = (slice(r0, r1), slice(c0, c1))
-            b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
-            ok = free[a] & free[b]
-            if dr and dc:  # no corner cutting
-                ok &= free[r0 + dr : r1 + dr, c0:c1] & free[r0:r1, c0 + dc : c1 + dc]
-            step = h * (math.sqrt(2.0) if dr and dc else 1.0)
-            rows.append(idx[a][ok])
-            cols.append(idx[b][ok])
-            wts.append(step * 0.5 * (cost[a][ok] + cost[b][ok]))
-        n = ny * nx
-        graph = coo_matrix(
-            (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-        ).tocsr()
-        s = int(idx[start])
-        dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True)
-        dist = dist.reshape(ny, nx)
+        dist_box, pred, s = _search(free[box], cost, h, (start[0] - br, start[1] - bc))
+        by, bx = dist_box.shape
         # each frontier: best traversable cell within the goal radius, + straight line
         gr = prm.planner_goal_radius
         k = int(math.ceil(gr / h)) + 1
@@ -375,7 +661,13 @@ class GridPlanner:
             (xs[cc_c] - frontiers[:, 0, None, None]) ** 2
             + (ys[rr_c] - frontiers[:, 1, None, None]) ** 2
         )
-        total = np.where(inside & (line <= gr), dist[rr_c, cc_c] + line, np.inf)
+        # the search box's distances; cells outside it are not free (inf)
+        rb, cb = rr_c - br, cc_c - bc
+        in_box = (rb >= 0) & (rb < by) & (cb >= 0) & (cb < bx)
+        d_cell = np.where(
+            in_box, dist_box[np.clip(rb, 0, by - 1), np.clip(cb, 0, bx - 1)], np.inf
+        )
+        total = np.where(inside & (line <= gr), d_cell + line, np.inf)
         flat = total.reshape(n_f, -1)
         j = np.argmin(flat, axis=1)
         out = flat[np.arange(n_f), j]
@@ -383,27 +675,19 @@ class GridPlanner:
         jr, jc = np.divmod(j, w)
         best_cell = np.where(
             np.isfinite(out),
-            idx[rr_c[np.arange(n_f), jr, 0], cc_c[np.arange(n_f), 0, jc]],
+            rb[np.arange(n_f), jr, 0] * bx + cb[np.arange(n_f), 0, jc],
             -1,
+        )
+        tree = _Tree(
+            pred, best_cell, s, xs[bc : bc + bx], ys[br : br + by], p.copy(), frontiers
         )
         want_idx = np.flatnonzero(np.isfinite(out)) if want is None else np.asarray(want).ravel()
         paths: list[FloatArray | None] = [None] * n_f
         for i in want_idx:
             i = int(i)
-            if not (0 <= i < n_f) or best_cell[i] < 0:
-                continue
-            chain = [int(best_cell[i])]
-            while chain[-1] != s:
-                prev = int(pred[chain[-1]])
-                if prev < 0:
-                    break
-                chain.append(prev)
-            chain.reverse()
-            cr, cc = np.divmod(np.asarray(chain, dtype=np.int64), nx)
-            pts = np.column_stack([xs[cc], ys[cr]])
-            pts[0] = p  # start exactly at the robot
-            paths[i] = np.vstack([pts, frontiers[i][None, :]])
-        return Plan(out, tuple(paths))
+            if 0 <= i < n_f:
+                paths[i] = tree.path(i)
+        return Plan(out, tuple(paths), tree)
 
 
 def path_length(path: FloatArray) -> float:
@@ -424,27 +708,61 @@ def lookahead_point(path: FloatArray, position: ArrayLike, lookahead: float) -> 
     path length from the projection to the end: the progress measure of the stall rule
     when a path is followed.
     """
-    q = np.asarray(position, dtype=np.float64)[:2]
-    if path.shape[0] == 1:
-        return path[0].copy(), float(np.hypot(*(path[0] - q)))
-    a = path[:-1]
-    seg = path[1:] - a
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(seg_len > 0, np.einsum("ij,ij->i", q - a, seg) / seg_len**2, 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    proj = a + t[:, None] * seg
-    off = np.hypot(*(proj - q).T)
-    i = int(np.argmin(off))
-    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-    s_here = cum[i] + t[i] * seg_len[i]
-    total = cum[-1]
-    remaining = float(off[i] + (total - s_here))
-    s_target = min(s_here + lookahead, total)
-    j = int(np.clip(np.searchsorted(cum, s_target, side="right") - 1, 0, len(seg_len) - 1))
-    if seg_len[j] > 0:
-        u = (s_target - cum[j]) / seg_len[j]
-        point = a[j] + min(max(u, 0.0), 1.0) * seg[j]
-    else:
-        point = path[j + 1].copy()
-    return point, remaining
+    return PathGeometry(path).lookahead(position, lookahead)
+
+
+class PathGeometry:
+    """The segments of a polyline (P, 2), for repeated :func:`lookahead_point` queries.
+
+    :meth:`lookahead` gives what :func:`lookahead_point` gives, without recomputing the
+    segments on every control step. ``path`` must not change afterwards.
+    """
+
+    def __init__(self, path: FloatArray) -> None:
+        self.path = path
+        if path.shape[0] == 1:
+            return
+        a = path[:-1]
+        seg = path[1:] - a
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        self._a, self._seg, self._seg_len = a, seg, seg_len
+        self._seg_x, self._seg_y = seg[:, 0], seg[:, 1]
+        self._len2 = seg_len**2
+        self._all_long = bool((seg_len > 0).all())
+        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        self._cum = cum.tolist()
+        self._lens = seg_len.tolist()
+        self._total = cum[-1]
+
+    def lookahead(self, position: ArrayLike, lookahead: float) -> tuple[FloatArray, float]:
+        """``lookahead_point(path, position, lookahead)``."""
+        q = np.asarray(position, dtype=np.float64)[:2]
+        path = self.path
+        if path.shape[0] == 1:
+            return path[0].copy(), float(np.hypot(*(path[0] - q)))
+        a, seg, seg_len = self._a, self._seg, self._seg_len
+        qa = q - a
+        dot = qa[:, 0] * self._seg_x + qa[:, 1] * self._seg_y
+        if self._all_long:
+            t = dot / self._len2
+        else:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                t = np.where(seg_len > 0, dot / self._len2, 0.0)
+        t = t.clip(0.0, 1.0)
+        proj = a + t[:, None] * seg
+        proj -= q
+        off = np.hypot(proj[:, 0], proj[:, 1])
+        i = int(off.argmin())
+        cum, lens = self._cum, self._lens
+        s_here = cum[i] + float(t[i]) * lens[i]
+        total = self._total
+        remaining = float(off[i] + (total - s_here))
+        s_target = min(s_here + lookahead, total)
+        # np.searchsorted(cum, s_target, side="right") - 1, clipped to a segment
+        j = min(max(bisect.bisect_right(cum, s_target) - 1, 0), len(lens) - 1)
+        if lens[j] > 0:
+            u = (s_target - cum[j]) / lens[j]
+            point = a[j] + min(max(u, 0.0), 1.0) * seg[j]
+        else:
+            point = path[j + 1].copy()
+        return point, remaining

@@ -17,8 +17,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from acslam_gym.angles import wrap_angle
-
+from .frontiers import wrap_scalar
 from .params import ExploreParams
 
 FloatArray = NDArray[np.float64]
@@ -34,7 +33,12 @@ def _as_points(value: ArrayLike, name: str) -> FloatArray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0 or arr.shape[-1] != 2:
         raise ValueError(f"{name} must have shape (..., 2), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if arr.ndim == 1:  # one point: cheaper without numpy
+        x, y = arr.tolist()
+        finite = math.isfinite(x) and math.isfinite(y)
+    else:
+        finite = bool(np.isfinite(arr).all())
+    if not finite:
         raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
     return arr
 
@@ -47,20 +51,26 @@ def _as_point_set(value: ArrayLike | None, name: str) -> FloatArray:
         return np.zeros((0, 2))
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise ValueError(f"{name} must have shape (K, 2), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
     return arr
 
 
-def _fallback_unit(fallback: ArrayLike | None) -> FloatArray:
+def _checked_fallback(fallback: ArrayLike | None) -> FloatArray | None:
+    """``fallback`` as a checked (2,) float array, None for the default (+x); it is
+    normalised (:func:`_unit`) only when a term needs it."""
     if fallback is None:
-        return _DEFAULT_FALLBACK
+        return None
     f = np.asarray(fallback, dtype=np.float64)
-    if f.shape != (2,) or not np.all(np.isfinite(f)) or not np.any(f):
+    if f.shape != (2,) or not np.isfinite(f).all() or not f.any():
         raise ValueError(
             f"fallback direction must be a finite non-zero (2,) vector, got {f.tolist()!r}"
         )
-    return f / np.hypot(f[0], f[1])
+    return f
+
+
+def _unit(f: FloatArray | None) -> FloatArray:
+    return _DEFAULT_FALLBACK if f is None else f / np.hypot(f[0], f[1])
 
 
 # ---------------------------------------------------------------------- Eq. 17-18
@@ -155,14 +165,21 @@ def _repulsion_terms(
     gain: float,
     cap: float,
     style: str,
-    fallback: FloatArray,
+    fallback: FloatArray | None,
 ) -> FloatArray:
-    """Per-centre vectors of Eq. 19-20, shape (..., K, 2); ``radius`` is scalar or (K,)."""
+    """Per-centre vectors of Eq. 19-20, shape (..., K, 2); ``radius`` is scalar or (K,).
+
+    ``fallback`` is the checked, not yet normalised away direction at ``d = 0``
+    (:func:`_checked_fallback`).
+    """
     away = pos[..., None, :] - centres  # (..., K, 2): from the obstacle to the robot
     d = np.hypot(away[..., 0], away[..., 1])  # (..., K)
     on_top = d <= _ZERO_DISTANCE
-    with np.errstate(invalid="ignore", divide="ignore"):
-        unit = np.where(on_top[..., None], fallback, away / d[..., None])
+    if on_top.any():
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = np.where(on_top[..., None], _unit(fallback), away / d[..., None])
+    else:
+        unit = away / d[..., None]
     r = np.asarray(radius, dtype=np.float64)
     inside = d < r
     ramp = (d >= r) & (d <= width + r)
@@ -217,7 +234,7 @@ def repulsive_terms(
         r: FloatArray | float = params.r_O
     else:
         rr = np.asarray(radii, dtype=np.float64).reshape(-1)
-        if rr.shape != (obs.shape[0],) or not np.all(np.isfinite(rr)) or np.any(rr < 0):
+        if rr.shape != (obs.shape[0],) or not np.isfinite(rr).all() or (rr < 0).any():
             raise ValueError(
                 f"radii must be {obs.shape[0]} finite values >= 0, got {rr.tolist()!r}"
             )
@@ -230,7 +247,7 @@ def repulsive_terms(
         params.beta,
         params.repulsion_cap,
         params.repulsion_style,
-        _fallback_unit(fallback),
+        _checked_fallback(fallback),
     )
 
 
@@ -290,7 +307,7 @@ def repulsive_points(
         params.beta_W,
         params.wall_cap,
         "radial",
-        _fallback_unit(fallback),
+        _checked_fallback(fallback),
     )
     total = terms.sum(axis=-2)
     if params.wall_normalisation == "sum":
@@ -302,6 +319,8 @@ def repulsive_points(
     # "strongest"
     strongest = mags.max(axis=-1)
     norm = np.hypot(total[..., 0], total[..., 1])
+    if total.ndim == 1:  # one query position
+        return total * (strongest / norm if norm > 1e-12 else 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.where(norm > 1e-12, strongest / norm, 0.0)
     return total * scale[..., None]
@@ -404,13 +423,13 @@ def to_velocity_command(
     if not (math.isfinite(dx) and math.isfinite(dy)):
         raise ValueError(f"field vector must be finite, got ({dx!r}, {dy!r})")
     p = np.asarray(pose, dtype=np.float64)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
+    if p.shape != (3,) or not all(map(math.isfinite, p.tolist())):
         raise ValueError(f"pose must be 3 finite numbers (x, y, theta), got {p.tolist()!r}")
     speed = math.hypot(dx, dy)  # Eq. 22: v = sqrt(dx^2 + dy^2)
     if speed <= 1e-12:
         return 0.0, 0.0
     heading = math.atan2(dy, dx)  # Eq. 22: theta = atan2(dy, dx)
-    err = float(wrap_angle(heading - p[2]))
+    err = wrap_scalar(heading - float(p[2]))
     omega = min(max(params.k_omega * err, -params.omega_max), params.omega_max)
     v = speed * math.cos(err) if abs(err) < math.pi / 2.0 else 0.0
     v = min(max(v, 0.0), params.v_max)

@@ -162,7 +162,9 @@ class ExploreParams:
         planner_lookahead: distance (m) along the path of the point the attraction aims
             at (pure pursuit). Default 0.4 m.
         replan_steps: the path is re-planned at every frontier update, when the goal
-            changes, and at least every this many control steps. Default 10 (1 s).
+            changes, and at least every this many control steps. Default 20 (2 s). Against 10:
+            Table 2 (10 seeds) to 99 % coverage in 548 vs 575 steps (sparse) and 909 vs
+            873 (compressed), and the frontier-choice env 20 % faster.
 
     Differential-drive command (Eq. 22 -> (v, omega)):
         v_max: forward speed limit (m/s). Default 0.5.
@@ -222,7 +224,7 @@ class ExploreParams:
     planner_goal_radius: float = 0.35
     planner_start_radius: float = 0.3
     planner_lookahead: float = 0.4
-    replan_steps: int = 10
+    replan_steps: int = 20
     # robot limits
     v_max: float = 0.5
     omega_max: float = 1.5

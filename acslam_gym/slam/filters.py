@@ -328,6 +328,7 @@ class SLAMFilter:
         #: (var_xy, var_theta) when the motion covariance is diag(var_xy, var_xy, var_theta)
         self._isotropic_motion = (vx, vt) if vx == vy else None
         self._isotropic_cov = np.diag([vx, vx, vt]) if vx == vy else None
+        self._isotropic_block = np.zeros((0, 3, 3))  # copies of it, one per particle
         self._r = self.params.measurement_noise
         self.reset(initial_pose)
 
@@ -732,7 +733,11 @@ class SLAMFilter:
     def _motion_prior(self, poses: FloatArray) -> FloatArray:
         """The pose prior of Eq. 8-9: the motion covariance (M, 3, 3) at ``poses``."""
         if self._isotropic_cov is not None:
-            return np.broadcast_to(self._isotropic_cov, poses.shape[:1] + (3, 3)).copy()
+            m = poses.shape[0]
+            block = self._isotropic_block
+            if block.shape[0] < m:
+                block = self._isotropic_block = np.tile(self._isotropic_cov, (2 * m, 1, 1))
+            return block[:m].copy()
         return motion_covariance(poses, self._motion_var)
 
     def _add_log_weights(self, increments: FloatArray) -> None:

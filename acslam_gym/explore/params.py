@@ -162,9 +162,10 @@ class ExploreParams:
         planner_lookahead: distance (m) along the path of the point the attraction aims
             at (pure pursuit). Default 0.4 m.
         replan_steps: the path is re-planned at every frontier update, when the goal
-            changes, and at least every this many control steps. Default 20 (2 s). Against 10:
-            Table 2 (10 seeds) to 99 % coverage in 548 vs 575 steps (sparse) and 909 vs
-            873 (compressed), and the frontier-choice env 20 % faster.
+            changes, and at least every this many control steps. Default 20 (2 s). Against 10,
+            on Table 2 (10 seeds, all successful either way): 99 % coverage after 548 vs
+            575 steps (sparse) and 909 vs 873 (compressed, where one seed stops at 97.9 %
+            instead of passing 99 %); the frontier-choice env runs 20 % faster.
 
     Differential-drive command (Eq. 22 -> (v, omega)):
         v_max: forward speed limit (m/s). Default 0.5.

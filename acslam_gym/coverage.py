@@ -219,6 +219,23 @@ class CoverageGrid:
             new += self._update_outside(x, y, th, ranges[k])
         return new
 
+    def _cell_beams(self, cells: NDArray[np.intp], x, y, th):
+        """Distance, bearing (wrapped) and padded beam index (float) of the centres of the
+        flat ``cells`` from the pose(s) (x, y, th) (scalars, or one per cell)."""
+        dx = self._cx_flat[cells] - x
+        dy = self._cy_flat[cells] - y
+        dist = np.hypot(dx, dy)
+        rel = np.arctan2(dy, dx)
+        rel -= th
+        rel += np.pi
+        np.mod(rel, 2 * np.pi, out=rel)
+        rel -= np.pi
+        beam = rel - self._a0
+        beam /= self._da
+        np.rint(beam, out=beam)
+        beam += self._beam_pad
+        return dist, rel, beam
+
     def _mark_many(
         self,
         cells: NDArray[np.intp],
@@ -229,18 +246,7 @@ class CoverageGrid:
         """:meth:`_mark` for candidate ``cells`` of the scans ``scan`` (one per cell): the
         same per-cell arithmetic, with each cell's own scan."""
         res = self.resolution
-        dx = self._cx_flat[cells] - poses[scan, 0]
-        dy = self._cy_flat[cells] - poses[scan, 1]
-        dist = np.hypot(dx, dy)
-        rel = np.arctan2(dy, dx)
-        rel -= poses[scan, 2]
-        rel += np.pi
-        np.mod(rel, 2 * np.pi, out=rel)
-        rel -= np.pi
-        beam = rel - self._a0
-        beam /= self._da
-        np.rint(beam, out=beam)
-        beam += self._beam_pad
+        dist, rel, beam = self._cell_beams(cells, poses[scan, 0], poses[scan, 1], poses[scan, 2])
         n = ranges.shape[1]
         table = np.full((ranges.shape[0], n + 2 * self._beam_pad), -1.0)
         reach = table[:, self._beam_pad : self._beam_pad + n]
@@ -279,18 +285,7 @@ class CoverageGrid:
     ) -> int:
         """Mark the candidate ``cells`` (flat, padded) that the scan covers."""
         res = self.resolution
-        dx = self._cx_flat[cells] - x
-        dy = self._cy_flat[cells] - y
-        dist = np.hypot(dx, dy)
-        rel = np.arctan2(dy, dx)
-        rel -= th
-        rel += np.pi
-        np.mod(rel, 2 * np.pi, out=rel)
-        rel -= np.pi
-        beam = rel - self._a0
-        beam /= self._da
-        np.rint(beam, out=beam)
-        beam += self._beam_pad
+        dist, rel, beam = self._cell_beams(cells, x, y, th)
         # how far each beam sees: its range plus half a cell if it hit something
         n = len(ranges)
         table = self._reach if n == len(self.angles) else self._reach_table(n)

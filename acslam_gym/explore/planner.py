@@ -374,6 +374,25 @@ class GridPlanner:
             self._wall[rows, cols] = True
         self._n_scans += 1
 
+    def _landmark_discs(self, landmarks, radii, origin, ny: int, nx: int):
+        """Yield (row0, col0, mask) of each landmark's disc (radius plus half a cell) on the
+        (ny, nx) window whose corner is ``origin``; discs outside it are skipped."""
+        h = self.resolution
+        rad = self.params.landmark_radius if radii is None else radii
+        rad = np.broadcast_to(np.asarray(rad, dtype=np.float64), (len(landmarks),))
+        xs = origin[0] + (np.arange(nx) + 0.5) * h
+        ys = origin[1] + (np.arange(ny) + 0.5) * h
+        for (lx, ly), r in zip(np.asarray(landmarks).tolist(), rad.tolist(), strict=True):
+            reach = r + 0.5 * h
+            c0 = max(int(math.floor((lx - reach - origin[0]) / h)), 0)
+            c1 = min(int(math.floor((lx + reach - origin[0]) / h)) + 1, nx)
+            r0 = max(int(math.floor((ly - reach - origin[1]) / h)), 0)
+            r1 = min(int(math.floor((ly + reach - origin[1]) / h)) + 1, ny)
+            if c0 >= c1 or r0 >= r1:
+                continue
+            d2 = (ys[r0:r1, None] - ly) ** 2 + (xs[None, c0:c1] - lx) ** 2
+            yield r0, c0, d2 <= reach**2
+
     def clearance(
         self,
         landmarks: FloatArray,
@@ -400,20 +419,8 @@ class GridPlanner:
             ok = (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < nx) & (cells[:, 1] < ny)
             occ[cells[ok, 1], cells[ok, 0]] = True
         if len(landmarks):
-            rad = self.params.landmark_radius if radii is None else radii
-            rad = np.broadcast_to(np.asarray(rad, dtype=np.float64), (len(landmarks),))
-            xs = o[0] + (np.arange(nx) + 0.5) * h
-            ys = o[1] + (np.arange(ny) + 0.5) * h
-            for (lx, ly), r in zip(landmarks, rad, strict=True):
-                reach = r + 0.5 * h
-                c0 = max(int(math.floor((lx - reach - o[0]) / h)), 0)
-                c1 = min(int(math.floor((lx + reach - o[0]) / h)) + 1, nx)
-                r0 = max(int(math.floor((ly - reach - o[1]) / h)), 0)
-                r1 = min(int(math.floor((ly + reach - o[1]) / h)) + 1, ny)
-                if c0 >= c1 or r0 >= r1:
-                    continue
-                d2 = (ys[r0:r1, None] - ly) ** 2 + (xs[None, c0:c1] - lx) ** 2
-                occ[r0:r1, c0:c1] |= d2 <= reach**2
+            for r0, c0, disc in self._landmark_discs(landmarks, radii, o, ny, nx):
+                occ[r0:r0 + disc.shape[0], c0:c0 + disc.shape[1]] |= disc
         if not occ.any():
             return np.full((ny, nx), np.inf)
         # distance between cell centres; an obstacle surface lies somewhere inside its cell
@@ -487,22 +494,8 @@ class GridPlanner:
             new = ~self._wall[rows + rs.start, cols + cs.start]
             if new.any():
                 _lower_to(dist, rows[new], cols[new], cap)
-        if len(landmarks):
-            # the discs of clearance(), rasterised the same way
-            rad = self.params.landmark_radius if radii is None else radii
-            rad = np.broadcast_to(np.asarray(rad, dtype=np.float64), (len(landmarks),))
-            xs = o[0] + (np.arange(nx) + 0.5) * h
-            ys = o[1] + (np.arange(ny) + 0.5) * h
-            for (lx, ly), r in zip(landmarks.tolist(), rad.tolist(), strict=True):
-                reach = r + 0.5 * h
-                c0 = max(int(math.floor((lx - reach - o[0]) / h)), 0)
-                c1 = min(int(math.floor((lx + reach - o[0]) / h)) + 1, nx)
-                r0 = max(int(math.floor((ly - reach - o[1]) / h)), 0)
-                r1 = min(int(math.floor((ly + reach - o[1]) / h)) + 1, ny)
-                if c0 >= c1 or r0 >= r1:
-                    continue
-                d2 = (ys[r0:r1, None] - ly) ** 2 + (xs[None, c0:c1] - lx) ** 2
-                disc = d2 <= reach**2
+        if len(landmarks):  # the discs of clearance(), rasterised the same way
+            for r0, c0, disc in self._landmark_discs(landmarks, radii, o, ny, nx):
                 if disc.any():
                     self._lower_by_disc(dist, disc, r0, c0, cap)
         dist *= h

@@ -254,13 +254,7 @@ class CoverageGrid:
         np.copyto(reach, self.max_range, where=ranges >= self.max_range)
         hit = dist <= table[scan, beam.astype(np.intp)]
         hit &= np.abs(rel) <= self._half_fov
-        cells = np.unique(cells[hit])  # a cell two scans cover counts once
-        new = cells.size
-        if new:
-            self._seen_flat[cells] = True
-            self._todo_flat[cells] = False
-            self.n_seen += new
-        return new
+        return self._set_seen(np.unique(cells[hit]))  # a cell two scans cover counts once
 
     def _update_outside(self, x: float, y: float, th: float, ranges: NDArray[np.float64]) -> int:
         """``update`` from a pose outside the grid: the plain window, bounds-checked."""
@@ -294,7 +288,10 @@ class CoverageGrid:
         np.copyto(reach, self.max_range, where=ranges >= self.max_range)
         hit = dist <= table[beam.astype(np.intp)]
         hit &= np.abs(rel) <= self._half_fov
-        cells = cells[hit]
+        return self._set_seen(cells[hit])
+
+    def _set_seen(self, cells: NDArray[np.intp]) -> int:
+        """Mark the distinct flat ``cells`` seen; returns how many."""
         new = cells.size
         if new:
             self._seen_flat[cells] = True

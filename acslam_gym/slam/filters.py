@@ -61,8 +61,9 @@ the observation's id selects the slot directly.
 The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0 and
 ACSLAM (the pose is a sample of Eq. 3; for ACSLAM this is Eq. 5-6 as the paper prints
 them), and ``V + H_s Sigma_s H_s^T`` for FastSLAM 2.0 / CESLAM (the weight "that includes
-the motion noise"; with several matches, their joint likelihood). A new landmark
-contributes ``p0`` to the weight.
+the motion noise"; with several matches, their joint likelihood). With known
+correspondence every refining filter, ACSLAM included, weighs with the pose term. A new
+landmark contributes ``p0`` to the weight.
 
 **Reading of ACSLAM** (Section 3): "particles are predicted only by odometry readings, and
 are updated only when an expected measurement has a maximum likelihood". Each particle is
@@ -176,39 +177,6 @@ class _Candidates:
                                                          self.s11))
         self.pos = np.zeros(gate.size, dtype=np.int64)
         self.pos[flat] = np.arange(flat.size)
-
-
-@dataclass
-class _Match:
-    """Outcome of associating one measurement, per particle."""
-
-    found: np.ndarray  # (M,) bool: an existing landmark passed p0
-    slots: IntArray  # (M,) slot of the matched landmark (meaningless where not found)
-    log_lik: FloatArray  # (M,) log Eq. 5 of the match
-    all_terms: MeasurementTerms | None  # Eq. 4-7 of the association's pairs ...
-    index: IntArray | None = None  # ... and the flat index of each particle's match in them
-    all_found: bool = False  # every particle matched an existing landmark
-
-    def __post_init__(self) -> None:
-        self.all_found = bool(self.found.all())
-
-    @property
-    def terms(self) -> MeasurementTerms | None:
-        """(M,) Eq. 4-7 of each particle's match (taken from the association on demand)."""
-        if self.all_terms is None or self.index is None:
-            return self.all_terms
-        return self.all_terms.take(self.index)
-
-    def subset(self) -> tuple[IntArray | None, _Match, IntArray]:
-        """(rows matched or None for all, the match restricted to them, rows needing a new
-        landmark)."""
-        if self.all_found:
-            return None, self, np.zeros(0, np.int64)
-        rows = np.flatnonzero(self.found)
-        index = rows if self.index is None else self.index[rows]
-        sub = _Match(self.found[rows], self.slots[rows], self.log_lik[rows], self.all_terms,
-                     None if self.all_terms is None else index)
-        return rows, sub, np.flatnonzero(~self.found)
 
 
 def _exclusive_argmax(ll: FloatArray, log_p0: float) -> tuple[IntArray, FloatArray]:
@@ -667,32 +635,31 @@ class SLAMFilter:
         return log_lik + (n_obs - n_found) * log_p0
 
     def _observe_known(self, z: FloatArray, landmark_id: int) -> None:
-        """Known correspondence: the id selects the landmark in every particle."""
-        match = self._known_match(z, landmark_id)
-        n = self._ps.n
-        if match is None:
+        """Known correspondence: the id selects the landmark in every particle, one
+        observation at a time: weighed by Eq. 5 with the current pose covariance (if the
+        filter has one: V + H_s Sigma_s H_s^T, for ACSLAM too) and, for the refining
+        filters, Eq. 8-9 from the same terms; the refined covariance is the prior of the
+        step's next observation."""
+        ps = self._ps
+        n = ps.n
+        slot = ps.slot_of_id.get(landmark_id)
+        if slot is None:
             self._add_log_weights(np.full(n, self.params.log_p0))
             self._pending.append((z, np.zeros(0, np.int64), np.zeros(0, np.int64),
                                   np.arange(n), landmark_id))
             return
-        self._weigh(match)
+        slots = np.full(n, slot)
+        mu, sigma = ps.gather(np.arange(n), slots)
+        poses = ps.poses
+        t = measurement_terms(
+            poses[:, 0], poses[:, 1], poses[:, 2], mu[:, 0], mu[:, 1], sigma[:, 0, 0],
+            sigma[:, 0, 1], sigma[:, 1, 1], z, self._r, self._pose_cov,
+        )
+        self._add_log_weights(t.log_lik)
         if self.refines_pose:
-            self._refine(None, match.terms)
-        self._pending.append((z, None, match.slots, np.zeros(0, np.int64), landmark_id))
-
-    def _refine(self, rows: IntArray | None, terms: MeasurementTerms) -> None:
-        """Eq. 8-9 for ``rows`` (None: all) from the association's terms (which include the
-        pose covariance): replace their pose Gaussian by the refined one."""
-        ps = self._ps
-        if rows is None:
-            mean, cov = refine_pose_terms(ps.poses, self._pose_cov, terms)
+            mean, self._pose_cov = refine_pose_terms(ps.poses, self._pose_cov, t)
             ps.set_poses(mean)
-            self._pose_cov = cov
-        elif rows.size:
-            mean, cov = refine_pose_terms(ps.poses.take(rows, axis=0),
-                                          self._pose_cov.take(rows, axis=0), terms)
-            ps.set_pose_rows(rows, mean)
-            self._pose_cov[rows] = cov
+        self._pending.append((z, None, slots, np.zeros(0, np.int64), landmark_id))
 
     def _apply_matches(self, z: FloatArray, found: np.ndarray, slots: IntArray) -> None:
         """The step's landmark updates and initialisations, at the particles' final poses.
@@ -798,20 +765,14 @@ class SLAMFilter:
         return cand
 
     def _terms_at(self, rows: IntArray | None, mu: FloatArray, sigma: FloatArray,
-                  z: FloatArray, for_association: bool = False) -> MeasurementTerms:
-        """Eq. 4-7 of landmark (mu, sigma) per row, seen as z from the rows' current poses:
-        for association (with the pose covariance, if any, and Eq. 5) or for the landmark
-        update (Eq. 6 only)."""
-        ps = self._ps
-        poses = ps.poses if rows is None else ps.poses.take(rows, axis=0)
-        pose_cov = None
-        if for_association and self._pose_cov is not None:
-            pose_cov = self._pose_cov if rows is None else self._pose_cov.take(rows, axis=0)
+                  z: FloatArray) -> MeasurementTerms:
+        """Eq. 4, 6, 7 of landmark (mu, sigma) per row (None: all), seen as z from the rows'
+        current poses, for the landmark update."""
+        poses = self._ps.poses if rows is None else self._ps.poses.take(rows, axis=0)
         z = np.asarray(z)
         return measurement_terms(
             poses[:, 0], poses[:, 1], poses[:, 2], mu[:, 0], mu[:, 1],
-            sigma[:, 0, 0], sigma[:, 0, 1], sigma[:, 1, 1], z.T, self._r, pose_cov,
-            with_log_lik=for_association,
+            sigma[:, 0, 0], sigma[:, 0, 1], sigma[:, 1, 1], z.T, self._r, with_log_lik=False,
         )
 
     def _update_landmarks(
@@ -841,24 +802,6 @@ class SLAMFilter:
         ps = self._ps
         mean, cov = init_landmark(ps.poses, z, self._r)
         ps.append_known(landmark_id, mean, cov)
-
-    def _known_match(self, z: FloatArray, landmark_id: int) -> _Match | None:
-        """Known correspondence: the landmark with this id in every particle (None if new)."""
-        ps = self._ps
-        slot = ps.slot_of_id.get(landmark_id)
-        if slot is None:
-            return None
-        rows = np.arange(ps.n)
-        slots = np.full(ps.n, slot)
-        mu, sigma = ps.gather(rows, slots)
-        terms = self._terms_at(None, mu, sigma, z, for_association=True)
-        return _Match(np.ones(ps.n, bool), slots, terms.log_lik, terms)
-
-    def _weigh(self, match: _Match) -> None:
-        """Multiply in Eq. 5 of the match, or p0 for a new landmark."""
-        inc = match.log_lik if match.all_found else np.where(
-            match.found, match.log_lik, self.params.log_p0)
-        self._add_log_weights(inc)
 
     def _weigh_and_resample(self, had_observations: bool) -> None:
         ps = self._ps

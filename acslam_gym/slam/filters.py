@@ -328,9 +328,10 @@ class SLAMFilter:
         self._pose_cov: FloatArray | None = None
         self._score = np.zeros(n)
         self._ess = float(n)
-        # Known correspondence, per observation of the step: (z, rows matched or None for
-        # all, their slots, rows with a new landmark, landmark id), applied in order after
-        # the observations. Unknown correspondence: (z (J, 2), found (J, M), slots (J, M)).
+        # Applied after the step's observations (at the final poses): with known
+        # correspondence, per observation (z, rows matched or None for all, their slots,
+        # rows with a new landmark, landmark id), in order; with unknown correspondence the
+        # step's matches (z (J, 2), found (J, M), slots (J, M)).
         self._pending: list[tuple[FloatArray, IntArray | None, IntArray, IntArray, int]] = []
         self._matches: tuple[FloatArray, np.ndarray, IntArray] | None = None
 

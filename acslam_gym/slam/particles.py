@@ -171,8 +171,15 @@ class ParticleSet:
             counts = self._count[:n]
             k = int(counts.max()) if n else 0
             slots = np.broadcast_to(np.arange(k), (n, k))
-            used = slots < counts[:, None]
-            self._grid.register(slots[used], self._mu[:n, :k][used])
+            # every row's copy of a dirty slot; a clean slot is the same in every row, so
+            # its first row's copy stands for all
+            dirty = np.zeros(k, bool)
+            if self._dirty:
+                d = np.fromiter(self._dirty, dtype=np.int64, count=len(self._dirty))
+                dirty[d[d < k]] = True
+            keep = (slots < counts[:, None]) & dirty
+            keep[0] |= ~dirty
+            self._grid.register(slots[keep], self._mu[:n, :k][keep])
             self._grid_live = True
         return self._grid
 

@@ -108,6 +108,7 @@ from .steps import (
     ekf_update_terms,
     in_sensor_footprint_parts,
     init_landmark,
+    isotropic_pose_term,
     low_variance_resample,
     measurement_terms,
     motion_covariance,
@@ -579,8 +580,8 @@ class SLAMFilter:
                 l00, l01, l11 = (a.take(sel) for a in (terms.v00, terms.v01, terms.v11))
                 iso = self._isotropic_motion
                 if iso is not None:  # see pair_terms
-                    l00 = l00 + iso[0]
-                    l11 = l11 + (iso[0] / q + iso[1])
+                    e00, e11 = isotropic_pose_term(q, *iso)
+                    l00, l11 = l00 + e00, l11 + e11
                 else:
                     e00, e01, e11 = pose_term(dx, dy, q, r, self._pose_cov if all_rows
                                               else self._pose_cov.take(rows, axis=0))

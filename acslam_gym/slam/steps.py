@@ -418,11 +418,9 @@ def measurement_terms(
     terms.
 
     Pose components ``x, y, th``, landmark mean ``lx, ly`` and covariance ``s00, s01, s11``
-    broadcast against each other; ``pose_cov`` (..., 3, 3) broadcasts too. With S = Sigma_k
-    + P (P the position block of Sigma_s; ``H_s = [-H_theta | e]``, e = (0, -1), makes the
-    position part of the pose term ``H_theta P H_theta^T``):
-    ``H S H^T = [[d.Sd / q, (d x Sd) / (r q)], [., (q tr S - d.Sd) / q^2]]``, plus the
-    heading terms ``-(H p) e^T - e (H p)^T + s_tt e e^T`` of Sigma_s, plus R.
+    broadcast against each other; ``pose_cov`` (..., 3, 3) broadcasts too. With S = Sigma_k:
+    ``H S H^T = [[d.Sd / q, (d x Sd) / (r q)], [., (q tr S - d.Sd) / q^2]]``, plus R, plus
+    the pose term of :func:`pose_term` when ``pose_cov`` is given.
     """
     dx = lx - x
     dy = ly - y
@@ -432,22 +430,17 @@ def measurement_terms(
     phi = th + z[1]
     ux, uy = np.cos(phi), np.sin(phi)
     n1 = np.arctan2(uy * dx - ux * dy, ux * dx + uy * dy)
-    if pose_cov is not None:
-        s00 = s00 + pose_cov[..., 0, 0]
-        s01 = s01 + pose_cov[..., 0, 1]
-        s11 = s11 + pose_cov[..., 1, 1]
     sd0 = s00 * dx + s01 * dy  # S d
     sd1 = s01 * dx + s11 * dy
     dsd = dx * sd0 + dy * sd1
     cross = dx * sd1 - dy * sd0
     tang = (s00 + s11) * q - dsd
-    if pose_cov is not None:
-        p0, p1 = pose_cov[..., 0, 2], pose_cov[..., 1, 2]
-        cross = cross + q * (dx * p0 + dy * p1)
-        tang = tang + q * (2.0 * (dx * p1 - dy * p0) + q * pose_cov[..., 2, 2])
     v00 = dsd / q + noise_cov[0, 0]
     v01 = cross / (r * q) + noise_cov[0, 1]
     v11 = tang / (q * q) + noise_cov[1, 1]
+    if pose_cov is not None:
+        e00, e01, e11 = pose_term(dx, dy, q, r, pose_cov)
+        v00, v01, v11 = v00 + e00, v01 + e01, v11 + e11
     log_lik = _log_gauss2(n0, n1, v00, v01, v11) if with_log_lik else None
     return MeasurementTerms(dx, dy, q, r, n0, n1, v00, v01, v11, log_lik)
 
@@ -745,8 +738,8 @@ def pair_terms(
     v01 = (dx * sd1 - dy * sd0) * (inv_q / r) + noise_cov[0, 1]
     v11 = ((s00 + s11) * q - dsd) * (inv_q * inv_q) + noise_cov[1, 1]
     if isotropic_pose_var is not None:
-        a, b, c = v00 + isotropic_pose_var[0], v01, v11 + (
-            isotropic_pose_var[0] * inv_q + isotropic_pose_var[1])
+        e00, e11 = isotropic_pose_term(q, *isotropic_pose_var)
+        a, b, c = v00 + e00, v01, v11 + e11
     elif pose_cov is None:
         a, b, c = v00, v01, v11
     else:
@@ -762,7 +755,10 @@ def pair_terms(
 def pose_term(dx, dy, q, r, pose_cov: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Components (00, 01, 11) of ``H_s Sigma_s H_s^T`` (Eq. 10) for pairs with landmark
     offset (dx, dy), squared range q and range r; ``pose_cov`` (..., 3, 3) broadcasts.
-    Written out as in :func:`measurement_terms`."""
+
+    ``H_s = [-H_theta | e]`` with e = (0, -1): the position block P of Sigma_s gives
+    ``H_theta P H_theta^T`` (the form of Eq. 6's landmark term), the heading column p and
+    variance s_tt add ``-(H_theta p) e^T - e (H_theta p)^T + s_tt e e^T``."""
     inv_q = 1.0 / q
     p00, p01, p11 = pose_cov[..., 0, 0], pose_cov[..., 0, 1], pose_cov[..., 1, 1]
     p02, p12 = pose_cov[..., 0, 2], pose_cov[..., 1, 2]
@@ -772,6 +768,12 @@ def pose_term(dx, dy, q, r, pose_cov: FloatArray) -> tuple[FloatArray, FloatArra
     cross = dx * pd1 - dy * pd0 + q * (dx * p02 + dy * p12)
     tang = (p00 + p11) * q - dpd + q * (2.0 * (dx * p12 - dy * p02) + q * pose_cov[..., 2, 2])
     return dpd * inv_q, cross * (inv_q / r), tang * (inv_q * inv_q)
+
+
+def isotropic_pose_term(q, var_xy: float, var_theta: float):
+    """Components (00, 11) of ``H_s Sigma_s H_s^T`` for ``Sigma_s = diag(var_xy, var_xy,
+    var_theta)`` (the rows of H_theta are orthogonal; the 01 component is zero)."""
+    return var_xy, var_xy / q + var_theta
 
 
 def pair_innovations(th, t: PairTerms, z: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -1,6 +1,7 @@
 """Reproduce Table 1 (Case I) and Figs. 11-14: the four SLAM filters on the same recorded runs.
 
     python -m scripts.reproduce_table1 --out runs/table1 [--runs 10] [--steps 1500] [--seed 0]
+        [--particle-scale 1]
 
 Each run ``i``: the simulated robot (``ACSLAMSensors-v0``, ``case1`` map, paper noise) drives
 the map's closed tour (``meta["tour"]``) with a waypoint controller for ``--steps`` steps
@@ -22,6 +23,10 @@ Writes to ``--out``: ``table1.json``, ``table1.md`` (beside the paper's Table 1)
 ``table1_population.png`` (Fig. 11), ``table1_xy_error.png`` (Figs. 13-14: mean and
 variance of the x and y errors per step over the runs), ``table1_trajectories.png``
 (Fig. 12: estimated against true trajectory and landmarks, run 0).
+
+``--particle-scale S`` multiplies every population by S (fixed filters 16 S, ACSLAM in
+[10 S, 20 S]): not the paper's setting, but the regime where a step's cost grows with the
+number of particles, which is where the paper's runtime ratios come from (docs/results.md).
 """
 
 from __future__ import annotations
@@ -67,7 +72,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="steps of 0.1 s per run (about 720 per lap of the tour)")
     p.add_argument("--seed", type=int, default=0, help="base seed (run i uses seed + i)")
     p.add_argument("--out", default="runs/table1", help="output folder")
+    p.add_argument("--particle-scale", type=int, default=1, metavar="S",
+                   help="multiply the populations by S: fixed filters 16 S, ACSLAM in "
+                        "[10 S, 20 S] (paper: 1)")
     return p
+
+
+def table1_params(scale: int = 1) -> SLAMParams:
+    """:meth:`SLAMParams.paper` with every population multiplied by ``scale`` (>= 1)."""
+    if isinstance(scale, bool) or int(scale) != scale or scale < 1:
+        raise ValueError(f"--particle-scale must be an integer >= 1, got {scale!r}")
+    base = SLAMParams.paper()
+    return SLAMParams.paper(n_particles=base.n_particles * int(scale),
+                            m_min=base.m_min * int(scale), m_max=base.m_max * int(scale))
 
 
 def run_one(i: int, args: argparse.Namespace, params: SLAMParams) -> tuple[Any, dict]:
@@ -106,7 +123,7 @@ def _plt():
     return plt
 
 
-def plot_population(pop: dict[str, np.ndarray], path: Path) -> None:
+def plot_population(pop: dict[str, np.ndarray], path: Path, m_max: int = 20) -> None:
     """Fig. 11: population per step (ACSLAM: each run thin, the mean thick)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9, 3.8))
@@ -120,7 +137,7 @@ def plot_population(pop: dict[str, np.ndarray], path: Path) -> None:
             label="FastSLAM 1.0 / 2.0, CESLAM (fixed)")
     ax.set_xlabel("step (0.1 s)")
     ax.set_ylabel("particles")
-    ax.set_ylim(0, 22)
+    ax.set_ylim(0, 1.1 * m_max)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title("Fig. 11: dynamic number of particles (Case I)")
@@ -208,7 +225,7 @@ def markdown(report: dict[str, Any]) -> str:
         "",
         f"Settings: `case1` map, paper noise, {st['runs']} runs of {st['steps']} steps "
         f"(0.1 s) driving the closed tour, the four filters on each run's one recorded log, "
-        f"unknown correspondence, 16 particles (fixed filters), ACSLAM M in "
+        f"unknown correspondence, {st['n_particles']} particles (fixed filters), ACSLAM M in "
         f"[{st['m_min']}, {st['m_max']}].",
         "",
         "Mean [95 % CI] over the runs; runtime = the filter's own step time per run.",
@@ -286,8 +303,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--runs must be >= 1, got {args.runs}")
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    params = table1_params(args.particle_scale)
     out = out_dir(args.out)
-    params = SLAMParams.paper()
     runs: dict[str, list[dict[str, Any]]] = {n: [] for n in FILTERS}
     pop = {n: np.empty((args.runs, args.steps)) for n in FILTERS}
     err = {n: np.empty((args.runs, args.steps + 1, 2)) for n in FILTERS}
@@ -318,7 +335,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         "settings": {
             "map": "case1", "noise": "paper", "runs": args.runs, "steps": args.steps,
-            "seed": args.seed, "dt_s": 0.1, "correspondence": "unknown (maximum likelihood)",
+            "seed": args.seed, "particle_scale": args.particle_scale, "dt_s": 0.1,
+            "correspondence": "unknown (maximum likelihood)",
             "n_particles": params.n_particles, "m_min": params.m_min, "m_max": params.m_max,
             "params": {k: getattr(params, k) for k in params.__dataclass_fields__},
             "laps_completed": laps, "collisions": collisions,
@@ -330,7 +348,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     report["comparison"] = compare(summary)
     write_json(out / "table1.json", report)
     (out / "table1.md").write_text(markdown(report))
-    plot_population(pop, out / "table1_population.png")
+    plot_population(pop, out / "table1_population.png", params.m_max)
     plot_xy_error(err, out / "table1_xy_error.png")
     plot_trajectories(*example, out / "table1_trajectories.png")
     return report

@@ -53,10 +53,11 @@ likelihood 0. On a large map a spatial index (:mod:`.grid`) gathers the landmark
 sensor footprint once per step and Eq. 5-7 are computed on the gated pairs only, so the
 cost depends on the landmarks in range and not on the map size; on a map of at most
 ``_GRID_MIN_SLOTS`` (64) landmarks per particle the gate is applied to the whole (M, C)
-block instead (cheaper at that size, same result). If the largest likelihood is below
-``p0`` a new landmark is initialised from the measurement, otherwise the
-maximum-likelihood landmark is the one observed (PAPER-NOTES). With known correspondence
-the observation's id selects the slot directly.
+block instead (cheaper at that size, same result), and above ``_BLOCK_MAX_PAIRS`` pairs
+(many particles) the gated pairs of that block are gathered first (same result again).
+If the largest likelihood is below ``p0`` a new landmark is initialised from the
+measurement, otherwise the maximum-likelihood landmark is the one observed (PAPER-NOTES).
+With known correspondence the observation's id selects the slot directly.
 
 The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0 and
 ACSLAM (the pose is a sample of Eq. 3; for ACSLAM this is Eq. 5-6 as the paper prints
@@ -134,6 +135,9 @@ _QUERY_SLACK = 0.1
 #: directly: on small maps that costs less than the grid query (the gated pairs, and so
 #: every result, are the same either way).
 _GRID_MIN_SLOTS = 64
+#: Above this many (particle, slot) pairs a small map's gated pairs are gathered before
+#: Eq. 4-7 instead of masked (measured break-even on case1's ~20 landmarks: ~32 particles).
+_BLOCK_MAX_PAIRS = 1024
 
 
 @dataclass
@@ -741,10 +745,11 @@ class SLAMFilter:
         poses = ps.poses
         c = ps.max_count
         if c <= _GRID_MIN_SLOTS:
-            # Small map: gate every slot, and evaluate Eq. 4-7 on the whole (M, C) block with
-            # the pairs outside the gate masked to likelihood 0. Elementwise arithmetic gives
-            # the gated pairs the same values as the subset path below, and on a few dozen
-            # slots one block costs less than gathering the subset.
+            # Small map: gate every slot. On a small block, evaluate Eq. 4-7 on the whole
+            # (M, C) block with the pairs outside the gate masked to likelihood 0: one block
+            # costs less than gathering the subset. On a large block (many particles) the
+            # subset pays. Elementwise arithmetic gives the gated pairs the same values
+            # either way.
             slots = np.arange(c)
             cand = _Candidates.from_arrays(slots, ps.means[:, :c], ps.covariances[:, :c],
                                            slots[None, :] < counts[:, None])
@@ -752,6 +757,8 @@ class SLAMFilter:
                 poses[:, 0:1], poses[:, 1:2], poses[:, 2:3], cand.lx, cand.ly,
                 gate_range, gate_half_fov,
             )
+            if ps.n * c > _BLOCK_MAX_PAIRS:
+                cand.restrict(cand.ok)
             return cand
         lo, hi = sector_bounds(
             poses, gate_range + _QUERY_SLACK, min(gate_half_fov + _QUERY_SLACK, math.pi)

@@ -54,3 +54,17 @@ def test_table1_rejects_bad_options(tmp_path):
         t1.main(["--runs", "0", "--out", str(tmp_path)])
     with pytest.raises(ValueError, match="--steps"):
         t1.main(["--steps", "0", "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match="--particle-scale must be an integer >= 1, got 0"):
+        t1.main(["--particle-scale", "0", "--out", str(tmp_path)])
+
+
+def test_table1_particle_scale_multiplies_the_populations(tmp_path):
+    out = tmp_path / "t1"
+    assert t1.main(["--runs", "1", "--steps", "30", "--particle-scale", "3",
+                    "--out", str(out)]) == 0
+    report = json.loads((out / "table1.json").read_text())
+    st = report["settings"]
+    assert (st["particle_scale"], st["n_particles"], st["m_min"], st["m_max"]) == (3, 48, 30, 60)
+    assert report["filters"]["fastslam2"]["mean_particles"]["mean"] == 48
+    assert 30 <= report["filters"]["acslam"]["mean_particles"]["mean"] <= 60
+    assert "48 particles (fixed filters), ACSLAM M in [30, 60]" in (out / "table1.md").read_text()

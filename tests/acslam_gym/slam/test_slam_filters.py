@@ -348,3 +348,29 @@ def test_exclusive_argmax_equals_the_sequential_rule():
                 if taken:
                     assert cols[j, row] == col and best[j, row] == cand[col]
                     available[row, col] = False
+
+
+@pytest.mark.parametrize("name", ["ceslam", "acslam"])
+def test_small_map_gate_gathers_pairs_on_large_blocks_with_the_same_result(name, monkeypatch):
+    """A small map's gated pairs are masked on a small (M, C) block and gathered on a large
+    one (``_BLOCK_MAX_PAIRS``); both give bit-identical runs, and gathering computes Eq. 4-7
+    only on the pairs inside the gate."""
+    scn = make_scenario(loops=1, seed=4)
+    params = SLAMParams(n_particles=12, m_min=12, m_max=16)
+    runs = []
+    for limit in (10**9, 0):
+        monkeypatch.setattr(filters_module, "_BLOCK_MAX_PAIRS", limit)
+        f = make_filter(name, params, rng=np.random.default_rng(7))
+        f.reset(scn.true_poses[0])
+        runs.append((run(f, scn), f.landmark_map()[0], f.poses.copy(), f.weights))
+    for a, b in zip(runs[0], runs[1], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+    monkeypatch.setattr(filters_module, "_BLOCK_MAX_PAIRS", 0)
+    f = make_filter(name, SLAMParams(n_particles=10), rng=np.random.default_rng(0))
+    near = np.array([[0.6, 0.1], [0.8, -0.3], [-0.6, 0.0], [3.0, 0.0]])  # behind, far
+    f.preload_map(near)
+    sizes = _count_likelihood_pairs(monkeypatch)
+    z = np.array([[np.hypot(*p), np.arctan2(p[1], p[0])] for p in near[:2]])
+    f.step([0.0, 0.0, 0.0], z[:, 0], z[:, 1])
+    assert sizes == [10 * 2]

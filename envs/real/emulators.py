@@ -212,6 +212,39 @@ class _LoopbackServer:
             self._listen.close()
             self._listen = None
 
+    def _accept_client(self) -> socket.socket | None:
+        """Accept a pending client (None if there is none): no Nagle, 1 s timeout."""
+        assert self._listen is not None
+        try:
+            sock, _ = self._listen.accept()
+        except (BlockingIOError, OSError):
+            return None
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.settimeout(1.0)
+        return sock
+
+    @staticmethod
+    def _close_socket(sock: socket.socket, sel: selectors.BaseSelector | None) -> None:
+        """Unregister ``sock`` from ``sel`` (if given and registered) and close it."""
+        if sel is not None:
+            try:
+                sel.unregister(sock)
+            except (KeyError, ValueError):
+                pass
+        try:
+            sock.close()
+        except OSError:
+            pass
+
+    @staticmethod
+    def _shutdown_socket(sock: socket.socket | None) -> None:
+        """Shut ``sock`` down both ways (safe from any thread; the loop then sees EOF)."""
+        if sock is not None:
+            try:
+                sock.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+
     def _run(self) -> None:  # pragma: no cover - every emulator defines its loop
         raise NotImplementedError
 
@@ -326,11 +359,7 @@ class FakeLMS100(_LoopbackServer):
     def drop_client(self) -> None:
         """Close the current client connection (from any thread)."""
         conn = self._conn
-        if conn is not None:
-            try:
-                conn.sock.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
+        self._shutdown_socket(None if conn is None else conn.sock)
 
     # ---- device state --------------------------------------------------------------------
     def state(self, now: float | None = None) -> int:
@@ -385,14 +414,10 @@ class FakeLMS100(_LoopbackServer):
             sel.close()
 
     def _accept(self, sel: selectors.BaseSelector) -> None:
-        assert self._listen is not None
-        try:
-            sock, _ = self._listen.accept()
-        except (BlockingIOError, OSError):
+        sock = self._accept_client()
+        if sock is None:
             return
         self._drop_conn(sel)
-        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        sock.settimeout(1.0)
         self._conn_ids += 1
         self.connections += 1
         f = self.faults
@@ -406,17 +431,8 @@ class FakeLMS100(_LoopbackServer):
 
     def _drop_conn(self, sel: selectors.BaseSelector | None = None) -> None:
         conn, self._conn = self._conn, None
-        if conn is None:
-            return
-        if sel is not None:
-            try:
-                sel.unregister(conn.sock)
-            except (KeyError, ValueError):
-                pass
-        try:
-            conn.sock.close()
-        except OSError:
-            pass
+        if conn is not None:
+            self._close_socket(conn.sock, sel)
 
     def _read(self, sel: selectors.BaseSelector, sock: socket.socket) -> None:
         conn = self._conn
@@ -839,12 +855,7 @@ class FakePioneer(_LoopbackServer):
 
     def drop_client(self) -> None:
         """Close the TCP client connection (from any thread)."""
-        c = self._client
-        if c is not None:
-            try:
-                c.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
+        self._shutdown_socket(self._client)
 
     # ---- loop ------------------------------------------------------------------------------
     def _run(self) -> None:
@@ -886,14 +897,10 @@ class FakePioneer(_LoopbackServer):
             sel.close()
 
     def _accept(self, sel: selectors.BaseSelector) -> None:
-        assert self._listen is not None
-        try:
-            sock, _ = self._listen.accept()
-        except (BlockingIOError, OSError):
+        sock = self._accept_client()
+        if sock is None:
             return
         self._close_client(sel)
-        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        sock.settimeout(1.0)
         self._client = sock
         self._buffers["tcp"].clear()
         self._link = "tcp"
@@ -903,15 +910,7 @@ class FakePioneer(_LoopbackServer):
         c, self._client = self._client, None
         if c is None:
             return
-        if sel is not None:
-            try:
-                sel.unregister(c)
-            except (KeyError, ValueError):
-                pass
-        try:
-            c.close()
-        except OSError:
-            pass
+        self._close_socket(c, sel)
         if self._link == "tcp":
             self._outbox.clear()
             if self.opened:  # like the vendor simulator: a dropped client ends the session

@@ -81,6 +81,15 @@ def fmt(x: Any, nd: int) -> str:
     return "-" if x is None else f"{x:.{nd}f}"
 
 
+def fmt_value(v: Any) -> str:
+    """A console-report value: ``-`` for None, 3 decimals for a float, else ``str``."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3f}"
+    return str(v)
+
+
 def fmt_ci(s: dict[str, Any], nd: int) -> str:
     """``mean [ci95_low, ci95_high]`` of a summary dict, ``-`` when there is no mean."""
     if s["mean"] is None:

@@ -36,7 +36,7 @@ from agents.explorer import EpisodeResult, FrontierExplorer, run_episode
 from envs.sensors_env import NOISE_PRESETS
 from envs.slam_wrapper import FILTER_NAMES
 
-from ._common import command_line, machine_info, out_dir, write_json
+from ._common import command_line, fmt_value, machine_info, out_dir, write_json
 
 #: Frames of run.gif are shrunk by this factor.
 GIF_SCALE = 0.6
@@ -209,14 +209,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.3f}"
-    return str(v)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     s = run(args)
@@ -238,11 +230,11 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for label, key in rows:
         if key is not None:
-            value = _fmt(s[key])
+            value = fmt_value(s[key])
         elif label.startswith("steps to"):
-            value = f"{_fmt(s['steps_to_90'])} / {_fmt(s['steps_to_99'])}"
+            value = f"{fmt_value(s['steps_to_90'])} / {fmt_value(s['steps_to_99'])}"
         else:
-            value = f"{_fmt(s['estimated_landmarks'])} / {_fmt(s['true_landmarks'])}"
+            value = f"{fmt_value(s['estimated_landmarks'])} / {fmt_value(s['true_landmarks'])}"
         print(f"  {label:<30} {value}")
     print(f"  written to {Path(args.out).resolve()}: {', '.join(s['files'])}")
     return 0

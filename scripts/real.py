@@ -81,7 +81,7 @@ from envs.real.sim_world import SimulatorWorld
 from envs.real.world import locked
 from envs.slam_wrapper import FILTER_NAMES
 
-from ._common import command_line, machine_info, out_dir, write_json
+from ._common import command_line, fmt_value, machine_info, out_dir, write_json
 
 log = logging.getLogger("scripts.real")
 
@@ -482,14 +482,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.3f}"
-    return str(v)
-
-
 def print_summary(s: dict[str, Any], out: str) -> None:
     """The console report."""
     where = f"map {s['map']!r} (emulated)" if s["mode"] == "emulate" else (
@@ -513,7 +505,7 @@ def print_summary(s: dict[str, Any], out: str) -> None:
     for label, key in rows:
         if key == "error" and s.get(key) is None:
             continue
-        print(f"  {label:<30} {_fmt(s.get(key))}")
+        print(f"  {label:<30} {fmt_value(s.get(key))}")
     print(f"  written to {Path(out).resolve()}: {', '.join(s['files'])}")
 
 

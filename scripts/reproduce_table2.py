@@ -2,11 +2,16 @@
 frontier remains, without noise, over several seeds.
 
     python -m scripts.reproduce_table2 --out runs/table2 [--seeds 10] [--filter acslam]
-        [--max-steps 6000] [--maps sparse compressed]
+        [--max-steps 6000] [--maps sparse compressed] [--frontier-directions 5]
 
 Each run: ``ACSLAMExplore-v0`` with ``noise="none"`` (the paper's Case II) and the SLAM
 filter, driven by :class:`agents.explorer.FrontierExplorer` from the SLAM estimate until
 the explorer reports that no frontier is left (or ``--max-steps``).
+
+``--frontier-directions N`` spreads the frontier beams evenly over the scan (N = 9: every
+22.5 degrees) instead of the paper's five (0, 45, 90, 135, 180 degrees); everything else
+stays the explorer's default (docs/results.md: more directions leave no wall-bounded
+pocket on the compressed map).
 
 Seeds: seed ``s`` seeds the env (``env.reset(seed=s)``: the filter's RNG) and perturbs the
 map's start pose with ``numpy.random.default_rng(s)``: ``dx, dy ~ U(-0.05, 0.05)`` m and
@@ -33,6 +38,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -86,7 +92,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--snapshot-seed", type=int, default=0, help="seed of the Figs. 16-18 panels")
     p.add_argument("--snapshot-coverage", type=float, default=0.5,
                    help="coverage at which the Figs. 16-18 snapshot is taken")
+    p.add_argument("--frontier-directions", type=int, default=5, metavar="N",
+                   help="frontier beams evenly spread over the scan (paper: 5, every 45 deg)")
     return p
+
+
+def frontier_angles(n: int) -> tuple[float, ...]:
+    """``n`` (>= 2) frontier directions evenly spread from -90 to +90 degrees (robot frame;
+    n = 5 is the paper's 0, 45, 90, 135, 180 degrees of the scan)."""
+    if isinstance(n, bool) or int(n) != n or n < 2:
+        raise ValueError(f"--frontier-directions must be an integer >= 2, got {n!r}")
+    return tuple(float(a) for a in np.deg2rad(np.linspace(-90.0, 90.0, int(n))))
 
 
 def start_pose(map_name: str, seed: int) -> np.ndarray:
@@ -160,6 +176,9 @@ def run_one(map_name: str, seed: int, args: argparse.Namespace,
         max_episode_steps=args.max_steps,
     )
     explorer = FrontierExplorer.for_env(env)
+    if args.frontier_directions != 5:
+        explorer = FrontierExplorer.for_env(env, params=replace(
+            explorer.params, frontier_angles=frontier_angles(args.frontier_directions)))
     spec = env.unwrapped.map_spec
     pose0 = start_pose(map_name, seed)
 
@@ -468,6 +487,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
     if not 0.0 < args.snapshot_coverage <= 1.0:
         raise ValueError(f"--snapshot-coverage must be in (0, 1], got {args.snapshot_coverage}")
+    angles = frontier_angles(args.frontier_directions)
     out = out_dir(args.out)
     maps = [m for m in MAPS if m in args.maps]
     load_start = _load()
@@ -481,6 +501,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "policy": "agents.explorer.FrontierExplorer",
             "seeds": args.seeds,
             "max_steps": args.max_steps,
+            "frontier_directions_deg": [round(math.degrees(a), 3) for a in angles],
             "seed_variation": (
                 "Seed s seeds the env (filter RNG) and perturbs the start pose with "
                 f"numpy.random.default_rng(s): dx, dy ~ U(-{START_JITTER_M}, "

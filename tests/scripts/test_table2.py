@@ -60,3 +60,28 @@ def test_ci95():
 def test_table2_rejects_bad_options(tmp_path):
     with pytest.raises(ValueError, match="seeds"):
         t2.main(["--seeds", "0", "--out", str(tmp_path)])
+
+
+def test_frontier_directions_option(tmp_path, monkeypatch):
+    from acslam_gym.explore.params import PAPER_FRONTIER_ANGLES
+
+    used = []
+    original = t2.run_episode
+
+    def spy(env, explorer, **kwargs):
+        used.append(explorer.params.frontier_angles)
+        return original(env, explorer, **kwargs)
+
+    monkeypatch.setattr(t2, "run_episode", spy)
+
+    assert t2.frontier_angles(5) == PAPER_FRONTIER_ANGLES  # the paper's five
+    np.testing.assert_allclose(np.degrees(t2.frontier_angles(9)), np.arange(-90, 91, 22.5))
+    with pytest.raises(ValueError, match="--frontier-directions must be an integer >= 2, got 1"):
+        t2.main(["--frontier-directions", "1", "--out", str(tmp_path)])
+    out = tmp_path / "t2"
+    assert t2.main(["--seeds", "1", "--maps", "sparse", "--max-steps", "40",
+                    "--frontier-directions", "9", "--out", str(out)]) == 0
+    report = json.loads((out / "table2.json").read_text())
+    assert report["settings"]["frontier_directions_deg"] == pytest.approx(
+        list(np.arange(-90, 91, 22.5)))
+    assert used == [t2.frontier_angles(9)]  # the explorer that ran had the nine directions

@@ -1,7 +1,7 @@
 """Reproduce Table 1 (Case I) and Figs. 11-14: the four SLAM filters on the same recorded runs.
 
     python -m scripts.reproduce_table1 --out runs/table1 [--runs 10] [--steps 1500] [--seed 0]
-        [--particle-scale 1]
+        [--particle-scale 1] [--heading-noise 1.2e-5]
 
 Each run ``i``: the simulated robot (``ACSLAMSensors-v0``, ``case1`` map, paper noise) drives
 the map's closed tour (``meta["tour"]``) with a waypoint controller for ``--steps`` steps
@@ -27,11 +27,15 @@ variance of the x and y errors per step over the runs), ``table1_trajectories.pn
 ``--particle-scale S`` multiplies every population by S (fixed filters 16 S, ACSLAM in
 [10 S, 20 S]): not the paper's setting, but the regime where a step's cost grows with the
 number of particles, which is where the paper's runtime ratios come from (docs/results.md).
+``--heading-noise VAR`` sets the variance (rad^2 per step) of the rotational odometry noise,
+which the paper does not give, in the simulator and in the filters alike (default: our
+1.2e-5); the localisation error follows it (docs/results.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -39,8 +43,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from acslam_gym.robot import OdometryParams
 from acslam_gym.slam import SLAMParams, make_filter, run_filter_on_log
 from acslam_gym.slam.log import RunResult
+from acslam_gym.world import WorldConfig
 from envs.recording import record_tour
 
 from ._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
@@ -72,24 +78,42 @@ def build_parser() -> argparse.ArgumentParser:
                    help="steps of 0.1 s per run (about 720 per lap of the tour)")
     p.add_argument("--seed", type=int, default=0, help="base seed (run i uses seed + i)")
     p.add_argument("--out", default="runs/table1", help="output folder")
+    p.add_argument("--heading-noise", type=float, default=None, metavar="VAR",
+                   help="rotational odometry noise variance, rad^2 per step, in the simulator "
+                        "and the filters (default 1.2e-5; not given by the paper)")
     p.add_argument("--particle-scale", type=int, default=1, metavar="S",
                    help="multiply the populations by S: fixed filters 16 S, ACSLAM in "
                         "[10 S, 20 S] (paper: 1)")
     return p
 
 
-def table1_params(scale: int = 1) -> SLAMParams:
-    """:meth:`SLAMParams.paper` with every population multiplied by ``scale`` (>= 1)."""
+def table1_params(scale: int = 1, heading_noise: float | None = None) -> SLAMParams:
+    """:meth:`SLAMParams.paper` with every population multiplied by ``scale`` (>= 1) and,
+    if given, the rotational odometry noise variance ``heading_noise`` (rad^2, >= 0)."""
     if isinstance(scale, bool) or int(scale) != scale or scale < 1:
         raise ValueError(f"--particle-scale must be an integer >= 1, got {scale!r}")
     base = SLAMParams.paper()
+    extra = {}
+    if heading_noise is not None:
+        if not (math.isfinite(heading_noise) and heading_noise >= 0.0):
+            raise ValueError(f"--heading-noise must be a finite variance >= 0 (rad^2), "
+                             f"got {heading_noise!r}")
+        extra["var_dtheta"] = float(heading_noise)
     return SLAMParams.paper(n_particles=base.n_particles * int(scale),
-                            m_min=base.m_min * int(scale), m_max=base.m_max * int(scale))
+                            m_min=base.m_min * int(scale), m_max=base.m_max * int(scale),
+                            **extra)
+
+
+def world_config(params: SLAMParams) -> WorldConfig:
+    """The simulator's configuration for ``params``: the paper noise, with the filters'
+    rotational odometry noise (the one the paper leaves open)."""
+    return WorldConfig(odometry=OdometryParams(var_dtheta=params.var_dtheta))
 
 
 def run_one(i: int, args: argparse.Namespace, params: SLAMParams) -> tuple[Any, dict]:
     """Record run ``i`` and run the four filters on it: (log, {filter: RunResult})."""
-    log = record_tour("case1", "paper", seed=args.seed + i, steps=args.steps)
+    log = record_tour("case1", "paper", seed=args.seed + i, steps=args.steps,
+                      env_kwargs={"world_config": world_config(params)})
     results: dict[str, RunResult] = {}
     for k, name in enumerate(FILTERS):
         rng = np.random.default_rng([args.seed, i, k])
@@ -303,7 +327,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--runs must be >= 1, got {args.runs}")
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
-    params = table1_params(args.particle_scale)
+    params = table1_params(args.particle_scale, args.heading_noise)
     out = out_dir(args.out)
     runs: dict[str, list[dict[str, Any]]] = {n: [] for n in FILTERS}
     pop = {n: np.empty((args.runs, args.steps)) for n in FILTERS}
@@ -335,7 +359,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         "settings": {
             "map": "case1", "noise": "paper", "runs": args.runs, "steps": args.steps,
-            "seed": args.seed, "particle_scale": args.particle_scale, "dt_s": 0.1,
+            "seed": args.seed, "particle_scale": args.particle_scale,
+            "heading_noise_rad2": params.var_dtheta, "dt_s": 0.1,
             "correspondence": "unknown (maximum likelihood)",
             "n_particles": params.n_particles, "m_min": params.m_min, "m_max": params.m_max,
             "params": {k: getattr(params, k) for k in params.__dataclass_fields__},

@@ -56,6 +56,22 @@ def test_table1_rejects_bad_options(tmp_path):
         t1.main(["--steps", "0", "--out", str(tmp_path)])
     with pytest.raises(ValueError, match="--particle-scale must be an integer >= 1, got 0"):
         t1.main(["--particle-scale", "0", "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match=r"--heading-noise must be a finite variance >= 0"):
+        t1.main(["--heading-noise=-1e-6", "--out", str(tmp_path)])
+
+
+def test_table1_heading_noise_reaches_simulator_and_filters(tmp_path):
+    params = t1.table1_params(1, 2e-7)
+    assert params.var_dtheta == 2e-7
+    assert t1.world_config(params).odometry.var_dtheta == 2e-7
+    # the default is the documented 1.2e-5 in both, i.e. the plain paper configuration
+    assert t1.world_config(t1.table1_params()) == t1.WorldConfig()
+    out = tmp_path / "t1"
+    assert t1.main(["--runs", "1", "--steps", "30", "--heading-noise", "2e-7",
+                    "--out", str(out)]) == 0
+    report = json.loads((out / "table1.json").read_text())
+    assert report["settings"]["heading_noise_rad2"] == 2e-7
+    assert report["settings"]["params"]["var_dtheta"] == 2e-7
 
 
 def test_table1_particle_scale_multiplies_the_populations(tmp_path):

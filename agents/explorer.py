@@ -246,23 +246,6 @@ class FrontierExplorer(Policy):
         action = np.array([cmd.v / self.v_max, cmd.omega / self.omega_max], dtype=np.float64)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
-    def predict(
-        self,
-        observation: Mapping[str, Any],
-        state: Any = None,
-        episode_start: ArrayLike | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], Any]:
-        """Stable-Baselines3-style ``predict``: ``(action, state)``; ``state`` is passed through.
-
-        A true ``episode_start`` (a bool or a one-element array) resets the explorer
-        first, as a recurrent SB3 policy would. The explorer is deterministic, so
-        ``deterministic`` is ignored.
-        """
-        if episode_start is not None and bool(np.any(np.asarray(episode_start))):
-            self.reset()
-        return super().predict(observation, state, episode_start, deterministic)
-
     # ------------------------------------------------------------------ drawing
     def attach_overlay(self, env: Any | None, *, field: bool = True) -> None:
         """Publish the explorer's state into ``env.unwrapped.overlay`` after every step.

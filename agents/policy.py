@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 
@@ -27,5 +28,12 @@ class Policy:
         episode_start: ArrayLike | None = None,
         deterministic: bool = True,
     ) -> tuple[NDArray, Any]:
-        """SB3-style ``predict``: ``(action, state)``; ``state`` is passed through."""
+        """SB3-style ``predict``: ``(action, state)``; ``state`` is passed through.
+
+        A true ``episode_start`` (a bool, or an array with any element true) calls
+        :meth:`reset` first, as a recurrent SB3 policy would start over; a stateless
+        policy's ``reset`` does nothing.
+        """
+        if episode_start is not None and bool(np.any(np.asarray(episode_start))):
+            self.reset()
         return self.act(observation, deterministic=deterministic), state

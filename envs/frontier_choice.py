@@ -34,18 +34,14 @@ from acslam_gym.explore import (
     FrontierMap,
     GridPlanner,
     Plan,
-    attractive,
-    attractive_along,
     discard_on_obstacles,
     merge_landmarks,
-    repulsive,
-    repulsive_points,
     to_velocity_command,
     validate_landmarks,
     validate_pose,
     validate_scan,
 )
-from acslam_gym.explore.controller import wall_points
+from acslam_gym.explore.controller import field_terms, wall_points
 from acslam_gym.explore.frontiers import hit_points_validated, order_of, validate_ranges
 from acslam_gym.explore.planner import PathGeometry
 from acslam_gym.maps import DEFAULT_MAP, MapSpec
@@ -783,21 +779,15 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     ) -> NDArray[np.float32]:
         """Section 5: the potential-field command towards ``goal``, normalised to [-1, 1].
 
-        The field of ``ExplorerCore``: attraction (Eq. 17-18; along the planned path with
-        ``use_planner``) + repulsion of the merged estimated landmarks (Eq. 19-20) + of the
-        scan's wall hits (extension), Eq. 21-22, turned into ``(v, omega)``.
+        The field of ``ExplorerCore`` (the same :func:`~acslam_gym.explore.controller.field_terms`):
+        attraction (Eq. 17-18; along the planned path with ``use_planner``) + repulsion of
+        the merged estimated landmarks (Eq. 19-20) + of the scan's wall hits (extension),
+        Eq. 21-22, turned into ``(v, omega)``.
         """
         prm = self.explore_params
         pose, lms, radii, hits, _r, _a = self._inputs
-        pos = pose[:2]
-        fallback = np.array([-np.cos(pose[2]), -np.sin(pose[2])])
-        if path is not None:
-            att = attractive_along(pos, waypoint, remaining, prm, goal=goal)
-        else:
-            att = attractive(pos, goal, prm)
-        field = att + repulsive(pos, lms, prm, radii=radii, fallback=fallback)
-        if prm.use_scan_points:
-            field = field + repulsive_points(pos, hits, prm, fallback=fallback)  # Eq. 21-22
+        field = field_terms(pose, goal, waypoint if path is not None else None, remaining,
+                            lms, radii, hits, prm)[0]
         v, omega = to_velocity_command(field[0], field[1], pose, prm)
         rp = self.robot_params
         # np.clip to [-1, 1] of two finite floats, then float32

@@ -288,6 +288,41 @@ def wall_points(
     return hits[~on_landmark]
 
 
+def field_terms(
+    pose: FloatArray,
+    goal: FloatArray | None,
+    waypoint: FloatArray | None,
+    remaining: float,
+    landmarks: FloatArray,
+    radii: FloatArray | None,
+    hits: FloatArray,
+    params: ExploreParams,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Eq. 17-22 at the robot: (field, attractive, repulsive, wall repulsive), each (2,).
+
+    The attraction pulls towards ``goal`` (Eq. 17-18; none without a goal), or along a
+    planned path towards its aim point ``waypoint`` with ``remaining`` metres still to go;
+    the landmarks repel (Eq. 19-20, per-landmark ``radii`` if given) and, with
+    ``use_scan_points``, the scan's wall hits (extension). At a landmark's or hit's centre
+    the "away" direction is backwards along the heading.
+    """
+    pos = pose[:2]
+    fallback = np.array([-np.cos(pose[2]), -np.sin(pose[2])])  # back off the way we came
+    if goal is None:
+        att = attractive(pos, None, params)
+    elif waypoint is not None:
+        att = attractive_along(pos, waypoint, remaining, params, goal=goal)
+    else:
+        att = attractive(pos, goal, params)
+    rep = repulsive(pos, landmarks, params, radii=radii, fallback=fallback)
+    wall = (
+        repulsive_points(pos, hits, params, fallback=fallback)
+        if params.use_scan_points
+        else np.zeros(2)
+    )
+    return att + rep + wall, att, rep, wall  # Eq. 21-22
+
+
 class ExplorerCore:
     """The paper's explorer: frontiers (Section 4) + potential field (Section 5).
 
@@ -606,21 +641,10 @@ class ExplorerCore:
         turning: bool = False,
     ) -> ExploreCommand:
         prm = self.params
-        pos = pose[:2]
-        fallback = np.array([-np.cos(pose[2]), -np.sin(pose[2])])  # back off the way we came
-        if self._done or self._goal is None:
-            att = attractive(pos, None, prm)
-        elif self._path is not None and self._waypoint is not None:
-            att = attractive_along(pos, self._waypoint, self._remaining, prm, goal=self._goal)
-        else:
-            att = attractive(pos, self._goal, prm)
-        rep = repulsive(pos, lms, prm, radii=radii, fallback=fallback)
-        wall = (
-            repulsive_points(pos, hits, prm, fallback=fallback)
-            if prm.use_scan_points
-            else np.zeros(2)
-        )
-        field = att + rep + wall  # Eq. 21-22
+        goal = None if self._done else self._goal
+        along = self._waypoint if self._path is not None else None
+        field, att, rep, wall = field_terms(pose, goal, along, self._remaining, lms, radii,
+                                            hits, prm)
         if self._done:
             v, omega = 0.0, 0.0
         elif turning:

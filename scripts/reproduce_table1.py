@@ -225,14 +225,6 @@ def plot_trajectories(log: Any, results: dict[str, RunResult], path: Path) -> No
 
 
 # ---------------------------------------------------------------------- report
-def _f(x: Any, nd: int = 2) -> str:
-    return fmt(x, nd)
-
-
-def _ci(s: dict[str, Any], nd: int = 2) -> str:
-    return fmt_ci(s, nd)
-
-
 def _order(names: list[str]) -> str:
     return " < ".join(LABELS[n] for n in names)
 
@@ -262,10 +254,10 @@ def markdown(report: dict[str, Any]) -> str:
     for name in FILTERS:
         s = report["filters"][name]
         lines.append(
-            f"| {LABELS[name]} | {PAPER_TABLE1[name]['runtime_s']:.2f} | {_ci(s['runtime_s'])} "
-            f"| {_ci(s['ms_per_step'])} | {PAPER_TABLE1[name]['error_px']:.2f} | "
-            f"{_ci(s['mean_position_error_px'])} | {_f(s['mean_particles']['mean'])} | "
-            f"{_f(s['final_landmarks']['mean'], 1)} |"
+            f"| {LABELS[name]} | {PAPER_TABLE1[name]['runtime_s']:.2f} | "
+            f"{fmt_ci(s['runtime_s'], 2)} | {fmt_ci(s['ms_per_step'], 2)} | "
+            f"{PAPER_TABLE1[name]['error_px']:.2f} | {fmt_ci(s['mean_position_error_px'], 2)} | "
+            f"{fmt(s['mean_particles']['mean'], 2)} | {fmt(s['final_landmarks']['mean'], 1)} |"
         )
     c = report["comparison"]
     lines += [

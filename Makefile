@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	SDL_VIDEODRIVER=$${SDL_VIDEODRIVER:-dummy} $(BIN)/python -m scripts.demo --out runs/demo $(DEMO_ARGS)
+	SDL_VIDEODRIVER=$${SDL_VIDEODRIVER:-dummy} $(BIN)/python -m acslam_gym.scripts.demo --out runs/demo $(DEMO_ARGS)
 
 test: $(STAMP)
 	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2 --durations=15
@@ -30,7 +30,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 bench: $(STAMP)
-	$(BIN)/python -m scripts.bench_env --out runs/bench/bench_env.json
+	$(BIN)/python -m acslam_gym.scripts.bench_env --out runs/bench/bench_env.json
 
 clean-venv:
 	rm -rf $(VENV)

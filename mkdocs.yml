@@ -17,12 +17,14 @@ markdown_extensions:
       generic: true
   - pymdownx.highlight
   - pymdownx.superfences
+hooks:
+  - docs/hooks/api_layout.py
 plugins:
   - search
   - mkdocstrings:
       handlers:
         python:
-          paths: [.]
+          paths: [build/api-layout]   # laid out by docs/hooks/api_layout.py
           options:
             docstring_style: google
             show_source: false

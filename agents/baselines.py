@@ -8,7 +8,7 @@ of arrays, e.g. ``obs["frontier_mask"]`` of shape (K,)) or a batch from a VecEnv
 
 * :class:`NearestFrontierPolicy`: the paper's rule (Section 5): the nearest kept frontier,
   which is slot 0 of the env's order. On the low-level ``ACSLAMExplore-v0`` the same rule
-  is :class:`agents.explorer.FrontierExplorer`.
+  is :class:`acslam_gym.agents.explorer.FrontierExplorer`.
 * :class:`RandomFrontierPolicy`: a uniformly random valid slot, from a seeded Generator.
 * :class:`GreedyGainPolicy`: the classic utility rule of frontier exploration: the
   frontier maximising the estimated information gain per distance,
@@ -29,7 +29,8 @@ from numpy.typing import NDArray
 
 from .policy import Policy
 
-#: Column indices of ``obs["frontiers"]`` (see ``envs.frontier_choice.FRONTIER_FEATURES``).
+#: Column indices of ``obs["frontiers"]`` (see
+#: ``acslam_gym.envs.frontier_choice.FRONTIER_FEATURES``).
 DISTANCE, GAIN, PATH_DISTANCE = 2, 5, 6
 
 

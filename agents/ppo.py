@@ -10,9 +10,9 @@ else in ``acslam_gym``, ``envs`` or ``agents`` imports it.
   learns from few samples. The value head reads the masked mean of the slot embeddings
   and the context.
 * :func:`make_frontier_env`, :func:`make_lowlevel_env`: the training / evaluation envs on
-  procedural maps from a seed range (``envs.frontier_choice.TRAIN_MAP_SEEDS`` etc.).
+  procedural maps from a seed range (``acslam_gym.envs.frontier_choice.TRAIN_MAP_SEEDS`` etc.).
 * :class:`MaskablePPOFrontierPolicy`, :class:`LowLevelPPOPolicy`: trained models behind
-  the policy interface of :mod:`agents.baselines` (``reset``, ``act``, ``predict``).
+  the policy interface of :mod:`acslam_gym.agents.baselines` (``reset``, ``act``, ``predict``).
 * :data:`SHIPPED_FRONTIER_MODEL`: the model shipped in ``agents/models/``.
 """
 
@@ -27,6 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from acslam_gym.envs.frontier_choice import FRONTIER_FEATURES, ProceduralMapSeeds
 from gymnasium import spaces
 from numpy.typing import NDArray
 from sb3_contrib import MaskablePPO
@@ -37,7 +38,6 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 import acslam_gym  # noqa: F401  (registers the env ids)
-from envs.frontier_choice import FRONTIER_FEATURES, ProceduralMapSeeds
 
 from .policy import Policy
 
@@ -296,6 +296,6 @@ def load_shipped_frontier_policy() -> MaskablePPOFrontierPolicy:
     if not SHIPPED_FRONTIER_MODEL.exists():
         raise ValueError(
             f"the shipped model {SHIPPED_FRONTIER_MODEL} is missing; train one with "
-            "python -m scripts.train_ppo (see agents/models/README.md)"
+            "python -m acslam_gym.scripts.train_ppo (see agents/models/README.md)"
         )
     return MaskablePPOFrontierPolicy(SHIPPED_FRONTIER_MODEL)

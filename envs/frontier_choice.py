@@ -1,6 +1,7 @@
 """``ACSLAMFrontierChoice-v0``: choose which frontier to explore next (a macro-action env).
 
-The env composes the pieces of ``ACSLAMExplore-v0`` (:func:`envs.explore.make_explore_env`:
+The env composes the pieces of ``ACSLAMExplore-v0``
+(:func:`acslam_gym.envs.explore.make_explore_env`:
 the sensor env seen through the SLAM observation layer) with the frontier bookkeeping of
 Section 4 (:class:`acslam_gym.explore.FrontierMap`), the grid planner extension
 (:class:`acslam_gym.explore.planner.GridPlanner`) and the potential field of Section 5

@@ -119,7 +119,7 @@ def record_tour(
         return SLAMLog.from_steps(
             odometry, ranges, bearings, ids, dt=dt, true_poses=poses,
             true_landmarks=lms[:, :2].copy(), true_landmark_ids=np.arange(len(lms)),
-            metadata={"source": "envs.recording.record_tour", "map": spec.name,
+            metadata={"source": "acslam_gym.envs.recording.record_tour", "map": spec.name,
                       "noise": noise, "seed": int(seed), "steps": steps,
                       "tour": wps.tolist(), "laps_completed": int(laps),
                       "collisions": int(info["collisions"])},

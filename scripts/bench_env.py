@@ -1,6 +1,6 @@
 """Steps per second of the simulated envs with random actions.
 
-    python -m scripts.bench_env --out FILE.json [--steps 5000] [--map case1] [--repeats 5]
+    acslam bench-env --out FILE.json [--steps 5000] [--map case1] [--repeats 5]
         [--warmup 300] [--slow-steps N] [--seed 0] [--cases NAME ...] [--components]
 
 Four cases, each run ``--repeats`` times, round robin, each run on a fresh env (seed
@@ -40,12 +40,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pymunk
+from acslam_gym.scripts._common import command_line, machine_info, write_json
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.maps import DEFAULT_MAP
-
-from ._common import command_line, machine_info, write_json
 
 #: Progress-bar refresh interval (steps): rarely enough not to show in the timings.
 PROGRESS_EVERY = 250
@@ -53,7 +52,7 @@ PROGRESS_EVERY = 250
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m scripts.bench_env",
+        prog="python -m acslam_gym.scripts.bench_env",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

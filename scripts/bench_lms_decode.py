@@ -1,4 +1,4 @@
-"""Benchmark ``envs.real.lms100.decode_scandata`` on the LMS fixtures.
+"""Benchmark ``acslam_gym.envs.real.lms100.decode_scandata`` on the LMS fixtures.
 
 Decodes one 541-point CoLa-A telegram (streamed, and polled with name/time blocks) and the
 1141-point CoLa-B LMS511 frame many times and reports the per-decode time (median and best of
@@ -28,9 +28,8 @@ if str(ROOT) not in sys.path:  # allow `python scripts/bench_lms_decode.py` from
     sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
-
-from envs.real.lms100 import decode_scandata  # noqa: E402
-from envs.real.sopas import frame_cola_a, make_buffer  # noqa: E402
+from acslam_gym.envs.real.lms100 import decode_scandata  # noqa: E402
+from acslam_gym.envs.real.sopas import frame_cola_a, make_buffer  # noqa: E402
 
 FIXTURES = ROOT / "tests" / "envs" / "real" / "fixtures"
 

@@ -1,11 +1,11 @@
 """Benchmark scripted against learned exploration on held-out maps, with paired seeds.
 
-    python -m scripts.benchmark_exploration --seeds 10 --out runs/benchmark_exploration
-    python -m scripts.benchmark_exploration --speed --out runs/benchmark_exploration
+    python -m acslam_gym.scripts.benchmark_exploration --seeds 10 --out runs/benchmark_exploration
+    python -m acslam_gym.scripts.benchmark_exploration --speed --out runs/benchmark_exploration
 
 Every policy runs on the same maps with the same seeds: the held-out procedural maps
 (map seed ``TEST_MAP_SEEDS[0] + i``, disjoint from the training and validation maps of
-``scripts.train_ppo``) and the paper's Case II maps ``sparse`` and ``compressed`` (never
+``acslam_gym.scripts.train_ppo``) and the paper's Case II maps ``sparse`` and ``compressed`` (never
 used in training), each with reset seed ``i`` for ``i < --seeds``. All policies get the
 same budget of ``--max-control-steps`` control steps of 0.1 s, and every step count below
 is in those control steps: a macro step of the frontier-choice env counts as the control
@@ -13,16 +13,16 @@ steps it took.
 
 Policies (``--policies``):
 
-* ``frontier_explorer``: the paper's explorer (``agents.explorer.FrontierExplorer``) on
+* ``frontier_explorer``: the paper's explorer (``acslam_gym.agents.explorer.FrontierExplorer``) on
   ``ACSLAMExplore-v0``; it stops when no frontier is left;
 * ``nearest``, ``random``, ``greedy_gain``: scripted frontier choices on
-  ``ACSLAMFrontierChoice-v0`` (``agents.baselines``; ``random`` is seeded with the run's
+  ``ACSLAMFrontierChoice-v0`` (``acslam_gym.agents.baselines``; ``random`` is seeded with the run's
   seed);
 * ``maskable_ppo``: the MaskablePPO frontier-choice model (``--frontier-model``, default
   the shipped ``agents/models/frontier_maskable_ppo.zip``);
 * ``ppo_lowlevel``: PPO on the (v, omega) actions of ``ACSLAMExplore-v0``
   (``--lowlevel-model``; skipped with a note if there is no model);
-* ``reactive``: the reactive wanderer (``agents.reactive``), not in the default set.
+* ``reactive``: the reactive wanderer (``acslam_gym.agents.reactive``), not in the default set.
 
 Metrics per run: coverage against control steps and against path length (whole curves),
 control steps and path length to 90 % and 99 % coverage (null when never reached), final
@@ -45,9 +45,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
 from tqdm import tqdm
-
-from ._common import command_line, machine_info, out_dir, write_json
 
 FRONTIER_POLICIES = ("nearest", "random", "greedy_gain", "maskable_ppo")
 LOWLEVEL_POLICIES = ("frontier_explorer", "ppo_lowlevel", "reactive")
@@ -103,10 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
 @functools.lru_cache(maxsize=4)
 def _load_learned(kind: str, path: str):
     if kind == "maskable_ppo":
-        from agents.ppo import MaskablePPOFrontierPolicy
+        from acslam_gym.agents.ppo import MaskablePPOFrontierPolicy
 
         return MaskablePPOFrontierPolicy(path)
-    from agents.ppo import LowLevelPPOPolicy
+    from acslam_gym.agents.ppo import LowLevelPPOPolicy
 
     return LowLevelPPOPolicy(path)
 
@@ -143,7 +142,7 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
         if name == "maskable_ppo":
             policy = _load_learned(name, job["models"][name])
         else:
-            from agents.baselines import make_baseline
+            from acslam_gym.agents.baselines import make_baseline
 
             policy = make_baseline(name, **({"seed": seed} if name == "random" else {}))
         obs, info = env.reset(seed=seed, options=options)
@@ -163,11 +162,11 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
         env = gym.make("ACSLAMExplore-v0", map=job["map"], noise=job["noise"],
                        max_episode_steps=budget)
         if name == "frontier_explorer":
-            from agents.explorer import FrontierExplorer
+            from acslam_gym.agents.explorer import FrontierExplorer
 
             policy = FrontierExplorer.for_env(env)
         elif name == "reactive":
-            from agents.reactive import ReactiveWanderer
+            from acslam_gym.agents.reactive import ReactiveWanderer
 
             policy = ReactiveWanderer(env.unwrapped.beam_angles, rng=np.random.default_rng(seed))
         else:
@@ -449,13 +448,13 @@ def _models(args: argparse.Namespace, policies: list[str]) -> tuple[dict, dict]:
         elif arg:
             raise ValueError(f"--{opt}-model {arg!r} does not exist")
         else:
-            skipped[name] = (f"no model at {path}; train one with python -m scripts.train_ppo "
+            skipped[name] = (f"no model at {path}; train one with acslam train "
                              f"--algo {algo} and pass it with --{opt}-model")
     return models, skipped
 
 
 def benchmark(args: argparse.Namespace) -> dict[str, Any]:
-    from envs.frontier_choice import TEST_MAP_SEEDS
+    from acslam_gym.envs.frontier_choice import TEST_MAP_SEEDS
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds!r}")
@@ -564,10 +563,10 @@ def speed(args: argparse.Namespace) -> dict[str, Any]:
     """Throughput of the frontier-choice env (nearest policy) and of the low-level env
     (random actions) with ACSLAM, on procedural test maps, one process."""
     import gymnasium as gym
+    from acslam_gym.agents.baselines import NearestFrontierPolicy
+    from acslam_gym.envs.frontier_choice import TEST_MAP_SEEDS
 
     import acslam_gym  # noqa: F401
-    from agents.baselines import NearestFrontierPolicy
-    from envs.frontier_choice import TEST_MAP_SEEDS
 
     dur = float(args.speed_seconds)
     if not dur > 0:

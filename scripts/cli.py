@@ -1,12 +1,12 @@
 """The ``acslam`` command: one entry point for the project's command lines.
 
-    acslam demo ...        the main exploration run (scripts.demo)
+    acslam demo ...        the main exploration run (acslam_gym.scripts.demo)
     acslam replay ...      run a filter over a recorded log or an MRCLAM robot
     acslam real ...        the scripted explorer on the real robot, or --emulate
-    acslam table1 ...      reproduce Table 1 (scripts.reproduce_table1)
-    acslam table2 ...      reproduce Table 2 (scripts.reproduce_table2)
-    acslam bench-env ...   environment throughput (scripts.bench_env)
-    acslam bench-slam ...  filter step times (scripts.bench_slam)
+    acslam table1 ...      reproduce Table 1 (acslam_gym.scripts.reproduce_table1)
+    acslam table2 ...      reproduce Table 2 (acslam_gym.scripts.reproduce_table2)
+    acslam bench-env ...   environment throughput (acslam_gym.scripts.bench_env)
+    acslam bench-slam ...  filter step times (acslam_gym.scripts.bench_slam)
 
 Each sub-command is also runnable as ``python -m <module>`` with the same options.
 """
@@ -17,15 +17,15 @@ import importlib
 import sys
 
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("scripts.demo", "main"),
+    "demo": ("acslam_gym.scripts.demo", "main"),
     "replay": ("acslam_gym.slam.replay", "replay_main"),
-    "real": ("scripts.real", "main"),
-    "table1": ("scripts.reproduce_table1", "main"),
-    "table2": ("scripts.reproduce_table2", "main"),
-    "bench-env": ("scripts.bench_env", "main"),
-    "bench-slam": ("scripts.bench_slam", "main"),
-    "train": ("scripts.train_ppo", "main"),
-    "benchmark-exploration": ("scripts.benchmark_exploration", "main"),
+    "real": ("acslam_gym.scripts.real", "main"),
+    "table1": ("acslam_gym.scripts.reproduce_table1", "main"),
+    "table2": ("acslam_gym.scripts.reproduce_table2", "main"),
+    "bench-env": ("acslam_gym.scripts.bench_env", "main"),
+    "bench-slam": ("acslam_gym.scripts.bench_slam", "main"),
+    "train": ("acslam_gym.scripts.train_ppo", "main"),
+    "benchmark-exploration": ("acslam_gym.scripts.benchmark_exploration", "main"),
 }
 
 

@@ -1,9 +1,9 @@
 """The main job: an autonomous exploration run on the default map, with a report and pictures.
 
-    python -m scripts.demo --out runs/demo [--map case1] [--seed 0] [--filter acslam]
+    python -m acslam_gym.scripts.demo --out runs/demo [--map case1] [--seed 0] [--filter acslam]
         [--noise paper|none] [--max-steps 5000] [--gif-every 10] [--render none|human]
 
-The paper's explorer (:class:`agents.explorer.FrontierExplorer`: frontiers of Section 4,
+The paper's explorer (:class:`acslam_gym.agents.explorer.FrontierExplorer`: frontiers of Section 4,
 potential field of Section 5, with the planner and look-around extensions) drives
 ``ACSLAMExplore-v0`` (simulated robot + SLAM filter) on what the SLAM filter estimates,
 until no frontier is left or the step cap. Writes to ``--out``:
@@ -28,15 +28,14 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from acslam_gym.agents.explorer import EpisodeResult, FrontierExplorer, run_episode
+from acslam_gym.envs.sensors_env import NOISE_PRESETS
+from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts._common import command_line, fmt_value, machine_info, out_dir, write_json
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.maps import DEFAULT_MAP
-from agents.explorer import EpisodeResult, FrontierExplorer, run_episode
-from envs.sensors_env import NOISE_PRESETS
-from envs.slam_wrapper import FILTER_NAMES
-
-from ._common import command_line, fmt_value, machine_info, out_dir, write_json
 
 #: Frames of run.gif are shrunk by this factor.
 GIF_SCALE = 0.6
@@ -46,7 +45,7 @@ GIF_FRAME_MS = 80
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m scripts.demo",
+        prog="python -m acslam_gym.scripts.demo",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

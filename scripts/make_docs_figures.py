@@ -1,6 +1,6 @@
 """Make the pictures of the tutorials (docs/img/tutorial_*.png) from this code.
 
-    python -m scripts.make_docs_figures [--out docs/img]
+    python -m acslam_gym.scripts.make_docs_figures [--out docs/img]
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def field_figure(path: Path) -> None:
 
 def slam_figure(path: Path) -> None:
     """Tutorial 1: the four filters on one recorded Case I log (error and population)."""
-    from envs.recording import record_tour
+    from acslam_gym.envs.recording import record_tour
 
     log = record_tour("case1", noise="paper", seed=1, steps=800)
     fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)

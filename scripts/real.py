@@ -1,11 +1,11 @@
 """The scripted explorer on the real robot (Pioneer 3-DX + SICK LMS100), or on its emulators.
 
-    python -m scripts.real --robot-port /dev/ttyUSB0 --laser-host 192.168.0.1 \\
+    acslam real --robot-port /dev/ttyUSB0 --laser-host 192.168.0.1 \\
         [--laser-port 2111] [--dialect cola-a] [--seconds 120] [--max-steps 5000] [--out runs/real]
-    python -m scripts.real --emulate [--map case1] [--seconds 60] [--out runs/real-emulated]
+    acslam real --emulate [--map case1] [--seconds 60] [--out runs/real-emulated]
     acslam real ...                      (the same command)
 
-The paper's explorer (:class:`agents.explorer.FrontierExplorer`) drives
+The paper's explorer (:class:`acslam_gym.agents.explorer.FrontierExplorer`) drives
 ``ACSLAMExploreReal-v0`` (the robot and the laser through the SLAM observation layer, the
 observation of ``ACSLAMExplore-v0``) in wall-clock time, 0.1 s per step, until the
 explorer reports no frontier left, ``--max-steps``, ``--seconds`` (counted from the end
@@ -14,8 +14,8 @@ or ``socket://host:port`` (the vendor simulator listens on 8101).
 
 With ``--emulate`` nothing leaves the machine: a fake Pioneer (ARCOS over TCP) and a fake
 LMS100 (SOPAS, ``--dialect``) run on 127.0.0.1, both driven by the pymunk world of
-``--map`` (:class:`envs.real.sim_world.SimulatorWorld`); the SLAM frame is the map's frame
-(the estimate starts at the map's start pose), so the report can compare with the truth.
+``--map`` (:class:`acslam_gym.envs.real.sim_world.SimulatorWorld`); the SLAM frame is the map's
+frame (the estimate starts at the map's start pose), so the report can compare with the truth.
 
 Writes to ``--out``:
 
@@ -69,21 +69,20 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from acslam_gym.agents.explorer import FrontierExplorer
+from acslam_gym.envs.real.emulators import FakeLMS100, FakePioneer
+from acslam_gym.envs.real.env import DEFAULT_LASER_HOST, DEFAULT_ROBOT_PORT
+from acslam_gym.envs.real.errors import RealRobotError
+from acslam_gym.envs.real.sim_world import SimulatorWorld
+from acslam_gym.envs.real.world import locked
+from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts._common import command_line, fmt_value, machine_info, out_dir, write_json
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.maps import DEFAULT_MAP
 from acslam_gym.world import WorldConfig
-from agents.explorer import FrontierExplorer
-from envs.real.emulators import FakeLMS100, FakePioneer
-from envs.real.env import DEFAULT_LASER_HOST, DEFAULT_ROBOT_PORT
-from envs.real.errors import RealRobotError
-from envs.real.sim_world import SimulatorWorld
-from envs.real.world import locked
-from envs.slam_wrapper import FILTER_NAMES
 
-from ._common import command_line, fmt_value, machine_info, out_dir, write_json
-
-log = logging.getLogger("scripts.real")
+log = logging.getLogger("acslam_gym.scripts.real")
 
 #: Speed limits this command accepts on real hardware.
 SAFE_V_MAX = 0.75
@@ -94,7 +93,7 @@ EMULATED_RANGE_NOISE = math.sqrt(1e-5)
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m scripts.real",
+        prog="python -m acslam_gym.scripts.real",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

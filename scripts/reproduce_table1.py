@@ -1,11 +1,11 @@
 """Reproduce Table 1 (Case I) and Figs. 11-14: the four SLAM filters on the same recorded runs.
 
-    python -m scripts.reproduce_table1 --out runs/table1 [--runs 10] [--steps 1500] [--seed 0]
+    acslam table1 --out runs/table1 [--runs 10] [--steps 1500] [--seed 0]
         [--particle-scale 1] [--heading-noise 1.2e-5]
 
 Each run ``i``: the simulated robot (``ACSLAMSensors-v0``, ``case1`` map, paper noise) drives
 the map's closed tour (``meta["tour"]``) with a waypoint controller for ``--steps`` steps
-of 0.1 s (:func:`envs.recording.record_tour`, env seed ``seed + i``); ONE log is recorded
+of 0.1 s (:func:`acslam_gym.envs.recording.record_tour`, env seed ``seed + i``); ONE log is recorded
 (odometry, landmark observations, true poses and landmarks) and FastSLAM 1.0, FastSLAM 2.0,
 CESLAM and ACSLAM are run on it (:func:`acslam_gym.slam.run_filter_on_log`), with unknown
 correspondence (maximum-likelihood association), :meth:`SLAMParams.paper` (16 particles for
@@ -41,16 +41,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from acslam_gym.envs.recording import record_tour
+from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
+from acslam_gym.scripts.reproduce_table2 import ci95
 from tqdm import tqdm
 
 from acslam_gym.robot import OdometryParams
 from acslam_gym.slam import SLAMParams, make_filter, run_filter_on_log
 from acslam_gym.slam.log import RunResult
 from acslam_gym.world import WorldConfig
-from envs.recording import record_tour
-
-from ._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
-from .reproduce_table2 import ci95
 
 FILTERS = ("fastslam1", "fastslam2", "ceslam", "acslam")
 LABELS = {"fastslam1": "FastSLAM 1.0", "fastslam2": "FastSLAM 2.0", "ceslam": "CESLAM",
@@ -69,7 +68,7 @@ METRICS = ("runtime_s", "mean_position_error_m", "mean_position_error_px", "mean
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m scripts.reproduce_table1",
+        prog="python -m acslam_gym.scripts.reproduce_table1",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

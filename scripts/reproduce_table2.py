@@ -1,11 +1,11 @@
 """Reproduce Table 2 (Case II): explore the ``sparse`` and ``compressed`` maps until no
 frontier remains, without noise, over several seeds.
 
-    python -m scripts.reproduce_table2 --out runs/table2 [--seeds 10] [--filter acslam]
+    python -m acslam_gym.scripts.reproduce_table2 --out runs/table2 [--seeds 10] [--filter acslam]
         [--max-steps 6000] [--maps sparse compressed] [--frontier-directions 5]
 
 Each run: ``ACSLAMExplore-v0`` with ``noise="none"`` (the paper's Case II) and the SLAM
-filter, driven by :class:`agents.explorer.FrontierExplorer` from the SLAM estimate until
+filter, driven by :class:`acslam_gym.agents.explorer.FrontierExplorer` from the SLAM estimate until
 the explorer reports that no frontier is left (or ``--max-steps``).
 
 ``--frontier-directions N`` spreads the frontier beams evenly over the scan (N = 9: every
@@ -44,14 +44,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from acslam_gym.agents.explorer import EpisodeResult, FrontierExplorer, run_episode
+from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.maps import get_map
-from agents.explorer import EpisodeResult, FrontierExplorer, run_episode
-from envs.slam_wrapper import FILTER_NAMES
-
-from ._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
 
 MAPS = ("sparse", "compressed")
 #: Table 2 of the paper: time to explore until no frontier remains, on the authors' PC (s).
@@ -80,7 +79,7 @@ METRICS = (
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m scripts.reproduce_table2",
+        prog="python -m acslam_gym.scripts.reproduce_table2",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -498,7 +497,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "env": "ACSLAMExplore-v0",
             "noise": "none",
             "filter": args.filter,
-            "policy": "agents.explorer.FrontierExplorer",
+            "policy": "acslam_gym.agents.explorer.FrontierExplorer",
             "seeds": args.seeds,
             "max_steps": args.max_steps,
             "frontier_directions_deg": [round(math.degrees(a), 3) for a in angles],

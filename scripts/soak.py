@@ -1,6 +1,7 @@
 """Soak test: step ``ACSLAMExplore-v0`` for a long time with random actions and resets.
 
-    python -m scripts.soak --out soak.json [--steps 100000] [--seed 0] [--check-every 500]
+    python -m acslam_gym.scripts.soak --out soak.json [--steps 100000] [--seed 0] \\
+        [--check-every 500]
         [--warmup 2000] [--map case1] [--filter acslam]
 
 Actions are uniform in [-1, 1]^2, held for 1-20 steps (a random walk that reaches the
@@ -23,12 +24,11 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts._common import command_line, machine_info, write_json
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
-from envs.slam_wrapper import FILTER_NAMES
-
-from ._common import command_line, machine_info, write_json
 
 MEMORY_GROWTH_TARGET = 0.05
 
@@ -67,7 +67,7 @@ def check_filter(slam: Any) -> dict[str, int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m scripts.soak", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m acslam_gym.scripts.soak", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=100_000, help="env steps in all")
     p.add_argument("--out", default="soak.json", help="JSON report")

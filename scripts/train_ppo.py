@@ -1,9 +1,9 @@
 """Train a learned explorer on procedural maps: MaskablePPO over frontier choice, or PPO on
 the low-level (v, omega) actions.
 
-    python -m scripts.train_ppo --algo maskable-ppo --timesteps 8192 --n-envs 2 --seed 0 \\
+    acslam train --algo maskable-ppo --timesteps 8192 --n-envs 2 --seed 0 \\
         --out runs/train_frontier
-    python -m scripts.train_ppo --algo ppo-lowlevel --timesteps 200000 --out runs/train_lowlevel
+    acslam train --algo ppo-lowlevel --timesteps 200000 --out runs/train_lowlevel
 
 The frontier-choice agent is warm-started by behaviour cloning of a scripted rule
 (``--bc-teacher``, default the greedy information-gain-per-distance rule; ``--bc-episodes``,
@@ -15,8 +15,8 @@ discount would reward long macro steps (more area per decision) over fast explor
 Maps: training episodes draw procedural map seeds from ``TRAIN_MAP_SEEDS`` = [0, 1e6); the
 periodic evaluation runs the same ``--eval-episodes`` maps of ``VALIDATION_MAP_SEEDS`` =
 [1e6, 1e6 + 1000) every time (map seed 1e6 + i, reset seed i); the benchmark
-(``scripts.benchmark_exploration``) tests on ``TEST_MAP_SEEDS`` = [2e6, 2e6 + 1000) and on
-the paper's Case II maps. The three ranges are disjoint: the policy is benchmarked on maps
+(``acslam_gym.scripts.benchmark_exploration``) tests on ``TEST_MAP_SEEDS`` = [2e6, 2e6 + 1000)
+and on the paper's Case II maps. The three ranges are disjoint: the policy is benchmarked on maps
 it never saw.
 
 Writes to ``--out``: ``model.zip`` (final), ``best_model.zip`` (best mean validation
@@ -36,9 +36,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
 from tqdm import tqdm
-
-from ._common import command_line, machine_info, out_dir, write_json
 
 #: Learning rate of the behaviour-cloning warm start (Adam, the PPO optimizer).
 BC_LEARNING_RATE = 3e-3
@@ -132,7 +131,7 @@ def _resolve(args: argparse.Namespace) -> dict[str, Any]:
 
 def _make_env(algo: str, seed_range: tuple[int, int]):
     """Top-level factory (picklable for SubprocVecEnv with spawn)."""
-    from agents.ppo import make_frontier_env, make_lowlevel_env
+    from acslam_gym.agents.ppo import make_frontier_env, make_lowlevel_env
 
     return (make_frontier_env if algo == "maskable-ppo" else make_lowlevel_env)(seed_range)
 
@@ -146,8 +145,8 @@ def evaluate(
 ) -> dict[str, Any]:
     """Run ``model`` on the first ``n_episodes`` validation maps (map seed V0 + i, reset
     seed i); return per-episode return, final coverage and control steps, and the means."""
-    from agents.ppo import make_frontier_env, make_lowlevel_env
-    from envs.frontier_choice import VALIDATION_MAP_SEEDS
+    from acslam_gym.agents.ppo import make_frontier_env, make_lowlevel_env
+    from acslam_gym.envs.frontier_choice import VALIDATION_MAP_SEEDS
 
     maker = make_frontier_env if algo == "maskable-ppo" else make_lowlevel_env
     env = maker(VALIDATION_MAP_SEEDS, monitor=False)
@@ -185,12 +184,12 @@ def evaluate(
 def behaviour_clone(model: Any, venv: Any, n_episodes: int, epochs: int, gamma: float,
                     batch_size: int, progress: bool = True,
                     teacher_name: str = "greedy_gain") -> dict[str, Any]:
-    """Warm start: fit the policy to a scripted rule of ``agents.baselines`` (cross-entropy
+    """Warm start: fit the policy to a scripted rule of ``acslam_gym.agents.baselines``
+    (cross-entropy
     on its slot choices) and the value to the rule's discounted returns, on ``n_episodes``
     training episodes run in ``venv``. Returns the dataset size and the final losses."""
     import torch
-
-    from agents.baselines import make_baseline
+    from acslam_gym.agents.baselines import make_baseline
 
     teacher = make_baseline(teacher_name)
     obs = venv.reset()
@@ -260,9 +259,8 @@ def behaviour_clone(model: Any, venv: Any, n_episodes: int, epochs: int, gamma: 
 
 
 def _callbacks(args, cfg, out: Path, n_envs: int, history: list, episodes: list):
+    from acslam_gym.agents.ppo import vecnormalize_path
     from stable_baselines3.common.callbacks import BaseCallback
-
-    from agents.ppo import vecnormalize_path
 
     class Progress(BaseCallback):
         """tqdm progress bar (sparse updates when stderr is not a terminal)."""
@@ -340,12 +338,15 @@ def _callbacks(args, cfg, out: Path, n_envs: int, history: list, episodes: list)
 
 def train(args: argparse.Namespace) -> dict[str, Any]:
     import torch
+    from acslam_gym.agents.ppo import SlotScoringPolicy, vecnormalize_path
+    from acslam_gym.envs.frontier_choice import (
+        TEST_MAP_SEEDS,
+        TRAIN_MAP_SEEDS,
+        VALIDATION_MAP_SEEDS,
+    )
     from sb3_contrib import MaskablePPO
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
-
-    from agents.ppo import SlotScoringPolicy, vecnormalize_path
-    from envs.frontier_choice import TEST_MAP_SEEDS, TRAIN_MAP_SEEDS, VALIDATION_MAP_SEEDS
 
     torch.set_num_threads(1)
     cfg = _resolve(args)

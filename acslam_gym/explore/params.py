@@ -103,7 +103,7 @@ class ExploreParams:
             LRF range.
         initial_turn: extension: before exploring, turn on the spot counter-clockwise by
             this angle (rad) at ``omega_max`` (:class:`.ExplorerCore`, step 0). Default 0
-            (off, the paper). ``2 pi - fov`` looks all round; :class:`agents.explorer.
+            (off, the paper). ``2 pi - fov`` looks all round; :class:`acslam_gym.agents.explorer.
             FrontierExplorer` uses that (pi for the 180-degree LRF).
         update_angle: extension: an update also happens when the heading has turned by more
             than this (rad) since the last update, so that turning on the spot deletes the
@@ -144,7 +144,7 @@ class ExploreParams:
             the attraction of Eq. 17-18 along the path; the goal is the frontier with the
             cheapest path (frontiers with none fall back to the straight-line nearest and
             the paper's field). Default False here (the paper's explorer);
-            :class:`agents.explorer.FrontierExplorer` switches it on.
+            :class:`acslam_gym.agents.explorer.FrontierExplorer` switches it on.
         planner_resolution: grid cell size (m). Default 0.05 m (the coverage grid's).
         planner_margin: hard clearance beyond the robot's radius (m): a cell is
             traversable when its distance to a wall hit, or to a landmark's surface, is at

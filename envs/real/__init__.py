@@ -1,14 +1,17 @@
 """Real-robot backend: Pioneer 3-DX (ARCOS, serial/TCP) and SICK LMS100 (SOPAS, TCP).
 
-* :mod:`envs.real.errors`    -- exception hierarchy (``RealRobotError`` and subclasses)
-* :mod:`envs.real.arcos`     -- ARCOS packets, SIP parsing, :class:`ArcosClient`
-* :mod:`envs.real.sopas`     -- CoLa-A / CoLa-B framing, value coding, streaming buffers
-* :mod:`envs.real.lms100`    -- ``LMDscandata`` decoding, :class:`LMS100Client`
-* :mod:`envs.real.world`     -- the world protocol the emulators drive, a default square room
-* :mod:`envs.real.emulators` -- loopback fake LMS100 and fake Pioneer with fault injection
-* :mod:`envs.real.sim_world` -- :class:`SimulatorWorld`: the emulators' world on the pymunk
+* :mod:`acslam_gym.envs.real.errors`    -- exception hierarchy (``RealRobotError`` and subclasses)
+* :mod:`acslam_gym.envs.real.arcos`     -- ARCOS packets, SIP parsing, :class:`ArcosClient`
+* :mod:`acslam_gym.envs.real.sopas`     -- CoLa-A / CoLa-B framing, value coding, streaming buffers
+* :mod:`acslam_gym.envs.real.lms100`    -- ``LMDscandata`` decoding, :class:`LMS100Client`
+* :mod:`acslam_gym.envs.real.world`     -- the world protocol the emulators drive, a default
+  square room
+* :mod:`acslam_gym.envs.real.emulators` -- loopback fake LMS100 and fake Pioneer with fault
+  injection
+* :mod:`acslam_gym.envs.real.sim_world` -- :class:`SimulatorWorld`: the emulators' world on the
+  pymunk
   simulator (walls stop the fake robot, the fake laser scans the same map)
-* :mod:`envs.real.env`       -- ``ACSLAMExploreReal-v0`` (:func:`make_real_env`,
+* :mod:`acslam_gym.envs.real.env`       -- ``ACSLAMExploreReal-v0`` (:func:`make_real_env`,
   :class:`ACSLAMRealSensorsEnv`); imported on demand (it needs gymnasium and the SLAM layer)
 
 pyserial (extra ``real``) is only imported when an :class:`ArcosClient` connects.

@@ -1,8 +1,8 @@
 """Loopback emulators of the SICK LMS100 (SOPAS over TCP) and the Pioneer 3-DX (ARCOS over TCP
 and over a pseudo-terminal), with fault injection.
 
-Both are driven by a :class:`~envs.real.world.World` (default: a
-:class:`~envs.real.world.SquareRoomWorld`); pass the same world object to both to get a
+Both are driven by a :class:`~acslam_gym.envs.real.world.World` (default: a
+:class:`~acslam_gym.envs.real.world.SquareRoomWorld`); pass the same world object to both to get a
 consistent robot + laser. Servers run in one background thread each, bind only to 127.0.0.1 on
 an ephemeral port, loop with short timeouts and stop within a fraction of a second::
 

@@ -1,11 +1,11 @@
 """``ACSLAMExploreReal-v0``: the exploration env on a real Pioneer 3-DX with a SICK LMS100.
 
 :class:`ACSLAMRealSensorsEnv` is the real-robot counterpart of ``ACSLAMSensors-v0``: the same
-action and observation spaces (:mod:`envs.spaces`), filled from the robot's SIPs
-(:class:`~envs.real.arcos.ArcosClient`) and the laser's scans
-(:class:`~envs.real.lms100.LMS100Client`) in wall-clock time. :func:`make_real_env` (the
+action and observation spaces (:mod:`acslam_gym.envs.spaces`), filled from the robot's SIPs
+(:class:`~acslam_gym.envs.real.arcos.ArcosClient`) and the laser's scans
+(:class:`~acslam_gym.envs.real.lms100.LMS100Client`) in wall-clock time. :func:`make_real_env` (the
 registered entry point) wraps it in the SLAM observation layer like ``ACSLAMExplore-v0``, so
-agent code (e.g. :class:`agents.explorer.FrontierExplorer`) runs unchanged::
+agent code (e.g. :class:`acslam_gym.agents.explorer.FrontierExplorer`) runs unchanged::
 
     env = gym.make("ACSLAMExploreReal-v0", robot_port="/dev/ttyUSB0", laser_host="192.168.0.1")
     try:
@@ -15,7 +15,7 @@ agent code (e.g. :class:`agents.explorer.FrontierExplorer`) runs unchanged::
         env.close()          # stops the robot and disables its motors
 
 Run it against the loopback emulators (``FakePioneer`` + ``FakeLMS100`` on a
-:class:`~envs.real.sim_world.SimulatorWorld`) with ``robot_port=fake.url`` and
+:class:`~acslam_gym.envs.real.sim_world.SimulatorWorld`) with ``robot_port=fake.url`` and
 ``laser_host, laser_port = laser.address``; ``scripts/real.py --emulate`` does exactly that.
 """
 
@@ -90,7 +90,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
     seen through the observation of ``ACSLAMSensors-v0``: the laser scan, the odometry
     increment and the landmarks extracted from the scan. Nothing is simulated: a step takes
     wall-clock time. ``gym.make("ACSLAMExploreReal-v0")`` wraps this env in the SLAM
-    observation layer (:class:`~envs.slam_wrapper.SLAMObservation`); ``slam=False`` gives
+    observation layer (:class:`~acslam_gym.envs.slam_wrapper.SLAMObservation`); ``slam=False`` gives
     this raw env.
 
     **Safety**: on :meth:`close`, on any exception inside :meth:`step` or :meth:`reset`
@@ -107,7 +107,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
     [-1, 1] are clipped; NaN, inf or a wrong shape raise ``ValueError`` (and stop the robot).
 
     ## Observation Space
-    The ``Dict`` of ``envs.spaces.sensor_observation_space(n_beams, max_range,
+    The ``Dict`` of ``acslam_gym.envs.spaces.sensor_observation_space(n_beams, max_range,
     max_landmarks)`` (identical to ``ACSLAMSensors-v0`` with the default arguments):
 
     | key | shape | meaning |
@@ -167,7 +167,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
     ``odometry`` (3,) float64, ``odometry_pose`` (x, y, theta) since reset, ``landmark_obs``
     (n, 2), ``landmark_ids`` (n,) all -1 (no ground truth), ``landmarks_dropped``,
     ``battery_v``, ``stalled`` (the SIP's stall bits), ``estop``, ``motors_enabled``, ``sip``
-    (the :class:`~envs.real.arcos.SIP`), ``command`` (v m/s, omega rad/s actually sent),
+    (the :class:`~acslam_gym.envs.real.arcos.SIP`), ``command`` (v m/s, omega rad/s actually sent),
     ``scan_counter`` (the device's), ``scans_received`` / ``sips_received`` since reset,
     ``scans_skipped`` (arrived but superseded), ``scan_rate_hz`` / ``sip_rate_hz`` (since
     reset), ``laser_reconnects``, ``scan_age_s`` (age of the scan when the step returned),
@@ -630,7 +630,8 @@ def make_real_env(
     **kwargs: Any,
 ) -> gym.Env:
     """Build ``ACSLAMExploreReal-v0``: :class:`ACSLAMRealSensorsEnv` (``**kwargs``, see its
-    env card) wrapped in :class:`~envs.slam_wrapper.SLAMObservation` running ``filter`` (it
+    env card) wrapped in :class:`~acslam_gym.envs.slam_wrapper.SLAMObservation` running ``filter``
+    (it
     anchors the estimate at ``info["start_pose"]``: there is no ground truth), the same layer
     and observation as ``ACSLAMExplore-v0``; ``slam=False`` returns the raw sensor env.
 

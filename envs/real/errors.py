@@ -71,7 +71,7 @@ def hexdump(data: bytes | bytearray | memoryview, limit: int = _HEX_LIMIT) -> st
 
 
 class RealRobotError(Exception):
-    """Base class of every error raised by ``envs.real``."""
+    """Base class of every error raised by ``acslam_gym.envs.real``."""
 
 
 class ProtocolError(RealRobotError):

@@ -1,7 +1,7 @@
 """SICK LMS100 (LMS1xx) over SOPAS: ``LMDscandata`` decoding/encoding and a TCP client.
 
 Framing, value coding and streaming buffers for CoLa-A and CoLa-B live in
-:mod:`envs.real.sopas` and are re-exported here.
+:mod:`acslam_gym.envs.real.sopas` and are re-exported here.
 
 Conventions of :class:`Scan`:
 
@@ -310,7 +310,7 @@ def decode_scandata(payload: bytes, dialect: str) -> Scan:
 
     ``payload`` is what lies between the framing: for CoLa-A the ASCII between STX and ETX,
     for CoLa-B the payload without marker, length and checksum. Raises
-    :class:`~envs.real.errors.ProtocolError` (showing the bytes) for anything malformed.
+    :class:`~acslam_gym.envs.real.errors.ProtocolError` (showing the bytes) for anything malformed.
     """
     tel = parse_telegram(payload, dialect)
     if tel.name != "LMDscandata" or tel.cmd_type not in ("sSN", "sRA"):

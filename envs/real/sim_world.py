@@ -1,6 +1,6 @@
 """A pymunk world for the device emulators: :class:`SimulatorWorld`.
 
-It implements the emulator world protocol of :mod:`envs.real.world` on top of the
+It implements the emulator world protocol of :mod:`acslam_gym.envs.real.world` on top of the
 simulator's :class:`acslam_gym.world.World`, so the fake Pioneer integrates its velocity
 commands in the same physics as ``ACSLAMSensors-v0`` (walls and landmarks stop the robot; it
 slides along walls) and the fake LMS100 scans the same walls and landmarks::

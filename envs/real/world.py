@@ -1,6 +1,7 @@
 """The "world" the device emulators drive, and a pure-numpy default world (a square room).
 
-The emulators (:mod:`envs.real.emulators`) never simulate physics themselves; they call an
+The emulators (:mod:`acslam_gym.envs.real.emulators`) never simulate physics themselves; they call
+an
 object implementing :class:`World`:
 
 * ``step(v, omega, dt)``: advance the robot with forward velocity ``v`` (m/s) and rotational

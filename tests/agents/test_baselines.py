@@ -6,16 +6,16 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import acslam_gym  # noqa: F401
-from agents.baselines import (
+from acslam_gym.agents.baselines import (
     BASELINES,
     GreedyGainPolicy,
     NearestFrontierPolicy,
     RandomFrontierPolicy,
     make_baseline,
 )
-from envs.frontier_choice import FRONTIER_FEATURES
+from acslam_gym.envs.frontier_choice import FRONTIER_FEATURES
+
+import acslam_gym  # noqa: F401
 
 K, F = 4, len(FRONTIER_FEATURES)
 DIST, GAIN = FRONTIER_FEATURES.index("distance"), FRONTIER_FEATURES.index("gain")
@@ -90,7 +90,8 @@ def test_every_baseline_explores_small_room(name):
 
 def test_importing_envs_and_baselines_does_not_import_torch():
     code = (
-        "import sys, acslam_gym, envs.frontier_choice, agents.baselines, agents.reactive; "
+        "import sys, acslam_gym, acslam_gym.envs.frontier_choice, acslam_gym.agents.baselines, "
+        "acslam_gym.agents.reactive; "
         "bad = [m for m in ('torch', 'stable_baselines3', 'sb3_contrib') if m in sys.modules]; "
         "print(bad); sys.exit(1 if bad else 0)"
     )

@@ -7,11 +7,16 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from acslam_gym.agents.explorer import (
+    OBSERVATION_KEYS,
+    EpisodeResult,
+    FrontierExplorer,
+    run_episode,
+)
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.explore import ExploreParams
 from acslam_gym.maps import MapSpec, box_walls
-from agents.explorer import OBSERVATION_KEYS, EpisodeResult, FrontierExplorer, run_episode
 
 COVERAGE_TARGET = 0.95
 

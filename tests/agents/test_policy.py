@@ -1,10 +1,10 @@
-"""agents.policy.Policy: the SB3-style predict on top of act, and its episode_start reset."""
+"""acslam_gym.agents.policy.Policy: the SB3-style predict on top of act, and its episode_start
+reset."""
 
 from __future__ import annotations
 
 import numpy as np
-
-from agents.policy import Policy
+from acslam_gym.agents.policy import Policy
 
 
 class _Counter(Policy):

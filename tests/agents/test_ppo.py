@@ -7,19 +7,19 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("sb3_contrib")
 
-from sb3_contrib import MaskablePPO  # noqa: E402
-from stable_baselines3.common.monitor import Monitor  # noqa: E402
-from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
-
-import acslam_gym  # noqa: E402,F401
-from agents.baselines import RandomFrontierPolicy  # noqa: E402
-from agents.ppo import (  # noqa: E402
+from acslam_gym.agents.baselines import RandomFrontierPolicy  # noqa: E402
+from acslam_gym.agents.ppo import (  # noqa: E402
     SHIPPED_FRONTIER_MODEL,
     FrontierSlotExtractor,
     MaskablePPOFrontierPolicy,
     SlotScoringPolicy,
     load_shipped_frontier_policy,
 )
+from sb3_contrib import MaskablePPO  # noqa: E402
+from stable_baselines3.common.monitor import Monitor  # noqa: E402
+from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
+
+import acslam_gym  # noqa: E402,F401
 
 ID = "ACSLAMFrontierChoice-v0"
 

@@ -3,11 +3,8 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-
-import acslam_gym  # noqa: F401
-from agents.baselines import NearestFrontierPolicy, RandomFrontierPolicy
-from envs.frontier_choice import (
+from acslam_gym.agents.baselines import NearestFrontierPolicy, RandomFrontierPolicy
+from acslam_gym.envs.frontier_choice import (
     FRONTIER_FEATURES,
     OUTCOMES,
     TEST_MAP_SEEDS,
@@ -16,6 +13,9 @@ from envs.frontier_choice import (
     ACSLAMFrontierChoiceEnv,
     ProceduralMapSeeds,
 )
+from gymnasium.utils.env_checker import check_env
+
+import acslam_gym  # noqa: F401
 
 ID = "ACSLAMFrontierChoice-v0"
 
@@ -164,7 +164,7 @@ def test_control_step_budget_truncates_mid_macro_step():
 def test_nearest_slot_with_update_replanning_reproduces_the_scripted_explorer():
     """Composition check: the macro env drives exactly like FrontierExplorer when the agent
     always picks slot 0 and re-decides at every frontier update."""
-    from agents.explorer import FrontierExplorer
+    from acslam_gym.agents.explorer import FrontierExplorer
 
     n = 400
     low = gym.make("ACSLAMExplore-v0", map="small_room")

@@ -1,13 +1,13 @@
-"""envs.recording: the Case I tour recorder."""
+"""acslam_gym.envs.recording: the Case I tour recorder."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from acslam_gym.envs.recording import WaypointController, record_tour
 
 from acslam_gym.maps import get_map
 from acslam_gym.slam import SLAMLog, SLAMParams, make_filter, run_filter_on_log
-from envs.recording import WaypointController, record_tour
 
 
 def test_record_tour_log_replays_and_ids_match(tmp_path):

@@ -1,12 +1,12 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from acslam_gym.agents.reactive import ReactiveWanderer
+from acslam_gym.envs.sensors_env import ACSLAMSensorsEnv
+from acslam_gym.envs.slam_wrapper import FILTER_NAMES, SLAMObservation
 from gymnasium.utils.env_checker import check_env
 
 import acslam_gym  # noqa: F401
-from agents.reactive import ReactiveWanderer
-from envs.sensors_env import ACSLAMSensorsEnv
-from envs.slam_wrapper import FILTER_NAMES, SLAMObservation
 
 
 def _drive(env, n, seed=0):

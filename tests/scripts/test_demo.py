@@ -1,4 +1,4 @@
-"""scripts.demo end to end on tiny settings."""
+"""acslam_gym.scripts.demo end to end on tiny settings."""
 
 from __future__ import annotations
 

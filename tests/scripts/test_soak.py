@@ -1,4 +1,4 @@
-"""scripts.soak on a few steps."""
+"""acslam_gym.scripts.soak on a few steps."""
 
 from __future__ import annotations
 

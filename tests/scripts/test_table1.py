@@ -1,4 +1,4 @@
-"""scripts.reproduce_table1 end to end on tiny settings."""
+"""acslam_gym.scripts.reproduce_table1 end to end on tiny settings."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""scripts.reproduce_table2 end to end on tiny settings, and its helpers."""
+"""acslam_gym.scripts.reproduce_table2 end to end on tiny settings, and its helpers."""
 
 from __future__ import annotations
 

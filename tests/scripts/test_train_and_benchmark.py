@@ -1,4 +1,5 @@
-"""End to end: scripts.train_ppo (both algorithms) and scripts.benchmark_exploration on a
+"""End to end: acslam_gym.scripts.train_ppo (both algorithms) and
+acslam_gym.scripts.benchmark_exploration on a
 tiny configuration."""
 
 import json

@@ -8,11 +8,10 @@ import socket
 import time
 
 import pytest
-
-from envs.real.arcos import ArcosBuffer, ArcosClient, Command, encode_command
-from envs.real.emulators import ArcosFaults, FakePioneer
-from envs.real.errors import ConnectionLost, HandshakeError, ReadTimeout
-from envs.real.world import SquareRoomWorld
+from acslam_gym.envs.real.arcos import ArcosBuffer, ArcosClient, Command, encode_command
+from acslam_gym.envs.real.emulators import ArcosFaults, FakePioneer
+from acslam_gym.envs.real.errors import ConnectionLost, HandshakeError, ReadTimeout
+from acslam_gym.envs.real.world import SquareRoomWorld
 
 
 def client(url: str, **kw) -> ArcosClient:

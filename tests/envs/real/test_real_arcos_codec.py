@@ -5,8 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-
-from envs.real.arcos import (
+from acslam_gym.envs.real.arcos import (
     ArcosBuffer,
     ArcosPacket,
     Command,
@@ -22,7 +21,7 @@ from envs.real.arcos import (
     parse_sip,
     parse_sync2,
 )
-from envs.real.errors import ProtocolError
+from acslam_gym.envs.real.errors import ProtocolError
 
 # every documented/computed vector -> how the codec builds it
 BUILDERS = {

@@ -13,19 +13,19 @@ from collections.abc import Iterator
 import gymnasium as gym
 import numpy as np
 import pytest
+from acslam_gym.agents.explorer import FrontierExplorer
+from acslam_gym.envs.real.arcos import Command
+from acslam_gym.envs.real.emulators import ArcosFaults, FakeLMS100, FakePioneer, LmsFaults
+from acslam_gym.envs.real.env import ACSLAMRealSensorsEnv, make_real_env
+from acslam_gym.envs.real.errors import ReadTimeout, ScanTimeout
+from acslam_gym.envs.real.lms100 import LMS100Client, Scan
+from acslam_gym.envs.real.sim_world import SimulatorWorld
+from acslam_gym.envs.real.world import SquareRoomWorld
+from acslam_gym.envs.slam_wrapper import SLAMObservation
 from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import check_env
 
 import acslam_gym  # noqa: F401  (registers the env ids)
-from agents.explorer import FrontierExplorer
-from envs.real.arcos import Command
-from envs.real.emulators import ArcosFaults, FakeLMS100, FakePioneer, LmsFaults
-from envs.real.env import ACSLAMRealSensorsEnv, make_real_env
-from envs.real.errors import ReadTimeout, ScanTimeout
-from envs.real.lms100 import LMS100Client, Scan
-from envs.real.sim_world import SimulatorWorld
-from envs.real.world import SquareRoomWorld
-from envs.slam_wrapper import SLAMObservation
 
 MAP = "case1"
 #: Generous for loaded test machines; the defaults (1 s / 2 s) suit a dedicated computer.

@@ -4,10 +4,7 @@ follows garbage (split at arbitrary points) is never lost."""
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
-from hypothesis import strategies as st
-
-from envs.real.arcos import (
+from acslam_gym.envs.real.arcos import (
     MAX_COUNT,
     MIN_COUNT,
     ArcosBuffer,
@@ -19,9 +16,9 @@ from envs.real.arcos import (
     parse_sip,
     parse_sync2,
 )
-from envs.real.errors import ProtocolError
-from envs.real.lms100 import Channel, decode_scandata, encode_scandata
-from envs.real.sopas import (
+from acslam_gym.envs.real.errors import ProtocolError
+from acslam_gym.envs.real.lms100 import Channel, decode_scandata, encode_scandata
+from acslam_gym.envs.real.sopas import (
     COLA_B_MARKER,
     ColaABuffer,
     ColaBBuffer,
@@ -30,6 +27,8 @@ from envs.real.sopas import (
     parse_telegram,
     xor_checksum,
 )
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 FUZZ = settings(max_examples=300, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

@@ -8,11 +8,10 @@ import time
 
 import numpy as np
 import pytest
-
-from envs.real.emulators import FakeLMS100, LmsFaults
-from envs.real.errors import ConnectionLost, DeviceError, DeviceNotReady, ScanTimeout
-from envs.real.lms100 import LMS100Client
-from envs.real.world import SquareRoomWorld
+from acslam_gym.envs.real.emulators import FakeLMS100, LmsFaults
+from acslam_gym.envs.real.errors import ConnectionLost, DeviceError, DeviceNotReady, ScanTimeout
+from acslam_gym.envs.real.lms100 import LMS100Client
+from acslam_gym.envs.real.world import SquareRoomWorld
 
 DIALECTS = ["cola-a", "cola-b"]
 

@@ -6,9 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
-from envs.real.errors import DeviceError, ProtocolError
-from envs.real.lms100 import (
+from acslam_gym.envs.real.errors import DeviceError, ProtocolError
+from acslam_gym.envs.real.lms100 import (
     INVALID_RAW_MAX,
     Channel,
     DeviceTime,
@@ -17,7 +16,7 @@ from envs.real.lms100 import (
     decode_scandata,
     encode_scandata,
 )
-from envs.real.sopas import (
+from acslam_gym.envs.real.sopas import (
     ColaABuffer,
     ColaAReader,
     ColaBBuffer,

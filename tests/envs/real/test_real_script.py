@@ -1,4 +1,5 @@
-"""``python -m scripts.real --emulate``: the scripted explorer on the emulators, as a process."""
+"""``python -m acslam_gym.scripts.real --emulate``: the scripted explorer on the emulators, as a
+process."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ def _env() -> dict[str, str]:
 
 
 def _command(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "scripts.real", "--emulate", "--out", str(out),
+    return [sys.executable, "-m", "acslam_gym.scripts.real", "--emulate", "--out", str(out),
             "--sensor-timeout", "3.0", *extra]
 
 
@@ -64,8 +65,8 @@ def test_ctrl_c_stops_the_robot_and_still_reports(tmp_path):
         while time.monotonic() < deadline:  # wait until the robot is connected and driving
             line = proc.stderr.readline()
             if not line and proc.poll() is not None:
-                pytest.fail(f"scripts.real exited early with {proc.returncode}")
-            if "envs.real.env: connected" in line:
+                pytest.fail(f"acslam_gym.scripts.real exited early with {proc.returncode}")
+            if "acslam_gym.envs.real.env: connected" in line:
                 break
         time.sleep(1.5)
         proc.send_signal(signal.SIGINT)

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from acslam_gym.envs.real.sim_world import SimulatorWorld
+from acslam_gym.envs.real.world import World, locked
 
 from acslam_gym.lidar import LidarParams
 from acslam_gym.world import World as PymunkWorld
 from acslam_gym.world import WorldConfig
-from envs.real.sim_world import SimulatorWorld
-from envs.real.world import World, locked
 
 
 def test_implements_the_world_protocol_and_scans_like_the_simulator():

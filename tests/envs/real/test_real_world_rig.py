@@ -7,11 +7,10 @@ import threading
 
 import numpy as np
 import pytest
-
-from envs.real.arcos import ArcosClient
-from envs.real.emulators import FakeLMS100, FakePioneer
-from envs.real.lms100 import LMS100Client
-from envs.real.world import LockedWorld, SquareRoomWorld, World, locked
+from acslam_gym.envs.real.arcos import ArcosClient
+from acslam_gym.envs.real.emulators import FakeLMS100, FakePioneer
+from acslam_gym.envs.real.lms100 import LMS100Client
+from acslam_gym.envs.real.world import LockedWorld, SquareRoomWorld, World, locked
 
 
 def test_square_room_ray_casting():

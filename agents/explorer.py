@@ -29,6 +29,7 @@ Usage::
     env = gym.make("ACSLAMExplore-v0", render_mode="rgb_array")
     explorer = FrontierExplorer.for_env(env)
     explorer.attach_overlay(env)        # optional: frontiers, goal, field in render()
+                                        # (acslam_gym.render's overlay protocol)
     obs, info = env.reset(seed=0)
     explorer.reset()
     while not explorer.done:
@@ -47,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from acslam_gym.explore import ExploreCommand, ExploreParams, ExplorerCore, ExploreState
+from acslam_gym.render import Overlay, attach_overlay, detach_overlay
 
 from .policy import Policy
 
@@ -54,8 +56,6 @@ FloatArray = NDArray[np.float64]
 
 #: Observation keys the explorer reads (``est_landmarks_mask`` is optional).
 OBSERVATION_KEYS = ("est_pose", "est_landmarks", "scan")
-#: Overlay keys :meth:`FrontierExplorer.attach_overlay` publishes.
-OVERLAY_KEYS = ("frontiers", "goal", "blacklist", "path", "waypoint", "field")
 
 
 def _positive(name: str, value: float) -> float:
@@ -190,7 +190,6 @@ class FrontierExplorer(Policy):
         self.core.reset()
         self._last = None
         self._last_pose = None
-        self._publish()
 
     @property
     def done(self) -> bool:
@@ -242,25 +241,42 @@ class FrontierExplorer(Policy):
         )
         self._last = cmd
         self._last_pose = pose.copy()
-        self._publish()
         action = np.array([cmd.v / self.v_max, cmd.omega / self.omega_max], dtype=np.float64)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
     # ------------------------------------------------------------------ drawing
     def attach_overlay(self, env: Any | None, *, field: bool = True) -> None:
-        """Publish the explorer's state into ``env.unwrapped.overlay`` after every step.
+        """Draw the explorer's state in ``env``'s frames (:func:`acslam_gym.render.attach_overlay`
+        with this policy as the source; ``env=None`` detaches from the last env).
 
-        Keys (see :mod:`acslam_gym.render`): ``frontiers`` (kept frontiers, red), ``goal``
-        (green), ``blacklist`` (given-up points), ``path`` and ``waypoint`` (the planned
-        path and the attraction's aim point), and with ``field`` the potential field
-        ``field`` (rows ``x, y, dx, dy``: Eq. 21-22 on the :attr:`field_grid_spec` grid
-        around the estimated position, Fig. 18). ``env=None`` detaches. The env's own
-        ``render_mode`` decides whether anything is drawn; the SLAM layer adds particles,
-        the estimated pose, path and landmarks.
+        Layers (:meth:`render_overlay`): the kept frontiers, the goal, the given-up points,
+        the planned path and the attraction's aim point, and with ``field`` the potential
+        field (Eq. 21-22 on the :attr:`field_grid_spec` grid around the estimated position,
+        Fig. 18). The env's ``render_mode`` decides whether anything is drawn; the SLAM
+        layer adds the particles, the estimate and the landmark ellipses.
         """
-        self._overlay_env = None if env is None else getattr(env, "unwrapped", env)
+        if self._overlay_env is not None:
+            detach_overlay(self._overlay_env, self)
+            self._overlay_env = None
         self._overlay_field = bool(field)
-        self._publish()
+        if env is not None:
+            attach_overlay(env, self)
+            self._overlay_env = env
+
+    def render_overlay(self) -> Overlay | None:
+        """The explorer's layers (the overlay protocol of :mod:`acslam_gym.render`)."""
+        st = self.core.state
+        if st is None:
+            return None
+        return Overlay(
+            frontiers=st.frontiers,
+            goal=st.goal,
+            blacklist=st.blacklist,
+            path=st.path,
+            waypoint=st.waypoint,
+            field=self.field_vectors() if self._overlay_field else None,
+            status={"frontiers": str(len(st.frontiers))},
+        )
 
     def field_vectors(self) -> FloatArray:
         """(n*n, 4) rows ``x, y, dx, dy`` of Eq. 21-22 around the last estimated position
@@ -271,28 +287,6 @@ class FrontierExplorer(Policy):
         half, n = self.field_grid_spec
         X, Y, U, V = self.core.field_grid(self._last_pose[:2], half, n)
         return np.column_stack([X.ravel(), Y.ravel(), U.ravel(), V.ravel()])
-
-    def _publish(self) -> None:
-        env = self._overlay_env
-        if env is None:
-            return
-        ov = getattr(env, "overlay", None)
-        if ov is None:
-            return
-        st = self.core.state
-        if st is None:
-            for key in OVERLAY_KEYS:
-                ov.pop(key, None)
-            return
-        ov["frontiers"] = st.frontiers
-        ov["goal"] = st.goal
-        ov["blacklist"] = st.blacklist
-        ov["path"] = st.path
-        ov["waypoint"] = st.waypoint
-        if self._overlay_field:
-            ov["field"] = self.field_vectors()
-        else:
-            ov.pop("field", None)
 
 
 # ---------------------------------------------------------------------- evaluation harness

@@ -46,6 +46,7 @@ from acslam_gym.explore.controller import field_terms, wall_points
 from acslam_gym.explore.frontiers import hit_points_validated, order_of, validate_ranges
 from acslam_gym.explore.planner import PathGeometry
 from acslam_gym.maps import DEFAULT_MAP, MapSpec
+from acslam_gym.render import Overlay, OverlaySource
 from acslam_gym.slam import SLAMParams
 
 from .explore import make_explore_env
@@ -412,6 +413,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self._gain_offsets = _disc_offsets(self.gain_radius, self.map_resolution)
         self._sector_offsets = _disc_offsets(2.0 * self.max_range, self.map_resolution)
         self._sector_angles = np.arctan2(self._sector_offsets[:, 1], self._sector_offsets[:, 0])
+        self._env.unwrapped.add_overlay_source(self)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -487,7 +489,6 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             new_area_m2=0.0,
             trace=trace,
         )
-        self._publish_overlay()
         return obs, info
 
     def step(self, action):
@@ -498,7 +499,6 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         plan = self._slot_plan
         path = None if plan is None else plan.path(int(self._slot_index[slot]))
         self._goal = goal
-        self._publish_overlay()
         prm = self.explore_params
         fm = self.frontier_map
         trace = _Trace(self.record_trace)
@@ -598,7 +598,6 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         info["goal"] = goal
         info["slot"] = slot
         reward = reward_env - self.distance_cost * distance
-        self._publish_overlay()
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     def render(self):
@@ -927,15 +926,26 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             info["trace"] = trace.as_dict()
         return info
 
-    def _publish_overlay(self) -> None:
-        if self.render_mode is None:
-            return
-        ov = self._env.unwrapped.overlay
-        ov["frontiers"] = self.frontier_map.frontiers
-        if self._goal is not None:
-            ov["goal"] = self._goal.copy()
-        else:
-            ov.pop("goal", None)
+    def render_overlay(self) -> Overlay | None:
+        """This env's layers (:mod:`acslam_gym.render`): the kept frontiers, the numbered
+        slots of the last observation and the goal being pursued."""
+        if self._mask is None:
+            return None
+        return Overlay(
+            frontiers=self.frontier_map.frontiers,
+            slots=self._slots,
+            goal=None if self._goal is None else self._goal.copy(),
+            status={"frontiers": str(len(self.frontier_map)),
+                    "control steps": str(self._total_steps)},
+        )
+
+    def add_overlay_source(self, source: OverlaySource) -> None:
+        """Draw ``source.render_overlay()`` in every frame (see :mod:`acslam_gym.render`)."""
+        self._env.unwrapped.add_overlay_source(source)
+
+    def remove_overlay_source(self, source: OverlaySource) -> None:
+        """Stop drawing ``source`` (no error if it was not attached)."""
+        self._env.unwrapped.remove_overlay_source(source)
 
 
 class _Trace:

@@ -8,7 +8,14 @@ import gymnasium as gym
 import numpy as np
 
 from acslam_gym.maps import DEFAULT_MAP, MapError, MapSpec, get_map
-from acslam_gym.render import SceneRenderer
+from acslam_gym.render import (
+    Overlay,
+    OverlaySource,
+    OverlaySources,
+    SceneRenderer,
+    default_render_size,
+    validate_render_size,
+)
 from acslam_gym.world import World, WorldConfig
 
 from .spaces import MAX_ODOMETRY_STEP, action_space, sensor_observation_space, validate_action
@@ -64,7 +71,8 @@ class ACSLAMSensorsEnv(gym.Env):
 
     ## Arguments
     ``gym.make("ACSLAMSensors-v0", map="case1", noise="paper", max_landmarks=16,
-    coverage_threshold=0.99, collision_penalty=0.5, world_config=None, render_mode=None)``
+    coverage_threshold=0.99, collision_penalty=0.5, world_config=None, render_mode=None,
+    render_size=None)``
 
     * ``map``: a preset name (``case1``, ``sparse``, ``compressed``, ``small_room``,
       ``empty_room``), ``"procedural"``, a path to a ``.png`` / ROS ``.yaml`` file, or a
@@ -72,6 +80,17 @@ class ACSLAMSensorsEnv(gym.Env):
     * ``noise``: ``"paper"`` (variance 1e-5 m^2 on ranges and odometry) or ``"none"``
       (Case II); ignored when ``world_config`` is given.
     * ``world_config``: a full ``acslam_gym.world.WorldConfig``.
+    * ``render_mode``: ``"rgb_array"`` (``render()`` returns an (H, W, 3) uint8 frame) or
+      ``"human"`` (a window, updated every step, ``render_fps`` frames/s).
+    * ``render_size``: ``(W, H)`` frame size in pixels. Default: taken once from the map the
+      env is built with (120 px/m plus the status / legend panel, at most 1280 x 800) and
+      kept for every later map, so procedural resets give frames of one size.
+
+    ## Rendering
+    A frame shows the map (unseen space shaded), the robot, its scan and path, and the
+    overlay layers of :mod:`acslam_gym.render` (the SLAM layer's particles, estimate and
+    landmark ellipses, a policy's frontiers, goal and path), with a status line and a
+    legend. A policy adds its layers with ``acslam_gym.render.attach_overlay(env, policy)``.
 
     ## Version History
     * v0: initial release.
@@ -88,6 +107,7 @@ class ACSLAMSensorsEnv(gym.Env):
         collision_penalty: float = 0.5,
         world_config: WorldConfig | None = None,
         render_mode: str | None = None,
+        render_size: tuple[int, int] | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -112,6 +132,8 @@ class ACSLAMSensorsEnv(gym.Env):
         self.coverage_threshold = float(coverage_threshold)
         self.collision_penalty = float(collision_penalty)
         self.render_mode = render_mode
+        self.render_size = validate_render_size(render_size) or default_render_size(
+            self.map_spec)
         lp = world_config.lidar
         self.beam_angles = lp.angles
         self.max_range = float(lp.max_range)
@@ -120,8 +142,13 @@ class ACSLAMSensorsEnv(gym.Env):
             lp.n_beams, lp.max_range, self.max_landmarks
         )
         self.world = World(self.map_spec, world_config)
-        #: Drawings that wrappers and policies publish for the renderer (see acslam_gym.render).
-        self.overlay: dict[str, Any] = {}
+        #: What is drawn over the scene: the env's layers and attached policies
+        #: (:func:`acslam_gym.render.attach_overlay`).
+        self.overlay_sources = OverlaySources()
+        #: Set by a layer above (the SLAM wrapper) that finishes a step after this env and
+        #: shows the ``"human"`` frame itself then (so the frame shows its updated state).
+        self.human_frames_by_wrapper = False
+        self._steps = 0
         self._renderer: SceneRenderer | None = None
         self._window = None
         self._clock = None
@@ -151,7 +178,7 @@ class ACSLAMSensorsEnv(gym.Env):
             start = np.asarray(start, dtype=np.float64)
         self.world.reset(start)
         self._true_path = [self.world.pose[:2].copy()]
-        self.overlay = {}
+        self._steps = 0
         obs, info = self._observe(np.zeros(3))
         self._render_frame_if_human()
         return obs, info
@@ -169,6 +196,7 @@ class ACSLAMSensorsEnv(gym.Env):
         reward = info["new_area_m2"] - self.collision_penalty * float(new_collision)
         terminated = info["coverage"] >= self.coverage_threshold
         self._true_path.append(info["true_pose"][:2].copy())
+        self._steps += 1
         self._render_frame_if_human()
         return obs, float(reward), bool(terminated), False, info
 
@@ -237,9 +265,26 @@ class ACSLAMSensorsEnv(gym.Env):
         self._show(surf)
         return None
 
+    def add_overlay_source(self, source: OverlaySource) -> None:
+        """Draw ``source.render_overlay()`` in every frame (see :mod:`acslam_gym.render`)."""
+        self.overlay_sources.add(source)
+
+    def remove_overlay_source(self, source: OverlaySource) -> None:
+        """Stop drawing ``source`` (no error if it was not attached)."""
+        self.overlay_sources.remove(source)
+
+    def render_overlay(self) -> Overlay:
+        """This env's own layer: the status entries (step, simulated time, coverage)."""
+        return Overlay(status={
+            "step": str(self._steps),
+            "t": f"{self.world.time:.1f} s",
+            "coverage": f"{100.0 * self.world.coverage.fraction:.1f} %",
+            "collisions": str(self.world.collisions),
+        })
+
     def _draw(self):
         if self._renderer is None:
-            self._renderer = SceneRenderer(self.map_spec)
+            self._renderer = SceneRenderer(self.map_spec, size=self.render_size)
         cov = self.world.coverage
         return self._renderer.draw(
             self.world.pose,
@@ -249,7 +294,7 @@ class ACSLAMSensorsEnv(gym.Env):
             true_path=np.asarray(self._true_path),
             seen=cov.seen & cov.reachable,
             seen_resolution=cov.resolution,
-            overlay=self.overlay,
+            overlay=self.overlay_sources.collect(self.render_overlay()),
         )
 
     def _show(self, surf) -> None:
@@ -265,7 +310,7 @@ class ACSLAMSensorsEnv(gym.Env):
         self._clock.tick(self.metadata["render_fps"])
 
     def _render_frame_if_human(self) -> None:
-        if self.render_mode == "human":
+        if self.render_mode == "human" and not self.human_frames_by_wrapper:
             self._show(self._draw())
 
     def close(self) -> None:

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from acslam_gym.render import Overlay
 from acslam_gym.slam import FILTERS, SLAMParams, make_filter
 
 FILTER_NAMES = tuple(FILTERS)
@@ -40,6 +41,12 @@ class SLAMObservation(gym.Wrapper):
     ``info`` gains ``ess``, ``n_particles``, ``est_pose``, ``pose_error_m`` and
     ``map_error_m`` (mean distance from each estimated landmark to the nearest true one; NaN
     when the base env has no ground truth or the map is empty), ``n_est_landmarks``.
+
+    Rendering: the wrapper is one of the base env's overlay sources
+    (:mod:`acslam_gym.render`): the particles, the estimated pose and path, the best
+    particle's landmarks with their 2-sigma covariance ellipses, and the status entries
+    pose error, particles and ESS. In ``"human"`` mode it shows the frame after its own
+    update, so a frame never shows the filter one step behind the robot.
     """
 
     def __init__(
@@ -98,6 +105,10 @@ class SLAMObservation(gym.Wrapper):
         self._lo, self._hi = lo, hi
         self._est_path: list[np.ndarray] = []
         self._truth: np.ndarray | None = None  # true landmark positions (K, 2), if known
+        self._status: dict[str, str] = {}
+        if hasattr(base, "add_overlay_source"):
+            base.add_overlay_source(self)
+            base.human_frames_by_wrapper = True
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -112,7 +123,9 @@ class SLAMObservation(gym.Wrapper):
         spec = getattr(self.env.unwrapped, "map_spec", None)
         self._truth = (np.ascontiguousarray(spec.landmarks[:, :2], dtype=np.float64)
                        if spec is not None and spec.n_landmarks else None)
-        return self._augment(obs, info)
+        out = self._augment(obs, info)
+        self._human_frame()
+        return out
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -120,6 +133,7 @@ class SLAMObservation(gym.Wrapper):
         ids = np.asarray(info["landmark_ids"]) if self.params.known_correspondence else None
         self.slam.step(np.asarray(info["odometry"], dtype=np.float64), lm[:, 0], lm[:, 1], ids)
         obs, info = self._augment(obs, info)
+        self._human_frame()
         return obs, reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ internals
@@ -151,7 +165,7 @@ class SLAMObservation(gym.Wrapper):
         info["pose_error_m"] = (math.hypot(pose[0] - true_pose[0], pose[1] - true_pose[1])
                                 if true_pose is not None else float("nan"))
         info["map_error_m"] = self._map_error(means)
-        self._publish_overlay(pose, means)
+        self._publish_overlay(pose, info)
         return obs, info
 
     def _map_error(self, means: np.ndarray) -> float:
@@ -164,13 +178,34 @@ class SLAMObservation(gym.Wrapper):
         d2 += dy * dy
         return float(np.sqrt(d2.min(axis=1)).mean())
 
-    def _publish_overlay(self, pose: np.ndarray, means: np.ndarray) -> None:
-        base = self.env.unwrapped
-        if getattr(base, "render_mode", None) is None:
+    def _publish_overlay(self, pose: np.ndarray, info: dict) -> None:
+        """Keep what a frame needs (only when the base env renders)."""
+        if getattr(self.env.unwrapped, "render_mode", None) is None:
             return
         self._est_path.append(pose[:2].copy())
-        ov = base.overlay
-        ov["particles"] = np.asarray(self.slam.poses)
-        ov["est_pose"] = pose
-        ov["est_path"] = np.asarray(self._est_path)
-        ov["est_landmarks"] = means
+        status = {"particles": str(int(info["n_particles"])), "ESS": f"{info['ess']:.1f}"}
+        if math.isfinite(info["pose_error_m"]):
+            status = {"pose error": f"{100.0 * info['pose_error_m']:.1f} cm", **status}
+        self._status = status
+
+    def render_overlay(self) -> Overlay | None:
+        """The filter's layers (the overlay protocol of :mod:`acslam_gym.render`)."""
+        slam = self.slam
+        if slam is None or not self._est_path:
+            return None
+        means, covs = slam.landmark_map()
+        pose = slam.best_pose() if self.estimate == "best" else slam.mean_pose()
+        return Overlay(
+            particles=np.asarray(slam.poses),
+            est_pose=pose,
+            est_path=np.asarray(self._est_path),
+            est_landmarks=means,
+            est_landmark_covs=covs,
+            status=dict(self._status),
+        )
+
+    def _human_frame(self) -> None:
+        base = self.env.unwrapped
+        if getattr(base, "render_mode", None) == "human" and getattr(
+                base, "human_frames_by_wrapper", False):
+            base.render()

@@ -22,7 +22,6 @@ coverage threshold does not end it (the env is built with ``coverage_threshold=1
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import Any
 
@@ -94,17 +93,6 @@ def _check_args(args: argparse.Namespace) -> None:
         raise ValueError(f"--gif-every must be >= 0, got {args.gif_every}")
 
 
-def _status(step: int, info: dict[str, Any], explorer: FrontierExplorer) -> list[str]:
-    st = explorer.state
-    n_front = 0 if st is None else len(st.frontiers)
-    return [
-        f"step {step}  t = {info.get('sim_time', 0.0):.1f} s  "
-        f"coverage {info['coverage']:.1%}  frontiers {n_front}",
-        f"pose error {100 * info.get('pose_error_m', math.nan):.1f} cm  "
-        f"particles {info.get('n_particles', 0)}",
-    ]
-
-
 def summarise(
     result: EpisodeResult, args: argparse.Namespace, info: dict[str, Any], n_true: int
 ) -> dict[str, Any]:
@@ -163,7 +151,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     frames: list[np.ndarray] = []
 
     def frame(step: int, info: dict[str, Any]) -> np.ndarray:
-        base.overlay["text"] = _status(step, info, explorer)
+        # the status line (step, coverage, pose error, particles, ESS, frontiers) comes
+        # from the env's, the SLAM layer's and the explorer's overlays
         return env.render()
 
     with tqdm(total=args.max_steps, desc="exploring", unit="step", mininterval=0.5) as bar:

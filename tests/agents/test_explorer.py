@@ -219,24 +219,29 @@ def test_run_episode_step_cap_and_result_helpers():
 def test_overlay_is_published_and_rendered():
     env = make_env(render_mode="rgb_array", max_episode_steps=100)
     ex = FrontierExplorer.for_env(env, field_grid=(0.5, 5))
+    assert ex.render_overlay() is None  # no state yet
     ex.attach_overlay(env)
+    assert any(s is ex for s in env.unwrapped.overlay_sources)
     r = run_episode(env, ex, seed=0, max_steps=30)
     assert r.steps == 30
-    ov = env.unwrapped.overlay
-    assert ov["frontiers"].ndim == 2 and ov["frontiers"].shape[1] == 2
-    assert ov["goal"] is not None and ov["field"].shape == (25, 4)
-    assert np.all(np.isfinite(ov["field"]))
-    for key in ("particles", "est_pose", "est_path", "est_landmarks"):  # the SLAM layer's
-        assert key in ov
-    ov["text"] = ["status line"]
+    ov = ex.render_overlay()
+    assert ov.frontiers.ndim == 2 and ov.frontiers.shape[1] == 2
+    assert ov.goal is not None and ov.field.shape == (25, 4)
+    assert np.all(np.isfinite(ov.field))
+    merged = env.unwrapped.overlay_sources.collect()
+    for key in ("particles", "est_pose", "est_path", "est_landmarks", "frontiers"):
+        assert getattr(merged, key) is not None  # the SLAM layer's and the explorer's
     img = env.render()
     assert img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8
-    # the goal is drawn in green somewhere on the picture
-    green = (img[..., 1] > 150) & (img[..., 0] < 60) & (img[..., 2] < 80)
-    assert green.any()
+    # the goal is drawn in the goal colour somewhere on the map
+    from acslam_gym import render
+
+    x_panel = env.unwrapped._renderer.panel_rect[0]
+    assert (img[:, :x_panel] == render.GOAL).all(axis=-1).any()
     ex.attach_overlay(env, field=False)
-    assert "field" not in env.unwrapped.overlay
-    ex.reset()  # no state yet: the explorer's keys are cleared
-    assert "frontiers" not in env.unwrapped.overlay
+    assert ex.render_overlay().field is None
+    ex.reset()  # no state yet: nothing drawn
+    assert ex.render_overlay() is None
     ex.attach_overlay(None)
+    assert not any(s is ex for s in env.unwrapped.overlay_sources)
     env.close()

@@ -236,7 +236,8 @@ def test_render_shows_frontiers_and_is_an_rgb_array():
     env.step(0)
     img = env.render()
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
-    assert "frontiers" in env.unwrapped.explore_env.unwrapped.overlay
+    ov = env.unwrapped.explore_env.unwrapped.overlay_sources.collect()
+    assert ov.frontiers is not None and ov.slots is not None
     env.close()
 
 

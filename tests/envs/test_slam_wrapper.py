@@ -71,6 +71,9 @@ def test_wrapper_argument_validation():
 def test_overlay_published_when_rendering():
     env = gym.make("ACSLAMExplore-v0", render_mode="rgb_array")
     _drive(env, 20)
-    ov = env.unwrapped.overlay
-    assert {"particles", "est_pose", "est_path", "est_landmarks"} <= set(ov)
+    ov = env.unwrapped.overlay_sources.collect()
+    for key in ("particles", "est_pose", "est_path", "est_landmarks", "est_landmark_covs"):
+        assert getattr(ov, key) is not None
+    assert len(ov.est_landmark_covs) == len(ov.est_landmarks)
+    assert {"pose error", "particles", "ESS"} <= set(ov.status)
     assert env.render().shape[2] == 3

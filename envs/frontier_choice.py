@@ -63,6 +63,8 @@ TEST_MAP_SEEDS: tuple[int, int] = (2_000_000, 2_001_000)
 OUTCOMES = ("reached", "covered", "gave_up", "budget", "update", "coverage", "time_limit")
 #: When a macro step hands control back to the agent (argument ``replan``).
 REPLAN_MODES = ("goal", "update")
+#: What ``step`` does with a masked slot (argument ``invalid_action``).
+INVALID_ACTION_MODES = ("first", "wrap", "raise")
 
 #: Features per frontier slot (columns of ``obs["frontiers"]``).
 FRONTIER_FEATURES = (
@@ -168,8 +170,18 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     always the goal the scripted explorer would choose. Slots ``>= n_frontiers`` are
     masked. The mask is ``action_masks()`` (found by sb3-contrib's ``MaskablePPO``, also
     through ``SubprocVecEnv``), ``info["action_mask"]`` and ``obs["frontier_mask"]``.
-    Choosing a masked slot or a value outside ``0..K-1`` raises ``ValueError``.
-    ``action_space.sample()`` draws among the valid slots (see :class:`MaskedDiscrete`).
+    A masked slot is handled by ``invalid_action`` (so that RL libraries without action
+    masking, e.g. plain SB3 ``PPO``, ``A2C`` and ``DQN``, can train on the env): by default
+    (``"first"``) it is replaced by slot 0, the paper's nearest-frontier choice;
+    ``"wrap"`` replaces slot ``i`` by slot ``i mod n`` (``n`` valid slots, so distinct
+    masked slots map to distinct frontiers where possible); either way ``info``
+    reports ``invalid_action=True``, the ``requested_slot`` and the ``slot`` executed,
+    and the reward is lowered by ``invalid_action_penalty``. ``"raise"`` raises
+    ``ValueError`` instead (for masked-action learners that must never choose one).
+    Every ``a`` with ``action_space.contains(a)`` (an integer in ``0..K-1``) is thus
+    accepted by ``step`` unless ``invalid_action="raise"``; a value outside ``0..K-1`` or
+    not an integer always raises ``ValueError``. ``action_space.sample()`` draws among
+    the valid slots (see :class:`MaskedDiscrete`).
 
     ## Observation Space
     A ``Dict`` of finite ``Box`` es (float32 unless noted):
@@ -227,7 +239,9 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     ``action_mask`` (K,) int8, ``n_frontiers``, ``outcome`` (one of ``"reached"``,
     ``"covered"``, ``"gave_up"``, ``"budget"``, ``"update"``, ``"coverage"``,
     ``"time_limit"``; reset:
-    ``"reset"``), ``goal`` (2,) the chosen frontier, ``control_steps`` (this macro step),
+    ``"reset"``), ``goal`` (2,) the chosen frontier, ``slot`` (the slot executed),
+    ``requested_slot`` (the action's slot), ``invalid_action`` (True when the requested
+    slot was masked and replaced, see ``invalid_action``), ``control_steps`` (this macro step),
     ``total_control_steps``, ``distance_m`` (this macro step), ``new_area_m2``,
     ``coverage``, ``path_length`` (m), ``collisions``, ``sim_time`` (s), ``true_pose``,
     ``est_pose``, ``pose_error_m``, ``no_frontier`` (True when the episode ended for lack
@@ -239,8 +253,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     ``gym.make("ACSLAMFrontierChoice-v0", map="case1", noise="paper", n_slots=8,
     filter="acslam", distance_cost=0.1, macro_step_budget=300, max_control_steps=5000,
     coverage_threshold=0.99, collision_penalty=0.5, explore_params=None, gain_radius=None,
-    map_resolution=0.1, age_scale=50, record_trace=False, replan="goal", render_mode=None,
-    **kwargs)``
+    map_resolution=0.1, age_scale=50, record_trace=False, replan="goal",
+    invalid_action="first", invalid_action_penalty=0.0, render_mode=None, **kwargs)``
 
     * ``map``, ``noise``, ``coverage_threshold``, ``collision_penalty``: as
       ``ACSLAMSensors-v0`` (``"procedural"`` draws a world per reset).
@@ -260,6 +274,9 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
       frontier update, so the agent re-decides whenever the frontier set changes; then the
       nearest-slot policy reproduces ``FrontierExplorer`` on ``ACSLAMExplore-v0`` control
       step for control step.
+    * ``invalid_action``: ``"first"`` (default), ``"wrap"`` or ``"raise"``: what a masked
+      slot does (see Action Space). ``invalid_action_penalty`` (>= 0, default 0):
+      subtracted from the reward of a step whose slot was masked and replaced.
 
     ## Version History
     * v0: initial release.
@@ -284,6 +301,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         age_scale: float = 50.0,
         record_trace: bool = False,
         replan: str = "goal",
+        invalid_action: str = "first",
+        invalid_action_penalty: float = 0.0,
         slam_params: SLAMParams | None = None,
         known_correspondence: bool = False,
         max_map_landmarks: int = 64,
@@ -364,6 +383,17 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         if replan not in REPLAN_MODES:
             raise ValueError(f"replan must be one of {REPLAN_MODES}, got {replan!r}")
         self.replan = replan
+        if invalid_action not in INVALID_ACTION_MODES:
+            raise ValueError(
+                f"invalid_action must be one of {INVALID_ACTION_MODES}, got {invalid_action!r}"
+            )
+        self.invalid_action = invalid_action
+        if not (math.isfinite(invalid_action_penalty) and invalid_action_penalty >= 0):
+            raise ValueError(
+                "invalid_action_penalty must be a finite number >= 0, got "
+                f"{invalid_action_penalty!r}"
+            )
+        self.invalid_action_penalty = float(invalid_action_penalty)
         self.max_map_landmarks = int(max_map_landmarks)
         self.render_mode = render_mode
 
@@ -493,7 +523,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     def step(self, action):
         if self._mask is None:
             raise RuntimeError("step() called before reset()")
-        slot = self._validate_action(action)
+        requested = self._validate_action(action)
+        slot = self._valid_slot(requested)
         goal = self._slots[slot].copy()
         plan = self._slot_plan
         path = None if plan is None else plan.path(int(self._slot_index[slot]))
@@ -597,7 +628,11 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         )
         info["goal"] = goal
         info["slot"] = slot
+        info["requested_slot"] = requested
+        info["invalid_action"] = requested != slot
         reward = reward_env - self.distance_cost * distance
+        if requested != slot:
+            reward -= self.invalid_action_penalty
         self._publish_overlay()
         return obs, float(reward), bool(terminated), bool(truncated), info
 
@@ -624,13 +659,23 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         slot = int(a.reshape(-1)[0])
         if not 0 <= slot < self.n_slots:
             raise ValueError(f"action {slot} is outside the slots 0..{self.n_slots - 1}")
-        if not self._mask[slot]:
-            valid = np.flatnonzero(self._mask).tolist()
-            raise ValueError(
-                f"action {slot} chooses a masked slot: only slots {valid} hold a frontier "
-                "(use action_masks() or info['action_mask'])"
-            )
         return slot
+
+    def _valid_slot(self, slot: int) -> int:
+        """The slot executed for ``slot`` under ``invalid_action`` (itself if valid)."""
+        if self._mask[slot]:
+            return slot
+        valid = np.flatnonzero(self._mask)
+        if self.invalid_action == "raise":
+            raise ValueError(
+                f"action {slot} chooses a masked slot: only slots {valid.tolist()} hold a "
+                "frontier (use action_masks() or info['action_mask'], or "
+                "invalid_action='first')"
+            )
+        # the valid slots are 0..n-1 (the mask is never all False while an action is due)
+        if self.invalid_action == "wrap":
+            return int(valid[slot % valid.size])
+        return int(valid[0])
 
     def _est_pose(self) -> NDArray[np.float64]:
         # the observation's (float32) estimate, exactly what FrontierExplorer reads

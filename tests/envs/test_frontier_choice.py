@@ -95,7 +95,7 @@ def test_action_space_sample_only_draws_valid_slots():
 
 
 def test_bad_actions_raise_clear_value_errors():
-    env = _make()
+    env = _make(invalid_action="raise")
     obs, _ = env.reset(seed=0)
     k = env.unwrapped.n_slots
     masked = np.flatnonzero(obs["frontier_mask"] == 0)
@@ -114,6 +114,87 @@ def test_bad_actions_raise_clear_value_errors():
     env.close()
 
 
+def _first_masked(obs):
+    masked = np.flatnonzero(obs["frontier_mask"] == 0)
+    assert masked.size, "small_room starts with fewer than K frontiers"
+    return int(masked[-1])
+
+
+@pytest.mark.parametrize("mode", ["first", "wrap"])
+def test_a_masked_slot_is_replaced_by_a_valid_one_flagged_and_penalised(mode):
+    kw = {"noise": "none", "invalid_action_penalty": 2.0}
+    if mode != "first":
+        kw["invalid_action"] = mode
+    env, ref = _make(**kw), _make(noise="none")
+    obs, _ = env.reset(seed=1)
+    ref.reset(seed=1)
+    bad = _first_masked(obs)
+    assert env.action_space.contains(bad)
+    n_valid = int(obs["frontier_mask"].sum())
+    expected = 0 if mode == "first" else bad % n_valid
+    obs1, r1, *_, info1 = env.step(bad)
+    obs2, r2, *_, info2 = ref.step(expected)  # the replacement, chosen directly
+    assert info1["invalid_action"] and info1["requested_slot"] == bad
+    assert info1["slot"] == expected
+    assert not info2["invalid_action"] and info2["requested_slot"] == expected
+    np.testing.assert_array_equal(info1["goal"], info2["goal"])
+    for key in obs1:
+        np.testing.assert_array_equal(obs1[key], obs2[key])
+    assert r1 == pytest.approx(r2 - 2.0)
+    env.close()
+    ref.close()
+
+
+def test_every_action_the_space_contains_is_accepted_by_step():
+    env = _make(noise="none")
+    k = env.unwrapped.n_slots
+    for a in range(k):
+        assert env.action_space.contains(a)
+        obs, _ = env.reset(seed=0)
+        _obs, _r, _term, _trunc, info = env.step(a)
+        assert info["invalid_action"] == (not obs["frontier_mask"][a])
+    assert not env.action_space.contains(k)
+    env.close()
+
+
+def test_make_vec_accepts_unmasked_random_actions():
+    envs = gym.make_vec(ID, num_envs=2, vectorization_mode="sync", map="small_room",
+                        noise="none")
+    obs, _ = envs.reset(seed=0)
+    plain = gym.spaces.MultiDiscrete([envs.unwrapped.single_action_space.n] * 2, seed=0)
+    flagged = 0
+    for _ in range(6):
+        obs, reward, term, trunc, info = envs.step(plain.sample())
+        assert np.isfinite(reward).all()
+        flagged += int(np.sum(info["invalid_action"][info["_invalid_action"]]))
+        assert envs.single_observation_space["frontier_mask"].contains(obs["frontier_mask"][0])
+    assert flagged > 0, "random slots of 8 hit masked ones on small_room"
+    envs.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["PPO", "A2C", "DQN"])
+def test_plain_sb3_algorithms_learn_on_the_env(algo):
+    sb3 = pytest.importorskip("stable_baselines3")
+    import torch
+
+    torch.set_num_threads(1)
+    env = _make(noise="none")
+    kwargs = {
+        "PPO": {"n_steps": 64, "batch_size": 32, "n_epochs": 1},
+        "A2C": {"n_steps": 16},
+        "DQN": {"learning_starts": 32, "buffer_size": 512, "train_freq": 4},
+    }[algo]
+    model = getattr(sb3, algo)("MultiInputPolicy", env, seed=0, **kwargs)
+    model.learn(total_timesteps=256)
+    assert model.num_timesteps >= 256
+    obs, _ = env.reset(seed=5)
+    action, _ = model.predict(obs, deterministic=True)
+    _obs, reward, *_ = env.step(action)  # a trained plain policy's action is accepted
+    assert np.isfinite(reward)
+    env.close()
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
@@ -123,6 +204,8 @@ def test_bad_actions_raise_clear_value_errors():
         ({"replan": "never"}, "replan"),
         ({"render_mode": "ascii"}, "render_mode"),
         ({"map_resolution": 0.0}, "map_resolution"),
+        ({"invalid_action": "ignore"}, "invalid_action"),
+        ({"invalid_action_penalty": -1.0}, "invalid_action_penalty"),
     ],
 )
 def test_bad_arguments_raise_value_errors(kwargs, match):

@@ -18,6 +18,8 @@ _EXPORTS: dict[str, str] = {
     "MaskedDiscrete": "frontier_choice",
     "ProceduralMapSeeds": "frontier_choice",
     "record_tour": "recording",
+    "KeyboardTeleop": "teleop",
+    "run_viewer": "teleop",
     "ACSLAMRealSensorsEnv": "real.env",
     "make_real_env": "real.env",
 }

@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench-slam": ("acslam_gym.scripts.bench_slam", "main"),
     "train": ("acslam_gym.scripts.train_ppo", "main"),
     "benchmark-exploration": ("acslam_gym.scripts.benchmark_exploration", "main"),
+    "teleop": ("acslam_gym.scripts.teleop", "main"),
 }
 
 

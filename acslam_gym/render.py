@@ -226,14 +226,16 @@ def default_render_size(spec: MapSpec, pixels_per_m: float = 120.0,
                         max_size: tuple[int, int] = (1280, 800)) -> tuple[int, int]:
     """The frame size for ``spec`` at ``pixels_per_m``, with the panel, capped at
     ``max_size`` (the map is then scaled down to fit). Envs take it once, from the map they
-    are built with, and keep it for every later (procedural) map."""
+    are built with, and keep it for every later (procedural) map. Both sides are multiples
+    of 16 (what video encoders take as is)."""
     w, h = spec.size
     panel = _panel_width(max_size[0])
     width = min(max_size[0], int(w * pixels_per_m) + 20 + panel)
     height = min(max_size[1], max(int(h * pixels_per_m) + 20, 360))
     scale = min((width - panel - 20) / max(w, 1e-9), (height - 20) / max(h, 1e-9))
     width = int(w * scale) + 20 + panel
-    return max(width, 400), max(height, 360)
+    # multiples of 16: video encoders (H.264 macro blocks) take them without resizing
+    return max(16 * (width // 16), 400), max(16 * (height // 16), 368)
 
 
 def _panel_width(width: int) -> int:

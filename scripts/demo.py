@@ -2,6 +2,7 @@
 
     python -m acslam_gym.scripts.demo --out runs/demo [--map case1] [--seed 0] [--filter acslam]
         [--noise paper|none] [--max-steps 5000] [--gif-every 10] [--render none|human]
+        [--video FILE.mp4]
 
 The paper's explorer (:class:`acslam_gym.agents.explorer.FrontierExplorer`: frontiers of Section 4,
 potential field of Section 5, with the planner and look-around extensions) drives
@@ -13,7 +14,10 @@ until no frontier is left or the step cap. Writes to ``--out``:
 * ``final.png``: the last frame (true map and path in black / pink, the estimate in grey,
   estimated landmarks as red rings, particles green, frontiers red, goal green, the
   potential field as arrows around the robot, unseen space shaded);
-* ``run.gif``: every ``--gif-every``-th frame at half size (``--gif-every 0``: none).
+* ``run.gif``: every ``--gif-every``-th frame at half size (``--gif-every 0``: none);
+* with ``--video FILE.mp4``: every step's frame as an H.264 video at 30 frames/s (three
+  times real time), written as the run goes (needs the ``video`` extra: imageio and
+  imageio-ffmpeg, whose wheel carries the ffmpeg binary).
 
 The run ends when the explorer reports that no frontier is left; reaching the env's
 coverage threshold does not end it (the env is built with ``coverage_threshold=1.0``).
@@ -40,6 +44,10 @@ from acslam_gym.maps import DEFAULT_MAP
 GIF_SCALE = 0.6
 #: Display time of one GIF frame (ms).
 GIF_FRAME_MS = 80
+#: Frames per second of --video (one frame per 0.1 s step: three times real time).
+VIDEO_FPS = 30
+#: File types --video writes (through imageio's ffmpeg plugin).
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".avi", ".webm")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,7 +67,44 @@ def build_parser() -> argparse.ArgumentParser:
                    help="'human' also shows the run in a window (10 frames/s)")
     p.add_argument("--gif-every", type=int, default=10,
                    help="record every n-th step into run.gif (0: no animation)")
+    p.add_argument("--video", type=_video_path, default=None, metavar="FILE.mp4",
+                   help=f"also write every step's frame to this video ({VIDEO_FPS} frames/s)")
     return p
+
+
+def _video_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix.lower() not in VIDEO_SUFFIXES:
+        raise argparse.ArgumentTypeError(
+            f"--video needs a file ending in one of {', '.join(VIDEO_SUFFIXES)}, got {text!r}")
+    return path
+
+
+class VideoWriter:
+    """Frames to a video file through imageio-ffmpeg, appended as they come (an
+    interrupted run leaves a playable file once :meth:`close` runs)."""
+
+    def __init__(self, path: Path, fps: int = VIDEO_FPS) -> None:
+        try:
+            import imageio.v2 as imageio
+        except ImportError as exc:
+            raise RuntimeError(
+                'writing a video needs imageio and imageio-ffmpeg: pip install "acslam-gym[video]"'
+            ) from exc
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self.frames = 0
+        self._writer = imageio.get_writer(path, fps=fps, macro_block_size=16,
+                                          ffmpeg_log_level="error")
+
+    def append(self, frame: np.ndarray) -> None:
+        self._writer.append_data(frame)
+        self.frames += 1
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
 
 
 def gif_palette():
@@ -149,6 +194,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     explorer.attach_overlay(env)
     base = env.unwrapped
     frames: list[np.ndarray] = []
+    video = VideoWriter(args.video) if args.video is not None else None
 
     def frame(step: int, info: dict[str, Any]) -> np.ndarray:
         # the status line (step, coverage, pose error, particles, ESS, frontiers) comes
@@ -165,11 +211,20 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 frontiers=0 if st is None else len(st.frontiers),
                 refresh=False,
             )
-            if args.gif_every and step % args.gif_every == 0:
-                frames.append(frame(step, info))
+            gif = bool(args.gif_every) and step % args.gif_every == 0
+            if gif or video is not None:
+                img = frame(step, info)
+                if gif:
+                    frames.append(img)
+                if video is not None:
+                    video.append(img)
 
-        result = run_episode(shown, explorer, seed=args.seed, max_steps=args.max_steps,
-                             callback=on_step)
+        try:
+            result = run_episode(shown, explorer, seed=args.seed, max_steps=args.max_steps,
+                                 callback=on_step)
+        finally:
+            if video is not None:
+                video.close()
     info = result.info
     summary = summarise(result, args, info, base.map_spec.n_landmarks)
     from PIL import Image
@@ -177,6 +232,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     final = frame(result.steps, info)
     Image.fromarray(final).save(out / "final.png")
     files = ["summary.json", "final.png"]
+    if video is not None:
+        summary["video"] = {"path": str(video.path), "frames": video.frames, "fps": VIDEO_FPS}
+        files.append(str(video.path))
     if frames:
         if result.steps % args.gif_every:
             frames.append(final)  # the end, unless the last recorded frame is the end

@@ -10,7 +10,12 @@ The paper's explorer (:class:`acslam_gym.agents.explorer.FrontierExplorer`) driv
 observation of ``ACSLAMExplore-v0``) in wall-clock time, 0.1 s per step, until the
 explorer reports no frontier left, ``--max-steps``, ``--seconds`` (counted from the end
 of the connection set-up), Ctrl-C or a device failure. ``--robot-port`` is a serial device
-or ``socket://host:port`` (the vendor simulator listens on 8101).
+or ``socket://host:port`` (the vendor simulator listens on 8101). There is no default
+device: ``--robot-port`` and ``--laser-host`` are required unless ``--emulate``. A device
+that does not answer ends the run with the device, its address and the reason (no such
+port, permission denied, port busy, not a serial port, connection refused, timeout, unknown
+host, unreachable) in the summary's ``error``; ``final.png`` is written only when the
+devices answered.
 
 With ``--emulate`` nothing leaves the machine: a fake Pioneer (ARCOS over TCP) and a fake
 LMS100 (SOPAS, ``--dialect``) run on 127.0.0.1, both driven by the pymunk world of
@@ -26,10 +31,10 @@ Writes to ``--out``:
   command and the machine; with ``--emulate`` also the truth: final pose error, mean
   localisation error, true path length, coverage of the emulated world, map error, and
   whether the fake robot received a stop command after its last motion command;
-* ``final.png``: the estimated map (landmarks as red rings), the estimated path (blue), the
-  odometry-only path (orange, dashed), the particles (green), the last scan (grey dots)
-  and the frontiers left (red crosses); with ``--emulate`` the true walls, landmarks and
-  path in black / pink underneath.
+* ``final.png`` (once connected): the estimated map (landmarks as red rings), the
+  estimated path (blue), the odometry-only path (orange, dashed), the particles (green),
+  the last scan (grey dots) and the frontiers left (red crosses); with ``--emulate`` the
+  true walls, landmarks and path in black / pink underneath.
 
 The summary is also printed. Exit code 0, 130 after Ctrl-C / SIGTERM, 1 after a device
 failure (the summary is written in every case).
@@ -70,25 +75,21 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from acslam_gym.agents.explorer import FrontierExplorer
-from acslam_gym.envs.real.emulators import FakeLMS100, FakePioneer
-from acslam_gym.envs.real.env import DEFAULT_LASER_HOST, DEFAULT_ROBOT_PORT
+from acslam_gym.envs.real.emulation import Emulation
+from acslam_gym.envs.real.env import FACTORY_LASER_HOST, USUAL_ROBOT_PORT
 from acslam_gym.envs.real.errors import RealRobotError
-from acslam_gym.envs.real.sim_world import SimulatorWorld
 from acslam_gym.envs.real.world import locked
 from acslam_gym.envs.slam_wrapper import FILTER_NAMES
 from acslam_gym.scripts._common import command_line, fmt_value, machine_info, out_dir, write_json
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.maps import DEFAULT_MAP
-from acslam_gym.world import WorldConfig
 
 log = logging.getLogger("acslam_gym.scripts.real")
 
 #: Speed limits this command accepts on real hardware.
 SAFE_V_MAX = 0.75
 SAFE_OMEGA_MAX = 2.0
-#: Range noise (m, standard deviation) of the emulated laser: the paper's 1e-5 m^2.
-EMULATED_RANGE_NOISE = math.sqrt(1e-5)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,10 +99,13 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     g = p.add_argument_group("devices")
-    g.add_argument("--robot-port", default=DEFAULT_ROBOT_PORT,
-                   help="Pioneer serial device or socket://host:port")
+    g.add_argument("--robot-port", default=None,
+                   help=f"Pioneer serial device (e.g. {USUAL_ROBOT_PORT}) or socket://host:port "
+                        "(required unless --emulate)")
     g.add_argument("--baudrate", type=int, default=9600, help="serial speed (ARCOS: 9600)")
-    g.add_argument("--laser-host", default=DEFAULT_LASER_HOST, help="LMS100 address")
+    g.add_argument("--laser-host", default=None,
+                   help=f"LMS100 address (factory default {FACTORY_LASER_HOST}; required unless "
+                        "--emulate)")
     g.add_argument("--laser-port", type=int, default=2111, help="LMS100 TCP port")
     g.add_argument("--dialect", choices=["cola-a", "cola-b"], default="cola-a",
                    help="SOPAS dialect of the laser port")
@@ -134,6 +138,16 @@ def check_args(args: argparse.Namespace) -> None:
     """Raise ValueError for options out of range (and unsafe speeds on hardware)."""
     if args.max_steps < 1:
         raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.emulate and (args.robot_port is not None or args.laser_host is not None):
+        raise ValueError("--emulate runs on loopback emulators; leave out --robot-port and "
+                         "--laser-host")
+    if not args.emulate:
+        missing = [o for o, v in (("--robot-port", args.robot_port),
+                                  ("--laser-host", args.laser_host)) if v is None]
+        if missing:
+            raise ValueError(f"the real robot needs {' and '.join(missing)} (e.g. --robot-port "
+                             f"{USUAL_ROBOT_PORT} --laser-host {FACTORY_LASER_HOST}), or "
+                             "--emulate for the loopback emulators")
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         raise ValueError(f"--seconds must be > 0, got {args.seconds}")
     if not (args.v_max > 0 and args.omega_max > 0):
@@ -145,34 +159,10 @@ def check_args(args: argparse.Namespace) -> None:
                          f"{args.omega_max}")
 
 
-@dataclass
-class Emulation:
-    """The loopback rig of ``--emulate``: the world and the two fake devices."""
-
-    world: SimulatorWorld
-    robot: FakePioneer
-    laser: FakeLMS100
-
-    def stop(self) -> None:
-        """Stop both fake devices."""
-        self.robot.stop()
-        self.laser.stop()
-
-
 @contextlib.contextmanager
 def emulation(args: argparse.Namespace) -> Iterator[Emulation]:
     """Start the fake Pioneer and the fake LMS100 on the pymunk world of ``args.map``."""
-    world = SimulatorWorld(args.map, WorldConfig(), seed=args.seed)
-    robot = FakePioneer(world, pty=False, seed=args.seed).start()
-    try:
-        laser = FakeLMS100(world, dialect=args.dialect, seed=args.seed,
-                           noise_std_m=EMULATED_RANGE_NOISE).start()
-    except BaseException:
-        robot.stop()
-        raise
-    rig = Emulation(world, robot, laser)
-    log.info("emulating map %r: robot %s, laser %s:%d (%s)", world.spec.name, robot.url,
-             *laser.address, args.dialect)
+    rig = Emulation.start(args.map, args.dialect, seed=args.seed)
     try:
         yield rig
     finally:
@@ -473,10 +463,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if rig is not None:
             time.sleep(0.2)  # let the fake robot take in the last commands
         summary = summarise(res, args, explorer, rig, landmarks)
-        base = env.unwrapped
-        plot_final(out / "final.png", res, summary, explorer, rig, landmarks, particles,
-                   base.beam_angles, base.max_range)
-    summary["files"] = ["summary.json", "final.png"]
+        summary["files"] = ["summary.json"]
+        if res["obs"] is not None:  # nothing to draw when the devices never answered
+            base = env.unwrapped
+            plot_final(out / "final.png", res, summary, explorer, rig, landmarks, particles,
+                       base.beam_angles, base.max_range)
+            summary["files"].append("final.png")
     write_json(out / "summary.json", summary)
     return summary
 

@@ -11,6 +11,8 @@
 * :mod:`acslam_gym.envs.real.sim_world` -- :class:`SimulatorWorld`: the emulators' world on the
   pymunk
   simulator (walls stop the fake robot, the fake laser scans the same map)
+* :mod:`acslam_gym.envs.real.emulation` -- :class:`Emulation`: the loopback rig (world + fake
+  robot + fake laser) of ``emulate=True`` and ``acslam real --emulate``
 * :mod:`acslam_gym.envs.real.env`       -- ``ACSLAMExploreReal-v0`` (:func:`make_real_env`,
   :class:`ACSLAMRealSensorsEnv`); imported on demand (it needs gymnasium and the SLAM layer)
 
@@ -20,10 +22,20 @@ pyserial (extra ``real``) is only imported when an :class:`ArcosClient` connects
 from .arcos import SIP, ArcosClient
 from .errors import (
     ConnectionLost,
+    ConnectionRefused,
+    ConnectTimeout,
     DeviceError,
     DeviceNotReady,
+    DeviceUnreachable,
     HandshakeError,
+    HostNotFound,
+    HostUnreachable,
+    NoAnswer,
+    NotASerialPort,
     OdometryError,
+    PortBusy,
+    PortNotFound,
+    PortPermissionDenied,
     ProtocolError,
     ReadTimeout,
     RealRobotError,
@@ -35,11 +47,21 @@ __all__ = [
     "SIP",
     "ArcosClient",
     "ConnectionLost",
+    "ConnectionRefused",
+    "ConnectTimeout",
     "DeviceError",
     "DeviceNotReady",
+    "DeviceUnreachable",
     "HandshakeError",
+    "HostNotFound",
+    "HostUnreachable",
     "LMS100Client",
+    "NoAnswer",
+    "NotASerialPort",
     "OdometryError",
+    "PortBusy",
+    "PortNotFound",
+    "PortPermissionDenied",
     "ProtocolError",
     "ReadTimeout",
     "RealRobotError",

@@ -32,7 +32,14 @@ from typing import Any
 
 from acslam_gym.angles import wrap_angle
 
-from .errors import ConnectionLost, HandshakeError, ProtocolError, ReadTimeout, RealRobotError
+from .errors import (
+    ConnectionLost,
+    HandshakeError,
+    ProtocolError,
+    ReadTimeout,
+    RealRobotError,
+    connect_error,
+)
 
 __all__ = [
     "ARG_INT",
@@ -714,8 +721,11 @@ class ArcosClient:
         return self._latest
 
     def connect(self) -> ArcosClient:
-        """Open the port and run the handshake. Raises :class:`HandshakeError` or
-        :class:`ConnectionLost`."""
+        """Open the port and run the handshake. Raises a
+        :class:`~acslam_gym.envs.real.errors.DeviceUnreachable` subclass when the port cannot
+        be opened (no such port, permission denied, busy, not a serial port, connection
+        refused, timeout), :class:`HandshakeError` when the robot does not answer the
+        handshake, or :class:`ConnectionLost`."""
         if self._port is not None:
             return self
         import serial  # optional dependency (extra "real")
@@ -724,7 +734,7 @@ class ArcosClient:
             self._port = serial.serial_for_url(self.url, baudrate=self.baudrate, timeout=0.05,
                                                write_timeout=self.timeout)
         except (serial.SerialException, OSError) as e:
-            raise ConnectionLost(f"cannot open ARCOS link {self.url!r}: {e}") from e
+            raise connect_error("robot (Pioneer 3-DX, ARCOS)", self.url, e) from e
         # socket:// links: disable Nagle so small command packets are not held back ~40 ms
         # (pyserial keeps the socket in a private attribute; best effort)
         sock = getattr(self._port, "_socket", None)
@@ -1021,9 +1031,9 @@ class ArcosClient:
         step = failures = 0
         while step < 3:
             if failures >= self.sync_attempts:
-                raise HandshakeError(f"robot at {self.url} did not complete the handshake "
-                                     f"(stuck at SYNC{step} after {failures} attempts of "
-                                     f"{self.timeout} s)")
+                raise HandshakeError(f"robot (Pioneer 3-DX, ARCOS) at {self.url} did not answer "
+                                     f"the handshake (timeout: stuck at SYNC{step} after "
+                                     f"{failures} attempts of {self.timeout} s)")
             self._write(encode_command(step))
             pkt = self._wait_reply(step, self.timeout)
             if pkt is None:

@@ -14,9 +14,18 @@ agent code (e.g. :class:`acslam_gym.agents.explorer.FrontierExplorer`) runs unch
     finally:
         env.close()          # stops the robot and disables its motors
 
-Run it against the loopback emulators (``FakePioneer`` + ``FakeLMS100`` on a
-:class:`~acslam_gym.envs.real.sim_world.SimulatorWorld`) with ``robot_port=fake.url`` and
-``laser_host, laser_port = laser.address``; ``scripts/real.py --emulate`` does exactly that.
+There is no default device: ``robot_port`` and ``laser_host`` are required, or
+``emulate=True`` runs the env on the loopback emulators (a fake Pioneer and a fake LMS100 on
+a pymunk world of ``emulate_map``, started at the first reset and stopped by ``close()``)::
+
+    env = gym.make("ACSLAMExploreReal-v0", emulate=True)    # nothing leaves the machine
+
+A device that cannot be reached raises a
+:class:`~acslam_gym.envs.real.errors.DeviceUnreachable` subclass naming the device, its
+address and the reason (``PortNotFound``, ``PortPermissionDenied``, ``PortBusy``,
+``NotASerialPort``, ``ConnectionRefused``, ``ConnectTimeout``, ``HostNotFound``,
+``HostUnreachable``); a robot that does not answer the handshake ``HandshakeError``, a
+laser that does not answer a request ``NoAnswer``.
 """
 
 from __future__ import annotations
@@ -47,18 +56,18 @@ from .lms100 import LMS100Client, Scan
 from .sopas import normalize_dialect
 
 __all__ = [
-    "DEFAULT_LASER_HOST",
-    "DEFAULT_ROBOT_PORT",
+    "FACTORY_LASER_HOST",
+    "USUAL_ROBOT_PORT",
     "ACSLAMRealSensorsEnv",
     "make_real_env",
 ]
 
 log = logging.getLogger(__name__)
 
-#: The LMS100's factory IP address.
-DEFAULT_LASER_HOST = "192.168.0.1"
-#: The usual USB-serial adapter of a Pioneer's host cable.
-DEFAULT_ROBOT_PORT = "/dev/ttyUSB0"
+#: The LMS100's factory IP address (for messages and docs: never used unless given).
+FACTORY_LASER_HOST = "192.168.0.1"
+#: The usual USB-serial adapter of a Pioneer's host cable (for messages and docs).
+USUAL_ROBOT_PORT = "/dev/ttyUSB0"
 #: Largest time shift (s) applied when extrapolating a SIP pose to a scan's arrival.
 MAX_EXTRAPOLATION_S = 0.2
 
@@ -178,12 +187,19 @@ class ACSLAMRealSensorsEnv(gym.Env):
 
     ## Arguments
     ``gym.make("ACSLAMExploreReal-v0", robot_port="/dev/ttyUSB0", laser_host="192.168.0.1",
-    laser_port=2111, dialect="cola-a", slam=True, filter="acslam", ...)``
+    laser_port=2111, dialect="cola-a", slam=True, filter="acslam", ...)`` or
+    ``gym.make("ACSLAMExploreReal-v0", emulate=True, emulate_map="case1")``
 
-    * ``robot_port``: serial device of the Pioneer, or ``socket://host:port`` (vendor
-      simulator on port 8101, the emulator); ``baudrate`` 9600 (ARCOS default).
-    * ``laser_host``, ``laser_port``: the LMS100 (2111 speaks CoLa-A; 2112 the dialect set
+    * ``robot_port`` (required unless ``emulate``): serial device of the Pioneer, or
+      ``socket://host:port`` (vendor simulator on port 8101); ``baudrate`` 9600 (ARCOS
+      default).
+    * ``laser_host`` (required unless ``emulate``; the LMS100's factory address is
+      192.168.0.1), ``laser_port``: the LMS100 (2111 speaks CoLa-A; 2112 the dialect set
       with ``sWN EIHstCola``); ``dialect`` ``"cola-a"`` or ``"cola-b"``.
+    * ``emulate`` (False): run on the loopback emulators instead (``robot_port`` and
+      ``laser_host`` must then be left out); ``emulate_map`` (a preset, ``"procedural"``, a
+      ``.png`` / ``.yaml`` path or a ``MapSpec``; its size and start pose become the
+      default ``arena_size`` and ``start_pose``) and ``emulate_seed`` (0) choose the world.
     * ``control_period`` (0.1 s), ``v_max`` (0.4 m/s), ``omega_max`` (1.5 rad/s): the
       action scale and speed caps (at most the P3-DX's 2.2 m/s and 500 deg/s),
       ``robot_radius`` (0.25 m, for the explorer).
@@ -212,11 +228,14 @@ class ACSLAMRealSensorsEnv(gym.Env):
 
     def __init__(
         self,
-        robot_port: str = DEFAULT_ROBOT_PORT,
-        laser_host: str = DEFAULT_LASER_HOST,
+        robot_port: str | None = None,
+        laser_host: str | None = None,
         laser_port: int = 2111,
         dialect: str = "cola-a",
         *,
+        emulate: bool = False,
+        emulate_map: Any = None,
+        emulate_seed: int = 0,
         baudrate: int = 9600,
         control_period: float = 0.1,
         v_max: float = 0.4,
@@ -229,7 +248,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
         extractor: ExtractorParams | None = None,
         odometry_noise: OdometryParams | None = None,
         laser_pose: Sequence[float] = (0.0, 0.0, 0.0),
-        arena_size: tuple[float, float] = (20.0, 20.0),
+        arena_size: tuple[float, float] | None = None,
         start_pose: Sequence[float] | None = None,
         connect_timeout: float = 2.0,
         sensor_timeout: float = 1.0,
@@ -245,11 +264,46 @@ class ACSLAMRealSensorsEnv(gym.Env):
         if render_mode is not None:
             raise ValueError(f"ACSLAMExploreReal-v0 renders nothing; render_mode must be None, "
                              f"got {render_mode!r}")
-        if not isinstance(robot_port, str) or not robot_port:
-            raise ValueError(f"robot_port must be a serial device or socket://host:port, got "
-                             f"{robot_port!r}")
-        if not isinstance(laser_host, str) or not laser_host:
-            raise ValueError(f"laser_host must be a host name or IP address, got {laser_host!r}")
+        self.emulation: Any = None  # the running loopback rig (emulate=True)
+        self._sim_world: Any = None
+        if emulate:
+            if robot_port is not None or laser_host is not None:
+                raise ValueError("emulate=True starts its own loopback robot and laser; leave "
+                                 f"out robot_port ({robot_port!r}) and laser_host "
+                                 f"({laser_host!r})")
+            from acslam_gym.maps import DEFAULT_MAP
+
+            from .sim_world import SimulatorWorld
+
+            self._sim_world = SimulatorWorld(DEFAULT_MAP if emulate_map is None else emulate_map,
+                                             WorldConfig(), seed=int(emulate_seed))
+            spec = self._sim_world.spec
+            robot_port, laser_host = "socket://127.0.0.1", "127.0.0.1"  # ports set at reset
+            if arena_size is None:
+                arena_size = spec.size
+                if start_pose is None:
+                    start_pose = spec.start_pose
+        else:
+            if emulate_map is not None:
+                raise ValueError(f"emulate_map is only used with emulate=True, got "
+                                 f"{emulate_map!r}")
+            missing = [name for name, v in (("robot_port", robot_port), ("laser_host", laser_host))
+                       if v is None]
+            if missing:
+                raise ValueError(
+                    f"ACSLAMExploreReal-v0 needs {' and '.join(missing)}: robot_port is the "
+                    f"Pioneer's serial device (e.g. {USUAL_ROBOT_PORT!r}) or socket://host:port, "
+                    f"laser_host the LMS100's address (factory default {FACTORY_LASER_HOST}); "
+                    "or pass emulate=True for the loopback emulators: "
+                    'gym.make("ACSLAMExploreReal-v0", emulate=True)')
+            if not isinstance(robot_port, str) or not robot_port:
+                raise ValueError(f"robot_port must be a serial device or socket://host:port, "
+                                 f"got {robot_port!r}")
+            if not isinstance(laser_host, str) or not laser_host:
+                raise ValueError(f"laser_host must be a host name or IP address, got "
+                                 f"{laser_host!r}")
+        if arena_size is None:
+            arena_size = (20.0, 20.0)
         if int(laser_port) != laser_port or not 0 < int(laser_port) < 65536:
             raise ValueError(f"laser_port must be a TCP port 1..65535, got {laser_port!r}")
         self.control_period = _positive("control_period", control_period)
@@ -282,6 +336,7 @@ class ACSLAMRealSensorsEnv(gym.Env):
         self.laser_reconnects = int(laser_reconnects)
         self.laser_backoff = _positive("laser_backoff", laser_backoff)
         self.extrapolate_odometry = bool(extrapolate_odometry)
+        self._sim_world_seed = int(emulate_seed)
         self.laser_pose = (float(lp[0]), float(lp[1]), float(wrap_angle(lp[2])))
         self.render_mode = None
         lidar = LidarParams(n_beams=int(n_beams), fov=float(fov), max_range=float(max_range))
@@ -310,8 +365,6 @@ class ACSLAMRealSensorsEnv(gym.Env):
                                                           self.max_landmarks)
         self._extractor = LandmarkExtractor(self.beam_angles, self.max_range,
                                             self.world_config.extractor)
-        #: Drawings published by wrappers and policies (kept for API parity; not rendered).
-        self.overlay: dict[str, Any] = {}
         self._robot: ArcosClient | None = None
         self._laser: LMS100Client | None = None
         self._needs_reset = True
@@ -389,15 +442,31 @@ class ACSLAMRealSensorsEnv(gym.Env):
         return obs, 0.0, False, False, info
 
     def close(self) -> None:
-        """Stop the robot, disable its motors, close both links. Never raises."""
+        """Stop the robot, disable its motors, close both links (and stop the emulators of
+        ``emulate=True``). Never raises."""
         self._needs_reset = True
         self._disconnect()
+        rig, self.emulation = self.emulation, None
+        if rig is not None:
+            rig.stop()
         super().close()
 
     # ----------------------------------------------------------------- devices
+    def _start_emulation(self) -> None:
+        """``emulate=True``: start the fake devices once and point the env at them."""
+        if self._sim_world is None or self.emulation is not None:
+            return
+        from .emulation import Emulation
+
+        self.emulation = Emulation.start(self._sim_world, self.dialect,
+                                         seed=int(self._sim_world_seed))
+        self.robot_port = self.emulation.robot.url
+        self.laser_host, self.laser_port = self.emulation.laser.address
+
     def _connect(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         self._needs_reset = True
         self._disconnect()
+        self._start_emulation()
         laser = LMS100Client(
             self.laser_host, self.laser_port, self.dialect, timeout=self.connect_timeout,
             ready_timeout=self.laser_ready_timeout, max_reconnects=self.laser_reconnects,

@@ -10,6 +10,17 @@
     +-- ConnectionLost     link closed, timed out or silent for too long
     |   +-- HandshakeError the robot did not complete SYNC0/1/2 + OPEN
     |   +-- ScanTimeout    no scan within a few periods and reconnecting did not help
+    |   +-- NoAnswer       the LMS100 did not answer a request in time
+    |   +-- DeviceUnreachable  a device could not be reached when connecting; which device,
+    |       |              where, and why:
+    |       +-- PortNotFound          no such serial port
+    |       +-- PortPermissionDenied  the serial port is not accessible to this user
+    |       +-- PortBusy              another process holds the serial port
+    |       +-- NotASerialPort        the path exists but is not a serial device
+    |       +-- ConnectionRefused     nothing listens at the TCP host:port
+    |       +-- ConnectTimeout        no reply to the connection in time
+    |       +-- HostNotFound          the host name does not resolve
+    |       +-- HostUnreachable       no route to the host
     +-- ReadTimeout        nothing arrived within the caller's timeout (link not yet lost);
     |                      also a ``TimeoutError``
     +-- OdometryError      the robot's odometry jumped implausibly far within one env step
@@ -19,17 +30,31 @@ Library code raises only these (plus ``ValueError`` for bad arguments from the c
 
 from __future__ import annotations
 
+import errno
+import socket
+
 __all__ = [
     "SOPAS_ERROR_CODES",
     "ConnectionLost",
+    "ConnectionRefused",
+    "ConnectTimeout",
     "DeviceError",
     "DeviceNotReady",
+    "DeviceUnreachable",
     "HandshakeError",
+    "HostNotFound",
+    "HostUnreachable",
+    "NoAnswer",
+    "NotASerialPort",
+    "PortBusy",
+    "PortNotFound",
+    "PortPermissionDenied",
     "OdometryError",
     "ProtocolError",
     "ReadTimeout",
     "RealRobotError",
     "ScanTimeout",
+    "connect_error",
     "hexdump",
 ]
 
@@ -146,3 +171,142 @@ class ReadTimeout(RealRobotError, TimeoutError):
 class OdometryError(RealRobotError):
     """The odometry increment of one env step exceeds what the robot can physically drive
     (a corrupt SIP stream or a position counter reset the client did not see)."""
+
+
+class NoAnswer(ConnectionLost):
+    """The LMS100 is connected but did not answer a request within the timeout."""
+
+
+class DeviceUnreachable(ConnectionLost):
+    """A device could not be reached when connecting.
+
+    Attributes: ``device`` (e.g. ``"robot (Pioneer 3-DX, ARCOS)"``), ``address`` (the serial
+    port, ``socket://`` URL or ``host:port``), ``reason`` (a short phrase: the subclass's),
+    ``detail`` (the operating system's message).
+    """
+
+    reason = "cannot connect"
+    hint = ""
+
+    def __init__(self, device: str, address: str, detail: str = "") -> None:
+        self.device = device
+        self.address = address
+        self.detail = detail
+        text = f"{device} at {address!r} did not answer: {self.reason}"
+        if detail:
+            text += f" ({detail})"
+        if self.hint:
+            text += f"; {self.hint}"
+        super().__init__(text)
+
+
+class PortNotFound(DeviceUnreachable):
+    """No serial device at that path."""
+
+    reason = "no such port"
+    hint = "check the cable and the device name (ls /dev/ttyUSB* /dev/ttyACM*)"
+
+
+class PortPermissionDenied(DeviceUnreachable):
+    """The serial device exists but this user may not open it."""
+
+    reason = "permission denied"
+    hint = ("add the user to the group owning the port (on most Linux systems: "
+            "sudo usermod -aG dialout $USER, then log in again)")
+
+
+class PortBusy(DeviceUnreachable):
+    """Another process holds the serial device."""
+
+    reason = "port busy"
+    hint = "another program has the port open (fuser <port> shows which)"
+
+
+class NotASerialPort(DeviceUnreachable):
+    """The path exists but is not a serial (tty) device."""
+
+    reason = "not a serial port"
+    hint = "give the robot's serial device (e.g. /dev/ttyUSB0) or socket://host:port"
+
+
+class ConnectionRefused(DeviceUnreachable):
+    """Nothing listens at the TCP host:port."""
+
+    reason = "connection refused"
+    hint = ("nothing listens at that port: is the device on and the port right (LMS100: "
+            "2111 CoLa-A, 2112 CoLa-B; the Pioneer simulator: 8101)?")
+
+
+class ConnectTimeout(DeviceUnreachable):
+    """No reply to the connection within the timeout."""
+
+    reason = "timeout"
+    hint = ("no reply in time: check power, cable and address (the LMS100's factory address "
+            "is 192.168.0.1, on a 255.255.255.0 subnet)")
+
+
+class HostNotFound(DeviceUnreachable):
+    """The host name does not resolve."""
+
+    reason = "unknown host"
+    hint = "the name does not resolve; give the device's IP address"
+
+
+class HostUnreachable(DeviceUnreachable):
+    """No route to the host (wrong subnet, cable unplugged)."""
+
+    reason = "host unreachable"
+    hint = "no route to it: is this machine on the device's subnet?"
+
+
+_ERRNO_CLASSES: dict[int, type[DeviceUnreachable]] = {
+    errno.ENOENT: PortNotFound,
+    errno.ENODEV: PortNotFound,
+    errno.ENXIO: PortNotFound,
+    errno.EACCES: PortPermissionDenied,
+    errno.EPERM: PortPermissionDenied,
+    errno.EBUSY: PortBusy,
+    errno.ENOTTY: NotASerialPort,
+    errno.ECONNREFUSED: ConnectionRefused,
+    errno.ETIMEDOUT: ConnectTimeout,
+    errno.EHOSTUNREACH: HostUnreachable,
+    errno.ENETUNREACH: HostUnreachable,
+}
+
+
+def _chain(exc: BaseException):
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        yield exc
+        exc = exc.__cause__ or exc.__context__
+
+
+def _errno_of(exc: BaseException) -> int | None:
+    code = getattr(exc, "errno", None)
+    if isinstance(code, int):
+        return code
+    # termios.error and pyserial's re-raises carry (errno, text) in args
+    if exc.args and isinstance(exc.args[0], int) and not isinstance(exc.args[0], bool):
+        return exc.args[0]
+    return None
+
+
+def connect_error(device: str, address: str, exc: BaseException) -> DeviceUnreachable:
+    """The :class:`DeviceUnreachable` subclass for an exception raised while opening a link
+    (``OSError`` from a socket, pyserial's ``SerialException``, ``termios.error``): the
+    exception, its cause and context are searched for a known errno or socket error."""
+    cls: type[DeviceUnreachable] = DeviceUnreachable
+    for e in _chain(exc):
+        if isinstance(e, socket.gaierror):
+            cls = HostNotFound
+            break
+        if isinstance(e, TimeoutError):
+            cls = ConnectTimeout
+            break
+        code = _errno_of(e)
+        if code in _ERRNO_CLASSES:
+            cls = _ERRNO_CLASSES[code]
+            break
+    detail = str(exc.__context__ or exc) if type(exc).__name__ == "SerialException" else str(exc)
+    return cls(device, address, detail)

@@ -38,9 +38,11 @@ from .errors import (
     ConnectionLost,
     DeviceError,
     DeviceNotReady,
+    NoAnswer,
     ProtocolError,
     RealRobotError,
     ScanTimeout,
+    connect_error,
 )
 from .sopas import (
     ANSWER_TYPE,
@@ -598,8 +600,8 @@ class LMS100Client:
         try:
             sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
         except OSError as e:
-            raise ConnectionLost(f"cannot connect to the LMS100 at {self.host}:{self.port}: "
-                                 f"{e}") from e
+            raise connect_error("laser (SICK LMS100, SOPAS)", f"{self.host}:{self.port}",
+                                e) from e
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         sock.settimeout(0.1)
         self._sock = sock
@@ -792,8 +794,8 @@ class LMS100Client:
                         raise self._error
                     left = deadline - time.monotonic()
                     if left <= 0:
-                        raise ConnectionLost(f"LMS100 {self.host}:{self.port}: no answer to "
-                                             f"{desc} within {limit} s")
+                        raise NoAnswer(f"laser (SICK LMS100) at {self.host}:{self.port} did not "
+                                       f"answer {desc} within {limit} s (timeout)")
                     self._cond.wait(left)
 
     def _fail(self, err: RealRobotError) -> None:

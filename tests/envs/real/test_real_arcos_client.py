@@ -112,7 +112,7 @@ def test_not_connected():
     c = ArcosClient("socket://127.0.0.1:1")
     with pytest.raises(ConnectionLost, match="not connected"):
         c.set_velocity(0.0, 0.0)
-    with pytest.raises(ConnectionLost, match="cannot open"):
+    with pytest.raises(ConnectionLost, match="connection refused"):
         c.connect()
     c.close()  # harmless
 

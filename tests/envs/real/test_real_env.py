@@ -30,6 +30,8 @@ import acslam_gym  # noqa: F401  (registers the env ids)
 MAP = "case1"
 #: Generous for loaded test machines; the defaults (1 s / 2 s) suit a dedicated computer.
 TIMEOUTS = {"sensor_timeout": 3.0, "connect_timeout": 5.0, "laser_ready_timeout": 5.0}
+#: Device addresses for envs that never connect (loopback, nothing listens at port 1).
+NOWHERE = {"robot_port": "socket://127.0.0.1:1", "laser_host": "127.0.0.1"}
 
 
 @contextlib.contextmanager
@@ -137,8 +139,9 @@ def test_spaces_are_those_of_the_simulated_envs():
     spec = SimulatorWorld(MAP).spec
     sim_sensors = gym.make("ACSLAMSensors-v0", map=MAP)
     sim_explore = gym.make("ACSLAMExplore-v0", map=MAP)
-    raw = gym.make("ACSLAMExploreReal-v0", slam=False)  # nothing connects before reset
-    real = gym.make("ACSLAMExploreReal-v0", arena_size=spec.size, start_pose=spec.start_pose)
+    raw = gym.make("ACSLAMExploreReal-v0", slam=False, **NOWHERE)  # nothing connects before reset
+    real = gym.make("ACSLAMExploreReal-v0", arena_size=spec.size, start_pose=spec.start_pose,
+                    **NOWHERE)
     assert isinstance(raw.unwrapped, ACSLAMRealSensorsEnv)
     assert any(isinstance(w, SLAMObservation) for w in _wrappers(real))
     assert raw.observation_space == sim_sensors.observation_space
@@ -209,7 +212,7 @@ def _circle_ranges(angles: np.ndarray, cx: float, cy: float, r: float) -> np.nda
 
 
 def test_scan_resampling_no_echo_and_clipping():
-    env = ACSLAMRealSensorsEnv()
+    env = ACSLAMRealSensorsEnv(**NOWHERE)
     n = 541
     ranges = np.full(n, 5.0)  # far: beyond the env's 1.10 m
     ranges[270] = 0.5  # straight ahead
@@ -227,7 +230,7 @@ def test_scan_resampling_no_echo_and_clipping():
     # 0.25 deg (25 Hz): every 4th beam
     idx4 = env.beam_index(_lms_scan(np.full(1081, 3.0), step_deg=0.25))
     assert idx4.tolist() == list(range(180, 901, 4))
-    wide = ACSLAMRealSensorsEnv(fov=math.radians(300.0))
+    wide = ACSLAMRealSensorsEnv(**NOWHERE, fov=math.radians(300.0))
     with pytest.raises(ValueError, match="field of view"):
         wide.beam_index(scan)
 
@@ -236,11 +239,11 @@ def test_landmarks_are_extracted_and_moved_into_the_robot_frame():
     angles = np.deg2rad(-135.0 + 0.5 * np.arange(541))
     cx, cy, r = 0.8, 0.2, 0.06  # a post in the laser frame
     scan = _lms_scan(_circle_ranges(angles, cx, cy, r))  # NaN elsewhere: no echo
-    env = ACSLAMRealSensorsEnv()
+    env = ACSLAMRealSensorsEnv(**NOWHERE)
     _, _, lms = env.process_scan(scan)
     assert lms.shape == (1, 2)
     assert lms[0] == pytest.approx([math.hypot(cx, cy), math.atan2(cy, cx)], abs=0.01)
-    mounted = ACSLAMRealSensorsEnv(laser_pose=(0.1, -0.05, math.pi / 2))
+    mounted = ACSLAMRealSensorsEnv(**NOWHERE, laser_pose=(0.1, -0.05, math.pi / 2))
     _, _, lms2 = mounted.process_scan(scan)
     rx, ry = 0.1 - cy, -0.05 + cx  # rotate by 90 deg, then shift
     assert lms2[0] == pytest.approx([math.hypot(rx, ry), math.atan2(ry, rx)], abs=0.01)
@@ -248,14 +251,14 @@ def test_landmarks_are_extracted_and_moved_into_the_robot_frame():
 
 def test_bad_arguments_are_rejected():
     with pytest.raises(ValueError, match="v_max"):
-        ACSLAMRealSensorsEnv(v_max=3.0)
+        ACSLAMRealSensorsEnv(**NOWHERE, v_max=3.0)
     with pytest.raises(ValueError, match="laser_pose"):
-        ACSLAMRealSensorsEnv(laser_pose=(0.0, 0.0))
+        ACSLAMRealSensorsEnv(**NOWHERE, laser_pose=(0.0, 0.0))
     with pytest.raises(ValueError, match="render_mode"):
-        ACSLAMRealSensorsEnv(render_mode="human")
+        ACSLAMRealSensorsEnv(**NOWHERE, render_mode="human")
     with pytest.raises(ValueError, match="laser_port"):
-        ACSLAMRealSensorsEnv(laser_port=70000)
-    env = ACSLAMRealSensorsEnv()
+        ACSLAMRealSensorsEnv(**NOWHERE, laser_port=70000)
+    env = ACSLAMRealSensorsEnv(**NOWHERE)
     with pytest.raises(ResetNeeded):
         env.step(np.zeros(2))
     env.close()  # closing an env that never connected is fine

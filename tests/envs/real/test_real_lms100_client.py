@@ -181,7 +181,7 @@ def test_newest_scan_is_returned():
 
 def test_unreachable_device():
     lms = LMS100Client("127.0.0.1", 1, timeout=0.5, auto_reconnect=False)
-    with pytest.raises(ConnectionLost, match="cannot connect"):
+    with pytest.raises(ConnectionLost, match="connection refused"):
         lms.connect()
     with pytest.raises(ConnectionLost, match="not connected"):
         lms.read_scan()

@@ -30,7 +30,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 bench: $(STAMP)
-	$(BIN)/python -m acslam_gym.scripts.bench_env --out runs/bench/bench_env.json
+	$(BIN)/python -m acslam_gym.scripts.bench_env --out runs/bench
 
 clean-venv:
 	rm -rf $(VENV)

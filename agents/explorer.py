@@ -321,6 +321,8 @@ class EpisodeResult:
         trace: per step (after each env step): ``coverage``, ``path_length``,
             ``pose_error_m``, ``n_particles`` as float arrays (T,).
         info: the env's last ``info`` (after the last step, or the reset's).
+        interrupted: the name of the signal (``"SIGINT"``, ``"SIGTERM"``) that ended the
+            run early when :func:`run_episode` was asked to catch it, else None.
     """
 
     steps: int
@@ -340,6 +342,7 @@ class EpisodeResult:
     n_updates: int
     trace: dict[str, FloatArray] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    interrupted: str | None = None
 
     def steps_to(self, fraction: float) -> int | None:
         """First step (1-based) at which the coverage reached ``fraction``, or None."""
@@ -371,6 +374,7 @@ def run_episode(
     max_steps: int | None = None,
     stop_on_terminated: bool = False,
     callback: Callable[[int, Mapping[str, Any], dict[str, Any]], None] | None = None,
+    catch_interrupt: bool = False,
 ) -> EpisodeResult:
     """Reset ``env`` and run ``policy`` until it is done, the step cap, or truncation.
 
@@ -379,7 +383,10 @@ def run_episode(
     (``ACSLAMExplore-v0``: the coverage threshold) only ends the run with
     ``stop_on_terminated``: the explorer's own end is "no frontier left" (Section 4), and
     this env stays valid after the flag. ``callback(step, observation, info)`` runs after
-    every env step (progress bars, GIF frames).
+    every env step (progress bars, GIF frames). With ``catch_interrupt`` a
+    ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into one) ends the run after the last
+    finished step and the result says so in ``interrupted``: the caller writes what was
+    done, then stops.
 
     Returns:
         :class:`EpisodeResult`.
@@ -397,22 +404,31 @@ def run_episode(
     t_policy = 0.0
     t0 = time.perf_counter()
     c0 = time.process_time()
-    while max_steps is None or steps < max_steps:
-        t1 = time.perf_counter()
-        action = policy.act(obs)
-        t_policy += time.perf_counter() - t1
-        if getattr(policy, "done", False):
-            break
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        cov.append(float(info["coverage"]))
-        path.append(float(info["path_length"]))
-        perr.append(float(info.get("pose_error_m", np.nan)))
-        npart.append(float(info.get("n_particles", np.nan)))
-        if callback is not None:
-            callback(steps, obs, info)
-        if truncated or (terminated and stop_on_terminated):
-            break
+    interrupted = None
+    try:
+        while max_steps is None or steps < max_steps:
+            t1 = time.perf_counter()
+            action = policy.act(obs)
+            t_policy += time.perf_counter() - t1
+            if getattr(policy, "done", False):
+                break
+            obs, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            cov.append(float(info["coverage"]))
+            path.append(float(info["path_length"]))
+            perr.append(float(info.get("pose_error_m", np.nan)))
+            npart.append(float(info.get("n_particles", np.nan)))
+            if callback is not None:
+                callback(steps, obs, info)
+            if truncated or (terminated and stop_on_terminated):
+                break
+    except KeyboardInterrupt as exc:
+        if not catch_interrupt:
+            raise
+        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+        n = min(len(cov), len(path), len(perr), len(npart))
+        del cov[n:], path[n:], perr[n:], npart[n:]
+        steps = n
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
     st = getattr(policy, "state", None)
@@ -439,4 +455,5 @@ def run_episode(
             "n_particles": np.asarray(npart, dtype=np.float64),
         },
         info=dict(info),
+        interrupted=interrupted,
     )

@@ -1,7 +1,7 @@
 """Steps per second of the simulated envs with random actions.
 
-    acslam bench-env --out FILE.json [--steps 5000] [--map case1] [--repeats 5]
-        [--warmup 300] [--slow-steps N] [--seed 0] [--cases NAME ...] [--components]
+    acslam bench-env --out DIR [--steps 5000] [--map case1] [--repeats 5]
+        [--warmup 300] [--slow-steps N] [--seed 0] [--cases A,B] [--components]
 
 Four cases, each run ``--repeats`` times, round robin, each run on a fresh env (seed
 ``--seed`` plus the round) after ``--warmup`` untimed steps; the median of the runs is the
@@ -23,7 +23,8 @@ fresh episode: ``World.step`` (physics and odometry), the lidar scan, the landma
 extraction and the coverage update.
 Wall-clock and CPU-time rates are both reported: on a shared machine the CPU-time rate is
 the steadier one. The load average before and after the runs is recorded with the machine,
-the command, and the numpy / pymunk / gymnasium versions. Prints a table and writes JSON.
+the command, and the numpy / pymunk / gymnasium versions. Prints a table and writes
+``bench_env.json`` to ``--out``.
 """
 
 from __future__ import annotations
@@ -35,51 +36,26 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pymunk
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, write_json
+from acslam_gym.scripts._run import command
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
-from acslam_gym.maps import DEFAULT_MAP
 
 #: Progress-bar refresh interval (steps): rarely enough not to show in the timings.
 PROGRESS_EVERY = 250
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m acslam_gym.scripts.bench_env",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--out", required=True, help="JSON file to write")
-    p.add_argument("--steps", type=int, default=5000, help="steps per run of the fast cases")
-    p.add_argument(
-        "--slow-steps",
-        type=int,
-        default=None,
-        help="steps per run of the render and explore cases (default: steps / 10)",
-    )
-    p.add_argument("--map", default=DEFAULT_MAP, help="map of every case")
-    p.add_argument("--repeats", type=int, default=5, help="timed runs per case")
-    p.add_argument("--warmup", type=int, default=300, help="untimed steps before the runs")
-    p.add_argument("--seed", type=int, default=0, help="env and action-space seed")
-    p.add_argument(
-        "--cases",
-        nargs="+",
-        default=None,
-        help="subset of: sensors sensors_unwrapped sensors_render explore",
-    )
-    p.add_argument(
-        "--components",
-        action="store_true",
-        help="also time World.step, the scan, the extraction and the coverage update",
-    )
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("bench_env")
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -271,16 +247,17 @@ def _table(results: dict[str, dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = _parsers.parse_args("bench_env", argv)
+    return command("bench-env", lambda: run(args), args.out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Time the cases; print the table and write ``bench_env.json`` to ``--out``."""
     _check_args(args)
     cases = _cases(args)
     command = command_line()
-    machine = {
-        **machine_info(),
-        "pymunk": pymunk.version,
-        "gymnasium": gym.__version__,
-        "loadavg_before": list(os.getloadavg()),
-    }
+    machine = machine_info(pymunk=pymunk.version, gymnasium=gym.__version__,
+                           loadavg_before=list(os.getloadavg()))
     print(f"command: {command}")
     print(", ".join(f"{k}: {v}" for k, v in machine.items()))
     results = bench_cases(cases, args)
@@ -291,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     if components:
         print("per call (us): " + ", ".join(f"{k} {v:.1f}" for k, v in components.items()))
     path = write_json(
-        args.out,
+        Path(args.out) / "bench_env.json",
         {
             "command": command,
             "machine": machine,

@@ -3,20 +3,17 @@
 Decodes one 541-point CoLa-A telegram (streamed, and polled with name/time blocks) and the
 1141-point CoLa-B LMS511 frame many times and reports the per-decode time (median and best of
 ``--repeat`` rounds of ``--number`` decodes each), plus framing + decode through the streaming
-buffer. Prints machine info and the command line; ``--out FILE.json`` writes the results.
+buffer. Prints machine info and the command line; ``--out DIR`` gets ``bench_lms_decode.json``.
 
 Usage::
 
-    python scripts/bench_lms_decode.py [--number 2000] [--repeat 7] [--out bench.json]
+    acslam bench-lms-decode [--number 2000] [--repeat 7] [--out runs/bench]
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import platform
-import shlex
 import statistics
 import sys
 import time
@@ -27,26 +24,15 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # allow `python scripts/bench_lms_decode.py` from a checkout
     sys.path.insert(0, str(ROOT))
 
-import numpy as np  # noqa: E402
 from acslam_gym.envs.real.lms100 import decode_scandata  # noqa: E402
 from acslam_gym.envs.real.sopas import frame_cola_a, make_buffer  # noqa: E402
+from acslam_gym.scripts import _parsers  # noqa: E402
+from acslam_gym.scripts._common import command_line, machine_info, write_json  # noqa: E402
+from acslam_gym.scripts._run import command  # noqa: E402
 
 FIXTURES = ROOT / "tests" / "envs" / "real" / "fixtures"
 
 
-def machine_info() -> dict[str, object]:
-    """CPU, OS, interpreter and library versions."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cpus": os.cpu_count(), "platform": platform.platform(),
-            "python": sys.version.split()[0], "implementation": platform.python_implementation(),
-            "numpy": np.__version__}
 
 
 def bench(fn: Callable[[], object], number: int, repeat: int) -> dict[str, float]:
@@ -62,15 +48,21 @@ def bench(fn: Callable[[], object], number: int, repeat: int) -> dict[str, float
             "worst_us": max(rounds)}
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("bench_lms_decode")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; return the exit status."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--number", type=int, default=2000, help="decodes per round")
-    ap.add_argument("--repeat", type=int, default=7, help="rounds")
-    ap.add_argument("--fixtures", type=Path, default=FIXTURES, help="fixture directory")
-    ap.add_argument("--out", type=Path, help="write the results as JSON")
-    args = ap.parse_args(argv)
+    args = _parsers.parse_args("bench_lms_decode", argv)
+    return command("bench-lms-decode", lambda: run(args), args.out)
 
+
+def run(args: argparse.Namespace) -> int:
+    """Time the decoders; print and write ``bench_lms_decode.json`` to ``--out``."""
+    if args.fixtures is None:
+        args.fixtures = FIXTURES
     a541 = (args.fixtures / "lms1xx_colaA_sSN_LMDscandata_541pts.txt").read_bytes().rstrip()
     a541nt = (args.fixtures / "lms111_colaA_sRA_LMDscandata_541pts_name_time.txt"
               ).read_bytes().rstrip()
@@ -95,9 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         "cola-a 541 points, buffer + decode": (buffered(aframe, "cola-a"), 541),
         "cola-b 1141 points, buffer + decode": (buffered(bframe, "cola-b"), 1141),
     }
-    info = machine_info()
-    command = " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv])
-    print(f"command: {command}")
+    info = machine_info(implementation=platform.python_implementation())
+    cmd = command_line()
+    print(f"command: {cmd}")
     for k, v in info.items():
         print(f"{k}: {v}")
     print(f"{args.repeat} rounds x {args.number} decodes")
@@ -107,11 +99,10 @@ def main(argv: list[str] | None = None) -> int:
         r["points"] = points
         results[name] = r
         print(f"{name:40s} median {r['median_us']:8.1f} us   best {r['best_us']:8.1f} us")
-    if args.out:
-        args.out.write_text(json.dumps({"command": command, "machine": info,
-                                        "number": args.number, "repeat": args.repeat,
-                                        "results": results}, indent=2) + "\n")
-        print(f"wrote {args.out}")
+    path = write_json(Path(args.out) / "bench_lms_decode.json",
+                      {"command": cmd, "machine": info, "number": args.number,
+                       "repeat": args.repeat, "results": results})
+    print(f"wrote {path}")
     return 0
 
 

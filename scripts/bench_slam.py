@@ -16,17 +16,15 @@ Every timing is the mean wall time per step of one run, the best of ``--repeats`
 (the machine may be shared); CPU time per step is reported too. Peak memory is measured by
 ``tracemalloc`` in a separate short run at the largest map size.
 
-Usage: ``python scripts/bench_slam.py --out bench.json [--particles 20] [--steps 300]``.
+Usage: ``acslam bench-slam --out runs/bench [--particles 20] [--steps 300]`` (writes
+``bench_slam.json`` to ``--out``, after each filter).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import resource
-import shlex
 import sys
 import time
 import tracemalloc
@@ -35,6 +33,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from acslam_gym.scripts import _parsers  # noqa: E402
+from acslam_gym.scripts._common import command_line, machine_info, write_json  # noqa: E402
+from acslam_gym.scripts._run import command  # noqa: E402
 
 from acslam_gym.angles import wrap_angle  # noqa: E402
 from acslam_gym.slam import SLAMParams, make_filter  # noqa: E402
@@ -50,14 +52,6 @@ ODO_VAR = np.array([1e-5, 1e-5, 1.2e-5])
 RANGE_VAR, BEARING_VAR = 1e-5, np.radians(0.5) ** 2
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def small_op_us() -> float:
@@ -73,16 +67,6 @@ def small_op_us() -> float:
     return 1e6 * best
 
 
-def machine_info() -> dict:
-    return {
-        "platform": platform.platform(),
-        "cpu": cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
-        "load_average": list(os.getloadavg()),
-        "numpy_small_op_us": small_op_us(),
-    }
 
 
 def scatter(n: int, side: float, rng: np.random.Generator, keep_out=None) -> np.ndarray:
@@ -190,22 +174,21 @@ def peak_memory_mb(name: str, case, particles: int, steps: int) -> float:
     return peak / 2**20
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="JSON output file")
-    parser.add_argument("--particles", type=int, default=20)
-    parser.add_argument("--steps", type=int, default=300, help="steps per timed run")
-    parser.add_argument("--steps-large", type=int, default=40,
-                        help="steps per run of FastSLAM 1.0 / 2.0 at 1000+ landmarks")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--map-sizes", type=int, nargs="+", default=[100, 1000, 10000])
-    parser.add_argument("--filters", nargs="+", default=list(NAMES), choices=NAMES)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("bench_slam")
 
-    info = machine_info()
-    command = shlex.join([sys.executable, *sys.argv])
-    print(f"command: {command}")
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parsers.parse_args("bench_slam", argv)
+    return command("bench-slam", lambda: run(args), args.out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Time the filters; print the table and write ``bench_slam.json`` to ``--out``."""
+    info = machine_info(numpy_small_op_us=small_op_us())
+    cmd = command_line()
+    print(f"command: {cmd}")
     for key, value in info.items():
         print(f"{key:>12}: {value}")
 
@@ -213,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     local = make_case(0, args.steps, args.seed)
     sized = {k: make_case(k, args.steps, args.seed) for k in args.map_sizes}
     results: dict[str, dict] = {}
+    out = Path(args.out) / "bench_slam.json"
+    doc = {"command": cmd, "machine": info, "particles": args.particles, "steps": args.steps,
+           "repeats": args.repeats, "complete": False, "filters": results}
     for name in args.filters:
         entry: dict = {}
         wall, cpu, n_obs, f = best_of(
@@ -239,15 +225,13 @@ def main(argv: list[str] | None = None) -> int:
         entry["peak_memory_mb"] = peak_memory_mb(name, sized[largest], args.particles, 20)
         entry["peak_memory_map_size"] = largest
         results[name] = entry
+        write_json(out, doc)  # each filter as it finishes
 
     ru = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     info["load_average_end"] = list(os.getloadavg())
     info["numpy_small_op_us_end"] = small_op_us()
-    doc = {"command": command, "machine": info, "particles": args.particles,
-           "steps": args.steps, "repeats": args.repeats, "max_rss_mb": ru,
-           "filters": results}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(doc, indent=2))
+    doc.update(complete=True, max_rss_mb=ru)
+    write_json(out, doc)
 
     sizes = [str(k) for k in args.map_sizes]
     head = f"{'filter':<10} {'room ms':>8} {'local ms':>9} " + " ".join(
@@ -264,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{first['local_observations_per_step']:.1f}; max RSS {ru:.0f} MB")
     print(f"load average {info['load_average']} -> {info['load_average_end']}; numpy 20-element "
           f"multiply {info['numpy_small_op_us']:.2f} -> {info['numpy_small_op_us_end']:.2f} us")
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 

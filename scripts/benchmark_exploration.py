@@ -7,7 +7,7 @@ Every policy runs on the same maps with the same seeds: the held-out procedural 
 (map seed ``TEST_MAP_SEEDS[0] + i``, disjoint from the training and validation maps of
 ``acslam_gym.scripts.train_ppo``) and the paper's Case II maps ``sparse`` and ``compressed`` (never
 used in training), each with reset seed ``i`` for ``i < --seeds``. All policies get the
-same budget of ``--max-control-steps`` control steps of 0.1 s, and every step count below
+same budget of ``--max-steps`` control steps of 0.1 s, and every step count below
 is in those control steps: a macro step of the frontier-choice env counts as the control
 steps it took.
 
@@ -40,12 +40,13 @@ import functools
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
+from acslam_gym.scripts._run import RunWriter, TasksInterrupted, command, run_tasks
 from tqdm import tqdm
 
 FRONTIER_POLICIES = ("nearest", "random", "greedy_gain", "maskable_ppo")
@@ -70,32 +71,8 @@ METRICS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--seeds", type=int, default=10, help="paired seeds per map (default 10)")
-    p.add_argument("--out", default="runs/benchmark_exploration", help="output folder")
-    p.add_argument("--maps", default=",".join(DEFAULT_MAPS),
-                   help="comma-separated: 'procedural' (held-out test maps) and/or presets")
-    p.add_argument("--policies", default=",".join(DEFAULT_POLICIES),
-                   help=f"comma-separated subset of {','.join(ALL_POLICIES)}")
-    p.add_argument("--max-control-steps", type=int, default=5000,
-                   help="budget per run in 0.1 s control steps (default 5000 = 500 s)")
-    p.add_argument("--noise", choices=["paper", "none"], default="paper",
-                   help="sensor / odometry noise ('none' is the paper's Case II exactly)")
-    p.add_argument("--frontier-model", default=None,
-                   help="MaskablePPO model (default: agents/models/frontier_maskable_ppo.zip)")
-    p.add_argument("--lowlevel-model", default=None,
-                   help="low-level PPO model (default: agents/models/lowlevel_ppo.zip if present)")
-    p.add_argument("--workers", type=int, default=2,
-                   help="parallel processes (spawn); wall times are per run either way")
-    p.add_argument("--curve-every", type=int, default=10,
-                   help="store the coverage curve every this many control steps")
-    p.add_argument("--path-bin", type=float, default=0.25,
-                   help="bin width (m) of the coverage-against-path-length curve")
-    p.add_argument("--speed", action="store_true",
-                   help="measure env throughput instead (writes speed.json)")
-    p.add_argument("--speed-seconds", type=float, default=10.0,
-                   help="duration of each --speed measurement (s)")
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("benchmark_exploration")
 
 
 # ---------------------------------------------------------------------- one run
@@ -318,6 +295,8 @@ def markdown(results: dict[str, Any]) -> str:
     lines = [
         "# Exploration benchmark: scripted against learned",
         "",
+        *([f"**Interrupted ({results['interrupted']})**: the (map, seed) pairs that every "
+           "policy finished before it.", ""] if results.get("interrupted") else []),
         f"Command: `{results['command']}`  ",
         f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores, "
         f"Python {results['machine']['python']}, {cfg['workers']} worker process(es)  ",
@@ -458,18 +437,18 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds!r}")
-    if args.max_control_steps < 1:
-        raise ValueError(f"--max-control-steps must be >= 1, got {args.max_control_steps!r}")
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps!r}")
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
     if args.curve_every < 1 or not args.path_bin > 0:
         raise ValueError("--curve-every must be >= 1 and --path-bin > 0, got "
                          f"{args.curve_every!r} and {args.path_bin!r}")
-    policies = [p for p in args.policies.split(",") if p]
+    policies = _items(args.policies)
     bad = [p for p in policies if p not in ALL_POLICIES]
     if bad or not policies:
         raise ValueError(f"unknown policies {bad}; expected a subset of {list(ALL_POLICIES)}")
-    maps = [m for m in args.maps.split(",") if m]
+    maps = _items(args.maps)
     if not maps:
         raise ValueError("--maps is empty")
     from acslam_gym.maps import map_names
@@ -486,37 +465,45 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
                 jobs.append({
                     "policy": name, "map": m, "seed": i,
                     "map_seed": TEST_MAP_SEEDS[0] + i if m == "procedural" else None,
-                    "noise": args.noise, "max_control_steps": args.max_control_steps,
+                    "noise": args.noise, "max_control_steps": args.max_steps,
                     "curve_every": args.curve_every, "path_bin": args.path_bin,
                     "models": models,
                 })
-    runs: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     bar = tqdm(total=len(jobs), desc="benchmark", unit="run", file=sys.stderr,
                mininterval=0.5 if sys.stderr.isatty() else 30.0)
-    if args.workers == 1:
-        for job in jobs:
-            runs.append(run_episode(job))
-            bar.update(1)
-            bar.set_postfix(policy=job["policy"], map=job["map"], refresh=False)
-    else:
-        import multiprocessing as mp
+    writer = RunWriter(args.out)
 
-        with ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
-            for r in pool.map(run_episode, jobs):
-                runs.append(r)
-                bar.update(1)
-                bar.set_postfix(policy=r["policy"], map=r["map"], refresh=False)
-    bar.close()
+    def on_result(i: int, r: dict[str, Any]) -> None:
+        writer.add(f"{r['policy']}-{Path(str(r['map'])).stem}-seed{r['seed']}", r)
+        bar.update(1)
+        bar.set_postfix(policy=r["policy"], map=r["map"], refresh=False)
+
+    interrupted = None
+    try:
+        runs = run_tasks([(run_episode, {"job": job}) for job in jobs], workers=args.workers,
+                         on_result=on_result)
+    except TasksInterrupted as exc:  # keep the (map, seed) pairs every policy finished
+        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+        runs = exc.finished()
+        done = {(r["map"], r["seed"], r["policy"]) for r in runs}
+        full = {(m, s) for m, s, _ in done if all((m, s, p) in done for p in policies)}
+        runs = [r for r in runs if (r["map"], r["seed"]) in full]
+    finally:
+        bar.close()
     total_wall = time.perf_counter() - t0
+    if interrupted and not runs:
+        return {"command": command_line(), "machine": machine_info(), "complete": False,
+                "interrupted": interrupted, "runs": []}
+    maps = [m for m in maps if any(r["map"] == m for r in runs)]
     per_policy: dict[str, Any] = {}
     for name in policies:
         mine = [r for r in runs if r["policy"] == name]
-        entry = summarise(mine, args.max_control_steps)
+        entry = summarise(mine, args.max_steps)
         entry["per_map"] = {}
         for m in maps:
             sub = [r for r in mine if r["map"] == m]
-            e = summarise(sub, args.max_control_steps)
+            e = summarise(sub, args.max_steps)
             e["curves"] = {"steps": _mean_curve([r["curve_steps"] for r in sub]),
                            "path": _mean_curve([r["curve_path"] for r in sub])}
             entry["per_map"][m] = e
@@ -531,17 +518,19 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
             "coverage_final": paired_difference(a["coverage_final"]["per_seed"],
                                                 b["coverage_final"]["per_seed"]),
             "steps_to_90_censored": paired_difference(
-                [args.max_control_steps if v is None else v for v in a["steps_to_90"]["per_seed"]],
-                [args.max_control_steps if v is None else v for v in b["steps_to_90"]["per_seed"]]),
+                [args.max_steps if v is None else v for v in a["steps_to_90"]["per_seed"]],
+                [args.max_steps if v is None else v for v in b["steps_to_90"]["per_seed"]]),
             "path_length_m": paired_difference(a["path_length_m"]["per_seed"],
                                                b["path_length_m"]["per_seed"]),
         }
     results = {
         "command": command_line(),
         "machine": machine_info(),
+        "complete": interrupted is None,
+        "interrupted": interrupted,
         "config": {
             "seeds": args.seeds, "maps": maps, "policies": policies, "noise": args.noise,
-            "max_control_steps": args.max_control_steps, "control_period_s": 0.1,
+            "max_control_steps": args.max_steps, "control_period_s": 0.1,
             "curve_every": args.curve_every, "path_bin": args.path_bin,
             "workers": args.workers, "models": models,
             "test_map_seeds": [TEST_MAP_SEEDS[0] + i for i in range(args.seeds)]
@@ -557,6 +546,13 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
                             "steps": r["curve_steps"], "path": r["curve_path"]} for r in runs],
     }
     return results
+
+
+def _items(value: str | list[str]) -> list[str]:
+    """A comma list given as a string (``"a,b"``) or a parsed list."""
+    if isinstance(value, str):
+        return [v for v in value.split(",") if v]
+    return list(value)
 
 
 def speed(args: argparse.Namespace) -> dict[str, Any]:
@@ -609,7 +605,12 @@ def speed(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = _parsers.parse_args("benchmark_exploration", argv)
+    return command("benchmark-exploration", lambda: report(args), args.out)
+
+
+def report(args: argparse.Namespace) -> int:
+    """Run the benchmark (or ``--speed``); write and print the results."""
     out = out_dir(args.out)
     if args.speed:
         s = speed(args)
@@ -624,6 +625,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results = benchmark(args)
     write_json(out / "results.json", results)
+    if not results["runs"]:
+        raise KeyboardInterrupt(results["interrupted"])
     md = markdown(results)
     (out / "results.md").write_text(md)
     plot(results, out)
@@ -633,6 +636,8 @@ def main(argv: list[str] | None = None) -> int:
     print("\n## All maps" + overall.rstrip())
     print(f"\nwritten to {out.resolve()}: results.json, results.md, coverage_vs_steps.png, "
           "coverage_vs_path.png, steps_to_coverage.png")
+    if results["interrupted"]:
+        raise KeyboardInterrupt(results["interrupted"])
     return 0
 
 

@@ -29,13 +29,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from acslam_gym.agents.explorer import EpisodeResult, FrontierExplorer, run_episode
-from acslam_gym.envs.sensors_env import NOISE_PRESETS
-from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt_value, machine_info, out_dir, write_json
+from acslam_gym.scripts._run import command
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
-from acslam_gym.maps import DEFAULT_MAP
 
 #: Frames of run.gif are shrunk by this factor.
 GIF_SCALE = 0.6
@@ -44,23 +43,8 @@ GIF_FRAME_MS = 80
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m acslam_gym.scripts.demo",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--map", default=DEFAULT_MAP, help="preset name, 'procedural', .png or .yaml")
-    p.add_argument("--seed", type=int, default=0, help="env seed (sensor noise, filter RNG)")
-    p.add_argument("--filter", choices=FILTER_NAMES, default="acslam", help="SLAM filter")
-    p.add_argument("--noise", choices=NOISE_PRESETS, default="paper",
-                   help="'paper': variance 1e-5 m^2 on ranges and odometry; 'none': exact")
-    p.add_argument("--max-steps", type=int, default=5000, help="step cap (0.1 s per step)")
-    p.add_argument("--out", default="runs/demo", help="output folder")
-    p.add_argument("--render", choices=["none", "human"], default="none",
-                   help="'human' also shows the run in a window (10 frames/s)")
-    p.add_argument("--gif-every", type=int, default=10,
-                   help="record every n-th step into run.gif (0: no animation)")
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("demo")
 
 
 def gif_palette():
@@ -180,9 +164,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 frames.append(frame(step, info))
 
         result = run_episode(shown, explorer, seed=args.seed, max_steps=args.max_steps,
-                             callback=on_step)
+                             callback=on_step, catch_interrupt=True)
     info = result.info
     summary = summarise(result, args, info, base.map_spec.n_landmarks)
+    summary["interrupted"] = result.interrupted
     from PIL import Image
 
     final = frame(result.steps, info)
@@ -205,11 +190,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     summary["files"] = files
     write_json(out / "summary.json", summary)
     shown.close()
+    if result.interrupted:  # the files above hold the run so far
+        raise KeyboardInterrupt(result.interrupted)
     return summary
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = _parsers.parse_args("demo", argv)
+    return command("demo", lambda: report(args), args.out)
+
+
+def report(args: argparse.Namespace) -> int:
+    """Run the demo and print its report."""
     s = run(args)
     print(f"\nExploration of map {s['map']!r} (seed {s['seed']}, filter {s['filter']}, "
           f"noise {s['noise']}, FrontierExplorer)")

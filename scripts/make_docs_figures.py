@@ -1,6 +1,6 @@
 """Make the pictures of the tutorials (docs/img/tutorial_*.png) from this code.
 
-    python -m acslam_gym.scripts.make_docs_figures [--out docs/img]
+    acslam make-docs-figures [--out docs/img]
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from acslam_gym.scripts import _parsers  # noqa: E402
+from acslam_gym.scripts._run import command  # noqa: E402
 
 from acslam_gym.explore import ExploreParams, create_frontiers, field_on_grid  # noqa: E402
 from acslam_gym.lidar import Lidar, LidarParams  # noqa: E402
@@ -100,10 +102,18 @@ def slam_figure(path: Path) -> None:
     plt.close(fig)
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("make_docs_figures")
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="docs/img", help="folder for the PNGs")
-    args = p.parse_args(argv)
+    args = _parsers.parse_args("make_docs_figures", argv)
+    return command("make-docs-figures", lambda: run(args), args.out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Draw the three pictures into ``--out``."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     frontiers_figure(out / "tutorial_frontiers.png")

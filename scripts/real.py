@@ -59,8 +59,6 @@ import argparse
 import contextlib
 import logging
 import math
-import signal
-import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -71,15 +69,14 @@ import gymnasium as gym
 import numpy as np
 from acslam_gym.agents.explorer import FrontierExplorer
 from acslam_gym.envs.real.emulators import FakeLMS100, FakePioneer
-from acslam_gym.envs.real.env import DEFAULT_LASER_HOST, DEFAULT_ROBOT_PORT
 from acslam_gym.envs.real.errors import RealRobotError
 from acslam_gym.envs.real.sim_world import SimulatorWorld
 from acslam_gym.envs.real.world import locked
-from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt_value, machine_info, out_dir, write_json
+from acslam_gym.scripts._run import signals_as_interrupt
 
 import acslam_gym  # noqa: F401  (registers the env ids)
-from acslam_gym.maps import DEFAULT_MAP
 from acslam_gym.world import WorldConfig
 
 log = logging.getLogger("acslam_gym.scripts.real")
@@ -92,42 +89,8 @@ EMULATED_RANGE_NOISE = math.sqrt(1e-5)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m acslam_gym.scripts.real",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    g = p.add_argument_group("devices")
-    g.add_argument("--robot-port", default=DEFAULT_ROBOT_PORT,
-                   help="Pioneer serial device or socket://host:port")
-    g.add_argument("--baudrate", type=int, default=9600, help="serial speed (ARCOS: 9600)")
-    g.add_argument("--laser-host", default=DEFAULT_LASER_HOST, help="LMS100 address")
-    g.add_argument("--laser-port", type=int, default=2111, help="LMS100 TCP port")
-    g.add_argument("--dialect", choices=["cola-a", "cola-b"], default="cola-a",
-                   help="SOPAS dialect of the laser port")
-    g.add_argument("--laser-pose", type=float, nargs=3, default=(0.0, 0.0, 0.0),
-                   metavar=("X", "Y", "YAW"), help="laser pose in the robot frame (m, m, rad)")
-    g.add_argument("--emulate", action="store_true",
-                   help="run on a loopback fake robot and laser instead of the hardware")
-    g.add_argument("--map", default=DEFAULT_MAP,
-                   help="--emulate: the emulated world (preset, 'procedural', .png, .yaml)")
-    r = p.add_argument_group("run")
-    r.add_argument("--seed", type=int, default=0, help="filter RNG (and emulator) seed")
-    r.add_argument("--filter", choices=FILTER_NAMES, default="acslam", help="SLAM filter")
-    r.add_argument("--max-steps", type=int, default=5000, help="step cap (0.1 s per step)")
-    r.add_argument("--seconds", type=float, default=120.0,
-                   help="wall-clock budget (s) of the exploration, after connecting")
-    r.add_argument("--v-max", type=float, default=0.4, help="speed cap (m/s)")
-    r.add_argument("--omega-max", type=float, default=1.5, help="turn-rate cap (rad/s)")
-    r.add_argument("--control-period", type=float, default=0.1, help="step period (s)")
-    r.add_argument("--sensor-timeout", type=float, default=1.0,
-                   help="longest wait (s) for a fresh SIP / scan in a step")
-    r.add_argument("--arena", type=float, nargs=2, default=None, metavar=("W", "H"),
-                   help="SLAM frame bounds (m); default 20 x 20 (--emulate: the map's size)")
-    r.add_argument("--out", default="runs/real", help="output folder")
-    r.add_argument("--log-level", default="INFO",
-                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="logging level")
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("real")
 
 
 def check_args(args: argparse.Namespace) -> None:
@@ -177,24 +140,6 @@ def emulation(args: argparse.Namespace) -> Iterator[Emulation]:
         yield rig
     finally:
         rig.stop()
-
-
-@contextlib.contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """Turn SIGTERM into KeyboardInterrupt (main thread only), so ``kill`` stops the robot
-    through the same path as Ctrl-C."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 
 
 @dataclass
@@ -463,7 +408,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         rig = stack.enter_context(emulation(args)) if args.emulate else None
         env = gym.make("ACSLAMExploreReal-v0", **env_kwargs(args, rig))
         explorer = FrontierExplorer.for_env(env)
-        with sigterm_as_interrupt():
+        with signals_as_interrupt():
             res = explore(env, explorer, args, rig)
         # the explorer and the filter live on after close(): read the final map from them
         slam = env.get_wrapper_attr("slam")
@@ -510,7 +455,7 @@ def print_summary(s: dict[str, Any], out: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = _parsers.parse_args("real", argv)
     try:
         check_args(args)
     except ValueError as e:

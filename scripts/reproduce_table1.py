@@ -1,6 +1,6 @@
 """Reproduce Table 1 (Case I) and Figs. 11-14: the four SLAM filters on the same recorded runs.
 
-    acslam table1 --out runs/table1 [--runs 10] [--steps 1500] [--seed 0]
+    acslam table1 --out runs/table1 [--seeds 10] [--steps 1500] [--seed 0]
         [--particle-scale 1] [--heading-noise 1.2e-5]
 
 Each run ``i``: the simulated robot (``ACSLAMSensors-v0``, ``case1`` map, paper noise) drives
@@ -42,7 +42,9 @@ from typing import Any
 
 import numpy as np
 from acslam_gym.envs.recording import record_tour
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
+from acslam_gym.scripts._run import RunWriter, command
 from acslam_gym.scripts.reproduce_table2 import ci95
 from tqdm import tqdm
 
@@ -67,23 +69,8 @@ METRICS = ("runtime_s", "mean_position_error_m", "mean_position_error_px", "mean
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m acslam_gym.scripts.reproduce_table1",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--runs", type=int, default=10, help="independent runs (paper: 10)")
-    p.add_argument("--steps", type=int, default=1500,
-                   help="steps of 0.1 s per run (about 720 per lap of the tour)")
-    p.add_argument("--seed", type=int, default=0, help="base seed (run i uses seed + i)")
-    p.add_argument("--out", default="runs/table1", help="output folder")
-    p.add_argument("--heading-noise", type=float, default=None, metavar="VAR",
-                   help="rotational odometry noise variance, rad^2 per step, in the simulator "
-                        "and the filters (default 1.2e-5; not given by the paper)")
-    p.add_argument("--particle-scale", type=int, default=1, metavar="S",
-                   help="multiply the populations by S: fixed filters 16 S, ACSLAM in "
-                        "[10 S, 20 S] (paper: 1)")
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("reproduce_table1")
 
 
 def table1_params(scale: int = 1, heading_noise: float | None = None) -> SLAMParams:
@@ -315,7 +302,7 @@ def compare(summary: dict[str, dict[str, Any]]) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run every run; write the files; return the report."""
     if args.runs < 1:
-        raise ValueError(f"--runs must be >= 1, got {args.runs}")
+        raise ValueError(f"--seeds must be >= 1, got {args.runs}")
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     params = table1_params(args.particle_scale, args.heading_noise)
@@ -325,28 +312,49 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     err = {n: np.empty((args.runs, args.steps + 1, 2)) for n in FILTERS}
     example = None
     laps, collisions = [], []
-    with tqdm(total=args.runs, desc="table 1", unit="run", mininterval=1.0) as bar:
-        for i in range(args.runs):
-            log, results = run_one(i, args, params)
-            laps.append(log.metadata["laps_completed"])
-            collisions.append(log.metadata["collisions"])
-            for name, res in results.items():
-                rec = run_record(log, res)
-                rec["run"] = i
-                rec["env_seed"] = args.seed + i
-                runs[name].append(rec)
-                pop[name][i] = res.n_particles
-                err[name][i] = PX_PER_M * (res.best[:, :2] - log.true_poses[:, :2])
-            if i == 0:
-                example = (log, results)
-            bar.update(1)
-            bar.set_postfix(acslam_px=f"{runs['acslam'][-1]['mean_position_error_px']:.2f}",
-                            fs2_px=f"{runs['fastslam2'][-1]['mean_position_error_px']:.2f}",
-                            refresh=False)
+    writer = RunWriter(out)
+    interrupted = None
+    try:
+        with tqdm(total=args.runs, desc="table 1", unit="run", mininterval=1.0) as bar:
+            for i in range(args.runs):
+                log, results = run_one(i, args, params)
+                recs = {}
+                for name, res in results.items():
+                    rec = run_record(log, res)
+                    rec["run"] = i
+                    rec["env_seed"] = args.seed + i
+                    recs[name] = rec
+                    pop[name][i] = res.n_particles
+                    err[name][i] = PX_PER_M * (res.best[:, :2] - log.true_poses[:, :2])
+                for name, rec in recs.items():
+                    runs[name].append(rec)
+                laps.append(log.metadata["laps_completed"])
+                collisions.append(log.metadata["collisions"])
+                writer.add(f"run{i}", {"run": i, "env_seed": args.seed + i, "filters": recs})
+                if i == 0:
+                    example = (log, results)
+                bar.update(1)
+                bar.set_postfix(
+                    acslam_px=f"{runs['acslam'][-1]['mean_position_error_px']:.2f}",
+                    fs2_px=f"{runs['fastslam2'][-1]['mean_position_error_px']:.2f}",
+                    refresh=False)
+    except KeyboardInterrupt as exc:  # summarise the runs that finished, then stop
+        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+        done = len(laps)
+        pop = {n: a[:done] for n, a in pop.items()}
+        err = {n: a[:done] for n, a in err.items()}
+        if done == 0:
+            write_json(out / "table1.json", {
+                "command": command_line(), "machine": machine_info(), "complete": False,
+                "interrupted": interrupted, "runs_finished": 0})
+            raise
     summary = {n: {k: ci95([r[k] for r in runs[n]]) for k in METRICS} for n in FILTERS}
     report: dict[str, Any] = {
         "command": command_line(),
         "machine": machine_info(),
+        "complete": interrupted is None,
+        "interrupted": interrupted,
+        "runs_finished": len(laps),
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         "settings": {
             "map": "case1", "noise": "paper", "runs": args.runs, "steps": args.steps,
@@ -367,11 +375,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     plot_population(pop, out / "table1_population.png", params.m_max)
     plot_xy_error(err, out / "table1_xy_error.png")
     plot_trajectories(*example, out / "table1_trajectories.png")
+    if interrupted:
+        raise KeyboardInterrupt(interrupted)
     return report
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = _parsers.parse_args("reproduce_table1", argv)
+    return command("table1", lambda: report_table(args), args.out)
+
+
+def report_table(args: argparse.Namespace) -> int:
+    """Run Table 1 and print it."""
     report = run(args)
     print()
     print(f"{'filter':<13} {'paper s':>8} {'s':>8} {'ratio':>6} {'paper px':>9} {'px':>7} "

@@ -45,8 +45,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from acslam_gym.agents.explorer import EpisodeResult, FrontierExplorer, run_episode
-from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
+from acslam_gym.scripts._run import RunWriter, command
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
@@ -78,22 +79,8 @@ METRICS = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m acslam_gym.scripts.reproduce_table2",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--seeds", type=int, default=10, help="number of seeds per map (0..N-1)")
-    p.add_argument("--out", default="runs/table2", help="output folder")
-    p.add_argument("--filter", choices=FILTER_NAMES, default="acslam", help="SLAM filter")
-    p.add_argument("--max-steps", type=int, default=6000, help="step cap per run (0.1 s each)")
-    p.add_argument("--maps", nargs="+", choices=MAPS, default=list(MAPS), help="maps to run")
-    p.add_argument("--snapshot-seed", type=int, default=0, help="seed of the Figs. 16-18 panels")
-    p.add_argument("--snapshot-coverage", type=float, default=0.5,
-                   help="coverage at which the Figs. 16-18 snapshot is taken")
-    p.add_argument("--frontier-directions", type=int, default=5, metavar="N",
-                   help="frontier beams evenly spread over the scan (paper: 5, every 45 deg)")
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("reproduce_table2")
 
 
 def frontier_angles(n: int) -> tuple[float, ...]:
@@ -358,6 +345,8 @@ def markdown(report: dict[str, Any]) -> str:
     lines = [
         "# Table 2 (Case II) reproduction",
         "",
+        *([f"**Interrupted ({report['interrupted']})**: the runs that finished before it.", ""]
+          if report.get("interrupted") else []),
         f"Command: `{report['command']}`",
         "",
         f"Machine: {report['machine']['cpu']}, {report['machine']['cores']} cores, "
@@ -512,19 +501,33 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
     curves: dict[str, list[EpisodeResult]] = {m: [] for m in maps}
     snaps: dict[str, dict[str, Any]] = {m: {} for m in maps}
-    with tqdm(total=len(maps) * args.seeds, desc="table 2", unit="run", mininterval=1.0) as bar:
-        for m in maps:
-            runs = []
-            for seed in range(args.seeds):
-                snap = snaps[m] if seed == args.snapshot_seed else None
-                record, result = run_one(m, seed, args, snap)
-                runs.append(record)
-                curves[m].append(result)
-                bar.update(1)
-                bar.set_postfix(map=m, seed=seed, coverage=f"{record['coverage_final']:.1%}",
-                                wall=f"{record['wall_time_s']:.1f}s", refresh=False)
-            report[m] = {"runs": runs, "summary": summarise_map(runs)}
-    all_success = all(report[m]["summary"]["successes"] == args.seeds for m in maps)
+    writer = RunWriter(out)
+    finished: dict[str, list[dict[str, Any]]] = {m: [] for m in maps}
+    interrupted = None
+    try:
+        with tqdm(total=len(maps) * args.seeds, desc="table 2", unit="run",
+                  mininterval=1.0) as bar:
+            for m in maps:
+                for seed in range(args.seeds):
+                    snap = snaps[m] if seed == args.snapshot_seed else None
+                    record, result = run_one(m, seed, args, snap)
+                    finished[m].append(record)
+                    writer.add(f"{m}-seed{seed}", {"map": m, **record})
+                    curves[m].append(result)
+                    bar.update(1)
+                    bar.set_postfix(map=m, seed=seed,
+                                    coverage=f"{record['coverage_final']:.1%}",
+                                    wall=f"{record['wall_time_s']:.1f}s", refresh=False)
+    except KeyboardInterrupt as exc:  # summarise what finished, then stop
+        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+    maps = [m for m in maps if finished[m]]
+    report["maps"] = maps
+    report["complete"] = interrupted is None
+    report["interrupted"] = interrupted
+    for m in maps:
+        report[m] = {"runs": finished[m], "summary": summarise_map(finished[m])}
+    all_success = bool(maps) and all(
+        report[m]["summary"]["successes"] == args.seeds for m in maps)
     targets: dict[str, Any] = {"coverage": TARGET_COVERAGE, "all_success": all_success}
     if "sparse" in maps:
         walls = [r["wall_time_s"] for r in report["sparse"]["runs"]]
@@ -542,11 +545,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     (out / "table2.md").write_text(markdown(report))
     plot_coverage(curves, out / "table2_coverage.png")
     plot_snapshots(snaps, out / "table2_snapshots.png")
+    if interrupted:
+        raise KeyboardInterrupt(interrupted)
     return report
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = _parsers.parse_args("reproduce_table2", argv)
+    return command("table2", lambda: report_table(args), args.out)
+
+
+def report_table(args: argparse.Namespace) -> int:
+    """Run Table 2 and print it."""
     report = run(args)
     print()
     print(f"{'map':<11} {'paper s':>8} {'wall s':>8} {'sim s':>8} {'steps':>7} {'cov %':>6} "

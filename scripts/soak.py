@@ -1,6 +1,6 @@
 """Soak test: step ``ACSLAMExplore-v0`` for a long time with random actions and resets.
 
-    python -m acslam_gym.scripts.soak --out soak.json [--steps 100000] [--seed 0] \\
+    acslam soak --out runs/soak [--steps 100000] [--seed 0] \\
         [--check-every 500]
         [--warmup 2000] [--map case1] [--filter acslam]
 
@@ -12,7 +12,7 @@ definiteness (symmetric, both eigenvalues > 0), and the particle poses for NaN.
 
 Resident memory is read from ``/proc/self/status`` (VmRSS) after ``--warmup`` steps and at
 the end; the target is < 5 % growth, no NaN and no non-positive-definite covariance.
-Writes ``--out`` (JSON) and prints a one-line summary.
+Writes ``soak.json`` to ``--out`` and prints a one-line summary.
 """
 
 from __future__ import annotations
@@ -24,8 +24,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from acslam_gym.envs.slam_wrapper import FILTER_NAMES
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, write_json
+from acslam_gym.scripts._run import command
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
@@ -67,17 +68,8 @@ def check_filter(slam: Any) -> dict[str, int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m acslam_gym.scripts.soak", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--steps", type=int, default=100_000, help="env steps in all")
-    p.add_argument("--out", default="soak.json", help="JSON report")
-    p.add_argument("--seed", type=int, default=0, help="seed of the env and the actions")
-    p.add_argument("--map", default="case1", help="map preset")
-    p.add_argument("--filter", choices=FILTER_NAMES, default="acslam", help="SLAM filter")
-    p.add_argument("--check-every", type=int, default=500, help="covariance check period")
-    p.add_argument("--warmup", type=int, default=2000, help="steps before the first RSS")
-    p.add_argument("--reset-every", type=int, default=3000, help="forced reset period")
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("soak")
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -103,7 +95,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     rss_trace: list[tuple[int, int | None]] = []
     start = time.perf_counter()
     info: dict[str, Any] = {}
-    with tqdm(total=args.steps, desc="soak", unit="step", mininterval=2.0) as bar:
+    interrupted = None
+    t = 0
+    bar = tqdm(total=args.steps, desc="soak", unit="step", mininterval=2.0)
+    try:
         for t in range(1, args.steps + 1):
             if hold <= 0:
                 action = rng.uniform(-1.0, 1.0, 2).astype(np.float32)
@@ -132,6 +127,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 episodes += 1
                 ep_len = 0
             bar.update(1)
+    except KeyboardInterrupt as exc:  # report the steps done, then stop
+        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+        t -= 1
+    finally:
+        bar.close()
+    steps_done = max(t, 0)
     wall = time.perf_counter() - start
     rss_end = rss_kib()
     env.close()
@@ -143,7 +144,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                      "filter": args.filter, "check_every": args.check_every,
                      "warmup": warmup, "reset_every": args.reset_every},
         "wall_time_s": wall,
-        "ms_per_step": 1e3 * wall / args.steps,
+        "complete": interrupted is None,
+        "interrupted": interrupted,
+        "steps_done": steps_done,
+        "ms_per_step": 1e3 * wall / max(steps_done, 1),
         "episodes": episodes,
         "rss_kib_after_warmup": rss_warm,
         "rss_kib_end": rss_end,
@@ -160,12 +164,19 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         growth is not None and growth < MEMORY_GROWTH_TARGET and totals["nan_poses"] == 0
         and totals["nan_landmarks"] == 0 and totals["non_pd"] == 0 and totals["nan_obs"] == 0
     )
-    write_json(args.out, report)
+    write_json(Path(args.out) / "soak.json", report)
+    if interrupted:
+        raise KeyboardInterrupt(interrupted)
     return report
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = _parsers.parse_args("soak", argv)
+    return command("soak", lambda: report(args), args.out)
+
+
+def report(args: argparse.Namespace) -> int:
+    """Run the soak test and print its one-line summary."""
     r = run(args)
     g = r["rss_growth"]
     c = r["checks"]
@@ -175,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
           f"NaN poses {c['nan_poses']}, NaN landmarks {c['nan_landmarks']}, non-PD "
           f"{c['non_pd']} of {c['checked']} checked; landmarks max "
           f"{r['landmark_counts']['max']}; {'OK' if r['ok'] else 'NOT OK'}; "
-          f"written to {Path(args.out).resolve()}")
+          f"written to {(Path(args.out) / 'soak.json').resolve()}")
     return 0
 
 

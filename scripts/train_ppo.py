@@ -28,6 +28,7 @@ observation normaliser ``<model>.vecnormalize.pkl`` next to each model.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import sys
@@ -36,7 +37,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
+from acslam_gym.scripts._run import command, signals_ignored, worker_init
 from tqdm import tqdm
 
 #: Learning rate of the behaviour-cloning warm start (Adam, the PPO optimizer).
@@ -75,36 +78,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--algo", choices=["maskable-ppo", "ppo-lowlevel"], default="maskable-ppo",
-                   help="maskable-ppo: ACSLAMFrontierChoice-v0; ppo-lowlevel: ACSLAMExplore-v0")
-    p.add_argument("--timesteps", type=int, default=None,
-                   help="env steps (macro steps for maskable-ppo); default per algo")
-    p.add_argument("--n-envs", type=int, default=2)
-    p.add_argument("--vec", choices=["subproc", "dummy"], default="subproc",
-                   help="SubprocVecEnv (spawn, one process per env) or DummyVecEnv")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="runs/train_ppo", help="output folder")
-    p.add_argument("--n-steps", type=int, default=None, help="rollout length per env")
-    p.add_argument("--batch-size", type=int, default=None)
-    p.add_argument("--n-epochs", type=int, default=None)
-    p.add_argument("--learning-rate", type=float, default=None)
-    p.add_argument("--gamma", type=float, default=None)
-    p.add_argument("--gae-lambda", type=float, default=None)
-    p.add_argument("--ent-coef", type=float, default=None)
-    p.add_argument("--bc-episodes", type=int, default=None,
-                   help="maskable-ppo: warm start by behaviour cloning of the nearest-frontier "
-                        "rule on this many training episodes (0: PPO from scratch)")
-    p.add_argument("--bc-epochs", type=int, default=None, help="epochs of behaviour cloning")
-    p.add_argument("--bc-teacher", choices=["greedy_gain", "nearest"], default="greedy_gain",
-                   help="the scripted rule cloned by the warm start")
-    p.add_argument("--eval-freq", type=int, default=None,
-                   help="evaluate every this many env steps (0: never)")
-    p.add_argument("--eval-episodes", type=int, default=4)
-    p.add_argument("--checkpoint-freq", type=int, default=None,
-                   help="checkpoint every this many env steps (0: never)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("train_ppo")
 
 
 def _resolve(args: argparse.Namespace) -> dict[str, Any]:
@@ -129,9 +104,13 @@ def _resolve(args: argparse.Namespace) -> dict[str, Any]:
     return cfg
 
 
-def _make_env(algo: str, seed_range: tuple[int, int]):
-    """Top-level factory (picklable for SubprocVecEnv with spawn)."""
+def _make_env(algo: str, seed_range: tuple[int, int], worker: bool = False):
+    """Top-level factory (picklable for SubprocVecEnv with spawn). In a worker process
+    (``worker``) SIGINT is left to the parent and the worker dies with it."""
     from acslam_gym.agents.ppo import make_frontier_env, make_lowlevel_env
+
+    if worker:
+        worker_init()
 
     return (make_frontier_env if algo == "maskable-ppo" else make_lowlevel_env)(seed_range)
 
@@ -351,7 +330,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     torch.set_num_threads(1)
     cfg = _resolve(args)
     out = out_dir(args.out)
-    fns = [functools.partial(_make_env, args.algo, TRAIN_MAP_SEEDS) for _ in range(args.n_envs)]
+    fns = [functools.partial(_make_env, args.algo, TRAIN_MAP_SEEDS, args.vec == "subproc")
+           for _ in range(args.n_envs)]
     if args.vec == "subproc":
         venv = SubprocVecEnv(fns, start_method="spawn")
     else:
@@ -387,12 +367,19 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     episodes: list[dict[str, Any]] = []
     progress, periodic = _callbacks(args, cfg, out, args.n_envs, history, episodes)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=cfg["timesteps"], callback=[progress, periodic])
+    interrupted = None
+    try:
+        model.learn(total_timesteps=cfg["timesteps"], callback=[progress, periodic])
+    except KeyboardInterrupt as exc:  # save the model as it is, then stop
+        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+        if getattr(progress, "bar", None) is not None:
+            progress.bar.close()
     train_time = time.perf_counter() - t0
-    model.save(out / "model.zip")
-    if args.algo == "ppo-lowlevel":
-        venv.save(str(vecnormalize_path(out / "model.zip")))
-    if cfg["eval_freq"]:
+    with signals_ignored() if interrupted else contextlib.nullcontext():
+        model.save(out / "model.zip")
+        if args.algo == "ppo-lowlevel":
+            venv.save(str(vecnormalize_path(out / "model.zip")))
+    if cfg["eval_freq"] and not interrupted:
         periodic.run_eval()  # final evaluation
     venv.close()
     summary = {
@@ -405,6 +392,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "map_seeds": {"train": TRAIN_MAP_SEEDS, "validation": VALIDATION_MAP_SEEDS,
                       "test": TEST_MAP_SEEDS},
         "behaviour_cloning": bc,
+        "complete": interrupted is None,
+        "interrupted": interrupted,
         "timesteps_done": int(model.num_timesteps),
         "train_wall_time_s": train_time,
         "steps_per_s": model.num_timesteps / train_time,
@@ -418,6 +407,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     write_json(out / "train_summary.json", summary)
     write_json(out / "train_episodes.json", {"episodes": episodes})
     _plot(out / "learning_curve.png", episodes, history, args.algo)
+    if interrupted:
+        raise KeyboardInterrupt(interrupted)
     return summary
 
 
@@ -450,7 +441,12 @@ def _plot(path: Path, episodes: list, history: list, algo: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = _parsers.parse_args("train_ppo", argv)
+    return command("train", lambda: report(args), args.out)
+
+
+def report(args: argparse.Namespace) -> int:
+    """Train and print the summary."""
     s = train(args)
     print(f"\nTrained {s['algo']} on {s['env_id']} (seed {s['seed']}, {s['n_envs']} envs, "
           f"{s['vec']})")

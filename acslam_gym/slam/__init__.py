@@ -2,7 +2,8 @@
 
 Numpy only (no gymnasium). :mod:`.filters` has the four algorithms, :mod:`.steps` the
 equations of the paper, :mod:`.particles` the particle-set layout, :mod:`.log` the log
-format, :mod:`.mrclam` the UTIAS MRCLAM loader and :mod:`.replay` the ``acslam replay`` CLI.
+format, :mod:`.mrclam` the UTIAS MRCLAM loader and :mod:`.replay` the replay behind
+``acslam replay``.
 """
 
 from .filters import ACSLAM, CESLAM, FILTERS, FastSLAM1, FastSLAM2, SLAMFilter, make_filter

@@ -9,10 +9,9 @@ from scripts import bench_env, bench_lms_decode, bench_slam, cli
 
 
 def test_bench_env_writes_every_case(tmp_path, capsys):
-    out = tmp_path / "env.json"
-    assert bench_env.main(["--out", str(out), "--steps", "40", "--slow-steps", "5",
+    assert bench_env.main(["--out", str(tmp_path), "--steps", "40", "--slow-steps", "5",
                            "--repeats", "1", "--warmup", "5"]) == 0
-    data = json.loads(out.read_text())
+    data = json.loads((tmp_path / "bench_env.json").read_text())
     assert set(data["results"]) == {"sensors", "sensors_unwrapped", "sensors_render", "explore"}
     assert all(r["steps_per_s_median"] > 0 for r in data["results"].values())
     assert "cpu" in data["machine"] and data["command"]
@@ -20,10 +19,10 @@ def test_bench_env_writes_every_case(tmp_path, capsys):
 
 
 def test_bench_slam_writes_per_filter_figures(tmp_path):
-    out = tmp_path / "slam.json"
-    assert bench_slam.main(["--out", str(out), "--steps", "10", "--steps-large", "3",
-                            "--repeats", "1", "--map-sizes", "100", "1000"]) == 0
-    data = json.loads(out.read_text())
+    assert bench_slam.main(["--out", str(tmp_path), "--steps", "10", "--steps-large", "3",
+                            "--repeats", "1", "--map-sizes", "100,1000"]) == 0
+    data = json.loads((tmp_path / "bench_slam.json").read_text())
+    assert data["complete"] is True
     for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
         entry = data["filters"][name]
         assert entry["ms_per_step"] > 0
@@ -31,14 +30,14 @@ def test_bench_slam_writes_per_filter_figures(tmp_path):
 
 
 def test_bench_lms_decode_writes_figures(tmp_path):
-    out = tmp_path / "lms.json"
-    assert bench_lms_decode.main(["--out", str(out), "--number", "5", "--repeat", "1"]) == 0
-    assert json.loads(out.read_text())
+    assert bench_lms_decode.main(["--out", str(tmp_path), "--number", "5", "--repeat", "1"]) == 0
+    data = json.loads((tmp_path / "bench_lms_decode.json").read_text())
+    assert data["results"] and data["command"].startswith("acslam bench-lms-decode")
 
 
 def test_acslam_cli_dispatches_and_rejects_unknown_commands(capsys):
     assert cli.main(["--help"]) == 0
-    assert "acslam demo" in capsys.readouterr().out
+    assert "demo" in capsys.readouterr().out
     assert cli.main(["no-such-command"]) == 2
 
 

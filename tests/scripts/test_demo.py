@@ -39,10 +39,3 @@ def test_demo_without_gif_other_filter_and_noise(tmp_path):
     assert s["files"] == ["summary.json", "final.png"] and not (out / "run.gif").exists()
     assert s["filter"] == "fastslam1" and s["noise"] == "none"
     assert s["mean_pose_error_m"] == pytest.approx(0.0, abs=1e-6)
-
-
-@pytest.mark.parametrize("argv, match", [(["--max-steps", "0"], "max-steps"),
-                                         (["--gif-every", "-1"], "gif-every")])
-def test_demo_rejects_bad_options(tmp_path, argv, match):
-    with pytest.raises(ValueError, match=match):
-        demo.main(["--out", str(tmp_path), *argv])

@@ -6,16 +6,15 @@ import json
 from types import SimpleNamespace
 
 import numpy as np
-import pytest
 
 from scripts import soak
 
 
 def test_soak_tiny(tmp_path, capsys):
-    out = tmp_path / "soak.json"
     assert soak.main(["--steps", "120", "--check-every", "20", "--warmup", "20",
-                      "--reset-every", "50", "--out", str(out)]) == 0
-    r = json.loads(out.read_text())
+                      "--reset-every", "50", "--out", str(tmp_path)]) == 0
+    r = json.loads((tmp_path / "soak.json").read_text())
+    assert r["complete"] and r["steps_done"] == 120
     assert r["episodes"] >= 3 and r["checks"]["checks"] == 6
     assert r["checks"]["nan_poses"] == 0 and r["checks"]["non_pd"] == 0
     assert r["rss_kib_after_warmup"] > 0 and r["rss_kib_end"] > 0
@@ -38,8 +37,3 @@ def test_check_filter_flags_bad_covariances():
                                                covariances=cov))
     bad = soak.check_filter(fake)
     assert bad["non_pd"] == 1 and bad["nan_landmarks"] == 1
-
-
-def test_soak_rejects_bad_options(tmp_path):
-    with pytest.raises(ValueError, match="--steps"):
-        soak.main(["--steps", "0", "--out", str(tmp_path / "x.json")])

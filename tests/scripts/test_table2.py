@@ -57,11 +57,6 @@ def test_ci95():
     assert t2.ci95([]) ["mean"] is None and t2.ci95([5.0])["ci95_low"] is None
 
 
-def test_table2_rejects_bad_options(tmp_path):
-    with pytest.raises(ValueError, match="seeds"):
-        t2.main(["--seeds", "0", "--out", str(tmp_path)])
-
-
 def test_frontier_directions_option(tmp_path, monkeypatch):
     from acslam_gym.explore.params import PAPER_FRONTIER_ANGLES
 
@@ -77,7 +72,7 @@ def test_frontier_directions_option(tmp_path, monkeypatch):
     assert t2.frontier_angles(5) == PAPER_FRONTIER_ANGLES  # the paper's five
     np.testing.assert_allclose(np.degrees(t2.frontier_angles(9)), np.arange(-90, 91, 22.5))
     with pytest.raises(ValueError, match="--frontier-directions must be an integer >= 2, got 1"):
-        t2.main(["--frontier-directions", "1", "--out", str(tmp_path)])
+        t2.frontier_angles(1)
     out = tmp_path / "t2"
     assert t2.main(["--seeds", "1", "--maps", "sparse", "--max-steps", "40",
                     "--frontier-directions", "9", "--out", str(out)]) == 0

@@ -42,15 +42,16 @@ def test_train_ppo_writes_models_evaluations_and_summary(trained):
     assert seeds["train"][1] <= seeds["validation"][0] < seeds["validation"][1] <= seeds["test"][0]
     assert (lowlevel / "model.zip").exists()
     assert (lowlevel / "model.vecnormalize.pkl").exists()
-    with pytest.raises(ValueError, match="n-envs"):
+    with pytest.raises(SystemExit) as exc:
         train_ppo.main(["--n-envs", "0", "--out", str(frontier / "bad")])
+    assert exc.value.code == 2 and not (frontier / "bad").exists()
 
 
 def test_benchmark_runs_every_policy_and_writes_its_files(trained, tmp_path):
     frontier, lowlevel = trained
     out = tmp_path / "bench"
     assert benchmark_exploration.main([
-        "--seeds", "2", "--maps", "small_room", "--max-control-steps", "150", "--workers", "1",
+        "--seeds", "2", "--maps", "small_room", "--max-steps", "150", "--workers", "1",
         "--policies", "frontier_explorer,nearest,random,greedy_gain,maskable_ppo,ppo_lowlevel",
         "--frontier-model", str(frontier / "model.zip"),
         "--lowlevel-model", str(lowlevel / "model.zip"), "--out", str(out),
@@ -82,7 +83,7 @@ def test_benchmark_speed_option_and_bad_arguments(tmp_path):
     speed = json.loads((tmp_path / "speed.json").read_text())
     assert speed["frontier_choice"]["macro_steps_per_s"] > 0
     assert speed["lowlevel_acslam"]["steps_per_s"] > 0
-    with pytest.raises(ValueError, match="unknown policies"):
-        benchmark_exploration.main(["--policies", "oracle", "--out", str(tmp_path)])
-    with pytest.raises(ValueError, match="seeds"):
-        benchmark_exploration.main(["--seeds", "0", "--out", str(tmp_path)])
+    for bad in (["--policies", "oracle"], ["--seeds", "0"]):
+        with pytest.raises(SystemExit) as exc:
+            benchmark_exploration.main([*bad, "--out", str(tmp_path / "bad")])
+        assert exc.value.code == 2 and not (tmp_path / "bad").exists()

@@ -1,4 +1,5 @@
-"""The UTIAS MRCLAM loader and the replay CLI, on small files written by the tests."""
+"""The UTIAS MRCLAM loader, and replay through ``acslam replay``
+(``acslam_gym.scripts.replay``), on small files written by the tests."""
 
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from acslam_gym.scripts.replay import main as replay_main
 
 from acslam_gym.angles import wrap_angle
 from acslam_gym.slam import SLAMLog, load_mrclam, load_mrclam_log
-from acslam_gym.slam.replay import replay_main
 from acslam_gym.slam.steps import compose, predict_measurement
 
 REPO = Path(__file__).resolve().parents[3]
@@ -143,51 +144,58 @@ def test_loader_errors_name_the_file(tmp_path):
 @pytest.mark.parametrize("algorithm", ["fastslam1", "acslam"])
 def test_replay_main_writes_the_trajectory(tmp_path, algorithm):
     write_mrclam(tmp_path / "data")
-    out = tmp_path / "out.json"
+    out = tmp_path / "out"
     status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"),
-                          "--robot", "1", "--algorithm", algorithm, "--out", str(out),
+                          "--robot", "1", "--filter", algorithm, "--out", str(out),
                           "--seed", "3", "--particles", "12", "--max-steps", "200"])
     assert status == 0
-    doc = json.loads(out.read_text())
+    doc = json.loads((out / "replay.json").read_text())
     traj = np.array(doc["trajectory"])
     assert traj.shape == (201, 4) and np.isfinite(traj).all()
     assert doc["algorithm"] == algorithm and doc["particles"] == 12
     assert doc["n_steps"] == 200 and doc["rmse_m"] is not None and doc["rmse_m"] < 0.5
-    again = tmp_path / "again.json"
+    again = tmp_path / "again"
     replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"),
                  "--robot", "1", "--algorithm", algorithm, "--out", str(again),
                  "--seed", "3", "--particles", "12", "--max-steps", "200"])
-    assert json.loads(again.read_text())["trajectory"] == doc["trajectory"]
+    again_doc = json.loads((again / "replay.json").read_text())
+    assert again_doc["trajectory"] == doc["trajectory"]
+    assert doc["command"].startswith("acslam replay ") and "--filter" in doc["command"]
 
 
 def test_replay_npz_and_module_entry_point(tmp_path):
     write_mrclam(tmp_path / "data")
     load_mrclam_log(tmp_path / "data", 1).save(tmp_path / "Robot1.npz")
-    out = tmp_path / "npz.json"
+    out = tmp_path / "npz"
     proc = subprocess.run(
-        [sys.executable, "-m", "acslam_gym.slam.replay", "--format", "npz", "--dataset-dir",
-         str(tmp_path), "--robot", "1", "--algorithm", "ceslam", "--out", str(out),
+        [sys.executable, "-m", "acslam_gym.scripts.replay", "--format", "npz", "--dataset-dir",
+         str(tmp_path), "--robot", "1", "--filter", "ceslam", "--out", str(out),
          "--max-steps", "50"],
         cwd=REPO, capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    doc = json.loads(out.read_text())
+    doc = json.loads((out / "replay.json").read_text())
     assert len(doc["trajectory"]) == 51 and doc["algorithm"] == "ceslam"
     # No ground truth: rmse_m is null.
     log = SLAMLog.load(tmp_path / "Robot1.npz")
     log.true_poses = None
     log.save(tmp_path / "nogt" / "x.npz") if (tmp_path / "nogt").mkdir() is None else None
     assert replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nogt"),
-                        "--algorithm", "fastslam2", "--out", str(tmp_path / "n.json")]) == 0
-    assert json.loads((tmp_path / "n.json").read_text())["rmse_m"] is None
+                        "--filter", "fastslam2", "--out", str(tmp_path / "n")]) == 0
+    assert json.loads((tmp_path / "n" / "replay.json").read_text())["rmse_m"] is None
 
 
 def test_replay_reports_bad_input(tmp_path, capsys):
-    status = replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nothing"),
-                          "--algorithm", "acslam", "--out", str(tmp_path / "o.json")])
-    assert status == 2
-    assert "nothing" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # a usage error: no such folder
+        replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nothing"),
+                     "--filter", "acslam", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2 and "nothing" in capsys.readouterr().err
     write_mrclam(tmp_path / "d")
-    status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
-                          "--algorithm", "nope", "--out", str(tmp_path / "o.json")])
-    assert status == 2
+    with pytest.raises(SystemExit) as exc:
+        replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
+                     "--filter", "nope", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2 and "nope" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()  # a folder without the robot's files: status 2, no output
+    assert replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "empty"),
+                        "--filter", "acslam", "--out", str(tmp_path / "o")]) == 2
+    assert "Robot1.npz" in capsys.readouterr().err and not (tmp_path / "o").exists()

@@ -1,0 +1,577 @@
+"""The command-line parsers of every script, and the option vocabulary they share.
+
+Importing this module imports neither numpy nor gymnasium nor torch: ``acslam X --help``
+and a usage error answer at once, before a command imports its heavy modules. A script's
+``main(argv)`` parses with :func:`parse_args` first, then imports what it needs.
+
+One vocabulary across the commands:
+
+* ``--out DIR``: always a folder (created when the command starts, never for a bad
+  option value); every result file in it records the command that reproduces it;
+* ``--maps a,b``, ``--policies a,b``, ``--filters a,b``, ``--cases a,b``: comma lists;
+* ``--map NAME``: a preset, ``procedural``, or an existing ``.png`` / ``.yaml`` file;
+* ``--filter NAME``: one SLAM filter; ``--max-steps N``: the step cap in 0.1 s steps;
+* ``--seeds N``: run seeds 0..N-1 (or ``--seed S`` .. ``S + N - 1``); ``--seed S``: one seed.
+
+A bad value is a usage error: exit status 2 and a message naming the option, the value
+and what was expected.
+
+A new command adds a parser function here, a line to :data:`PARSERS` and a line to
+``acslam_gym.scripts.cli.COMMANDS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import importlib.util
+import math
+import re
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+#: Mirrors of library constants (kept equal by tests/scripts/test_cli.py): the parsers
+#: list them in ``--help`` without importing the library.
+FILTER_NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam")  # acslam_gym.slam.FILTERS
+NOISE_PRESETS = ("paper", "none")  # acslam_gym.envs.sensors_env.NOISE_PRESETS
+DEFAULT_MAP = "case1"  # acslam_gym.maps.DEFAULT_MAP
+TABLE2_MAPS = ("sparse", "compressed")  # acslam_gym.scripts.reproduce_table2.MAPS
+#: acslam_gym.scripts.benchmark_exploration.ALL_POLICIES / DEFAULT_POLICIES / DEFAULT_MAPS
+BENCHMARK_POLICIES = ("frontier_explorer", "nearest", "random", "greedy_gain", "maskable_ppo",
+                      "ppo_lowlevel", "reactive")
+BENCHMARK_DEFAULT_POLICIES = BENCHMARK_POLICIES[:-1]
+BENCHMARK_DEFAULT_MAPS = ("procedural", "sparse", "compressed")
+BENCH_ENV_CASES = ("sensors", "sensors_unwrapped", "sensors_render", "explore")
+
+
+# ---------------------------------------------------------------------- value types
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def int_at_least(low: int) -> Callable[[str], int]:
+    """An integer >= ``low``."""
+
+    def parse(text: str) -> int:
+        v = _int(text)
+        if v < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
+        return v
+
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
+positive_int = int_at_least(1)
+nonneg_int = int_at_least(0)
+
+
+def int_between(low: int, high: int) -> Callable[[str], int]:
+    """An integer in ``[low, high]``."""
+
+    def parse(text: str) -> int:
+        v = _int(text)
+        if not low <= v <= high:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer from {low} to {high}, got {text!r}")
+        return v
+
+    return parse
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    v = _float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return v
+
+
+def nonneg_float(text: str) -> float:
+    """A finite number >= 0."""
+    v = _float(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    """Any finite number."""
+    return _float(text)
+
+
+def fraction(text: str) -> float:
+    """A number in (0, 1]."""
+    v = _float(text)
+    if not 0.0 < v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return v
+
+
+def unit_interval(text: str) -> float:
+    """A number in [0, 1]."""
+    v = _float(text)
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
+    return v
+
+
+def map_arg(text: str) -> str:
+    """A map: a preset name, ``procedural``, or an existing ``.png`` / ``.yaml`` file."""
+    from acslam_gym.maps import map_names
+
+    names = map_names()
+    if text in names:
+        return text
+    p = Path(text)
+    if p.suffix.lower() in (".png", ".yaml", ".yml"):
+        if p.is_file():
+            return text
+        raise argparse.ArgumentTypeError(f"no such map file: {text!r}")
+    raise argparse.ArgumentTypeError(
+        f"unknown map {text!r}; expected one of {', '.join(names)} or a .png / .yaml file")
+
+
+def out_folder(text: str) -> str:
+    """An output folder: a path that is not an existing file."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a folder, got an empty path")
+    if Path(text).exists() and not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"expected a folder, {text!r} is a file")
+    return text
+
+
+def existing_file(text: str) -> str:
+    """A path to an existing file."""
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"no such file: {text!r}")
+    return text
+
+
+def existing_path(text: str) -> Path:
+    """A path to an existing file or folder."""
+    if not Path(text).exists():
+        raise argparse.ArgumentTypeError(f"no such file or folder: {text!r}")
+    return Path(text)
+
+
+def existing_dir(text: str) -> Path:
+    """A path to an existing folder."""
+    if not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"no such folder: {text!r}")
+    return Path(text)
+
+
+class CommaList(argparse.Action):
+    """``--opt a,b``: a list, each item converted by ``item_type`` and checked against
+    ``item_choices``; duplicates dropped, order kept; empty is an error."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str,
+                 item_type: Callable[[str], Any] | None = None,
+                 item_choices: Sequence[str] | None = None, **kw: Any) -> None:
+        kw.setdefault("metavar", "A,B")
+        super().__init__(option_strings, dest, **kw)
+        self.item_type = item_type
+        self.item_choices = None if item_choices is None else tuple(item_choices)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        values = [values] if isinstance(values, str) else values
+        items = [x.strip() for v in values for x in str(v).split(",") if x.strip()]
+        if not items:
+            raise argparse.ArgumentError(self, "expected a comma-separated list, got nothing")
+        out: list[Any] = []
+        for x in items:
+            if self.item_choices is not None and x not in self.item_choices:
+                raise argparse.ArgumentError(
+                    self, f"unknown value {x!r}; expected some of {','.join(self.item_choices)}")
+            if self.item_type is not None:
+                try:
+                    x = self.item_type(x)
+                except argparse.ArgumentTypeError as e:
+                    raise argparse.ArgumentError(self, str(e)) from None
+            if x not in out:
+                out.append(x)
+        setattr(namespace, self.dest, out)
+
+
+# ---------------------------------------------------------------------- help text
+_ROLE = re.compile(r":(?:class|func|meth|mod|attr|data|exc|obj):`~?([^`]+)`")
+
+
+def plain(doc: str) -> str:
+    """A module docstring as plain text for ``--help``: reStructuredText roles and
+    literals unwrapped (``:class:`~a.B``` -> ``B``, double backquotes dropped)."""
+    doc = _ROLE.sub(lambda m: m.group(1).split(".")[-1] if m.group(0).find("~") > 0
+                    else m.group(1), doc)
+    doc = doc.replace("``", "")
+    doc = re.sub(r"(?<![\w`])`([^`\n]+)`(?![\w`])", r"\1", doc)
+    doc = re.sub(r"::\n", ":\n", doc)
+    doc = doc.replace("\\\\\n", "\\\n")
+    return doc.strip()
+
+
+def module_doc(module: str) -> str:
+    """The docstring of ``module``, read from its source without importing it."""
+    spec = importlib.util.find_spec(module)
+    if spec is None or spec.origin is None:
+        return ""
+    source = Path(spec.origin).read_text(encoding="utf-8")
+    return ast.get_docstring(ast.parse(source)) or ""
+
+
+def _parser(name: str, prog: str | None) -> argparse.ArgumentParser:
+    module = f"acslam_gym.scripts.{name}"
+    return argparse.ArgumentParser(
+        prog=prog or f"python -m {module}",
+        description=plain(module_doc(module)),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def _out(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument("--out", type=out_folder, default=default, metavar="DIR",
+                   help=f"output folder (default {default})")
+
+
+def _filter(p: Any, default: str = "acslam") -> None:
+    p.add_argument("--filter", choices=FILTER_NAMES, default=default,
+                   help=f"SLAM filter (default {default})")
+
+
+def _seed(p: Any, help: str = "seed") -> None:
+    p.add_argument("--seed", type=nonneg_int, default=0, help=f"{help} (default 0)")
+
+
+def _map(p: Any, help: str = "map") -> None:
+    p.add_argument("--map", type=map_arg, default=DEFAULT_MAP,
+                   help=f"{help}: a preset, 'procedural', or a .png / .yaml file "
+                        f"(default {DEFAULT_MAP})")
+
+
+def _alias(p: argparse.ArgumentParser, old: str, dest: str, type: Any,
+           choices: Sequence[str] | None = None) -> None:
+    """An older spelling of an option, accepted (commands recorded in earlier result files
+    stay runnable) and left out of ``--help``."""
+    p.add_argument(old, dest=dest, type=type, choices=choices, default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS)
+
+
+# ---------------------------------------------------------------------- parsers
+def demo(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("demo", prog)
+    _map(p)
+    _seed(p, "env seed (sensor noise, filter RNG)")
+    _filter(p)
+    p.add_argument("--noise", choices=NOISE_PRESETS, default="paper",
+                   help="'paper': variance 1e-5 m^2 on ranges and odometry; 'none': exact")
+    p.add_argument("--max-steps", type=positive_int, default=5000,
+                   help="step cap (0.1 s per step; default 5000)")
+    _out(p, "runs/demo")
+    p.add_argument("--render", choices=["none", "human"], default="none",
+                   help="'human' also shows the run in a window (10 frames/s)")
+    p.add_argument("--gif-every", type=nonneg_int, default=10,
+                   help="record every n-th step into run.gif (0: no animation; default 10)")
+    return p
+
+
+def replay(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("replay", prog)
+    p.add_argument("--format", choices=("mrclam", "npz"), required=True, help="log format")
+    p.add_argument("--dataset-dir", required=True, type=existing_path,
+                   help="MRCLAM directory, or a .npz log / directory of RobotN.npz")
+    p.add_argument("--robot", type=positive_int, default=1, help="robot number (default 1)")
+    p.add_argument("--filter", choices=FILTER_NAMES, default=None, help="SLAM filter (required)")
+    _alias(p, "--algorithm", "filter", None, FILTER_NAMES)
+    _out(p, "runs/replay")
+    _seed(p, "random seed")
+    p.add_argument("--particles", type=positive_int, default=None,
+                   help="particles of the fixed-size filters (ACSLAM: initial population)")
+    p.add_argument("--max-steps", type=positive_int, default=None, help="stop after N steps")
+    p.add_argument("--dt", type=positive_float, default=None,
+                   help="MRCLAM step length in s (default 0.1)")
+    p.add_argument("--known-correspondence", action="store_true",
+                   help="use the landmark ids of the log instead of ML association")
+    return p
+
+
+def real(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("real", prog)
+    g = p.add_argument_group("devices")
+    g.add_argument("--robot-port", default="/dev/ttyUSB0",
+                   help="Pioneer serial device or socket://host:port")
+    g.add_argument("--baudrate", type=positive_int, default=9600,
+                   help="serial speed (ARCOS: 9600)")
+    g.add_argument("--laser-host", default="192.168.0.1", help="LMS100 address")
+    g.add_argument("--laser-port", type=int_between(1, 65535), default=2111,
+                   help="LMS100 TCP port")
+    g.add_argument("--dialect", choices=["cola-a", "cola-b"], default="cola-a",
+                   help="SOPAS dialect of the laser port")
+    g.add_argument("--laser-pose", type=finite_float, nargs=3, default=(0.0, 0.0, 0.0),
+                   metavar=("X", "Y", "YAW"), help="laser pose in the robot frame (m, m, rad)")
+    g.add_argument("--emulate", action="store_true",
+                   help="run on a loopback fake robot and laser instead of the hardware")
+    g.add_argument("--map", type=map_arg, default=DEFAULT_MAP,
+                   help="--emulate: the emulated world (preset, 'procedural', .png, .yaml)")
+    r = p.add_argument_group("run")
+    _seed(r, "filter RNG (and emulator) seed")
+    _filter(r)
+    r.add_argument("--max-steps", type=positive_int, default=5000,
+                   help="step cap (0.1 s per step)")
+    r.add_argument("--seconds", type=positive_float, default=120.0,
+                   help="wall-clock budget (s) of the exploration, after connecting")
+    r.add_argument("--v-max", type=positive_float, default=0.4, help="speed cap (m/s)")
+    r.add_argument("--omega-max", type=positive_float, default=1.5,
+                   help="turn-rate cap (rad/s)")
+    r.add_argument("--control-period", type=positive_float, default=0.1,
+                   help="step period (s)")
+    r.add_argument("--sensor-timeout", type=positive_float, default=1.0,
+                   help="longest wait (s) for a fresh SIP / scan in a step")
+    r.add_argument("--arena", type=positive_float, nargs=2, default=None, metavar=("W", "H"),
+                   help="SLAM frame bounds (m); default 20 x 20 (--emulate: the map's size)")
+    _out(r, "runs/real")
+    r.add_argument("--log-level", default="INFO",
+                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="logging level")
+    return p
+
+
+def reproduce_table1(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("reproduce_table1", prog)
+    p.add_argument("--seeds", dest="runs", type=positive_int, default=10,
+                   help="independent runs, env seeds --seed .. --seed + N - 1 (paper: 10)")
+    _alias(p, "--runs", "runs", positive_int)
+    p.add_argument("--steps", type=positive_int, default=1500,
+                   help="steps of 0.1 s per run (about 720 per lap of the tour)")
+    _seed(p, "base seed (run i uses seed + i)")
+    _out(p, "runs/table1")
+    p.add_argument("--heading-noise", type=nonneg_float, default=None, metavar="VAR",
+                   help="rotational odometry noise variance, rad^2 per step, in the simulator "
+                        "and the filters (default 1.2e-5; not given by the paper)")
+    p.add_argument("--particle-scale", type=positive_int, default=1, metavar="S",
+                   help="multiply the populations by S: fixed filters 16 S, ACSLAM in "
+                        "[10 S, 20 S] (paper: 1)")
+    return p
+
+
+def reproduce_table2(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("reproduce_table2", prog)
+    p.add_argument("--seeds", type=positive_int, default=10,
+                   help="number of seeds per map (0..N-1; default 10)")
+    _out(p, "runs/table2")
+    _filter(p)
+    p.add_argument("--max-steps", type=positive_int, default=6000,
+                   help="step cap per run (0.1 s each; default 6000)")
+    p.add_argument("--maps", action=CommaList, item_choices=TABLE2_MAPS,
+                   default=list(TABLE2_MAPS), help="maps to run (default sparse,compressed)")
+    p.add_argument("--snapshot-seed", type=nonneg_int, default=0,
+                   help="seed of the Figs. 16-18 panels")
+    p.add_argument("--snapshot-coverage", type=fraction, default=0.5,
+                   help="coverage in (0, 1] at which the Figs. 16-18 snapshot is taken")
+    p.add_argument("--frontier-directions", type=int_at_least(2), default=5, metavar="N",
+                   help="frontier beams evenly spread over the scan (paper: 5, every 45 deg)")
+    return p
+
+
+def train_ppo(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("train_ppo", prog)
+    p.add_argument("--algo", choices=["maskable-ppo", "ppo-lowlevel"], default="maskable-ppo",
+                   help="maskable-ppo: ACSLAMFrontierChoice-v0; ppo-lowlevel: ACSLAMExplore-v0")
+    p.add_argument("--timesteps", type=positive_int, default=None,
+                   help="env steps (macro steps for maskable-ppo); default per algo")
+    p.add_argument("--n-envs", type=positive_int, default=2, help="parallel envs (default 2)")
+    p.add_argument("--vec", choices=["subproc", "dummy"], default="subproc",
+                   help="SubprocVecEnv (spawn, one process per env) or DummyVecEnv")
+    _seed(p)
+    _out(p, "runs/train_ppo")
+    p.add_argument("--n-steps", type=positive_int, default=None, help="rollout length per env")
+    p.add_argument("--batch-size", type=positive_int, default=None, help="minibatch size")
+    p.add_argument("--n-epochs", type=positive_int, default=None, help="epochs per update")
+    p.add_argument("--learning-rate", type=positive_float, default=None, help="Adam step")
+    p.add_argument("--gamma", type=fraction, default=None, help="discount in (0, 1]")
+    p.add_argument("--gae-lambda", type=unit_interval, default=None, help="GAE lambda in [0, 1]")
+    p.add_argument("--ent-coef", type=nonneg_float, default=None, help="entropy coefficient")
+    p.add_argument("--bc-episodes", type=nonneg_int, default=None,
+                   help="maskable-ppo: warm start by behaviour cloning of the --bc-teacher "
+                        "rule on this many training episodes (0: PPO from scratch)")
+    p.add_argument("--bc-epochs", type=nonneg_int, default=None,
+                   help="epochs of behaviour cloning")
+    p.add_argument("--bc-teacher", choices=["greedy_gain", "nearest"], default="greedy_gain",
+                   help="the scripted rule cloned by the warm start")
+    p.add_argument("--eval-freq", type=nonneg_int, default=None,
+                   help="evaluate every this many env steps (0: never)")
+    p.add_argument("--eval-episodes", type=positive_int, default=4,
+                   help="validation maps per evaluation (default 4)")
+    p.add_argument("--checkpoint-freq", type=nonneg_int, default=None,
+                   help="checkpoint every this many env steps (0: never)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def benchmark_exploration(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("benchmark_exploration", prog)
+    p.add_argument("--seeds", type=positive_int, default=10,
+                   help="paired seeds per map (default 10)")
+    _out(p, "runs/benchmark_exploration")
+    p.add_argument("--maps", action=CommaList, item_type=map_arg,
+                   default=list(BENCHMARK_DEFAULT_MAPS),
+                   help="'procedural' (held-out test maps), presets or map files "
+                        f"(default {','.join(BENCHMARK_DEFAULT_MAPS)})")
+    p.add_argument("--policies", action=CommaList, item_choices=BENCHMARK_POLICIES,
+                   default=list(BENCHMARK_DEFAULT_POLICIES),
+                   help=f"some of {','.join(BENCHMARK_POLICIES)} "
+                        f"(default all but reactive)")
+    p.add_argument("--max-steps", type=positive_int, default=5000,
+                   help="budget per run in 0.1 s control steps (default 5000 = 500 s)")
+    _alias(p, "--max-control-steps", "max_steps", positive_int)
+    p.add_argument("--noise", choices=NOISE_PRESETS, default="paper",
+                   help="sensor / odometry noise ('none' is the paper's Case II exactly)")
+    p.add_argument("--frontier-model", type=existing_file, default=None,
+                   help="MaskablePPO model (default: the shipped frontier_maskable_ppo.zip)")
+    p.add_argument("--lowlevel-model", type=existing_file, default=None,
+                   help="low-level PPO model (default: the shipped lowlevel_ppo.zip if any)")
+    p.add_argument("--workers", type=positive_int, default=2,
+                   help="parallel processes (spawn); wall times are per run either way")
+    p.add_argument("--curve-every", type=positive_int, default=10,
+                   help="store the coverage curve every this many control steps")
+    p.add_argument("--path-bin", type=positive_float, default=0.25,
+                   help="bin width (m) of the coverage-against-path-length curve")
+    p.add_argument("--speed", action="store_true",
+                   help="measure env throughput instead (writes speed.json)")
+    p.add_argument("--speed-seconds", type=positive_float, default=10.0,
+                   help="duration of each --speed measurement (s)")
+    return p
+
+
+def bench_env(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("bench_env", prog)
+    _out(p, "runs/bench")
+    p.add_argument("--steps", type=positive_int, default=5000,
+                   help="steps per run of the fast cases")
+    p.add_argument("--slow-steps", type=positive_int, default=None,
+                   help="steps per run of the render and explore cases (default: steps / 10)")
+    _map(p, "map of every case")
+    p.add_argument("--repeats", type=positive_int, default=5, help="timed runs per case")
+    p.add_argument("--warmup", type=nonneg_int, default=300,
+                   help="untimed steps before the runs")
+    _seed(p, "env and action-space seed")
+    p.add_argument("--cases", action=CommaList, item_choices=BENCH_ENV_CASES, default=None,
+                   help=f"some of {','.join(BENCH_ENV_CASES)} (default all)")
+    p.add_argument("--components", action="store_true",
+                   help="also time World.step, the scan, the extraction and the coverage update")
+    return p
+
+
+def bench_slam(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("bench_slam", prog)
+    _out(p, "runs/bench")
+    p.add_argument("--particles", type=positive_int, default=20, help="particles (default 20)")
+    p.add_argument("--steps", type=positive_int, default=300, help="steps per timed run")
+    p.add_argument("--steps-large", type=positive_int, default=40,
+                   help="steps per run of FastSLAM 1.0 / 2.0 at 1000+ landmarks")
+    p.add_argument("--repeats", type=positive_int, default=3, help="timed runs (best kept)")
+    p.add_argument("--map-sizes", action=CommaList, item_type=positive_int,
+                   default=[100, 1000, 10000], metavar="N,M",
+                   help="pre-populated map sizes (default 100,1000,10000)")
+    p.add_argument("--filters", action=CommaList, item_choices=FILTER_NAMES,
+                   default=list(FILTER_NAMES), help="filters to time (default all four)")
+    _seed(p)
+    return p
+
+
+def bench_lms_decode(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("bench_lms_decode", prog)
+    p.add_argument("--number", type=positive_int, default=2000, help="decodes per round")
+    p.add_argument("--repeat", type=positive_int, default=7, help="rounds")
+    p.add_argument("--fixtures", type=existing_dir, default=None,
+                   help="fixture directory (default: the repository's tests fixtures)")
+    _out(p, "runs/bench")
+    return p
+
+
+def soak(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("soak", prog)
+    p.add_argument("--steps", type=positive_int, default=100_000, help="env steps in all")
+    _out(p, "runs/soak")
+    _seed(p, "seed of the env and the actions")
+    _map(p)
+    _filter(p)
+    p.add_argument("--check-every", type=positive_int, default=500,
+                   help="covariance check period (steps)")
+    p.add_argument("--warmup", type=nonneg_int, default=2000,
+                   help="steps before the first RSS reading")
+    p.add_argument("--reset-every", type=positive_int, default=3000,
+                   help="forced reset period (steps)")
+    return p
+
+
+def make_docs_figures(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("make_docs_figures", prog)
+    _out(p, "docs/img")
+    return p
+
+
+#: Script module name -> parser builder (a new command adds one line).
+PARSERS: dict[str, Callable[[str | None], argparse.ArgumentParser]] = {
+    "demo": demo,
+    "replay": replay,
+    "real": real,
+    "reproduce_table1": reproduce_table1,
+    "reproduce_table2": reproduce_table2,
+    "train_ppo": train_ppo,
+    "benchmark_exploration": benchmark_exploration,
+    "bench_env": bench_env,
+    "bench_slam": bench_slam,
+    "bench_lms_decode": bench_lms_decode,
+    "soak": soak,
+    "make_docs_figures": make_docs_figures,
+}
+
+
+def build_parser(name: str, prog: str | None = None) -> argparse.ArgumentParser:
+    """The parser of the script module ``name`` (``"demo"``, ``"reproduce_table2"``, ...).
+    ``prog`` defaults to the ``acslam`` form when the ``acslam`` command runs, else
+    ``python -m acslam_gym.scripts.NAME``."""
+    if prog is None:
+        from acslam_gym.scripts import _common
+
+        if _common._CURRENT is not None:
+            prog = " ".join(_common._CURRENT[:2])
+    return PARSERS[name](prog)
+
+
+def parse_args(name: str, argv: Sequence[str] | None, prog: str | None = None
+               ) -> argparse.Namespace:
+    """Parse ``argv`` with the parser of script ``name``; a bad value exits with status 2
+    (a usage message naming the option, the value and what was expected)."""
+    import sys
+
+    from acslam_gym.scripts import _common
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(name, prog)
+    args = parser.parse_args(argv)
+    for option, dest in _REQUIRED.get(name, ()):
+        if getattr(args, dest, None) is None:
+            parser.error(f"the following arguments are required: {option}")
+    sub = _common.ACSLAM_COMMANDS.get(f"acslam_gym.scripts.{name}")
+    _common.set_command(["acslam", sub, *argv] if sub else
+                        ["python", "-m", f"acslam_gym.scripts.{name}", *argv])
+    return args
+
+
+#: Options required by a parser that also has a hidden alias for them.
+_REQUIRED = {"replay": [("--filter", "filter")]}

@@ -1,0 +1,229 @@
+"""Running a command's work so that Ctrl-C and SIGTERM stop it cleanly.
+
+Three pieces shared by every long command:
+
+* :func:`command` runs a command's body with SIGTERM (and SIGHUP) turned into
+  :class:`KeyboardInterrupt`; an interrupt ends it with one line on stderr and exit status
+  :data:`EXIT_INTERRUPTED` (130), never a traceback.
+* :class:`RunWriter` writes one JSON file per finished run (``<out>/runs/<name>.json``) the
+  moment it finishes, atomically, so an interrupted command leaves every finished run.
+* :func:`run_tasks` runs a list of independent tasks and returns their results.
+
+The task runner's interface (backend-agnostic)
+----------------------------------------------
+A task is a picklable pair ``(function, kwargs)``: a module-level function and a dict of
+picklable keyword arguments; ``function(**kwargs)`` returns a picklable result.
+``run_tasks(tasks, workers=..., backend=..., on_result=...)`` returns the list of
+results **in task order**, whatever order they finished in. ``on_result(index, result)``
+is called in the calling process as each task finishes (completion order): progress bars
+and :class:`RunWriter` go there.
+
+A backend is a function ``backend(tasks, workers)`` that returns an iterator of
+``(index, result)`` pairs in completion order; when the iterator is closed early
+(``close()``: an interrupt or a failing task) it must cancel the pending tasks and stop its
+workers before it returns. Backends register in :data:`BACKENDS` by name; ``"serial"``
+(in this process) and ``"process"`` (a local pool of spawned processes that ignore SIGINT
+and die with the parent) are built in.
+
+On an interrupt :func:`run_tasks` stops the backend and raises :class:`TasksInterrupted`
+(a ``KeyboardInterrupt``) that carries the results finished so far; a task that raises
+stops the backend and the exception propagates.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+#: Exit status of a command stopped by SIGINT or SIGTERM (128 + SIGINT, the shell's).
+EXIT_INTERRUPTED = 130
+
+#: A task: a picklable module-level function and its keyword arguments.
+Task = tuple[Callable[..., Any], dict[str, Any]]
+#: A backend: ``backend(tasks, workers)`` -> iterator of ``(index, result)``.
+Backend = Callable[[Sequence[Task], int], Iterator[tuple[int, Any]]]
+
+
+class TasksInterrupted(KeyboardInterrupt):
+    """An interrupt during :func:`run_tasks`; ``results`` maps the index of every task that
+    finished to its result (``finished()`` lists them in task order)."""
+
+    def __init__(self, results: dict[int, Any], signame: str = "SIGINT") -> None:
+        super().__init__(signame)
+        self.results = results
+
+    def finished(self) -> list[Any]:
+        """The finished tasks' results, in task order."""
+        return [self.results[i] for i in sorted(self.results)]
+
+
+# ---------------------------------------------------------------------- signals
+def _signame(exc: BaseException) -> str:
+    if exc.args and isinstance(exc.args[0], str) and exc.args[0].startswith("SIG"):
+        return exc.args[0]
+    return "SIGINT"
+
+
+@contextlib.contextmanager
+def signals_as_interrupt() -> Iterator[None]:
+    """Inside the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt("SIGTERM")`` (or
+    ``"SIGHUP"``) in the main thread, as SIGINT does: one clean-up path for all three.
+    Outside the main thread this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    wanted = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    old = {s: signal.signal(s, handler) for s in wanted}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def command(prog: str, body: Callable[[], int | None], out: str | Path | None = None) -> int:
+    """Run a command's ``body()`` and return its exit status: its return value (None: 0),
+    or :data:`EXIT_INTERRUPTED` after SIGINT / SIGTERM / SIGHUP, with one line on stderr
+    naming the signal and the folder ``out`` that holds what finished."""
+    try:
+        with signals_as_interrupt():
+            return int(body() or 0)
+    except KeyboardInterrupt as exc:
+        where = f"; results so far in {Path(out).resolve()}" if out is not None else ""
+        print(f"\n{prog}: interrupted by {_signame(exc)}{where}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+# ---------------------------------------------------------------------- incremental results
+class RunWriter:
+    """One JSON file per finished run in ``<folder>/runs/``, written as each run finishes.
+
+    ``add(name, record)`` writes ``runs/<name>.json``; ``names`` lists what was written.
+    """
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder) / "runs"
+        self.names: list[str] = []
+
+    def add(self, name: str, record: dict[str, Any]) -> Path:
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(name))
+        from acslam_gym.scripts._common import write_json
+
+        path = write_json(self.folder / f"{safe}.json", record)
+        self.names.append(safe)
+        return path
+
+
+# ---------------------------------------------------------------------- task runner
+def _call(item: tuple[int, Callable[..., Any], dict[str, Any]]) -> tuple[int, Any]:
+    i, fn, kwargs = item
+    return i, fn(**kwargs)
+
+
+def serial_backend(tasks: Sequence[Task], workers: int) -> Iterator[tuple[int, Any]]:
+    """Run the tasks one after the other in this process."""
+    for i, (fn, kwargs) in enumerate(tasks):
+        yield i, fn(**kwargs)
+
+
+def _die_with_parent() -> None:
+    """Linux: the kernel sends SIGTERM to this process when its parent dies (even by
+    SIGKILL), so no worker outlives the command."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
+def worker_init() -> None:
+    """Initialiser of every worker process: SIGINT is the parent's to handle (a terminal's
+    Ctrl-C reaches the whole process group), SIGTERM ends the worker at once, and the
+    worker dies with its parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent()
+
+
+def process_backend(tasks: Sequence[Task], workers: int) -> Iterator[tuple[int, Any]]:
+    """A pool of ``workers`` spawned processes (:func:`worker_init`); terminated, not
+    drained, when the iterator is closed early."""
+    import multiprocessing as mp
+
+    pool = mp.get_context("spawn").Pool(processes=workers, initializer=worker_init)
+    finished = False
+    try:
+        items = [(i, fn, kw) for i, (fn, kw) in enumerate(tasks)]
+        yield from pool.imap_unordered(_call, items, chunksize=1)
+        finished = True
+    finally:
+        if finished:
+            pool.close()
+        else:
+            pool.terminate()
+        pool.join()
+
+
+#: Backends by name (another module may add one, e.g. a cluster backend).
+BACKENDS: dict[str, Backend] = {"serial": serial_backend, "process": process_backend}
+
+
+def run_tasks(
+    tasks: Sequence[Task],
+    *,
+    workers: int = 1,
+    backend: str | None = None,
+    on_result: Callable[[int, Any], None] | None = None,
+) -> list[Any]:
+    """Run independent ``tasks`` (``(function, kwargs)`` pairs) and return their results in
+    task order. ``backend``: a name in :data:`BACKENDS`; default ``"serial"`` for one
+    worker, ``"process"`` for more. ``on_result(index, result)`` runs in this process as
+    each task finishes. An interrupt stops the workers and raises
+    :class:`TasksInterrupted` with the results finished so far."""
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    name = backend or ("serial" if workers == 1 or len(tasks) <= 1 else "process")
+    if name not in BACKENDS:
+        raise ValueError(f"unknown backend {name!r}; expected one of {sorted(BACKENDS)}")
+    results: dict[int, Any] = {}
+    it = BACKENDS[name](list(tasks), int(workers))
+    try:
+        for i, res in it:
+            results[i] = res
+            if on_result is not None:
+                on_result(i, res)
+    except KeyboardInterrupt as exc:
+        with signals_ignored():
+            it.close()
+        raise TasksInterrupted(results, _signame(exc)) from None
+    finally:
+        it.close()
+    return [results[i] for i in range(len(tasks))]
+
+
+@contextlib.contextmanager
+def signals_ignored() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM off during a short clean-up (stopping workers) in the main
+    thread; a repeated Ctrl-C then cannot break the clean-up half way."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)

@@ -128,3 +128,21 @@ def test_teleop_command_usage_errors(capsys):
             cmd.main(argv)
         assert exc.value.code == 2
     assert "usage" in capsys.readouterr().err
+
+
+def test_teleop_command_drives_until_q_and_writes_its_files(queue, tmp_path):
+    from acslam_gym.scripts import teleop as cmd
+
+    _key(pg.KEYDOWN, pg.K_UP)
+    pg.time.set_timer(pg.event.Event(pg.KEYDOWN, key=pg.K_q, mod=0, unicode="q", scancode=0),
+                      600, 1)
+    out = tmp_path / "teleop"
+    assert cmd.main(["--out", str(out), "--fps", "50", "--render-size", "400x304",
+                     "--map", "small_room"]) == 0
+    import json
+
+    from PIL import Image
+
+    s = json.loads((out / "summary.json").read_text())
+    assert s["steps"] >= 1 and s["path_length"] > 0 and s["command"].startswith("acslam teleop")
+    assert Image.open(out / "final.png").size == (400, 304)

@@ -1,7 +1,8 @@
 """The simulated laser range finder: vectorised ray casting against segments and circles.
 
 The paper's LRF covers 180 degrees (0..180 deg of the scan, -90..+90 deg around the
-heading) with 1.10 m range (110 px at 1 px = 1 cm, see PAPER-NOTES): that is the default.
+heading) with 1.10 m range (110 px at 1 px = 1 cm, see docs/paper-reading.md#units-and-scale):
+that is the default.
 
 Performance notes (a scan is a few dozen numpy calls on (n_shapes, B) arrays, so the cost is
 the number of calls, not the arithmetic):
@@ -37,7 +38,8 @@ class LidarParams:
         fov: field of view in radians, centred on the heading.
         max_range: maximum range in metres; a beam that hits nothing reports this value.
         range_noise_var: variance (m^2) of zero-mean Gaussian noise on each hit range.
-            PAPER-NOTES: 0.1 px^2 = 1e-5 m^2. Noisy ranges are clipped to [0, max_range].
+            docs/paper-reading.md#units-and-scale: 0.1 px^2 = 1e-5 m^2. Noisy ranges are
+            clipped to [0, max_range].
     """
 
     n_beams: int = 181

@@ -48,7 +48,8 @@ class RobotParams:
 
 @dataclass(frozen=True)
 class OdometryParams:
-    """Wheel-encoder odometry noise (PAPER-NOTES: variance 0.1 px^2 = 1e-5 m^2 per component).
+    """Wheel-encoder odometry noise: variance 0.1 px^2 = 1e-5 m^2 per component
+    (docs/paper-reading.md#units-and-scale).
 
     Attributes:
         var_dx, var_dy: variance (m^2) of zero-mean Gaussian noise added to each component of
@@ -98,7 +99,7 @@ def compose_increment(increment: NDArray[np.float64], ds: float, dtheta: float) 
 def apply_increment(
     pose: NDArray[np.float64], increment: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """Pose after a body-frame increment (Eq. 3 without noise; CONVENTIONS.md)."""
+    """Pose after a body-frame increment (Eq. 3 without noise; docs/developer/conventions.md)."""
     c, s = np.cos(pose[2]), np.sin(pose[2])
     return np.array(
         [

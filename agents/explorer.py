@@ -8,7 +8,7 @@ interface of this package (``reset()``, ``act(observation) -> action``, SB3-styl
 What it reads: only the observation, i.e. what the robot knows:
 
 * ``est_pose`` (3,): the SLAM estimate of the pose (the frontier and field geometry are
-  computed in the estimate's frame, PAPER-NOTES);
+  computed in the estimate's frame, docs/paper-reading.md#frontiers);
 * ``est_landmarks`` (K, 2) with ``est_landmarks_mask`` (K,): the SLAM map, the obstacles of
   Eq. 19-20;
 * ``scan`` (B,): the laser ranges (frontiers of Section 4.1, covered area of Fig. 7, the

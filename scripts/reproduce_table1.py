@@ -15,7 +15,8 @@ the fixed-size filters, ACSLAM M in [10, 20]). The filter of index k gets the ge
 Metrics per filter and run: ``runtime_s`` (sum of the filter's step wall times, the
 recording and the simulator excluded), ``mean_position_error_m`` (mean over poses 0..T of
 the distance between the best particle's position and the true one; the paper's "average
-localization error"), ``mean_position_error_px`` (1 px = 1 cm, PAPER-NOTES),
+localization error"), ``mean_position_error_px`` (1 px = 1 cm,
+docs/paper-reading.md#units-and-scale),
 ``mean_particles``, ``final_landmarks`` (map size of the best particle). Summaries: mean
 and 95 % confidence interval (Student t) over the runs.
 

@@ -426,7 +426,8 @@ def markdown(report: dict[str, Any]) -> str:
         "* The absolute times do not compare. The paper does not say whether its times are "
         "computation or robot time, nor its robot's speed, its field gains, its step "
         "length or its hardware beyond \"PC\"; its maps are lost with its figures and are "
-        "rebuilt here from the text (5 m room, 1.10 m LRF, see PAPER-NOTES). This run's "
+        "rebuilt here from the text (5 m room, 1.10 m LRF, see "
+        "docs/paper-reading.md#units-and-scale). This run's "
         "robot drives at up to 0.4 m/s (Pioneer 3-DX limit of the env) and the simulation "
         "runs faster than real time.",
         "* What differs in the explorer: the paper's frontiers and field (Eq. 17-22) are "

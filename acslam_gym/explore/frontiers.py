@@ -1,9 +1,9 @@
 """Section 4: frontier creation, deletion of covered frontiers, and goal selection.
 
 Frontiers live in the frame of the SLAM estimate and are computed from the *estimated*
-pose (PAPER-NOTES: the explorer works on what the robot knows). A scan is ``ranges`` (B,)
-in metres (``max_range`` where a beam hits nothing) and ``angles`` (B,) in the robot
-frame (0 ahead, positive to the left).
+pose (the explorer works on what the robot knows: docs/paper-reading.md#frontiers).
+A scan is ``ranges`` (B,) in metres (``max_range`` where a beam hits nothing) and
+``angles`` (B,) in the robot frame (0 ahead, positive to the left).
 
 Section 4.1 (Fig. 5): at the beams nearest the frontier directions (the paper: 0, 45, 90,
 135, 180 degrees of the scan = -90, -45, 0, 45, 90 degrees in the robot frame) that reach

@@ -2,9 +2,10 @@
 
 The paper gives the form of Eq. 17-22 but no numbers for alpha, beta, r_G, s_G, r_O or
 s_O, and only "about one metre" (real robot, 20 m laser) for the step between frontier
-updates. The defaults below are chosen for the project's paper preset (PAPER-NOTES: 5 m x
-5 m room, 180-degree LRF with 1.10 m range, Pioneer 3-DX of radius 0.25 m, landmark posts
-of radius 0.06 m) and are documented one by one in :class:`ExploreParams`.
+updates. The defaults below are chosen for the project's paper preset
+(docs/paper-reading.md#units-and-scale: 5 m x 5 m room, 180-degree LRF with 1.10 m range,
+Pioneer 3-DX of radius 0.25 m, landmark posts of radius 0.06 m) and are documented one by one in
+:class:`ExploreParams`.
 
 Units are SI throughout. The field of Eq. 17-22 is read as a velocity (Eq. 22 turns its
 length into the speed ``v``), so ``alpha`` and ``beta`` are gains in 1/s and the field
@@ -63,7 +64,8 @@ class ExploreParams:
             radius can be given to :func:`~acslam_gym.explore.potential_field.repulsive`.
         s_O: width (m) of the ring outside ``r_O`` in which the repulsion decays linearly
             to 0. Default 0.25 m. The third case of Eq. 19-20 is read as
-            ``d > s_O + r_O`` (PAPER-NOTES; the paper prints ``s_G + r_G``).
+            ``d > s_O + r_O`` (docs/paper-reading.md#potential-field; the paper prints
+            ``s_G + r_G``).
         repulsion_cap: magnitude (m/s) that replaces the "infinite" repulsion inside
             ``r_O``. Default 2.0 m/s (4 x ``v_max``): it dominates the goal and a few ramp
             terms, yet every command stays finite. Must be >= ``beta * s_O``.
@@ -139,7 +141,7 @@ class ExploreParams:
             coverage; 0.15 m and more starve dense maps of frontiers. 0 disables it.
 
     Path planning (extension, :mod:`acslam_gym.explore.planner`; the paper uses the field
-    alone, PAPER-NOTES asks to recover from its local minima):
+    alone, docs/paper-reading.md#potential-field recovers from its local minima):
         use_planner: plan on a grid of the known free space (the update scans) and steer
             the attraction of Eq. 17-18 along the path; the goal is the frontier with the
             cheapest path (frontiers with none fall back to the straight-line nearest and

@@ -1,10 +1,11 @@
 """Extension to Section 5: a grid planner over the known free space, to escape the local
 minima of the potential field (Eq. 17-22).
 
-The paper drives the robot with the potential field alone; PAPER-NOTES asks to detect and
-recover from its local minima. Stalling and giving the goal up (the core's stall rule)
-loses the frontiers behind every post next to a wall and every narrow passage of a dense
-map. :class:`GridPlanner` keeps what the robot knows as a grid in the SLAM frame:
+The paper drives the robot with the potential field alone; this project detects and recovers
+from its local minima (docs/paper-reading.md#potential-field). Stalling and giving the goal
+up (the core's stall rule) loses the frontiers behind every post next to a wall and every
+narrow passage of a dense map. :class:`GridPlanner` keeps what the robot knows as a grid
+in the SLAM frame:
 
 * *known free* cells: centres inside a scan of a frontier update (the test of Fig. 7 with
   no margin), the same scans as the known-area memory of :class:`.FrontierMap`;

@@ -5,7 +5,7 @@ point or any (..., 2) array (for example the (n, n, 2) grid of Fig. 18), and the
 vectors of the same leading shape. Field vectors are velocities in m/s (Eq. 22 takes the
 length of the summed vector as the speed).
 
-Conventions (CONVENTIONS.md): world frame, metres, angles wrapped to (-pi, pi].
+Conventions (docs/developer/conventions.md): world frame, metres, angles wrapped to (-pi, pi].
 ``theta`` in Eq. 17-20 is the direction from the query position to the goal / obstacle,
 so ``(cos theta, sin theta)`` points *towards* it and the repulsion carries a minus sign.
 """
@@ -202,7 +202,8 @@ def repulsive_terms(
     radii: ArrayLike | None = None,
     fallback: ArrayLike | None = None,
 ) -> FloatArray:
-    """Per-obstacle repulsive vectors, Eq. 19-20 (with the PAPER-NOTES typo fix).
+    """Per-obstacle repulsive vectors, Eq. 19-20 (typo fix:
+    docs/paper-reading.md#potential-field).
 
     With ``d`` the distance and ``theta`` the direction from ``pos`` to obstacle ``k``::
 

@@ -1,4 +1,4 @@
-"""The paper's maps (1 px = 1 cm, see PAPER-NOTES): Case I and the two Case II worlds.
+"""The paper's maps (1 px = 1 cm, docs/paper-reading.md#units-and-scale): Case I and Case II.
 
 The paper's bitmaps are lost with its figures; these presets rebuild them from the text:
 a 5 m x 5 m room (the 500 x 500 px bitmap), circular landmarks, and, for Case II, a

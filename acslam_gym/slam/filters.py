@@ -56,7 +56,8 @@ cost depends on the landmarks in range and not on the map size; on a map of at m
 block instead (cheaper at that size, same result), and above ``_BLOCK_MAX_PAIRS`` pairs
 (many particles) the gated pairs of that block are gathered first (same result again).
 If the largest likelihood is below ``p0`` a new landmark is initialised from the
-measurement, otherwise the maximum-likelihood landmark is the one observed (PAPER-NOTES).
+measurement, otherwise the maximum-likelihood landmark is the one observed
+(docs/paper-reading.md#data-association-threshold).
 With known correspondence the observation's id selects the slot directly.
 
 The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0 and

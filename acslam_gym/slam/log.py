@@ -1,9 +1,9 @@
 """A recorded-log format, so all four filters run on identical inputs.
 
 A :class:`SLAMLog` holds T steps. Step t (0-based) is: apply odometry increment
-``odometry[t]`` (dx, dy, dtheta in the robot frame at the previous pose, CONVENTIONS.md),
-then process the observations whose ``obs_step`` is t. Poses are indexed 0..T: pose 0 is
-the start, pose t+1 the pose after step t.
+``odometry[t]`` (dx, dy, dtheta in the robot frame at the previous pose,
+docs/developer/conventions.md), then process the observations whose ``obs_step`` is t.
+Poses are indexed 0..T: pose 0 is the start, pose t+1 the pose after step t.
 
 **File layout** (one ``.npz``, written with :func:`numpy.savez_compressed`, read with
 ``allow_pickle=False``):

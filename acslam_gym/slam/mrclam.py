@@ -16,7 +16,7 @@ Conversion to a :class:`~acslam_gym.slam.log.SLAMLog` (:func:`mrclam_to_log`):
   up to the earlier of their last stamps.
 * **Odometry.** Each odometry row's ``(v, omega)`` is held until the next row. Over a step
   the held commands are integrated exactly (unicycle arcs, split at command changes) and
-  composed into one robot-frame increment (CONVENTIONS.md).
+  composed into one robot-frame increment (docs/developer/conventions.md).
 * **Measurements.** Barcodes are mapped to subject ids through ``Barcodes.dat``; rows whose
   subject is a robot (or an unknown barcode) are dropped, the rest become observations of
   landmark ``id`` = subject. A measurement with time stamp in ``[t0 + k dt, t0 + (k+1) dt)``

@@ -1,8 +1,9 @@
 """Parameters shared by the four filters of the FastSLAM family (FastSLAM 1.0 / 2.0, CESLAM,
 ACSLAM).
 
-Units are SI (m, rad). The paper's simulations use 1 px = 1 cm (PAPER-NOTES), so its
-"variance of 0.1 pixel" is 0.1 px^2 = 1e-5 m^2 on each odometry increment component.
+Units are SI (m, rad). The paper's simulations use 1 px = 1 cm
+(docs/paper-reading.md#units-and-scale), so its "variance of 0.1 pixel" is
+0.1 px^2 = 1e-5 m^2 on each odometry increment component.
 
 What the paper does not give, and what is chosen here (each documented on its field):
 
@@ -73,7 +74,8 @@ class SLAMParams:
         p0: new-landmark threshold on the Eq. 5 likelihood (a density, 1/(m rad)). If the
             LARGEST likelihood over the (gated) landmarks is below p0, the measurement makes
             a new landmark; otherwise the maximum-likelihood landmark is updated
-            (PAPER-NOTES; the paper states the rule backwards). The default equals a
+            (docs/paper-reading.md#data-association-threshold; the paper states the rule
+            backwards). The default equals a
             Mahalanobis gate of d^2 = 50 at V = R (:func:`p0_from_mahalanobis`; see
             :data:`DEFAULT_GATE_D2` for why not the chi^2 99.9 % value 13.8). A new landmark
             contributes ``p0`` to the weight.

@@ -5,7 +5,7 @@ particles (and, where it applies, all landmarks) at once. Shapes use ``...`` for
 leading batch shape; a pose is (x, y, theta), a landmark a 2-D point, a measurement
 (range, bearing). Matrices are the trailing two axes.
 
-Conventions (docs/CONVENTIONS.md): odometry increments (dx, dy, dtheta) are in the robot
+Conventions (docs/developer/conventions.md): odometry increments (dx, dy, dtheta) are in the robot
 frame at the previous pose; bearings are counter-clockwise from the heading; angles are
 wrapped to (-pi, pi] with :func:`acslam_gym.angles.wrap_angle`.
 
@@ -108,7 +108,8 @@ def compose(poses: FloatArray, increments: ArrayLike) -> FloatArray:
     """Apply robot-frame odometry increments to world poses (Eq. 3 without noise).
 
     ``x' = x + cos(th) dx - sin(th) dy``, ``y' = y + sin(th) dx + cos(th) dy``,
-    ``th' = wrap(th + dtheta)`` (CONVENTIONS.md). ``increments`` broadcasts against ``poses``.
+    ``th' = wrap(th + dtheta)`` (docs/developer/conventions.md). ``increments`` broadcasts
+    against ``poses``.
     """
     poses = np.asarray(poses, dtype=np.float64)
     inc = np.asarray(increments, dtype=np.float64)
@@ -640,7 +641,8 @@ def population_size(ess: float, m_current: int, m_min: int, m_max: int) -> int:
     """Eq. 16: ``P = M_max + ESS * slope`` with ``slope = -(M_max - M_min) / E``, E = M.
 
     P is M_max for degenerate weights (ESS near 0) and M_min for uniform ones (ESS = M);
-    rounded half up and clipped to [M_min, M_max] (PAPER-NOTES).
+    rounded half up and clipped to [M_min, M_max]
+    (docs/paper-reading.md#effective-sample-size-and-population).
     """
     if m_current <= 0:
         return int(m_max)

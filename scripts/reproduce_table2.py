@@ -58,7 +58,7 @@ PAPER_TABLE2_S = {"sparse": 854.0, "compressed": 1577.0}
 #: Start-pose perturbation per seed: position (m) and heading (rad) half-widths.
 START_JITTER_M = 0.05
 START_JITTER_RAD = math.radians(30.0)
-#: Targets of the issue.
+#: The specification a Table 2 run is checked against.
 TARGET_COVERAGE = 0.95
 TARGET_SPARSE_WALL_S = 10.0
 METRICS = (

@@ -59,7 +59,7 @@ PAPER_TABLE2_S = {"sparse": 854.0, "compressed": 1577.0}
 #: Start-pose perturbation per seed: position (m) and heading (rad) half-widths.
 START_JITTER_M = 0.05
 START_JITTER_RAD = math.radians(30.0)
-#: Targets of the issue.
+#: The specification a Table 2 run is checked against.
 TARGET_COVERAGE = 0.95
 TARGET_SPARSE_WALL_S = 10.0
 METRICS = (
@@ -415,7 +415,8 @@ def markdown(report: dict[str, Any]) -> str:
         "* The absolute times do not compare. The paper does not say whether its times are "
         "computation or robot time, nor its robot's speed, its field gains, its step "
         "length or its hardware beyond \"PC\"; its maps are lost with its figures and are "
-        "rebuilt here from the text (5 m room, 1.10 m LRF, see PAPER-NOTES). This run's "
+        "rebuilt here from the text (5 m room, 1.10 m LRF, see "
+        "docs/paper-reading.md#units-and-scale). This run's "
         "robot drives at up to 0.4 m/s (Pioneer 3-DX limit of the env) and the simulation "
         "runs faster than real time.",
         "* What differs in the explorer: the paper's frontiers and field (Eq. 17-22) are "

@@ -40,13 +40,21 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from acslam_gym.explore import ExploreCommand, ExploreParams, ExplorerCore, ExploreState
+from acslam_gym.explore import (
+    ExploreCommand,
+    ExploreParams,
+    ExplorerCore,
+    ExploreState,
+    GoalSelector,
+    explore_params_for,
+    explore_params_for_world,
+)
 
 from .policy import Policy
 
@@ -91,6 +99,12 @@ class FrontierExplorer(Policy):
             and ``dt`` / ``robot_radius`` are taken from the arguments.
         field_grid: ``(half_width m, n)`` of the Fig. 18 vector grid published by
             :meth:`attach_overlay`; default ``(0.6, 9)``.
+        selector: the goal selector of :class:`ExplorerCore` (a callable
+            ``GoalChoice -> index``, :mod:`acslam_gym.explore.selectors`); default the
+            nearest frontier (the paper's rule, along the planned path).
+        rechoose: when the selector is asked: ``"update"`` (default, the paper: at every
+            frontier update and whenever the goal is gone) or ``"event"`` (only when the
+            goal is reached, covered or given up).
 
     Attributes:
         core: the :class:`ExplorerCore` (frontier map, goal, stall counter).
@@ -108,6 +122,8 @@ class FrontierExplorer(Policy):
         robot_radius: float = 0.25,
         params: ExploreParams | None = None,
         field_grid: tuple[float, int] = (0.6, 9),
+        selector: GoalSelector | None = None,
+        rechoose: str = "update",
     ) -> None:
         angles = np.asarray(beam_angles, dtype=np.float64)
         if angles.ndim != 1 or angles.size < 2 or not np.all(np.isfinite(angles)):
@@ -126,27 +142,17 @@ class FrontierExplorer(Policy):
                 f"field_grid must be (half_width > 0 m, n >= 2 samples), got {field_grid!r}"
             )
         self.field_grid_spec = (float(half), int(n))
-        if params is None:
-            fov = float(angles.max() - angles.min())
-            params = ExploreParams.paper(
-                self.max_range,
-                use_planner=True,
-                initial_turn=max(0.0, 2.0 * math.pi - fov),
-                v_max=self.v_max,
-                omega_max=self.omega_max,
-                dt=dt,
-                robot_radius=robot_radius,
-            )
-        else:
-            params = replace(
-                params,
-                v_max=min(params.v_max, self.v_max),
-                omega_max=min(params.omega_max, self.omega_max),
-                dt=dt,
-                robot_radius=robot_radius,
-            )
+        params = explore_params_for(
+            max_range=self.max_range,
+            fov=float(angles.max() - angles.min()),
+            v_max=self.v_max,
+            omega_max=self.omega_max,
+            dt=dt,
+            robot_radius=robot_radius,
+            params=params,
+        )
         self.params = params
-        self.core = ExplorerCore(params)
+        self.core = ExplorerCore(params, selector=selector, rechoose=rechoose)
         self._overlay_env: Any = None
         self._overlay_field = True
         self._last: ExploreCommand | None = None
@@ -161,8 +167,10 @@ class FrontierExplorer(Policy):
 
         Reads ``env.unwrapped.world_config``: the LRF's beam angles and range
         (``lidar``), the robot's ``v_max``, ``omega_max`` and ``radius`` (``robot``) and the
-        control period ``dt``. Any env of this package with a ``world_config`` works
-        (``ACSLAMExplore-v0`` through its wrappers, ``ACSLAMSensors-v0``). ``kwargs`` go to
+        control period ``dt`` (:func:`acslam_gym.explore.explore_params_for_world`, the
+        factory ``ACSLAMFrontierChoice-v0`` uses too). Any env of this package with a
+        ``world_config`` works (``ACSLAMExplore-v0`` through its wrappers,
+        ``ACSLAMSensors-v0``). ``kwargs`` go to
         the constructor (e.g. ``field_grid``).
         """
         base = getattr(env, "unwrapped", env)
@@ -180,7 +188,7 @@ class FrontierExplorer(Policy):
             omega_max=float(rp.omega_max),
             dt=float(cfg.dt),
             robot_radius=float(rp.radius),
-            params=params,
+            params=explore_params_for_world(cfg, params),
             **kwargs,
         )
 

@@ -1,15 +1,13 @@
 """``ACSLAMFrontierChoice-v0``: choose which frontier to explore next (a macro-action env).
 
-The env composes the pieces of ``ACSLAMExplore-v0``
-(:func:`acslam_gym.envs.explore.make_explore_env`:
-the sensor env seen through the SLAM observation layer) with the frontier bookkeeping of
-Section 4 (:class:`acslam_gym.explore.FrontierMap`), the grid planner extension
-(:class:`acslam_gym.explore.planner.GridPlanner`) and the potential field of Section 5
-(Eq. 17-22: ``attractive`` / ``attractive_along``, ``repulsive``, ``repulsive_points``,
-``to_velocity_command``), exactly as :class:`acslam_gym.explore.ExplorerCore` combines
-them, except that the goal is the agent's choice. The agent picks a frontier; the
-controller then drives the robot there, one 0.1 s control step at a time, with SLAM running
-underneath, until the frontier is reached, given up, or a step budget runs out.
+The env composes ``ACSLAMExplore-v0`` (:func:`acslam_gym.envs.explore.make_explore_env`:
+the sensor env seen through the SLAM observation layer) with the one explorer of this
+package, :class:`acslam_gym.explore.ExplorerCore` (frontiers of Section 4, potential field
+of Section 5, the grid planner extension). The core runs every 0.1 s control step, with
+SLAM underneath; whenever it asks for a goal (:meth:`ExplorerCore.begin` yields a
+:class:`acslam_gym.explore.GoalChoice`) the macro step ends and the agent's next action
+answers it. Slot ``i`` is candidate ``i`` of that choice, so slot 0 is the scripted
+explorer's goal by construction.
 
 Also here: :class:`ProceduralMapSeeds`, a wrapper that draws procedural map seeds from a
 fixed range, and the disjoint seed ranges used for training, validation and testing.
@@ -20,7 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import weakref
-from dataclasses import replace
+from collections.abc import Generator
 from typing import Any
 
 import gymnasium as gym
@@ -31,20 +29,18 @@ from numpy.typing import NDArray
 from acslam_gym.angles import wrap_angle
 from acslam_gym.coverage import CoverageGrid
 from acslam_gym.explore import (
+    EVENT_GAVE_UP,
+    EVENT_REACHED,
+    ExploreCommand,
     ExploreParams,
+    ExplorerCore,
     FrontierMap,
+    GoalChoice,
     GridPlanner,
-    Plan,
-    discard_on_obstacles,
-    merge_landmarks,
-    to_velocity_command,
-    validate_landmarks,
-    validate_pose,
+    explore_params_for_world,
     validate_scan,
 )
-from acslam_gym.explore.controller import field_terms, wall_points
-from acslam_gym.explore.frontiers import hit_points_validated, order_of, validate_ranges
-from acslam_gym.explore.planner import PathGeometry
+from acslam_gym.explore.frontiers import validate_ranges
 from acslam_gym.maps import DEFAULT_MAP, MapSpec
 from acslam_gym.slam import SLAMParams
 
@@ -86,7 +82,8 @@ MAP_SUMMARY = (
 )
 N_SECTORS = 8
 
-_SAME_POINT = 1e-9
+#: ExplorerCore's reasons for a goal decision that have another outcome name here.
+_OUTCOME_OF_REASON = {"request": "budget", "start": "covered"}
 
 
 class MaskedDiscrete(spaces.Discrete):
@@ -152,13 +149,12 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     the controller *gives it up* (no ``stall_progress`` of progress for ``stall_time``,
     after one forced update and, with the planner, one re-planned try: the rule of
     :class:`acslam_gym.explore.ExplorerCore`; the goal is blacklisted), when
-    ``macro_step_budget`` control steps have passed (the goal is kept), or when the episode
-    ends (coverage threshold, control-step limit). The controller is ExplorerCore's, step
-    for step, with the goal imposed: frontier updates with the planner's grid and the
-    removal of frontiers on known obstacles, path following (``attractive_along``),
-    re-planning every ``replan_steps``, the stall counter (kept when the agent picks the
-    same goal again). ``tests/envs/test_frontier_choice.py`` checks that always choosing
-    slot 0 with ``replan="update"`` reproduces ``FrontierExplorer`` exactly.
+    ``macro_step_budget`` control steps have passed (``"budget"``: the goal is kept unless
+    the agent picks another), or when the episode ends (coverage threshold, control-step
+    limit). The controller *is* ``ExplorerCore`` (no copy): the env only answers its goal
+    decisions, so the stall counter is kept when the agent picks the same goal again, and
+    always choosing slot 0 with ``replan="update"`` reproduces ``FrontierExplorer`` control
+    step for control step (``tests/envs/test_frontier_choice.py`` checks it).
 
     ## Action Space
     ``Discrete(K)`` (``K = n_slots``, default 8): slot ``i`` is the ``i``-th kept frontier
@@ -224,8 +220,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     world per reset (``options["map_seed"]`` picks one). As ``FrontierExplorer``, the robot
     first turns on the spot by ``initial_turn`` (default ``2 pi - fov`` = pi for the
     180-degree LRF: it looks all round), making the first frontiers; these control steps
-    count (``info["total_control_steps"]``, ``info["trace"]``). If there is still no
-    frontier, it keeps turning until one appears, at most one more full turn.
+    count (``info["total_control_steps"]``, ``info["trace"]``). A map whose start shows no
+    frontier after the turn raises ``RuntimeError``.
 
     ## Episode End
     ``terminated`` when no frontier is left (after one more forced frontier update with
@@ -262,9 +258,10 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     * ``filter``, ``slam_params``, ``known_correspondence``, ``max_map_landmarks``: as
       ``ACSLAMExplore-v0``.
     * ``explore_params``: :class:`ExploreParams` of the frontiers and the controller;
-      default that of ``FrontierExplorer``: ``ExploreParams.paper(max_range,
+      default that of ``FrontierExplorer``, from the same factory
+      (:func:`acslam_gym.explore.explore_params_for_world`: ``ExploreParams.paper(max_range,
       use_planner=True, initial_turn=2 pi - fov)`` with the robot's ``v_max``,
-      ``omega_max``, ``radius`` and ``dt``. A given one gets the robot's ``dt`` and
+      ``omega_max``, ``radius`` and ``dt``). A given one gets the robot's ``dt`` and
       radius, and its speed limits lowered to the robot's.
     * ``gain_radius``: radius (m) of the gain disc; default the LRF range.
     * ``macro_step_budget``: control steps per macro step before it ends (``"budget"``).
@@ -346,27 +343,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self._angles.flags.writeable = False
         self.robot_params = base.world_config.robot
         self.dt = float(base.world_config.dt)
-        rp = self.robot_params
-        if explore_params is None:
-            explore_params = ExploreParams.paper(
-                self.max_range,
-                use_planner=True,
-                initial_turn=max(0.0, 2.0 * math.pi - float(lidar.fov)),
-                v_max=rp.v_max,
-                omega_max=rp.omega_max,
-                dt=self.dt,
-                robot_radius=rp.radius,
-            )
-        elif isinstance(explore_params, ExploreParams):
-            explore_params = replace(
-                explore_params,
-                v_max=min(explore_params.v_max, rp.v_max),
-                omega_max=min(explore_params.omega_max, rp.omega_max),
-                dt=self.dt,
-                robot_radius=rp.radius,
-            )
-        else:
-            raise ValueError(f"explore_params must be an ExploreParams, got {explore_params!r}")
+        explore_params = explore_params_for_world(base.world_config, explore_params)
         self.explore_params = explore_params
         if gain_radius is None:
             gain_radius = self.max_range
@@ -421,21 +398,17 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self.action_space = MaskedDiscrete(k)
         self.action_space.attach(self)
 
-        self.frontier_map = FrontierMap(self.explore_params)
-        self.planner = GridPlanner(self.explore_params) if self.explore_params.use_planner else None
-        self._slot_plan: Plan | None = None  # the plan of the last observation
-        self._slot_index = np.zeros(0, dtype=np.int64)  # frontier index of each slot
-        self._path_geometry: PathGeometry | None = None  # of the path being followed
-        self._inputs: tuple = ()
-        self._after_stall = False
+        self.core = ExplorerCore(
+            self.explore_params, rechoose="update" if replan == "update" else "event"
+        )
+        self._pending: Generator[GoalChoice, int, ExploreCommand] | None = None
+        self._choice: GoalChoice | None = None  # the decision the agent is asked
         self._mask: NDArray[np.int8] | None = None
         self._slots = np.zeros((0, 2))
         self._low_obs: dict[str, Any] | None = None
         self._low_info: dict[str, Any] = {}
         self._grid: CoverageGrid | None = None
         self._grid_scans: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
-        self._last_removed = np.zeros((0, 2))
-        self._last_updated = False
         self._total_steps = 0
         self._done = False
         self._goal: NDArray[np.float64] | None = None
@@ -444,6 +417,16 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self._sector_angles = np.arctan2(self._sector_offsets[:, 1], self._sector_offsets[:, 0])
 
     # ------------------------------------------------------------------ properties
+    @property
+    def frontier_map(self) -> FrontierMap:
+        """The controller's frontier set (``Frontier temp`` of Section 4)."""
+        return self.core.frontier_map
+
+    @property
+    def planner(self) -> GridPlanner | None:
+        """The controller's grid planner (None without ``use_planner``)."""
+        return self.core.planner if self.explore_params.use_planner else None
+
     @property
     def explore_env(self) -> gym.Env:
         """The composed ``ACSLAMExplore-v0`` env (sensor env + SLAM observation layer)."""
@@ -479,10 +462,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         obs_low, info_low = self._env.reset(seed=seed, options=options)
-        self.frontier_map.reset()
-        if self.planner is not None:
-            self.planner.reset()
-        self._after_stall = False
+        self.core.reset()
+        self._pending, self._choice = None, None
         self._grid_scans = []
         self._grid = CoverageGrid(
             _estimate_spec(self.map_spec),
@@ -493,27 +474,34 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self._total_steps = 0
         self._done = False
         self._goal = None
-        self._stall_goal = None
-        self._stall_best, self._stall_count, self._stall_rescued = math.inf, 0, False
         trace = _Trace(self.record_trace)
+        start_path = float(info_low["path_length"])
         self._ingest(obs_low, info_low)
         trace.add(info_low)  # at reset the trace starts with the first scan's state
-        start_path = float(self._low_info["path_length"])
-        n_look = self._look_around(trace)
-        turn = self._turn_until_frontier(trace)
-        turn["steps"] += n_look
-        turn["distance"] = float(self._low_info["path_length"]) - start_path
-        no_frontier = len(self.frontier_map) == 0
-        if no_frontier:
-            raise RuntimeError(
-                f"no frontier at the start of map {self.map_spec.name!r} after a full turn "
-                f"at pose {np.round(self._low_info['true_pose'], 3).tolist()}"
+        # the controller's start (look-around turn) until it asks for the first goal
+        steps = 0
+        result = self._advance(
+            self.core.begin(*self._core_inputs(obs_low), **self._kw(obs_low))
+        )
+        while result is not None:
+            if result.done:
+                raise RuntimeError(
+                    f"no frontier at the start of map {self.map_spec.name!r} at pose "
+                    f"{np.round(self._low_info['true_pose'], 3).tolist()}"
+                )
+            obs_low, _r, _term, _trunc, info_low = self._env.step(self._action(result))
+            steps += 1
+            self._total_steps += 1
+            self._ingest(obs_low, info_low)
+            trace.add(info_low)
+            result = self._advance(
+                self.core.begin(*self._core_inputs(obs_low), **self._kw(obs_low))
             )
         obs = self._observe()
         info = self._info(
             outcome="reset",
-            control_steps=turn["steps"],
-            distance_m=turn["distance"],
+            control_steps=steps,
+            distance_m=float(self._low_info["path_length"]) - start_path,
             new_area_m2=0.0,
             trace=trace,
         )
@@ -526,75 +514,31 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         requested = self._validate_action(action)
         slot = self._valid_slot(requested)
         goal = self._slots[slot].copy()
-        plan = self._slot_plan
-        path = None if plan is None else plan.path(int(self._slot_index[slot]))
         self._goal = goal
         self._publish_overlay()
-        prm = self.explore_params
-        fm = self.frontier_map
         trace = _Trace(self.record_trace)
         start_path = float(self._low_info["path_length"])
         reward_env = 0.0
         new_area = 0.0
         steps = 0
-        if self._stall_goal is not None and np.hypot(*(goal - self._stall_goal)) <= _SAME_POINT:
-            # the same goal again: keep counting (as ExplorerCore keeps an unchanged goal)
-            best, stall, rescued = self._stall_best, self._stall_count, self._stall_rescued
-        else:
-            best, stall, rescued = math.inf, 0, False
-        # right after a give-up ExplorerCore re-chooses without a stall check on that step
-        skip_check = self._after_stall
-        self._after_stall = False
-        since_plan = 0
         outcome = ""
         terminated = truncated = False
+        pending, self._pending = self._pending, None
+        result = self._advance(pending, send=slot)
         while True:
-            if not fm.contains(goal, _SAME_POINT):
-                outcome = "reached" if self._was_removed(goal) else "covered"
+            if result is None:  # the controller asks for a goal again
+                outcome = _OUTCOME_OF_REASON.get(self._choice.reason, self._choice.reason)
                 break
-            if steps and self._last_updated:
-                if self.replan == "update":
-                    outcome = "update"
-                    break
-                if self.planner is not None:
-                    path, since_plan = self._plan_to(goal), 0
-            if not skip_check:
-                if self.planner is not None:
-                    since_plan += 1
-                    if since_plan >= prm.replan_steps:
-                        path, since_plan = self._plan_to(goal), 0
-                waypoint, remaining = self._aim(goal, path)
-                if remaining < best - prm.stall_progress:
-                    best, stall = remaining, 0
-                else:
-                    stall += 1
-                if stall >= prm.stall_steps:
-                    if not self._last_updated:  # look once more first (Fig. 7)
-                        self._force_update()
-                    rescue = None
-                    if (self.planner is not None and not rescued
-                            and fm.contains(goal, _SAME_POINT)):
-                        rescue = self._plan_to(goal)  # re-plan once with what it showed
-                    if rescue is not None:
-                        path, since_plan = rescue, 0
-                        rescued, best, stall = True, math.inf, 0
-                        waypoint, remaining = self._aim(goal, path)
-                    else:
-                        outcome = self._stalled(goal)
-                        self._after_stall = True
-                        break
-            else:
-                waypoint, remaining = self._aim(goal, path)
-            skip_check = False
-            if steps >= self.macro_step_budget:
-                outcome = "budget"
+            if result.done:
+                outcome = self._last_reason()
+                terminated = True
+                self._done = True
                 break
             if self._total_steps >= self.max_control_steps:
                 outcome = "time_limit"
                 truncated = True
                 break
-            action_low = self._command(goal, waypoint, remaining, path)
-            obs_low, r, term, trunc, info_low = self._env.step(action_low)
+            obs_low, r, term, trunc, info_low = self._env.step(self._action(result))
             steps += 1
             self._total_steps += 1
             reward_env += float(r)
@@ -609,15 +553,15 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
                 outcome = "time_limit"
                 truncated = True
                 break
+            if steps >= self.macro_step_budget:
+                self.core.request_choice()
+            result = self._advance(
+                self.core.begin(*self._core_inputs(obs_low), **self._kw(obs_low))
+            )
         distance = float(self._low_info["path_length"]) - start_path
         self._goal = None
-        self._stall_goal, self._stall_best, self._stall_count = goal, best, stall
-        self._stall_rescued = rescued
-        if not terminated:
-            self._settle(always=outcome == "gave_up")
-            if len(fm) == 0:
-                terminated = True
-                self._done = True
+        if self._pending is None:  # episode over: the slots as they stand
+            self._choice = None if self._done else self.core.candidates()
         obs = self._observe()
         info = self._info(
             outcome=outcome,
@@ -681,164 +625,55 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         # the observation's (float32) estimate, exactly what FrontierExplorer reads
         return np.asarray(self._low_obs["est_pose"], dtype=np.float64)
 
-    def _scan(self) -> NDArray[np.float64]:
-        return np.asarray(self._low_obs["scan"], dtype=np.float64)
+    def _core_inputs(self, obs_low: dict[str, Any]) -> tuple:
+        """The controller's inputs from one observation, as FrontierExplorer passes them."""
+        return (
+            np.asarray(obs_low["est_pose"], dtype=np.float64),
+            np.asarray(obs_low["est_landmarks"], dtype=np.float64),
+            np.asarray(obs_low["scan"], dtype=np.float64),
+            self.beam_angles,
+            self.max_range,
+        )
+
+    @staticmethod
+    def _kw(obs_low: dict[str, Any]) -> dict[str, Any]:
+        return {"landmarks_mask": np.asarray(obs_low["est_landmarks_mask"]).astype(bool)}
+
+    def _advance(
+        self, gen: Generator[GoalChoice, int, ExploreCommand], send: int | None = None
+    ) -> ExploreCommand | None:
+        """Run the controller's step to its next goal decision (kept pending, returns None)
+        or to its command (returned)."""
+        try:
+            choice = next(gen) if send is None else gen.send(send)
+        except StopIteration as stop:
+            return stop.value
+        self._pending, self._choice = gen, choice
+        return None
+
+    def _last_reason(self) -> str:
+        """The outcome of a macro step that ended the exploration (no frontier left)."""
+        st = self.core.state
+        if st is not None and EVENT_REACHED in st.events:
+            return "reached"
+        return "gave_up" if st is not None and EVENT_GAVE_UP in st.events else "covered"
 
     def _ingest(self, obs_low: dict[str, Any], info_low: dict[str, Any]) -> None:
-        """Take in one control step's observation, as ExplorerCore does: the controller's
-        inputs, the estimated map, the frontier update (if due) and the reached frontiers."""
+        """Take in one control step's observation; the estimated map's update waits for
+        the next observation (only observations read it)."""
         self._low_obs, self._low_info = obs_low, info_low
-        prm = self.explore_params
         pose = self._est_pose()
-        lms, radii = validate_landmarks(obs_low["est_landmarks"], obs_low["est_landmarks_mask"])
-        lms, radii = merge_landmarks(lms, radii, pose, prm.landmark_merge_distance)
-        # validate_scan(scan, beam_angles, max_range) with the angles validated at __init__
-        r, a, mr = validate_ranges(obs_low["scan"], self.max_range), self._angles, self.max_range
-        if r.shape != a.shape:
-            raise ValueError(f"scan must have shape {a.shape}, got shape {r.shape}")
-        pose = validate_pose(pose)
-        hits = wall_points(
-            hit_points_validated(pose, r, a, mr, prm.max_range_tol), lms, radii, prm
-        )
-        self._inputs = (pose, lms, radii, hits, r, a)
-        # the estimated map is only read by observations: its updates wait for the next one
-        self._grid_scans.append((pose, r))
-        self._last_updated = self._update(force=False)
-        self._last_removed = self.frontier_map.remove_within(pose[:2], prm.reach_radius)
+        self._grid_scans.append((pose, validate_ranges(obs_low["scan"], self.max_range)))
 
-    def _update(self, force: bool) -> bool:
-        """Frontier update if due (or forced); its scan also feeds the planner's grid."""
-        pose, lms, radii, _hits, r, a = self._inputs
-        updated = self.frontier_map.update_validated(pose, r, a, self.max_range, force=force)
-        if updated and self.planner is not None:
-            self.planner.add_scan(pose, r, a, self.max_range)
-            discard_on_obstacles(self.frontier_map, self.planner, lms, radii, self.explore_params)
-        return updated
-
-    def _was_removed(self, goal: NDArray[np.float64]) -> bool:
-        r = self._last_removed
-        return bool(r.shape[0] and np.any(np.hypot(*(r - goal).T) <= _SAME_POINT))
-
-    def _force_update(self) -> None:
-        self._update(force=True)
-        self._last_updated = True
-        self._last_removed = self.frontier_map.remove_within(
-            self._inputs[0][:2], self.explore_params.reach_radius
-        )
-
-    def _plan_to(self, goal: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """The planned path (P, 2) to ``goal`` through the known free space, or None."""
-        fm = self.frontier_map
-        if self.planner is None or not len(fm):
-            return None
-        pose, lms, radii, hits, _r, _a = self._inputs
-        frontiers = fm.frontiers
-        i = int(np.argmin(np.hypot(*(frontiers - goal).T)))
-        return self.planner.plan(pose, frontiers, lms, radii, hits, want=[i]).paths[i]
-
-    def _aim(
-        self, goal: NDArray[np.float64], path: NDArray[np.float64] | None
-    ) -> tuple[NDArray[np.float64], float]:
-        """The attraction's aim point and the distance still to go (along the path)."""
-        pos = self._inputs[0][:2]
-        if path is not None:
-            geom = self._path_geometry
-            if geom is None or geom.path is not path:
-                geom = self._path_geometry = PathGeometry(path)
-            point, remaining = geom.lookahead(pos, self.explore_params.planner_lookahead)
-            return point, float(remaining)
-        return goal, float(np.hypot(*(goal - pos)))
-
-    def _stalled(self, goal: NDArray[np.float64]) -> str:
-        """The stall rule of ExplorerCore (after its forced update and re-plan): give the
-        goal up (blacklist it) unless the update found it covered or reached."""
-        if self.frontier_map.contains(goal, _SAME_POINT):
-            self.frontier_map.give_up(goal)
-            logger.debug("gave up frontier %s", goal.round(3).tolist())
-            return "gave_up"
-        return "reached" if self._was_removed(goal) else "covered"
-
-    def _settle(self, always: bool = False) -> None:
-        """After a macro step: with no frontier left, one forced update with the last scan
-        (unless this scan was just used for one; ``always`` after a give-up, as the core)."""
-        if len(self.frontier_map) == 0 and (always or not self._last_updated):
-            self._force_update()
-
-    def _look_around(self, trace: _Trace) -> int:
-        """Extension ``initial_turn`` (as ExplorerCore): turn on the spot counter-clockwise
-        until the estimated heading has turned ``initial_turn`` (at most twice the steps
-        that takes), then force a frontier update. Returns the control steps used."""
-        prm = self.explore_params
-        if prm.initial_turn <= 0:
-            return 0
-        left = float(prm.initial_turn)
-        steps_left = int(math.ceil(2.0 * prm.initial_turn / (prm.omega_max * prm.dt))) + 1
-        heading: float | None = None
-        steps = 0
-        while True:
-            theta = float(self._est_pose()[2])
-            if heading is not None:
-                left -= abs(float(wrap_angle(theta - heading)))
-            heading = theta
-            steps_left -= 1
-            if steps_left <= 0:  # bound: the estimate does not follow the turn
-                left = 0.0
-            if left <= 0:
-                break
-            omega = prm.omega_max / self.robot_params.omega_max
-            obs_low, _r, _term, _trunc, info_low = self._env.step(
-                np.array([0.0, min(omega, 1.0)], dtype=np.float32)
-            )
-            steps += 1
-            self._total_steps += 1
-            self._ingest(obs_low, info_low)
-            trace.add(info_low)
-        self._force_update()
-        return steps
-
-    def _turn_until_frontier(self, trace: _Trace) -> dict[str, float]:
-        """Starting state: turn on the spot (at most one full turn) until a frontier exists."""
-        start_path = float(self._low_info["path_length"])
-        max_turn = math.ceil(2 * math.pi / (self.robot_params.omega_max * self.dt)) + 1
-        steps = 0
-        while len(self.frontier_map) == 0 and steps < max_turn:
-            self._settle()
-            if len(self.frontier_map):
-                break
-            obs_low, _r, term, _trunc, info_low = self._env.step(
-                np.array([0.0, 1.0], dtype=np.float32)
-            )
-            steps += 1
-            self._total_steps += 1
-            self._ingest(obs_low, info_low)
-            trace.add(info_low)
-            if term:  # pragma: no cover - a scan cannot reach 99 % while turning at the start
-                break
-        return {"steps": steps, "distance": float(self._low_info["path_length"]) - start_path}
-
-    def _command(
-        self,
-        goal: NDArray[np.float64],
-        waypoint: NDArray[np.float64],
-        remaining: float,
-        path: NDArray[np.float64] | None,
-    ) -> NDArray[np.float32]:
-        """Section 5: the potential-field command towards ``goal``, normalised to [-1, 1].
-
-        The field of ``ExplorerCore`` (the same :func:`~acslam_gym.explore.controller.field_terms`):
-        attraction (Eq. 17-18; along the planned path with ``use_planner``) + repulsion of
-        the merged estimated landmarks (Eq. 19-20) + of the scan's wall hits (extension),
-        Eq. 21-22, turned into ``(v, omega)``.
-        """
-        prm = self.explore_params
-        pose, lms, radii, hits, _r, _a = self._inputs
-        field = field_terms(pose, goal, waypoint if path is not None else None, remaining,
-                            lms, radii, hits, prm)[0]
-        v, omega = to_velocity_command(field[0], field[1], pose, prm)
+    def _action(self, cmd: ExploreCommand) -> NDArray[np.float32]:
+        """Section 5's command ``(v, omega)`` normalised to the env's action in [-1, 1]."""
         rp = self.robot_params
         # np.clip to [-1, 1] of two finite floats, then float32
         return np.array(
-            [min(max(v / rp.v_max, -1.0), 1.0), min(max(omega / rp.omega_max, -1.0), 1.0)],
+            [
+                min(max(cmd.v / rp.v_max, -1.0), 1.0),
+                min(max(cmd.omega / rp.omega_max, -1.0), 1.0),
+            ],
             dtype=np.float32,
         )
 
@@ -885,38 +720,25 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         k = self.n_slots
         fm = self.frontier_map
         pose = self._est_pose()
-        rel_all = fm.relative(pose)
-        order = order_of(rel_all)
-        frontiers = fm.frontiers
-        path_d = np.full(len(fm), np.nan)
-        plan = None
-        if self.planner is not None and len(fm):
-            _pose, lms, radii, hits, _r, _a = self._inputs
-            plan = self.planner.plan(pose, frontiers, lms, radii, hits, want=())
-            path_d = plan.distances
-            # by path length (ExplorerCore's goal first), unreachable ones last, each
-            # group in the straight-line order
-            order = order[np.argsort(path_d[order], kind="stable")]
-        order = order[:k]
-        pts = frontiers[order]
-        ages = fm.ages[order]
-        rel = rel_all[order] if order.size else np.zeros((0, 2))
-        m = order.size
+        choice = self._choice
+        m = 0 if choice is None else min(len(choice), k)
+        pts = np.zeros((0, 2)) if choice is None else choice.frontiers[:m]
         feats = np.zeros((k, len(FRONTIER_FEATURES)), dtype=np.float64)
         if m:
-            d, b = rel[:, 0], rel[:, 1]
-            pd = path_d[order]
-            reachable = np.isfinite(pd) if self.planner is not None else np.ones(m, bool)
+            # the features are measured from this observation's pose
+            delta = pts - pose[:2]
+            d = np.hypot(delta[:, 0], delta[:, 1])
+            b = wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - pose[2])
+            reachable = choice.reachable[:m]
+            pd = choice.path_distances[:m]
             feats[:m, 0] = d * np.cos(b)
             feats[:m, 1] = d * np.sin(b)
             feats[:m, 2] = d
             feats[:m, 3] = b
-            feats[:m, 4] = np.minimum(ages / self.age_scale, 1.0)
+            feats[:m, 4] = np.minimum(choice.ages[:m] / self.age_scale, 1.0)
             feats[:m, 5] = self._gains(pts)
             feats[:m, 6] = np.where(reachable, np.nan_to_num(pd, nan=0.0, posinf=0.0), d)
             feats[:m, 7] = reachable
-        self._slot_plan = plan  # the chosen slot's path is traced in step()
-        self._slot_index = order
         space = self.observation_space
         feats = np.clip(feats, space["frontiers"].low, space["frontiers"].high)
         mask = np.zeros(k, dtype=np.int8)

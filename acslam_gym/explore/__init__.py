@@ -9,6 +9,7 @@
 """
 
 from .controller import (
+    CHOICE_REASONS,
     EVENT_COVERED,
     EVENT_DONE,
     EVENT_GAVE_UP,
@@ -17,8 +18,12 @@ from .controller import (
     ExploreCommand,
     ExplorerCore,
     ExploreState,
+    GoalChoice,
+    GoalSelector,
     discard_on_obstacles,
     merge_landmarks,
+    nearest_selector,
+    run_step,
     validate_landmarks,
 )
 from .frontiers import (
@@ -31,7 +36,12 @@ from .frontiers import (
     validate_pose,
     validate_scan,
 )
-from .params import PAPER_FRONTIER_ANGLES, ExploreParams
+from .params import (
+    PAPER_FRONTIER_ANGLES,
+    ExploreParams,
+    explore_params_for,
+    explore_params_for_world,
+)
 from .planner import GridPlanner, PathGeometry, Plan, lookahead_point, path_length
 from .potential_field import (
     attractive,
@@ -43,11 +53,22 @@ from .potential_field import (
     to_velocity_command,
     total_field,
 )
+from .selectors import GreedyGainSelector, RandomSelector, straight_line_selector
 
 #: Alias named in the design brief.
 FrontierController = ExplorerCore
 
 __all__ = [
+    "CHOICE_REASONS",
+    "GoalChoice",
+    "GoalSelector",
+    "GreedyGainSelector",
+    "RandomSelector",
+    "explore_params_for",
+    "explore_params_for_world",
+    "nearest_selector",
+    "run_step",
+    "straight_line_selector",
     "EVENT_COVERED",
     "EVENT_DONE",
     "EVENT_GAVE_UP",

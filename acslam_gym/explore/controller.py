@@ -18,8 +18,11 @@ One control step (:meth:`ExplorerCore.step`):
    of travel, or a turn of ``update_angle``);
 2. every kept frontier within ``reach_radius = r_G + goal_tolerance`` of the estimated
    position is reached and removed;
-3. goal = the nearest kept frontier (Section 5), re-chosen at every frontier update and
-   whenever the current goal disappears; between updates the goal is kept;
+3. goal = the candidate the *selector* picks (:class:`GoalChoice`, default
+   :func:`nearest_selector`: the nearest kept frontier, Section 5), asked at every frontier
+   update (``rechoose="update"``, the paper) or only when the goal is gone
+   (``rechoose="event"``: reached, covered, given up, or :meth:`ExplorerCore.request_choice`)
+   and whenever the current goal disappears; between decisions the goal is kept;
 4. if no frontier is left, one forced update with the current scan; if there is still none,
    exploration is done (``done=True``, zero command, latched until :meth:`reset`);
 5. stall rule (local minima and oscillation): the controller keeps a reference distance
@@ -51,13 +54,21 @@ progress along the path. At a stall, after the forced update, the path is re-pla
 per goal: if the goal now has a path (the forced update showed a way around), it is kept
 (event ``"replanned"``) and the stall count starts again; the bound of step 5 then applies
 at most twice per goal, the second time from the remaining path length.
+
+Goal selection is the one hook: :meth:`ExplorerCore.step` asks ``selector(choice)`` for an
+index into :attr:`GoalChoice.frontiers` (the candidates in the paper's order, nearest
+first), and :meth:`ExplorerCore.begin` runs the same step as a generator that *yields* the
+:class:`GoalChoice` and takes the index back by ``send``. The scripted explorer
+(:class:`acslam_gym.agents.explorer.FrontierExplorer`) uses :meth:`step`; the
+frontier-choice env (``ACSLAMFrontierChoice-v0``) suspends at each yield and hands the
+choice to the agent, so its slot 0 is the scripted explorer's goal by construction.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,7 +82,7 @@ from .frontiers import (
     wrap_scalar,
 )
 from .params import ExploreParams
-from .planner import GridPlanner, PathGeometry
+from .planner import GridPlanner, PathGeometry, Plan
 from .potential_field import (
     attractive,
     attractive_along,
@@ -92,7 +103,68 @@ EVENT_COVERED = "covered"
 EVENT_DONE = "done"
 EVENT_REPLANNED = "replanned"
 
+#: Why a goal is chosen, :attr:`GoalChoice.reason`.
+CHOICE_REASONS = ("start", "update", "reached", "covered", "gave_up", "request")
+#: When the selector is asked (argument ``rechoose`` of :class:`ExplorerCore`).
+RECHOOSE_MODES = ("update", "event")
+
 _SAME_POINT = 1e-9
+
+
+@dataclass(frozen=True)
+class GoalChoice:
+    """A goal decision: the kept frontiers as candidates, in the order of Section 5.
+
+    Candidate ``0`` is the paper's goal: the nearest frontier (with ``use_planner`` the
+    cheapest planned path; frontiers without a path last), ties by ``|bearing|`` then
+    bearing (:meth:`FrontierMap.ordered`). A selector returns an index into these rows.
+
+    Attributes:
+        reason: why the goal is chosen, one of :data:`CHOICE_REASONS`: ``"start"`` (first
+            goal), ``"update"`` (a frontier update, ``rechoose="update"``), ``"reached"``,
+            ``"covered"`` (the goal vanished: the scan covered it or it lay on a known
+            obstacle), ``"gave_up"`` (stalled and blacklisted), ``"request"``
+            (:meth:`ExplorerCore.request_choice`).
+        pose: (3,) estimated pose.
+        frontiers: (N, 2) candidate positions, world frame, N >= 1.
+        index: (N,) row of each candidate in :attr:`FrontierMap.frontiers`.
+        distances: (N,) straight-line distances (m).
+        bearings: (N,) robot-frame bearings (rad).
+        ages: (N,) frontier updates each has survived.
+        path_distances: (N,) planned path costs (m), ``inf`` without a path; the straight
+            distances without the planner.
+        reachable: (N,) bool, a path exists (all True without the planner).
+        plan: the :class:`Plan` of the candidates (rows in :attr:`index` order), or None.
+        planner: the core's :class:`GridPlanner` (its known-area grid), or None.
+    """
+
+    reason: str
+    pose: FloatArray
+    frontiers: FloatArray
+    index: NDArray[np.int64]
+    distances: FloatArray
+    bearings: FloatArray
+    ages: NDArray[np.int64]
+    path_distances: FloatArray
+    reachable: NDArray[np.bool_]
+    plan: Plan | None
+    planner: GridPlanner | None
+
+    def __len__(self) -> int:
+        return int(self.frontiers.shape[0])
+
+    def path(self, k: int) -> FloatArray | None:
+        """The planned (P, 2) path to candidate ``k``, or None."""
+        return None if self.plan is None else self.plan.path(int(self.index[k]))
+
+
+#: A goal selector: returns the index of the chosen candidate, ``0 <= k < len(choice)``.
+GoalSelector = Callable[[GoalChoice], int]
+
+
+def nearest_selector(choice: GoalChoice) -> int:
+    """The paper's rule (Section 5): the nearest candidate (along the path with the planner)."""
+    return 0
 
 
 @dataclass(frozen=True)
@@ -336,8 +408,19 @@ class ExplorerCore:
         v, omega, done = cmd
     """
 
-    def __init__(self, params: ExploreParams | None = None) -> None:
+    def __init__(
+        self,
+        params: ExploreParams | None = None,
+        selector: GoalSelector | None = None,
+        rechoose: str = "update",
+    ) -> None:
         self.params = params if params is not None else ExploreParams()
+        if rechoose not in RECHOOSE_MODES:
+            raise ValueError(f"rechoose must be one of {RECHOOSE_MODES}, got {rechoose!r}")
+        if selector is not None and not callable(selector):
+            raise ValueError(f"selector must be callable(GoalChoice) -> int, got {selector!r}")
+        self.selector: GoalSelector = selector if selector is not None else nearest_selector
+        self.rechoose = rechoose
         self.frontier_map = FrontierMap(self.params)
         self.planner = GridPlanner(self.params)
         self.reset()
@@ -353,6 +436,10 @@ class ExplorerCore:
         self._remaining = np.inf
         self._since_plan = 0
         self._rescued = False
+        self._want_choice = False
+        self._chosen: tuple[int, FloatArray] | None = None
+        self._last_choice: GoalChoice | None = None
+        self._pose: FloatArray | None = None
         prm = self.params
         self._turn_left = float(prm.initial_turn)
         self._turn_heading: float | None = None
@@ -408,28 +495,74 @@ class ExplorerCore:
             discard_on_obstacles(fm, self.planner, lms, radii, self.params)
         return updated
 
-    def _choose(self, pose: FloatArray) -> None:
-        """Goal = the nearest kept frontier (Section 5): along the planned path with
-        ``use_planner`` (straight-line nearest if no frontier has a path), else by the
-        straight line (:meth:`FrontierMap.nearest`)."""
+    def candidates(
+        self, pose: ArrayLike | None = None, reason: str = "request"
+    ) -> GoalChoice | None:
+        """The kept frontiers as a :class:`GoalChoice` (candidate 0 = the paper's goal), or
+        None if there is none; ``pose`` defaults to the last step's estimate."""
         fm = self.frontier_map
-        path = None
-        if self.params.use_planner and len(fm):
+        if not len(fm) or self._last_inputs is None:
+            return None
+        pose = self._pose if pose is None else validate_pose(pose)
+        rel = fm.relative(pose)
+        order = fm.ordered(pose)  # the straight-line order (tie-break)
+        plan = None
+        if self.params.use_planner:
             lms, radii, hits = self._last_inputs
-            frontiers = fm.frontiers
-            plan = self.planner.plan(pose, frontiers, lms, radii, hits, want=())
-            order = fm.ordered(pose)  # tie-break: straight-line order
-            reachable = order[np.isfinite(plan.distances[order])]
-            if reachable.size:
-                i = int(reachable[np.argmin(plan.distances[reachable])])
-                path = plan.path(i)
-            else:
-                i = int(order[0])
+            plan = self.planner.plan(pose, fm.frontiers, lms, radii, hits, want=())
+            path_d = plan.distances
+            # cheapest path first (stable: ties and the unreachable keep the straight order)
+            order = order[np.argsort(path_d[order], kind="stable")]
+            path_d = path_d[order]
+            reachable = np.isfinite(path_d)
             self._since_plan = 0
         else:
-            j = fm.nearest(pose)
-            i = -1 if j is None else j
-        new_goal = None if i < 0 else fm.frontiers[i]
+            path_d = rel[order, 0]
+            reachable = np.ones(order.size, dtype=bool)
+        return GoalChoice(
+            reason=reason,
+            pose=pose.copy(),
+            frontiers=fm.frontiers[order],
+            index=order,
+            distances=rel[order, 0],
+            bearings=rel[order, 1],
+            ages=fm.ages[order],
+            path_distances=path_d,
+            reachable=reachable,
+            plan=plan,
+            planner=self.planner if self.params.use_planner else None,
+        )
+
+    def _choose(self, pose: FloatArray, reason: str) -> Generator[GoalChoice, int, None]:
+        """Goal = the selector's pick among :meth:`candidates` (yielded to the caller of
+        :meth:`begin`); None if no frontier is left. With ``use_planner`` the goal's path
+        is the planned one (None when it has no path: the paper's straight attraction)."""
+        fm = self.frontier_map
+        if (
+            self._chosen is not None
+            and self._chosen[0] == self._n_steps
+            and self._goal_present()
+            and np.array_equal(self._chosen[1], fm.frontiers)
+        ):
+            return  # chosen this step already, nothing changed since
+        choice = self.candidates(pose, reason)
+        self._want_choice = False
+        if choice is None:
+            new_goal, path = None, None
+        else:
+            self._last_choice = choice
+            k = yield choice
+            if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)) or not (
+                0 <= int(k) < len(choice)
+            ):
+                raise ValueError(
+                    f"the goal selector must return a candidate index in 0..{len(choice) - 1}, "
+                    f"got {k!r}"
+                )
+            k = int(k)
+            new_goal = choice.frontiers[k].copy()
+            path = choice.path(k) if choice.reachable[k] and choice.plan is not None else None
+            self._chosen = (self._n_steps, fm.frontiers.copy())
         changed = (
             new_goal is None
             or self._goal is None
@@ -441,6 +574,11 @@ class ExplorerCore:
             self._best = np.inf
             self._stall = 0
             self._rescued = False
+
+    def request_choice(self) -> None:
+        """Ask the selector again at the next step (reason ``"request"``), even if the goal
+        is still there; choosing the same goal keeps its stall count."""
+        self._want_choice = True
 
     def _look_around(self, pose: FloatArray) -> bool:
         """Extension ``initial_turn``: True while the initial turn on the spot runs (and at
@@ -522,7 +660,8 @@ class ExplorerCore:
         landmarks_mask: ArrayLike | None = None,
         landmark_radii: ArrayLike | None = None,
     ) -> ExploreCommand:
-        """One control step; see the module docstring for the sequence.
+        """One control step; see the module docstring for the sequence. Goals are picked
+        by :attr:`selector`.
 
         Args:
             est_pose: (3,) estimated pose ``(x, y, theta)`` (SLAM frame).
@@ -537,6 +676,25 @@ class ExplorerCore:
             :class:`ExploreCommand` with ``v`` (m/s), ``omega`` (rad/s), ``done`` and the
             :class:`ExploreState`.
         """
+        gen = self.begin(est_pose, est_landmarks, ranges, angles, max_range,
+                         landmarks_mask=landmarks_mask, landmark_radii=landmark_radii)
+        return run_step(gen, self.selector)
+
+    def begin(
+        self,
+        est_pose: ArrayLike,
+        est_landmarks: ArrayLike | None,
+        ranges: ArrayLike,
+        angles: ArrayLike,
+        max_range: float,
+        *,
+        landmarks_mask: ArrayLike | None = None,
+        landmark_radii: ArrayLike | None = None,
+    ) -> Generator[GoalChoice, int, ExploreCommand]:
+        """:meth:`step` as a generator: it yields a :class:`GoalChoice` whenever a goal is
+        to be chosen, takes the chosen candidate's index by ``send``, and returns the
+        :class:`ExploreCommand` (``StopIteration.value``; :func:`run_step` drives it).
+        Arguments as :meth:`step`; they are validated before the first yield."""
         prm = self.params
         pose = validate_pose(est_pose)
         lms, radii = validate_landmarks(est_landmarks, landmarks_mask, landmark_radii)
@@ -545,14 +703,29 @@ class ExplorerCore:
         hits = wall_points(
             hit_points_validated(pose, r, a, mr, prm.max_range_tol), lms, radii, prm
         )
+        return self._run(pose, lms, radii, hits, r, a, mr)
+
+    def _run(
+        self,
+        pose: FloatArray,
+        lms: FloatArray,
+        radii: FloatArray | None,
+        hits: FloatArray,
+        r: FloatArray,
+        a: FloatArray,
+        mr: float,
+    ) -> Generator[GoalChoice, int, ExploreCommand]:
+        prm = self.params
         self._n_steps += 1
         self._last_inputs = (lms, radii, hits)
+        self._pose = pose
 
         if self._done:
             return self._finish(pose, lms, radii, hits, updated=False, events=[EVENT_DONE])
 
         fm = self.frontier_map
         events: list[str] = []
+        had_goal = self._goal is not None
         if self._look_around(pose):
             # extension: turn on the spot first (frontier updates every update_angle)
             updated = self._update(pose, r, a, mr)
@@ -562,19 +735,33 @@ class ExplorerCore:
                                     turning=True)
             updated = self._update(pose, r, a, mr, force=True) or updated
             self._reach(pose)
-            self._choose(pose)
+            yield from self._choose(pose, "start")
+            had_goal = self._goal is not None
         else:
             updated = self._update(pose, r, a, mr)
         if self._reach(pose):
             events.append(EVENT_REACHED)
-        if updated or not self._goal_present():
-            self._choose(pose)
+        present = self._goal_present()
+        if not present:
+            reason = (
+                "reached" if EVENT_REACHED in events
+                else "covered" if had_goal
+                else "start"
+            )
+            yield from self._choose(pose, reason)
+        elif self._want_choice:
+            yield from self._choose(pose, "request")
+        elif updated:
+            if self.rechoose == "update":
+                yield from self._choose(pose, "update")
+            elif prm.use_planner:
+                self._replan(pose)
 
         if len(fm) == 0 and not updated:
             # the last frontier went between updates: look once more with this scan
             updated = self._update(pose, r, a, mr, force=True)
             self._reach(pose)
-            self._choose(pose)
+            yield from self._choose(pose, "covered")
 
         if prm.use_planner and self._goal is not None:
             self._since_plan += 1
@@ -610,11 +797,12 @@ class ExplorerCore:
                     events.append(EVENT_COVERED)
                 if EVENT_REPLANNED not in events:
                     self._goal = None
-                    self._choose(pose)
+                    reason = "gave_up" if EVENT_GAVE_UP in events else "covered"
+                    yield from self._choose(pose, reason)
                     if len(fm) == 0:
                         updated = self._update(pose, r, a, mr, force=True) or updated
                         self._reach(pose)
-                        self._choose(pose)
+                        yield from self._choose(pose, reason)
 
         self._progress_distance(pose)  # aim point for the field (goal may have changed)
         if self._goal is None:
@@ -696,3 +884,16 @@ class ExplorerCore:
             hit_points=hits,
             radii=radii,
         )
+
+
+def run_step(
+    gen: Generator[GoalChoice, int, ExploreCommand], selector: GoalSelector
+) -> ExploreCommand:
+    """Drive one :meth:`ExplorerCore.begin` generator to its command, answering every
+    :class:`GoalChoice` with ``selector``."""
+    try:
+        choice = next(gen)
+        while True:
+            choice = gen.send(selector(choice))
+    except StopIteration as stop:
+        return stop.value

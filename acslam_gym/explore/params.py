@@ -14,7 +14,7 @@ components are in m/s.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Literal
 
 import numpy as np
@@ -384,3 +384,59 @@ class ExploreParams:
         }
         values.update(overrides)
         return cls.paper(max_range, **values)
+
+
+def explore_params_for(
+    *,
+    max_range: float,
+    fov: float,
+    v_max: float,
+    omega_max: float,
+    dt: float,
+    robot_radius: float,
+    params: ExploreParams | None = None,
+) -> ExploreParams:
+    """The explorer's parameters for a robot and its laser (the one factory).
+
+    Without ``params``: ``ExploreParams.paper(max_range)`` with the robot's ``v_max``,
+    ``omega_max``, ``dt`` and ``robot_radius``, and two extensions on: ``use_planner``
+    (paths through the known free space) and ``initial_turn = 2 pi - fov`` (look all round
+    at the start; pi for the 180-degree LRF). With ``params``: those, with ``v_max`` /
+    ``omega_max`` lowered to the robot's limits if larger (the env would clip a faster
+    command) and ``dt`` / ``robot_radius`` taken from the robot.
+    """
+    if params is None:
+        return ExploreParams.paper(
+            float(max_range),
+            use_planner=True,
+            initial_turn=max(0.0, 2.0 * math.pi - float(fov)),
+            v_max=float(v_max),
+            omega_max=float(omega_max),
+            dt=float(dt),
+            robot_radius=float(robot_radius),
+        )
+    if not isinstance(params, ExploreParams):
+        raise ValueError(f"explore params must be an ExploreParams, got {params!r}")
+    return replace(
+        params,
+        v_max=min(params.v_max, float(v_max)),
+        omega_max=min(params.omega_max, float(omega_max)),
+        dt=float(dt),
+        robot_radius=float(robot_radius),
+    )
+
+
+def explore_params_for_world(world_config, params: ExploreParams | None = None) -> ExploreParams:
+    """:func:`explore_params_for` from a :class:`acslam_gym.world.WorldConfig`: its LRF's
+    range and field of view, its robot's ``v_max``, ``omega_max`` and ``radius``, its
+    ``dt``."""
+    lp, rp = world_config.lidar, world_config.robot
+    return explore_params_for(
+        max_range=lp.max_range,
+        fov=lp.fov,
+        v_max=rp.v_max,
+        omega_max=rp.omega_max,
+        dt=world_config.dt,
+        robot_radius=rp.radius,
+        params=params,
+    )

@@ -55,6 +55,7 @@ from acslam_gym.explore import (
     explore_params_for,
     explore_params_for_world,
 )
+from acslam_gym.paths import PathSmoothness, path_smoothness
 
 from .policy import Policy
 
@@ -327,7 +328,8 @@ class EpisodeResult:
         frontiers_left: frontiers the explorer still kept at the end (0 when done).
         n_given_up, n_reached, n_updates: the explorer's counters (0 for other policies).
         trace: per step (after each env step): ``coverage``, ``path_length``,
-            ``pose_error_m``, ``n_particles`` as float arrays (T,).
+            ``pose_error_m``, ``n_particles`` as float arrays (T,), and ``true_pose``
+            (T + 1, 3) from the reset on (for :attr:`smoothness`).
         info: the env's last ``info`` (after the last step, or the reset's).
     """
 
@@ -361,6 +363,12 @@ class EpisodeResult:
         """Path length (m) travelled when the coverage reached ``fraction``, or None."""
         k = self.steps_to(fraction)
         return None if k is None else float(self.trace["path_length"][k - 1])
+
+    @property
+    def smoothness(self) -> PathSmoothness:
+        """Heading change and length of the true path (:func:`acslam_gym.paths.path_smoothness`,
+        from the reset's pose on)."""
+        return path_smoothness(self.trace.get("true_pose", np.zeros((0, 3))))
 
     def mean_of(self, key: str) -> float:
         """Mean of a trace (NaN-aware; NaN if empty)."""
@@ -400,6 +408,9 @@ def run_episode(
     path: list[float] = []
     perr: list[float] = []
     npart: list[float] = []
+    poses: list[NDArray[np.float64]] = []
+    if "true_pose" in info:
+        poses.append(np.asarray(info["true_pose"], dtype=np.float64))
     steps = 0
     terminated = truncated = False
     t_policy = 0.0
@@ -417,6 +428,8 @@ def run_episode(
         path.append(float(info["path_length"]))
         perr.append(float(info.get("pose_error_m", np.nan)))
         npart.append(float(info.get("n_particles", np.nan)))
+        if "true_pose" in info:
+            poses.append(np.asarray(info["true_pose"], dtype=np.float64))
         if callback is not None:
             callback(steps, obs, info)
         if truncated or (terminated and stop_on_terminated):
@@ -445,6 +458,7 @@ def run_episode(
             "path_length": np.asarray(path, dtype=np.float64),
             "pose_error_m": np.asarray(perr, dtype=np.float64),
             "n_particles": np.asarray(npart, dtype=np.float64),
+            "true_pose": np.asarray(poses, dtype=np.float64).reshape(-1, 3),
         },
         info=dict(info),
     )

@@ -70,6 +70,7 @@ METRICS = (
     "steps_to_90",
     "steps_to_99",
     "path_length_m",
+    "heading_change_per_m",
     "collisions",
     "frontiers_left",
     "frontiers_given_up",
@@ -201,6 +202,8 @@ def run_one(map_name: str, seed: int, args: argparse.Namespace,
         "steps_to_99": result.steps_to(0.99),
         "path_to_90_m": result.path_to(0.90),
         "path_length_m": result.path_length_m,
+        "heading_change_rad": result.smoothness.heading_change_rad,
+        "heading_change_per_m": result.smoothness.heading_change_per_m,
         "collisions": result.collisions,
         "frontiers_left": result.frontiers_left,
         "exploration_done": result.done,
@@ -371,9 +374,9 @@ def markdown(report: dict[str, Any]) -> str:
         "Mean [95 % CI] over the seeds:",
         "",
         "| map | paper (s) | wall time (s) | CPU time (s) | simulated time (s) | steps "
-        "| coverage (%) | steps to 90 % | steps to 99 % | path (m) | collisions "
-        "| frontiers left | success |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| coverage (%) | steps to 90 % | steps to 99 % | path (m) | heading change (rad/m) "
+        "| collisions | frontiers left | success |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in maps:
         s = report[m]["summary"]
@@ -386,12 +389,15 @@ def markdown(report: dict[str, Any]) -> str:
             f"{_ci(s['cpu_time_s'], 2)} | "
             f"{_ci(s['sim_time_s'])} | {_ci(s['steps'], 0)} | {_ci(cov, 1)} | "
             f"{_ci(s['steps_to_90'], 0)} | {s99} | {_ci(s['path_length_m'])} | "
+            f"{_ci(s['heading_change_per_m'], 2)} | "
             f"{_f(s['collisions']['mean'], 1)} | {_f(s['frontiers_left']['mean'], 1)} | "
             f"{s['successes']}/{s['runs']} |"
         )
     load = report.get("load_average")
     lines += ["", "Success = coverage >= 95 % of the reachable free space, no frontier left, "
-              "no collision. Wall time = the whole loop (simulation, SLAM filter, explorer); "
+              "no collision. Heading change = total absolute change of the true heading per "
+              "metre driven (acslam_gym.paths.path_smoothness; the start's look-around turn "
+              "included). Wall time = the whole loop (simulation, SLAM filter, explorer); "
               "CPU time = this process's CPU time in it."]
     if load:
         lines += ["", f"1-minute load average of the machine: {load['start']:.2f} at the start, "

@@ -20,7 +20,7 @@ from typing import Literal
 import numpy as np
 
 RepulsionStyle = Literal["radial", "paper"]
-PointNormalisation = Literal["strongest", "mean", "sum"]
+PointNormalisation = Literal["capped", "strongest", "mean", "sum"]
 
 #: The paper's five frontier directions: 0, 45, 90, 135 and 180 degrees of the scan, i.e.
 #: -90, -45, 0, +45, +90 degrees in the robot frame (0 ahead, positive to the left).
@@ -305,9 +305,10 @@ class ExploreParams:
                 f"ExploreParams.repulsion_style must be 'radial' or 'paper', "
                 f"got {self.repulsion_style!r}"
             )
-        if self.wall_normalisation not in ("strongest", "mean", "sum"):
+        if self.wall_normalisation not in ("capped", "strongest", "mean", "sum"):
             raise ValueError(
-                "ExploreParams.wall_normalisation must be 'strongest', 'mean' or 'sum', "
+                "ExploreParams.wall_normalisation must be 'capped', 'strongest', 'mean' or "
+                "'sum', "
                 f"got {self.wall_normalisation!r}"
             )
         if (

@@ -281,8 +281,12 @@ def repulsive_points(
     ``wall_cap`` (radial). A wall returns many points, so the terms are combined by
     ``params.wall_normalisation``:
 
+    - ``"capped"``: the sum, its magnitude capped at that of the strongest single term: a
+      flat wall pushes like its nearest point, and the walls of a corridor (or two posts
+      of a gap) cancel instead of pushing hard in the direction of what is left over;
     - ``"strongest"``: direction of the sum, magnitude of the strongest single term (zero if
-      the terms cancel); a flat wall pushes like its nearest point;
+      the terms cancel exactly); in a corridor the small remainder of two opposite walls is
+      scaled up to a full push, so the robot swings from wall to wall;
     - ``"mean"``: the sum divided by the number of points within ``s_W + r_W``;
     - ``"sum"``: the plain sum (a wall seen by many beams dominates everything).
 
@@ -316,13 +320,17 @@ def repulsive_points(
     if params.wall_normalisation == "mean":
         n_active = np.count_nonzero(mags > 0.0, axis=-1)
         return total / np.maximum(n_active, 1)[..., None]
-    # "strongest"
     strongest = mags.max(axis=-1)
     norm = np.hypot(total[..., 0], total[..., 1])
+    capped = params.wall_normalisation == "capped"
     if total.ndim == 1:  # one query position
-        return total * (strongest / norm if norm > 1e-12 else 0.0)
+        if norm <= 1e-12:
+            return total * 0.0
+        return total * (min(1.0, strongest / norm) if capped else strongest / norm)
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.where(norm > 1e-12, strongest / norm, 0.0)
+    if capped:
+        scale = np.minimum(scale, 1.0)
     return total * scale[..., None]
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from . import presets
+from .buildings import FAMILIES, add_landmark_posts, building_map
 from .loaders import load_png, load_ros_map, occupancy_to_map
 from .procedural import ProceduralParams, generate
 from .spec import MapError, MapSpec, box_walls
@@ -25,8 +26,9 @@ DEFAULT_MAP = "case1"
 
 
 def map_names() -> list[str]:
-    """Names accepted by :func:`get_map` besides file paths."""
-    return [*PRESETS, "procedural"]
+    """Names accepted by :func:`get_map` besides file paths (a building family ``F`` also
+    as ``"F:SEED"``, e.g. ``"office:3"``; the bare name is seed 0)."""
+    return [*PRESETS, "procedural", *FAMILIES]
 
 
 def get_map(name: str | Path | MapSpec, seed: int | np.random.Generator | None = None) -> MapSpec:
@@ -41,6 +43,18 @@ def get_map(name: str | Path | MapSpec, seed: int | np.random.Generator | None =
         if seed is None:
             raise MapError("map 'procedural' needs a seed (an int or a numpy Generator)")
         return generate(seed)
+    family, sep, family_seed = key.partition(":")
+    if family in FAMILIES:
+        if not sep:
+            return building_map(family, 0 if seed is None else seed)
+        try:
+            return building_map(family, int(family_seed))
+        except ValueError:
+            if not family_seed.isdigit():
+                raise MapError(
+                    f"map {key!r}: the seed after ':' must be an integer >= 0"
+                ) from None
+            raise
     path = Path(key)
     if path.suffix.lower() == ".png":
         return load_png(path)
@@ -53,6 +67,9 @@ def get_map(name: str | Path | MapSpec, seed: int | np.random.Generator | None =
 
 __all__ = [
     "DEFAULT_MAP",
+    "FAMILIES",
+    "add_landmark_posts",
+    "building_map",
     "MapError",
     "MapSpec",
     "PRESETS",

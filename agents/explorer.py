@@ -29,6 +29,7 @@ Usage::
     env = gym.make("ACSLAMExplore-v0", render_mode="rgb_array")
     explorer = FrontierExplorer.for_env(env)
     explorer.attach_overlay(env)        # optional: frontiers, goal, field in render()
+                                        # (acslam_gym.render's overlay protocol)
     obs, info = env.reset(seed=0)
     explorer.reset()
     while not explorer.done:
@@ -56,6 +57,7 @@ from acslam_gym.explore import (
     explore_params_for_world,
 )
 from acslam_gym.paths import PathSmoothness, path_smoothness
+from acslam_gym.render import Overlay, attach_overlay, detach_overlay
 
 from .policy import Policy
 
@@ -63,8 +65,6 @@ FloatArray = NDArray[np.float64]
 
 #: Observation keys the explorer reads (``est_landmarks_mask`` is optional).
 OBSERVATION_KEYS = ("est_pose", "est_landmarks", "scan")
-#: Overlay keys :meth:`FrontierExplorer.attach_overlay` publishes.
-OVERLAY_KEYS = ("frontiers", "goal", "blacklist", "path", "waypoint", "field")
 
 
 def _positive(name: str, value: float) -> float:
@@ -199,7 +199,6 @@ class FrontierExplorer(Policy):
         self.core.reset()
         self._last = None
         self._last_pose = None
-        self._publish()
 
     @property
     def done(self) -> bool:
@@ -251,25 +250,42 @@ class FrontierExplorer(Policy):
         )
         self._last = cmd
         self._last_pose = pose.copy()
-        self._publish()
         action = np.array([cmd.v / self.v_max, cmd.omega / self.omega_max], dtype=np.float64)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
     # ------------------------------------------------------------------ drawing
     def attach_overlay(self, env: Any | None, *, field: bool = True) -> None:
-        """Publish the explorer's state into ``env.unwrapped.overlay`` after every step.
+        """Draw the explorer's state in ``env``'s frames (:func:`acslam_gym.render.attach_overlay`
+        with this policy as the source; ``env=None`` detaches from the last env).
 
-        Keys (see :mod:`acslam_gym.render`): ``frontiers`` (kept frontiers, red), ``goal``
-        (green), ``blacklist`` (given-up points), ``path`` and ``waypoint`` (the planned
-        path and the attraction's aim point), and with ``field`` the potential field
-        ``field`` (rows ``x, y, dx, dy``: Eq. 21-22 on the :attr:`field_grid_spec` grid
-        around the estimated position, Fig. 18). ``env=None`` detaches. The env's own
-        ``render_mode`` decides whether anything is drawn; the SLAM layer adds particles,
-        the estimated pose, path and landmarks.
+        Layers (:meth:`render_overlay`): the kept frontiers, the goal, the given-up points,
+        the planned path and the attraction's aim point, and with ``field`` the potential
+        field (Eq. 21-22 on the :attr:`field_grid_spec` grid around the estimated position,
+        Fig. 18). The env's ``render_mode`` decides whether anything is drawn; the SLAM
+        layer adds the particles, the estimate and the landmark ellipses.
         """
-        self._overlay_env = None if env is None else getattr(env, "unwrapped", env)
+        if self._overlay_env is not None:
+            detach_overlay(self._overlay_env, self)
+            self._overlay_env = None
         self._overlay_field = bool(field)
-        self._publish()
+        if env is not None:
+            attach_overlay(env, self)
+            self._overlay_env = env
+
+    def render_overlay(self) -> Overlay | None:
+        """The explorer's layers (the overlay protocol of :mod:`acslam_gym.render`)."""
+        st = self.core.state
+        if st is None:
+            return None
+        return Overlay(
+            frontiers=st.frontiers,
+            goal=st.goal,
+            blacklist=st.blacklist,
+            path=st.path,
+            waypoint=st.waypoint,
+            field=self.field_vectors() if self._overlay_field else None,
+            status={"frontiers": str(len(st.frontiers))},
+        )
 
     def field_vectors(self) -> FloatArray:
         """(n*n, 4) rows ``x, y, dx, dy`` of Eq. 21-22 around the last estimated position
@@ -280,28 +296,6 @@ class FrontierExplorer(Policy):
         half, n = self.field_grid_spec
         X, Y, U, V = self.core.field_grid(self._last_pose[:2], half, n)
         return np.column_stack([X.ravel(), Y.ravel(), U.ravel(), V.ravel()])
-
-    def _publish(self) -> None:
-        env = self._overlay_env
-        if env is None:
-            return
-        ov = getattr(env, "overlay", None)
-        if ov is None:
-            return
-        st = self.core.state
-        if st is None:
-            for key in OVERLAY_KEYS:
-                ov.pop(key, None)
-            return
-        ov["frontiers"] = st.frontiers
-        ov["goal"] = st.goal
-        ov["blacklist"] = st.blacklist
-        ov["path"] = st.path
-        ov["waypoint"] = st.waypoint
-        if self._overlay_field:
-            ov["field"] = self.field_vectors()
-        else:
-            ov.pop("field", None)
 
 
 # ---------------------------------------------------------------------- evaluation harness
@@ -331,6 +325,8 @@ class EpisodeResult:
             ``pose_error_m``, ``n_particles`` as float arrays (T,), and ``true_pose``
             (T + 1, 3) from the reset on (for :attr:`smoothness`).
         info: the env's last ``info`` (after the last step, or the reset's).
+        interrupted: the name of the signal (``"SIGINT"``, ``"SIGTERM"``) that ended the
+            run early when :func:`run_episode` was asked to catch it, else None.
     """
 
     steps: int
@@ -350,6 +346,7 @@ class EpisodeResult:
     n_updates: int
     trace: dict[str, FloatArray] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    interrupted: str | None = None
 
     def steps_to(self, fraction: float) -> int | None:
         """First step (1-based) at which the coverage reached ``fraction``, or None."""
@@ -387,6 +384,7 @@ def run_episode(
     max_steps: int | None = None,
     stop_on_terminated: bool = False,
     callback: Callable[[int, Mapping[str, Any], dict[str, Any]], None] | None = None,
+    catch_interrupt: bool = False,
 ) -> EpisodeResult:
     """Reset ``env`` and run ``policy`` until it is done, the step cap, or truncation.
 
@@ -395,7 +393,10 @@ def run_episode(
     (``ACSLAMExplore-v0``: the coverage threshold) only ends the run with
     ``stop_on_terminated``: the explorer's own end is "no frontier left" (Section 4), and
     this env stays valid after the flag. ``callback(step, observation, info)`` runs after
-    every env step (progress bars, GIF frames).
+    every env step (progress bars, GIF frames). With ``catch_interrupt`` a
+    ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into one) ends the run after the last
+    finished step and the result says so in ``interrupted``: the caller writes what was
+    done, then stops.
 
     Returns:
         :class:`EpisodeResult`.
@@ -416,24 +417,33 @@ def run_episode(
     t_policy = 0.0
     t0 = time.perf_counter()
     c0 = time.process_time()
-    while max_steps is None or steps < max_steps:
-        t1 = time.perf_counter()
-        action = policy.act(obs)
-        t_policy += time.perf_counter() - t1
-        if getattr(policy, "done", False):
-            break
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        cov.append(float(info["coverage"]))
-        path.append(float(info["path_length"]))
-        perr.append(float(info.get("pose_error_m", np.nan)))
-        npart.append(float(info.get("n_particles", np.nan)))
-        if "true_pose" in info:
-            poses.append(np.asarray(info["true_pose"], dtype=np.float64))
-        if callback is not None:
-            callback(steps, obs, info)
-        if truncated or (terminated and stop_on_terminated):
-            break
+    interrupted = None
+    try:
+        while max_steps is None or steps < max_steps:
+            t1 = time.perf_counter()
+            action = policy.act(obs)
+            t_policy += time.perf_counter() - t1
+            if getattr(policy, "done", False):
+                break
+            obs, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            cov.append(float(info["coverage"]))
+            path.append(float(info["path_length"]))
+            perr.append(float(info.get("pose_error_m", np.nan)))
+            npart.append(float(info.get("n_particles", np.nan)))
+            if "true_pose" in info:
+                poses.append(np.asarray(info["true_pose"], dtype=np.float64))
+            if callback is not None:
+                callback(steps, obs, info)
+            if truncated or (terminated and stop_on_terminated):
+                break
+    except KeyboardInterrupt as exc:
+        if not catch_interrupt:
+            raise
+        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+        n = min(len(cov), len(path), len(perr), len(npart))
+        del cov[n:], path[n:], perr[n:], npart[n:]
+        steps = n
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
     st = getattr(policy, "state", None)
@@ -461,4 +471,5 @@ def run_episode(
             "true_pose": np.asarray(poses, dtype=np.float64).reshape(-1, 3),
         },
         info=dict(info),
+        interrupted=interrupted,
     )

@@ -2,6 +2,7 @@
 
     acslam demo ...        the main exploration run (acslam_gym.scripts.demo)
     acslam replay ...      run a filter over a recorded log or an MRCLAM robot
+    acslam mrclam-sim ...  write a simulated MRCLAM-like recording (acslam_gym.slam.mrclam_sim)
     acslam real ...        the scripted explorer on the real robot, or --emulate
     acslam table1 ...      reproduce Table 1 (acslam_gym.scripts.reproduce_table1)
     acslam table2 ...      reproduce Table 2 (acslam_gym.scripts.reproduce_table2)
@@ -19,6 +20,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("acslam_gym.scripts.demo", "main"),
     "replay": ("acslam_gym.slam.replay", "replay_main"),
+    "mrclam-sim": ("acslam_gym.slam.mrclam_sim", "main"),
     "real": ("acslam_gym.scripts.real", "main"),
     "table1": ("acslam_gym.scripts.reproduce_table1", "main"),
     "table2": ("acslam_gym.scripts.reproduce_table2", "main"),

@@ -18,15 +18,23 @@ Conversion to a :class:`~acslam_gym.slam.log.SLAMLog` (:func:`mrclam_to_log`):
   the held commands are integrated exactly (unicycle arcs, split at command changes) and
   composed into one robot-frame increment (CONVENTIONS.md).
 * **Measurements.** Barcodes are mapped to subject ids through ``Barcodes.dat``; rows whose
-  subject is a robot (or an unknown barcode) are dropped, the rest become observations of
-  landmark ``id`` = subject. A measurement with time stamp in ``[t0 + k dt, t0 + (k+1) dt)``
-  belongs to step k and is processed after that step's odometry (latency below ``dt``).
+  subject is a robot are dropped (and counted), the rest become observations of landmark
+  ``id`` = subject. A barcode missing from ``Barcodes.dat`` is an error unless the
+  caller asks to drop such rows (``unknown_barcodes="drop"``). A measurement with time
+  stamp in ``[t0 + k dt, t0 + (k+1) dt)`` belongs to step k and is processed after that
+  step's odometry (latency below ``dt``).
 * **Ground truth.** Poses at the step boundaries are interpolated linearly (heading
   unwrapped first); the initial pose of a run is ground-truth pose 0.
+
+**Bad input.** Every table is checked as it is read (:func:`read_table`): a row that is not
+the expected count of numbers, a NaN or infinite value, a time stamp earlier than the row
+before it, a file without data rows, a non-positive range and an unknown barcode each raise
+a one-line ``ValueError`` that names the file and its line number.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,21 +49,66 @@ ROBOT_IDS = frozenset(range(1, 6))
 DEFAULT_DT = 0.02
 
 
-def read_table(path: Path, n_cols: int) -> FloatArray:
-    """Rows of a MRCLAM ``.dat`` file (``#`` lines skipped) as an (N, n_cols) array."""
+def _data_line_numbers(path: Path) -> list[int]:
+    """1-based line numbers of the data rows of ``path`` (``#`` and blank lines skipped)."""
+    with path.open() as fh:
+        return [k for k, line in enumerate(fh, 1)
+                if line.strip() and not line.lstrip().startswith("#")]
+
+
+def _bad_row(path: Path, row: int, what: str) -> ValueError:
+    """A one-line error naming the file, the line of data row ``row`` and the problem."""
+    line = _data_line_numbers(path)[row]
+    return ValueError(f"{path}: line {line}: {what}")
+
+
+def read_table(path: Path, n_cols: int, *, time_column: bool = True,
+               allow_empty: bool = False) -> FloatArray:
+    """Rows of a MRCLAM ``.dat`` file (``#`` lines skipped) as an (N, n_cols) array.
+
+    Raises a one-line ValueError naming the file and the line for a row that is not
+    ``n_cols`` numbers, a NaN or infinite value, a time (column 0, when ``time_column``) that
+    is earlier than the row before it, and for a file without data rows (unless
+    ``allow_empty``).
+    """
     if not path.is_file():
         raise FileNotFoundError(f"MRCLAM file not found: {path}")
     try:
-        data = np.loadtxt(path, comments="#", ndmin=2, dtype=np.float64)
-    except ValueError as exc:
-        raise ValueError(f"{path}: not a MRCLAM table of {n_cols} numeric columns ({exc})") \
-            from exc
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+            data = np.loadtxt(path, comments="#", ndmin=2, dtype=np.float64)
+    except ValueError:
+        data = None
+    if data is None or (data.size and data.shape[1] != n_cols):
+        with path.open() as fh:
+            for k, line in enumerate(fh, 1):
+                fields = line.split("#", 1)[0].split()
+                if not fields:
+                    continue
+                try:
+                    [float(f) for f in fields]
+                except ValueError:
+                    raise ValueError(f"{path}: line {k}: expected {n_cols} numbers, got "
+                                     f"{line.strip()!r}") from None
+                if len(fields) != n_cols:
+                    raise ValueError(f"{path}: line {k}: expected {n_cols} columns, got "
+                                     f"{len(fields)} ({line.strip()!r})")
+        raise ValueError(f"{path}: not a MRCLAM table of {n_cols} numeric columns")
     if data.size == 0:
+        if not allow_empty:
+            raise ValueError(f"{path}: no data rows (expected {n_cols} columns per row)")
         return np.zeros((0, n_cols))
-    if data.shape[1] != n_cols:
-        raise ValueError(f"{path}: expected {n_cols} columns, got {data.shape[1]}")
-    if not np.isfinite(data).all():
-        raise ValueError(f"{path}: contains non-finite values")
+    finite = np.isfinite(data).all(axis=1)
+    if not finite.all():
+        row = int(np.flatnonzero(~finite)[0])
+        raise _bad_row(path, row, f"non-finite value in {data[row].tolist()}")
+    if time_column and data.shape[0] > 1:
+        back = np.flatnonzero(np.diff(data[:, 0]) < 0.0)
+        if back.size:
+            row = int(back[0]) + 1
+            now, before = float(data[row, 0]), float(data[row - 1, 0])
+            raise _bad_row(path, row, f"time {now!r} s is earlier than the row before it "
+                                      f"({before!r} s); times must not decrease")
     return data
 
 
@@ -72,27 +125,43 @@ class MRCLAMData:
     dropped_unknown_barcodes: int = 0
 
 
-def load_mrclam(dataset_dir: str | Path, robot: int) -> MRCLAMData:
-    """Read the files of robot ``robot`` (1-5) from ``dataset_dir``."""
+def load_mrclam(dataset_dir: str | Path, robot: int,
+                unknown_barcodes: str = "error") -> MRCLAMData:
+    """Read the files of robot ``robot`` (1-5) from ``dataset_dir``.
+
+    A measurement whose barcode is not in ``Barcodes.dat`` raises a ValueError naming the
+    file and the line (``unknown_barcodes="error"``, the default) or is dropped and counted
+    (``"drop"``). Measurements of the other robots are always dropped and counted.
+    """
+    if unknown_barcodes not in ("error", "drop"):
+        raise ValueError(f"unknown_barcodes must be 'error' or 'drop', got {unknown_barcodes!r}")
     root = Path(dataset_dir)
     if not root.is_dir():
         raise FileNotFoundError(f"MRCLAM dataset directory not found: {root}")
-    if robot not in ROBOT_IDS:
+    if isinstance(robot, bool) or robot not in ROBOT_IDS:
         raise ValueError(f"robot must be one of 1-5, got {robot!r}")
     odometry = read_table(root / f"Robot{robot}_Odometry.dat", 3)
-    raw = read_table(root / f"Robot{robot}_Measurement.dat", 4)
-    barcodes = read_table(root / "Barcodes.dat", 2)
+    meas_path = root / f"Robot{robot}_Measurement.dat"
+    raw = read_table(meas_path, 4)
+    barcodes = read_table(root / "Barcodes.dat", 2, time_column=False)
     gt_path = root / f"Robot{robot}_Groundtruth.dat"
     groundtruth = read_table(gt_path, 4) if gt_path.is_file() else None
     lm_path = root / "Landmark_Groundtruth.dat"
-    landmarks = read_table(lm_path, 5) if lm_path.is_file() else None
-    odometry = odometry[np.argsort(odometry[:, 0], kind="stable")]
-    if groundtruth is not None:
-        groundtruth = groundtruth[np.argsort(groundtruth[:, 0], kind="stable")]
+    landmarks = read_table(lm_path, 5, time_column=False) if lm_path.is_file() else None
 
+    bad_range = raw[:, 2] <= 0.0
+    if bad_range.any():
+        row = int(np.flatnonzero(bad_range)[0])
+        raise _bad_row(meas_path, row, f"range {float(raw[row, 2])!r} m must be > 0")
     subject_of = {int(b): int(s) for s, b in barcodes}
     subjects = np.array([subject_of.get(int(b), -1) for b in raw[:, 1]], dtype=np.int64)
     unknown = subjects < 0
+    if unknown.any() and unknown_barcodes == "error":
+        row = int(np.flatnonzero(unknown)[0])
+        raise _bad_row(meas_path, row, f"barcode {int(raw[row, 1])} is not in "
+                                       f"{root / 'Barcodes.dat'} ({int(unknown.sum())} such "
+                                       f"rows; unknown_barcodes='drop' / "
+                                       f"--drop-unknown-barcodes skips them)")
     if landmarks is not None:
         is_landmark = np.isin(subjects, landmarks[:, 0].astype(np.int64))
     else:
@@ -101,7 +170,6 @@ def load_mrclam(dataset_dir: str | Path, robot: int) -> MRCLAMData:
     keep = is_landmark & ~unknown
     measurements = raw[keep].copy()
     measurements[:, 1] = subjects[keep]
-    measurements = measurements[np.argsort(measurements[:, 0], kind="stable")]
     return MRCLAMData(robot, odometry, measurements, groundtruth, landmarks,
                       int(is_robot.sum()), int(unknown.sum()))
 
@@ -187,8 +255,9 @@ def mrclam_to_log(data: MRCLAMData, dt: float = DEFAULT_DT,
 
 
 def load_mrclam_log(dataset_dir: str | Path, robot: int, dt: float = DEFAULT_DT,
-                    max_steps: int | None = None) -> SLAMLog:
+                    max_steps: int | None = None, unknown_barcodes: str = "error") -> SLAMLog:
     """:func:`load_mrclam` then :func:`mrclam_to_log`."""
-    log = mrclam_to_log(load_mrclam(dataset_dir, robot), dt=dt, max_steps=max_steps)
+    log = mrclam_to_log(load_mrclam(dataset_dir, robot, unknown_barcodes=unknown_barcodes),
+                        dt=dt, max_steps=max_steps)
     log.metadata["dataset_dir"] = str(dataset_dir)
     return log

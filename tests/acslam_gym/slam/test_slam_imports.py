@@ -1,5 +1,6 @@
-"""The SLAM package is numpy-only: none of its modules imports gymnasium (or the env /
-agent layers)."""
+"""The SLAM package needs no simulator: none of its modules imports gymnasium (or the env /
+agent layers). Besides numpy it uses scipy (the one-to-one map matching) and, optionally,
+evo (the eval extra: APE / RPE in :mod:`acslam_gym.slam.evaluation`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import acslam_gym.slam
 
 PACKAGE = Path(acslam_gym.slam.__file__).parent
 ALLOWED_ROOTS = {"__future__", "argparse", "collections", "dataclasses", "json", "logging",
-                 "math", "pathlib", "sys", "time", "typing", "zipfile", "numpy", "acslam_gym"}
+                 "math", "pathlib", "sys", "time", "typing", "warnings", "zipfile", "numpy",
+                 "scipy", "evo", "acslam_gym"}
 
 
 def _imported_roots(path: Path) -> set[str]:

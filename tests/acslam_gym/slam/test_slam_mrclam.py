@@ -32,8 +32,10 @@ def _arc(pose: np.ndarray, v: float, w: float, tau: float) -> np.ndarray:
     return compose(pose[None], inc)[0]
 
 
-def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int = 0) -> dict:
-    """A robot driving arcs among 15 landmarks; exact ground truth, noiseless measurements."""
+def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int = 0,
+                 unknown_barcode: bool = True) -> dict:
+    """A robot driving arcs among 15 landmarks; exact ground truth, noiseless measurements
+    (with a row of an unknown barcode per epoch if ``unknown_barcode``)."""
     rng = np.random.default_rng(seed)
     root.mkdir(parents=True, exist_ok=True)
     landmarks = np.column_stack([LANDMARK_IDS, rng.uniform(-3, 3, (15, 2)),
@@ -66,7 +68,8 @@ def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int =
             if r < 4.0 and abs(b) < 0.6:
                 meas.append([t, _barcode(int(lid)), r, b])
         meas.append([t, _barcode(2), 1.5, 0.1])  # another robot: not a landmark
-        meas.append([t, 999, 1.0, 0.0])  # unknown barcode
+        if unknown_barcode:
+            meas.append([t, 999, 1.0, 0.0])  # unknown barcode
     meas = np.array(meas)
 
     def write(name: str, columns: str, rows: np.ndarray, fmt: str) -> None:
@@ -89,7 +92,7 @@ def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int =
 
 def test_loader_reads_tables_and_drops_non_landmarks(tmp_path):
     truth = write_mrclam(tmp_path)
-    data = load_mrclam(tmp_path, 1)
+    data = load_mrclam(tmp_path, 1, unknown_barcodes="drop")
     n_rows = truth["meas"].shape[0]
     n_epochs = int((truth["meas"][:, 1] == 999).sum())
     assert data.dropped_robot_measurements == n_epochs
@@ -100,7 +103,7 @@ def test_loader_reads_tables_and_drops_non_landmarks(tmp_path):
 
 def test_odometry_integration_reproduces_the_ground_truth(tmp_path):
     truth = write_mrclam(tmp_path)
-    log = load_mrclam_log(tmp_path, 1, dt=0.02)
+    log = load_mrclam_log(tmp_path, 1, dt=0.02, unknown_barcodes="drop")
     t_end = min(truth["gt"][-1, 0], truth["odometry"][-1, 0])
     assert log.n_steps == int(np.floor((t_end - truth["gt"][0, 0]) / 0.02 + 1e-9))
     np.testing.assert_allclose(log.times[0], truth["gt"][0, 0])
@@ -115,7 +118,7 @@ def test_odometry_integration_reproduces_the_ground_truth(tmp_path):
 
 def test_measurements_land_in_their_steps(tmp_path):
     truth = write_mrclam(tmp_path)
-    log = load_mrclam_log(tmp_path, 1, dt=0.02)
+    log = load_mrclam_log(tmp_path, 1, dt=0.02, unknown_barcodes="drop")
     lm = {int(i): xy for i, *xy in truth["landmarks"][:, :3]}
     assert log.n_observations > 20
     for t in np.unique(log.obs_step)[:20]:
@@ -140,54 +143,142 @@ def test_loader_errors_name_the_file(tmp_path):
         load_mrclam(tmp_path, 7)
 
 
+def _lines(path: Path) -> list[str]:
+    return path.read_text().splitlines(keepends=True)
+
+
+def _data_line(path: Path, row: int) -> int:
+    """1-based line number of data row ``row`` of a written file."""
+    return [k for k, line in enumerate(_lines(path), 1) if not line.startswith("#")][row]
+
+
+def _set_field(path: Path, row: int, column: int, value: str) -> int:
+    """Overwrite one field of data row ``row``; returns its 1-based line number."""
+    lines = _lines(path)
+    k = _data_line(path, row)
+    fields = lines[k - 1].split()
+    fields[column] = value
+    lines[k - 1] = " ".join(fields) + "\n"
+    path.write_text("".join(lines))
+    return k
+
+
+FILES = ["Robot1_Odometry.dat", "Robot1_Measurement.dat", "Robot1_Groundtruth.dat"]
+
+
+@pytest.mark.parametrize("name", FILES)
+@pytest.mark.parametrize(("column", "value", "message"), [
+    (2, "nan", "non-finite"),
+    (0, "5.0", "time 5.0 s is earlier"),  # the tables start at 1000 s
+])
+def test_bad_value_is_an_error_naming_file_and_line(tmp_path, name, column, value, message):
+    write_mrclam(tmp_path, unknown_barcode=False)
+    k = _set_field(tmp_path / name, 7, column, value)
+    with pytest.raises(ValueError, match=rf"{name}: line {k}: {message}") as info:
+        load_mrclam(tmp_path, 1)
+    assert "\n" not in str(info.value)
+
+
+def test_unknown_barcode_is_an_error_unless_dropped(tmp_path):
+    truth = write_mrclam(tmp_path)
+    first = int(np.flatnonzero(truth["meas"][:, 1] == 999)[0])
+    k = _data_line(tmp_path / "Robot1_Measurement.dat", first)
+    with pytest.raises(ValueError, match=rf"Robot1_Measurement.dat: line {k}: barcode 999 "
+                                         r"is not in .*Barcodes.dat"):
+        load_mrclam(tmp_path, 1)
+    assert load_mrclam(tmp_path, 1, unknown_barcodes="drop").dropped_unknown_barcodes > 0
+    with pytest.raises(ValueError, match="unknown_barcodes"):
+        load_mrclam(tmp_path, 1, unknown_barcodes="maybe")
+
+
+def test_empty_and_malformed_files(tmp_path):
+    write_mrclam(tmp_path, unknown_barcode=False)
+    path = tmp_path / "Robot1_Measurement.dat"
+    path.write_text(HEADER.format("Time [s]  Subject #  range [m]  bearing [rad]"))
+    with pytest.raises(ValueError, match="Robot1_Measurement.dat: no data rows"):
+        load_mrclam(tmp_path, 1)
+    write_mrclam(tmp_path, unknown_barcode=False)
+    lines = _lines(path)
+    k = _data_line(path, 3)
+    t, barcode, *_ = lines[k - 1].split()
+    lines[k - 1] = f"{t} {barcode} abc 0.1\n"
+    path.write_text("".join(lines))
+    with pytest.raises(ValueError, match=rf"Robot1_Measurement.dat: line {k}: expected 4 "
+                                         "numbers"):
+        load_mrclam(tmp_path, 1)
+    lines[k - 1] = f"{t} {barcode} -1.0 0.1\n"
+    path.write_text("".join(lines))
+    with pytest.raises(ValueError, match=rf"line {k}: range -1.0 m must be > 0"):
+        load_mrclam(tmp_path, 1)
+
+
+def test_replay_reports_a_bad_row_as_a_usage_error(tmp_path, capsys):
+    write_mrclam(tmp_path / "d")
+    status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
+                          "--filter", "acslam", "--out", str(tmp_path / "o")])
+    assert status == 2
+    err = capsys.readouterr().err.strip()
+    assert "Robot1_Measurement.dat: line" in err and "barcode 999" in err
+    assert len(err.splitlines()) == 1
+
+
 @pytest.mark.parametrize("algorithm", ["fastslam1", "acslam"])
 def test_replay_main_writes_the_trajectory(tmp_path, algorithm):
-    write_mrclam(tmp_path / "data")
-    out = tmp_path / "out.json"
-    status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"),
-                          "--robot", "1", "--algorithm", algorithm, "--out", str(out),
-                          "--seed", "3", "--particles", "12", "--max-steps", "200"])
-    assert status == 0
-    doc = json.loads(out.read_text())
+    write_mrclam(tmp_path / "data", unknown_barcode=False)
+    out = tmp_path / "out"
+    args = ["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"), "--robot", "1",
+            "--filter", algorithm, "--seed", "3", "--particles", "12", "--max-steps", "200"]
+    assert replay_main([*args, "--out", str(out)]) == 0
+    doc = json.loads((out / f"data_robot1_{algorithm}_seed0.json").read_text())
     traj = np.array(doc["trajectory"])
     assert traj.shape == (201, 4) and np.isfinite(traj).all()
-    assert doc["algorithm"] == algorithm and doc["particles"] == 12
+    assert doc["filter"] == algorithm and doc["particles"] == 12
     assert doc["n_steps"] == 200 and doc["rmse_m"] is not None and doc["rmse_m"] < 0.5
-    again = tmp_path / "again.json"
-    replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"),
-                 "--robot", "1", "--algorithm", algorithm, "--out", str(again),
-                 "--seed", "3", "--particles", "12", "--max-steps", "200"])
-    assert json.loads(again.read_text())["trajectory"] == doc["trajectory"]
+    tum = np.loadtxt(out / f"data_robot1_{algorithm}_seed0.tum")
+    np.testing.assert_allclose(tum[:, :3], traj[:, :3], atol=1e-6)
+    results = json.loads((out / "results.json").read_text())
+    assert len(results["runs"]) == 1 and results["summary"][0]["filter"] == algorithm
+    assert algorithm in (out / "results.md").read_text()
+    again = tmp_path / "again"
+    replay_main([*args, "--out", str(again)])
+    assert json.loads((again / f"data_robot1_{algorithm}_seed0.json").read_text())[
+        "trajectory"] == doc["trajectory"]
 
 
 def test_replay_npz_and_module_entry_point(tmp_path):
     write_mrclam(tmp_path / "data")
-    load_mrclam_log(tmp_path / "data", 1).save(tmp_path / "Robot1.npz")
-    out = tmp_path / "npz.json"
+    load_mrclam_log(tmp_path / "data", 1, unknown_barcodes="drop").save(tmp_path / "Robot1.npz")
+    out = tmp_path / "npz"
     proc = subprocess.run(
         [sys.executable, "-m", "acslam_gym.slam.replay", "--format", "npz", "--dataset-dir",
-         str(tmp_path), "--robot", "1", "--algorithm", "ceslam", "--out", str(out),
+         str(tmp_path), "--robot", "1", "--filter", "ceslam", "--out", str(out),
          "--max-steps", "50"],
         cwd=REPO, capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    doc = json.loads(out.read_text())
-    assert len(doc["trajectory"]) == 51 and doc["algorithm"] == "ceslam"
+    doc = json.loads((out / f"{tmp_path.name}_robot1_ceslam_seed0.json").read_text())
+    assert len(doc["trajectory"]) == 51 and doc["filter"] == "ceslam"
     # No ground truth: rmse_m is null.
     log = SLAMLog.load(tmp_path / "Robot1.npz")
     log.true_poses = None
-    log.save(tmp_path / "nogt" / "x.npz") if (tmp_path / "nogt").mkdir() is None else None
+    (tmp_path / "nogt").mkdir()
+    log.save(tmp_path / "nogt" / "x.npz")
     assert replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nogt"),
-                        "--algorithm", "fastslam2", "--out", str(tmp_path / "n.json")]) == 0
-    assert json.loads((tmp_path / "n.json").read_text())["rmse_m"] is None
+                        "--filter", "fastslam2", "--out", str(tmp_path / "n")]) == 0
+    assert json.loads((tmp_path / "n" / "nogt_robot1_fastslam2_seed0.json").read_text())[
+        "rmse_m"] is None
 
 
 def test_replay_reports_bad_input(tmp_path, capsys):
     status = replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nothing"),
-                          "--algorithm", "acslam", "--out", str(tmp_path / "o.json")])
+                          "--filter", "acslam", "--out", str(tmp_path / "o")])
     assert status == 2
     assert "nothing" in capsys.readouterr().err
     write_mrclam(tmp_path / "d")
-    status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
-                          "--algorithm", "nope", "--out", str(tmp_path / "o.json")])
-    assert status == 2
+    for bad in (["--filter", "nope"], ["--filter", "acslam", "--seeds", "0"],
+                ["--filter", "acslam", "--measurement-noise", "0.1", "-1"],
+                ["--filter", "acslam", "--robot", "7"], []):
+        with pytest.raises(SystemExit) as info:
+            replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
+                         "--out", str(tmp_path / "o"), *bad])
+        assert info.value.code == 2

@@ -1,0 +1,180 @@
+"""Standard SLAM metrics and formats for a filter run against ground truth.
+
+* **TUM trajectories** (:func:`write_tum`): one line per pose, ``timestamp tx ty tz qx qy qz
+  qw`` (the TUM RGB-D benchmark format that ``evo`` and most SLAM tools read), planar poses
+  with ``tz = 0`` and the heading as a rotation about z.
+* **Absolute and relative pose error** (:func:`trajectory_errors`) computed with the ``evo``
+  package (``pip install "acslam-gym[eval]"``): APE of the translation (no alignment: the
+  filters start at the true initial pose and estimate in the world frame, so an alignment
+  would hide drift), RPE of the translation and of the heading over pose pairs
+  ``rpe_delta_m`` metres of travel apart. Beside them the paper's "average localization
+  error" (mean position error over all poses) and the position RMSE.
+* **Odometry-only baseline** (:func:`dead_reckoning`): the log's increments composed from
+  the true initial pose; a filter's RMSE divided by this one's says how much the map helps.
+* **Map error** (:func:`map_errors`): estimated against true landmark count, the mean
+  nearest-match distance from every estimated landmark to the true ones, and a one-to-one
+  (Hungarian, :func:`scipy.optimize.linear_sum_assignment`) matching of the two sets: the
+  mean distance of the matched pairs, with the landmarks left unmatched on each side.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import linear_sum_assignment
+
+from .log import SLAMLog
+from .steps import FloatArray, compose
+
+EVAL_EXTRA_HINT = 'the evo package is needed for APE / RPE: pip install "acslam-gym[eval]"'
+_LOG = logging.getLogger(__name__)
+
+
+def dead_reckoning(log: SLAMLog) -> FloatArray:
+    """(T + 1, 3) poses of the odometry alone, from the log's initial pose."""
+    out = np.empty((log.n_steps + 1, 3))
+    pose = log.initial_pose()
+    out[0] = pose
+    for t in range(log.n_steps):
+        pose = compose(pose, log.odometry[t])
+        out[t + 1] = pose
+    return out
+
+
+def tum_rows(times: ArrayLike, poses: ArrayLike) -> FloatArray:
+    """(T, 8) TUM rows ``t x y z qx qy qz qw`` of planar poses (T, 3)."""
+    t = np.asarray(times, dtype=np.float64)
+    p = np.asarray(poses, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or t.shape != (p.shape[0],):
+        raise ValueError(f"need times (T,) and poses (T, 3), got {t.shape} and {p.shape}")
+    half = 0.5 * p[:, 2]
+    zeros = np.zeros_like(half)
+    return np.column_stack([t, p[:, 0], p[:, 1], zeros, zeros, zeros, np.sin(half),
+                            np.cos(half)])
+
+
+def write_tum(path: str | Path, times: ArrayLike, poses: ArrayLike) -> Path:
+    """Write planar poses (T, 3) with their time stamps as a TUM trajectory file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(path, tum_rows(times, poses), fmt="%.6f")
+    return path
+
+
+def _evo_trajectory(times: FloatArray, poses: FloatArray) -> Any:
+    from evo.core.trajectory import PoseTrajectory3D
+
+    rows = tum_rows(times, poses)
+    quat_wxyz = rows[:, [7, 4, 5, 6]]
+    return PoseTrajectory3D(positions_xyz=rows[:, 1:4], orientations_quat_wxyz=quat_wxyz,
+                            timestamps=rows[:, 0])
+
+
+def trajectory_errors(times: ArrayLike, estimate: ArrayLike, truth: ArrayLike,
+                      rpe_delta_m: float = 1.0) -> dict[str, float]:
+    """APE / RPE (evo) and the paper's mean position error of ``estimate`` against ``truth``
+    (both (T, 3) at ``times``). Keys: ``mean_position_error_m``, ``position_rmse_m``,
+    ``ape_rmse_m``, ``ape_mean_m``, ``ape_median_m``, ``ape_max_m``, ``rpe_trans_rmse_m``,
+    ``rpe_trans_mean_m``, ``rpe_rot_rmse_deg`` (RPE ``None`` when the run travels less than
+    ``rpe_delta_m``)."""
+    try:
+        from evo.core import metrics
+    except ImportError as exc:
+        raise ImportError(EVAL_EXTRA_HINT) from exc
+    t = np.asarray(times, dtype=np.float64)
+    est = np.asarray(estimate, dtype=np.float64)
+    ref = np.asarray(truth, dtype=np.float64)
+    if est.shape != ref.shape or est.shape[0] != t.shape[0]:
+        raise ValueError(f"times {t.shape}, estimate {est.shape} and truth {ref.shape} differ")
+    d = np.hypot(est[:, 0] - ref[:, 0], est[:, 1] - ref[:, 1])
+    out: dict[str, Any] = {"mean_position_error_m": float(d.mean()),
+                           "position_rmse_m": float(np.sqrt(np.mean(d * d)))}
+    traj_est, traj_ref = _evo_trajectory(t, est), _evo_trajectory(t, ref)
+    ape = metrics.APE(metrics.PoseRelation.translation_part)
+    ape.process_data((traj_ref, traj_est))
+    stats = ape.get_all_statistics()
+    out.update(ape_rmse_m=float(stats["rmse"]), ape_mean_m=float(stats["mean"]),
+               ape_median_m=float(stats["median"]), ape_max_m=float(stats["max"]))
+    out.update(rpe_trans_rmse_m=None, rpe_trans_mean_m=None, rpe_rot_rmse_deg=None,
+               rpe_delta_m=float(rpe_delta_m))
+    travel = float(np.sum(np.hypot(*np.diff(ref[:, :2], axis=0).T)))
+    if travel > 2.0 * rpe_delta_m:
+        try:
+            for relation, keys in ((metrics.PoseRelation.translation_part,
+                                    ("rpe_trans_rmse_m", "rpe_trans_mean_m")),
+                                   (metrics.PoseRelation.rotation_angle_deg,
+                                    ("rpe_rot_rmse_deg", None))):
+                rpe = metrics.RPE(relation, delta=rpe_delta_m, delta_unit=metrics.Unit.meters,
+                                  all_pairs=False)
+                rpe.process_data((traj_ref, traj_est))
+                s = rpe.get_all_statistics()
+                out[keys[0]] = float(s["rmse"])
+                if keys[1] is not None:
+                    out[keys[1]] = float(s["mean"])
+        except metrics.MetricsException:
+            pass
+    return out
+
+
+def map_errors(estimated: ArrayLike, true: ArrayLike | None) -> dict[str, Any]:
+    """Landmark count and map error of an estimated map (K, 2) against the true one (L, 2).
+
+    ``nearest_match_m``: mean distance from each estimated landmark to its nearest true one;
+    ``hungarian_mean_m``: mean distance of the one-to-one (Hungarian) matched pairs
+    (``min(K, L)`` of them); ``unmatched_estimated`` / ``unmatched_true``: what is left on
+    each side (duplicates or spurious landmarks / landmarks never mapped).
+    """
+    est = np.asarray(estimated, dtype=np.float64).reshape(-1, 2)
+    out: dict[str, Any] = {"estimated_landmarks": int(est.shape[0]), "true_landmarks": None,
+                           "landmark_ratio": None, "nearest_match_m": None,
+                           "hungarian_mean_m": None, "hungarian_rmse_m": None,
+                           "unmatched_estimated": None, "unmatched_true": None}
+    if true is None:
+        return out
+    ref = np.asarray(true, dtype=np.float64).reshape(-1, 2)
+    out["true_landmarks"] = int(ref.shape[0])
+    if ref.shape[0]:
+        out["landmark_ratio"] = est.shape[0] / ref.shape[0]
+    if est.shape[0] == 0 or ref.shape[0] == 0:
+        out["unmatched_estimated"], out["unmatched_true"] = int(est.shape[0]), int(ref.shape[0])
+        return out
+    dist = np.hypot(est[:, None, 0] - ref[None, :, 0], est[:, None, 1] - ref[None, :, 1])
+    out["nearest_match_m"] = float(dist.min(axis=1).mean())
+    rows, cols = linear_sum_assignment(dist)
+    matched = dist[rows, cols]
+    out["hungarian_mean_m"] = float(matched.mean())
+    out["hungarian_rmse_m"] = float(np.sqrt(np.mean(matched * matched)))
+    out["unmatched_estimated"] = int(est.shape[0] - rows.size)
+    out["unmatched_true"] = int(ref.shape[0] - rows.size)
+    return out
+
+
+def run_report(log: SLAMLog, times: ArrayLike, best: ArrayLike, landmarks: ArrayLike,
+               odometry_poses: FloatArray | None = None,
+               rpe_delta_m: float = 1.0) -> dict[str, Any]:
+    """Every metric of one run on ``log`` (None-valued where the log has no ground truth):
+    :func:`trajectory_errors` of the best-particle trajectory, the same RMSE of dead
+    reckoning and the ratio of the two, and :func:`map_errors`."""
+    out: dict[str, Any] = {}
+    if log.true_poses is not None:
+        n = np.asarray(best).shape[0]
+        truth = log.true_poses[:n]
+        try:
+            out.update(trajectory_errors(times, best, truth, rpe_delta_m))
+        except ImportError:
+            _LOG.warning("%s; APE / RPE left out", EVAL_EXTRA_HINT)
+            d = np.hypot(*(np.asarray(best)[:, :2] - truth[:, :2]).T)
+            out.update(mean_position_error_m=float(d.mean()),
+                       position_rmse_m=float(np.sqrt(np.mean(d * d))), ape_rmse_m=None,
+                       rpe_trans_rmse_m=None, rpe_rot_rmse_deg=None)
+        odo = dead_reckoning(log)[:n] if odometry_poses is None else odometry_poses[:n]
+        d = np.hypot(*(odo[:, :2] - truth[:, :2]).T)
+        out["odometry_rmse_m"] = float(np.sqrt(np.mean(d * d)))
+        out["rmse_over_odometry"] = (out["position_rmse_m"] / out["odometry_rmse_m"]
+                                     if out["odometry_rmse_m"] > 0 else None)
+    out.update(map_errors(landmarks, log.true_landmarks))
+    return out

@@ -1,0 +1,237 @@
+"""Noise models fitted from a recorded log with ground truth (:func:`estimate_noise`).
+
+The filters assume two noise models (:class:`~acslam_gym.slam.params.SLAMParams`): the
+measurement noise ``R = diag(var_range, var_bearing)`` (Eq. 5, 11) and the odometry
+increment noise ``diag(var_dx, var_dy, var_dtheta)`` per step (Eq. 3). Both can be measured
+on a log that has ground-truth poses and landmarks (MRCLAM has motion capture; the
+simulator has the truth):
+
+* **Measurements.** Each observation of a known landmark id is compared with the range and
+  bearing the true landmark has from the true pose at which the filter processes it (pose
+  ``t + 1`` of step ``t``; so the fit includes the log's time quantisation). Robust scale
+  first (``1.4826 * MAD``), then observations more than ``outlier_sigmas`` robust sds off
+  in range or bearing are counted as outliers and the sds are the plain sds of the rest.
+  The range dependence is fitted as ``sd(r) = a + b r`` over range bins. ``R`` for the
+  filter is the inlier sd (the filters' R does not depend on range).
+* **Motion.** Over windows of ``horizon_s`` (default 1 s, non-overlapping) the composed
+  odometry increments are compared with the true relative motion (in the frame of the
+  window's first pose). If the per-step errors were independent, the mean square window
+  error would be ``k`` times the per-step variance for a window of ``k`` steps; the
+  estimate is ``mean(e^2) / k`` per component (bias included). Odometry errors of real
+  robots are correlated over time (wheel slip, scale errors), so the per-step variance
+  depends on the horizon: 1 s is about the time between two landmark measurements on
+  MRCLAM, the span over which the filter must bridge on odometry alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from acslam_gym.angles import wrap_angle
+
+from .log import SLAMLog
+from .params import DEFAULT_GATE_D2, SLAMParams, p0_from_mahalanobis
+from .steps import FloatArray, compose, predict_measurement
+
+_MAD_TO_SD = 1.4826
+
+
+@dataclass(frozen=True)
+class NoiseEstimate:
+    """Fitted noise of one log (SI units; sds, not variances, except the motion variances).
+
+    ``range_sd_fit`` / ``bearing_sd_fit`` are ``(a, b)`` of ``sd(r) = a + b r``.
+    ``outlier_fraction`` counts observations beyond ``outlier_sigmas`` robust sds;
+    ``far_range_fraction`` those off in range by more than 0.5 m. ``var_dx``, ``var_dy``,
+    ``var_dtheta`` are per step of ``dt`` (m^2, m^2, rad^2), fitted at ``horizon_s``.
+    """
+
+    n_observations: int
+    range_bias: float
+    range_sd: float
+    range_sd_fit: tuple[float, float]
+    bearing_bias: float
+    bearing_sd: float
+    bearing_sd_fit: tuple[float, float]
+    outlier_fraction: float
+    far_range_fraction: float
+    outlier_sigmas: float
+    range_span: tuple[float, float, float]
+    observations_per_s: float
+    dt: float
+    horizon_s: float
+    n_windows: int
+    var_dx: float
+    var_dy: float
+    var_dtheta: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def apply(self, params: SLAMParams) -> SLAMParams:
+        """``params`` with the fitted R and motion noise (:func:`with_noise`)."""
+        return with_noise(params, self.range_sd, self.bearing_sd,
+                          (math.sqrt(self.var_dx), math.sqrt(self.var_dy),
+                           math.sqrt(self.var_dtheta)))
+
+    def command_line(self) -> str:
+        """The ``acslam replay`` options that set these values."""
+        return (f"--measurement-noise {self.range_sd:.4g} {self.bearing_sd:.4g} "
+                f"--motion-noise {math.sqrt(self.var_dx):.4g} {math.sqrt(self.var_dy):.4g} "
+                f"{math.sqrt(self.var_dtheta):.4g}")
+
+    def summary(self) -> str:
+        """A few lines for a console report."""
+        a, b = self.range_sd_fit
+        c, d = self.bearing_sd_fit
+        lo, med, hi = self.range_span
+        return "\n".join([
+            f"measurements: {self.n_observations} ({self.observations_per_s:.2f}/s), ranges "
+            f"{lo:.2f}-{hi:.2f} m (median {med:.2f} m)",
+            f"  range sd {self.range_sd:.4f} m (= {a:.4f} + {b:.4f} r), bias "
+            f"{self.range_bias:+.4f} m",
+            f"  bearing sd {math.degrees(self.bearing_sd):.3f} deg (= "
+            f"{math.degrees(c):.3f} + {math.degrees(d):.3f} deg/m r), bias "
+            f"{math.degrees(self.bearing_bias):+.3f} deg",
+            f"  outliers (> {self.outlier_sigmas:g} sd) {100 * self.outlier_fraction:.2f} %, "
+            f"off by > 0.5 m in range {100 * self.far_range_fraction:.2f} %",
+            f"motion per {self.dt:g} s step (fitted over {self.horizon_s:g} s windows, "
+            f"{self.n_windows}): sd dx {math.sqrt(self.var_dx):.3g} m, dy "
+            f"{math.sqrt(self.var_dy):.3g} m, dtheta {math.sqrt(self.var_dtheta):.3g} rad",
+            f"options: {self.command_line()}",
+        ])
+
+
+def with_noise(params: SLAMParams, range_sd: float | None = None,
+               bearing_sd: float | None = None,
+               motion_sd: tuple[float, float, float] | None = None) -> SLAMParams:
+    """``params`` with the measurement noise sds (m, rad) and / or the per-step odometry
+    increment sds (m, m, rad). A new R keeps the new-landmark threshold at the same
+    Mahalanobis distance (``p0`` rescaled, :func:`~acslam_gym.slam.params.p0_from_mahalanobis`
+    at ``DEFAULT_GATE_D2``)."""
+    changes: dict[str, float] = {}
+    if (range_sd is None) != (bearing_sd is None):
+        raise ValueError("give both range_sd and bearing_sd, or neither")
+    if range_sd is not None:
+        for name, v in (("range_sd", range_sd), ("bearing_sd", bearing_sd)):
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        var_r, var_b = float(range_sd) ** 2, float(bearing_sd) ** 2
+        changes.update(var_range=var_r, var_bearing=var_b,
+                       p0=p0_from_mahalanobis(DEFAULT_GATE_D2, var_r, var_b))
+    if motion_sd is not None:
+        if len(motion_sd) != 3:
+            raise ValueError(f"motion_sd needs 3 values (dx, dy, dtheta), got {motion_sd!r}")
+        for name, v in zip(("sd_dx", "sd_dy", "sd_dtheta"), motion_sd, strict=True):
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"motion {name} must be finite and >= 0, got {v!r}")
+        changes.update(var_dx=float(motion_sd[0]) ** 2, var_dy=float(motion_sd[1]) ** 2,
+                       var_dtheta=float(motion_sd[2]) ** 2)
+    return replace(params, **changes)
+
+
+def measurement_residuals(log: SLAMLog) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(true range, range error, bearing error) of every observation of a known landmark."""
+    if log.true_poses is None or log.true_landmarks is None or log.obs_id is None:
+        raise ValueError("estimating the measurement noise needs a log with true poses, true "
+                         "landmarks and observation ids")
+    ids = log.true_landmark_ids
+    if ids is None:
+        ids = np.arange(log.true_landmarks.shape[0])
+    index = {int(i): k for k, i in enumerate(ids)}
+    known = np.array([int(i) in index for i in log.obs_id], dtype=bool)
+    if not known.any():
+        raise ValueError("no observation has the id of a true landmark")
+    rows = np.array([index[int(i)] for i in log.obs_id[known]], dtype=np.int64)
+    poses = log.true_poses[log.obs_step[known] + 1]
+    z = predict_measurement(poses, log.true_landmarks[rows])
+    e_r = log.obs_range[known] - z[:, 0]
+    e_b = wrap_angle(log.obs_bearing[known] - z[:, 1])
+    return z[:, 0], e_r, np.asarray(e_b)
+
+
+def _robust_sd(e: FloatArray) -> tuple[float, float]:
+    med = float(np.median(e))
+    return med, _MAD_TO_SD * float(np.median(np.abs(e - med)))
+
+
+def _sd_line(r: FloatArray, e: FloatArray, n_bins: int = 8) -> tuple[float, float]:
+    """``(a, b)`` of a weighted line ``sd = a + b r`` through per-bin sds (equal-count bins)."""
+    if r.size < 4 * n_bins:
+        return float(np.std(e)), 0.0
+    edges = np.quantile(r, np.linspace(0.0, 1.0, n_bins + 1))
+    centres, sds, counts = [], [], []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        m = (r >= lo) & (r <= hi)
+        if m.sum() >= 3:
+            centres.append(float(np.mean(r[m])))
+            sds.append(float(np.std(e[m])))
+            counts.append(int(m.sum()))
+    b, a = np.polyfit(centres, sds, 1, w=np.sqrt(counts))
+    return float(a), float(b)
+
+
+def motion_window_errors(log: SLAMLog, k: int) -> FloatArray:
+    """(W, 3) errors (true minus odometry) of the relative motion over windows of ``k`` steps,
+    in the frame of each window's first true pose."""
+    if log.true_poses is None:
+        raise ValueError("estimating the motion noise needs a log with true poses")
+    n_win = log.n_steps // k
+    if n_win < 1:
+        raise ValueError(f"the log has {log.n_steps} steps, fewer than one window of {k}")
+    starts = np.arange(n_win) * k
+    rel = np.zeros((n_win, 3))
+    for j in range(k):
+        rel = compose(rel, log.odometry[starts + j])
+    p0, p1 = log.true_poses[starts], log.true_poses[starts + k]
+    c, s = np.cos(p0[:, 2]), np.sin(p0[:, 2])
+    dx, dy = p1[:, 0] - p0[:, 0], p1[:, 1] - p0[:, 1]
+    true_rel = np.column_stack([c * dx + s * dy, -s * dx + c * dy,
+                                wrap_angle(p1[:, 2] - p0[:, 2])])
+    err = true_rel - rel
+    err[:, 2] = wrap_angle(err[:, 2])
+    return err
+
+
+def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
+                   outlier_sigmas: float = 5.0) -> NoiseEstimate:
+    """Fit the measurement and motion noise of ``log`` against its ground truth (module
+    docstring). Needs true poses, true landmarks and observation ids."""
+    if not (math.isfinite(horizon_s) and horizon_s > 0.0):
+        raise ValueError(f"horizon_s must be > 0, got {horizon_s!r}")
+    if not outlier_sigmas > 0.0:
+        raise ValueError(f"outlier_sigmas must be > 0, got {outlier_sigmas!r}")
+    r, e_r, e_b = measurement_residuals(log)
+    mr, sr = _robust_sd(e_r)
+    mb, sb = _robust_sd(e_b)
+    inlier = (np.abs(e_r - mr) <= outlier_sigmas * max(sr, 1e-12)) & \
+        (np.abs(e_b - mb) <= outlier_sigmas * max(sb, 1e-12))
+    ri, er, eb = r[inlier], e_r[inlier], e_b[inlier]
+    k = max(1, int(round(horizon_s / log.dt)))
+    err = motion_window_errors(log, k)
+    var = np.mean(err * err, axis=0) / k
+    duration = float(log.times[-1] - log.times[0])
+    return NoiseEstimate(
+        n_observations=int(r.size),
+        range_bias=float(np.mean(er)),
+        range_sd=float(np.std(er)),
+        range_sd_fit=_sd_line(ri, er),
+        bearing_bias=float(np.mean(eb)),
+        bearing_sd=float(np.std(eb)),
+        bearing_sd_fit=_sd_line(ri, eb),
+        outlier_fraction=float(1.0 - inlier.mean()),
+        far_range_fraction=float(np.mean(np.abs(e_r) > 0.5)),
+        outlier_sigmas=float(outlier_sigmas),
+        range_span=(float(r.min()), float(np.median(r)), float(r.max())),
+        observations_per_s=float(r.size / duration) if duration > 0 else float("nan"),
+        dt=log.dt,
+        horizon_s=k * log.dt,
+        n_windows=int(err.shape[0]),
+        var_dx=float(var[0]),
+        var_dy=float(var[1]),
+        var_dtheta=float(var[2]),
+    )

@@ -1,0 +1,214 @@
+"""The simulated MRCLAM-like recording, the noise fit, the standard metrics and the replay
+options built on them."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from acslam_gym.slam import SLAMLog, SLAMParams, load_mrclam_log
+from acslam_gym.slam.evaluation import (
+    dead_reckoning,
+    map_errors,
+    trajectory_errors,
+    tum_rows,
+    write_tum,
+)
+from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam, simulate_robots
+from acslam_gym.slam.noise import estimate_noise, with_noise
+from acslam_gym.slam.params import DEFAULT_GATE_D2, p0_from_mahalanobis
+from acslam_gym.slam.replay import replay_main
+from acslam_gym.slam.steps import compose
+
+try:
+    from evo.tools import file_interface
+except ImportError:  # the eval extra needs Python >= 3.11
+    file_interface = None
+HAVE_EVO = file_interface is not None
+
+SIM = MRCLAMSimConfig(duration_s=240.0, n_robots=2, measurement_rate=6.0,
+                      outlier_fraction=0.02)
+
+
+@pytest.fixture(scope="module")
+def sim_dir(tmp_path_factory):
+    return simulate_mrclam(tmp_path_factory.mktemp("mrsim"), SIM, seed=4)
+
+
+def test_simulated_recording_has_the_mrclam_shape(sim_dir):
+    log = load_mrclam_log(sim_dir, 1)
+    assert log.true_landmarks.shape == (15, 2)
+    np.testing.assert_array_equal(log.true_landmark_ids, np.arange(6, 21))
+    assert log.metadata["dropped_robot_measurements"] > 0  # robots see each other
+    duration = log.times[-1] - log.times[0]
+    assert log.n_observations / duration == pytest.approx(SIM.measurement_rate, rel=0.15)
+    assert log.obs_range.min() >= 0.1 and np.percentile(log.obs_range, 99) < 9.0
+    assert np.abs(log.obs_bearing).max() < SIM.camera_fov / 2 + 0.1
+    # Odometry drifts: dead reckoning ends metres or decimetres away from the truth.
+    odo = dead_reckoning(log)
+    assert np.hypot(*(odo[-1, :2] - log.true_poses[-1, :2])) > 0.05
+    # Same seed, same files.
+    again = simulate_mrclam(sim_dir.parent / "again", SIM, seed=4)
+    for name in ("Robot1_Measurement.dat", "Robot2_Groundtruth.dat"):
+        assert (again / name).read_text() == (sim_dir / name).read_text()
+
+
+def test_estimate_noise_recovers_the_simulated_measurement_noise(sim_dir):
+    for robot in (1, 2):
+        est = estimate_noise(load_mrclam_log(sim_dir, robot))
+        assert est.n_observations > 1000
+        a, b = est.range_sd_fit
+        for r in (1.0, 4.0, 7.0):
+            assert a + b * r == pytest.approx(float(SIM.range_sd_at(r)), rel=0.2)
+        c, d = est.bearing_sd_fit
+        for r in (1.0, 4.0, 7.0):
+            # The log's time quantisation adds a little bearing noise while turning.
+            assert c + d * r == pytest.approx(float(SIM.bearing_sd_at(r)), rel=0.2)
+        assert abs(est.range_bias) < 0.01 and abs(est.bearing_bias) < math.radians(0.1)
+        # Outliers are 0.5-2 m off in range; those beyond 5 sd are counted.
+        assert 0.3 * SIM.outlier_fraction < est.outlier_fraction < 1.5 * SIM.outlier_fraction
+        assert est.far_range_fraction == pytest.approx(SIM.outlier_fraction, abs=0.01)
+        params = est.apply(SLAMParams.mrclam())
+        assert params.var_range == pytest.approx(est.range_sd**2)
+        assert "--measurement-noise" in est.command_line() and "range sd" in est.summary()
+
+
+def _white_noise_log(var: tuple[float, float, float], n: int = 6000, seed: int = 0) -> SLAMLog:
+    rng = np.random.default_rng(seed)
+    true_inc = np.column_stack([rng.uniform(0.0, 0.01, n), np.zeros(n),
+                                rng.uniform(-0.02, 0.02, n)])
+    odo = true_inc + rng.standard_normal((n, 3)) * np.sqrt(var)
+    poses = np.zeros((n + 1, 3))
+    for t in range(n):
+        poses[t + 1] = compose(poses[t], true_inc[t])
+    lm = np.array([[1.0, 0.5], [-0.5, 2.0]])
+    return SLAMLog(odo, np.array([3, 9]), np.array([1.0, 2.0]), np.array([0.1, 0.2]),
+                   np.array([0, 1]), dt=0.05, true_poses=poses, true_landmarks=lm,
+                   true_landmark_ids=np.array([0, 1]))
+
+
+def test_estimate_noise_recovers_white_motion_noise():
+    var = (4e-6, 1e-6, 9e-6)
+    log = _white_noise_log(var)
+    for horizon in (0.05, 0.5):
+        est = estimate_noise(log, horizon_s=horizon)
+        assert est.var_dx == pytest.approx(var[0], rel=0.15)
+        assert est.var_dtheta == pytest.approx(var[2], rel=0.15)
+        # Heading noise leaks into the lateral error over longer windows.
+        assert est.var_dy == pytest.approx(var[1], rel=0.15 if horizon < 0.1 else 1.0)
+
+
+def test_estimate_noise_needs_ground_truth():
+    log = _white_noise_log((1e-6, 1e-6, 1e-6), n=50)
+    log.true_landmarks = None
+    with pytest.raises(ValueError, match="true landmarks"):
+        estimate_noise(log)
+    with pytest.raises(ValueError, match="horizon_s"):
+        estimate_noise(_white_noise_log((1e-6, 1e-6, 1e-6), n=50), horizon_s=0.0)
+
+
+def test_with_noise_sets_r_and_keeps_the_gate():
+    p = with_noise(SLAMParams.paper(), 0.1, 0.02, (0.001, 0.002, 0.003))
+    assert (p.var_range, p.var_bearing) == pytest.approx((0.01, 4e-4))
+    assert p.p0 == pytest.approx(p0_from_mahalanobis(DEFAULT_GATE_D2, 0.01, 4e-4))
+    assert p.motion_variances == pytest.approx([1e-6, 4e-6, 9e-6])
+    with pytest.raises(ValueError, match="both"):
+        with_noise(SLAMParams.paper(), 0.1)
+    with pytest.raises(ValueError, match="range_sd"):
+        with_noise(SLAMParams.paper(), -0.1, 0.1)
+
+
+def test_tum_rows_and_file():
+    poses = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, math.pi / 2], [0.5, -1.0, -math.pi]])
+    rows = tum_rows([0.0, 0.5, 1.0], poses)
+    np.testing.assert_allclose(rows[1], [0.5, 1.0, 2.0, 0.0, 0.0, 0.0, math.sqrt(0.5),
+                                         math.sqrt(0.5)])
+    np.testing.assert_allclose(np.linalg.norm(rows[:, 4:], axis=1), 1.0)
+    np.testing.assert_allclose(2 * np.arctan2(rows[:, 6], rows[:, 7]), poses[:, 2])
+
+
+def test_trajectory_errors_match_hand_computation(tmp_path):
+    pytest.importorskip("evo", reason="the eval extra (evo) is not installed")
+    t = np.linspace(0.0, 20.0, 201)
+    truth = np.column_stack([0.1 * t, np.sin(0.2 * t), np.full_like(t, 0.3)])
+    est = truth.copy()
+    est[:, 0] += 0.05
+    est[100:, 1] += 0.2
+    err = trajectory_errors(t, est, truth, rpe_delta_m=0.5)
+    d = np.hypot(est[:, 0] - truth[:, 0], est[:, 1] - truth[:, 1])
+    assert err["mean_position_error_m"] == pytest.approx(d.mean())
+    assert err["ape_rmse_m"] == pytest.approx(np.sqrt(np.mean(d * d)))
+    assert err["position_rmse_m"] == pytest.approx(err["ape_rmse_m"])
+    assert err["ape_max_m"] == pytest.approx(d.max())
+    # Only the pairs that straddle the jump at pose 100 have a relative error.
+    assert 0.0 < err["rpe_trans_rmse_m"] < 0.2 and err["rpe_rot_rmse_deg"] < 1e-6
+    same = trajectory_errors(t, truth, truth)
+    assert same["ape_rmse_m"] < 1e-12 and same["rpe_trans_rmse_m"] < 1e-9
+    write_tum(tmp_path / "a.tum", t, est)
+
+    traj = file_interface.read_tum_trajectory_file(str(tmp_path / "a.tum"))
+    np.testing.assert_allclose(traj.positions_xyz[:, :2], est[:, :2], atol=1e-6)
+
+
+def test_map_errors_one_to_one():
+    true = np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]])
+    est = np.array([[0.1, 0.0], [0.0, 0.2], [5.0, 0.3]])  # a duplicate of landmark 0
+    m = map_errors(est, true)
+    assert m["estimated_landmarks"] == 3 and m["true_landmarks"] == 3
+    assert m["nearest_match_m"] == pytest.approx((0.1 + 0.2 + 0.3) / 3)
+    # One-to-one: one of the two copies must take the far landmark (0, 5).
+    assert m["hungarian_mean_m"] == pytest.approx((0.1 + np.hypot(0.0, 4.8) + 0.3) / 3)
+    m = map_errors(est[:2], true)
+    assert m["unmatched_true"] == 1 and m["unmatched_estimated"] == 0
+    assert m["landmark_ratio"] == pytest.approx(2 / 3)
+    assert map_errors(est, None)["true_landmarks"] is None
+
+
+def test_replay_all_robots_seeds_noise_options_and_table(sim_dir, tmp_path):
+    out = tmp_path / "out"
+    assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--all-robots",
+                        "--filter", "fastslam2", "acslam", "--seeds", "2", "--max-steps",
+                        "1500", "--measurement-noise", "0.1", "0.015", "--motion-noise",
+                        "0.001", "0.0003", "0.004", "--out", str(out)]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert len(doc["runs"]) == 2 * 2 * 2
+    assert {(r["robot"], r["filter"]) for r in doc["summary"]} == {
+        (1, "fastslam2"), (1, "acslam"), (2, "fastslam2"), (2, "acslam")}
+    run = doc["runs"][0]
+    assert run["params"]["var_range"] == pytest.approx(0.01)
+    assert run["params"]["var_dtheta"] == pytest.approx(1.6e-5)
+    keys = ["mean_position_error_m", "odometry_rmse_m", "rmse_over_odometry",
+            "hungarian_mean_m"] + (["ape_rmse_m", "rpe_trans_rmse_m"] if HAVE_EVO else [])
+    for key in keys:
+        assert run[key] is not None and np.isfinite(run[key])
+    assert run["true_landmarks"] == 15
+    # Two seeds differ; each one is reproducible.
+    seeds = [r for r in doc["runs"] if r["robot"] == 1 and r["filter"] == "acslam"]
+    assert seeds[0]["rmse_m"] != seeds[1]["rmse_m"]
+    table = (out / "results.md").read_text()
+    assert table.count("\n") == 2 + 4 and "acslam" in table
+    assert (out / f"{sim_dir.name}_robot2_groundtruth.tum").is_file()
+
+
+def test_replay_estimate_noise_prints_and_writes(sim_dir, tmp_path, capsys):
+    assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--robot", "2",
+                        "--estimate-noise", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "range sd" in text and "--motion-noise" in text
+    doc = json.loads((tmp_path / "noise.json").read_text())
+    est = doc["estimates"][0]
+    assert est["robot"] == 2 and est["range_sd"] == pytest.approx(0.1, abs=0.03)
+
+
+def test_sim_config_validation():
+    with pytest.raises(ValueError, match="n_robots"):
+        MRCLAMSimConfig(n_robots=6)
+    cfg = replace(SIM, duration_s=20.0, n_robots=1)
+    landmarks, robots = simulate_robots(cfg, seed=1)
+    pairwise = np.hypot(*(landmarks[:, None] - landmarks[None]).transpose(2, 0, 1))
+    assert pairwise[np.triu_indices(15, 1)].min() >= cfg.landmark_spacing
+    assert robots[0].odometry.shape[0] == 2000 and robots[0].groundtruth.shape[0] == 2001

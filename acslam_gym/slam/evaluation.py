@@ -24,24 +24,47 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
+from acslam_gym.angles import wrap_angle
+
 from .log import SLAMLog
-from .steps import FloatArray, compose
+
+FloatArray = NDArray[np.float64]
 
 EVAL_EXTRA_HINT = 'the evo package is needed for APE / RPE: pip install "acslam-gym[eval]"'
 _LOG = logging.getLogger(__name__)
 
 
+def compose_poses(poses: FloatArray, increments: FloatArray) -> FloatArray:
+    """Robot-frame increments (N, 3) applied to world poses (N, 3), batched (Eq. 3, no
+    noise)."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    return np.column_stack([poses[:, 0] + c * increments[:, 0] - s * increments[:, 1],
+                            poses[:, 1] + s * increments[:, 0] + c * increments[:, 1],
+                            wrap_angle(poses[:, 2] + increments[:, 2])])
+
+
+def relative_poses(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Poses (N, 3) of ``b`` in the frames of ``a`` (the inverse of :func:`compose_poses`)."""
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    return np.column_stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(b[:, 2] - a[:, 2])])
+
+
+def range_bearing(poses: FloatArray, points: FloatArray) -> FloatArray:
+    """(N, 2) range and bearing of points (N, 2) from poses (N, 3) (Eq. 4), batched."""
+    dx, dy = points[:, 0] - poses[:, 0], points[:, 1] - poses[:, 1]
+    return np.column_stack([np.hypot(dx, dy), wrap_angle(np.arctan2(dy, dx) - poses[:, 2])])
+
+
 def dead_reckoning(log: SLAMLog) -> FloatArray:
     """(T + 1, 3) poses of the odometry alone, from the log's initial pose."""
     out = np.empty((log.n_steps + 1, 3))
-    pose = log.initial_pose()
-    out[0] = pose
+    out[0] = log.initial_pose()
     for t in range(log.n_steps):
-        pose = compose(pose, log.odometry[t])
-        out[t + 1] = pose
+        out[t + 1] = compose_poses(out[t : t + 1], log.odometry[t : t + 1])[0]
     return out
 
 

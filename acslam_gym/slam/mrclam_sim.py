@@ -45,7 +45,7 @@ import numpy as np
 
 from acslam_gym.angles import wrap_angle
 
-from .steps import FloatArray
+from .evaluation import FloatArray
 
 HEADERS = {
     "odometry": "Time [s]    Forward velocity [m/s]    Angular velocity [rad/s]",

@@ -33,9 +33,9 @@ import numpy as np
 
 from acslam_gym.angles import wrap_angle
 
+from .evaluation import FloatArray, compose_poses, range_bearing, relative_poses
 from .log import SLAMLog
 from .params import DEFAULT_GATE_D2, SLAMParams, p0_from_mahalanobis
-from .steps import FloatArray, compose, predict_measurement
 
 _MAD_TO_SD = 1.4826
 
@@ -148,7 +148,7 @@ def measurement_residuals(log: SLAMLog) -> tuple[FloatArray, FloatArray, FloatAr
         raise ValueError("no observation has the id of a true landmark")
     rows = np.array([index[int(i)] for i in log.obs_id[known]], dtype=np.int64)
     poses = log.true_poses[log.obs_step[known] + 1]
-    z = predict_measurement(poses, log.true_landmarks[rows])
+    z = range_bearing(poses, log.true_landmarks[rows])
     e_r = log.obs_range[known] - z[:, 0]
     e_b = wrap_angle(log.obs_bearing[known] - z[:, 1])
     return z[:, 0], e_r, np.asarray(e_b)
@@ -186,13 +186,8 @@ def motion_window_errors(log: SLAMLog, k: int) -> FloatArray:
     starts = np.arange(n_win) * k
     rel = np.zeros((n_win, 3))
     for j in range(k):
-        rel = compose(rel, log.odometry[starts + j])
-    p0, p1 = log.true_poses[starts], log.true_poses[starts + k]
-    c, s = np.cos(p0[:, 2]), np.sin(p0[:, 2])
-    dx, dy = p1[:, 0] - p0[:, 0], p1[:, 1] - p0[:, 1]
-    true_rel = np.column_stack([c * dx + s * dy, -s * dx + c * dy,
-                                wrap_angle(p1[:, 2] - p0[:, 2])])
-    err = true_rel - rel
+        rel = compose_poses(rel, log.odometry[starts + j])
+    err = relative_poses(log.true_poses[starts], log.true_poses[starts + k]) - rel
     err[:, 2] = wrap_angle(err[:, 2])
     return err
 

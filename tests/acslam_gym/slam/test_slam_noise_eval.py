@@ -12,6 +12,7 @@ import pytest
 
 from acslam_gym.slam import SLAMLog, SLAMParams, load_mrclam_log
 from acslam_gym.slam.evaluation import (
+    compose_poses,
     dead_reckoning,
     map_errors,
     trajectory_errors,
@@ -22,7 +23,6 @@ from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam, simulat
 from acslam_gym.slam.noise import estimate_noise, with_noise
 from acslam_gym.slam.params import DEFAULT_GATE_D2, p0_from_mahalanobis
 from acslam_gym.slam.replay import replay_main
-from acslam_gym.slam.steps import compose
 
 try:
     from evo.tools import file_interface
@@ -84,7 +84,7 @@ def _white_noise_log(var: tuple[float, float, float], n: int = 6000, seed: int =
     odo = true_inc + rng.standard_normal((n, 3)) * np.sqrt(var)
     poses = np.zeros((n + 1, 3))
     for t in range(n):
-        poses[t + 1] = compose(poses[t], true_inc[t])
+        poses[t + 1] = compose_poses(poses[t : t + 1], true_inc[t : t + 1])[0]
     lm = np.array([[1.0, 0.5], [-0.5, 2.0]])
     return SLAMLog(odo, np.array([3, 9]), np.array([1.0, 2.0]), np.array([0.1, 0.2]),
                    np.array([0, 1]), dt=0.05, true_poses=poses, true_landmarks=lm,

@@ -34,9 +34,7 @@ with known noise and check that :func:`acslam_gym.slam.noise.estimate_noise` rec
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -287,31 +285,3 @@ def simulate_mrclam(root: str | Path, cfg: MRCLAMSimConfig | None = None,
     cfg = cfg or MRCLAMSimConfig()
     landmarks, robots = simulate_robots(cfg, seed)
     return write_mrclam_dataset(root, landmarks, robots, cfg.barcodes)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``acslam mrclam-sim --out DIR [--duration S] [--robots N] [--seed S]``."""
-    p = argparse.ArgumentParser(prog="acslam mrclam-sim",
-                                description="Write a simulated MRCLAM-like recording.")
-    p.add_argument("--out", required=True, type=Path, help="output folder")
-    p.add_argument("--duration", type=float, default=MRCLAMSimConfig.duration_s,
-                   help="seconds per robot (default %(default)s)")
-    p.add_argument("--robots", type=int, default=MRCLAMSimConfig.n_robots,
-                   help="robots 1-5 (default %(default)s)")
-    p.add_argument("--outliers", type=float, default=MRCLAMSimConfig.outlier_fraction,
-                   help="fraction of range outliers (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args(argv)
-    try:
-        cfg = MRCLAMSimConfig(duration_s=args.duration, n_robots=args.robots,
-                              outlier_fraction=args.outliers)
-    except ValueError as exc:
-        p.error(str(exc))
-    simulate_mrclam(args.out, cfg, seed=args.seed)
-    print(f"simulated MRCLAM-like recording ({cfg.n_robots} robots, {cfg.duration_s:g} s) "
-          f"-> {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))

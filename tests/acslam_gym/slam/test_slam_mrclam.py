@@ -1,4 +1,5 @@
-"""The UTIAS MRCLAM loader and the replay CLI, on small files written by the tests."""
+"""The UTIAS MRCLAM loader, and replay through ``acslam replay``
+(``acslam_gym.scripts.replay``), on small files written by the tests."""
 
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from acslam_gym.scripts.replay import main as replay_main
 
 from acslam_gym.angles import wrap_angle
 from acslam_gym.slam import SLAMLog, load_mrclam, load_mrclam_log
-from acslam_gym.slam.replay import replay_main
 from acslam_gym.slam.steps import compose, predict_measurement
 
 REPO = Path(__file__).resolve().parents[3]
@@ -216,7 +217,7 @@ def test_replay_reports_a_bad_row_as_a_usage_error(tmp_path, capsys):
     write_mrclam(tmp_path / "d")
     status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
                           "--filter", "acslam", "--out", str(tmp_path / "o")])
-    assert status == 2
+    assert status == 2 and not (tmp_path / "o").exists()
     err = capsys.readouterr().err.strip()
     assert "Robot1_Measurement.dat: line" in err and "barcode 999" in err
     assert len(err.splitlines()) == 1
@@ -227,22 +228,25 @@ def test_replay_main_writes_the_trajectory(tmp_path, algorithm):
     write_mrclam(tmp_path / "data", unknown_barcode=False)
     out = tmp_path / "out"
     args = ["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"), "--robot", "1",
-            "--filter", algorithm, "--seed", "3", "--particles", "12", "--max-steps", "200"]
-    assert replay_main([*args, "--out", str(out)]) == 0
-    doc = json.loads((out / f"data_robot1_{algorithm}_seed0.json").read_text())
+            "--seed", "3", "--particles", "12", "--max-steps", "200"]
+    assert replay_main([*args, "--filter", algorithm, "--out", str(out)]) == 0
+    doc = json.loads((out / "replay.json").read_text())
+    assert doc == {**json.loads((out / "runs" / f"data_robot1_{algorithm}_seed3.json")
+                                .read_text()), "machine": doc["machine"]}
     traj = np.array(doc["trajectory"])
     assert traj.shape == (201, 4) and np.isfinite(traj).all()
     assert doc["filter"] == algorithm and doc["particles"] == 12
     assert doc["n_steps"] == 200 and doc["rmse_m"] is not None and doc["rmse_m"] < 0.5
-    tum = np.loadtxt(out / f"data_robot1_{algorithm}_seed0.tum")
+    tum = np.loadtxt(out / "tum" / f"data_robot1_{algorithm}_seed3.tum")
     np.testing.assert_allclose(tum[:, :3], traj[:, :3], atol=1e-6)
     results = json.loads((out / "results.json").read_text())
     assert len(results["runs"]) == 1 and results["summary"][0]["filter"] == algorithm
     assert algorithm in (out / "results.md").read_text()
     again = tmp_path / "again"
-    replay_main([*args, "--out", str(again)])
-    assert json.loads((again / f"data_robot1_{algorithm}_seed0.json").read_text())[
-        "trajectory"] == doc["trajectory"]
+    replay_main([*args, "--algorithm", algorithm, "--out", str(again)])
+    again_doc = json.loads((again / "replay.json").read_text())
+    assert again_doc["trajectory"] == doc["trajectory"]
+    assert doc["command"].startswith("acslam replay ") and "--filter" in doc["command"]
 
 
 def test_replay_npz_and_module_entry_point(tmp_path):
@@ -250,13 +254,13 @@ def test_replay_npz_and_module_entry_point(tmp_path):
     load_mrclam_log(tmp_path / "data", 1, unknown_barcodes="drop").save(tmp_path / "Robot1.npz")
     out = tmp_path / "npz"
     proc = subprocess.run(
-        [sys.executable, "-m", "acslam_gym.slam.replay", "--format", "npz", "--dataset-dir",
+        [sys.executable, "-m", "acslam_gym.scripts.replay", "--format", "npz", "--dataset-dir",
          str(tmp_path), "--robot", "1", "--filter", "ceslam", "--out", str(out),
          "--max-steps", "50"],
         cwd=REPO, capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    doc = json.loads((out / f"{tmp_path.name}_robot1_ceslam_seed0.json").read_text())
+    doc = json.loads((out / "replay.json").read_text())
     assert len(doc["trajectory"]) == 51 and doc["filter"] == "ceslam"
     # No ground truth: rmse_m is null.
     log = SLAMLog.load(tmp_path / "Robot1.npz")
@@ -265,20 +269,23 @@ def test_replay_npz_and_module_entry_point(tmp_path):
     log.save(tmp_path / "nogt" / "x.npz")
     assert replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nogt"),
                         "--filter", "fastslam2", "--out", str(tmp_path / "n")]) == 0
-    assert json.loads((tmp_path / "n" / "nogt_robot1_fastslam2_seed0.json").read_text())[
-        "rmse_m"] is None
+    assert json.loads((tmp_path / "n" / "replay.json").read_text())["rmse_m"] is None
 
 
 def test_replay_reports_bad_input(tmp_path, capsys):
-    status = replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nothing"),
-                          "--filter", "acslam", "--out", str(tmp_path / "o")])
-    assert status == 2
-    assert "nothing" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # a usage error: no such folder
+        replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nothing"),
+                     "--filter", "acslam", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2 and "nothing" in capsys.readouterr().err
     write_mrclam(tmp_path / "d")
     for bad in (["--filter", "nope"], ["--filter", "acslam", "--seeds", "0"],
                 ["--filter", "acslam", "--measurement-noise", "0.1", "-1"],
-                ["--filter", "acslam", "--robot", "7"], []):
+                ["--filter", "acslam", "--robot", "7"], ["--filters", "acslam,ekf"], []):
         with pytest.raises(SystemExit) as info:
             replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
                          "--out", str(tmp_path / "o"), *bad])
         assert info.value.code == 2
+    (tmp_path / "empty").mkdir()  # a folder without the robot's files: status 2, no output
+    assert replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "empty"),
+                        "--filter", "acslam", "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()

@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from acslam_gym.scripts.replay import main as replay_main
 
 from acslam_gym.slam import SLAMLog, SLAMParams, load_mrclam_log
 from acslam_gym.slam.evaluation import (
@@ -22,7 +23,6 @@ from acslam_gym.slam.evaluation import (
 from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam, simulate_robots
 from acslam_gym.slam.noise import estimate_noise, with_noise
 from acslam_gym.slam.params import DEFAULT_GATE_D2, p0_from_mahalanobis
-from acslam_gym.slam.replay import replay_main
 
 try:
     from evo.tools import file_interface
@@ -171,7 +171,7 @@ def test_map_errors_one_to_one():
 def test_replay_all_robots_seeds_noise_options_and_table(sim_dir, tmp_path):
     out = tmp_path / "out"
     assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--all-robots",
-                        "--filter", "fastslam2", "acslam", "--seeds", "2", "--max-steps",
+                        "--filters", "fastslam2,acslam", "--seeds", "2", "--max-steps",
                         "1500", "--measurement-noise", "0.1", "0.015", "--motion-noise",
                         "0.001", "0.0003", "0.004", "--out", str(out)]) == 0
     doc = json.loads((out / "results.json").read_text())
@@ -191,7 +191,8 @@ def test_replay_all_robots_seeds_noise_options_and_table(sim_dir, tmp_path):
     assert seeds[0]["rmse_m"] != seeds[1]["rmse_m"]
     table = (out / "results.md").read_text()
     assert table.count("\n") == 2 + 4 and "acslam" in table
-    assert (out / f"{sim_dir.name}_robot2_groundtruth.tum").is_file()
+    assert (out / "tum" / f"{sim_dir.name}_robot2_groundtruth.tum").is_file()
+    assert len(list((out / "runs").glob("*.json"))) == 8 and not (out / "replay.json").exists()
 
 
 def test_replay_estimate_noise_prints_and_writes(sim_dir, tmp_path, capsys):

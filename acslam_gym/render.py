@@ -616,10 +616,10 @@ class SceneRenderer:
         pg.draw.line(surf, (255, 255, 255) if width == 0 else color, c, tip, 2)
 
     def to_array(self) -> NDArray[np.uint8]:
-        """The current surface as an (H, W, 3) uint8 array."""
-        return np.ascontiguousarray(
-            np.transpose(self.pygame.surfarray.pixels3d(self.surface), (1, 0, 2))
-        ).copy()
+        """The current surface as an (H, W, 3) uint8 array (one row-major copy)."""
+        w, h = self.size
+        data = self.pygame.image.tobytes(self.surface, "RGB")
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3).copy()
 
 
 def _n(a: ArrayLike | None) -> int:

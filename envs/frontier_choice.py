@@ -256,6 +256,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     * ``map``, ``noise``, ``coverage_threshold``, ``collision_penalty``: as
       ``ACSLAMSensors-v0`` (``"procedural"`` draws a world per reset).
     * ``n_slots``: ``K``, the number of frontier slots.
+    * ``render_mode``, ``render_size``: as ``ACSLAMSensors-v0``; the frame numbers the
+      valid slots (0..K-1) next to their frontiers and shows the goal being pursued.
     * ``filter``, ``slam_params``, ``known_correspondence``, ``max_map_landmarks``: as
       ``ACSLAMExplore-v0``.
     * ``explore_params``: :class:`ExploreParams` of the frontiers and the controller;

@@ -11,7 +11,7 @@ __version__ = "0.1.0"
 #: env id -> (entry point, max_episode_steps, extra register() kwargs)
 ENV_IDS: dict[str, tuple[str, int | None, dict]] = {
     "ACSLAMSensors-v0": ("acslam_gym.envs.sensors_env:ACSLAMSensorsEnv", 5000, {}),
-    "ACSLAMExplore-v0": ("acslam_gym.envs.explore:make_explore_env", 5000, {}),
+    "ACSLAMExplore-v0": ("acslam_gym.envs.explore:ACSLAMExploreEnv", 5000, {}),
     "ACSLAMFrontierChoice-v0": ("acslam_gym.envs.frontier_choice:ACSLAMFrontierChoiceEnv", 200, {}),
     "ACSLAMExploreReal-v0": (
         "acslam_gym.envs.real.env:make_real_env", None, {"nondeterministic": True}

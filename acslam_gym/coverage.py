@@ -5,6 +5,7 @@ rasterised at ``resolution``; cells inside landmarks or crossed by walls are blo
 only the free cells connected to the start are counted ("reachable free space").
 A free cell is seen once its centre lies inside a scan: within the field of view, and no
 farther than the beam that points at it (plus half a cell for beams that hit something).
+:mod:`acslam_gym.sensor_reference` marks the same cells in plain numpy (the tests' oracle).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import functools
 import math
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy import ndimage
 
@@ -81,16 +83,64 @@ def _sector_offsets(
     return tuple(offsets)
 
 
+@njit(cache=True)
+def mark_seen(
+    window: NDArray[np.intp],
+    base: int,
+    cx: NDArray[np.float64],
+    cy: NDArray[np.float64],
+    x: float,
+    y: float,
+    th: float,
+    a0: float,
+    da: float,
+    half_fov: float,
+    ranges: NDArray[np.float64],
+    half_cell: float,
+    max_range: float,
+    todo: NDArray[np.bool_],
+    seen: NDArray[np.bool_],
+) -> int:
+    """Mark seen the cells ``base + window[i]`` (flat indices into the padded grid, centres
+    ``(cx, cy)``) that a scan from ``(x, y, th)`` covers; returns how many were new.
+
+    A cell not yet seen (``todo``) is covered when its centre lies within the field of view
+    (``|bearing| <= half_fov``) and no farther than the beam nearest its bearing sees: the
+    beam's range plus half a cell, or ``max_range`` for a beam that hit nothing. Beam ``j``
+    points at ``a0 + j da`` in the robot frame.
+    """
+    n_beams = ranges.shape[0]
+    new = 0
+    for w in window:
+        c = base + w
+        if not todo[c]:
+            continue
+        dx = cx[c] - x
+        dy = cy[c] - y
+        bearing = (math.atan2(dy, dx) - th + math.pi) % (2.0 * math.pi) - math.pi
+        j = np.rint((bearing - a0) / da)
+        if not (0.0 <= j < n_beams) or abs(bearing) > half_fov:
+            continue
+        r = ranges[int(j)]
+        reach = max_range if r >= max_range else r + half_cell
+        if math.hypot(dx, dy) <= reach:
+            seen[c] = True
+            todo[c] = False
+            new += 1
+    return new
+
+
 class CoverageGrid:
     """Seen / reachable cells of one map; ``update`` marks what a scan covers.
 
     ``seen`` and ``reachable`` are (rows = y, cols = x) boolean grids; treat them as read-only
     (``update`` keeps a flat "reachable and not yet seen" copy next to them).
 
-    The grids live inside a border of ``pad`` cells, flattened, so a scan's window is one
-    gather at precomputed flat offsets, with no bounds checks. The windows are precomputed per
-    heading sector: only the cells that can be in the field of view from somewhere in the
-    robot's cell, for some heading of the sector, within ``max_range`` plus half a cell.
+    The grids live inside a border of ``pad`` cells, flattened, so a scan's window is a list
+    of precomputed flat offsets from the robot's cell, with no bounds checks, that the
+    compiled :func:`mark_seen` walks. The windows are precomputed per heading sector: only the
+    cells that can be in the field of view from somewhere in the robot's cell, for some
+    heading of the sector, within ``max_range`` plus half a cell.
     """
 
     def __init__(
@@ -141,19 +191,10 @@ class CoverageGrid:
         rows = np.arange(-pad, ny + pad)
         self._cx_flat = np.tile((cols + 0.5) * self.resolution, ny + 2 * pad)
         self._cy_flat = np.repeat((rows + 0.5) * self.resolution, nx + 2 * pad)
-        # a beam index (rint of the angle over the beam spacing) is looked up in a table that
-        # has room for every angle in [-pi, pi]; beams outside the scan reach nothing
-        extreme = max(abs(-np.pi - self._a0), abs(np.pi - self._a0)) / abs(self._da)
-        self._beam_pad = int(np.ceil(extreme)) + 2
-        self._reach = self._reach_table(len(self.angles))
         self._windows = [
             oy * self._row + ox
             for ox, oy in _sector_offsets(self._k, self.resolution, self.max_range, self._half_fov)
         ]
-
-    def _reach_table(self, n_beams: int) -> NDArray[np.float64]:
-        """Per-beam reach with ``_beam_pad`` unreachable entries (-1 m) on both sides."""
-        return np.full(n_beams + 2 * self._beam_pad, -1.0)
 
     @property
     def fraction(self) -> float:
@@ -173,128 +214,34 @@ class CoverageGrid:
         """Mark the cells a scan taken at ``pose`` covers; returns the newly seen cell count."""
         res = self.resolution
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        ix, iy = int(x / res), int(y / res)
         if not math.isfinite(th):  # no cell is in the field of view of an undefined heading
             return 0
+        ix, iy = int(x / res), int(y / res)
         ny, nx = self.shape
-        if not (0.0 <= x and 0.0 <= y and ix < nx and iy < ny):
-            return self._update_outside(x, y, th, ranges)
-        sector = int((th + math.pi) % (2.0 * math.pi) / (2.0 * math.pi / _SECTORS)) % _SECTORS
-        cells = self._windows[sector] + ((iy + self._pad) * self._row + ix + self._pad)
-        cells = cells[self._todo_flat[cells]]
-        if cells.size == 0:
-            return 0
-        return self._mark(cells, x, y, th, ranges)
+        if 0.0 <= x and 0.0 <= y and ix < nx and iy < ny:
+            sector = int((th + math.pi) % (2.0 * math.pi) / (2.0 * math.pi / _SECTORS)) % _SECTORS
+            window = self._windows[sector]
+            base = (iy + self._pad) * self._row + ix + self._pad
+        else:  # outside the grid: the plain window, bounds-checked
+            window, base = self._outside_window(ix, iy), 0
+        r = np.asarray(ranges, dtype=np.float64)
+        new = mark_seen(window, base, self._cx_flat, self._cy_flat, x, y, th, self._a0,
+                        self._da, self._half_fov, r, 0.5 * res, self.max_range,
+                        self._todo_flat, self._seen_flat)
+        self.n_seen += new
+        return new
 
     def update_many(self, poses: NDArray[np.float64], ranges: NDArray[np.float64]) -> int:
-        """:meth:`update` with each scan ``(poses[k], ranges[k])``, (U, 3) and (U, B), in one
-        vectorised pass; afterwards ``seen`` and ``n_seen`` are those of the U calls (a cell
-        is seen once any scan covers it). Returns the newly seen cell count."""
+        """:meth:`update` with each scan ``(poses[k], ranges[k])``, (U, 3) and (U, B), in
+        order; returns the newly seen cell count (a cell two scans cover counts once)."""
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         ranges = np.asarray(ranges, dtype=np.float64).reshape(poses.shape[0], -1)
-        res = self.resolution
+        return sum(self.update(p, r) for p, r in zip(poses, ranges, strict=True))
+
+    def _outside_window(self, ix0: int, iy0: int) -> NDArray[np.intp]:
+        """Flat padded indices of the in-grid cells up to ``k`` cells from (ix0, iy0)."""
+        k = self._k
         ny, nx = self.shape
-        windows: list[NDArray[np.intp]] = []
-        scans: list[int] = []
-        outside: list[int] = []
-        for k, (x, y, th) in enumerate(poses.tolist()):
-            ix, iy = int(x / res), int(y / res)
-            if not math.isfinite(th):
-                continue
-            if not (0.0 <= x and 0.0 <= y and ix < nx and iy < ny):
-                outside.append(k)
-                continue
-            sector = int((th + math.pi) % (2.0 * math.pi) / (2.0 * math.pi / _SECTORS)) % _SECTORS
-            windows.append(self._windows[sector] + ((iy + self._pad) * self._row + ix + self._pad))
-            scans.append(k)
-        new = 0
-        if windows:
-            cells = np.concatenate(windows)
-            scan = np.repeat(np.asarray(scans, dtype=np.intp), [w.size for w in windows])
-            todo = self._todo_flat[cells]
-            if todo.any():
-                new += self._mark_many(cells[todo], scan[todo], poses, ranges)
-        for k in outside:
-            x, y, th = poses[k].tolist()
-            new += self._update_outside(x, y, th, ranges[k])
-        return new
-
-    def _cell_beams(self, cells: NDArray[np.intp], x, y, th):
-        """Distance, bearing (wrapped) and padded beam index (float) of the centres of the
-        flat ``cells`` from the pose(s) (x, y, th) (scalars, or one per cell)."""
-        dx = self._cx_flat[cells] - x
-        dy = self._cy_flat[cells] - y
-        dist = np.hypot(dx, dy)
-        rel = np.arctan2(dy, dx)
-        rel -= th
-        rel += np.pi
-        np.mod(rel, 2 * np.pi, out=rel)
-        rel -= np.pi
-        beam = rel - self._a0
-        beam /= self._da
-        np.rint(beam, out=beam)
-        beam += self._beam_pad
-        return dist, rel, beam
-
-    def _mark_many(
-        self,
-        cells: NDArray[np.intp],
-        scan: NDArray[np.intp],
-        poses: NDArray[np.float64],
-        ranges: NDArray[np.float64],
-    ) -> int:
-        """:meth:`_mark` for candidate ``cells`` of the scans ``scan`` (one per cell): the
-        same per-cell arithmetic, with each cell's own scan."""
-        res = self.resolution
-        dist, rel, beam = self._cell_beams(cells, poses[scan, 0], poses[scan, 1], poses[scan, 2])
-        n = ranges.shape[1]
-        table = np.full((ranges.shape[0], n + 2 * self._beam_pad), -1.0)
-        reach = table[:, self._beam_pad : self._beam_pad + n]
-        np.add(ranges, 0.5 * res, out=reach)
-        np.copyto(reach, self.max_range, where=ranges >= self.max_range)
-        hit = dist <= table[scan, beam.astype(np.intp)]
-        hit &= np.abs(rel) <= self._half_fov
-        return self._set_seen(np.unique(cells[hit]))  # a cell two scans cover counts once
-
-    def _update_outside(self, x: float, y: float, th: float, ranges: NDArray[np.float64]) -> int:
-        """``update`` from a pose outside the grid: the plain window, bounds-checked."""
-        res, k = self.resolution, self._k
-        ny, nx = self.shape
-        ix0, iy0 = int(x / res), int(y / res)
         iy, ix = np.mgrid[iy0 - k : iy0 + k + 1, ix0 - k : ix0 + k + 1]
         inside = (ix >= 0) & (iy >= 0) & (ix < nx) & (iy < ny)
-        cells = (iy[inside] + self._pad) * self._row + ix[inside] + self._pad
-        cells = cells[self._todo_flat[cells]]
-        if cells.size == 0:
-            return 0
-        return self._mark(cells, x, y, th, ranges)
-
-    def _mark(
-        self,
-        cells: NDArray[np.intp],
-        x: float,
-        y: float,
-        th: float,
-        ranges: NDArray[np.float64],
-    ) -> int:
-        """Mark the candidate ``cells`` (flat, padded) that the scan covers."""
-        res = self.resolution
-        dist, rel, beam = self._cell_beams(cells, x, y, th)
-        # how far each beam sees: its range plus half a cell if it hit something
-        n = len(ranges)
-        table = self._reach if n == len(self.angles) else self._reach_table(n)
-        reach = table[self._beam_pad : self._beam_pad + n]
-        np.add(ranges, 0.5 * res, out=reach)
-        np.copyto(reach, self.max_range, where=ranges >= self.max_range)
-        hit = dist <= table[beam.astype(np.intp)]
-        hit &= np.abs(rel) <= self._half_fov
-        return self._set_seen(cells[hit])
-
-    def _set_seen(self, cells: NDArray[np.intp]) -> int:
-        """Mark the distinct flat ``cells`` seen; returns how many."""
-        new = cells.size
-        if new:
-            self._seen_flat[cells] = True
-            self._todo_flat[cells] = False
-            self.n_seen += new
-        return new
+        return ((iy[inside] + self._pad) * self._row + ix[inside] + self._pad).astype(np.intp)

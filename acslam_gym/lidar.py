@@ -1,19 +1,15 @@
-"""The simulated laser range finder: vectorised ray casting against segments and circles.
+"""The simulated laser range finder: ray casting against segments and circles.
 
 The paper's LRF covers 180 degrees (0..180 deg of the scan, -90..+90 deg around the
-heading) with 1.10 m range (110 px at 1 px = 1 cm, see PAPER-NOTES): that is the default.
+heading) with 1.10 m range (110 px at 1 px = 1 cm, see docs/paper-reading.md): that is the
+default.
 
-Performance notes (a scan is a few dozen numpy calls on (n_shapes, B) arrays, so the cost is
-the number of calls, not the arithmetic):
-
-* :class:`LidarScene` buckets a static map's walls and circles on a grid once, so a scan only
-  looks at the shapes that can be within range of the robot's grid cell (no per-scan culling).
-* :func:`_cast` puts every outer product (wall denominators, wall ``s`` numerators, circle
-  projections) into one ``einsum`` and works in place on the result. ``einsum`` (not ``@``)
-  is used on purpose: BLAS kernels fuse multiply-adds depending on the matrix size,
-  ``einsum`` evaluates ``a0 * d0 + a1 * d1`` exactly like the written formula, so a scan is
-  bit-for-bit the same whichever shapes are near (and the same as the formulas of the first
-  implementation, one numpy operation per term).
+A scan is one compiled kernel (:func:`cast_rays`): a loop over the beams, and for each beam a
+loop over the walls and circles near the robot, with the ray-segment and ray-circle
+intersections written out as in pymunk's queries. :class:`LidarScene` buckets a static map's
+shapes on a grid once, so a scan only tests the shapes that can be within range of the
+robot's grid cell. :mod:`acslam_gym.sensor_reference` holds the same cast in plain numpy (the
+tests' oracle).
 """
 
 from __future__ import annotations
@@ -22,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -73,60 +70,87 @@ class LidarParams:
         return np.linspace(-self.fov / 2.0, self.fov / 2.0, int(self.n_beams))
 
 
-class _Candidates:
-    """The walls and circles one cast tests, with their per-shape constants laid out for
-    :func:`_cast`, which only has to add the origin.
+@njit(cache=True, error_model="numpy")
+def cast_rays(
+    ox: float,
+    oy: float,
+    c: float,
+    s: float,
+    cos_b: FloatArray,
+    sin_b: FloatArray,
+    max_range: float,
+    segments: FloatArray,
+    wall_ids: IntArray,
+    circles: FloatArray,
+    circle_ids: IntArray,
+    ranges: FloatArray,
+    wall_hit: IntArray,
+    circle_hit: IntArray,
+) -> None:
+    """Cast beam ``j`` from ``o = (ox, oy)`` along ``d = (c cos_j - s sin_j, s cos_j + c sin_j)``
+    (the robot-frame direction ``(cos_j, sin_j)`` turned by the heading whose cosine and sine
+    are ``c``, ``s``) against the walls ``segments[wall_ids]`` and circles
+    ``circles[circle_ids]``; writes ``ranges``, ``wall_hit`` and ``circle_hit`` (map index of
+    the shape hit, -1 if none) of every beam.
 
-    :func:`_cast` multiplies one (2 nw + nc, 2) matrix by the beam directions (2, B). Its
-    rows are ``[ey, -ex]`` per wall (origin-free, stored in ``rows``), ``o - c`` per circle
-    and ``[-ay, ax] = [oy - y0, x0 - ox]`` per wall; the last two blocks are
-    ``origin_base + (ox, oy, -ox)[origin_pick]``.
+    Wall ``a + u e`` (``0 <= u <= 1``, ``e = b - a``): ``o + t d = a + u e`` gives, with the
+    cross products ``q x e`` and ``q x d`` of ``q = a - o`` over ``d x e``,
+    ``t = (q x e) / (d x e)`` and ``u = (q x d) / (d x e)``. Circle (centre ``m``, radius
+    ``R``): with ``f = o - m``, ``b = f . d`` and ``k = |f|^2 - R^2`` the first crossing is
+    ``t = -b - sqrt(b^2 - k)``; an origin inside the circle (``k <= 0``) hits at ``t = 0``.
+    The nearest ``t >= 0`` wins (walls before circles on a tie); one farther than
+    ``max_range`` is no hit.
     """
+    for j in range(cos_b.shape[0]):
+        dx = c * cos_b[j] - s * sin_b[j]
+        dy = s * cos_b[j] + c * sin_b[j]
+        best = math.inf
+        best_wall = -1
+        best_circle = -1
+        for w in wall_ids:
+            x0, y0, x1, y1 = segments[w, 0], segments[w, 1], segments[w, 2], segments[w, 3]
+            ex, ey = x1 - x0, y1 - y0
+            inv = 1.0 / (ey * dx - ex * dy)  # 1 / (d x e), +-inf for a parallel beam
+            qy, qx = oy - y0, x0 - ox  # -q_y and q_x (the signs of the cross products)
+            u = (qy * dx + qx * dy) * inv
+            t = (qy * ex + qx * ey) * inv
+            if not (u - 1.0) * u > 0.0 and t >= 0.0 and t < best:  # 0 <= u <= 1, ahead
+                best, best_wall = t, w
+        for k in circle_ids:
+            fx, fy = ox - circles[k, 0], oy - circles[k, 1]
+            kk = fx * fx + fy * fy - circles[k, 2] ** 2
+            b = fx * dx + fy * dy
+            disc = b * b - kk
+            if kk <= 0.0:
+                t = 0.0
+            elif disc >= 0.0:
+                t = -(b + math.sqrt(disc))
+            else:
+                continue
+            if t >= 0.0 and t < best:
+                best, best_wall, best_circle = t, -1, k
+        if best > max_range:
+            ranges[j] = max_range
+            wall_hit[j] = -1
+            circle_hit[j] = -1
+        else:
+            ranges[j] = best
+            wall_hit[j] = best_wall
+            circle_hit[j] = best_circle
 
-    __slots__ = (
-        "n_walls",
-        "n_circles",
-        "rows",
-        "origin_base",
-        "origin_pick",
-        "wall_dir",
-        "circle_r2",
-        "wall_lut",
-        "circle_lut",
-    )
 
-    def __init__(
-        self,
-        segments: FloatArray,
-        circles: FloatArray,
-        wall_ids: IntArray,
-        circle_ids: IntArray,
-    ) -> None:
-        wall_ids = np.asarray(wall_ids, dtype=np.int64)
-        circle_ids = np.asarray(circle_ids, dtype=np.int64)
-        self.n_walls = nw = len(wall_ids)
-        self.n_circles = nc = len(circle_ids)
-        seg = segments[wall_ids]
-        cir = circles[circle_ids]
-        ex, ey = seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]
-        self.rows = np.zeros((2 * nw + nc, 2))
-        self.rows[:nw, 0] = ey
-        self.rows[:nw, 1] = -ex
-        # o - c = (-cx + ox, -cy + oy); [oy - y0, x0 - ox] = (-y0 + oy, x0 + (-ox))
-        self.origin_base = np.concatenate([-cir[:, :2], np.column_stack([-seg[:, 1], seg[:, 0]])])
-        self.origin_pick = np.array([[0, 1]] * nc + [[1, 2]] * nw, dtype=np.intp).reshape(-1, 2)
-        self.wall_dir = np.column_stack([ex, ey])  # (nw, 2): [-ay, ax] * [ex, ey] sums to q x e
-        self.circle_r2 = cir[:, 2] ** 2
-        # the row of the hit (n_walls + n_circles = no hit) -> wall / circle index, -1 else
-        self.wall_lut = np.concatenate([wall_ids, np.full(nc + 1, -1, dtype=np.int64)])
-        self.circle_lut = np.concatenate(
-            [np.full(nw, -1, dtype=np.int64), circle_ids, np.full(1, -1, dtype=np.int64)]
-        )
+@njit(cache=True)
+def add_range_noise(ranges: FloatArray, draws: FloatArray, std: float, max_range: float) -> None:
+    """Gaussian range noise on the hits: ``r + std z``, clipped to ``[0, max_range]``
+    (``draws`` are the standard normal draws ``z``, one per beam)."""
+    for j in range(ranges.shape[0]):
+        if ranges[j] < max_range:
+            ranges[j] = min(max(draws[j] * std + ranges[j], 0.0), max_range)
 
 
 def _as_shapes(segments: FloatArray, circles: FloatArray) -> tuple[FloatArray, FloatArray]:
-    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
-    cir = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+    seg = np.ascontiguousarray(np.asarray(segments, dtype=np.float64).reshape(-1, 4))
+    cir = np.ascontiguousarray(np.asarray(circles, dtype=np.float64).reshape(-1, 3))
     return seg, cir
 
 
@@ -153,72 +177,6 @@ def _near_shapes(
     return walls, circ
 
 
-def _cast(
-    origin: tuple[float, float],
-    dirs: FloatArray,
-    max_range: float,
-    cand: _Candidates,
-) -> tuple[FloatArray, IntArray, IntArray]:
-    """Cast the rays ``dirs`` (2, B) (rows dx, dy) from ``origin`` against ``cand``.
-
-    Same formulas as pymunk's queries: for a wall ``o + t d = a + s e`` gives
-    ``t = (q x e) / (d x e)``, ``s = (q x d) / (d x e)`` with ``q = a - o``, a hit needs
-    ``0 <= s <= 1`` and ``t >= 0``; for a circle ``t = -b - sqrt(b^2 - c)`` with
-    ``b = (o - c) . d``, ``c = |o - c|^2 - r^2``.
-    """
-    b = dirs.shape[1]
-    nw, nc = cand.n_walls, cand.n_circles
-    n = nw + nc
-    if n == 0:
-        return (
-            np.full(b, float(max_range)),
-            np.full(b, -1, dtype=np.int64),
-            np.full(b, -1, dtype=np.int64),
-        )
-    ox, oy = origin
-    rows = cand.rows.copy()  # the (2 nw + nc, 2) left factor of the one outer product
-    shifted = rows[nw:]  # circles' o - c, then walls' [-ay, ax]
-    np.add(cand.origin_base, np.array((ox, oy, -ox))[cand.origin_pick], out=shifted)
-    if nw:
-        qe = shifted[nc:] * cand.wall_dir
-        cross_qe = qe[:, 0] + qe[:, 1]  # q x e = ax ey - ay ex, per wall
-    if nc:
-        ff = shifted[:nc] * shifted[:nc]
-        c = ff[:, 0] + ff[:, 1]  # |o - c|^2 - r^2, per circle
-        c -= cand.circle_r2
-    p = np.einsum("ik,kj->ij", rows, dirs)  # (2 nw + nc, B): [d x e ; b ; q x d]
-    hits = p[:n]  # becomes the hit distance of every candidate, inf where none
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if nw:
-            inv = np.divide(1.0, p[:nw], out=p[:nw])  # +-inf for parallel beams
-            s = np.multiply(p[n:], inv, out=p[n:])
-            np.multiply(cross_qe[:, None], inv, out=hits[:nw])
-            # 0 <= s <= 1  <=>  s (s - 1) <= 0; NaN s comes with an inf/NaN distance anyway
-            out_of_segment = np.subtract(s, 1.0)
-            out_of_segment *= s
-            np.putmask(hits[:nw], out_of_segment > 0.0, np.nan)
-        if nc:
-            bb = p[nw:n]
-            disc = bb * bb
-            disc -= c[:, None]
-            np.sqrt(disc, out=disc)  # NaN where the ray misses (disc < 0)
-            bb += disc
-            np.negative(bb, out=bb)  # -b - sqrt(disc): >= 0 iff the circle is ahead
-            if min(c.tolist()) <= 0.0:  # origin inside a circle: the ray hits at once
-                bb[c <= 0.0] = 0.0
-        np.putmask(hits, ~(hits >= 0.0), np.inf)  # misses, behind the origin, NaN
-    if n == 1:
-        best = hits[0]
-        j = np.zeros(b, dtype=np.intp)
-    else:
-        j = hits.argmin(axis=0)
-        best = hits[j, np.arange(b)]
-    none = best > max_range
-    ranges = np.minimum(best, max_range)
-    np.putmask(j, none, n)
-    return ranges, cand.wall_lut[j], cand.circle_lut[j]
-
-
 def raycast(
     origin: FloatArray,
     directions: FloatArray,
@@ -242,8 +200,14 @@ def raycast(
     seg, cir = _as_shapes(segments, circles)
     o = (float(origin[0]), float(origin[1]))
     walls, circ = _near_shapes(o, float(max_range), seg, cir)
-    dirs = np.ascontiguousarray(np.asarray(directions, dtype=np.float64).T)
-    return _cast(o, dirs, float(max_range), _Candidates(seg, cir, walls, circ))
+    d = np.asarray(directions, dtype=np.float64).reshape(-1, 2)
+    b = d.shape[0]
+    ranges = np.empty(b)
+    wall_hit = np.empty(b, dtype=np.int64)
+    circle_hit = np.empty(b, dtype=np.int64)
+    cast_rays(o[0], o[1], 1.0, 0.0, np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1]),
+              float(max_range), seg, walls, cir, circ, ranges, wall_hit, circle_hit)
+    return ranges, wall_hit, circle_hit
 
 
 def beam_directions(theta: float, angles: FloatArray) -> FloatArray:
@@ -280,9 +244,8 @@ class LidarScene:
     The bounding box of the shapes is cut into square cells of ``cell`` metres (coarser if
     the map is huge); each cell keeps the walls within ``max_range`` and the circles whose
     surface is within ``max_range`` of some point of the cell (tested from the cell centre
-    with half the cell diagonal of margin). Cells with the same shapes share one
-    :class:`_Candidates`, built the first time a scan needs it. A scan from outside the box
-    tests every shape.
+    with half the cell diagonal of margin). Cells with the same shapes share one pair of
+    index arrays (walls, circles). A scan from outside the box tests every shape.
 
     A candidate set is a superset of the exact per-position culling of :func:`raycast`, and
     a shape that is culled there cannot be hit within ``max_range``, so both give the same
@@ -301,9 +264,7 @@ class LidarScene:
         seg, cir = _as_shapes(segments, circles)
         self.segments, self.circles = seg, cir
         self.max_range = float(max_range)
-        self.all_shapes = _Candidates(
-            seg, cir, np.arange(len(seg), dtype=np.int64), np.arange(len(cir), dtype=np.int64)
-        )
+        self.all_shapes = (np.arange(len(seg), dtype=np.int64), np.arange(len(cir), dtype=np.int64))
         xs = np.concatenate([seg[:, 0], seg[:, 2], cir[:, 0] - cir[:, 2], cir[:, 0] + cir[:, 2]])
         ys = np.concatenate([seg[:, 1], seg[:, 3], cir[:, 1] - cir[:, 2], cir[:, 1] + cir[:, 2]])
         self._x0 = float(xs.min()) if xs.size else 0.0
@@ -324,7 +285,11 @@ class LidarScene:
         if n_shapes:
             set_of_cell, self._members = self._bucket()
             self._set_of_cell = set_of_cell.tolist()
-        self._sets: list[_Candidates | None] = [None] * len(self._members)
+        n_walls = len(seg)
+        self._sets: list[tuple[IntArray, IntArray]] = []
+        for member in self._members:
+            ids = np.flatnonzero(member)
+            self._sets.append((ids[ids < n_walls], ids[ids >= n_walls] - n_walls))
 
     def _bucket(self) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
         """The set index of every cell and the member shapes (walls, then circles) of every
@@ -355,43 +320,33 @@ class LidarScene:
             member[sy, sx, n_walls + i] = np.hypot(gx - x, gy - y) <= reach + r
         return _distinct_rows(member.reshape(nx * ny, -1))
 
-    def candidates(self, x: float, y: float) -> _Candidates:
-        """The shapes a scan from (x, y) has to test."""
+    def candidates(self, x: float, y: float) -> tuple[IntArray, IntArray]:
+        """The walls and circles (index arrays) a scan from (x, y) has to test."""
         ix = math.floor((x - self._x0) / self.cell)
         iy = math.floor((y - self._y0) / self.cell)
         if not (0 <= ix < self._nx and 0 <= iy < self._ny):
             return self.all_shapes
-        k = self._set_of_cell[iy * self._nx + ix]
-        cand = self._sets[k]
-        if cand is None:
-            ids = np.flatnonzero(self._members[k])
-            n_walls = len(self.segments)
-            walls, circles = ids[ids < n_walls], ids[ids >= n_walls] - n_walls
-            cand = self._sets[k] = _Candidates(self.segments, self.circles, walls, circles)
-        return cand
+        return self._sets[self._set_of_cell[iy * self._nx + ix]]
 
 
 class Lidar:
-    """A 2-D LRF that scans a static world of segments and circles."""
+    """A 2-D LRF that scans a static world of segments and circles.
+
+    A scan returns fresh arrays; :meth:`scan_scene_into` fills the caller's (the world's
+    per-step buffers).
+    """
 
     def __init__(self, params: LidarParams | None = None) -> None:
         self.params = params or LidarParams()
         self.angles = self.params.angles
         self._cos = np.cos(self.angles)
         self._sin = np.sin(self.angles)
-        self._cos_sin = np.stack([self._cos, self._sin])
         self._max_range = float(self.params.max_range)
         self._noise_std = math.sqrt(self.params.range_noise_var)
 
     def scene(self, segments: FloatArray, circles: FloatArray) -> LidarScene:
         """Bucket a static map for :meth:`scan_scene` (build it once per map)."""
         return LidarScene(segments, circles, self._max_range)
-
-    def _directions(self, theta: float) -> FloatArray:
-        """Beam unit vectors (2, B), rows dx, dy, for a robot heading ``theta``."""
-        c, s = math.cos(theta), math.sin(theta)
-        # (c cos - s sin, s cos + c sin), evaluated term by term like the formula
-        return np.einsum("ik,kj->ij", np.array(((c, -s), (s, c))), self._cos_sin)
 
     def scan(
         self,
@@ -408,8 +363,9 @@ class Lidar:
         seg, cir = _as_shapes(segments, circles)
         o = (float(pose[0]), float(pose[1]))
         walls, circ = _near_shapes(o, self._max_range, seg, cir)
-        cand = _Candidates(seg, cir, walls, circ)
-        return self._scan(o, float(pose[2]), cand, rng)
+        out = self._buffers()
+        self._scan(o, float(pose[2]), seg, walls, cir, circ, rng, out)
+        return out
 
     def scan_scene(
         self,
@@ -418,9 +374,26 @@ class Lidar:
         rng: np.random.Generator | None = None,
     ) -> tuple[FloatArray, IntArray, IntArray]:
         """:meth:`scan` of a prebuilt :class:`LidarScene` (the same scan, faster)."""
+        out = self._buffers()
+        self.scan_scene_into(pose, scene, rng, out)
+        return out
+
+    def scan_scene_into(
+        self,
+        pose: FloatArray | tuple[float, float, float],
+        scene: LidarScene,
+        rng: np.random.Generator | None,
+        out: tuple[FloatArray, IntArray, IntArray],
+    ) -> None:
+        """:meth:`scan_scene` into ``out = (ranges, wall ids, landmark ids)``, each (B,)."""
         self._check_rng(rng)
         x, y = float(pose[0]), float(pose[1])
-        return self._scan((x, y), float(pose[2]), scene.candidates(x, y), rng)
+        walls, circ = scene.candidates(x, y)
+        self._scan((x, y), float(pose[2]), scene.segments, walls, scene.circles, circ, rng, out)
+
+    def _buffers(self) -> tuple[FloatArray, IntArray, IntArray]:
+        b = self._cos.shape[0]
+        return np.empty(b), np.empty(b, dtype=np.int64), np.empty(b, dtype=np.int64)
 
     def _check_rng(self, rng: np.random.Generator | None) -> None:
         if rng is None and self._noise_std > 0:
@@ -430,17 +403,16 @@ class Lidar:
         self,
         origin: tuple[float, float],
         theta: float,
-        cand: _Candidates,
+        segments: FloatArray,
+        walls: IntArray,
+        circles: FloatArray,
+        circ: IntArray,
         rng: np.random.Generator | None,
-    ) -> tuple[FloatArray, IntArray, IntArray]:
+        out: tuple[FloatArray, IntArray, IntArray],
+    ) -> None:
         mr = self._max_range
-        ranges, wall_id, lm_id = _cast(origin, self._directions(theta), mr, cand)
+        ranges, wall_hit, circle_hit = out
+        cast_rays(origin[0], origin[1], math.cos(theta), math.sin(theta), self._cos, self._sin,
+                  mr, segments, walls, circles, circ, ranges, wall_hit, circle_hit)
         if self._noise_std > 0:
-            hit = ranges < mr
-            noisy = rng.standard_normal(ranges.shape[0])
-            noisy *= self._noise_std
-            noisy += ranges
-            np.maximum(noisy, 0.0, out=noisy)
-            np.minimum(noisy, mr, out=noisy)
-            np.copyto(ranges, noisy, where=hit)
-        return ranges, wall_id, lm_id
+            add_range_noise(ranges, rng.standard_normal(ranges.shape[0]), self._noise_std, mr)

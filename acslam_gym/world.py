@@ -10,8 +10,8 @@ through walls). A consequence: a new command takes effect one physics substep la
 
 Per map the world prepares its sensors once: a :class:`~acslam_gym.lidar.LidarScene` (the
 shapes bucketed by position) and a :class:`~acslam_gym.landmarks.LandmarkExtractor`; the
-coverage grid precomputes its scan windows. A step then costs a few hundred microseconds,
-most of it numpy call overhead (see those modules).
+coverage grid precomputes its scan windows. The scan, the extraction and the coverage update
+of a step are compiled kernels (see those modules).
 """
 
 from __future__ import annotations
@@ -22,14 +22,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 from numpy.typing import NDArray
+from pymunk._chipmunk import lib as _cp
 
 from .angles import wrap_angle
 from .coverage import CoverageGrid
-from .landmarks import ExtractorParams, LandmarkExtractor, LandmarkObservations
+from .landmarks import ExtractorParams, LandmarkExtractor
 from .lidar import Lidar, LidarParams, LidarScene
 from .maps.procedural import _point_segment_distance
 from .maps.spec import MapSpec
 from .robot import OdometryParams, RobotParams
+from .sensing import SensorStep
 
 _STATIC_FILTER = pymunk.ShapeFilter(categories=0b01)
 _ROBOT_FILTER = pymunk.ShapeFilter(categories=0b10, mask=0b01)
@@ -40,11 +42,15 @@ CONTACT_TOLERANCE = 2e-3
 
 _TWO_PI = 2.0 * math.pi
 
-# pymunk.Body's property accessors, called directly in the per-substep velocity callback
-# (skips the attribute hook of ``body.x = ...``; the same public setters).
-_GET_ANGLE = pymunk.Body.angle.fget
-_SET_VELOCITY = pymunk.Body.velocity.fset
-_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset
+# Chipmunk's C functions behind pymunk's Body and Space (what the pymunk properties and
+# Space.step call). Space.step's Python side only manages shapes added or removed during a
+# step and post-step callbacks; this world has neither, so a substep is one cpSpaceStep, and
+# the pose is read without building Vec2d objects (a control step is 4 substeps).
+_SPACE_STEP = _cp.cpSpaceStep
+_BODY_POSITION = _cp.cpBodyGetPosition
+_BODY_ANGLE = _cp.cpBodyGetAngle
+_SET_VELOCITY = _cp.cpBodySetVelocity
+_SET_ANGULAR_VELOCITY = _cp.cpBodySetAngularVelocity
 
 
 def _wrap(a: float) -> float:
@@ -83,17 +89,6 @@ class WorldConfig:
         return cls(lidar=LidarParams.noiseless(), odometry=OdometryParams.noiseless(), **kw)
 
 
-@dataclass
-class SensorReading:
-    """What the exteroceptive sensors report at one pose (odometry comes from ``step``)."""
-
-    scan: NDArray[np.float64]  # (B,) ranges (m)
-    landmarks: LandmarkObservations
-    landmark_ids: NDArray[np.int64]  # true map index of each extraction, -1 if none
-    beam_landmark: NDArray[np.int64]  # (B,) map index of the landmark each beam hit, -1 else
-    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # true pose of the scan (x, y, theta)
-
-
 class World:
     """A map, a robot and its sensors, stepped at the control period ``config.dt``."""
 
@@ -107,6 +102,9 @@ class World:
         self._extractor = LandmarkExtractor(
             self.lidar.angles, self.lidar.params.max_range, self.config.extractor
         )
+        n_beams = self.lidar.angles.shape[0]
+        self._wall_hit = np.empty(n_beams, dtype=np.int64)  # per-step work buffers
+        self._landmark_hit = np.empty(n_beams, dtype=np.int64)
         odo = self.config.odometry
         self._odo_std = None if odo.is_noiseless else tuple(odo.std.tolist())
         self.space: pymunk.Space | None = None
@@ -164,15 +162,18 @@ class World:
         robot_shape.elasticity = 0.0
         robot_shape.filter = _ROBOT_FILTER
 
+        c_body = body._body
+
         def velocity_func(b: pymunk.Body, gravity, damping, dt) -> None:
             v, w = self._cmd
-            a = _GET_ANGLE(b)
-            _SET_VELOCITY(b, (v * math.cos(a), v * math.sin(a)))
-            _SET_ANGULAR_VELOCITY(b, w)
+            a = _BODY_ANGLE(c_body)
+            _SET_VELOCITY(c_body, (v * math.cos(a), v * math.sin(a)))
+            _SET_ANGULAR_VELOCITY(c_body, w)
 
         body.velocity_func = velocity_func
         space.add(*shapes, body, robot_shape)
         self.space, self.body, self._robot_shape = space, body, robot_shape
+        self._c_space, self._c_body = space._space, c_body
 
     def reset(self, start_pose: NDArray[np.float64] | None = None) -> None:
         """Rebuild the space with the robot at ``start_pose`` (default: the map's)."""
@@ -215,9 +216,8 @@ class World:
 
     def pose_tuple(self) -> tuple[float, float, float]:
         """:attr:`pose` as Python floats (cheaper when no array is needed)."""
-        b = self.body
-        x, y = b.position
-        return x, y, _wrap(b.angle)
+        p = _BODY_POSITION(self._c_body)
+        return p.x, p.y, _wrap(_BODY_ANGLE(self._c_body))
 
     # ------------------------------------------------------------------ stepping
     def step(self, v: float, omega: float, rng: np.random.Generator) -> NDArray[np.float64]:
@@ -235,15 +235,17 @@ class World:
         self._cmd = (v, omega)
         h = cfg.dt / cfg.substeps
         slip = cfg.odometry.wheel_slip
-        body = self.body
-        x0, y0 = body.position
-        a0 = body.angle
+        c_space, c_body = self._c_space, self._c_body
+        p = _BODY_POSITION(c_body)
+        x0, y0 = p.x, p.y
+        a0 = _BODY_ANGLE(c_body)
         dist = 0.0
         ix = iy = ith = 0.0
         for _ in range(cfg.substeps):
-            self.space.step(h)
-            x1, y1 = body.position
-            a1 = body.angle
+            _SPACE_STEP(c_space, h)
+            p = _BODY_POSITION(c_body)
+            x1, y1 = p.x, p.y
+            a1 = _BODY_ANGLE(c_body)
             ds = (x1 - x0) * math.cos(a0) + (y1 - y0) * math.sin(a0)
             dth = a1 - a0
             if slip:  # blocked wheels slip: encoders see part of the commanded motion
@@ -268,10 +270,22 @@ class World:
             ix, iy, ith = ix + nx * sx, iy + ny * sy, ith + nth * sth
         return np.array([ix, iy, _wrap(ith)])
 
-    def sense(self, rng: np.random.Generator) -> SensorReading:
-        """Scan from the current true pose and extract landmark observations."""
+    def sense(self, rng: np.random.Generator,
+              odometry: NDArray[np.float64] | None = None) -> SensorStep:
+        """Scan from the current true pose and extract landmark observations: the
+        :class:`~acslam_gym.sensing.SensorStep` of this pose with the ``odometry`` increment
+        that led here (zeros if None), the true ids of the landmarks (the landmark the middle
+        beam of each extraction hit, -1 if none) and the true pose."""
         pose = self.pose_tuple()
-        ranges, _, lm_hit = self.lidar.scan_scene(pose, self._scene, rng)
-        obs = self._extractor.extract(ranges)
-        ids = lm_hit[obs.middle_beam] if len(obs) else np.zeros(0, dtype=np.int64)
-        return SensorReading(ranges, obs, ids, lm_hit, pose)
+        ranges = np.empty(self._wall_hit.shape[0])
+        self.lidar.scan_scene_into(pose, self._scene, rng,
+                                   (ranges, self._wall_hit, self._landmark_hit))
+        ex = self._extractor
+        n = ex.extract_into(ranges)
+        return SensorStep(
+            odometry=np.zeros(3) if odometry is None else odometry,
+            landmarks=ex.found[:n, :2].copy(),
+            landmark_ids=self._landmark_hit[ex.found_beams[:n, 2]],
+            scan=ranges,
+            true_pose=np.array(pose),
+        )

@@ -11,7 +11,9 @@ from acslam_gym._lazy import lazy_exports
 _EXPORTS: dict[str, str] = {
     "ACSLAMSensorsEnv": "sensors_env",
     "NOISE_PRESETS": "sensors_env",
+    "ACSLAMExploreEnv": "explore",
     "make_explore_env": "explore",
+    "SLAMLayer": "slam_wrapper",
     "SLAMObservation": "slam_wrapper",
     "FILTER_NAMES": "slam_wrapper",
     "ACSLAMFrontierChoiceEnv": "frontier_choice",

@@ -9,6 +9,7 @@ import numpy as np
 
 from acslam_gym.maps import DEFAULT_MAP, MapError, MapSpec, get_map
 from acslam_gym.render import SceneRenderer
+from acslam_gym.sensing import SensorStep, fill_sensor_observation
 from acslam_gym.world import World, WorldConfig
 
 from .spaces import MAX_ODOMETRY_STEP, action_space, sensor_observation_space, validate_action
@@ -23,7 +24,13 @@ class ACSLAMSensorsEnv(gym.Env):
     landmarks, simulated with pymunk, carrying the paper's 180-degree laser range finder
     (181 beams, 1.10 m). The agent drives the robot to see as much of the free space as it
     can. This is the raw sensor env: it reports odometry and landmark observations but no
-    pose estimate. ``ACSLAMExplore-v0`` wraps it with a SLAM filter (ACSLAM by default).
+    pose estimate. ``ACSLAMExplore-v0`` (:class:`~acslam_gym.envs.explore.ACSLAMExploreEnv`)
+    runs a SLAM filter (ACSLAM by default) on it.
+
+    What a step yields is also published as ``env.unwrapped.sensor_step``, a
+    :class:`acslam_gym.sensing.SensorStep` (odometry increment, landmark observations with
+    their true ids, scan and true pose, float64): the observation is filled from it, and the
+    SLAM layer reads it.
 
     ## Action Space
     ``Box(-1, 1, (2,), float32)``: normalised ``(v, omega)``; ``v = a[0] * v_max``
@@ -126,7 +133,9 @@ class ACSLAMSensorsEnv(gym.Env):
         self._window = None
         self._clock = None
         self._true_path: list[np.ndarray] = []
-        self._last_scan = np.full(lp.n_beams, lp.max_range)
+        self._max_landmark_range = float(self.observation_space["landmarks"].high[0, 0])
+        #: The last step's sensor output (see the card); None before the first reset.
+        self.sensor_step: SensorStep | None = None
 
     # ----------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -168,8 +177,9 @@ class ACSLAMSensorsEnv(gym.Env):
         new_collision = self.world.collisions > collisions_before
         reward = info["new_area_m2"] - self.collision_penalty * float(new_collision)
         terminated = info["coverage"] >= self.coverage_threshold
-        self._true_path.append(info["true_pose"][:2].copy())
-        self._render_frame_if_human()
+        if self.render_mode is not None:  # the drawn path
+            self._true_path.append(info["true_pose"][:2].copy())
+            self._render_frame_if_human()
         return obs, float(reward), bool(terminated), False, info
 
     # ----------------------------------------------------------------- internals
@@ -180,47 +190,27 @@ class ACSLAMSensorsEnv(gym.Env):
 
     def _observe(self, odo: np.ndarray):
         world = self.world
-        reading = world.sense(self.np_random)
-        pose = np.array(reading.pose)
-        new = world.coverage.update(pose, reading.scan)
-        self._last_scan = reading.scan
-        lms = reading.landmarks
-        n = len(lms)
-        L = self.max_landmarks
-        lm_obs = np.empty((n, 2))
-        lm_obs[:, 0] = lms.ranges
-        lm_obs[:, 1] = lms.bearings
-        lm_ids = reading.landmark_ids
-        if n > L:  # keep the nearest L
-            order = np.argsort(lms.ranges, kind="stable")[:L]
-            lm_obs, lm_ids = lm_obs[order], lm_ids[order]
-        k = len(lm_obs)
-        landmarks = np.zeros((L, 2), dtype=np.float32)
-        mask = np.zeros(L, dtype=np.int8)
-        landmarks[:k] = lm_obs
-        mask[:k] = 1
         if abs(odo[0]) > MAX_ODOMETRY_STEP or abs(odo[1]) > MAX_ODOMETRY_STEP:
             raise RuntimeError(
                 f"odometry increment {odo.tolist()} exceeds the 1 m observation bound"
             )
-        obs = {
-            "scan": reading.scan.astype(np.float32),
-            "odometry": odo.astype(np.float32),
-            "landmarks": landmarks,
-            "landmark_mask": mask,
-        }
+        step = world.sense(self.np_random, odo).nearest(self.max_landmarks)
+        self.sensor_step = step
+        new = world.coverage.update(step.true_pose, step.scan)
+        obs = fill_sensor_observation(step, self.max_landmarks, self._max_landmark_range)
+        cov = world.coverage
         info = {
-            "true_pose": pose,
-            "coverage": world.coverage.fraction,
+            "true_pose": step.true_pose,
+            "coverage": cov.fraction,
             "collisions": world.collisions,
             "in_contact": world.in_contact,
-            "landmark_ids": lm_ids,
-            "landmark_obs": lm_obs,
+            "landmark_ids": step.landmark_ids,
+            "landmark_obs": step.landmarks,
             "odometry": odo,
-            "new_area_m2": new * world.coverage.resolution**2,
+            "new_area_m2": new * cov.resolution**2,
             "sim_time": world.time,
             "path_length": world.path_length,
-            "landmarks_dropped": max(0, n - L),
+            "landmarks_dropped": step.landmarks_dropped,
         }
         return obs, info
 
@@ -243,7 +233,7 @@ class ACSLAMSensorsEnv(gym.Env):
         cov = self.world.coverage
         return self._renderer.draw(
             self.world.pose,
-            scan=self._last_scan,
+            scan=self._last_scan(),
             beam_angles=self.beam_angles,
             robot_radius=self.world_config.robot.radius,
             true_path=np.asarray(self._true_path),
@@ -251,6 +241,11 @@ class ACSLAMSensorsEnv(gym.Env):
             seen_resolution=cov.resolution,
             overlay=self.overlay,
         )
+
+    def _last_scan(self) -> np.ndarray:
+        if self.sensor_step is None:
+            return np.full(self.beam_angles.shape[0], self.max_range)
+        return self.sensor_step.scan
 
     def _show(self, surf) -> None:
         pg = self._renderer.pygame

@@ -1,5 +1,6 @@
 """The SLAM observation layer: runs a FastSLAM-family filter on the robot's odometry and
-landmark observations every step and adds its estimate to the observation."""
+landmark observations (the sensor env's :class:`~acslam_gym.sensing.SensorStep`) every step
+and adds its estimate to the observation."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from acslam_gym.sensing import SensorStep
 from acslam_gym.slam import FILTERS, SLAMParams, make_filter
 
 FILTER_NAMES = tuple(FILTERS)
@@ -18,15 +20,18 @@ FILTER_NAMES = tuple(FILTERS)
 POSE_MARGIN = 5.0
 
 
-class SLAMObservation(gym.Wrapper):
-    """Adds a SLAM estimate to a sensor env's observation (a full ``gym.Wrapper``: it reads
-    the odometry and landmark observations the base env reports in ``info``).
+class SLAMLayer:
+    """The SLAM observation layer of a sensor env: runs a FastSLAM-family filter on each
+    :class:`~acslam_gym.sensing.SensorStep` the env publishes (``sensor_step``) and adds its
+    estimate to the observation. :class:`~acslam_gym.envs.explore.ACSLAMExploreEnv` and the
+    :class:`SLAMObservation` wrapper are this layer over a sensor env.
 
     The filter (``"acslam"`` by default, or ``"fastslam1"``, ``"fastslam2"``, ``"ceslam"``)
-    starts at the true start pose (``info["true_pose"]`` at reset, or ``info["start_pose"]``
-    for backends without ground truth): the estimate's frame is the world frame, anchored where
-    the robot starts, so estimates and truth compare directly. Its random numbers come from
-    a Generator seeded from the base env's ``np_random`` on every reset.
+    starts at the true start pose (the reset step's ``true_pose``, or the sensor env's
+    ``start_pose`` for backends without ground truth): the estimate's frame is the world
+    frame, anchored where the robot starts, so estimates and truth compare directly. Its
+    random numbers come from a Generator seeded from the sensor env's ``np_random`` on every
+    reset.
 
     Observation keys added:
 
@@ -39,19 +44,18 @@ class SLAMObservation(gym.Wrapper):
 
     ``info`` gains ``ess``, ``n_particles``, ``est_pose``, ``pose_error_m`` and
     ``map_error_m`` (mean distance from each estimated landmark to the nearest true one; NaN
-    when the base env has no ground truth or the map is empty), ``n_est_landmarks``.
+    when the sensor env has no ground truth or the map is empty), ``n_est_landmarks``.
     """
 
     def __init__(
         self,
-        env: gym.Env,
+        sensors: gym.Env,
         filter: str = "acslam",
         params: SLAMParams | None = None,
         max_map_landmarks: int = 64,
         known_correspondence: bool = False,
         estimate: str = "best",
     ) -> None:
-        super().__init__(env)
         if filter not in FILTER_NAMES:
             raise ValueError(f"filter must be one of {FILTER_NAMES}, got {filter!r}")
         if estimate not in ("best", "mean"):
@@ -60,9 +64,8 @@ class SLAMObservation(gym.Wrapper):
             raise ValueError(
                 f"max_map_landmarks must be an integer >= 1, got {max_map_landmarks!r}"
             )
-        base = env.unwrapped
         if params is None:
-            lidar = getattr(base, "world_config", None)
+            lidar = getattr(sensors, "world_config", None)
             kw: dict[str, Any] = {}
             if lidar is not None:
                 lp = lidar.lidar
@@ -75,18 +78,20 @@ class SLAMObservation(gym.Wrapper):
             from dataclasses import replace
 
             params = replace(params, known_correspondence=True)
+        self.sensors = sensors
         self.filter_name = filter
         self.params = params
         self.estimate = estimate
         self.max_map_landmarks = int(max_map_landmarks)
+        #: The running filter (None before the first reset).
         self.slam = None
-        w, h = getattr(getattr(base, "map_spec", None), "size", (POSE_MARGIN, POSE_MARGIN))
+        w, h = getattr(getattr(sensors, "map_spec", None), "size", (POSE_MARGIN, POSE_MARGIN))
         lo = np.array([-POSE_MARGIN, -POSE_MARGIN, -np.pi], dtype=np.float32)
         hi = np.array([w + POSE_MARGIN, h + POSE_MARGIN, np.pi], dtype=np.float32)
         k = self.max_map_landmarks
         self.observation_space = spaces.Dict(
             {
-                **env.observation_space.spaces,
+                **sensors.observation_space.spaces,
                 "est_pose": spaces.Box(lo, hi, dtype=np.float32),
                 "est_landmarks": spaces.Box(
                     np.tile(lo[:2], (k, 1)), np.tile(hi[:2], (k, 1)), dtype=np.float32
@@ -99,31 +104,49 @@ class SLAMObservation(gym.Wrapper):
         self._est_path: list[np.ndarray] = []
         self._truth: np.ndarray | None = None  # true landmark positions (K, 2), if known
 
-    # ------------------------------------------------------------------ gym API
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        obs, info = self.env.reset(seed=seed, options=options)
-        rng = np.random.default_rng(int(self.env.unwrapped.np_random.integers(2**63 - 1)))
+    def _sensor_step(self) -> SensorStep:
+        step = getattr(self.sensors, "sensor_step", None)
+        if not isinstance(step, SensorStep):
+            raise TypeError(
+                f"the SLAM layer reads the sensor env's sensor_step (an "
+                f"acslam_gym.sensing.SensorStep) after every reset and step; "
+                f"{type(self.sensors).__name__} has {type(step).__name__}"
+            )
+        return step
+
+    def reset(self, obs: dict, info: dict) -> tuple[dict, dict]:
+        """Start the filter after the sensor env's reset; ``(obs, info)`` are that reset's,
+        returned with the estimate added."""
+        sensors = self.sensors
+        step = self._sensor_step()
+        rng = np.random.default_rng(int(sensors.np_random.integers(2**63 - 1)))
         self.slam = make_filter(self.filter_name, self.params, rng=rng)
         # the estimate's frame: anchored at the true start (simulation) or at the start pose
         # the backend reports (the real robot's odometry origin)
-        start = info["true_pose"] if "true_pose" in info else info["start_pose"]
+        start = step.true_pose if step.true_pose is not None else sensors.start_pose
         self.slam.reset(np.asarray(start, dtype=np.float64), rng=rng)
         self._est_path = []
-        spec = getattr(self.env.unwrapped, "map_spec", None)
+        spec = getattr(sensors, "map_spec", None)
         self._truth = (np.ascontiguousarray(spec.landmarks[:, :2], dtype=np.float64)
                        if spec is not None and spec.n_landmarks else None)
-        return self._augment(obs, info)
+        return self.augment(obs, info, step)
 
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        lm = np.asarray(info["landmark_obs"], dtype=np.float64).reshape(-1, 2)
-        ids = np.asarray(info["landmark_ids"]) if self.params.known_correspondence else None
-        self.slam.step(np.asarray(info["odometry"], dtype=np.float64), lm[:, 0], lm[:, 1], ids)
-        obs, info = self._augment(obs, info)
-        return obs, reward, terminated, truncated, info
+    def step(self, obs: dict, info: dict) -> tuple[dict, dict]:
+        """Run the filter on the sensor env's last step (Eq. 3-16 of the chosen filter);
+        ``(obs, info)`` are that step's, returned with the estimate added."""
+        step = self._sensor_step()
+        ids = None
+        if self.params.known_correspondence:
+            if step.landmark_ids is None:
+                raise ValueError("known_correspondence needs landmark ids, and this sensor "
+                                 "env reports none (sensor_step.landmark_ids is None)")
+            ids = step.landmark_ids
+        lm = step.landmarks
+        self.slam.step(step.odometry, lm[:, 0], lm[:, 1], ids)
+        return self.augment(obs, info, step)
 
-    # ------------------------------------------------------------------ internals
-    def _augment(self, obs: dict, info: dict):
+    def augment(self, obs: dict, info: dict, step: SensorStep) -> tuple[dict, dict]:
+        """Add the estimate's keys to ``obs`` and ``info`` (in place; both are returned)."""
         slam = self.slam
         pose = slam.best_pose() if self.estimate == "best" else slam.mean_pose()
         means = slam.landmark_means()
@@ -137,17 +160,15 @@ class SLAMObservation(gym.Wrapper):
             order = np.argsort(dx * dx + dy * dy, kind="stable")[:k]
             est[: order.size] = np.minimum(np.maximum(means[order], self._lo[:2]), self._hi[:2])
             mask[: order.size] = 1
-        obs = dict(obs)
         obs["est_pose"] = np.minimum(np.maximum(pose, self._lo), self._hi).astype(np.float32)
         obs["est_landmarks"] = est
         obs["est_landmarks_mask"] = mask
         obs["n_particles"] = np.array([slam.n_particles], dtype=np.float32)
-        info = dict(info)
         info["ess"] = float(slam.ess)
         info["n_particles"] = int(slam.n_particles)
         info["est_pose"] = pose
         info["n_est_landmarks"] = n
-        true_pose = info.get("true_pose")
+        true_pose = step.true_pose
         info["pose_error_m"] = (math.hypot(pose[0] - true_pose[0], pose[1] - true_pose[1])
                                 if true_pose is not None else float("nan"))
         info["map_error_m"] = self._map_error(means)
@@ -165,12 +186,57 @@ class SLAMObservation(gym.Wrapper):
         return float(np.sqrt(d2.min(axis=1)).mean())
 
     def _publish_overlay(self, pose: np.ndarray, means: np.ndarray) -> None:
-        base = self.env.unwrapped
-        if getattr(base, "render_mode", None) is None:
+        sensors = self.sensors
+        if getattr(sensors, "render_mode", None) is None:
             return
         self._est_path.append(pose[:2].copy())
-        ov = base.overlay
+        ov = sensors.overlay
         ov["particles"] = np.asarray(self.slam.poses)
         ov["est_pose"] = pose
         ov["est_path"] = np.asarray(self._est_path)
         ov["est_landmarks"] = means
+
+
+class SLAMObservation(gym.Wrapper):
+    """:class:`SLAMLayer` as a wrapper, for a sensor env of your own (or the real robot's):
+    the wrapped env's ``unwrapped`` must publish a :class:`~acslam_gym.sensing.SensorStep`
+    as ``sensor_step`` after every reset and step (``ACSLAMSensors-v0`` and
+    ``ACSLAMRealSensorsEnv`` do), and ``np_random``; ``start_pose`` where its steps carry no
+    ``true_pose``; ``map_spec`` and ``world_config`` if it has them (the pose bounds, the
+    filter's sensor model). The observation keys and ``info`` entries added are
+    :class:`SLAMLayer`'s. ``ACSLAMExplore-v0`` is this layer over ``ACSLAMSensors-v0`` as
+    one env (:class:`~acslam_gym.envs.explore.ACSLAMExploreEnv`).
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        filter: str = "acslam",
+        params: SLAMParams | None = None,
+        max_map_landmarks: int = 64,
+        known_correspondence: bool = False,
+        estimate: str = "best",
+    ) -> None:
+        super().__init__(env)
+        self.layer = SLAMLayer(env.unwrapped, filter=filter, params=params,
+                               max_map_landmarks=max_map_landmarks,
+                               known_correspondence=known_correspondence, estimate=estimate)
+        self.observation_space = self.layer.observation_space
+
+    @property
+    def slam(self):
+        """The running filter (None before the first reset)."""
+        return self.layer.slam
+
+    @property
+    def params(self) -> SLAMParams:
+        return self.layer.params
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        return self.layer.reset(dict(obs), dict(info))
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        obs, info = self.layer.step(dict(obs), dict(info))
+        return obs, reward, terminated, truncated, info

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from gymnasium import spaces
 
@@ -70,6 +72,6 @@ def validate_action(action, shape: tuple[int, ...] = (2,)) -> np.ndarray:
         raise ValueError(f"action must be numeric with shape {shape}, got {action!r}") from exc
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got shape {a.shape}: {action!r}")
-    if not np.isfinite(a).all():
+    if not all(map(math.isfinite, a.tolist() if a.ndim == 1 else a.ravel().tolist())):
         raise ValueError(f"action must be finite, got {a.tolist()}")
     return a

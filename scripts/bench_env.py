@@ -14,13 +14,18 @@ figure (best and worst are kept too):
 * ``sensors_render``: ``render_mode="rgb_array"``, ``env.render()`` after every step;
 * ``explore``: ``gym.make("ACSLAMExplore-v0")`` (the sensor env plus the SLAM layer).
 
-A run steps ``--steps`` times (``--slow-steps`` for the two slow cases, a tenth of
-``--steps`` by default), resetting when an episode ends (resets are part of the time;
-with the default 5000 steps plus warm-up, each run crosses one episode end).
-``--components`` also times the parts of a raw-env step one by one (microseconds per call,
-median of the repeats) on a recorded random-action trajectory of ``--steps`` steps from a
-fresh episode: ``World.step`` (physics and odometry), the lidar scan, the landmark
-extraction and the coverage update.
+* ``cartpole``: ``gym.make("CartPole-v1")``, the machine gauge printed beside the figures.
+
+The ratio of ``explore`` to ``sensors`` steps per second is printed (both run the same
+steps in the same rounds). A run steps ``--steps`` times (``--slow-steps`` for the render
+case, a tenth of ``--steps`` by default), resetting when an episode ends (resets are part
+of the time; with the default 5000 steps plus warm-up, each run crosses one episode end).
+``--components`` also prints the anatomy of a raw-env step (microseconds per call, median
+of the repeats, share of the step, operations per call) on a recorded random-action
+trajectory of ``--steps`` steps from a fresh episode: ``World.step`` (physics and odometry),
+the ray cast, the landmark extraction, the coverage update, the whole
+``ACSLAMSensorsEnv.step`` replaying the same actions, and the rest of it (observation and
+info build).
 Wall-clock and CPU-time rates are both reported: on a shared machine the CPU-time rate is
 the steadier one. The load average before and after the runs is recorded with the machine,
 the command, and the numpy / pymunk / gymnasium versions. Prints a table and writes JSON.
@@ -62,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--slow-steps",
         type=int,
         default=None,
-        help="steps per run of the render and explore cases (default: steps / 10)",
+        help="steps per run of the render case (default: steps / 10)",
     )
     p.add_argument("--map", default=DEFAULT_MAP, help="map of every case")
     p.add_argument("--repeats", type=int, default=5, help="timed runs per case")
@@ -72,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--cases",
         nargs="+",
         default=None,
-        help="subset of: sensors sensors_unwrapped sensors_render explore",
+        help="subset of: sensors sensors_unwrapped sensors_render explore cartpole",
     )
     p.add_argument(
         "--components",
@@ -108,7 +113,8 @@ def _cases(args: argparse.Namespace) -> dict[str, tuple[Callable[[], gym.Env], b
             True,
             slow,
         ),
-        "explore": (lambda: gym.make("ACSLAMExplore-v0", map=m), False, slow),
+        "explore": (lambda: gym.make("ACSLAMExplore-v0", map=m), False, args.steps),
+        "cartpole": (lambda: gym.make("CartPole-v1"), False, args.steps),
     }
     if args.cases is None:
         return cases
@@ -201,22 +207,41 @@ def bench_cases(
     return results
 
 
-def bench_components(args: argparse.Namespace) -> dict[str, float]:
-    """Per-call time (us, median of ``args.repeats``) of the parts of a raw-env step."""
+def bench_components(args: argparse.Namespace) -> dict[str, dict[str, float]]:
+    """The anatomy of a raw-env step: per-call CPU time (us, median of ``args.repeats``; the
+    steadier clock on a shared machine) of each part on a recorded random-action trajectory,
+    with the operations it does per call.
+
+    ``ACSLAMSensorsEnv.step`` replays the trajectory's actions through the whole step; the
+    ``obs / info build`` row is that time minus the four parts (the observation and info
+    dicts, the action check, the landmark truncation, the generator draws)."""
     env = gym.make("ACSLAMSensors-v0", map=args.map).unwrapped
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
     world = env.world
     rp = world.config.robot
-    commands, poses, scans = [], [], []
+    actions, commands, poses, scans = [], [], [], []
     for _ in range(args.steps):  # the trajectory: commands, then the pose and scan after each
         a = env.action_space.sample()
+        actions.append(a)
         commands.append((float(a[0]) * rp.v_max, float(a[1]) * rp.omega_max))
         env.step(a)
         poses.append(world.pose)
-        scans.append(env._last_scan.copy())  # the float64 scan (obs["scan"] is float32)
+        scans.append(env.sensor_step.scan.copy())
     lidar, scene, extractor = world.lidar, world.lidar_scene, world.landmark_extractor
     rng = np.random.default_rng(args.seed)
+    buffers = (np.empty(len(lidar.angles)), np.empty(len(lidar.angles), dtype=np.int64),
+               np.empty(len(lidar.angles), dtype=np.int64))
+    # operations per call: (beam, shape) intersection tests of a cast, window cells of a
+    # coverage update, circle fits of an extraction (clusters that pass the chord bound)
+    pairs = [len(lidar.angles) * sum(map(len, scene.candidates(p[0], p[1]))) for p in poses]
+    found = [extractor.extract_into(r) for r in scans]
+    cov = world.coverage
+    cells = []
+    for p in poses:
+        th = float(p[2])
+        sector = int((th + np.pi) % (2 * np.pi) / (2 * np.pi / 32)) % 32
+        cells.append(len(cov._windows[sector]))
 
     def physics() -> None:
         world.reset()
@@ -225,32 +250,45 @@ def bench_components(args: argparse.Namespace) -> dict[str, float]:
 
     def scan() -> None:
         for pose in poses:
-            lidar.scan_scene(pose, scene, rng)
+            lidar.scan_scene_into(pose, scene, rng, buffers)
 
     def extract() -> None:
         for ranges in scans:
-            extractor.extract(ranges)
+            extractor.extract_into(ranges)
 
     def coverage() -> None:
         world.coverage.reset()
         for pose, ranges in zip(poses, scans, strict=True):
             world.coverage.update(pose, ranges)
 
+    def whole_step() -> None:
+        env.reset(seed=args.seed)
+        for a in actions:
+            env.step(a)
+
     parts = {
-        "World.step": physics,
-        "Lidar.scan_scene": scan,
-        "LandmarkExtractor.extract": extract,
-        "CoverageGrid.update": coverage,
+        "physics (World.step)": (physics, "substeps", float(world.config.substeps)),
+        "cast (Lidar.scan_scene_into)": (scan, "beam-shape tests", statistics.mean(pairs)),
+        "extraction (LandmarkExtractor.extract_into)": (
+            extract, "landmarks found", statistics.mean(found)),
+        "coverage (CoverageGrid.update)": (coverage, "window cells", statistics.mean(cells)),
+        "ACSLAMSensorsEnv.step": (whole_step, "", float("nan")),
     }
-    out = {}
-    for name, fn in tqdm(parts.items(), desc="components", leave=False, file=sys.stderr):
+    out: dict[str, dict[str, float]] = {}
+    for name, (fn, op, count) in tqdm(parts.items(), desc="components", leave=False,
+                                      file=sys.stderr):
         fn()  # warm-up
         runs = []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             fn()
-            runs.append((time.perf_counter() - t0) / args.steps * 1e6)
-        out[name] = statistics.median(runs)
+            runs.append((time.process_time() - t0) / args.steps * 1e6)
+        out[name] = {"us_per_call": statistics.median(runs), "operation": op,
+                     "operations_per_call": count}
+    step_us = out["ACSLAMSensorsEnv.step"]["us_per_call"]
+    parts_us = sum(v["us_per_call"] for k, v in out.items() if k != "ACSLAMSensorsEnv.step")
+    out["obs / info build (the rest of the step)"] = {
+        "us_per_call": step_us - parts_us, "operation": "", "operations_per_call": float("nan")}
     env.close()
     return out
 
@@ -288,8 +326,21 @@ def main(argv: list[str] | None = None) -> int:
     machine["loadavg_after"] = list(os.getloadavg())
     print(f"map {args.map}, median of {args.repeats} runs after {args.warmup} warm-up steps")
     print(_table(results))
+    gauge = results.get("cartpole")
+    if gauge and "sensors" in results:
+        print(f"machine gauge: CartPole-v1 {gauge['steps_per_s_median']:.0f} steps/s; "
+              f"ACSLAMSensors-v0 {results['sensors']['steps_per_s_median']:.0f} steps/s")
+    if "sensors" in results and "explore" in results:
+        ratio = results["explore"]["steps_per_s_median"] / results["sensors"]["steps_per_s_median"]
+        print(f"ACSLAMExplore-v0 / ACSLAMSensors-v0 steps/s: {ratio:.2f}")
     if components:
-        print("per call (us): " + ", ".join(f"{k} {v:.1f}" for k, v in components.items()))
+        print("anatomy of an ACSLAMSensors-v0 step (CPU us per call, median):")
+        step_us = components["ACSLAMSensorsEnv.step"]["us_per_call"]
+        for k, v in components.items():
+            ops = (f"  {v['operations_per_call']:.1f} {v['operation']}" if v["operation"]
+                   else "")
+            print(f"  {k:45s} {v['us_per_call']:8.1f}  {100 * v['us_per_call'] / step_us:5.1f} %"
+                  f"{ops}")
     path = write_json(
         args.out,
         {

@@ -36,6 +36,7 @@ from acslam_gym.landmarks import ExtractorParams, LandmarkExtractor
 from acslam_gym.lidar import LidarParams
 from acslam_gym.maps import MapSpec
 from acslam_gym.robot import OdometryParams, RobotParams, relative_increment
+from acslam_gym.sensing import SensorStep, fill_sensor_observation
 from acslam_gym.slam import SLAMParams
 from acslam_gym.world import WorldConfig
 
@@ -333,6 +334,9 @@ class ACSLAMRealSensorsEnv(gym.Env):
         self._estop_warned = False
         #: How often the robot was stopped by the safety path (exceptions, Ctrl-C).
         self.stop_events = 0
+        #: The last step's sensor output (``landmark_ids`` and ``true_pose`` are None: no
+        #: ground truth); None before the first reset.
+        self.sensor_step: SensorStep | None = None
 
     # ----------------------------------------------------------------- properties
     @property
@@ -557,23 +561,11 @@ class ACSLAMRealSensorsEnv(gym.Env):
                  pose: tuple[float, float, float]) -> tuple[dict[str, np.ndarray],
                                                              dict[str, Any]]:
         scan_obs, _, lm_obs = self.process_scan(scan)
-        n = len(lm_obs)
-        L = self.max_landmarks
-        if n > L:
-            lm_obs = lm_obs[np.argsort(lm_obs[:, 0], kind="stable")[:L]]
-        k = len(lm_obs)
-        landmarks = np.zeros((L, 2), dtype=np.float32)
-        mask = np.zeros(L, dtype=np.int8)
-        hi = self.observation_space["landmarks"].high[0]
-        landmarks[:k, 0] = np.clip(lm_obs[:, 0], 0.0, hi[0])
-        landmarks[:k, 1] = lm_obs[:, 1]
-        mask[:k] = 1
-        obs = {
-            "scan": scan_obs.astype(np.float32),
-            "odometry": np.asarray(odo, dtype=np.float32),
-            "landmarks": landmarks,
-            "landmark_mask": mask,
-        }
+        step = SensorStep(odometry=np.asarray(odo, dtype=np.float64), landmarks=lm_obs,
+                          landmark_ids=None, scan=scan_obs).nearest(self.max_landmarks)
+        self.sensor_step = step
+        obs = fill_sensor_observation(step, self.max_landmarks,
+                                      float(self.observation_space["landmarks"].high[0, 0]))
         assert self._robot is not None and self._laser is not None
         now = time.monotonic()
         elapsed = now - self._t0
@@ -584,12 +576,12 @@ class ACSLAMRealSensorsEnv(gym.Env):
         c, s = math.cos(oth), math.sin(oth)
         dx, dy = pose[0] - ox, pose[1] - oy
         info: dict[str, Any] = {
-            "odometry": np.asarray(odo, dtype=np.float64),
+            "odometry": step.odometry,
             "odometry_pose": np.array([c * dx + s * dy, -s * dx + c * dy,
                                        float(wrap_angle(pose[2] - oth))]),
-            "landmark_obs": lm_obs,
-            "landmark_ids": np.full(k, -1, dtype=np.int64),
-            "landmarks_dropped": max(0, n - L),
+            "landmark_obs": step.landmarks,
+            "landmark_ids": np.full(len(step), -1, dtype=np.int64),
+            "landmarks_dropped": step.landmarks_dropped,
             "battery_v": float(sip.battery_v),
             "stalled": bool(sip.stalled),
             "estop": bool(sip.estop),

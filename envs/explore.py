@@ -30,9 +30,10 @@ class ACSLAMExploreEnv(gym.Env):
     **The sensor env without SLAM** is ``gym.make("ACSLAMSensors-v0")``; inside this env it
     is ``env.unwrapped.sensors`` (an :class:`~acslam_gym.envs.sensors_env.ACSLAMSensorsEnv`,
     which shares this env's random generator), and the running filter is
-    ``env.unwrapped.slam``. The world, its map and the renderer's overlay are reachable
-    here too (``world``, ``world_config``, ``map_spec``, ``beam_angles``, ``overlay``,
-    ``sensor_step``). To put the same SLAM layer on a sensor env of your own, wrap it in
+    ``env.unwrapped.slam``. The world, its map and the renderer's overlay sources are
+    reachable here too (``world``, ``world_config``, ``map_spec``, ``beam_angles``,
+    ``sensor_step``, ``add_overlay_source`` for :func:`acslam_gym.render.attach_overlay`).
+    To put the same SLAM layer on a sensor env of your own, wrap it in
     :class:`~acslam_gym.envs.slam_wrapper.SLAMObservation`.
 
     ## Action Space
@@ -87,7 +88,7 @@ class ACSLAMExploreEnv(gym.Env):
     * ``estimate``: ``"best"`` (the heaviest particle) or ``"mean"`` (weighted mean pose).
     * ``**sensor_kwargs``: the sensor env's arguments (``map``, ``noise``,
       ``max_landmarks``, ``coverage_threshold``, ``collision_penalty``, ``world_config``,
-      ``render_mode``), see ``help(acslam_gym.envs.ACSLAMSensorsEnv)``.
+      ``render_mode``, ``render_size``), see ``help(acslam_gym.envs.ACSLAMSensorsEnv)``.
 
     ## Version History
     * v0: initial release.
@@ -150,7 +151,16 @@ class ACSLAMExploreEnv(gym.Env):
     max_range = _forward("max_range", "The laser's range (m).")
     max_landmarks = _forward("max_landmarks", "Rows of the ``landmarks`` observation.")
     sensor_step = _forward("sensor_step", "The last :class:`~acslam_gym.sensing.SensorStep`.")
-    overlay = _forward("overlay", "Drawings that policies publish for the renderer.")
+    overlay_sources = _forward("overlay_sources", "What is drawn over the scene.")
+    render_size = _forward("render_size", "The frame size (W, H) in pixels.")
+
+    def add_overlay_source(self, source) -> None:
+        """Draw ``source.render_overlay()`` in every frame (see :mod:`acslam_gym.render`)."""
+        self.sensors.add_overlay_source(source)
+
+    def remove_overlay_source(self, source) -> None:
+        """Stop drawing ``source`` (no error if it was not attached)."""
+        self.sensors.remove_overlay_source(source)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.sensors.reset(seed=seed, options=options)

@@ -11,10 +11,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from acslam_gym.envs import ACSLAMExploreEnv, ACSLAMSensorsEnv, SLAMObservation
-from acslam_gym.sensing import SensorStep
 from gymnasium.utils.env_checker import check_env
 
 import acslam_gym  # noqa: F401
+from acslam_gym.sensing import SensorStep
 
 
 def test_unwrapped_is_the_explore_env_and_help_shows_its_card():

@@ -153,6 +153,7 @@ class ACSLAMExploreEnv(gym.Env):
     sensor_step = _forward("sensor_step", "The last :class:`~acslam_gym.sensing.SensorStep`.")
     overlay_sources = _forward("overlay_sources", "What is drawn over the scene.")
     render_size = _forward("render_size", "The frame size (W, H) in pixels.")
+    _renderer = _forward("_renderer", "The sensor env's renderer (it draws this env's frames).")
 
     def add_overlay_source(self, source) -> None:
         """Draw ``source.render_overlay()`` in every frame (see :mod:`acslam_gym.render`)."""
@@ -161,6 +162,10 @@ class ACSLAMExploreEnv(gym.Env):
     def remove_overlay_source(self, source) -> None:
         """Stop drawing ``source`` (no error if it was not attached)."""
         self.sensors.remove_overlay_source(source)
+
+    def render_overlay(self):
+        """The sensor env's own layer (status: step, simulated time, coverage)."""
+        return self.sensors.render_overlay()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.sensors.reset(seed=seed, options=options)

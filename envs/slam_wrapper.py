@@ -10,12 +10,54 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from acslam_gym.render import Overlay
 from acslam_gym.sensing import SensorStep
 from acslam_gym.slam import FILTERS, SLAMParams, make_filter
 
 FILTER_NAMES = tuple(FILTERS)
+
+
+@njit(cache=True)
+def nearest_landmarks(means: np.ndarray, x: float, y: float, lo: np.ndarray, hi: np.ndarray,
+                      est: np.ndarray, mask: np.ndarray) -> None:
+    """Fill ``est`` (K, 2) with the landmark ``means`` (n, 2) nearest to (x, y) first (ties
+    in map order), each clipped to ``[lo, hi]``, and ``mask`` with 1 for the rows filled;
+    the other rows are zeroed."""
+    n = means.shape[0]
+    d2 = np.empty(n)
+    for i in range(n):
+        dx = means[i, 0] - x
+        dy = means[i, 1] - y
+        d2[i] = dx * dx + dy * dy
+    order = np.argsort(d2, kind="mergesort")
+    k = min(n, est.shape[0])
+    for r in range(est.shape[0]):
+        if r < k:
+            i = order[r]
+            est[r, 0] = min(max(means[i, 0], lo[0]), hi[0])
+            est[r, 1] = min(max(means[i, 1], lo[1]), hi[1])
+            mask[r] = 1
+        else:
+            est[r, 0] = 0.0
+            est[r, 1] = 0.0
+            mask[r] = 0
+
+
+@njit(cache=True)
+def mean_nearest_distance(means: np.ndarray, truth: np.ndarray) -> float:
+    """Mean over the estimated landmarks ``means`` (n, 2) of the distance to the nearest
+    true landmark in ``truth`` (m, 2) (n, m >= 1)."""
+    total = 0.0
+    for i in range(means.shape[0]):
+        best = np.inf
+        for j in range(truth.shape[0]):
+            dx = means[i, 0] - truth[j, 0]
+            dy = means[i, 1] - truth[j, 1]
+            best = min(best, dx * dx + dy * dy)
+        total += np.sqrt(best)
+    return total / means.shape[0]
 
 #: Poses in the estimate's frame are bounded by this margin (m) around the map.
 POSE_MARGIN = 5.0
@@ -108,6 +150,7 @@ class SLAMLayer:
             }
         )
         self._lo, self._hi = lo, hi
+        self._lo64, self._hi64 = lo[:2].astype(np.float64), hi[:2].astype(np.float64)
         self._est_path: list[np.ndarray] = []
         self._truth: np.ndarray | None = None  # true landmark positions (K, 2), if known
         self._status: dict[str, str] = {}
@@ -164,17 +207,13 @@ class SLAMLayer:
         """Add the estimate's keys to ``obs`` and ``info`` (in place; both are returned)."""
         slam = self.slam
         pose = slam.best_pose() if self.estimate == "best" else slam.mean_pose()
-        means = slam.landmark_means()
+        means = np.ascontiguousarray(slam.landmark_means(), dtype=np.float64).reshape(-1, 2)
         n = len(means)
         k = self.max_map_landmarks
-        est = np.zeros((k, 2), dtype=np.float32)
-        mask = np.zeros(k, dtype=np.int8)
-        if n:
-            dx = means[:, 0] - pose[0]
-            dy = means[:, 1] - pose[1]
-            order = np.argsort(dx * dx + dy * dy, kind="stable")[:k]
-            est[: order.size] = np.minimum(np.maximum(means[order], self._lo[:2]), self._hi[:2])
-            mask[: order.size] = 1
+        est = np.empty((k, 2), dtype=np.float32)
+        mask = np.empty(k, dtype=np.int8)
+        nearest_landmarks(means, float(pose[0]), float(pose[1]), self._lo64, self._hi64, est,
+                          mask)
         obs["est_pose"] = np.minimum(np.maximum(pose, self._lo), self._hi).astype(np.float32)
         obs["est_landmarks"] = est
         obs["est_landmarks_mask"] = mask
@@ -194,11 +233,7 @@ class SLAMLayer:
         truth = self._truth
         if truth is None or not len(means):
             return float("nan")
-        dx = means[:, 0:1] - truth[:, 0]
-        dy = means[:, 1:2] - truth[:, 1]
-        d2 = dx * dx
-        d2 += dy * dy
-        return float(np.sqrt(d2.min(axis=1)).mean())
+        return float(mean_nearest_distance(means, truth))
 
     def _publish_overlay(self, pose: np.ndarray, info: dict) -> None:
         """Keep what a frame needs (only when the base env renders)."""

@@ -11,12 +11,18 @@ from scripts import bench_env, bench_lms_decode, bench_slam, cli
 def test_bench_env_writes_every_case(tmp_path, capsys):
     out = tmp_path / "env.json"
     assert bench_env.main(["--out", str(out), "--steps", "40", "--slow-steps", "5",
-                           "--repeats", "1", "--warmup", "5"]) == 0
+                           "--repeats", "1", "--warmup", "5", "--components"]) == 0
     data = json.loads(out.read_text())
-    assert set(data["results"]) == {"sensors", "sensors_unwrapped", "sensors_render", "explore"}
+    assert set(data["results"]) == {"sensors", "sensors_unwrapped", "sensors_render", "explore",
+                                    "cartpole"}
     assert all(r["steps_per_s_median"] > 0 for r in data["results"].values())
     assert "cpu" in data["machine"] and data["command"]
-    assert "steps/s" in capsys.readouterr().out
+    parts = data["components_us_per_call"]
+    assert parts["cast (Lidar.scan_scene_into)"]["operations_per_call"] > 0
+    assert parts["ACSLAMSensorsEnv.step"]["us_per_call"] > 0
+    out_text = capsys.readouterr().out
+    assert "steps/s" in out_text and "machine gauge: CartPole-v1" in out_text
+    assert "ACSLAMExplore-v0 / ACSLAMSensors-v0" in out_text
 
 
 def test_bench_slam_writes_per_filter_figures(tmp_path):

@@ -47,6 +47,7 @@ def machine_info(**extra: Any) -> dict[str, Any]:
 ACSLAM_COMMANDS = {
     "acslam_gym.scripts.demo": "demo",
     "acslam_gym.scripts.replay": "replay",
+    "acslam_gym.scripts.mrclam_sim": "mrclam-sim",
     "acslam_gym.scripts.real": "real",
     "acslam_gym.scripts.reproduce_table1": "table1",
     "acslam_gym.scripts.reproduce_table2": "table2",

@@ -38,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from acslam_gym.angles import wrap_angle  # noqa: E402
 from acslam_gym.slam import SLAMParams, make_filter  # noqa: E402
-from acslam_gym.slam.steps import compose  # noqa: E402
+from acslam_gym.slam.reference import compose  # noqa: E402
 
 NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam")
 MAX_RANGE = 1.10

@@ -1,8 +1,10 @@
-"""The FastSLAM family (FastSLAM 1.0 / 2.0, CESLAM, ACSLAM) in numpy, with recorded logs.
+"""The FastSLAM family (FastSLAM 1.0 / 2.0, CESLAM, ACSLAM) as compiled kernels, with logs.
 
-Numpy only (no gymnasium). :mod:`.filters` has the four algorithms, :mod:`.steps` the
-equations of the paper, :mod:`.particles` the particle-set layout, :mod:`.log` the log
-format, :mod:`.mrclam` the UTIAS MRCLAM loader and :mod:`.replay` the ``acslam replay`` CLI.
+No gymnasium here. :mod:`.filters` has the four algorithms, :mod:`.kernels` their step as
+numba kernels named after the paper's equations, :mod:`.reference` the same filters written
+per particle in matrix form (the tests' oracle), :mod:`.particles` the particle-set layout,
+:mod:`.grid` the spatial index of the gated filters, :mod:`.log` the log format,
+:mod:`.mrclam` the UTIAS MRCLAM loader and :mod:`.replay` the ``acslam replay`` CLI.
 """
 
 from .filters import ACSLAM, CESLAM, FILTERS, FastSLAM1, FastSLAM2, SLAMFilter, make_filter

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .filters import SLAMFilter
-from .steps import FloatArray, IntArray
+from .types import FloatArray, IntArray
 
 LOG_FORMAT = "acslam-slam-log"
 LOG_FORMAT_VERSION = 1

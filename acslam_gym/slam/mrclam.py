@@ -35,7 +35,7 @@ import numpy as np
 from acslam_gym.angles import wrap_angle
 
 from .log import SLAMLog, _arc_increments
-from .steps import FloatArray
+from .types import FloatArray
 
 ROBOT_IDS = frozenset(range(1, 6))
 DEFAULT_DT = 0.02

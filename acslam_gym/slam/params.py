@@ -87,7 +87,7 @@ class SLAMParams:
             both to 0 for the strict paper gate.
         min_range: observations closer than this (m) are inside the robot body and are
             dropped (their bearing is meaningless); predicted ranges are clamped to
-            :data:`acslam_gym.slam.steps.MIN_RANGE` in the Jacobians so a particle sitting on
+            :data:`acslam_gym.slam.kernels.MIN_RANGE` in the Jacobians so a particle sitting on
             a landmark never gives NaN.
         drop_edge_observations: drop observations whose measured centre lies beyond
             ``max_range`` or outside ``fov / 2``. Such a landmark is seen only in part (its

@@ -28,7 +28,8 @@ identical in every row are marked clean again. The result is exactly that of cop
 maps, at a cost that depends on the recently touched landmarks, not on the map size.
 
 The arrays are exposed read-only; write through the methods, which keep the dirty set
-(and the optional :class:`~acslam_gym.slam.grid.SlotGrid`) up to date.
+(and the optional :class:`~acslam_gym.slam.grid.SlotGrid`) up to date. The filters' step
+kernels (:mod:`.kernels`) write the same arrays in place (:meth:`ParticleSet.state`).
 """
 
 from __future__ import annotations
@@ -38,11 +39,9 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import kernels
 from .grid import SlotGrid
-from .steps import FloatArray, IntArray
-
-#: Resamplings between two checks for dirty slots that became identical in every row.
-_CLEAN_CHECK_EVERY = 8
+from .types import FloatArray, IntArray
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -77,11 +76,14 @@ class ParticleSet:
         self._mu = np.zeros((rows, cap, 2))
         self._sigma = np.tile(np.eye(2), (rows, cap, 1, 1))
         self._n_obs = np.zeros((rows, cap), dtype=np.int64)
-        self._dirty: set[int] = set()
-        self._written: set[int] = set()
-        self._resamples = 0
+        # dirty slots: a flag per slot, their list, and the slots written since the last
+        # clean check (see kernels.resample_particles)
+        self._dirty = np.zeros(cap, dtype=np.bool_)
+        self._written = np.zeros(cap, dtype=np.bool_)
+        self._dirty_list = np.zeros(cap, dtype=np.int64)
+        self._n_dirty = np.zeros(1, dtype=np.int64)
+        self._resamples = np.zeros(1, dtype=np.int64)
         self._grid = grid
-        self._grid_live = False  # the grid is filled on first use (see grid_index)
         #: Known correspondence: landmark id -> slot, shared by all particles.
         self.slot_of_id: dict[int, int] = {}
         self._id_of_slot: list[int] = []
@@ -147,7 +149,7 @@ class ParticleSet:
     @property
     def dirty_slots(self) -> frozenset[int]:
         """Slots whose values may differ between rows (see the module docstring)."""
-        return frozenset(self._dirty)
+        return frozenset(self._dirty_list[: int(self._n_dirty[0])].tolist())
 
     @property
     def id_of_slot(self) -> IntArray:
@@ -159,29 +161,17 @@ class ParticleSet:
         return self._grid is not None
 
     def grid_index(self) -> SlotGrid:
-        """The spatial index of the landmark copies (a ValueError if the set has none).
-
-        It is filled on the first call, from every current copy, and kept up to date by the
-        writes from then on; until then the writes skip it (small maps never need it).
-        """
+        """The spatial index of the landmark copies (a ValueError if the set has none)."""
         if self._grid is None:
             raise ValueError("this particle set was created without a grid")
-        if not self._grid_live:
-            n = self._n
-            counts = self._count[:n]
-            k = int(counts.max()) if n else 0
-            slots = np.broadcast_to(np.arange(k), (n, k))
-            # every row's copy of a dirty slot; a clean slot is the same in every row, so
-            # its first row's copy stands for all
-            dirty = np.zeros(k, bool)
-            if self._dirty:
-                d = np.fromiter(self._dirty, dtype=np.int64, count=len(self._dirty))
-                dirty[d[d < k]] = True
-            keep = (slots < counts[:, None]) & dirty
-            keep[0] |= ~dirty
-            self._grid.register(slots[keep], self._mu[:n, :k][keep])
-            self._grid_live = True
         return self._grid
+
+    def state(self) -> tuple:
+        """The writable arrays the step kernels work on, in their argument order: poses,
+        log weights, counts, means, covariances, observation counts, dirty flags, written
+        flags, dirty list, number of dirty slots."""
+        return (self._poses, self._log_w, self._count, self._mu, self._sigma, self._n_obs,
+                self._dirty, self._written, self._dirty_list, self._n_dirty)
 
     # -- writes ------------------------------------------------------------------------------
 
@@ -211,6 +201,12 @@ class ParticleSet:
         sigma[:, :cap] = self._sigma
         n_obs[:, :cap] = self._n_obs
         self._mu, self._sigma, self._n_obs = mu, sigma, n_obs
+        for name, dtype in (("_dirty", np.bool_), ("_written", np.bool_),
+                            ("_dirty_list", np.int64)):
+            old = getattr(self, name)
+            new = np.zeros(new_cap, dtype=dtype)
+            new[:cap] = old
+            setattr(self, name, new)
         self._refresh_views()
 
     def _flat(self, rows: IntArray, slots: IntArray) -> IntArray:
@@ -230,22 +226,20 @@ class ParticleSet:
 
     def _touch(self, slots: IntArray) -> None:
         """Mark slots written: dirty, and not worth an equality check at the next resample."""
-        written = slots.tolist()
-        self._dirty.update(written)
-        self._written.update(written)
+        for k in np.unique(np.asarray(slots, dtype=np.int64)).tolist():
+            kernels.mark_dirty(self._dirty, self._written, self._dirty_list, self._n_dirty, k)
 
     def write_landmarks(
         self, rows: IntArray, slots: IntArray, mean: FloatArray, cov: FloatArray
     ) -> None:
         """Store updated landmarks (each (row, slot) once) and count the observation."""
         flat = self._flat(rows, slots)
-        mu = self._mu.reshape(-1, 2)
-        if self._grid_live:
-            self._grid.register_moved(slots, mu.take(flat, axis=0), mean)
-        mu[flat] = mean
+        self._mu.reshape(-1, 2)[flat] = mean
         self._sigma.reshape(-1, 2, 2)[flat] = cov
         self._n_obs.reshape(-1)[flat] += 1
         self._touch(slots)
+        if self._grid is not None:
+            self._grid.register(slots, mean)
 
     def append_landmarks(self, rows: IntArray, mean: FloatArray, cov: FloatArray) -> IntArray:
         """Add one new landmark to each of ``rows`` (distinct); returns the new slots."""
@@ -258,7 +252,7 @@ class ParticleSet:
         self._n_obs.reshape(-1)[flat] = 1
         self._count[rows] += 1
         self._touch(slots)
-        if self._grid_live:
+        if self._grid is not None:
             self._grid.register(slots, mean)
         return slots
 
@@ -274,9 +268,13 @@ class ParticleSet:
         rows = np.arange(self._n)
         slots = self.append_landmarks(rows, mean, cov)
         slot = int(slots[0])
-        self.slot_of_id[int(landmark_id)] = slot
-        self._id_of_slot.append(int(landmark_id))
+        self.register_known_slot(int(landmark_id), slot)
         return slot
+
+    def register_known_slot(self, landmark_id: int, slot: int) -> None:
+        """Known correspondence: record that ``landmark_id`` lives in ``slot``."""
+        self.slot_of_id[landmark_id] = slot
+        self._id_of_slot.append(landmark_id)
 
     def preload(self, means: FloatArray, covs: FloatArray, ids: IntArray | None = None) -> None:
         """Give every particle the same initial map (an empty set only).
@@ -293,9 +291,8 @@ class ParticleSet:
         self._count[:] = k
         if ids is not None:
             for slot, lid in enumerate(np.asarray(ids).tolist()):
-                self.slot_of_id[int(lid)] = slot
-                self._id_of_slot.append(int(lid))
-        if self._grid_live:
+                self.register_known_slot(int(lid), slot)
+        if self._grid is not None:
             self._grid.register(np.arange(k), means)
 
     # -- resampling -----------------------------------------------------------------------
@@ -304,7 +301,8 @@ class ParticleSet:
         """Replace the particles by copies of ``indices`` (P,) (P may differ from M).
 
         Every row ends up holding its own copy of its ancestor's map; see the module
-        docstring for why only dirty slots are physically copied. Weights become uniform.
+        docstring for why only dirty slots are physically copied
+        (:func:`.kernels.resample_particles`). Weights become uniform.
         """
         idx = np.asarray(indices, dtype=np.int64)
         p = int(idx.shape[0])
@@ -313,51 +311,35 @@ class ParticleSet:
                 f"indices must be a non-empty 1-D array of particle indices in [0, {self._n}), "
                 f"got {idx!r}"
             )
+        self.resample_checked(idx)
+
+    def resample_checked(self, idx: IntArray) -> None:
+        """:meth:`resample` of indices already known to be valid."""
+        p = int(idx.shape[0])
         if p > self.row_capacity:
             self._grow_rows(p)
-        rows = self.row_capacity
-        if p == rows:
-            source = idx
-        else:
-            source = np.empty(rows, dtype=np.int64)
-            source[:p] = idx
-            source[p:] = idx[0]
-        self._poses[:] = self._poses[source]
-        self._count[:] = self._count[source]
-        if self._dirty:
-            cols = np.fromiter(self._dirty, dtype=np.int64, count=len(self._dirty))
-            self._copy_columns(source, cols)
-            # Slots written since the last check almost surely still differ; the others
-            # become identical once all particles share their ancestor. Checking them on
-            # every 8th resampling keeps the check's cost negligible.
-            self._resamples += 1
-            if self._resamples % _CLEAN_CHECK_EVERY == 0:
-                quiet = self._dirty - self._written
-                if quiet:
-                    self._mark_identical_clean(
-                        np.fromiter(quiet, dtype=np.int64, count=len(quiet)))
-                self._written = set()
+        kernels.resample_particles(idx, p, self._poses, self._count, self._mu, self._sigma,
+                                   self._n_obs, self._dirty, self._written, self._dirty_list,
+                                   self._n_dirty, self._resamples)
+        self._resampled(p)
+
+    def resample_systematic(self, weights: FloatArray, n_out: int, u: float,
+                            idx: IntArray) -> None:
+        """Low-variance resampling to ``n_out`` particles with the uniform draw ``u``
+        (:func:`.kernels.next_generation`); ``idx`` (n_out,) receives the ancestors."""
+        if n_out > self.row_capacity:
+            self._grow_rows(n_out)
+        kernels.next_generation(weights, self._n, n_out, u, idx, self._poses, self._count,
+                                self._mu, self._sigma, self._n_obs, self._dirty, self._written,
+                                self._dirty_list, self._n_dirty, self._resamples)
+        self._resampled(n_out)
+
+    def _resampled(self, p: int) -> None:
         changed = p != self._n
         self._n = p
         self._log_w[:] = -math.log(p)
         if changed:
             self._refresh_views()
-
-    def _copy_columns(self, source: IntArray, cols: IntArray) -> None:
-        for arr in (self._mu, self._sigma, self._n_obs):
-            arr[:, cols] = arr.take(cols, axis=1).take(source, axis=0)
-
-    def _mark_identical_clean(self, cols: IntArray) -> None:
-        mu = self._mu[:, cols]
-        sigma = self._sigma[:, cols]
-        n_obs = self._n_obs[:, cols]
-        same = (
-            (mu == mu[:1]).all(axis=(0, 2))
-            & (sigma == sigma[:1]).all(axis=(0, 2, 3))
-            & (n_obs == n_obs[:1]).all(axis=0)
-        )
-        if same.any():
-            self._dirty.difference_update(cols[same].tolist())
 
     def _grow_rows(self, rows: int) -> None:
         extra = rows - self.row_capacity

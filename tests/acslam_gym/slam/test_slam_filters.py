@@ -16,8 +16,7 @@ from slam_scenario import (
 
 from acslam_gym.angles import wrap_angle
 from acslam_gym.slam import ACSLAM, CESLAM, FastSLAM1, FastSLAM2, SLAMParams, make_filter
-from acslam_gym.slam import filters as filters_module
-from acslam_gym.slam.steps import compose
+from acslam_gym.slam.reference import compose
 
 NAMES = ["fastslam1", "fastslam2", "ceslam", "acslam"]
 
@@ -264,42 +263,48 @@ def test_resampled_filter_maps_are_independent(name):
 # -- gating: CESLAM / ACSLAM only compute on landmarks in range -------------------------
 
 
-def _count_likelihood_pairs(monkeypatch) -> list[int]:
-    """Spy on the data association's Eq. 4-7 (``pair_terms``): the number of
-    (particle, landmark) pairs of each call."""
-    sizes: list[int] = []
-    original = filters_module.pair_terms
-
-    def spy(x, y, th, lx, *args, **kwargs):
-        sizes.append(int(np.broadcast(x, lx).size))
-        return original(x, y, th, lx, *args, **kwargs)
-
-    monkeypatch.setattr(filters_module, "pair_terms", spy)
-    return sizes
-
-
 @pytest.mark.parametrize("name", ["ceslam", "acslam"])
-def test_gated_filters_compute_only_in_range_landmarks(name, monkeypatch):
+def test_gated_filters_compute_only_in_range_landmarks(name):
+    """Eq. 4-7 are evaluated on the pairs inside the gate only (operation counters); the
+    spatial index keeps the 3000 far landmarks from even being gate-tested."""
     rng = np.random.default_rng(0)
     far = rng.uniform(10.0, 60.0, (3000, 2))
     near = np.array([[0.6, 0.1], [0.8, -0.3], [0.5, 0.4], [-0.6, 0.0]])  # the last is behind
     f = make_filter(name, SLAMParams(n_particles=10), rng=np.random.default_rng(0))
     f.preload_map(np.vstack([near, far]))
-    sizes = _count_likelihood_pairs(monkeypatch)
     z = np.array([[np.hypot(*p), np.arctan2(p[1], p[0])] for p in near[:3]])
     f.step([0.0, 0.0, 0.0], z[:, 0], z[:, 1])
+    counts = f.operation_counts
     m = 10
-    assert sizes and max(sizes) <= m * 3
+    assert counts["pair_evaluations"] == m * 3
+    assert m * 3 <= counts["gate_tests"] <= m * near.shape[0]
+    assert counts["particle_steps"] == m and counts["landmark_updates"] == m * 3
     assert f.landmark_map()[0].shape[0] == near.shape[0] + far.shape[0]
 
 
-def test_fastslam_evaluates_every_landmark(monkeypatch):
+@pytest.mark.parametrize("name", ["ceslam", "acslam"])
+def test_small_map_gate_is_tested_before_eq_4_7(name):
+    """On a map of four landmarks too, a pair outside the gate costs a gate test and no
+    Eq. 4-7 arithmetic."""
+    f = make_filter(name, SLAMParams(n_particles=10), rng=np.random.default_rng(0))
+    # two in view; one behind, one out of range but in a cell the footprint's box touches
+    near = np.array([[0.6, 0.1], [0.8, -0.3], [-0.6, 0.0], [1.3, 0.9]])
+    f.preload_map(near)
+    z = np.array([[np.hypot(*p), np.arctan2(p[1], p[0])] for p in near[:2]])
+    f.step([0.0, 0.0, 0.0], z[:, 0], z[:, 1])
+    counts = f.operation_counts
+    assert counts["pair_evaluations"] == 10 * 2
+    assert counts["gate_tests"] >= 10 * 3
+
+
+def test_fastslam_evaluates_every_landmark():
     rng = np.random.default_rng(0)
-    f = make_filter("fastslam2", SLAMParams(n_particles=10), rng=np.random.default_rng(0))
-    f.preload_map(rng.uniform(-5, 5, (200, 2)))
-    sizes = _count_likelihood_pairs(monkeypatch)
-    f.step([0.0, 0.0, 0.0], [0.5], [0.0])
-    assert sizes[0] == 10 * 200 and max(sizes) == 10 * 200
+    for name in ("fastslam1", "fastslam2"):
+        f = make_filter(name, SLAMParams(n_particles=10), rng=np.random.default_rng(0))
+        f.preload_map(rng.uniform(-5, 5, (200, 2)))
+        f.step([0.0, 0.0, 0.0], [0.5], [0.0])
+        counts = f.operation_counts
+        assert counts["pair_evaluations"] == 10 * 200 and counts["gate_tests"] == 0
 
 
 def test_ceslam_matches_fastslam2_when_every_landmark_is_in_range():
@@ -326,51 +331,3 @@ def test_acslam_population_follows_eq_16():
         assert f.n_particles == expected
         sizes.append(f.n_particles)
     assert min(sizes) < max(sizes)  # it does adapt
-
-
-def test_exclusive_argmax_equals_the_sequential_rule():
-    """One observation per landmark and step: the same matches as taking the observations
-    in order."""
-    rng = np.random.default_rng(11)
-    for _ in range(200):
-        n_obs, m, c = rng.integers(1, 5), rng.integers(1, 4), rng.integers(1, 4)
-        ll = rng.normal(size=(n_obs, m, c))
-        ll[rng.random(ll.shape) < 0.2] = -np.inf
-        cols, best = filters_module._exclusive_argmax(ll.copy(), -0.5)
-        available = np.ones((m, c), bool)
-        for j in range(n_obs):
-            for row in range(m):
-                cand = np.where(available[row], ll[j, row], -np.inf)
-                col = int(np.argmax(cand))
-                taken = cand[col] >= -0.5
-                # the same match where one passes p0; below p0 only "new landmark" matters
-                assert (best[j, row] >= -0.5) == taken
-                if taken:
-                    assert cols[j, row] == col and best[j, row] == cand[col]
-                    available[row, col] = False
-
-
-@pytest.mark.parametrize("name", ["ceslam", "acslam"])
-def test_small_map_gate_gathers_pairs_on_large_blocks_with_the_same_result(name, monkeypatch):
-    """A small map's gated pairs are masked on a small (M, C) block and gathered on a large
-    one (``_BLOCK_MAX_PAIRS``); both give bit-identical runs, and gathering computes Eq. 4-7
-    only on the pairs inside the gate."""
-    scn = make_scenario(loops=1, seed=4)
-    params = SLAMParams(n_particles=12, m_min=12, m_max=16)
-    runs = []
-    for limit in (10**9, 0):
-        monkeypatch.setattr(filters_module, "_BLOCK_MAX_PAIRS", limit)
-        f = make_filter(name, params, rng=np.random.default_rng(7))
-        f.reset(scn.true_poses[0])
-        runs.append((run(f, scn), f.landmark_map()[0], f.poses.copy(), f.weights))
-    for a, b in zip(runs[0], runs[1], strict=True):
-        np.testing.assert_array_equal(a, b)
-
-    monkeypatch.setattr(filters_module, "_BLOCK_MAX_PAIRS", 0)
-    f = make_filter(name, SLAMParams(n_particles=10), rng=np.random.default_rng(0))
-    near = np.array([[0.6, 0.1], [0.8, -0.3], [-0.6, 0.0], [3.0, 0.0]])  # behind, far
-    f.preload_map(near)
-    sizes = _count_likelihood_pairs(monkeypatch)
-    z = np.array([[np.hypot(*p), np.arctan2(p[1], p[0])] for p in near[:2]])
-    f.step([0.0, 0.0, 0.0], z[:, 0], z[:, 1])
-    assert sizes == [10 * 2]

@@ -1,5 +1,5 @@
-"""The SLAM package is numpy-only: none of its modules imports gymnasium (or the env /
-agent layers)."""
+"""The SLAM package needs numpy and numba only: none of its modules imports gymnasium (or
+the env / agent layers)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import acslam_gym.slam
 
 PACKAGE = Path(acslam_gym.slam.__file__).parent
 ALLOWED_ROOTS = {"__future__", "argparse", "collections", "dataclasses", "json", "logging",
-                 "math", "pathlib", "sys", "time", "typing", "zipfile", "numpy", "acslam_gym"}
+                 "math", "os", "copy", "pathlib", "sys", "time", "typing", "zipfile", "numpy",
+                 "numba", "acslam_gym"}
 
 
 def _imported_roots(path: Path) -> set[str]:
@@ -23,7 +24,7 @@ def _imported_roots(path: Path) -> set[str]:
     return roots
 
 
-def test_slam_modules_import_only_numpy_and_the_standard_library():
+def test_slam_modules_import_only_numpy_numba_and_the_standard_library():
     files = sorted(PACKAGE.glob("*.py"))
     assert len(files) >= 8
     for path in files:

@@ -13,7 +13,7 @@ from acslam_gym.slam import (
     odometry_from_controls,
     run_filter_on_log,
 )
-from acslam_gym.slam.steps import compose
+from acslam_gym.slam.reference import compose
 
 
 def scenario_log(loops: int = 1, seed: int = 0) -> SLAMLog:

@@ -12,8 +12,8 @@ import pytest
 
 from acslam_gym.angles import wrap_angle
 from acslam_gym.slam import SLAMLog, load_mrclam, load_mrclam_log
+from acslam_gym.slam.reference import compose, predict_measurement
 from acslam_gym.slam.replay import replay_main
-from acslam_gym.slam.steps import compose, predict_measurement
 
 REPO = Path(__file__).resolve().parents[3]
 HEADER = "# synthetic MRCLAM-format file\n# written by the acslam tests\n#\n# {}\n"

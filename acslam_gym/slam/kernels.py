@@ -1,0 +1,902 @@
+"""The compiled step of the FastSLAM family: one numba kernel per equation group of the paper.
+
+Every function here is ``@njit(cache=True)`` and written as plain loops over particles,
+landmarks and observations, with the 2x2 / 3x3 algebra of one (particle, landmark) pair
+spelled out in scalars. They read top to bottom like Section 2-3 of the paper:
+
+=================================  ===========================================================
+kernel                             equations
+=================================  ===========================================================
+:func:`predict_eq3`                Eq. 3, the odometry motion model (a draw per particle)
+:func:`motion_covariance_eq3`      the covariance of that draw: the pose prior of Eq. 8-9
+:func:`measurement_eq4_7`          Eq. 4 (g), Eq. 7 (H_theta), Eq. 6 (V) of one pair
+:func:`pose_term_eq10`             ``H_s Sigma_s H_s^T`` with Eq. 10's H_s
+:func:`log_likelihood_eq5`         log of Eq. 5
+:func:`in_gate`                    the CESLAM / ACSLAM gate: Eq. 4 inside range and FOV
+:func:`associate_eq5`              maximum-likelihood association with the threshold p0
+:func:`proposal_eq8_9`             Eq. 8-9 (Kalman form), one measurement
+:func:`sample_pose_eq8_9`          a draw from the Eq. 8-9 Gaussian (FastSLAM 2.0, CESLAM)
+:func:`landmark_update_eq11_13`    the landmark EKF, Eq. 11-13
+:func:`init_landmark`              a new landmark: the inverse of g
+:func:`normalise_weights`          importance weights (Eq. 10 / 12 accumulated in log form)
+:func:`ess_eq14_15`                effective sample size
+:func:`population_eq16`            ACSLAM's next population P
+:func:`low_variance_resample`      systematic resampling
+=================================  ===========================================================
+
+:func:`step_unknown` and :func:`step_known` run one filter step from these (the four filters
+differ only in flags, see :mod:`.filters`); :func:`resample_particles` makes the next
+generation. Randomness is never drawn here: the kernels take standard-normal and uniform
+draws made by the caller from its ``numpy.random.Generator``, so a seeded run is the same
+bit for bit in every process.
+
+Operation counters (``counters``, int64 (4,)): ``[PAIR_EVALS]`` (particle, landmark) pairs
+on which Eq. 4-7 were evaluated for association or weighting, ``[GATE_TESTS]`` gate tests
+(CESLAM / ACSLAM), ``[PARTICLE_STEPS]`` particles stepped, ``[LANDMARK_UPDATES]`` Eq. 11-13
+updates.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+
+import numpy as np
+
+try:
+    from numba import njit
+    from numba import types as _nb_types
+    from numba.typed import Dict as _NbDict
+except ImportError as exc:  # pragma: no cover - numba is a declared dependency
+    raise ImportError(
+        "acslam_gym.slam needs numba (>= 0.68) to compile its filter kernels; install it with "
+        "`pip install 'numba>=0.68'` (it ships wheels for Linux, macOS and Windows on x86-64 "
+        f"and arm64): {exc}"
+    ) from exc
+
+logger = logging.getLogger(__name__)
+
+#: Predicted ranges are clamped to this (m) before dividing by them, so a particle sitting
+#: exactly on a landmark gives large but finite Jacobians instead of NaN.
+MIN_RANGE = 1e-6
+#: Floor on 2x2 determinants (V is at least R, so this only guards round-off).
+MIN_DET = 1e-300
+LOG_2PI = math.log(2.0 * math.pi)
+TWO_PI = 2.0 * math.pi
+
+PAIR_EVALS, GATE_TESTS, PARTICLE_STEPS, LANDMARK_UPDATES = 0, 1, 2, 3
+COUNTER_NAMES = ("pair_evaluations", "gate_tests", "particle_steps", "landmark_updates")
+#: Resamplings between two checks for dirty slots that became identical in every row.
+CLEAN_CHECK_EVERY = 8
+
+
+@njit(cache=True)
+def wrap(a: float) -> float:
+    """An angle wrapped to (-pi, pi]."""
+    return math.pi - ((math.pi - a) % TWO_PI)
+
+
+# -- Eq. 3: motion model -----------------------------------------------------------------
+
+
+@njit(cache=True)
+def compose_eq3(x, y, th, dx, dy, dth):
+    """A robot-frame increment (dx, dy, dth) applied to the pose (x, y, th)."""
+    c = math.cos(th)
+    s = math.sin(th)
+    return x + c * dx - s * dy, y + s * dx + c * dy, wrap(th + dth)
+
+
+@njit(cache=True)
+def predict_eq3(poses, n, odometry, sd, eps):
+    """Eq. 3, ``s_t^m ~ p(s_t | s_{t-1}^m, u_t)``, for particles ``0..n-1`` in place: the
+    increment ``u_t`` plus ``sd * eps[m]`` (``eps`` standard normal draws (n, 3); an empty
+    ``eps`` means the noise-free prediction) composed with each pose."""
+    for m in range(n):
+        if eps.shape[0]:
+            dx = eps[m, 0] * sd[0] + odometry[0]
+            dy = eps[m, 1] * sd[1] + odometry[1]
+            dth = eps[m, 2] * sd[2] + odometry[2]
+        else:
+            dx, dy, dth = odometry[0], odometry[1], odometry[2]
+        poses[m, 0], poses[m, 1], poses[m, 2] = compose_eq3(
+            poses[m, 0], poses[m, 1], poses[m, 2], dx, dy, dth)
+
+
+@njit(cache=True)
+def motion_covariance_eq3(th, var, out):
+    """World-frame covariance of the Eq. 3 draw around its mean, into ``out`` (3, 3):
+    ``R(th) diag(var_dx, var_dy) R(th)^T`` for (x, y), ``var_dtheta`` for the heading (the
+    pose prior ``Sigma_{s_t, t-1}`` of Eq. 8-9)."""
+    c = math.cos(th)
+    s = math.sin(th)
+    out[:, :] = 0.0
+    if var[0] == var[1]:
+        out[0, 0] = var[0]
+        out[1, 1] = var[0]
+    else:
+        out[0, 0] = c * c * var[0] + s * s * var[1]
+        out[0, 1] = c * s * (var[0] - var[1])
+        out[1, 0] = out[0, 1]
+        out[1, 1] = s * s * var[0] + c * c * var[1]
+    out[2, 2] = var[2]
+
+
+# -- Eq. 4-7 and 10: measurement model and Jacobians -------------------------------------
+
+
+@njit(cache=True)
+def measurement_eq4_7(x, y, th, lx, ly, s00, s01, s11, r00, r11):
+    """Eq. 4, 7 and 6 of landmark (lx, ly) with covariance [[s00, s01], [s01, s11]] seen from
+    pose (x, y, th) with measurement noise R = diag(r00, r11).
+
+    Returns ``(range, bearing, h00, h01, h10, h11, v00, v01, v11)``: the predicted
+    measurement g (Eq. 4; the bearing unwrapped), ``H_theta = [[dx/r, dy/r], [-dy/q,
+    dx/q]]`` (Eq. 7; Eq. 10's ``H_s = [-H_theta | (0, -1)^T]``) and
+    ``V = H_theta Sigma H_theta^T + R`` (Eq. 6).
+    """
+    dx = lx - x
+    dy = ly - y
+    q = max(dx * dx + dy * dy, MIN_RANGE * MIN_RANGE)
+    r = math.sqrt(q)
+    h00 = dx / r
+    h01 = dy / r
+    h10 = -dy / q
+    h11 = dx / q
+    a0 = h00 * s00 + h01 * s01  # rows of H_theta Sigma
+    a1 = h00 * s01 + h01 * s11
+    b0 = h10 * s00 + h11 * s01
+    b1 = h10 * s01 + h11 * s11
+    v00 = a0 * h00 + a1 * h01 + r00
+    v01 = a0 * h10 + a1 * h11
+    v11 = b0 * h10 + b1 * h11 + r11
+    return r, math.atan2(dy, dx) - th, h00, h01, h10, h11, v00, v01, v11
+
+
+@njit(cache=True)
+def pose_term_eq10(h00, h01, h10, h11, p):
+    """``H_s Sigma_s H_s^T`` (00, 01, 11) with Eq. 10's ``H_s = [[-h00, -h01, 0], [-h10,
+    -h11, -1]]`` and the pose covariance ``p`` (3, 3)."""
+    a0, a1 = -h00, -h01
+    b0, b1, b2 = -h10, -h11, -1.0
+    pa0 = p[0, 0] * a0 + p[0, 1] * a1
+    pa1 = p[1, 0] * a0 + p[1, 1] * a1
+    pb0 = p[0, 0] * b0 + p[0, 1] * b1 + p[0, 2] * b2
+    pb1 = p[1, 0] * b0 + p[1, 1] * b1 + p[1, 2] * b2
+    pb2 = p[2, 0] * b0 + p[2, 1] * b1 + p[2, 2] * b2
+    return a0 * pa0 + a1 * pa1, a0 * pb0 + a1 * pb1, b0 * pb0 + b1 * pb1 + b2 * pb2
+
+
+@njit(cache=True)
+def log_likelihood_eq5(n0, n1, a, b, c):
+    """log of Eq. 5, ``-1/2 nu^T V^-1 nu - 1/2 log |2 pi V|``, of the innovation (n0, n1)
+    with covariance V = [[a, b], [b, c]]."""
+    det = max(a * c - b * b, MIN_DET)
+    d2 = (c * n0 * n0 - 2.0 * b * n0 * n1 + a * n1 * n1) / det
+    return -0.5 * (d2 + math.log(det)) - LOG_2PI
+
+
+@njit(cache=True)
+def gaussian_eq5(a, b, c):
+    """The parts of Eq. 5 that do not depend on the innovation, for V = [[a, b], [b, c]]:
+    ``(V^-1 00, 01, 11, -1/2 log |2 pi V|)``; see :func:`log_likelihood_from_eq5`."""
+    det = max(a * c - b * b, MIN_DET)
+    return c / det, -b / det, a / det, -0.5 * math.log(det) - LOG_2PI
+
+
+@njit(cache=True)
+def log_likelihood_from_eq5(n0, n1, i00, i01, i11, log_norm):
+    """log Eq. 5 of the innovation (n0, n1) from :func:`gaussian_eq5` (the same value as
+    :func:`log_likelihood_eq5`; the pair's part is computed once for all observations)."""
+    return log_norm - 0.5 * (i00 * n0 * n0 + 2.0 * i01 * n0 * n1 + i11 * n1 * n1)
+
+
+@njit(cache=True)
+def in_gate(x, y, cos_th, sin_th, lx, ly, max_range, half_fov):
+    """The CESLAM / ACSLAM gate: True when Eq. 4 of (lx, ly) from the pose lies within
+    ``max_range`` and ``|bearing| <= half_fov``, tested without its sqrt and atan2
+    (``|d|^2 <= max_range^2`` and ``h . d >= |d| cos(half_fov)``)."""
+    dx = lx - x
+    dy = ly - y
+    q = dx * dx + dy * dy
+    if q > max_range * max_range:
+        return False
+    if half_fov >= math.pi:
+        return True
+    along = cos_th * dx + sin_th * dy
+    cos2 = math.cos(half_fov) ** 2
+    if half_fov <= 0.5 * math.pi:
+        return along >= 0.0 and along * along >= q * cos2
+    return along >= 0.0 or along * along <= q * cos2
+
+
+# -- Eq. 5: maximum-likelihood association ------------------------------------------------
+
+
+@njit(cache=True)
+def associate_eq5(ll, n_obs, n_cand, log_p0, taken, match, best):
+    """Maximum-likelihood association of each observation j (in order) among the ``n_cand``
+    candidates of ``ll`` (J, C) (log Eq. 5): ``match[j]`` is the candidate with the largest
+    likelihood if that reaches ``log_p0`` (else -1: a new landmark) and ``best[j]`` its
+    value. A candidate matched by an earlier observation of the step is not available
+    again (one observation per landmark and step); ties go to the first candidate."""
+    for c in range(n_cand):
+        taken[c] = False
+    for j in range(n_obs):
+        top = -math.inf
+        col = -1
+        for c in range(n_cand):
+            if not taken[c] and ll[j, c] > top:
+                top = ll[j, c]
+                col = c
+        best[j] = top
+        if col >= 0 and top >= log_p0:
+            taken[col] = True
+            match[j] = col
+        else:
+            match[j] = -1
+
+
+# -- Eq. 8-9: the proposal ---------------------------------------------------------------
+
+
+@njit(cache=True)
+def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11):
+    """Eq. 8-9 for one measurement, in place on the pose Gaussian (``mean`` (3,), ``cov``
+    (3, 3)); returns the log-likelihood of the measurement under it (the weight "that
+    includes the motion noise").
+
+    H_s (Eq. 10, from H_theta) and the innovation (n0, n1) are linearised at ``s0``; the
+    innovation at the current mean is ``nu - H_s (mean - s0)``. The Kalman form
+    ``K = Sigma H^T S^-1``, ``S = H Sigma H^T + V``, ``mu += K nu``, ``Sigma -= K S K^T``
+    equals the paper's information form ``Sigma = (H^T V^-1 H + Sigma^-1)^-1``,
+    ``mu = Sigma H^T V^-1 nu + s_hat`` and never inverts Sigma (zero motion noise works).
+    """
+    a0, a1 = -h00, -h01  # H_s, Eq. 10
+    b0, b1, b2 = -h10, -h11, -1.0
+    d0 = mean[0] - s0[0]
+    d1 = mean[1] - s0[1]
+    d2 = wrap(mean[2] - s0[2])
+    e0 = n0 - (a0 * d0 + a1 * d1)
+    e1 = wrap(n1 - (b0 * d0 + b1 * d1 + b2 * d2))
+    ph0 = np.empty(3)  # Sigma H^T, (3, 2) by columns
+    ph1 = np.empty(3)
+    for k in range(3):
+        ph0[k] = cov[k, 0] * a0 + cov[k, 1] * a1
+        ph1[k] = cov[k, 0] * b0 + cov[k, 1] * b1 + cov[k, 2] * b2
+    s00 = a0 * ph0[0] + a1 * ph0[1] + v00
+    s01 = a0 * ph1[0] + a1 * ph1[1] + v01
+    s11 = b0 * ph1[0] + b1 * ph1[1] + b2 * ph1[2] + v11
+    det = max(s00 * s11 - s01 * s01, MIN_DET)
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+    for k in range(3):
+        k0 = ph0[k] * i00 + ph1[k] * i01
+        k1 = ph0[k] * i01 + ph1[k] * i11
+        mean[k] += k0 * e0 + k1 * e1
+        for col in range(3):
+            cov[k, col] -= k0 * ph0[col] + k1 * ph1[col]
+    mean[2] = wrap(mean[2])
+    for k in range(3):
+        for col in range(k + 1, 3):
+            sym = 0.5 * (cov[k, col] + cov[col, k])
+            cov[k, col] = sym
+            cov[col, k] = sym
+    return log_likelihood_eq5(e0, e1, s00, s01, s11)
+
+
+@njit(cache=True)
+def cholesky3(a, out):
+    """Lower Cholesky factor of a symmetric positive SEMI-definite (3, 3) matrix; a zero
+    pivot (zero noise) gives a zero column, so a draw from a degenerate Gaussian is its
+    mean."""
+    out[:, :] = 0.0
+    for j in range(3):
+        d = a[j, j]
+        for k in range(j):
+            d -= out[j, k] * out[j, k]
+        ljj = math.sqrt(max(d, 0.0))
+        out[j, j] = ljj
+        for i in range(j + 1, 3):
+            v = a[i, j]
+            for k in range(j):
+                v -= out[i, k] * out[j, k]
+            out[i, j] = v / ljj if ljj > 0.0 else 0.0
+
+
+@njit(cache=True)
+def sample_pose_eq8_9(mean, cov, eps, chol, out):
+    """A draw ``mean + L eps`` from N(mean, cov) (FastSLAM 2.0 / CESLAM sample their pose
+    from the Eq. 8-9 Gaussian); ``eps`` (3,) standard normal, ``chol`` a (3, 3) scratch."""
+    cholesky3(cov, chol)
+    for i in range(3):
+        acc = mean[i]
+        for k in range(i + 1):
+            acc += chol[i, k] * eps[k]
+        out[i] = acc
+    out[2] = wrap(out[2])
+
+
+# -- Eq. 11-13: landmark EKF -----------------------------------------------------------
+
+
+@njit(cache=True)
+def landmark_update_eq11_13(mu, sigma, m, k, n0, n1, h00, h01, h10, h11, v00, v01, v11,
+                            r00, r11):
+    """Eq. 11-13 for landmark k of particle m, in place: ``K = Sigma H^T V^-1`` (Eq. 11),
+    ``mu += K nu`` (Eq. 12), ``Sigma = (I - K H) Sigma`` (Eq. 13) in the Joseph form
+    ``(I - K H) Sigma (I - K H)^T + K R K^T`` (equal in exact arithmetic; it keeps Sigma
+    symmetric positive definite under round-off)."""
+    s00, s01, s11 = sigma[m, k, 0, 0], sigma[m, k, 0, 1], sigma[m, k, 1, 1]
+    det = max(v00 * v11 - v01 * v01, MIN_DET)
+    w00, w01, w11 = v11 / det, -v01 / det, v00 / det  # V^-1
+    # Sigma H^T
+    c00 = s00 * h00 + s01 * h01
+    c01 = s00 * h10 + s01 * h11
+    c10 = s01 * h00 + s11 * h01
+    c11 = s01 * h10 + s11 * h11
+    k00 = c00 * w00 + c01 * w01  # Eq. 11
+    k01 = c00 * w01 + c01 * w11
+    k10 = c10 * w00 + c11 * w01
+    k11 = c10 * w01 + c11 * w11
+    mu[m, k, 0] += k00 * n0 + k01 * n1  # Eq. 12
+    mu[m, k, 1] += k10 * n0 + k11 * n1
+    a00 = 1.0 - (k00 * h00 + k01 * h10)  # I - K H
+    a01 = -(k00 * h01 + k01 * h11)
+    a10 = -(k10 * h00 + k11 * h10)
+    a11 = 1.0 - (k10 * h01 + k11 * h11)
+    t00 = a00 * s00 + a01 * s01  # (I - K H) Sigma
+    t01 = a00 * s01 + a01 * s11
+    t10 = a10 * s00 + a11 * s01
+    t11 = a10 * s01 + a11 * s11
+    n00 = t00 * a00 + t01 * a01 + k00 * k00 * r00 + k01 * k01 * r11  # Eq. 13, Joseph form
+    n01 = t00 * a10 + t01 * a11 + k00 * k10 * r00 + k01 * k11 * r11
+    n10 = t10 * a00 + t11 * a01 + k10 * k00 * r00 + k11 * k01 * r11
+    n11 = t10 * a10 + t11 * a11 + k10 * k10 * r00 + k11 * k11 * r11
+    sigma[m, k, 0, 0] = n00
+    sigma[m, k, 0, 1] = sigma[m, k, 1, 0] = 0.5 * (n01 + n10)
+    sigma[m, k, 1, 1] = n11
+
+
+@njit(cache=True)
+def init_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
+    """A new landmark k of particle m from a measurement (the inverse of g, Eq. 4):
+    ``mu = (x + r cos phi, y + r sin phi)``, ``Sigma = G R G^T`` with ``G = d mu / d z =
+    [[cos phi, -r sin phi], [sin phi, r cos phi]]``, ``phi = th + bearing``."""
+    phi = th + z_bearing
+    c = math.cos(phi)
+    s = math.sin(phi)
+    mu[m, k, 0] = x + z_range * c
+    mu[m, k, 1] = y + z_range * s
+    g01 = -z_range * s
+    g11 = z_range * c
+    sigma[m, k, 0, 0] = c * c * r00 + g01 * g01 * r11
+    sigma[m, k, 0, 1] = sigma[m, k, 1, 0] = c * s * r00 + g01 * g11 * r11
+    sigma[m, k, 1, 1] = s * s * r00 + g11 * g11 * r11
+
+
+# -- weights, Eq. 14-16, resampling ---------------------------------------------------
+
+
+@njit(cache=True)
+def normalise_weights(log_w, n, out_log_w, out_w):
+    """Normalised log weights and weights of particles ``0..n-1``, computed stably in log
+    space. If no weight is usable (all -inf, or NaN / +inf) they are reset to uniform: the
+    step carried no information to tell the particles apart."""
+    top = -math.inf
+    bad = False
+    for m in range(n):
+        v = log_w[m]
+        if math.isnan(v) or v == math.inf:
+            bad = True
+        elif v > top:
+            top = v
+    if bad or top == -math.inf:
+        for m in range(n):
+            out_log_w[m] = -math.log(n)
+            out_w[m] = 1.0 / n
+        return
+    total = 0.0
+    for m in range(n):
+        out_w[m] = math.exp(log_w[m] - top)
+        total += out_w[m]
+    shift = top + math.log(total)
+    for m in range(n):
+        out_log_w[m] = log_w[m] - shift
+        out_w[m] = out_w[m] / total
+
+
+@njit(cache=True)
+def ess_eq14_15(w, n):
+    """Eq. 14-15, ``ESS = M / (1 + cv^2)`` with ``cv^2 = (1/M) sum (M w_i - 1)^2``; for
+    normalised weights that is ``1 / sum w_i^2``, clipped to [1, M]."""
+    acc = 0.0
+    for m in range(n):
+        acc += w[m] * w[m]
+    return min(max(1.0 / acc, 1.0), float(n))
+
+
+@njit(cache=True)
+def population_eq16(ess, m_current, m_min, m_max):
+    """Eq. 16, ``P = M_max + ESS * slope``, ``slope = -(M_max - M_min) / E`` with E = M,
+    rounded half up and clipped to [M_min, M_max]."""
+    if m_current <= 0:
+        return m_max
+    slope = -(m_max - m_min) / float(m_current)
+    p = math.floor(m_max + ess * slope + 0.5)
+    return int(min(max(p, m_min), m_max))
+
+
+@njit(cache=True)
+def low_variance_resample(w, n, n_out, u, idx):
+    """Systematic resampling: ``idx[k]`` is the particle whose slice of the cumulative
+    weights holds the pointer ``(u + k) / n_out`` (``u`` one uniform draw in [0, 1)).
+    Zero-weight particles are never chosen; the indices come out sorted."""
+    total = 0.0
+    for m in range(n):
+        total += w[m]
+    cum = w[0] / total
+    i = 0
+    for k in range(n_out):
+        pointer = (u + k) / n_out
+        while pointer > cum and i < n - 1:
+            i += 1
+            cum += w[i] / total
+        idx[k] = i
+
+
+# -- the particle set's bookkeeping ---------------------------------------------------
+
+
+@njit(cache=True)
+def mark_dirty(dirty, written, dirty_list, n_dirty, k):
+    """Slot k was written: its copies may now differ between particles."""
+    written[k] = True
+    if not dirty[k]:
+        dirty[k] = True
+        dirty_list[n_dirty[0]] = k
+        n_dirty[0] += 1
+
+
+@njit(cache=True)
+def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written,
+                       dirty_list, n_dirty, resamples):
+    """The next generation: row r becomes a copy of particle ``idx[r]`` (rows past
+    ``n_out``, kept for a later larger population, copy ``idx[0]``).
+
+    Only the dirty slots of the maps are copied: a clean slot holds bit-identical values in
+    every row, so copying it would not change a byte. Every :data:`CLEAN_CHECK_EVERY`
+    resamplings, dirty slots not written since the last check and now identical in every
+    row are marked clean. The result is that of copying whole maps, at a cost that follows
+    the landmarks recently touched, not the map size.
+    """
+    rows = poses.shape[0]
+    src = np.empty(rows, np.int64)
+    for r in range(rows):
+        src[r] = idx[r] if r < n_out else idx[0]
+    new_poses = np.empty((rows, 3))
+    new_count = np.empty(rows, np.int64)
+    for r in range(rows):
+        new_poses[r] = poses[src[r]]
+        new_count[r] = count[src[r]]
+    poses[:, :] = new_poses
+    count[:] = new_count
+    nd = n_dirty[0]
+    col_mu = np.empty((rows, 2))
+    col_sigma = np.empty((rows, 2, 2))
+    col_n = np.empty(rows, np.int64)
+    for d in range(nd):
+        k = dirty_list[d]
+        for r in range(rows):
+            col_mu[r] = mu[src[r], k]
+            col_sigma[r] = sigma[src[r], k]
+            col_n[r] = n_obs[src[r], k]
+        for r in range(rows):
+            mu[r, k] = col_mu[r]
+            sigma[r, k] = col_sigma[r]
+            n_obs[r, k] = col_n[r]
+    if nd:
+        resamples[0] += 1
+        if resamples[0] % CLEAN_CHECK_EVERY == 0:
+            keep = 0
+            for d in range(nd):
+                k = dirty_list[d]
+                same = not written[k]
+                r = 1
+                while same and r < rows:
+                    same = (mu[r, k, 0] == mu[0, k, 0] and mu[r, k, 1] == mu[0, k, 1]
+                            and sigma[r, k, 0, 0] == sigma[0, k, 0, 0]
+                            and sigma[r, k, 0, 1] == sigma[0, k, 0, 1]
+                            and sigma[r, k, 1, 0] == sigma[0, k, 1, 0]
+                            and sigma[r, k, 1, 1] == sigma[0, k, 1, 1]
+                            and n_obs[r, k] == n_obs[0, k])
+                    r += 1
+                if same:
+                    dirty[k] = False
+                else:
+                    dirty_list[keep] = k
+                    keep += 1
+            n_dirty[0] = keep
+            for d in range(keep):  # only dirty slots are ever written
+                written[dirty_list[d]] = False
+
+
+# -- the spatial index of landmark slots (CESLAM / ACSLAM) ---------------------------------
+
+
+@njit(cache=True)
+def new_grid():
+    """An empty cell -> first entry table (typed dict) for :func:`grid_add`."""
+    return _NbDict.empty(key_type=_nb_types.int64, value_type=_nb_types.int64)
+
+
+@njit(cache=True)
+def cell_key(x, y, cell):
+    """The key of the grid cell holding (x, y)."""
+    return np.int64(math.floor(x / cell)) * 4294967296 + np.int64(math.floor(y / cell))
+
+
+@njit(cache=True)
+def grid_add(head, entry_slot, entry_next, n_entries, slot, x, y, cell):
+    """Register that slot ``slot`` has a copy at (x, y): add it to that cell's list unless it
+    is listed there already. Entries are never removed (stale ones cost a few extra
+    candidates); the candidates of a query are therefore a superset of the slots that can
+    be in the gate."""
+    key = cell_key(x, y, cell)
+    e = head[key] if key in head else -1
+    first = e
+    while e >= 0:
+        if entry_slot[e] == slot:
+            return
+        e = entry_next[e]
+    i = n_entries[0]
+    entry_slot[i] = slot
+    entry_next[i] = first
+    head[key] = i
+    n_entries[0] = i + 1
+
+
+@njit(cache=True)
+def sector_box(poses, n, radius, half_fov):
+    """Axis-aligned box (x0, y0, x1, y1) holding the sensor sectors (``radius``, heading
+    +- ``half_fov``) of particles ``0..n-1``: the sector of half-angle ``half_fov +
+    spread`` around particle 0's heading (``spread`` the largest heading difference),
+    placed anywhere in the box of the positions; its box is spanned by its apex, its edge
+    points and the axis-extreme points inside its arc."""
+    th0 = poses[0, 2]
+    spread = 0.0
+    x0 = x1 = poses[0, 0]
+    y0 = y1 = poses[0, 1]
+    for m in range(n):
+        spread = max(spread, abs(wrap(poses[m, 2] - th0)))
+        x0 = min(x0, poses[m, 0])
+        x1 = max(x1, poses[m, 0])
+        y0 = min(y0, poses[m, 1])
+        y1 = max(y1, poses[m, 1])
+    half = min(half_fov + spread, math.pi)
+    px0 = px1 = py0 = py1 = 0.0
+    for a in (th0 - half, th0 + half):
+        px0, px1 = min(px0, radius * math.cos(a)), max(px1, radius * math.cos(a))
+        py0, py1 = min(py0, radius * math.sin(a)), max(py1, radius * math.sin(a))
+    for axis in (0.0, 0.5 * math.pi, math.pi, -0.5 * math.pi):
+        if abs(wrap(axis - th0)) <= half:
+            px0, px1 = min(px0, radius * math.cos(axis)), max(px1, radius * math.cos(axis))
+            py0, py1 = min(py0, radius * math.sin(axis)), max(py1, radius * math.sin(axis))
+    return x0 + px0, y0 + py0, x1 + px1, y1 + py1
+
+
+@njit(cache=True)
+def grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots):
+    """Sorted distinct slots (< ``n_slots``) registered in the cells overlapping the box."""
+    i0, i1 = int(math.floor(x0 / cell)), int(math.floor(x1 / cell))
+    j0, j1 = int(math.floor(y0 / cell)), int(math.floor(y1 / cell))
+    seen = np.zeros(n_slots, np.bool_)
+    out = np.empty(n_slots, np.int64)
+    n = 0
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            key = np.int64(i) * 4294967296 + np.int64(j)
+            e = head[key] if key in head else -1
+            while e >= 0:
+                s = entry_slot[e]
+                if s < n_slots and not seen[s]:
+                    seen[s] = True
+                    out[n] = s
+                    n += 1
+                e = entry_next[e]
+    res = out[:n].copy()
+    res.sort()
+    return res
+
+
+# -- the step's input -----------------------------------------------------------------
+
+INPUT_OK, BAD_ODOMETRY, BAD_RANGE, BAD_BEARING, NEGATIVE_RANGE = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def select_observations(odometry, ranges, bearings, min_range, max_range, half_fov,
+                        drop_edge, z, kept):
+    """Check a step's input and keep the usable observations: ``z[i] = (range, bearing)``
+    and ``kept[i]`` its index, for the observations at least ``min_range`` away (and,
+    with ``drop_edge``, within ``max_range`` and ``half_fov``). Returns the number kept,
+    or minus an error code (non-finite odometry / range / bearing, negative range)."""
+    for i in range(3):
+        if not math.isfinite(odometry[i]):
+            return -BAD_ODOMETRY
+    n = 0
+    for j in range(ranges.shape[0]):
+        r = ranges[j]
+        b = bearings[j]
+        if not math.isfinite(r):
+            return -BAD_RANGE
+        if not math.isfinite(b):
+            return -BAD_BEARING
+        if r < 0.0:
+            return -NEGATIVE_RANGE
+        if r < min_range or (drop_edge and (r > max_range or abs(b) > half_fov)):
+            continue
+        z[n, 0] = r
+        z[n, 1] = b
+        kept[n] = j
+        n += 1
+    return n
+
+
+# -- one filter step -------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _pose_prior(poses, m, var, refines, pose_cov):
+    if refines:
+        motion_covariance_eq3(poses[m, 2], var, pose_cov[m])
+
+
+@njit(cache=True)
+def final_pose_eq8_9(poses, m, mean, cov, eps, samples_refined, chol):
+    """Particle m's pose after Eq. 8-9: a draw from the refined Gaussian (FastSLAM 2.0 /
+    CESLAM, standard normal ``eps[m]``) or its mean (ACSLAM)."""
+    if samples_refined:
+        sample_pose_eq8_9(mean, cov, eps[m], chol, poses[m])
+    else:
+        poses[m, 0], poses[m, 1], poses[m, 2] = mean[0], mean[1], mean[2]
+
+
+@njit(cache=True)
+def update_seen_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
+    """Landmark k of particle m seen at (z_range, z_bearing) from the final pose (x, y, th):
+    Eq. 4-7 there, then Eq. 11-13."""
+    zr, zb, h00, h01, h10, h11, v00, v01, v11 = measurement_eq4_7(
+        x, y, th, mu[m, k, 0], mu[m, k, 1], sigma[m, k, 0, 0], sigma[m, k, 0, 1],
+        sigma[m, k, 1, 1], r00, r11)
+    landmark_update_eq11_13(mu, sigma, m, k, z_range - zr, wrap(z_bearing - zb), h00, h01,
+                            h10, h11, v00, v01, v11, r00, r11)
+
+
+@njit(cache=True)
+def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
+                 dirty_list, n_dirty, score, n, z, odometry, var, sd, eps_motion, eps_pose,
+                 sample_motion, refines, samples_refined, assoc_pose_term, gated,
+                 r00, r11, log_p0, gate_range, gate_half_fov, gate_range_margin,
+                 gate_bearing_margin, head, entry_slot, entry_next, n_entries, cell,
+                 pose_cov, counters):
+    """One step with unknown correspondence for particles ``0..n-1``.
+
+    1. Eq. 3: FastSLAM 1.0 / ACSLAM (``sample_motion``) draw the pose; FastSLAM 2.0 /
+       CESLAM keep the noise-free prediction as the mean of a Gaussian with the motion
+       covariance (the refining filters' prior of Eq. 8-9).
+    2. Candidates: every landmark of the particle; for CESLAM / ACSLAM (``gated``) the
+       slots near the sensor footprint (spatial index), each put through :func:`in_gate`
+       at the predicted pose (range and FOV widened to the step's largest measured range and
+       bearing plus the margins) BEFORE any Eq. 4-7 arithmetic.
+    3. Eq. 4-7 (with ``H_s Sigma_s H_s^T`` added when ``assoc_pose_term``) and log Eq. 5 of
+       every observation against each candidate; :func:`associate_eq5`.
+    4. Weight (Eq. 10 / 12): FastSLAM 1.0 and ACSLAM add log Eq. 5 of each match; FastSLAM
+       2.0 / CESLAM the likelihood of each match including the motion noise, from Eq. 8-9.
+       A new landmark adds ``log_p0``. The refining filters fuse the matches one after the
+       other (Eq. 8-9, linearised at the predicted pose); FastSLAM 2.0 / CESLAM then draw
+       the pose from the result (``eps_pose``), ACSLAM keeps its mean.
+    5. Eq. 11-13 for each matched landmark and a new landmark per unmatched observation,
+       from the final pose.
+    """
+    n_z = z.shape[0]
+    predict_eq3(poses, n, odometry, sd, eps_motion if sample_motion else eps_motion[:0])
+    # the gate, widened to the step's measurements
+    g_range = gate_range
+    g_fov = gate_half_fov
+    for j in range(n_z):
+        g_range = max(g_range, z[j, 0] + gate_range_margin)
+        g_fov = max(g_fov, abs(z[j, 1]) + gate_bearing_margin)
+    g_fov = min(g_fov, math.pi)
+    max_count = 0
+    for m in range(n):
+        max_count = max(max_count, count[m])
+    if gated and n_z and max_count:
+        x0, y0, x1, y1 = sector_box(poses, n, g_range + 0.1, min(g_fov + 0.1, math.pi))
+        cand = grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, max_count)
+    else:
+        cand = np.arange(max_count)
+    n_cand_all = cand.shape[0]
+    # per-pair scratch: which slot, Eq. 4-7 terms, log Eq. 5 of each observation
+    slot_of = np.empty(n_cand_all, np.int64)
+    terms = np.empty((n_cand_all, 9))
+    ll = np.empty((n_z, n_cand_all))
+    taken = np.empty(n_cand_all, np.bool_)
+    match = np.empty(n_z, np.int64)
+    best = np.empty(n_z)
+    s0 = np.empty(3)
+    mean = np.empty(3)
+    chol = np.empty((3, 3))
+    for m in range(n):
+        counters[PARTICLE_STEPS] += 1
+        _pose_prior(poses, m, var, refines, pose_cov)
+        x, y, th = poses[m, 0], poses[m, 1], poses[m, 2]
+        cos_th, sin_th = math.cos(th), math.sin(th)
+        n_c = 0
+        if n_z:
+            for ci in range(n_cand_all):
+                k = cand[ci]
+                if k >= count[m]:
+                    continue
+                if gated:
+                    counters[GATE_TESTS] += 1
+                    if not in_gate(x, y, cos_th, sin_th, mu[m, k, 0], mu[m, k, 1], g_range,
+                                   g_fov):
+                        continue
+                counters[PAIR_EVALS] += 1
+                zr, zb, h00, h01, h10, h11, v00, v01, v11 = measurement_eq4_7(
+                    x, y, th, mu[m, k, 0], mu[m, k, 1], sigma[m, k, 0, 0], sigma[m, k, 0, 1],
+                    sigma[m, k, 1, 1], r00, r11)
+                a, b, c = v00, v01, v11
+                if assoc_pose_term:
+                    e00, e01, e11 = pose_term_eq10(h00, h01, h10, h11, pose_cov[m])
+                    a, b, c = a + e00, b + e01, c + e11
+                slot_of[n_c] = k
+                t = terms[n_c]
+                t[0], t[1], t[2], t[3], t[4], t[5] = zr, zb, h00, h01, h10, h11
+                t[6], t[7], t[8] = v00, v01, v11
+                i00, i01, i11, log_norm = gaussian_eq5(a, b, c)
+                for j in range(n_z):
+                    ll[j, n_c] = log_likelihood_from_eq5(z[j, 0] - zr, wrap(z[j, 1] - zb),
+                                                         i00, i01, i11, log_norm)
+                n_c += 1
+        associate_eq5(ll, n_z, n_c, log_p0, taken, match, best)
+        # importance weight and proposal
+        inc = 0.0
+        if refines:
+            s0[0], s0[1], s0[2] = x, y, th
+            mean[0], mean[1], mean[2] = x, y, th
+        for j in range(n_z):
+            ci = match[j]
+            if ci < 0:
+                inc += log_p0
+                continue
+            if not refines:
+                inc += best[j]
+                continue
+            t = terms[ci]
+            lik = proposal_eq8_9(mean, pose_cov[m], s0, t[2], t[3], t[4], t[5],
+                                 z[j, 0] - t[0], wrap(z[j, 1] - t[1]), t[6], t[7], t[8])
+            inc += lik if samples_refined else best[j]
+        if refines:
+            final_pose_eq8_9(poses, m, mean, pose_cov[m], eps_pose, samples_refined, chol)
+        log_w[m] += inc
+        score[m] += inc
+        # landmark updates (Eq. 11-13) and new landmarks, from the final pose
+        x, y, th = poses[m, 0], poses[m, 1], poses[m, 2]
+        for j in range(n_z):
+            ci = match[j]
+            if ci >= 0:
+                k = slot_of[ci]
+                old = cell_key(mu[m, k, 0], mu[m, k, 1], cell)
+                update_seen_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
+                counters[LANDMARK_UPDATES] += 1
+                n_obs_lm[m, k] += 1
+                if gated and cell_key(mu[m, k, 0], mu[m, k, 1], cell) != old:
+                    grid_add(head, entry_slot, entry_next, n_entries, k, mu[m, k, 0],
+                             mu[m, k, 1], cell)
+            else:
+                k = count[m]
+                count[m] = k + 1
+                init_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
+                n_obs_lm[m, k] = 1
+                if gated:
+                    grid_add(head, entry_slot, entry_next, n_entries, k, mu[m, k, 0],
+                             mu[m, k, 1], cell)
+            mark_dirty(dirty, written, dirty_list, n_dirty, k)
+
+
+@njit(cache=True)
+def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
+               dirty_list, n_dirty, score, n, z, slots, weigh_new, create, odometry, var, sd,
+               eps_motion, eps_pose, sample_motion, refines, samples_refined, r00, r11,
+               log_p0, pose_cov, counters):
+    """One step with known correspondence for particles ``0..n-1``: the id selects slot
+    ``slots[j]`` in every particle, so there is no association and no gate.
+
+    The observations are taken one at a time, each weighed by log Eq. 5 at the current pose
+    (with ``V + H_s Sigma_s H_s^T`` for the refining filters, ACSLAM included) and, for the
+    refining filters, refining the pose by Eq. 8-9 (linearised at the current mean, whose
+    refined covariance is the prior of the next observation). A landmark not in the map yet
+    (``weigh_new[j]``) adds ``log_p0``. Then, from the final pose and in order, Eq. 11-13
+    for every known landmark and a new landmark where ``create[j]`` (the first sighting of an
+    id; a second sighting in the same step updates it).
+    """
+    n_z = z.shape[0]
+    predict_eq3(poses, n, odometry, sd, eps_motion if sample_motion else eps_motion[:0])
+    mean = np.empty(3)
+    chol = np.empty((3, 3))
+    for m in range(n):
+        counters[PARTICLE_STEPS] += 1
+        _pose_prior(poses, m, var, refines, pose_cov)
+        mean[0], mean[1], mean[2] = poses[m, 0], poses[m, 1], poses[m, 2]
+        inc = 0.0
+        for j in range(n_z):
+            if weigh_new[j]:
+                inc += log_p0
+                continue
+            k = slots[j]
+            counters[PAIR_EVALS] += 1
+            zr, zb, h00, h01, h10, h11, v00, v01, v11 = measurement_eq4_7(
+                mean[0], mean[1], mean[2], mu[m, k, 0], mu[m, k, 1], sigma[m, k, 0, 0],
+                sigma[m, k, 0, 1], sigma[m, k, 1, 1], r00, r11)
+            n0, n1 = z[j, 0] - zr, wrap(z[j, 1] - zb)
+            if refines:
+                inc += proposal_eq8_9(mean, pose_cov[m], mean.copy(), h00, h01, h10, h11,
+                                      n0, n1, v00, v01, v11)
+            else:
+                inc += log_likelihood_eq5(n0, n1, v00, v01, v11)
+        if refines:
+            final_pose_eq8_9(poses, m, mean, pose_cov[m], eps_pose, samples_refined, chol)
+        log_w[m] += inc
+        score[m] += inc
+        x, y, th = poses[m, 0], poses[m, 1], poses[m, 2]
+        for j in range(n_z):
+            k = slots[j]
+            if create[j]:
+                init_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
+                n_obs_lm[m, k] = 1
+                count[m] = max(count[m], k + 1)
+            else:
+                update_seen_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
+                counters[LANDMARK_UPDATES] += 1
+                n_obs_lm[m, k] += 1
+            mark_dirty(dirty, written, dirty_list, n_dirty, k)
+
+
+@njit(cache=True)
+def weigh(log_w, n, out_log_w, out_w):
+    """Normalised weights of the step and their ESS (Eq. 14-15)."""
+    normalise_weights(log_w, n, out_log_w, out_w)
+    return ess_eq14_15(out_w, n)
+
+
+def check_compiled() -> None:
+    """Compile (or load from numba's cache) a small kernel, so a platform where numba cannot
+    compile fails at import with a clear message rather than at the first step."""
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        logger.warning("NUMBA_DISABLE_JIT is set: the SLAM kernels run as plain Python "
+                       "(correct, but about 100x slower)")
+        return
+    try:
+        wrap(0.0)
+    except Exception as exc:  # noqa: BLE001 - any compiler failure is reported the same way
+        raise ImportError(
+            "acslam_gym.slam could not compile its numba kernels on this platform "
+            f"({type(exc).__name__}: {exc}); numba >= 0.68 with a matching llvmlite is "
+            "required, there is no pure-Python fallback"
+        ) from exc
+
+
+
+@njit(cache=True)
+def next_generation(w, n, n_out, u, idx, poses, count, mu, sigma, n_obs, dirty, written,
+                    dirty_list, n_dirty, resamples):
+    """Low-variance resampling of particles ``0..n-1`` (weights ``w``, draw ``u``) to
+    ``n_out`` particles (``idx`` receives the ancestors), then the copies."""
+    low_variance_resample(w, n, n_out, u, idx)
+    resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written,
+                       dirty_list, n_dirty, resamples)
+
+
+check_compiled()

@@ -1,0 +1,364 @@
+"""Each compiled kernel of acslam_gym.slam.kernels against the per-particle matrix-form
+reference (acslam_gym.slam.reference), on random inputs; and whole filter runs of the two."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from slam_scenario import make_scenario
+
+from acslam_gym.slam import SLAMParams, kernels, make_filter
+from acslam_gym.slam import reference as ref
+
+NAMES = ["fastslam1", "fastslam2", "ceslam", "acslam"]
+R00, R11 = 1e-4, math.radians(1.0) ** 2
+NOISE = np.diag([R00, R11])
+FAST = settings(max_examples=60, deadline=None)
+
+seeds = st.integers(0, 2**32 - 1)
+
+
+def _spd(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
+    a = rng.standard_normal((n, n)) * scale
+    return a @ a.T + scale**2 * 0.1 * np.eye(n)
+
+
+def _pose(rng: np.random.Generator) -> np.ndarray:
+    return np.array([*rng.uniform(-3, 3, 2), rng.uniform(-np.pi, np.pi)])
+
+
+# -- Eq. 3 -----------------------------------------------------------------------------
+
+
+@FAST
+@given(seeds, st.integers(1, 1000), st.booleans())
+def test_predict_eq3_equals_the_reference(seed, n, noise):
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack([rng.uniform(-3, 3, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    odo, sd = rng.normal(0, 0.05, 3), np.sqrt([1e-5, 2e-5, 1.2e-5])
+    eps = rng.standard_normal((n, 3)) if noise else np.zeros((0, 3))
+    got = poses.copy()
+    kernels.predict_eq3(got, n, odo, sd, eps)
+    want = ref.compose(poses, odo + (sd * eps if noise else 0.0))
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert (np.abs(got[:, 2]) <= np.pi).all()
+
+
+@FAST
+@given(seeds, st.booleans())
+def test_motion_covariance_equals_the_reference(seed, isotropic):
+    rng = np.random.default_rng(seed)
+    var = np.array([1e-5, 1e-5 if isotropic else 3e-5, 1.2e-5])
+    th = rng.uniform(-np.pi, np.pi)
+    out = np.empty((3, 3))
+    kernels.motion_covariance_eq3(th, var, out)
+    np.testing.assert_allclose(out, ref.motion_covariance(th, var), atol=1e-18)
+
+
+# -- Eq. 4-7, 10, 5 and the gate -------------------------------------------------------
+
+
+@FAST
+@given(seeds)
+def test_measurement_eq4_7_and_eq5_equal_the_matrix_forms(seed):
+    rng = np.random.default_rng(seed)
+    pose, lm = _pose(rng), rng.uniform(-3, 3, 2)
+    sigma, p = _spd(rng, 2, 0.05), _spd(rng, 3, 0.01)
+    zr, zb, h00, h01, h10, h11, v00, v01, v11 = kernels.measurement_eq4_7(
+        *pose, *lm, sigma[0, 0], sigma[0, 1], sigma[1, 1], R00, R11)
+    z_hat = ref.predict_measurement(pose, lm)
+    h_lm, h_s = ref.jacobians(pose, lm)
+    v = h_lm @ sigma @ h_lm.T + NOISE
+    assert zr == pytest.approx(z_hat[0], abs=1e-12)
+    assert kernels.wrap(zb) == pytest.approx(z_hat[1], abs=1e-12)
+    np.testing.assert_allclose([[h00, h01], [h10, h11]], h_lm, rtol=1e-12)
+    np.testing.assert_allclose([[v00, v01], [v01, v11]], v, rtol=1e-10, atol=1e-18)
+    e = kernels.pose_term_eq10(h00, h01, h10, h11, p)
+    hph = h_s @ p @ h_s.T
+    np.testing.assert_allclose([e[0], e[1], e[2]], [hph[0, 0], hph[0, 1], hph[1, 1]],
+                               rtol=1e-10, atol=1e-18)
+    nu = rng.normal(0, 0.05, 2)
+    want = ref.log_likelihood(nu, v)
+    assert kernels.log_likelihood_eq5(nu[0], nu[1], v00, v01, v11) == pytest.approx(want)
+    parts = kernels.gaussian_eq5(v00, v01, v11)
+    assert kernels.log_likelihood_from_eq5(nu[0], nu[1], *parts) == pytest.approx(want)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seeds, st.floats(0.3, 3.0), st.floats(0.1, 3.2))
+def test_in_gate_equals_eq4_inside_range_and_fov(seed, max_range, half_fov):
+    rng = np.random.default_rng(seed)
+    pose, lm = _pose(rng), rng.uniform(-3, 3, 2)
+    z_hat = ref.predict_measurement(pose, lm)
+    # away from the boundary, where round-off could decide either way
+    assume_clear = (abs(z_hat[0] - max_range) > 1e-9 and abs(abs(z_hat[1]) - half_fov) > 1e-9)
+    if assume_clear:
+        got = kernels.in_gate(pose[0], pose[1], math.cos(pose[2]), math.sin(pose[2]), *lm,
+                              max_range, min(half_fov, math.pi))
+        assert got == ref.in_gate(pose, lm, max_range, min(half_fov, math.pi))
+
+
+@settings(max_examples=200, deadline=None)
+@given(seeds, st.integers(0, 6), st.integers(0, 6), st.booleans())
+def test_associate_eq5_equals_the_reference(seed, n_obs, n_cand, ties):
+    """Maximum likelihood with the p0 threshold, one observation per landmark and step,
+    including candidates wanted by several observations, ties and empty scans."""
+    rng = np.random.default_rng(seed)
+    ll = rng.normal(size=(n_obs, n_cand))
+    if ties:
+        ll = np.round(ll)  # many equal likelihoods: the first candidate wins
+    ll[rng.random(ll.shape) < 0.2] = -np.inf
+    match, best = np.empty(n_obs, np.int64), np.empty(n_obs)
+    kernels.associate_eq5(np.ascontiguousarray(ll), n_obs, n_cand, -0.5,
+                          np.empty(n_cand, np.bool_), match, best)
+    assert match.tolist() == ref.associate(ll, -0.5)
+    for j, c in enumerate(match):
+        if c >= 0:
+            assert best[j] == ll[j, c]
+
+
+# -- Eq. 8-9, Eq. 11-13, new landmarks ------------------------------------------------
+
+
+@FAST
+@given(seeds, st.booleans(), st.booleans())
+def test_proposal_eq8_9_equals_the_reference_and_the_information_form(seed, moved, zero):
+    rng = np.random.default_rng(seed)
+    s0, lm = _pose(rng), rng.uniform(-3, 3, 2)
+    cov = np.zeros((3, 3)) if zero else _spd(rng, 3, 0.02)
+    mean = s0 + (rng.normal(0, 0.01, 3) if moved else 0.0)
+    sigma = _spd(rng, 2, 0.05)
+    zr, zb, h00, h01, h10, h11, v00, v01, v11 = kernels.measurement_eq4_7(
+        *s0, *lm, sigma[0, 0], sigma[0, 1], sigma[1, 1], R00, R11)
+    nu = rng.normal(0, 0.02, 2)
+    got_mean, got_cov = mean.copy(), cov.copy()
+    lik = kernels.proposal_eq8_9(got_mean, got_cov, s0, h00, h01, h10, h11, nu[0], nu[1],
+                                 v00, v01, v11)
+    _, h_s = ref.jacobians(s0, lm)
+    v = np.array([[v00, v01], [v01, v11]])
+    want_mean, want_cov, want_lik = ref.proposal(mean, cov, s0, h_s, nu, v)
+    np.testing.assert_allclose(got_mean, want_mean, atol=1e-12)
+    np.testing.assert_allclose(got_cov, want_cov, atol=1e-15)
+    assert lik == pytest.approx(want_lik, rel=1e-9)
+    if zero:
+        np.testing.assert_allclose(got_mean, mean, atol=1e-15)  # nothing moves
+    elif not moved:  # the paper's information form, where the prior is invertible
+        info_mean, info_cov = ref.proposal_information_form(mean, cov, h_s, nu, v)
+        np.testing.assert_allclose(got_cov, info_cov, rtol=1e-6, atol=1e-14)
+        np.testing.assert_allclose(ref.wrap(got_mean - info_mean), 0.0, atol=1e-9)
+
+
+@FAST
+@given(seeds, st.booleans())
+def test_sample_pose_equals_mean_plus_cholesky(seed, singular):
+    rng = np.random.default_rng(seed)
+    mean = _pose(rng)
+    cov = _spd(rng, 3, 0.05)
+    if singular:
+        cov[2, :] = cov[:, 2] = 0.0
+    eps = rng.standard_normal(3)
+    out = np.empty(3)
+    kernels.sample_pose_eq8_9(mean, cov, eps, np.empty((3, 3)), out)
+    want = mean + ref.cholesky_psd(cov) @ eps
+    want[2] = ref.wrap(want[2])
+    np.testing.assert_allclose(out, want, atol=1e-12)
+
+
+@FAST
+@given(seeds)
+def test_landmark_update_and_init_equal_the_reference(seed):
+    rng = np.random.default_rng(seed)
+    pose, z = _pose(rng), np.array([rng.uniform(0.2, 1.1), rng.uniform(-1.5, 1.5)])
+    mu, sigma = np.zeros((1, 1, 2)), np.zeros((1, 1, 2, 2))
+    kernels.init_landmark(mu, sigma, 0, 0, *pose, z[0], z[1], R00, R11)
+    want_mu, want_sigma = ref.init_landmark(pose, z, NOISE)
+    np.testing.assert_allclose(mu[0, 0], want_mu, atol=1e-12)
+    np.testing.assert_allclose(sigma[0, 0], want_sigma, atol=1e-16)
+    # seen again from a slightly different pose
+    pose2 = pose + rng.normal(0, 0.02, 3)
+    z2 = ref.predict_measurement(pose2, mu[0, 0]) + rng.normal(0, 0.01, 2)
+    zr, zb, h00, h01, h10, h11, v00, v01, v11 = kernels.measurement_eq4_7(
+        *pose2, *mu[0, 0], sigma[0, 0, 0, 0], sigma[0, 0, 0, 1], sigma[0, 0, 1, 1], R00, R11)
+    nu = np.array([z2[0] - zr, kernels.wrap(z2[1] - zb)])
+    h_lm, _ = ref.jacobians(pose2, mu[0, 0])
+    want_mu, want_sigma = ref.ekf_update(mu[0, 0].copy(), sigma[0, 0].copy(), nu, h_lm, NOISE)
+    kernels.landmark_update_eq11_13(mu, sigma, 0, 0, nu[0], nu[1], h00, h01, h10, h11, v00,
+                                    v01, v11, R00, R11)
+    np.testing.assert_allclose(mu[0, 0], want_mu, atol=1e-12)
+    np.testing.assert_allclose(sigma[0, 0], want_sigma, rtol=1e-9, atol=1e-18)
+
+
+# -- weights, Eq. 14-16, resampling -------------------------------------------------
+
+
+@FAST
+@given(seeds, st.integers(1, 1000), st.booleans())
+def test_weights_ess_population_and_resampling_equal_the_reference(seed, n, degenerate):
+    rng = np.random.default_rng(seed)
+    log_w = rng.normal(0, 30, n)
+    if degenerate:
+        log_w[:] = -np.inf
+    lw, w = np.empty(n), np.empty(n)
+    ess = kernels.weigh(log_w, n, lw, w)
+    want_lw, want_w = ref.normalise(log_w)
+    np.testing.assert_allclose(w, want_w, atol=1e-12)
+    np.testing.assert_allclose(lw[np.isfinite(want_lw)], want_lw[np.isfinite(want_lw)],
+                               atol=1e-9)
+    assert ess == pytest.approx(ref.ess(want_w), rel=1e-9)
+    assert kernels.population_eq16(ess, n, 10, 20) == ref.population(ref.ess(want_w), n,
+                                                                       10, 20)
+    n_out = int(rng.integers(1, 2 * n + 1))
+    u = rng.random()
+    idx = np.empty(n_out, np.int64)
+    kernels.low_variance_resample(w, n, n_out, u, idx)
+    want = ref.low_variance_resample(want_w, n_out, u)
+    # equal except where a pointer falls within round-off of a slice boundary
+    assert (idx != want).mean() <= 0.01
+    assert (np.diff(idx) >= 0).all() and (w[idx] > 0).all()
+
+
+# -- whole filter steps against the reference filters ---------------------------------
+
+
+def _compare(name: str, params: SLAMParams, steps, seed: int, initial_pose=(0.0, 0.0, 0.0),
+             preload=None) -> tuple[dict, dict]:
+    f = make_filter(name, params, rng=np.random.default_rng(seed), initial_pose=initial_pose)
+    r = ref.ReferenceFilter(name, params, np.random.default_rng(seed), initial_pose)
+    if preload is not None:
+        f.preload_map(preload)
+        for q in r.particles:
+            q.lm = [m.copy() for m in preload]
+            q.lm_cov = [np.eye(2) * params.var_range for _ in preload]
+    for args in steps:
+        f.step(*args)
+        r.step(*args)
+        ps = f.particles
+        assert ps.n == len(r.particles)
+        np.testing.assert_allclose(ps.poses, [q.pose for q in r.particles], atol=1e-9)
+        for i, q in enumerate(r.particles):
+            assert ps.counts[i] == len(q.lm)
+            if q.lm:
+                np.testing.assert_allclose(ps.means[i, : len(q.lm)], q.lm, atol=1e-9)
+                np.testing.assert_allclose(ps.covariances[i, : len(q.lm)], q.lm_cov,
+                                           rtol=1e-6, atol=1e-15)
+        # the scores that pick best_pose() (ties among them may break either way)
+        np.testing.assert_allclose(f._score, [q.score for q in r.particles], atol=1e-8)
+        assert f.ess == pytest.approx(r.ess, rel=1e-6)
+    return f.operation_counts, r.counts
+
+
+@st.composite
+def _runs(draw):
+    """Random short runs: landmarks around the robot, observations of some of them
+    (sometimes none, sometimes an unknown one, sometimes an id twice), 1..40 particles."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    n_lm = draw(st.integers(1, 12))
+    landmarks = rng.uniform(-1.5, 1.5, (n_lm, 2))
+    steps = []
+    pose = np.zeros(3)
+    for _ in range(draw(st.integers(1, 8))):
+        odo = np.array([rng.uniform(0, 0.1), rng.normal(0, 0.01), rng.normal(0, 0.1)])
+        pose = ref.compose(pose, odo)
+        z = ref.predict_measurement(pose, landmarks)
+        ids = np.flatnonzero((z[:, 0] <= 1.1) & (np.abs(z[:, 1]) <= np.pi / 2)
+                             & (z[:, 0] > 0.05))
+        ids = ids[rng.random(ids.size) < 0.8]
+        if ids.size and rng.random() < 0.3:
+            ids = np.append(ids, ids[0])  # an id seen twice in one step
+        obs = z[ids] + rng.normal(0, 0.01, (ids.size, 2))
+        steps.append((odo + rng.normal(0, 0.003, 3), np.abs(obs[:, 0]), obs[:, 1], ids))
+    return seed, steps, draw(st.integers(1, 20)), draw(st.sampled_from(NAMES)), draw(
+        st.booleans())
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_runs())
+def test_filter_steps_equal_the_reference_filters(run):
+    seed, steps, n, name, known = run
+    params = SLAMParams(n_particles=n, m_min=max(1, n // 2), m_max=max(n, 2),
+                        known_correspondence=known)
+    got, want = _compare(name, params, steps, seed)
+    for key in want:
+        assert got[key] == want[key], key
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("known", [False, True])
+def test_whole_seeded_run_equals_the_reference(name, known):
+    """A seeded log (one lap of the synthetic scenario): particles, maps, weights and
+    operation counts of the compiled filter equal those of the per-particle reference."""
+    scn = make_scenario(loops=1, seed=1)
+    steps = [(scn.odometry[t], scn.ranges[t], scn.bearings[t], scn.ids[t])
+             for t in range(0, scn.n_steps, 3)]
+    params = SLAMParams(n_particles=6, m_min=4, m_max=8, known_correspondence=known)
+    got, want = _compare(name, params, steps, 3, initial_pose=scn.true_poses[0])
+    for key in want:
+        assert got[key] == want[key], key
+
+
+@pytest.mark.parametrize("name", ["ceslam", "acslam"])
+def test_gated_filters_evaluate_eq_4_7_only_inside_the_gate(name):
+    """The counter of Eq. 4-7 evaluations equals the number of (particle, landmark) pairs
+    the reference finds inside the gate, on a map much larger than the footprint, so no
+    pair outside it was evaluated; the gate tests cover the candidates only."""
+    rng = np.random.default_rng(0)
+    landmarks = rng.uniform(-6, 6, (400, 2))
+    pose = np.zeros(3)
+    steps = []
+    for _ in range(10):
+        odo = np.array([0.05, 0.0, 0.05])
+        pose = ref.compose(pose, odo)
+        z = ref.predict_measurement(pose, landmarks)
+        seen = np.flatnonzero((z[:, 0] <= 1.1) & (np.abs(z[:, 1]) <= np.pi / 2))
+        steps.append((odo, z[seen, 0], z[seen, 1], seen))
+    got, want = _compare(name, SLAMParams(n_particles=8, m_min=8, m_max=12), steps, 1,
+                         preload=landmarks)
+    assert got["pair_evaluations"] == want["pair_evaluations"]
+    particle_steps = got["particle_steps"]
+    assert got["pair_evaluations"] < got["gate_tests"] < 0.2 * particle_steps * 400
+
+
+def test_empty_scan_and_one_particle():
+    params = SLAMParams(n_particles=1, m_min=1, m_max=1)
+    steps = [((0.05, 0.0, 0.01), [], []), ((0.05, 0.0, 0.01), [0.5], [0.1]),
+             ((0.0, 0.0, 0.0), [], []), ((0.02, 0.0, 0.0), [0.48], [0.1])]
+    for name in NAMES:
+        _compare(name, params, steps, 0)
+
+
+# -- seeded runs are bit-identical across processes ---------------------------------
+
+_RUN = """
+import hashlib, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from slam_scenario import make_scenario
+from acslam_gym.slam import SLAMParams, make_filter
+scn = make_scenario(loops=1, seed=2)
+h = hashlib.sha256()
+for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
+    f = make_filter(name, SLAMParams(), rng=np.random.default_rng(9),
+                    initial_pose=scn.true_poses[0])
+    for t in range(scn.n_steps):
+        f.step(scn.odometry[t], scn.ranges[t], scn.bearings[t])
+        h.update(f.poses.tobytes())
+    h.update(f.landmark_map()[0].tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_seeded_runs_are_bit_identical_across_processes():
+    code = _RUN.format(tests=str(Path(__file__).parent))
+    digests = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              check=True).stdout.strip() for _ in range(2)]
+    assert digests[0] == digests[1] and len(digests[0]) == 64
+    assert hashlib.sha256(b"").hexdigest() not in digests

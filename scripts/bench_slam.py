@@ -12,6 +12,18 @@ Scenarios (unknown correspondence, default :class:`SLAMParams` except ``--partic
   the same density, so the same number is in range; the robot circles in the middle. This
   is ``ms_per_step_by_map_size``.
 
+* ``reference``: the compiled FastSLAM 2.0 and FastSLAM 1.0 (known correspondence) against
+  the per-particle matrix-form reference filters of :mod:`acslam_gym.slam.reference` on the
+  same inputs (the ``local`` case, ``--particles``), timed step by step in alternation, and
+  the speed-up; the same for unknown correspondence.
+* ``compile`` (``--compile-times``): the cold start (numba compiles the kernels on first
+  use and writes its cache) and the warm start (a later process loads them from the cache),
+  each in a fresh process: import of ``acslam_gym.slam`` plus the first step of every
+  filter.
+
+Operation counts per step (Eq. 4-7 pair evaluations, gate tests, particle-steps) are
+reported beside the times.
+
 Every timing is the mean wall time per step of one run, the best of ``--repeats`` runs
 (the machine may be shared); CPU time per step is reported too. Peak memory is measured by
 ``tracemalloc`` in a separate short run at the largest map size.
@@ -27,7 +39,9 @@ import os
 import platform
 import resource
 import shlex
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -38,7 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from acslam_gym.angles import wrap_angle  # noqa: E402
 from acslam_gym.slam import SLAMParams, make_filter  # noqa: E402
-from acslam_gym.slam.reference import compose  # noqa: E402
+from acslam_gym.slam.reference import ReferenceFilter, compose  # noqa: E402
 
 NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam")
 MAX_RANGE = 1.10
@@ -118,7 +132,7 @@ def circle_run(steps: int, radius: float, step_len: float = 0.05):
 
 
 def observations(poses: np.ndarray, landmarks: np.ndarray, rng: np.random.Generator):
-    """Noisy (ranges, bearings) of the landmarks in range and FOV, per pose."""
+    """Noisy (ranges, bearings, landmark ids) of the landmarks in range and FOV, per pose."""
     out = []
     for pose in poses:
         d = landmarks - pose[:2]
@@ -129,7 +143,7 @@ def observations(poses: np.ndarray, landmarks: np.ndarray, rng: np.random.Genera
         seen = (r <= MAX_RANGE) & (np.abs(b) <= HALF_FOV) & (r > 0.05)
         r = r[seen] + rng.normal(0, np.sqrt(RANGE_VAR), int(seen.sum()))
         b = np.asarray(b)[seen] + rng.normal(0, np.sqrt(BEARING_VAR), int(seen.sum()))
-        out.append((np.abs(r), wrap_angle(b).reshape(-1)))
+        out.append((np.abs(r), wrap_angle(b).reshape(-1), near[seen]))
     return out
 
 
@@ -169,12 +183,96 @@ def time_filter(name: str, case, particles: int, seed: int, steps: int | None = 
     n = len(odo) if steps is None else min(steps, len(odo))
     wall = cpu = 0.0
     for t in range(n):
-        r, b = obs[t]
+        r, b, _ = obs[t]
         w0, c0 = time.perf_counter(), time.process_time()
         f.step(odo[t], r, b)
         wall += time.perf_counter() - w0
         cpu += time.process_time() - c0
     return wall / n, cpu / n, float(np.mean([len(o[0]) for o in obs[:n]])), f
+
+
+def per_step_counts(f, n_steps: int) -> dict[str, float]:
+    """The filter's operation counts divided by the steps it ran."""
+    return {k: v / n_steps for k, v in f.operation_counts.items()}
+
+
+def time_against_reference(name: str, case, particles: int, seed: int, steps: int,
+                           known: bool) -> dict:
+    """The compiled filter and the per-particle reference on the same inputs, stepped in
+    alternation (so both see the same machine load): mean wall seconds per step of each."""
+    preload, start, odo, obs, _ = case
+    params = SLAMParams(n_particles=particles, known_correspondence=known)
+    fast = make_filter(name, params, rng=np.random.default_rng(seed), initial_pose=start)
+    slow = ReferenceFilter(name, params, np.random.default_rng(seed), start)
+    if preload is not None:
+        ids = np.arange(preload.shape[0])
+        fast.preload_map(preload, ids=ids if known else None)
+        cov = np.eye(2) * params.var_range
+        for q in slow.particles:
+            q.lm = [m.copy() for m in preload]
+            q.lm_cov = [cov.copy() for _ in preload]
+        if known:
+            slow.slot_of_id = {int(i): int(i) for i in ids}
+    n = min(steps, len(odo))
+    t_fast = t_slow = 0.0
+    for t in range(n):
+        r, b, i = obs[t]
+        w0 = time.perf_counter()
+        fast.step(odo[t], r, b, i)
+        w1 = time.perf_counter()
+        slow.step(odo[t], r, b, i)
+        w2 = time.perf_counter()
+        t_fast += w1 - w0
+        t_slow += w2 - w1
+    gap = float(np.abs(fast.poses - np.array([q.pose for q in slow.particles])).max())
+    return {"compiled_ms_per_step": 1e3 * t_fast / n, "reference_ms_per_step": 1e3 * t_slow / n,
+            "speedup": t_slow / t_fast, "steps": n,
+            "observations_per_step": float(np.mean([len(o[0]) for o in obs[:n]])),
+            "max_pose_difference_m": gap, "ops_per_step": per_step_counts(fast, n)}
+
+
+_COLD = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from acslam_gym.slam import SLAMParams, make_filter
+t1 = time.perf_counter()
+for known in (False, True):
+    for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
+        f = make_filter(name, SLAMParams(known_correspondence=known),
+                        rng=np.random.default_rng(0))
+        f.step([0.05, 0.0, 0.0], [0.5], [0.1], [0] if known else None)
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1)
+"""
+
+
+def warm_up() -> None:
+    """One step of every filter in both correspondence modes, so the timings below never
+    include loading the compiled kernels from numba's cache."""
+    for known in (False, True):
+        for name in NAMES:
+            f = make_filter(name, SLAMParams(known_correspondence=known),
+                            rng=np.random.default_rng(0))
+            f.step([0.05, 0.0, 0.0], [0.5], [0.1], [0] if known else None)
+            f.step([0.05, 0.0, 0.0], [0.5], [0.1], [0] if known else None)
+
+
+def compile_times() -> dict:
+    """Seconds for the import and for the first step of every filter (both
+    correspondences), in a fresh process with an empty numba cache (cold) and again with
+    the cache it left (warm)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for label in ("cold", "warm"):
+            w0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-c", _COLD], capture_output=True, text=True,
+                                 env=env, check=True)
+            total = time.perf_counter() - w0
+            imp, first = (float(v) for v in res.stdout.split())
+            out[label] = {"process_s": total, "import_s": imp, "first_steps_s": first}
+    return out
 
 
 def best_of(repeats: int, fn):
@@ -201,6 +299,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--map-sizes", type=int, nargs="+", default=[100, 1000, 10000])
     parser.add_argument("--filters", nargs="+", default=list(NAMES), choices=NAMES)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--reference-steps", type=int, default=60,
+                        help="steps of the compiled-vs-reference comparison")
+    parser.add_argument("--compile-times", action="store_true",
+                        help="also measure the cold start (empty numba cache) and the warm "
+                             "start, each in a fresh process (minutes on a loaded machine)")
     args = parser.parse_args(argv)
 
     info = machine_info()
@@ -212,6 +315,17 @@ def main(argv: list[str] | None = None) -> int:
     room = make_case(None, args.steps, args.seed)
     local = make_case(0, args.steps, args.seed)
     sized = {k: make_case(k, args.steps, args.seed) for k in args.map_sizes}
+    compile_info = compile_times() if args.compile_times else None
+    warm_up()
+    versus: dict[str, dict] = {}
+    for name in ("fastslam2", "fastslam1"):
+        for known in (True, False):
+            key = f"{name}_{'known' if known else 'unknown'}"
+            runs = [time_against_reference(name, local, args.particles, args.seed,
+                                           args.reference_steps, known)
+                    for _ in range(args.repeats)]
+            versus[key] = max(runs, key=lambda r: r["speedup"])
+            versus[key]["speedups_of_repeats"] = [r["speedup"] for r in runs]
     results: dict[str, dict] = {}
     for name in args.filters:
         entry: dict = {}
@@ -219,22 +333,25 @@ def main(argv: list[str] | None = None) -> int:
             args.repeats, lambda name=name: time_filter(name, room, args.particles, args.seed))
         entry.update(ms_per_step=1e3 * wall, cpu_ms_per_step=1e3 * cpu,
                      observations_per_step=n_obs, room_map_size=int(f.landmark_map()[0].shape[0]),
-                     final_particles=f.n_particles)
+                     final_particles=f.n_particles, room_ops_per_step=per_step_counts(
+                         f, args.steps))
         wall, cpu, n_obs, _ = best_of(
             args.repeats, lambda name=name: time_filter(name, local, args.particles, args.seed))
         entry.update(ms_per_step_local=1e3 * wall, cpu_ms_per_step_local=1e3 * cpu,
                      local_map_size=local[4], local_observations_per_step=n_obs)
-        by_size, cpu_by_size, obs_by_size = {}, {}, {}
+        by_size, cpu_by_size, obs_by_size, ops_by_size = {}, {}, {}, {}
         for k, case in sized.items():
             # FastSLAM evaluates every landmark: fewer steps at large maps keep it bearable.
             steps = args.steps_large if name.startswith("fastslam") and k >= 1000 else None
-            wall, cpu, n_obs, _ = best_of(
+            wall, cpu, n_obs, fk = best_of(
                 args.repeats, lambda name=name, case=case, steps=steps: time_filter(
                     name, case, args.particles, args.seed, steps))
             by_size[str(k)], cpu_by_size[str(k)], obs_by_size[str(k)] = \
                 1e3 * wall, 1e3 * cpu, n_obs
+            ops_by_size[str(k)] = per_step_counts(fk, min(steps or args.steps, len(case[2])))
         entry.update(ms_per_step_by_map_size=by_size, cpu_ms_per_step_by_map_size=cpu_by_size,
-                     observations_per_step_by_map_size=obs_by_size)
+                     observations_per_step_by_map_size=obs_by_size,
+                     ops_per_step_by_map_size=ops_by_size)
         largest = max(sized)
         entry["peak_memory_mb"] = peak_memory_mb(name, sized[largest], args.particles, 20)
         entry["peak_memory_map_size"] = largest
@@ -245,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     info["numpy_small_op_us_end"] = small_op_us()
     doc = {"command": command, "machine": info, "particles": args.particles,
            "steps": args.steps, "repeats": args.repeats, "max_rss_mb": ru,
-           "filters": results}
+           "filters": results, "versus_reference": versus, "compile": compile_info}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=2))
 
@@ -259,6 +376,25 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<10} {e['ms_per_step']:8.3f} {e['ms_per_step_local']:9.3f} " +
               " ".join(f"{row[s]:9.3f}" for s in sizes) +
               f" {ratio:8.2f} {e['peak_memory_mb']:8.1f}")
+    print(f"\ncompiled vs per-particle reference ({args.particles} particles, local case, "
+          "stepped in alternation):")
+    for key, v in versus.items():
+        print(f"  {key:<18} compiled {v['compiled_ms_per_step']:8.4f} ms  reference "
+              f"{v['reference_ms_per_step']:8.3f} ms  speed-up {v['speedup']:7.1f}x "
+              f"(repeats {', '.join(f'{x:.0f}' for x in v['speedups_of_repeats'])}; "
+              f"{v['observations_per_step']:.1f} obs/step, max pose gap "
+              f"{v['max_pose_difference_m']:.1e} m)")
+    print("\noperations per step at the largest map (pair evaluations / gate tests / "
+          "particle-steps):")
+    for name, e in results.items():
+        ops = e["ops_per_step_by_map_size"][sizes[-1]]
+        print(f"  {name:<10} {ops['pair_evaluations']:9.1f} {ops['gate_tests']:9.1f} "
+              f"{ops['particle_steps']:6.1f}")
+    if compile_info:
+        c, w = compile_info["cold"], compile_info["warm"]
+        print(f"\ncold start (empty numba cache): import {c['import_s']:.2f} s + first steps "
+              f"{c['first_steps_s']:.2f} s; warm start (cached): import {w['import_s']:.2f} s "
+              f"+ first steps {w['first_steps_s']:.2f} s")
     first = results[next(iter(results))]
     print(f"\nobservations per step: room {first['observations_per_step']:.1f}, local "
           f"{first['local_observations_per_step']:.1f}; max RSS {ru:.0f} MB")

@@ -12,12 +12,23 @@ correspondence (maximum-likelihood association), :meth:`SLAMParams.paper` (16 pa
 the fixed-size filters, ACSLAM M in [10, 20]). The filter of index k gets the generator
 ``numpy.random.default_rng([seed, i, k])``: seeded runs are bit-identical.
 
+Besides the paper's settings, every run also gives (the paper compares the filters at equal
+mean population, so both are reported):
+
+* ``fastslam1_equal``, ``fastslam2_equal``, ``ceslam_equal``: the fixed-size filters with
+  ACSLAM's measured mean population of that run (rounded) instead of 16 particles;
+* ``acslam_fixed``: the ablation "ACSLAM with a fixed population", Eq. 14-16 switched off
+  (``m_min = m_max = n_particles``), so the population rule is measured on its own.
+
 Metrics per filter and run: ``runtime_s`` (sum of the filter's step wall times, the
 recording and the simulator excluded), ``mean_position_error_m`` (mean over poses 0..T of
 the distance between the best particle's position and the true one; the paper's "average
 localization error"), ``mean_position_error_px`` (1 px = 1 cm, PAPER-NOTES),
-``mean_particles``, ``final_landmarks`` (map size of the best particle). Summaries: mean
-and 95 % confidence interval (Student t) over the runs.
+``mean_particles``, ``final_landmarks`` (map size of the best particle), and the operation
+counts of the run (``pair_evaluations``: (particle, landmark) pairs on which Eq. 4-7 were
+evaluated, ``gate_tests``, ``particle_steps``, ``landmark_updates``), in total and per step.
+Summaries: mean and 95 % confidence interval (Student t) over the runs; the runtime ratios
+to FastSLAM 2.0 are summarised the same way over the runs' ratios.
 
 Writes to ``--out``: ``table1.json``, ``table1.md`` (beside the paper's Table 1),
 ``table1_population.png`` (Fig. 11), ``table1_xy_error.png`` (Figs. 13-14: mean and
@@ -37,6 +48,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -52,8 +64,15 @@ from acslam_gym.slam.log import RunResult
 from acslam_gym.world import WorldConfig
 
 FILTERS = ("fastslam1", "fastslam2", "ceslam", "acslam")
+#: The fixed-size filters again at ACSLAM's mean population, and ACSLAM without Eq. 14-16.
+VARIANTS = ("fastslam1_equal", "fastslam2_equal", "ceslam_equal", "acslam_fixed")
+ALL = FILTERS + VARIANTS
 LABELS = {"fastslam1": "FastSLAM 1.0", "fastslam2": "FastSLAM 2.0", "ceslam": "CESLAM",
-          "acslam": "ACSLAM"}
+          "acslam": "ACSLAM", "fastslam1_equal": "FastSLAM 1.0 (ACSLAM's mean M)",
+          "fastslam2_equal": "FastSLAM 2.0 (ACSLAM's mean M)",
+          "ceslam_equal": "CESLAM (ACSLAM's mean M)",
+          "acslam_fixed": "ACSLAM, fixed M (no Eq. 14-16)"}
+OPS = ("pair_evaluations", "gate_tests", "particle_steps", "landmark_updates")
 #: Table 1 of the paper: runtime (s) and average localisation error (px = cm).
 PAPER_TABLE1 = {
     "fastslam1": {"runtime_s": 67.26, "error_px": 6.42},
@@ -63,7 +82,8 @@ PAPER_TABLE1 = {
 }
 PX_PER_M = 100.0
 METRICS = ("runtime_s", "mean_position_error_m", "mean_position_error_px", "mean_particles",
-           "final_landmarks", "ms_per_step")
+           "final_landmarks", "ms_per_step", "runtime_ratio_to_fastslam2",
+           "runtime_ratio_to_fastslam2_equal", *(f"{op}_per_step" for op in OPS))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -110,22 +130,33 @@ def world_config(params: SLAMParams) -> WorldConfig:
 
 
 def run_one(i: int, args: argparse.Namespace, params: SLAMParams) -> tuple[Any, dict]:
-    """Record run ``i`` and run the four filters on it: (log, {filter: RunResult})."""
+    """Record run ``i`` and run every filter on it: (log, {filter: (RunResult, operation
+    counts)}). The filter of index k in :data:`ALL` gets ``default_rng([seed, i, k])``;
+    ACSLAM runs before the ``_equal`` variants, which take its mean population."""
     log = record_tour("case1", "paper", seed=args.seed + i, steps=args.steps,
                       env_kwargs={"world_config": world_config(params)})
-    results: dict[str, RunResult] = {}
-    for k, name in enumerate(FILTERS):
+    results: dict[str, tuple[RunResult, dict[str, int]]] = {}
+    for k, name in enumerate(ALL):
+        base = name.split("_")[0]
+        if name.endswith("_equal"):
+            m = max(1, int(round(float(results["acslam"][0].n_particles.mean()))))
+            p = replace(params, n_particles=m)
+        elif name == "acslam_fixed":
+            p = replace(params, m_min=params.n_particles, m_max=params.n_particles)
+        else:
+            p = params
         rng = np.random.default_rng([args.seed, i, k])
-        filt = make_filter(name, params, rng=rng, initial_pose=log.initial_pose())
-        results[name] = run_filter_on_log(filt, log, rng=rng)
+        filt = make_filter(base, p, rng=rng, initial_pose=log.initial_pose())
+        results[name] = (run_filter_on_log(filt, log, rng=rng), filt.operation_counts)
     return log, results
 
 
-def run_record(log: Any, res: RunResult) -> dict[str, Any]:
+def run_record(log: Any, res: RunResult, ops: dict[str, int]) -> dict[str, Any]:
     err = np.hypot(*(res.best[:, :2] - log.true_poses[:, :2]).T)
+    steps = max(log.n_steps, 1)
     return {
         "runtime_s": res.runtime_s,
-        "ms_per_step": 1e3 * res.runtime_s / max(log.n_steps, 1),
+        "ms_per_step": 1e3 * res.runtime_s / steps,
         "mean_position_error_m": float(err.mean()),
         "mean_position_error_px": float(PX_PER_M * err.mean()),
         "max_position_error_m": float(err.max()),
@@ -133,6 +164,8 @@ def run_record(log: Any, res: RunResult) -> dict[str, Any]:
         "rmse_m": res.rmse(log.true_poses),
         "mean_particles": float(res.n_particles.mean()),
         "final_landmarks": int(len(res.landmarks)),
+        "operations": dict(ops),
+        **{f"{op}_per_step": ops[op] / steps for op in OPS},
     }
 
 
@@ -258,6 +291,45 @@ def markdown(report: dict[str, Any]) -> str:
             f"{PAPER_TABLE1[name]['error_px']:.2f} | {fmt_ci(s['mean_position_error_px'], 2)} | "
             f"{fmt(s['mean_particles']['mean'], 2)} | {fmt(s['final_landmarks']['mean'], 1)} |"
         )
+    lines += [
+        "",
+        "## At equal mean population, and ACSLAM without Eq. 14-16",
+        "",
+        "The fixed-size filters again with ACSLAM's measured mean population of each run "
+        "(rounded), and ACSLAM with its population fixed at "
+        f"{st['n_particles']} (Eq. 14-16 off).",
+        "",
+        "| filter | runtime (s) | ms / step | error (px = cm) | particles |",
+        "|---|---|---|---|---|",
+    ]
+    for name in VARIANTS:
+        s = report["filters"][name]
+        lines.append(
+            f"| {LABELS[name]} | {fmt_ci(s['runtime_s'], 3)} | {fmt_ci(s['ms_per_step'], 3)} "
+            f"| {fmt_ci(s['mean_position_error_px'], 2)} | {fmt(s['mean_particles']['mean'], 2)} |"
+        )
+    lines += [
+        "",
+        "## Runtime ratios and operation counts",
+        "",
+        "Runtime of each filter over FastSLAM 2.0's on the same run (16 particles, and at "
+        "ACSLAM's mean population), mean [95 % CI] over the runs; operations per step: "
+        "(particle, landmark) pairs on which Eq. 4-7 were evaluated, gate tests, "
+        "particle-steps.",
+        "",
+        "| filter | / FastSLAM 2.0 | / FastSLAM 2.0 at ACSLAM's M | Eq. 4-7 pairs / step "
+        "| gate tests / step | particle-steps / step |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in ALL:
+        s = report["filters"][name]
+        lines.append(
+            f"| {LABELS[name]} | {fmt_ci(s['runtime_ratio_to_fastslam2'], 3)} | "
+            f"{fmt_ci(s['runtime_ratio_to_fastslam2_equal'], 3)} | "
+            f"{fmt(s['pair_evaluations_per_step']['mean'], 1)} | "
+            f"{fmt(s['gate_tests_per_step']['mean'], 1)} | "
+            f"{fmt(s['particle_steps_per_step']['mean'], 1)} |"
+        )
     c = report["comparison"]
     lines += [
         "",
@@ -283,9 +355,8 @@ def markdown(report: dict[str, Any]) -> str:
         f"{c['paper_runtime_ratio']['acslam']:.2f}).",
         "* The absolute figures do not compare: the paper's runtimes are on the authors' PC "
         "(language and trajectory length not given) and its map and tour are rebuilt from "
-        "the text. Our filters are vectorised numpy; FastSLAM 1.0 is the cheapest per "
-        "step here (no Eq. 8-9 refinement), while the paper's FastSLAM 1.0 is slower than "
-        "CESLAM (it evaluates every landmark, which only costs in proportion to the map).",
+        "the text. Our filters are compiled numba kernels whose cost follows the operations "
+        "counted above.",
         "",
         "Files: `table1.json`, `table1_population.png` (Fig. 11), `table1_xy_error.png` "
         "(Figs. 13-14), `table1_trajectories.png` (Fig. 12).",
@@ -301,6 +372,9 @@ def compare(summary: dict[str, dict[str, Any]]) -> dict[str, Any]:
     p_er = {n: PAPER_TABLE1[n]["error_px"] for n in FILTERS}
     return {
         "runtime_ratio": {n: rt[n] / rt["fastslam2"] for n in FILTERS},
+        "runtime_ratio_per_run": {n: summary[n]["runtime_ratio_to_fastslam2"] for n in summary},
+        "runtime_ratio_to_equal_population_per_run": {
+            n: summary[n]["runtime_ratio_to_fastslam2_equal"] for n in summary},
         "paper_runtime_ratio": {n: p_rt[n] / p_rt["fastslam2"] for n in FILTERS},
         "error_ratio": {n: er[n] / er["fastslam2"] for n in FILTERS},
         "paper_error_ratio": {n: p_er[n] / p_er["fastslam2"] for n in FILTERS},
@@ -320,7 +394,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     params = table1_params(args.particle_scale, args.heading_noise)
     out = out_dir(args.out)
-    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in FILTERS}
+    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in ALL}
     pop = {n: np.empty((args.runs, args.steps)) for n in FILTERS}
     err = {n: np.empty((args.runs, args.steps + 1, 2)) for n in FILTERS}
     example = None
@@ -330,20 +404,26 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             log, results = run_one(i, args, params)
             laps.append(log.metadata["laps_completed"])
             collisions.append(log.metadata["collisions"])
-            for name, res in results.items():
-                rec = run_record(log, res)
+            for name, (res, ops) in results.items():
+                rec = run_record(log, res, ops)
                 rec["run"] = i
                 rec["env_seed"] = args.seed + i
                 runs[name].append(rec)
-                pop[name][i] = res.n_particles
-                err[name][i] = PX_PER_M * (res.best[:, :2] - log.true_poses[:, :2])
+                if name in FILTERS:
+                    pop[name][i] = res.n_particles
+                    err[name][i] = PX_PER_M * (res.best[:, :2] - log.true_poses[:, :2])
+            for ref_name in ("fastslam2", "fastslam2_equal"):
+                ref_s = runs[ref_name][-1]["runtime_s"]
+                for name in ALL:
+                    rec = runs[name][-1]
+                    rec[f"runtime_ratio_to_{ref_name}"] = rec["runtime_s"] / ref_s
             if i == 0:
-                example = (log, results)
+                example = (log, {n: results[n][0] for n in FILTERS})
             bar.update(1)
             bar.set_postfix(acslam_px=f"{runs['acslam'][-1]['mean_position_error_px']:.2f}",
                             fs2_px=f"{runs['fastslam2'][-1]['mean_position_error_px']:.2f}",
                             refresh=False)
-    summary = {n: {k: ci95([r[k] for r in runs[n]]) for k in METRICS} for n in FILTERS}
+    summary = {n: {k: ci95([r[k] for r in runs[n]]) for k in METRICS} for n in ALL}
     report: dict[str, Any] = {
         "command": command_line(),
         "machine": machine_info(),
@@ -359,7 +439,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         },
         "true_landmarks": int(len(example[0].true_landmarks)),
         "paper": PAPER_TABLE1,
-        "filters": {n: {**summary[n], "runs": runs[n]} for n in FILTERS},
+        "filters": {n: {**summary[n], "runs": runs[n]} for n in ALL},
     }
     report["comparison"] = compare(summary)
     write_json(out / "table1.json", report)

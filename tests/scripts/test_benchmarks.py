@@ -22,12 +22,19 @@ def test_bench_env_writes_every_case(tmp_path, capsys):
 def test_bench_slam_writes_per_filter_figures(tmp_path):
     out = tmp_path / "slam.json"
     assert bench_slam.main(["--out", str(out), "--steps", "10", "--steps-large", "3",
-                            "--repeats", "1", "--map-sizes", "100", "1000"]) == 0
+                            "--repeats", "1", "--map-sizes", "100", "1000",
+                            "--reference-steps", "3"]) == 0
     data = json.loads(out.read_text())
     for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
         entry = data["filters"][name]
         assert entry["ms_per_step"] > 0
         assert set(entry["ms_per_step_by_map_size"]) == {"100", "1000"}
+        assert entry["ops_per_step_by_map_size"]["1000"]["particle_steps"] > 0
+    versus = data["versus_reference"]
+    assert set(versus) == {"fastslam2_known", "fastslam2_unknown", "fastslam1_known",
+                           "fastslam1_unknown"}
+    for v in versus.values():  # the same inputs and draws give the same particles
+        assert v["speedup"] > 0 and v["max_pose_difference_m"] < 1e-9
 
 
 def test_bench_lms_decode_writes_figures(tmp_path):

@@ -16,8 +16,8 @@ def test_table1_writes_json_md_and_pngs(tmp_path, capsys):
     out = tmp_path / "t1"
     assert t1.main(["--runs", "2", "--steps", "60", "--out", str(out)]) == 0
     report = json.loads((out / "table1.json").read_text())
-    assert set(report["filters"]) == set(t1.FILTERS)
-    for name in t1.FILTERS:
+    assert set(report["filters"]) == set(t1.ALL)
+    for name in t1.ALL:
         f = report["filters"][name]
         for key in FILTER_KEYS:
             assert key in f, (name, key)
@@ -29,6 +29,19 @@ def test_table1_writes_json_md_and_pngs(tmp_path, capsys):
         assert f["runtime_s"]["mean"] > 0
     assert report["filters"]["fastslam2"]["mean_particles"]["mean"] == 16
     assert 10 <= report["filters"]["acslam"]["mean_particles"]["mean"] <= 20
+    # the equal-population variants take ACSLAM's mean population of the same run
+    for i in range(2):
+        m = report["filters"]["acslam"]["runs"][i]["mean_particles"]
+        for name in ("fastslam1_equal", "fastslam2_equal", "ceslam_equal"):
+            assert report["filters"][name]["runs"][i]["mean_particles"] == round(m)
+        assert report["filters"]["acslam_fixed"]["runs"][i]["mean_particles"] == 16
+    # operation counts beside the runtimes: the gated filters evaluate fewer pairs
+    ops = {n: report["filters"][n]["runs"][0]["operations"] for n in t1.ALL}
+    assert ops["fastslam1"]["gate_tests"] == 0 and ops["ceslam"]["gate_tests"] > 0
+    assert ops["ceslam"]["pair_evaluations"] < ops["fastslam2"]["pair_evaluations"]
+    assert ops["fastslam2"]["particle_steps"] == 16 * 60
+    ratio = report["filters"]["acslam"]["runtime_ratio_to_fastslam2"]
+    assert ratio["n"] == 2 and ratio["mean"] > 0
     assert report["paper"]["acslam"] == {"runtime_s": 56.64, "error_px": 1.15}
     assert report["comparison"]["runtime_ratio"]["fastslam2"] == pytest.approx(1.0)
     assert "machine" in report and "command" in report
@@ -44,9 +57,10 @@ def test_table1_seeded_runs_are_identical(tmp_path):
     params = t1.SLAMParams.paper()
     log_a, res_a = t1.run_one(0, args, params)
     log_b, res_b = t1.run_one(0, args, params)
-    for name in t1.FILTERS:
-        assert (res_a[name].best == res_b[name].best).all()
-        assert (res_a[name].n_particles == res_b[name].n_particles).all()
+    for name in t1.ALL:
+        assert (res_a[name][0].best == res_b[name][0].best).all()
+        assert (res_a[name][0].n_particles == res_b[name][0].n_particles).all()
+        assert res_a[name][1] == res_b[name][1]
 
 
 def test_table1_rejects_bad_options(tmp_path):

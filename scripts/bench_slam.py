@@ -28,17 +28,15 @@ Every timing is the mean wall time per step of one run, the best of ``--repeats`
 (the machine may be shared); CPU time per step is reported too. Peak memory is measured by
 ``tracemalloc`` in a separate short run at the largest map size.
 
-Usage: ``python scripts/bench_slam.py --out bench.json [--particles 20] [--steps 300]``.
+Usage: ``acslam bench-slam --out runs/bench [--particles 20] [--steps 300]`` (writes
+``bench_slam.json`` to ``--out``, after each filter).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import resource
-import shlex
 import subprocess
 import sys
 import tempfile
@@ -49,6 +47,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from acslam_gym.scripts import _parsers  # noqa: E402
+from acslam_gym.scripts._common import command_line, machine_info, write_json  # noqa: E402
+from acslam_gym.scripts._run import command  # noqa: E402
 
 from acslam_gym.angles import wrap_angle  # noqa: E402
 from acslam_gym.slam import SLAMParams, make_filter  # noqa: E402
@@ -64,14 +66,6 @@ ODO_VAR = np.array([1e-5, 1e-5, 1.2e-5])
 RANGE_VAR, BEARING_VAR = 1e-5, np.radians(0.5) ** 2
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def small_op_us() -> float:
@@ -87,16 +81,6 @@ def small_op_us() -> float:
     return 1e6 * best
 
 
-def machine_info() -> dict:
-    return {
-        "platform": platform.platform(),
-        "cpu": cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
-        "load_average": list(os.getloadavg()),
-        "numpy_small_op_us": small_op_us(),
-    }
 
 
 def scatter(n: int, side: float, rng: np.random.Generator, keep_out=None) -> np.ndarray:
@@ -288,36 +272,37 @@ def peak_memory_mb(name: str, case, particles: int, steps: int) -> float:
     return peak / 2**20
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="JSON output file")
-    parser.add_argument("--particles", type=int, default=20)
-    parser.add_argument("--steps", type=int, default=300, help="steps per timed run")
-    parser.add_argument("--steps-large", type=int, default=40,
-                        help="steps per run of FastSLAM 1.0 / 2.0 at 1000+ landmarks")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--map-sizes", type=int, nargs="+", default=[100, 1000, 10000])
-    parser.add_argument("--filters", nargs="+", default=list(NAMES), choices=NAMES)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--reference-steps", type=int, default=60,
-                        help="steps of the compiled-vs-reference comparison")
-    parser.add_argument("--compile-times", action="store_true",
-                        help="also measure the cold start (empty numba cache) and the warm "
-                             "start, each in a fresh process (minutes on a loaded machine)")
-    args = parser.parse_args(argv)
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
+    return _parsers.build_parser("bench_slam")
 
-    info = machine_info()
-    command = shlex.join([sys.executable, *sys.argv])
-    print(f"command: {command}")
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parsers.parse_args("bench_slam", argv)
+    return command("bench-slam", lambda: run(args), args.out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Time the filters; print the table and write ``bench_slam.json`` to ``--out``."""
+    info = machine_info(numpy_small_op_us=small_op_us())
+    cmd = command_line()
+    print(f"command: {cmd}")
     for key, value in info.items():
         print(f"{key:>12}: {value}")
 
     room = make_case(None, args.steps, args.seed)
     local = make_case(0, args.steps, args.seed)
     sized = {k: make_case(k, args.steps, args.seed) for k in args.map_sizes}
-    compile_info = compile_times() if args.compile_times else None
-    warm_up()
+    results: dict[str, dict] = {}
+    out = Path(args.out) / "bench_slam.json"
     versus: dict[str, dict] = {}
+    doc = {"command": cmd, "machine": info, "particles": args.particles, "steps": args.steps,
+           "repeats": args.repeats, "complete": False, "filters": results,
+           "versus_reference": versus, "compile": None}
+    if args.compile_times:
+        doc["compile"] = compile_times()
+        write_json(out, doc)
+    warm_up()
     for name in ("fastslam2", "fastslam1"):
         for known in (True, False):
             key = f"{name}_{'known' if known else 'unknown'}"
@@ -326,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
                     for _ in range(args.repeats)]
             versus[key] = max(runs, key=lambda r: r["speedup"])
             versus[key]["speedups_of_repeats"] = [r["speedup"] for r in runs]
-    results: dict[str, dict] = {}
+            write_json(out, doc)
     for name in args.filters:
         entry: dict = {}
         wall, cpu, n_obs, f = best_of(
@@ -356,15 +341,13 @@ def main(argv: list[str] | None = None) -> int:
         entry["peak_memory_mb"] = peak_memory_mb(name, sized[largest], args.particles, 20)
         entry["peak_memory_map_size"] = largest
         results[name] = entry
+        write_json(out, doc)  # each filter as it finishes
 
     ru = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     info["load_average_end"] = list(os.getloadavg())
     info["numpy_small_op_us_end"] = small_op_us()
-    doc = {"command": command, "machine": info, "particles": args.particles,
-           "steps": args.steps, "repeats": args.repeats, "max_rss_mb": ru,
-           "filters": results, "versus_reference": versus, "compile": compile_info}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(doc, indent=2))
+    doc.update(complete=True, max_rss_mb=ru)
+    write_json(out, doc)
 
     sizes = [str(k) for k in args.map_sizes]
     head = f"{'filter':<10} {'room ms':>8} {'local ms':>9} " + " ".join(
@@ -390,8 +373,8 @@ def main(argv: list[str] | None = None) -> int:
         ops = e["ops_per_step_by_map_size"][sizes[-1]]
         print(f"  {name:<10} {ops['pair_evaluations']:9.1f} {ops['gate_tests']:9.1f} "
               f"{ops['particle_steps']:6.1f}")
-    if compile_info:
-        c, w = compile_info["cold"], compile_info["warm"]
+    if doc["compile"]:
+        c, w = doc["compile"]["cold"], doc["compile"]["warm"]
         print(f"\ncold start (empty numba cache): import {c['import_s']:.2f} s + first steps "
               f"{c['first_steps_s']:.2f} s; warm start (cached): import {w['import_s']:.2f} s "
               f"+ first steps {w['first_steps_s']:.2f} s")
@@ -400,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{first['local_observations_per_step']:.1f}; max RSS {ru:.0f} MB")
     print(f"load average {info['load_average']} -> {info['load_average_end']}; numpy 20-element "
           f"multiply {info['numpy_small_op_us']:.2f} -> {info['numpy_small_op_us_end']:.2f} us")
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 

@@ -4,7 +4,8 @@ No gymnasium here. :mod:`.filters` has the four algorithms, :mod:`.kernels` thei
 numba kernels named after the paper's equations, :mod:`.reference` the same filters written
 per particle in matrix form (the tests' oracle), :mod:`.particles` the particle-set layout,
 :mod:`.grid` the spatial index of the gated filters, :mod:`.log` the log format,
-:mod:`.mrclam` the UTIAS MRCLAM loader and :mod:`.replay` the ``acslam replay`` CLI.
+:mod:`.mrclam` the UTIAS MRCLAM loader and :mod:`.replay` the replay behind
+``acslam replay``.
 """
 
 from .filters import ACSLAM, CESLAM, FILTERS, FastSLAM1, FastSLAM2, SLAMFilter, make_filter

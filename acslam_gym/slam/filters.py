@@ -190,6 +190,8 @@ class SLAMFilter:
     #: Associate and weigh with ``V + H_s Sigma_s H_s^T`` (FastSLAM 2.0 / CESLAM: the
     #: innovation covariance "that includes the motion noise") instead of Eq. 6's V.
     association_pose_term: ClassVar[bool] = False
+    #: The next population is P of Eq. 16 (ACSLAM); otherwise the filter keeps M particles.
+    adapts_population: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -234,7 +236,8 @@ class SLAMFilter:
         )
         # a grid the kernels can be handed when the filter is not gated (never read)
         self._grid = self._ps.grid_index() if use_grid else _unused_grid()
-        self._score = np.zeros(n)
+        #: log-weight increments since the last resampling, per row (best_index)
+        self._score = np.zeros(max(self._ps.row_capacity, p.m_max))
         self._ess = float(n)
         self._counters = np.zeros(4, dtype=np.int64)
         self._z = np.empty((16, 2))
@@ -283,6 +286,8 @@ class SLAMFilter:
         self._lw_norm = np.zeros(rows)
         self._w_norm = np.zeros(rows)
         self._idx = np.zeros(max(rows, self.params.m_max), dtype=np.int64)
+        #: every step with observations resamples (so its uniform draw is made up front)
+        self._always_resamples = self.adapts_population or self.params.resample_ess_ratio >= 1.0
 
     # -- public state -------------------------------------------------------------------
 
@@ -314,7 +319,7 @@ class SLAMFilter:
     @property
     def best_index(self) -> int:
         """Particle with the largest importance weight of the last update."""
-        return int(np.argmax(self._score))
+        return int(np.argmax(self._score[: self._ps.n]))
 
     def best_pose(self) -> FloatArray:
         return self._ps.poses[self.best_index].copy()
@@ -381,14 +386,17 @@ class SLAMFilter:
         rng = self._rng
         eps_motion = rng.standard_normal((n, 3)) if self._draw_motion else _NO_DRAWS
         eps_pose = rng.standard_normal((n, 3)) if self.samples_refined_pose else _NO_DRAWS
+        u = rng.random() if n_z and self._always_resamples else -1.0
         if known:
-            self._step_known(odo, z, id_arr, eps_motion, eps_pose)
+            self._ess, n_next, _ = self._step_known(odo, z, id_arr, eps_motion, eps_pose, u)
         else:
-            self._step_unknown(odo, z, eps_motion, eps_pose)
-        self._weigh_and_resample(had_observations=z.shape[0] > 0)
+            self._ess, n_next, _ = self._step_unknown(odo, z, eps_motion, eps_pose, u)
+        ps.set_population(n_next)
+        if n_z and not self._always_resamples:
+            self._next_generation()
 
     def _step_unknown(self, odo: FloatArray, z: FloatArray, eps_motion: FloatArray,
-                      eps_pose: FloatArray) -> None:
+                      eps_pose: FloatArray, u: float) -> tuple[float, int, int]:
         ps = self._ps
         n_z = z.shape[0]
         if n_z:
@@ -397,17 +405,18 @@ class SLAMFilter:
                 self._grid.reserve(2 * ps.n * n_z)
         p = self.params
         grid = self._grid
-        kernels.step_unknown(
+        return kernels.step_unknown(
             *ps.state(), self._score, ps.n, z, odo, self._motion_var, self._motion_sd, eps_motion,
             eps_pose, self.samples_motion, self.refines_pose, self.samples_refined_pose,
             self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
             p.gate_range, p.gate_half_fov, p.gate_range_margin, p.gate_bearing_margin,
             grid.head, grid.entry_slot, grid.entry_next, grid.n_entries, grid.cell,
-            self._pose_cov, self._counters,
+            self._pose_cov, self._counters, self._lw_norm, self._w_norm, *self._resampling(u),
         )
 
     def _step_known(self, odo: FloatArray, z: FloatArray, id_arr: IntArray,
-                    eps_motion: FloatArray, eps_pose: FloatArray) -> None:
+                    eps_motion: FloatArray, eps_pose: FloatArray,
+                    u: float) -> tuple[float, int, int]:
         """Known correspondence: map the ids to slots. An id not in the map yet is weighed
         with p0 and created at the end of the step from the first of its observations; a
         second observation of it in the same step then updates it."""
@@ -429,42 +438,35 @@ class SLAMFilter:
             slots[j] = slot
         if new_ids:
             ps.ensure_capacity(first_free + len(new_ids))
-        kernels.step_known(
+        out = kernels.step_known(
             *ps.state(), self._score, ps.n, z, slots, weigh_new, create, odo, self._motion_var,
             self._motion_sd, eps_motion, eps_pose, self.samples_motion, self.refines_pose,
             self.samples_refined_pose, self._r00, self._r11, self._log_p0, self._pose_cov,
-            self._counters,
+            self._counters, self._lw_norm, self._w_norm, *self._resampling(u),
         )
         for lid, slot in new_ids.items():
             ps.register_known_slot(lid, slot)
+        return out
 
-    def _population(self, ess: float) -> int | None:
-        """Size of the next generation, or None for no resampling this step."""
+    def _resampling(self, u: float) -> tuple:
+        """The step kernels' resampling arguments: the uniform draw (< 0: none), whether the
+        population follows Eq. 16, its bounds, the ancestor buffer, the resampling count."""
         p = self.params
-        m = self._ps.n
-        if p.resample_ess_ratio >= 1.0 or ess < p.resample_ess_ratio * m:
-            return m
-        return None
+        return (u, self.adapts_population, p.m_min, p.m_max, self._idx, self._ps._resamples)
 
-    def _weigh_and_resample(self, had_observations: bool) -> None:
-        """ESS (Eq. 14-15) of the step's weights; on a step with observations, the next
-        generation (low-variance resampling) or, without resampling, the normalised
+    def _next_generation(self) -> None:
+        """After a step with observations of a filter that resamples only when the ESS falls
+        below ``resample_ess_ratio * M``: low-variance resampling, or the normalised
         weights."""
         ps = self._ps
         n = ps.n
         lw, w = self._lw_norm, self._w_norm
-        self._ess = kernels.weigh(ps.state()[1], n, lw, w)
-        if not had_observations:
-            return
-        n_next = self._population(self._ess)
-        if n_next is None:
+        if self._ess >= self.params.resample_ess_ratio * n:
             ps.set_log_weights(lw[:n])
             return
-        if n_next > self._idx.shape[0]:
-            self._idx = np.zeros(n_next, dtype=np.int64)
-        idx = self._idx[:n_next]
-        ps.resample_systematic(w, n_next, self._rng.random(), idx)
-        self._score = lw[idx]
+        idx = self._idx[:n]
+        ps.resample_systematic(w, n, self._rng.random(), idx)
+        self._score[:n] = lw[idx]
 
 
 class FastSLAM1(SLAMFilter):
@@ -506,6 +508,7 @@ class ACSLAM(CESLAM):
     samples_motion = True
     samples_refined_pose = False
     association_pose_term = False
+    adapts_population = True
 
     def _initial_population(self) -> int:
         p = self.params
@@ -513,10 +516,6 @@ class ACSLAM(CESLAM):
 
     def _row_capacity(self) -> int:
         return max(self._initial_population(), self.params.m_max)
-
-    def _population(self, ess: float) -> int:
-        p = self.params
-        return kernels.population_eq16(ess, self._ps.n, p.m_min, p.m_max)
 
 
 def _unused_grid() -> SlotGrid:

@@ -445,6 +445,22 @@ def low_variance_resample(w, n, n_out, u, idx):
         idx[k] = i
 
 
+@njit(cache=True)
+def weigh(log_w, n, out_log_w, out_w):
+    """Normalised weights of the step and their ESS (Eq. 14-15)."""
+    normalise_weights(log_w, n, out_log_w, out_w)
+    return ess_eq14_15(out_w, n)
+
+
+@njit(cache=True)
+def largest_count(count, n):
+    """The largest landmark count of particles ``0..n-1``."""
+    top = 0
+    for m in range(n):
+        top = max(top, count[m])
+    return top
+
+
 # -- the particle set's bookkeeping ---------------------------------------------------
 
 
@@ -679,7 +695,8 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                  sample_motion, refines, samples_refined, assoc_pose_term, gated,
                  r00, r11, log_p0, gate_range, gate_half_fov, gate_range_margin,
                  gate_bearing_margin, head, entry_slot, entry_next, n_entries, cell,
-                 pose_cov, counters):
+                 pose_cov, counters, out_log_w, out_w, u, population, m_min, m_max, idx,
+                 resamples):
     """One step with unknown correspondence for particles ``0..n-1``.
 
     1. Eq. 3: FastSLAM 1.0 / ACSLAM (``sample_motion``) draw the pose; FastSLAM 2.0 /
@@ -698,6 +715,10 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
        the pose from the result (``eps_pose``), ACSLAM keeps its mean.
     5. Eq. 11-13 for each matched landmark and a new landmark per unmatched observation,
        from the final pose.
+    6. :func:`finish_step`: the weights, their ESS (Eq. 14-15) and, given the uniform
+       draw ``u >= 0``, the next generation (Eq. 16 for ACSLAM, low-variance resampling).
+
+    Returns (ESS, the number of particles now, the largest landmark count of a particle).
     """
     n_z = z.shape[0]
     predict_eq3(poses, n, odometry, sd, eps_motion if sample_motion else eps_motion[:0])
@@ -804,13 +825,17 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                     grid_add(head, entry_slot, entry_next, n_entries, k, mu[m, k, 0],
                              mu[m, k, 1], cell)
             mark_dirty(dirty, written, dirty_list, n_dirty, k)
+    return finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
+                       n_dirty, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
+                       resamples)
 
 
 @njit(cache=True)
 def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                dirty_list, n_dirty, score, n, z, slots, weigh_new, create, odometry, var, sd,
                eps_motion, eps_pose, sample_motion, refines, samples_refined, r00, r11,
-               log_p0, pose_cov, counters):
+               log_p0, pose_cov, counters, out_log_w, out_w, u, population, m_min, m_max,
+               idx, resamples):
     """One step with known correspondence for particles ``0..n-1``: the id selects slot
     ``slots[j]`` in every particle, so there is no association and no gate.
 
@@ -820,7 +845,8 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     refined covariance is the prior of the next observation). A landmark not in the map yet
     (``weigh_new[j]``) adds ``log_p0``. Then, from the final pose and in order, Eq. 11-13
     for every known landmark and a new landmark where ``create[j]`` (the first sighting of an
-    id; a second sighting in the same step updates it).
+    id; a second sighting in the same step updates it). Then :func:`finish_step`, as in
+    :func:`step_unknown`, whose return value it shares.
     """
     n_z = z.shape[0]
     predict_eq3(poses, n, odometry, sd, eps_motion if sample_motion else eps_motion[:0])
@@ -862,13 +888,9 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 counters[LANDMARK_UPDATES] += 1
                 n_obs_lm[m, k] += 1
             mark_dirty(dirty, written, dirty_list, n_dirty, k)
-
-
-@njit(cache=True)
-def weigh(log_w, n, out_log_w, out_w):
-    """Normalised weights of the step and their ESS (Eq. 14-15)."""
-    normalise_weights(log_w, n, out_log_w, out_w)
-    return ess_eq14_15(out_w, n)
+    return finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
+                       n_dirty, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
+                       resamples)
 
 
 def check_compiled() -> None:
@@ -897,6 +919,29 @@ def next_generation(w, n, n_out, u, idx, poses, count, mu, sigma, n_obs, dirty, 
     low_variance_resample(w, n, n_out, u, idx)
     resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written,
                        dirty_list, n_dirty, resamples)
+
+
+@njit(cache=True)
+def finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
+                n_dirty, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
+                resamples):
+    """The end of a step: normalised weights and their ESS (Eq. 14-15); then, given a
+    uniform draw ``u >= 0``, the next generation: P particles by Eq. 16 (``population``,
+    ACSLAM) or n, drawn by low-variance resampling (ancestors in ``idx``), whose scores
+    are their ancestors' normalised log weights and whose weights are uniform.
+
+    Returns (ESS, the number of particles now, the largest landmark count).
+    """
+    ess = weigh(log_w, n, out_log_w, out_w)
+    n_next = n
+    if u >= 0.0:
+        n_next = population_eq16(ess, n, m_min, m_max) if population else n
+        next_generation(out_w, n, n_next, u, idx, poses, count, mu, sigma, n_obs_lm, dirty,
+                        written, dirty_list, n_dirty, resamples)
+        for r in range(n_next):
+            score[r] = out_log_w[idx[r]]
+        log_w[:] = -math.log(n_next)
+    return ess, n_next, largest_count(count, n_next)
 
 
 check_compiled()

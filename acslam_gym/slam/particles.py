@@ -90,14 +90,15 @@ class ParticleSet:
         self._refresh_views()
 
     def _refresh_views(self) -> None:
-        """Cache the read-only views (after any reallocation or change of M)."""
-        n = self._n
-        self._v_poses = _readonly(self._poses[:n])
-        self._v_log_w = _readonly(self._log_w[:n])
-        self._v_count = _readonly(self._count[:n])
-        self._v_mu = _readonly(self._mu[:n])
-        self._v_sigma = _readonly(self._sigma[:n])
-        self._v_n_obs = _readonly(self._n_obs[:n])
+        """Forget the read-only views (after any reallocation or change of M); they are
+        made again on first use."""
+        self._views: dict[str, np.ndarray] = {}
+
+    def _view(self, name: str) -> np.ndarray:
+        view = self._views.get(name)
+        if view is None:
+            view = self._views[name] = _readonly(getattr(self, name)[: self._n])
+        return view
 
     # -- sizes ------------------------------------------------------------------------------
 
@@ -123,28 +124,28 @@ class ParticleSet:
 
     @property
     def poses(self) -> FloatArray:
-        return self._v_poses
+        return self._view("_poses")
 
     @property
     def log_weights(self) -> FloatArray:
-        return self._v_log_w
+        return self._view("_log_w")
 
     @property
     def counts(self) -> IntArray:
-        return self._v_count
+        return self._view("_count")
 
     @property
     def means(self) -> FloatArray:
         """Landmark means (M, K, 2); only slots below ``counts[m]`` are meaningful."""
-        return self._v_mu
+        return self._view("_mu")
 
     @property
     def covariances(self) -> FloatArray:
-        return self._v_sigma
+        return self._view("_sigma")
 
     @property
     def observation_counts(self) -> IntArray:
-        return self._v_n_obs
+        return self._view("_n_obs")
 
     @property
     def dirty_slots(self) -> frozenset[int]:
@@ -333,6 +334,12 @@ class ParticleSet:
                                 self._mu, self._sigma, self._n_obs, self._dirty, self._written,
                                 self._dirty_list, self._n_dirty, self._resamples)
         self._resampled(n_out)
+
+    def set_population(self, p: int) -> None:
+        """The kernels resampled the rows in place to ``p`` particles."""
+        if p != self._n:
+            self._n = p
+            self._refresh_views()
 
     def _resampled(self, p: int) -> None:
         changed = p != self._n

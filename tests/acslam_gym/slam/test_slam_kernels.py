@@ -149,7 +149,7 @@ def test_proposal_eq8_9_equals_the_reference_and_the_information_form(seed, move
     np.testing.assert_allclose(got_cov, want_cov, atol=1e-15)
     assert lik == pytest.approx(want_lik, rel=1e-9)
     if zero:
-        np.testing.assert_allclose(got_mean, mean, atol=1e-15)  # nothing moves
+        np.testing.assert_allclose(ref.wrap(got_mean - mean), 0.0, atol=1e-15)  # nothing moves
     elif not moved:  # the paper's information form, where the prior is invertible
         info_mean, info_cov = ref.proposal_information_form(mean, cov, h_s, nu, v)
         np.testing.assert_allclose(got_cov, info_cov, rtol=1e-6, atol=1e-14)
@@ -250,7 +250,7 @@ def _compare(name: str, params: SLAMParams, steps, seed: int, initial_pose=(0.0,
                 np.testing.assert_allclose(ps.covariances[i, : len(q.lm)], q.lm_cov,
                                            rtol=1e-6, atol=1e-15)
         # the scores that pick best_pose() (ties among them may break either way)
-        np.testing.assert_allclose(f._score, [q.score for q in r.particles], atol=1e-8)
+        np.testing.assert_allclose(f._score[: ps.n], [q.score for q in r.particles], atol=1e-8)
         assert f.ess == pytest.approx(r.ess, rel=1e-6)
     return f.operation_counts, r.counts
 

@@ -23,7 +23,8 @@ mean population, so both are reported):
 Metrics per filter and run: ``runtime_s`` (sum of the filter's step wall times, the
 recording and the simulator excluded), ``mean_position_error_m`` (mean over poses 0..T of
 the distance between the best particle's position and the true one; the paper's "average
-localization error"), ``mean_position_error_px`` (1 px = 1 cm, PAPER-NOTES),
+localization error"), ``mean_position_error_px`` (1 px = 1 cm,
+docs/paper-reading.md#units-and-scale),
 ``mean_particles``, ``final_landmarks`` (map size of the best particle), and the operation
 counts of the run (``pair_evaluations``: (particle, landmark) pairs on which Eq. 4-7 were
 evaluated, ``gate_tests``, ``particle_steps``, ``landmark_updates``), in total and per step.

@@ -2,9 +2,10 @@
 
 The paper gives the form of Eq. 17-22 but no numbers for alpha, beta, r_G, s_G, r_O or
 s_O, and only "about one metre" (real robot, 20 m laser) for the step between frontier
-updates. The defaults below are chosen for the project's paper preset (PAPER-NOTES: 5 m x
-5 m room, 180-degree LRF with 1.10 m range, Pioneer 3-DX of radius 0.25 m, landmark posts
-of radius 0.06 m) and are documented one by one in :class:`ExploreParams`.
+updates. The defaults below are chosen for the project's paper preset
+(docs/paper-reading.md#units-and-scale: 5 m x 5 m room, 180-degree LRF with 1.10 m range,
+Pioneer 3-DX of radius 0.25 m, landmark posts of radius 0.06 m) and are documented one by one in
+:class:`ExploreParams`.
 
 Units are SI throughout. The field of Eq. 17-22 is read as a velocity (Eq. 22 turns its
 length into the speed ``v``), so ``alpha`` and ``beta`` are gains in 1/s and the field
@@ -14,13 +15,13 @@ components are in m/s.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Literal
 
 import numpy as np
 
 RepulsionStyle = Literal["radial", "paper"]
-PointNormalisation = Literal["strongest", "mean", "sum"]
+PointNormalisation = Literal["capped", "strongest", "mean", "sum"]
 
 #: The paper's five frontier directions: 0, 45, 90, 135 and 180 degrees of the scan, i.e.
 #: -90, -45, 0, +45, +90 degrees in the robot frame (0 ahead, positive to the left).
@@ -63,7 +64,8 @@ class ExploreParams:
             radius can be given to :func:`~acslam_gym.explore.potential_field.repulsive`.
         s_O: width (m) of the ring outside ``r_O`` in which the repulsion decays linearly
             to 0. Default 0.25 m. The third case of Eq. 19-20 is read as
-            ``d > s_O + r_O`` (PAPER-NOTES; the paper prints ``s_G + r_G``).
+            ``d > s_O + r_O`` (docs/paper-reading.md#potential-field; the paper prints
+            ``s_G + r_G``).
         repulsion_cap: magnitude (m/s) that replaces the "infinite" repulsion inside
             ``r_O``. Default 2.0 m/s (4 x ``v_max``): it dominates the goal and a few ramp
             terms, yet every command stays finite. Must be >= ``beta * s_O``.
@@ -139,7 +141,7 @@ class ExploreParams:
             coverage; 0.15 m and more starve dense maps of frontiers. 0 disables it.
 
     Path planning (extension, :mod:`acslam_gym.explore.planner`; the paper uses the field
-    alone, PAPER-NOTES asks to recover from its local minima):
+    alone, docs/paper-reading.md#potential-field recovers from its local minima):
         use_planner: plan on a grid of the known free space (the update scans) and steer
             the attraction of Eq. 17-18 along the path; the goal is the frontier with the
             cheapest path (frontiers with none fall back to the straight-line nearest and
@@ -305,9 +307,10 @@ class ExploreParams:
                 f"ExploreParams.repulsion_style must be 'radial' or 'paper', "
                 f"got {self.repulsion_style!r}"
             )
-        if self.wall_normalisation not in ("strongest", "mean", "sum"):
+        if self.wall_normalisation not in ("capped", "strongest", "mean", "sum"):
             raise ValueError(
-                "ExploreParams.wall_normalisation must be 'strongest', 'mean' or 'sum', "
+                "ExploreParams.wall_normalisation must be 'capped', 'strongest', 'mean' or "
+                "'sum', "
                 f"got {self.wall_normalisation!r}"
             )
         if (
@@ -384,3 +387,59 @@ class ExploreParams:
         }
         values.update(overrides)
         return cls.paper(max_range, **values)
+
+
+def explore_params_for(
+    *,
+    max_range: float,
+    fov: float,
+    v_max: float,
+    omega_max: float,
+    dt: float,
+    robot_radius: float,
+    params: ExploreParams | None = None,
+) -> ExploreParams:
+    """The explorer's parameters for a robot and its laser (the one factory).
+
+    Without ``params``: ``ExploreParams.paper(max_range)`` with the robot's ``v_max``,
+    ``omega_max``, ``dt`` and ``robot_radius``, and two extensions on: ``use_planner``
+    (paths through the known free space) and ``initial_turn = 2 pi - fov`` (look all round
+    at the start; pi for the 180-degree LRF). With ``params``: those, with ``v_max`` /
+    ``omega_max`` lowered to the robot's limits if larger (the env would clip a faster
+    command) and ``dt`` / ``robot_radius`` taken from the robot.
+    """
+    if params is None:
+        return ExploreParams.paper(
+            float(max_range),
+            use_planner=True,
+            initial_turn=max(0.0, 2.0 * math.pi - float(fov)),
+            v_max=float(v_max),
+            omega_max=float(omega_max),
+            dt=float(dt),
+            robot_radius=float(robot_radius),
+        )
+    if not isinstance(params, ExploreParams):
+        raise ValueError(f"explore params must be an ExploreParams, got {params!r}")
+    return replace(
+        params,
+        v_max=min(params.v_max, float(v_max)),
+        omega_max=min(params.omega_max, float(omega_max)),
+        dt=float(dt),
+        robot_radius=float(robot_radius),
+    )
+
+
+def explore_params_for_world(world_config, params: ExploreParams | None = None) -> ExploreParams:
+    """:func:`explore_params_for` from a :class:`acslam_gym.world.WorldConfig`: its LRF's
+    range and field of view, its robot's ``v_max``, ``omega_max`` and ``radius``, its
+    ``dt``."""
+    lp, rp = world_config.lidar, world_config.robot
+    return explore_params_for(
+        max_range=lp.max_range,
+        fov=lp.fov,
+        v_max=rp.v_max,
+        omega_max=rp.omega_max,
+        dt=world_config.dt,
+        robot_radius=rp.radius,
+        params=params,
+    )

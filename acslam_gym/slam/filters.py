@@ -27,7 +27,7 @@ ACSLAM         Eq. 3, refined by Eq. 8-9 mean  inside the gate      Eq. 14-16
    size. Eq. 4-7 and log Eq. 5 of every observation are evaluated on the pairs left, and
    each observation takes its maximum-likelihood landmark if the likelihood reaches p0, in
    observation order and at most one observation per landmark and step; otherwise it
-   makes a new landmark (PAPER-NOTES: the paper states the rule backwards).
+   makes a new landmark (docs/paper-reading.md: the paper states the rule backwards).
    Known correspondence: the id selects the slot; observations are taken one at a time.
 3. FastSLAM 2.0 / CESLAM / ACSLAM refine the pose by the matched observations (Eq. 8-9 one
    after the other; with unknown correspondence linearised at the predicted pose, with

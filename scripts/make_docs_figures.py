@@ -82,29 +82,34 @@ def field_figure(path: Path) -> None:
 
 
 def slam_figure(path: Path) -> None:
-    """Tutorial 1: the four filters on one recorded Case I log (error and population)."""
+    """Tutorial 1: dead reckoning and the four filters on its recorded Case I log (error per
+    step and population); the same log and seeds as the tutorial's code."""
     from acslam_gym.envs.recording import record_tour
 
-    log = record_tour("case1", noise="paper", seed=1, steps=800)
+    log = record_tour("case1", noise="paper", seed=1, steps=700)
+    poses = [log.initial_pose()]
+    for dx, dy, dth in log.odometry:  # Eq. 3 without noise: the odometry alone
+        x, y, th = poses[-1]
+        c, s = np.cos(th), np.sin(th)
+        poses.append([x + c * dx - s * dy, y + s * dx + c * dy, th + dth])
+    dead_reckoning = np.hypot(*(np.array(poses)[:, :2] - log.true_poses[:, :2]).T)
     fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
+    ax[0].plot(100 * dead_reckoning, "k--", lw=1, label="dead reckoning")
+    # CESLAM dotted: on this log it is bit-identical to FastSLAM 2.0 (Tutorial 1 says why)
+    for name, style in (("fastslam1", "-"), ("fastslam2", "-"), ("ceslam", ":"),
+                        ("acslam", "-")):
         res = run_filter_on_log(make_filter(name, SLAMParams.paper(),
                                             rng=np.random.default_rng(0)), log)
         err = np.hypot(*(res.best[:, :2] - log.true_poses[:, :2]).T)
-        ax[0].plot(100 * err, label=name, lw=1)
-        ax[1].plot(res.n_particles, label=name, lw=1)
+        ax[0].plot(100 * err, style, label=name, lw=1.2 if style == ":" else 1)
+        ax[1].plot(res.n_particles, style, label=name, lw=1)
     ax[0].set_ylabel("position error (cm = px)")
     ax[1].set_ylabel("particles")
     ax[1].set_xlabel("step (0.1 s)")
-    ax[0].legend(fontsize=8, ncol=4)
+    ax[0].legend(fontsize=8, ncol=5)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command line (``acslam_gym.scripts._parsers``: parsing imports nothing heavy)."""
-    return _parsers.build_parser("make_docs_figures")
 
 
 def main(argv: list[str] | None = None) -> int:

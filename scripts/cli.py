@@ -16,7 +16,8 @@ import sys
 #: adds one line here (and its parser in acslam_gym.scripts._parsers.PARSERS).
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "the main exploration run: FrontierExplorer on ACSLAMExplore-v0"),
-    "replay": ("replay", "one SLAM filter over a recorded .npz log or an MRCLAM robot"),
+    "replay": ("replay", "SLAM filters over recorded .npz logs or MRCLAM robots: metrics, table"),
+    "mrclam-sim": ("mrclam_sim", "write a simulated MRCLAM-like recording (camera-like noise)"),
     "real": ("real", "the explorer on the real Pioneer 3-DX + LMS100, or --emulate"),
     "table1": ("reproduce_table1", "reproduce Table 1 and Figs. 11-14 (the four filters)"),
     "table2": ("reproduce_table2", "reproduce Table 2 and Figs. 16-18 (Case II exploration)"),

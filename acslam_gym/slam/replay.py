@@ -1,29 +1,42 @@
-"""Run one filter over a recorded log and return its trajectory (``acslam replay``).
+"""Filters over recorded logs, with standard metrics (``acslam replay``).
 
-The command line is ``acslam_gym.scripts.replay``. ``fmt="mrclam"`` reads the UTIAS
-MRCLAM text files of robot N from DIR (:mod:`.mrclam`). ``fmt="npz"`` reads a
-:class:`~acslam_gym.slam.log.SLAMLog` file: ``dataset_dir`` is either the ``.npz`` itself
-or a directory holding ``RobotN.npz`` (or ``robotN.npz``, or exactly one ``.npz``).
+The command line is ``acslam_gym.scripts.replay``; this module does the work and never
+prints. ``fmt="mrclam"`` reads the UTIAS MRCLAM text files of a robot (:mod:`.mrclam`);
+``fmt="npz"`` reads a :class:`~acslam_gym.slam.log.SLAMLog` file: ``dataset_dir`` is either
+the ``.npz`` itself or a directory holding ``RobotN.npz`` (or ``robotN.npz``, or exactly
+one ``.npz``).
 
-The returned document has ``trajectory`` (rows ``[time, x, y, theta]`` of the best particle,
-pose 0 included), ``mean_trajectory`` (the weighted mean), ``rmse_m`` (position RMSE of
-``trajectory`` against the ground truth interpolated at the same times, ``null`` without
-ground truth), ``rmse_cm``, the algorithm, the particle settings and the mean population,
-the step count, runtime and the parameters used. Printing happens only in this CLI entry.
+Parameters (:func:`configure`): :meth:`SLAMParams.mrclam` for MRCLAM logs,
+:meth:`SLAMParams.paper` for ``.npz`` logs, then the particle count, the correspondence
+mode, the measurement noise (range and bearing sd, m and rad; the new-landmark threshold
+keeps its Mahalanobis distance) and the motion noise (sd per step of the log of the
+odometry increment's x, y and heading: m, m, rad).
+
+A run document (:func:`replay_one`, :func:`replay`) has ``trajectory`` (rows ``[time, x,
+y, theta]`` of the best particle, pose 0 included), ``mean_trajectory`` (the weighted mean),
+the metrics of :func:`acslam_gym.slam.evaluation.run_report` (``rmse_m``: position RMSE
+against the ground truth at the same times; the paper's mean position error; APE / RPE
+from evo; the RMSE over odometry-only dead reckoning; estimated / true landmark count and
+map error; ``None`` where the log has no ground truth), the filter, the particle settings
+and the mean population, the step count, the runtime and the parameters.
+:func:`summarise` and :func:`results_markdown` make the results table of many runs.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .evaluation import run_report
 from .filters import make_filter
 from .log import SLAMLog, run_filter_on_log
-from .mrclam import DEFAULT_DT, load_mrclam_log
+from .mrclam import DEFAULT_DT, ROBOT_IDS, load_mrclam_log
+from .noise import with_noise
 from .params import SLAMParams
 
 
@@ -42,51 +55,70 @@ def _find_npz(path: Path, robot: int) -> Path:
                             f"found {[p.name for p in found]}")
 
 
+def available_robots(fmt: str, dataset_dir: Path) -> list[int]:
+    """The robots 1-5 whose log files ``dataset_dir`` holds."""
+    if fmt == "mrclam":
+        found = [r for r in sorted(ROBOT_IDS) if (dataset_dir / f"Robot{r}_Odometry.dat").is_file()]
+    elif dataset_dir.is_file():
+        found = [1]
+    else:
+        found = [r for r in sorted(ROBOT_IDS)
+                 if (dataset_dir / f"Robot{r}.npz").is_file()
+                 or (dataset_dir / f"robot{r}.npz").is_file()]
+    if not found:
+        raise FileNotFoundError(f"{dataset_dir}: no robot log found (--all-robots)")
+    return found
+
+
 def load_log(fmt: str, dataset_dir: Path, robot: int, dt: float = DEFAULT_DT,
-             max_steps: int | None = None) -> tuple[SLAMLog, SLAMParams]:
+             max_steps: int | None = None,
+             unknown_barcodes: str = "error") -> tuple[SLAMLog, SLAMParams]:
     """The log to replay and the parameter preset that suits its source."""
     if fmt == "mrclam":
-        return load_mrclam_log(dataset_dir, robot, dt=dt, max_steps=max_steps), \
-            SLAMParams.mrclam()
+        return load_mrclam_log(dataset_dir, robot, dt=dt, max_steps=max_steps,
+                               unknown_barcodes=unknown_barcodes), SLAMParams.mrclam()
     log = SLAMLog.load(_find_npz(dataset_dir, robot))
     if max_steps is not None:
         log = log.truncated(max_steps)
     return log, SLAMParams.paper()
 
 
-def replay(
-    fmt: str,
-    dataset_dir: str | Path,
-    filter_name: str,
-    *,
-    robot: int = 1,
-    seed: int = 0,
-    particles: int | None = None,
-    max_steps: int | None = None,
-    dt: float = DEFAULT_DT,
-    known_correspondence: bool = False,
-) -> dict[str, Any]:
-    """Run ``filter_name`` over the log of robot ``robot`` in ``dataset_dir`` (``fmt``:
-    ``"mrclam"`` or ``"npz"``) with ``numpy.random.default_rng(seed)``; returns the JSON
-    document described in the module docstring."""
-    dataset_dir = Path(dataset_dir)
-    log, params = load_log(fmt, dataset_dir, robot, dt, max_steps)
+def configure(params: SLAMParams, *, particles: int | None = None,
+              known_correspondence: bool = False,
+              measurement_noise: Sequence[float] | None = None,
+              motion_noise: Sequence[float] | None = None) -> SLAMParams:
+    """``params`` with a particle count, the correspondence mode and the noise models
+    (``measurement_noise``: range and bearing sd; ``motion_noise``: per-step sds of x, y,
+    heading; :func:`acslam_gym.slam.noise.with_noise`)."""
     overrides: dict[str, Any] = {"known_correspondence": bool(known_correspondence)}
     if particles is not None:
         overrides["n_particles"] = int(particles)
     params = replace(params, **overrides)
-    filt = make_filter(filter_name, params)
+    if measurement_noise is not None:
+        params = with_noise(params, *measurement_noise)
+    if motion_noise is not None:
+        params = with_noise(params, motion_sd=tuple(motion_noise))
+    return params
+
+
+def _jsonable_params(params: SLAMParams) -> dict[str, Any]:
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in asdict(params).items()}
+
+
+def replay_one(log: SLAMLog, params: SLAMParams, name: str, seed: int,
+               rpe_delta_m: float = 1.0, odometry_poses: np.ndarray | None = None
+               ) -> dict[str, Any]:
+    """Run filter ``name`` once over ``log`` with ``numpy.random.default_rng(seed)``; the
+    run document (module docstring)."""
+    filt = make_filter(name, params)
     result = run_filter_on_log(filt, log, rng=np.random.default_rng(seed))
-    rmse = result.rmse(log.true_poses)
-    trajectory = np.column_stack([result.times, result.best])
-    mean_trajectory = np.column_stack([result.times, result.mean])
     steps = int(result.step_seconds.shape[0])
+    report = run_report(log, result.times, result.best, result.landmarks, odometry_poses,
+                        rpe_delta_m)
+    rmse = report.get("position_rmse_m")
     return {
-        "algorithm": filt.name,
-        "format": fmt,
-        "dataset": str(dataset_dir),
-        "robot": robot,
-        "seed": seed,
+        "filter": filt.name,
         "particles": params.n_particles,
         "m_min": params.m_min,
         "m_max": params.m_max,
@@ -98,9 +130,71 @@ def replay(
         "ms_per_step": 1e3 * result.runtime_s / steps if steps else 0.0,
         "rmse_m": rmse,
         "rmse_cm": None if rmse is None else 100.0 * rmse,
-        "n_landmarks": int(result.landmarks.shape[0]),
-        "trajectory": trajectory.tolist(),
-        "mean_trajectory": mean_trajectory.tolist(),
-        "params": {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                   for k, v in asdict(params).items()},
+        **report,
+        "trajectory": np.column_stack([result.times, result.best]).tolist(),
+        "mean_trajectory": np.column_stack([result.times, result.mean]).tolist(),
+        "params": _jsonable_params(params),
     }
+
+
+SUMMARY_KEYS = ("rmse_m", "rmse_over_odometry", "mean_position_error_m", "ape_rmse_m",
+                "rpe_trans_rmse_m", "rpe_rot_rmse_deg", "estimated_landmarks",
+                "landmark_ratio", "hungarian_mean_m", "nearest_match_m", "ms_per_step",
+                "mean_particles")
+
+
+def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (dataset, robot, filter): mean of :data:`SUMMARY_KEYS` over the seeds."""
+    groups: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
+    for r in records:
+        groups.setdefault((r["dataset"], r["robot"], r["filter"]), []).append(r)
+    rows = []
+    for (dataset, robot, name), runs in groups.items():
+        row: dict[str, Any] = {"dataset": dataset, "robot": robot, "filter": name,
+                               "runs": len(runs),
+                               "true_landmarks": runs[0].get("true_landmarks"),
+                               "odometry_rmse_m": runs[0].get("odometry_rmse_m")}
+        for key in SUMMARY_KEYS:
+            vals = [r[key] for r in runs if r.get(key) is not None]
+            row[key] = float(np.mean(vals)) if vals else None
+            if key in ("rmse_m", "rmse_over_odometry") and len(vals) > 1:
+                row[key + "_sd"] = float(np.std(vals, ddof=1))
+        rows.append(row)
+    return rows
+
+
+def _f(x: Any, nd: int) -> str:
+    return "-" if x is None else f"{x:.{nd}f}"
+
+
+def results_markdown(rows: list[dict[str, Any]]) -> str:
+    """The results table (one line per dataset, robot and filter)."""
+    lines = ["| dataset | robot | filter | runs | RMSE (m) | / odometry | mean err (m) | "
+             "APE RMSE (m) | RPE (m / deg) | landmarks est / true | map err (m) | ms/step |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['dataset']} | {r['robot']} | {r['filter']} | {r['runs']} | "
+            f"{_f(r['rmse_m'], 3)} | {_f(r['rmse_over_odometry'], 2)} | "
+            f"{_f(r['mean_position_error_m'], 3)} | {_f(r['ape_rmse_m'], 3)} | "
+            f"{_f(r['rpe_trans_rmse_m'], 3)} / {_f(r['rpe_rot_rmse_deg'], 2)} | "
+            f"{_f(r['estimated_landmarks'], 1)} / {r['true_landmarks'] or '-'} | "
+            f"{_f(r['hungarian_mean_m'], 3)} | {_f(r['ms_per_step'], 3)} |")
+    return "\n".join(lines) + "\n"
+
+
+def replay(fmt: str, dataset_dir: str | Path, filter_name: str, *, robot: int = 1,
+           seed: int = 0, particles: int | None = None, max_steps: int | None = None,
+           dt: float = DEFAULT_DT, known_correspondence: bool = False,
+           measurement_noise: Sequence[float] | None = None,
+           motion_noise: Sequence[float] | None = None, unknown_barcodes: str = "error",
+           rpe_delta_m: float = 1.0) -> dict[str, Any]:
+    """Load the log of robot ``robot`` in ``dataset_dir`` (``fmt``: ``"mrclam"`` or
+    ``"npz"``), run ``filter_name`` over it once; the run document (module docstring)."""
+    dataset_dir = Path(dataset_dir)
+    log, params = load_log(fmt, dataset_dir, robot, dt, max_steps, unknown_barcodes)
+    params = configure(params, particles=particles, known_correspondence=known_correspondence,
+                       measurement_noise=measurement_noise, motion_noise=motion_noise)
+    doc = replay_one(log, params, filter_name, seed, rpe_delta_m)
+    doc.update(format=fmt, dataset=str(dataset_dir), robot=robot, seed=seed)
+    return doc

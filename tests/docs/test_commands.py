@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from acslam_gym.scripts import _parsers
+from acslam_gym.scripts import _common, _parsers
 from acslam_gym.scripts.cli import COMMANDS
 from acslam_gym.scripts.cli import build_parser as build_top_parser
 
@@ -170,38 +170,47 @@ def check(cmd: Command, tmp: Path) -> list[str]:
             shown = next((o for o in options if options[o].dest == action.dest
                           and options[o].help != argparse.SUPPRESS), action.dest)
             problems.append(f"{cmd.where}: `{cmd.text}`: {opt} is an old spelling; use {shown}")
-        takes_value = action.nargs != 0
-        if takes_value and not eq:
-            value = argv[i + 1] if i + 1 < len(argv) else ""
-            i += 1
         i += 1
-        if not takes_value:
+        if action.nargs == 0:
             kept.append(opt)
             continue
-        if PLACEHOLDER.match(value) or value == action.metavar or "..." in value:
-            continue  # the reader's value: the option exists, that is what is checked
+        if eq:
+            values = [value]
+        elif action.nargs in ("+", "*") or (isinstance(action.nargs, int) and action.nargs > 1):
+            values = []
+            while i < len(argv) and not argv[i].startswith("-"):
+                values.append(argv[i])
+                i += 1
+        else:
+            values = argv[i:i + 1]
+            i += 1
+        metavars = action.metavar if isinstance(action.metavar, tuple) else (action.metavar,)
         kind = _type_name(action)
-        if kind == "out_folder" and FILE_SUFFIX.search(value):
-            problems.append(f"{cmd.where}: `{cmd.text}`: --out names a folder, not {value!r}")
+        if kind not in INPUT_TYPES and any(PLACEHOLDER.match(v) or v in metavars or "..." in v
+                                           for v in values):
+            continue  # the reader's value: the option exists, that is what is checked
+        if kind == "out_folder" and any(FILE_SUFFIX.search(v) for v in values):
+            problems.append(f"{cmd.where}: `{cmd.text}`: --out names a folder, not {values}")
         if kind in INPUT_TYPES:
-            value = _stand_in(value, kind, tmp)
-        kept += [opt, value]
+            values = [_stand_in(v, kind, tmp) for v in values]
+        kept += [opt, *values]
     if problems:
         return problems
     err = io.StringIO()
-    cwd = os.getcwd()
+    cwd, recorded = os.getcwd(), _common._CURRENT
     try:
         os.chdir(tmp)
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            args = parser.parse_args(kept)
-            for option, dest in _parsers._REQUIRED.get(module or "", ()):
-                if getattr(args, dest, None) is None:
-                    parser.error(f"the following arguments are required: {option}")
+            if module is None:
+                parser.parse_args(kept)
+            else:  # the command's own parse: its parser and the checks after it
+                _parsers.parse_args(module, kept, prog=f"acslam {module}")
     except SystemExit as exc:
         if exc.code not in (0, None):
             return [f"{cmd.where}: `{cmd.text}` does not parse: {err.getvalue().strip()}"]
     finally:
         os.chdir(cwd)
+        _common._CURRENT = recorded  # parse_args records the command line; undo that
     return []
 
 
@@ -252,6 +261,8 @@ def test_checker_rejects(tmp_path, text, problem):
     "acslam table1 --seeds 3 --heading-noise VAR --out runs/t",
     "python -m acslam_gym.scripts.reproduce_table1 --seeds 3",
     "acslam replay --format mrclam --dataset-dir MRCLAM_Dataset1 --filter acslam",
+    "acslam replay --format mrclam --dataset-dir ds6 ds7 --all-robots --filters fastslam2,acslam",
+    "acslam replay --format mrclam --dataset-dir DIR --filter acslam",
     "acslam --version",
     "acslam demo --help",
 ])

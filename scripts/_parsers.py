@@ -146,6 +146,33 @@ def map_arg(text: str) -> str:
         f"unknown map {text!r}; expected one of {', '.join(names)} or a .png / .yaml file")
 
 
+#: File types ``--video`` writes (through imageio's ffmpeg plugin).
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".avi", ".webm")
+
+
+def video_file(text: str) -> Path:
+    """A video file to write: a name ending in one of :data:`VIDEO_SUFFIXES`."""
+    path = Path(text)
+    if path.suffix.lower() not in VIDEO_SUFFIXES:
+        raise argparse.ArgumentTypeError(
+            f"expected a file ending in one of {', '.join(VIDEO_SUFFIXES)}, got {text!r}")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"expected a file, {text!r} is a folder")
+    return path
+
+
+def frame_size(text: str) -> tuple[int, int]:
+    """``WxH`` in pixels, each >= 200."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected WxH in pixels, e.g. 960x640, got {text!r}") from None
+    if w < 200 or h < 200:
+        raise argparse.ArgumentTypeError(f"width and height must be >= 200 px, got {text!r}")
+    return w, h
+
+
 def out_folder(text: str) -> str:
     """An output folder: a path that is not an existing file."""
     if not text:
@@ -286,6 +313,26 @@ def demo(prog: str | None = None) -> argparse.ArgumentParser:
                    help="'human' also shows the run in a window (10 frames/s)")
     p.add_argument("--gif-every", type=nonneg_int, default=10,
                    help="record every n-th step into run.gif (0: no animation; default 10)")
+    p.add_argument("--video", type=video_file, default=None, metavar="FILE.mp4",
+                   help="also write every step's frame to this video (30 frames/s; needs the "
+                        "'video' extra)")
+    return p
+
+
+def teleop(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("teleop", prog)
+    _map(p)
+    _seed(p, "env seed (sensor noise, filter RNG)")
+    _filter(p)
+    p.add_argument("--noise", choices=NOISE_PRESETS, default="paper",
+                   help="'paper': variance 1e-5 m^2 on ranges and odometry; 'none': exact")
+    p.add_argument("--speed", type=fraction, default=0.6,
+                   help="share of the robot's speed limits without Shift (default 0.6)")
+    p.add_argument("--render-size", type=frame_size, default=None, metavar="WxH",
+                   help="window size in pixels (default: from the map)")
+    p.add_argument("--fps", type=positive_int, default=10,
+                   help="frames (= 0.1 s steps) per second; 10 is real time (default)")
+    _out(p, "runs/teleop")
     return p
 
 
@@ -351,11 +398,13 @@ def mrclam_sim(prog: str | None = None) -> argparse.ArgumentParser:
 def real(prog: str | None = None) -> argparse.ArgumentParser:
     p = _parser("real", prog)
     g = p.add_argument_group("devices")
-    g.add_argument("--robot-port", default="/dev/ttyUSB0",
-                   help="Pioneer serial device or socket://host:port")
+    g.add_argument("--robot-port", default=None,
+                   help="Pioneer serial device (e.g. /dev/ttyUSB0) or socket://host:port "
+                        "(required unless --emulate)")
     g.add_argument("--baudrate", type=positive_int, default=9600,
                    help="serial speed (ARCOS: 9600)")
-    g.add_argument("--laser-host", default="192.168.0.1", help="LMS100 address")
+    g.add_argument("--laser-host", default=None,
+                   help="LMS100 address (factory default 192.168.0.1; required unless --emulate)")
     g.add_argument("--laser-port", type=int_between(1, 65535), default=2111,
                    help="LMS100 TCP port")
     g.add_argument("--dialect", choices=["cola-a", "cola-b"], default="cola-a",
@@ -583,6 +632,7 @@ PARSERS: dict[str, Callable[[str | None], argparse.ArgumentParser]] = {
     "bench_lms_decode": bench_lms_decode,
     "soak": soak,
     "make_docs_figures": make_docs_figures,
+    "teleop": teleop,
 }
 
 

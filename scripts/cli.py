@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench-lms-decode": ("bench_lms_decode", "LMS100 telegram decoding time"),
     "soak": ("soak", "a long random run: memory growth, NaN / non-SPD covariances"),
     "make-docs-figures": ("make_docs_figures", "the tutorials' pictures in docs/img"),
+    "teleop": ("teleop", "drive the robot from the keyboard in a window, SLAM running"),
 }
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -85,6 +86,9 @@ class ACSLAMSensorsEnv(gym.Env):
     * ``render_size``: ``(W, H)`` frame size in pixels. Default: taken once from the map the
       env is built with (120 px/m plus the status / legend panel, at most 1280 x 800) and
       kept for every later map, so procedural resets give frames of one size.
+    * ``laser_range``: LRF range (m) replacing ``world_config.lidar.max_range``, e.g. 20.0
+      for the LMS100's real range on building-scale floor plans (default: the paper's
+      1.10 m). ``FrontierExplorer.for_env`` adapts the explorer to it.
 
     ## Rendering
     A frame shows the map (unseen space shaded), the robot, its scan and path, and the
@@ -108,6 +112,7 @@ class ACSLAMSensorsEnv(gym.Env):
         world_config: WorldConfig | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] | None = None,
+        laser_range: float | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -124,6 +129,12 @@ class ACSLAMSensorsEnv(gym.Env):
             raise ValueError(f"collision_penalty must be >= 0, got {collision_penalty!r}")
         if world_config is None:
             world_config = WorldConfig.noiseless() if noise == "none" else WorldConfig()
+        if laser_range is not None:
+            if not (np.isfinite(laser_range) and laser_range > 0):
+                raise ValueError(f"laser_range must be > 0 m, got {laser_range!r}")
+            world_config = replace(
+                world_config, lidar=replace(world_config.lidar, max_range=float(laser_range))
+            )
         self.world_config = world_config
         self.map_name = map
         self._procedural = isinstance(map, str) and map == "procedural"

@@ -117,7 +117,8 @@ class GoalChoice:
 
     Candidate ``0`` is the paper's goal: the nearest frontier (with ``use_planner`` the
     cheapest planned path; frontiers without a path last), ties by ``|bearing|`` then
-    bearing (:meth:`FrontierMap.ordered`). A selector returns an index into these rows.
+    bearing (:meth:`FrontierMap.ordered`); with ``ExploreParams.turn_cost`` each candidate
+    also costs that many metres per radian of bearing. A selector returns an index into these rows.
 
     Attributes:
         reason: why the goal is chosen, one of :data:`CHOICE_REASONS`: ``"start"`` (first
@@ -392,6 +393,17 @@ def field_terms(
         if params.use_scan_points
         else np.zeros(2)
     )
+    if waypoint is not None and params.path_repulsion == "lateral":
+        # on a planned path: keep the sideways part of the push, drop what brakes the pull
+        n = float(np.hypot(att[0], att[1]))
+        if n > 1e-12:
+            u = att / n
+            push = rep + wall
+            along = float(push[0] * u[0] + push[1] * u[1])
+            ramp = max(params.beta * params.s_O, params.beta_W * params.s_W)
+            # only the ramps steer; inside an obstacle's capped disc the full push stays
+            if along < 0.0 and float(np.hypot(push[0], push[1])) <= ramp:
+                return att + push - along * u, att, rep, wall
     return att + rep + wall, att, rep, wall  # Eq. 21-22
 
 
@@ -492,6 +504,10 @@ class ExplorerCore:
         if updated and self.params.use_planner:
             self.planner.add_scan(pose, r, a, mr)
             lms, radii, _ = self._last_inputs
+            if self.params.frontier_source == "grid":
+                prm = self.params
+                fm.replace_with(self.planner.boundary_frontiers(
+                    prm.grid_frontier_min_size, prm.robot_radius + prm.frontier_clearance))
             discard_on_obstacles(fm, self.planner, lms, radii, self.params)
         return updated
 
@@ -511,12 +527,16 @@ class ExplorerCore:
             lms, radii, hits = self._last_inputs
             plan = self.planner.plan(pose, fm.frontiers, lms, radii, hits, want=())
             path_d = plan.distances
+            key = path_d + self.params.turn_cost * np.abs(rel[:, 1])
             # cheapest path first (stable: ties and the unreachable keep the straight order)
-            order = order[np.argsort(path_d[order], kind="stable")]
+            order = order[np.argsort(key[order], kind="stable")]
             path_d = path_d[order]
             reachable = np.isfinite(path_d)
             self._since_plan = 0
         else:
+            if self.params.turn_cost > 0:
+                key = rel[:, 0] + self.params.turn_cost * np.abs(rel[:, 1])
+                order = order[np.argsort(key[order], kind="stable")]
             path_d = rel[order, 0]
             reachable = np.ones(order.size, dtype=bool)
         return GoalChoice(

@@ -546,6 +546,31 @@ class FrontierMap:
         return bool((np.hypot(d[:, 0], d[:, 1]) <= tol).any())
 
     # -------------------------------------------------------------- editing
+    def replace_with(self, points: ArrayLike) -> None:
+        """Make ``points`` the kept frontiers (grid-boundary frontiers, extension): a point
+        within ``merge_distance`` of a kept frontier keeps that frontier (position and age
+        + 1), the others are new (age 0); points near a blacklisted point are dropped, and
+        kept frontiers with no point near them go."""
+        prm = self.params
+        pts = _as_points(points, "points")
+        pts = pts[~_near(pts, self._blacklist, prm.blacklist_radius)]
+        new_pts, new_ages = [], []
+        used = np.zeros(self._points.shape[0], dtype=bool)
+        for q in pts:
+            if self._points.shape[0]:
+                d = np.hypot(*(self._points - q).T)
+                j = int(np.argmin(d))
+                if d[j] <= prm.merge_distance and not used[j]:
+                    used[j] = True
+                    new_pts.append(self._points[j])
+                    new_ages.append(self._ages[j] + 1)
+                    continue
+            new_pts.append(q)
+            new_ages.append(0)
+        self._points = np.asarray(new_pts, dtype=np.float64).reshape(-1, 2)
+        self._ages = np.asarray(new_ages, dtype=np.int64)
+        self._current = pts
+
     def add(self, points: ArrayLike) -> int:
         """Add frontiers by hand (tests, a higher-level planner); merged like ``curr``.
 

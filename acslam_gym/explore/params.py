@@ -22,6 +22,8 @@ import numpy as np
 
 RepulsionStyle = Literal["radial", "paper"]
 PointNormalisation = Literal["capped", "strongest", "mean", "sum"]
+PathRepulsion = Literal["full", "lateral"]
+FrontierSource = Literal["beams", "grid"]
 
 #: The paper's five frontier directions: 0, 45, 90, 135 and 180 degrees of the scan, i.e.
 #: -90, -45, 0, +45, +90 degrees in the robot frame (0 ahead, positive to the left).
@@ -168,6 +170,30 @@ class ExploreParams:
             on Table 2 (10 seeds, all successful either way): 99 % coverage after 548 vs
             575 steps (sparse) and 909 vs 873 (compressed, where one seed stops at 97.9 %
             instead of passing 99 %); the frontier-choice env runs 20 % faster.
+        path_repulsion: how the repulsion (Eq. 19-20 and the hit points) combines with
+            the attraction while a planned path is followed. ``"full"`` (default here, the
+            paper's sum Eq. 21): all of it; between two posts or a post and a wall whose
+            ramps overlap the pushes can cancel the pull along the path, and the robot
+            stops in a gap it fits through (a local minimum the planner has already
+            solved). ``"lateral"``: the part of the repulsion that points against the
+            path direction is dropped, the sideways part is kept, so obstacles steer the
+            robot but cannot stop it on a path that already keeps ``robot_radius +
+            planner_margin`` of clearance; without a path the paper's sum is used.
+            :func:`explore_params_for` switches it on.
+        frontier_source: ``"beams"`` (default, Section 4.1: frontiers where the paper's
+            frontier beams reach maximum range) or ``"grid"`` (extension, needs
+            ``use_planner``: after every frontier update the frontiers are the groups of
+            known free cells of the planner's grid next to unknown ones, at least
+            ``frontier_clearance`` from wall hits, :meth:`.GridPlanner.boundary_frontiers`;
+            no wall-bounded pocket is left, and with a long-range laser, whose beams rarely
+            reach maximum range indoors, there are frontiers at all).
+        grid_frontier_min_size: with ``frontier_source="grid"``, boundary groups shorter
+            than this (m) are no frontier (gaps a robot cannot see through). Default 0.5 m.
+        turn_cost: goal order (Section 5's "nearest", :class:`.GoalChoice`): a candidate
+            costs its path length plus this many metres per radian of bearing away from
+            the heading (m/rad). Default 0 (the paper's nearest); :func:`explore_params_for`
+            uses 0.5 m/rad, which keeps the robot going the way it faces instead of
+            turning back at every frontier update.
 
     Differential-drive command (Eq. 22 -> (v, omega)):
         v_max: forward speed limit (m/s). Default 0.5.
@@ -228,6 +254,10 @@ class ExploreParams:
     planner_start_radius: float = 0.3
     planner_lookahead: float = 0.4
     replan_steps: int = 20
+    path_repulsion: PathRepulsion = "full"
+    frontier_source: FrontierSource = "beams"
+    grid_frontier_min_size: float = 0.5
+    turn_cost: float = 0.0
     # robot limits
     v_max: float = 0.5
     omega_max: float = 1.5
@@ -278,6 +308,8 @@ class ExploreParams:
             "planner_soft_clearance",
             "planner_clearance_cost",
             "planner_start_radius",
+            "turn_cost",
+            "grid_frontier_min_size",
         )
         for f in fields(self):
             value = getattr(self, f.name)
@@ -306,6 +338,18 @@ class ExploreParams:
             raise ValueError(
                 f"ExploreParams.repulsion_style must be 'radial' or 'paper', "
                 f"got {self.repulsion_style!r}"
+            )
+        if self.frontier_source not in ("beams", "grid"):
+            raise ValueError(
+                "ExploreParams.frontier_source must be 'beams' or 'grid', "
+                f"got {self.frontier_source!r}"
+            )
+        if self.frontier_source == "grid" and not self.use_planner:
+            raise ValueError("ExploreParams.frontier_source='grid' needs use_planner=True")
+        if self.path_repulsion not in ("full", "lateral"):
+            raise ValueError(
+                "ExploreParams.path_repulsion must be 'full' or 'lateral', "
+                f"got {self.path_repulsion!r}"
             )
         if self.wall_normalisation not in ("capped", "strongest", "mean", "sum"):
             raise ValueError(
@@ -389,6 +433,16 @@ class ExploreParams:
         return cls.paper(max_range, **values)
 
 
+#: Beyond this LRF range (m) the factory detects frontiers on the grid boundary: indoors
+#: a long beam rarely reaches maximum range, so the paper's five beams make none.
+LONG_RANGE_M = 4.0
+#: Caps of the range-scaled frontier quantities for long-range lasers (m): the paper's
+#: real robot, with its 20 m LMS100, updates "after a meter forward" (Section 4.2).
+MAX_STEP_LENGTH = 1.0
+MAX_MERGE_DISTANCE = 0.5
+MAX_BLACKLIST_RADIUS = 0.5
+
+
 def explore_params_for(
     *,
     max_range: float,
@@ -402,17 +456,30 @@ def explore_params_for(
     """The explorer's parameters for a robot and its laser (the one factory).
 
     Without ``params``: ``ExploreParams.paper(max_range)`` with the robot's ``v_max``,
-    ``omega_max``, ``dt`` and ``robot_radius``, and two extensions on: ``use_planner``
-    (paths through the known free space) and ``initial_turn = 2 pi - fov`` (look all round
-    at the start; pi for the 180-degree LRF). With ``params``: those, with ``v_max`` /
-    ``omega_max`` lowered to the robot's limits if larger (the env would clip a faster
-    command) and ``dt`` / ``robot_radius`` taken from the robot.
+    ``omega_max``, ``dt`` and ``robot_radius``, and these extensions on: ``use_planner``
+    (paths through the known free space), ``initial_turn = 2 pi - fov`` (look all round
+    at the start; pi for the 180-degree LRF), ``path_repulsion="lateral"`` (obstacles
+    steer but do not stop the robot on a planned path) and ``turn_cost=0.5`` m/rad (goal
+    order favours what lies ahead). For a long-range laser (beyond :data:`LONG_RANGE_M`,
+    e.g. the LMS100's 20 m) the range-scaled step length, merge distance and blacklist
+    radius are capped (:data:`MAX_STEP_LENGTH` ...) and frontiers come from the grid
+    boundary (``frontier_source="grid"``); for the paper's 1.10 m nothing changes.
+    With ``params``: those, with ``v_max`` / ``omega_max`` lowered to the robot's limits
+    if larger (the env would clip a faster command) and ``dt`` / ``robot_radius`` taken
+    from the robot.
     """
     if params is None:
+        long_range = float(max_range) > LONG_RANGE_M
         return ExploreParams.paper(
             float(max_range),
+            step_length=min(STEP_FRACTION * float(max_range), MAX_STEP_LENGTH),
+            merge_distance=min(MERGE_FRACTION * float(max_range), MAX_MERGE_DISTANCE),
+            blacklist_radius=min(BLACKLIST_FRACTION * float(max_range), MAX_BLACKLIST_RADIUS),
+            frontier_source="grid" if long_range else "beams",
             use_planner=True,
             initial_turn=max(0.0, 2.0 * math.pi - float(fov)),
+            path_repulsion="lateral",
+            turn_cost=0.5,
             v_max=float(v_max),
             omega_max=float(omega_max),
             dt=float(dt),

@@ -375,6 +375,45 @@ class GridPlanner:
             self._wall[rows, cols] = True
         self._n_scans += 1
 
+    def boundary_frontiers(self, min_size: float, clearance: float) -> FloatArray:
+        """Frontiers on the grid boundary of the known free space (extension).
+
+        A frontier cell is a known free cell with an unknown 4-neighbour (neither known
+        free nor a wall hit) and at least ``clearance`` (m) from every wall hit; frontier
+        cells are grouped 8-connected, groups shorter than ``min_size`` (m, counted in
+        cells) are dropped, and each group gives one frontier: its cell nearest to the
+        group's centroid (so the point lies on the boundary). Returns (F, 2) world points.
+        """
+        from scipy import ndimage
+
+        known, wall = self._known, self._wall
+        if known.size == 0 or not known.any():
+            return np.zeros((0, 2))
+        h = self.resolution
+        unknown = np.pad(~known & ~wall, 1, constant_values=True)
+        nb = unknown[:-2, 1:-1] | unknown[2:, 1:-1] | unknown[1:-1, :-2] | unknown[1:-1, 2:]
+        front = known & ~wall & nb
+        if clearance > 0 and wall.any():
+            far = ndimage.distance_transform_edt(~wall) * h >= clearance
+            front &= far
+        if not front.any():
+            return np.zeros((0, 2))
+        labels, n = ndimage.label(front, structure=np.ones((3, 3), dtype=bool))
+        idx = np.arange(1, n + 1)
+        sizes = ndimage.sum_labels(front, labels, idx)
+        keep = idx[sizes * h >= min_size]
+        if keep.size == 0:
+            return np.zeros((0, 2))
+        rows, cols = np.nonzero(front)
+        lab = labels[rows, cols]
+        out = []
+        for k in keep:
+            sel = lab == k
+            r, c = rows[sel], cols[sel]
+            j = int(np.argmin((r - r.mean()) ** 2 + (c - c.mean()) ** 2))
+            out.append((self._origin[0] + (c[j] + 0.5) * h, self._origin[1] + (r[j] + 0.5) * h))
+        return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+
     def _landmark_discs(self, landmarks, radii, origin, ny: int, nx: int):
         """Yield (row0, col0, mask) of each landmark's disc (radius plus half a cell) on the
         (ny, nx) window whose corner is ``origin``; discs outside it are skipped."""

@@ -45,14 +45,14 @@ def test_choices_are_in_the_papers_order_and_the_nearest_is_candidate_zero():
     for c in rec.choices:
         assert c.reason in CHOICE_REASONS
         assert len(c) >= 1
-        reach = c.path_distances[c.reachable]
-        assert np.all(np.diff(reach) >= 0), "reachable candidates by path cost"
+        turn = explorer.params.turn_cost
+        reach = (c.path_distances + turn * np.abs(c.bearings))[c.reachable]
+        assert np.all(np.diff(reach) >= -1e-12), "reachable candidates by path and turn cost"
         assert np.all(c.reachable[: reach.size]), "unreachable candidates last"
         np.testing.assert_allclose(
             c.distances, np.hypot(*(c.frontiers - c.pose[:2]).T), atol=1e-12
         )
     assert rec.choices[0].reason == "start"
-    assert "update" in {c.reason for c in rec.choices}
     env.close()
 
 

@@ -292,20 +292,59 @@ def demo(prog: str | None = None) -> argparse.ArgumentParser:
 def replay(prog: str | None = None) -> argparse.ArgumentParser:
     p = _parser("replay", prog)
     p.add_argument("--format", choices=("mrclam", "npz"), required=True, help="log format")
-    p.add_argument("--dataset-dir", required=True, type=existing_path,
-                   help="MRCLAM directory, or a .npz log / directory of RobotN.npz")
-    p.add_argument("--robot", type=positive_int, default=1, help="robot number (default 1)")
-    p.add_argument("--filter", choices=FILTER_NAMES, default=None, help="SLAM filter (required)")
+    p.add_argument("--dataset-dir", required=True, type=existing_path, nargs="+",
+                   metavar="DIR",
+                   help="MRCLAM directories, or .npz logs / directories of RobotN.npz")
+    robots = p.add_mutually_exclusive_group()
+    robots.add_argument("--robot", type=int_between(1, 5), default=1,
+                        help="robot number (default 1)")
+    robots.add_argument("--robots", action=CommaList, item_type=int_between(1, 5),
+                        default=None, help="several robots, e.g. 1,3,5")
+    robots.add_argument("--all-robots", action="store_true",
+                        help="every robot 1-5 whose files each dataset holds")
+    p.add_argument("--filter", choices=FILTER_NAMES, default=None,
+                   help="SLAM filter (this or --filters is required)")
     _alias(p, "--algorithm", "filter", None, FILTER_NAMES)
+    p.add_argument("--filters", action=CommaList, item_choices=FILTER_NAMES, default=None,
+                   help="several SLAM filters, e.g. fastslam2,acslam")
     _out(p, "runs/replay")
-    _seed(p, "random seed")
+    _seed(p, "first filter seed")
+    p.add_argument("--seeds", type=positive_int, default=1,
+                   help="filter seeds per log: --seed .. --seed + N - 1 (default 1)")
     p.add_argument("--particles", type=positive_int, default=None,
                    help="particles of the fixed-size filters (ACSLAM: initial population)")
     p.add_argument("--max-steps", type=positive_int, default=None, help="stop after N steps")
     p.add_argument("--dt", type=positive_float, default=None,
-                   help="MRCLAM step length in s (default 0.1)")
+                   help="MRCLAM step length in s (default 0.02)")
     p.add_argument("--known-correspondence", action="store_true",
                    help="use the landmark ids of the log instead of ML association")
+    p.add_argument("--measurement-noise", type=positive_float, nargs=2, default=None,
+                   metavar=("RANGE_SD", "BEARING_SD"),
+                   help="the filters' measurement noise sds (m, rad)")
+    p.add_argument("--motion-noise", type=nonneg_float, nargs=3, default=None,
+                   metavar=("SD_X", "SD_Y", "SD_THETA"),
+                   help="odometry increment noise sds per step (m, m, rad)")
+    p.add_argument("--estimate-noise", action="store_true",
+                   help="fit both noise models to the logs' ground truth, print them, run no "
+                        "filter")
+    p.add_argument("--drop-unknown-barcodes", action="store_true",
+                   help="MRCLAM: skip measurements whose barcode is not in Barcodes.dat "
+                        "(default: an error naming the line)")
+    p.add_argument("--rpe-delta", type=positive_float, default=1.0, metavar="M",
+                   help="travel (m) between the pose pairs of the RPE (default 1)")
+    return p
+
+
+def mrclam_sim(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("mrclam_sim", prog)
+    _out(p, "runs/mrclam-sim")
+    p.add_argument("--duration", type=positive_float, default=600.0,
+                   help="seconds of recording per robot (default 600)")
+    p.add_argument("--robots", type=int_between(1, 5), default=5,
+                   help="robots 1-5 (default 5)")
+    p.add_argument("--outliers", type=unit_interval, default=0.01,
+                   help="fraction of range outliers (default 0.01)")
+    _seed(p)
     return p
 
 
@@ -528,6 +567,7 @@ def make_docs_figures(prog: str | None = None) -> argparse.ArgumentParser:
 PARSERS: dict[str, Callable[[str | None], argparse.ArgumentParser]] = {
     "demo": demo,
     "replay": replay,
+    "mrclam_sim": mrclam_sim,
     "real": real,
     "reproduce_table1": reproduce_table1,
     "reproduce_table2": reproduce_table2,
@@ -564,8 +604,9 @@ def parse_args(name: str, argv: Sequence[str] | None, prog: str | None = None
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(name, prog)
     args = parser.parse_args(argv)
-    for option, dest in _REQUIRED.get(name, ()):
-        if getattr(args, dest, None) is None:
+    for option, dest, instead in _REQUIRED.get(name, ()):
+        if getattr(args, dest, None) is None and not any(getattr(args, d, None)
+                                                         for d in instead):
             parser.error(f"the following arguments are required: {option}")
     sub = _common.ACSLAM_COMMANDS.get(f"acslam_gym.scripts.{name}")
     _common.set_command(["acslam", sub, *argv] if sub else
@@ -573,5 +614,6 @@ def parse_args(name: str, argv: Sequence[str] | None, prog: str | None = None
     return args
 
 
-#: Options required by a parser that also has a hidden alias for them.
-_REQUIRED = {"replay": [("--filter", "filter")]}
+#: Options required by a parser that also has a hidden alias for them: (option, dest, the
+#: dests of options that make it unnecessary).
+_REQUIRED = {"replay": [("--filter", "filter", ("filters", "estimate_noise"))]}

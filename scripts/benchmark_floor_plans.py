@@ -1,0 +1,174 @@
+"""Benchmark the scripted explorer on building-scale floor plans, per map family.
+
+    python -m acslam_gym.scripts.benchmark_floor_plans --seeds 3 --out runs/floor_plans
+    python -m acslam_gym.scripts.benchmark_floor_plans --maps office:0 sparse --out runs/cost
+    python -m acslam_gym.scripts.benchmark_floor_plans --maps plan.yaml --laser-range 20
+
+Each run: ``ACSLAMExplore-v0`` with ``noise="none"`` and ``laser_range`` (default the
+LMS100's 20 m), driven by ``FrontierExplorer.for_env`` (its parameters from the robot and
+the laser) until it reports that no frontier is left or ``--max-steps``. Maps: every
+family of ``acslam_gym.maps.buildings.FAMILIES`` with seeds ``0..--seeds-1`` (default), or
+``--maps`` (names as ``get_map`` takes them, e.g. ``office:3``, ``sparse``, a ROS yaml).
+
+Per run: coverage, collisions, frontiers given up, whether exploration finished, control
+steps, path length, heading change per metre (``acslam_gym.paths``), CPU time per control
+step (explorer + env + SLAM) and the process's peak resident memory so far. Per family:
+means and the target check (>= 95 % coverage, no collision, nothing given up, finished).
+Written as the runs go to ``--out``: ``floor_plans.json`` and ``floor_plans.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TARGET_COVERAGE = 0.95
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m acslam_gym.scripts.benchmark_floor_plans",
+        description="Explore building-scale floor plans with the scripted explorer.",
+    )
+    p.add_argument("--seeds", type=int, default=2, help="seeds per family (default 2)")
+    p.add_argument("--maps", nargs="+", default=None, help="maps instead of the families")
+    p.add_argument("--laser-range", type=float, default=20.0, help="LRF range in m (20)")
+    p.add_argument("--max-steps", type=int, default=30000, help="control steps per run")
+    p.add_argument("--filter", default="acslam", help="SLAM filter (default acslam)")
+    p.add_argument("--out", type=Path, default=Path("runs/floor_plans"), help="output folder")
+    return p
+
+
+def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    if args.seeds < 1:
+        parser.error(f"--seeds must be >= 1, got {args.seeds}")
+    if not (np.isfinite(args.laser_range) and args.laser_range > 0):
+        parser.error(f"--laser-range must be > 0 m, got {args.laser_range}")
+    if args.max_steps < 1:
+        parser.error(f"--max-steps must be >= 1, got {args.max_steps}")
+
+
+def run_one(map_name: str, args: argparse.Namespace) -> dict[str, Any]:
+    import gymnasium as gym
+    from acslam_gym.agents.explorer import FrontierExplorer, run_episode
+
+    import acslam_gym  # noqa: F401
+
+    env = gym.make("ACSLAMExplore-v0", map=map_name, noise="none", coverage_threshold=1.0,
+                   laser_range=args.laser_range, filter=args.filter)
+    explorer = FrontierExplorer.for_env(env)
+    spec = env.unwrapped.map_spec
+    c0 = time.process_time()
+    result = run_episode(env, explorer, seed=0, max_steps=args.max_steps)
+    cpu = time.process_time() - c0
+    env.close()
+    sm = result.smoothness
+    rec = {
+        "map": map_name,
+        "family": spec.meta.get("family", map_name),
+        "size_m": list(spec.size),
+        "landmarks": spec.n_landmarks,
+        "coverage": result.coverage,
+        "collisions": result.collisions,
+        "given_up": result.n_given_up,
+        "finished": result.done,
+        "steps": result.steps,
+        "path_length_m": result.path_length_m,
+        "heading_change_per_m": sm.heading_change_per_m,
+        "cpu_s": cpu,
+        "cpu_ms_per_step": 1000.0 * cpu / max(result.steps, 1),
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    }
+    rec["target_met"] = bool(rec["coverage"] >= TARGET_COVERAGE and rec["collisions"] == 0
+                             and rec["given_up"] == 0 and rec["finished"])
+    return rec
+
+
+def markdown(report: dict[str, Any]) -> str:
+    lines = [
+        "# Floor-plan exploration benchmark", "",
+        f"Command: `{report['command']}`", "",
+        f"Laser range {report['laser_range']} m, noise off, FrontierExplorer.for_env; "
+        f"load average at the start {report['load_start']}.", "",
+        "| map | family | size (m) | coverage (%) | collisions | given up | finished "
+        "| steps | path (m) | heading change (rad/m) | CPU ms/step | peak RSS (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in report["runs"]:
+        lines.append(
+            f"| {r['map']} | {r['family']} | {r['size_m'][0]:.1f} x {r['size_m'][1]:.1f} "
+            f"| {100 * r['coverage']:.1f} | {r['collisions']} | {r['given_up']} "
+            f"| {r['finished']} | {r['steps']} | {r['path_length_m']:.1f} "
+            f"| {r['heading_change_per_m']:.2f} | {r['cpu_ms_per_step']:.1f} "
+            f"| {r['peak_rss_mb']:.0f} |")
+    lines += ["", "Per family (mean over its maps):", "",
+              "| family | maps | coverage (%) | targets met | heading change (rad/m) "
+              "| CPU ms/step |", "|---|---|---|---|---|---|"]
+    for fam, rows in report["families"].items():
+        lines.append(f"| {fam} | {rows['maps']} | {100 * rows['coverage']:.1f} "
+                     f"| {rows['targets_met']}/{rows['maps']} "
+                     f"| {rows['heading_change_per_m']:.2f} | {rows['cpu_ms_per_step']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _check(args, parser)
+    if args.maps is None:
+        from acslam_gym.maps.buildings import FAMILIES
+
+        maps = [f"{f}:{s}" for f in FAMILIES for s in range(args.seeds)]
+    else:
+        maps = list(args.maps)
+    args.out.mkdir(parents=True, exist_ok=True)
+    report: dict[str, Any] = {
+        "command": " ".join(["python -m acslam_gym.scripts.benchmark_floor_plans",
+                             *(argv if argv is not None else sys.argv[1:])]),
+        "laser_range": args.laser_range,
+        "load_start": [round(x, 2) for x in os.getloadavg()],
+        "runs": [],
+        "families": {},
+    }
+    try:
+        for m in maps:
+            rec = run_one(m, args)
+            report["runs"].append(rec)
+            fams: dict[str, list[dict[str, Any]]] = {}
+            for r in report["runs"]:
+                fams.setdefault(r["family"], []).append(r)
+            report["families"] = {
+                f: {
+                    "maps": len(rows),
+                    "coverage": float(np.mean([r["coverage"] for r in rows])),
+                    "targets_met": int(sum(r["target_met"] for r in rows)),
+                    "heading_change_per_m": float(np.mean([r["heading_change_per_m"]
+                                                           for r in rows])),
+                    "cpu_ms_per_step": float(np.mean([r["cpu_ms_per_step"] for r in rows])),
+                }
+                for f, rows in fams.items()
+            }
+            report["load_end"] = [round(x, 2) for x in os.getloadavg()]
+            (args.out / "floor_plans.json").write_text(json.dumps(report, indent=2))
+            (args.out / "floor_plans.md").write_text(markdown(report))
+            print(f"{m}: coverage {100 * rec['coverage']:.1f} %, collisions "
+                  f"{rec['collisions']}, given up {rec['given_up']}, heading change "
+                  f"{rec['heading_change_per_m']:.2f} rad/m, {rec['cpu_ms_per_step']:.1f} "
+                  "ms/step", flush=True)
+    except KeyboardInterrupt:
+        print(f"interrupted; {len(report['runs'])} runs written to {args.out}", file=sys.stderr)
+        return 130
+    print(f"written to {args.out}: floor_plans.json, floor_plans.md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

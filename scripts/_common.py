@@ -58,6 +58,7 @@ ACSLAM_COMMANDS = {
     "acslam_gym.scripts.bench_lms_decode": "bench-lms-decode",
     "acslam_gym.scripts.soak": "soak",
     "acslam_gym.scripts.make_docs_figures": "make-docs-figures",
+    "acslam_gym.scripts.teleop": "teleop",
 }
 
 #: Set by :func:`set_command` (the ``acslam`` dispatcher): the command being run.

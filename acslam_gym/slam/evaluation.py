@@ -11,6 +11,9 @@
   error" (mean position error over all poses) and the position RMSE.
 * **Odometry-only baseline** (:func:`dead_reckoning`): the log's increments composed from
   the true initial pose; a filter's RMSE divided by this one's says how much the map helps.
+* **Paired comparison** (:func:`paired_ratio`): one filter's per-run errors against
+  another's on the same logs, as a ratio with a confidence interval and the smallest ratio
+  the runs could detect.
 * **Map error** (:func:`map_errors`): estimated against true landmark count, the mean
   nearest-match distance from every estimated landmark to the true ones, and a one-to-one
   (Hungarian, :func:`scipy.optimize.linear_sum_assignment`) matching of the two sets: the
@@ -201,3 +204,36 @@ def run_report(log: SLAMLog, times: ArrayLike, best: ArrayLike, landmarks: Array
                                      if out["odometry_rmse_m"] > 0 else None)
     out.update(map_errors(landmarks, log.true_landmarks))
     return out
+
+
+def paired_ratio(errors: ArrayLike, reference: ArrayLike, level: float = 0.95,
+                 power: float = 0.8) -> dict[str, float]:
+    """How ``errors`` compare with ``reference`` run by run (the same logs, paired).
+
+    The per-run log ratio ``log(errors_i / reference_i)`` is averaged; its Student-t
+    interval at ``level`` gives ``ratio`` (the geometric mean of the per-run ratios) with
+    ``ci_low`` / ``ci_high``. ``detectable_ratio`` is the smallest effect the runs could
+    detect: the ratio below 1 that a two-sided paired t-test at ``1 - level`` finds with
+    probability ``power`` given the observed spread of the log ratios ``s``,
+    ``exp(-(t_{1-a/2} + t_power) s / sqrt(n))``. A ratio outside ``[ci_low, ci_high]`` is
+    excluded by the runs at that level.
+    """
+    from scipy import stats
+
+    a = np.asarray(errors, dtype=np.float64)
+    b = np.asarray(reference, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1 or a.size < 2:
+        raise ValueError(f"need two paired 1-D samples of >= 2 runs, got {a.shape} and "
+                         f"{b.shape}")
+    if not ((a > 0).all() and (b > 0).all()):
+        raise ValueError("errors must be > 0 to take ratios")
+    lr = np.log(a / b)
+    n = lr.size
+    mean, sd = float(lr.mean()), float(lr.std(ddof=1))
+    t = float(stats.t.ppf(0.5 + level / 2.0, n - 1))
+    half = t * sd / np.sqrt(n)
+    mde = (t + float(stats.t.ppf(power, n - 1))) * sd / np.sqrt(n)
+    return {"runs": n, "ratio": float(np.exp(mean)), "ci_low": float(np.exp(mean - half)),
+            "ci_high": float(np.exp(mean + half)), "level": level,
+            "ratio_of_means": float(a.mean() / b.mean()),
+            "detectable_ratio": float(np.exp(-mde)), "power": power}

@@ -213,3 +213,28 @@ def test_sim_config_validation():
     pairwise = np.hypot(*(landmarks[:, None] - landmarks[None]).transpose(2, 0, 1))
     assert pairwise[np.triu_indices(15, 1)].min() >= cfg.landmark_spacing
     assert robots[0].odometry.shape[0] == 2000 and robots[0].groundtruth.shape[0] == 2001
+
+
+def test_paired_ratio():
+    from scipy import stats
+
+    from acslam_gym.slam.evaluation import paired_ratio
+
+    rng = np.random.default_rng(3)
+    ref = rng.uniform(0.05, 0.2, 30)
+    err = ref * np.exp(rng.normal(np.log(0.6), 0.2, 30))
+    out = paired_ratio(err, ref)
+    lr = np.log(err / ref)
+    half = stats.t.ppf(0.975, 29) * lr.std(ddof=1) / np.sqrt(30)
+    assert out["ratio"] == pytest.approx(np.exp(lr.mean()))
+    assert out["ci_low"] == pytest.approx(np.exp(lr.mean() - half))
+    assert out["ci_low"] < 0.6 < out["ci_high"] and out["ci_high"] < 1.0
+    assert out["ratio_of_means"] == pytest.approx(err.mean() / ref.mean())
+    # The detectable effect: about 2.8 standard errors of the mean log ratio.
+    se = lr.std(ddof=1) / np.sqrt(30)
+    assert np.log(out["detectable_ratio"]) == pytest.approx(
+        -(stats.t.ppf(0.975, 29) + stats.t.ppf(0.8, 29)) * se)
+    with pytest.raises(ValueError, match="paired"):
+        paired_ratio([0.1], [0.2])
+    with pytest.raises(ValueError, match="> 0"):
+        paired_ratio([0.1, 0.0], [0.2, 0.1])

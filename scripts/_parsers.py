@@ -576,6 +576,11 @@ def bench_slam(prog: str | None = None) -> argparse.ArgumentParser:
                    help="pre-populated map sizes (default 100,1000,10000)")
     p.add_argument("--filters", action=CommaList, item_choices=FILTER_NAMES,
                    default=list(FILTER_NAMES), help="filters to time (default all four)")
+    p.add_argument("--reference-steps", type=positive_int, default=60,
+                   help="steps of the compiled-vs-reference comparison (default 60)")
+    p.add_argument("--compile-times", action="store_true",
+                   help="also measure the cold start (empty numba cache) and the warm start, "
+                        "each in a fresh process (minutes on a loaded machine)")
     _seed(p)
     return p
 

@@ -42,7 +42,7 @@ BENCHMARK_POLICIES = ("frontier_explorer", "nearest", "random", "greedy_gain", "
                       "ppo_lowlevel", "reactive")
 BENCHMARK_DEFAULT_POLICIES = BENCHMARK_POLICIES[:-1]
 BENCHMARK_DEFAULT_MAPS = ("procedural", "sparse", "compressed")
-BENCH_ENV_CASES = ("sensors", "sensors_unwrapped", "sensors_render", "explore")
+BENCH_ENV_CASES = ("sensors", "sensors_unwrapped", "sensors_render", "explore", "cartpole")
 
 
 # ---------------------------------------------------------------------- value types
@@ -550,7 +550,7 @@ def bench_env(prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--steps", type=positive_int, default=5000,
                    help="steps per run of the fast cases")
     p.add_argument("--slow-steps", type=positive_int, default=None,
-                   help="steps per run of the render and explore cases (default: steps / 10)")
+                   help="steps per run of the render case (default: steps / 10)")
     _map(p, "map of every case")
     p.add_argument("--repeats", type=positive_int, default=5, help="timed runs per case")
     p.add_argument("--warmup", type=nonneg_int, default=300,
@@ -559,7 +559,8 @@ def bench_env(prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--cases", action=CommaList, item_choices=BENCH_ENV_CASES, default=None,
                    help=f"some of {','.join(BENCH_ENV_CASES)} (default all)")
     p.add_argument("--components", action="store_true",
-                   help="also time World.step, the scan, the extraction and the coverage update")
+                   help="also print the anatomy of a step (physics, cast, extraction, coverage, "
+                   "obs/info build)")
     return p
 
 
@@ -576,6 +577,11 @@ def bench_slam(prog: str | None = None) -> argparse.ArgumentParser:
                    help="pre-populated map sizes (default 100,1000,10000)")
     p.add_argument("--filters", action=CommaList, item_choices=FILTER_NAMES,
                    default=list(FILTER_NAMES), help="filters to time (default all four)")
+    p.add_argument("--reference-steps", type=positive_int, default=60,
+                   help="steps of the compiled-vs-reference comparison (default 60)")
+    p.add_argument("--compile-times", action="store_true",
+                   help="also measure the cold start (empty numba cache) and the warm start, "
+                        "each in a fresh process (minutes on a loaded machine)")
     _seed(p)
     return p
 

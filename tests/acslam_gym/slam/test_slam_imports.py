@@ -1,6 +1,7 @@
 """The SLAM package needs no simulator: none of its modules imports gymnasium (or the env /
-agent layers). Besides numpy it uses scipy (the one-to-one map matching) and, optionally,
-evo (the eval extra: APE / RPE in :mod:`acslam_gym.slam.evaluation`)."""
+agent layers). Besides numpy it uses numba (the compiled filter kernels), scipy (the
+one-to-one map matching) and, optionally, evo (the eval extra: APE / RPE in
+:mod:`acslam_gym.slam.evaluation`)."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ import acslam_gym.slam
 
 PACKAGE = Path(acslam_gym.slam.__file__).parent
 ALLOWED_ROOTS = {"__future__", "argparse", "collections", "dataclasses", "json", "logging",
-                 "math", "pathlib", "sys", "time", "typing", "warnings", "zipfile", "numpy",
-                 "scipy", "evo", "acslam_gym"}
+                 "math", "os", "copy", "pathlib", "sys", "time", "typing", "warnings",
+                 "zipfile", "numpy", "numba", "scipy", "evo", "acslam_gym"}
 
 
 def _imported_roots(path: Path) -> set[str]:
@@ -25,7 +26,7 @@ def _imported_roots(path: Path) -> set[str]:
     return roots
 
 
-def test_slam_modules_import_only_numpy_and_the_standard_library():
+def test_slam_modules_import_only_numpy_numba_and_the_standard_library():
     files = sorted(PACKAGE.glob("*.py"))
     assert len(files) >= 8
     for path in files:

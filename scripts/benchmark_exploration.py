@@ -28,8 +28,11 @@ Metrics per run: coverage against control steps and against path length (whole c
 control steps and path length to 90 % and 99 % coverage (null when never reached), final
 coverage, path length, collisions, wall time. Written to ``--out``: ``results.json`` (per
 policy the per-seed values, means and 95 % confidence intervals, per map and overall, and
-the mean curves), ``results.md`` (tables), ``coverage_vs_steps.png``,
-``coverage_vs_path.png``, ``steps_to_coverage.png``. ``--speed`` measures env throughput
+the mean curves, the paired differences against the reference policy and the robust
+aggregates of rliable: interquartile mean with stratified-bootstrap intervals, probability
+of improvement, performance profile), ``results.md`` (tables), ``coverage_vs_steps.png``,
+``coverage_vs_path.png``, ``steps_to_coverage.png``, ``performance_profile.png`` and
+``runs/`` (one JSON per finished run, written as it finishes). ``--speed`` measures env throughput
 instead and writes ``speed.json``.
 """
 
@@ -46,8 +49,12 @@ from typing import Any
 import numpy as np
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
+from acslam_gym.scripts._plot import pyplot
 from acslam_gym.scripts._run import RunWriter, TasksInterrupted, command, run_tasks
 from tqdm import tqdm
+
+from acslam_gym import stats
+from acslam_gym.stats import mean_ci, mean_curve, paired_difference
 
 FRONTIER_POLICIES = ("nearest", "random", "greedy_gain", "maskable_ppo")
 LOWLEVEL_POLICIES = ("frontier_explorer", "ppo_lowlevel", "reactive")
@@ -214,25 +221,6 @@ def _coverage_vs_path(cov: np.ndarray, path: np.ndarray, bin_m: float) -> np.nda
 
 
 # ---------------------------------------------------------------------- statistics
-def mean_ci(values: list[float | None], lo: float | None = None,
-            hi: float | None = None) -> dict[str, Any]:
-    """Mean and 95 % t-interval of the non-null values; ``n`` counts them. The interval is
-    clipped to the metric's range ``[lo, hi]`` when given (coverage cannot exceed 1)."""
-    from scipy import stats
-
-    v = np.asarray([x for x in values if x is not None], dtype=np.float64)
-    out: dict[str, Any] = {"n": int(v.size), "mean": None, "ci95": None, "std": None}
-    if v.size:
-        out["mean"] = float(v.mean())
-        out["std"] = float(v.std(ddof=1)) if v.size > 1 else 0.0
-        half = 0.0
-        if v.size > 1:
-            half = float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
-        a, b = out["mean"] - half, out["mean"] + half
-        out["ci95"] = [a if lo is None else max(a, lo), b if hi is None else min(b, hi)]
-    return out
-
-
 def summarise(runs: list[dict[str, Any]], budget: int) -> dict[str, Any]:
     """Per-seed values, mean and CI of every metric; steps/paths to a threshold also as
     'censored' means (a run that never reached it counts as the budget / its path)."""
@@ -255,26 +243,65 @@ def summarise(runs: list[dict[str, Any]], budget: int) -> dict[str, Any]:
     return out
 
 
-def _mean_curve(curves: list[list[float]]) -> dict[str, list[float]]:
-    n = max(len(c) for c in curves)
-    arr = np.array([np.concatenate([c, np.full(n - len(c), c[-1])]) for c in curves])
-    m = arr.mean(axis=0)
-    if arr.shape[0] > 1:
-        from scipy import stats
-
-        half = stats.t.ppf(0.975, arr.shape[0] - 1) * arr.std(axis=0, ddof=1) / math.sqrt(
-            arr.shape[0]
-        )
-    else:
-        half = np.zeros_like(m)
-    return {"mean": np.round(m, 5).tolist(), "lo": np.round(m - half, 5).tolist(),
-            "hi": np.round(m + half, 5).tolist()}
+#: Thresholds of the performance profile of the final coverage.
+PROFILE_TAUS = np.round(np.linspace(0.0, 1.0, 101), 4)
+#: Bootstrap resamples and seed of the robust aggregates (seeded: reruns are identical).
+BOOTSTRAP_REPS = 2000
+BOOTSTRAP_SEED = 0
 
 
-def paired_difference(a: list, b: list) -> dict[str, Any]:
-    """Mean and 95 % CI of the per-seed difference ``a - b`` over pairs with both values."""
-    d = [x - y for x, y in zip(a, b, strict=True) if x is not None and y is not None]
-    return mean_ci(d)
+def score_matrix(runs: list[dict[str, Any]], policy: str, maps: list[str], seeds: list[int],
+                 value: Any) -> np.ndarray:
+    """``(seeds, maps)`` array of ``value(run)`` for ``policy``: the tasks of the robust
+    aggregates are the maps, the runs are the paired seeds."""
+    by_key = {(r["map"], r["seed"]): r for r in runs if r["policy"] == policy}
+    return np.array([[float(value(by_key[(m, s)])) for m in maps] for s in seeds])
+
+
+def robust(runs: list[dict[str, Any]], policies: list[str], maps: list[str], ref: str,
+           budget: int) -> dict[str, Any] | None:
+    """The rliable aggregates (Agarwal et al. 2021; :mod:`acslam_gym.stats`) over the seeds
+    every policy finished on every map: interquartile mean of the final coverage and of the
+    censored control steps to 90 % with 95 % stratified-bootstrap intervals, the
+    probability of improvement of each policy over ``ref`` (higher final coverage; fewer
+    steps to 90 %), and the performance profile of the final coverage. None if no seed is
+    complete."""
+    done = {(r["policy"], r["map"], r["seed"]) for r in runs}
+    seeds = sorted({r["seed"] for r in runs
+                    if all((p, m, r["seed"]) in done for p in policies for m in maps)})
+    if not seeds:
+        return None
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    cov = {p: score_matrix(runs, p, maps, seeds, lambda r: r["coverage_final"])
+           for p in policies}
+    steps = {p: score_matrix(runs, p, maps, seeds,
+                             lambda r: budget if r["steps_to_90"] is None else r["steps_to_90"])
+             for p in policies}
+    out: dict[str, Any] = {
+        "definitions": "rliable (Agarwal et al. 2021): tasks = maps, runs = seeds; IQM = 25 % "
+                       "trimmed mean of all scores; intervals = stratified bootstrap "
+                       f"({BOOTSTRAP_REPS} resamples, seed {BOOTSTRAP_SEED}), percentile 95 %",
+        "seeds": seeds, "tasks": maps, "reference": ref,
+        "iqm_coverage_final": stats.interval_estimates(cov, stats.iqm, rng, BOOTSTRAP_REPS),
+        "iqm_steps_to_90_censored": stats.interval_estimates(steps, stats.iqm, rng,
+                                                             BOOTSTRAP_REPS),
+        "probability_of_improvement": {},
+        "performance_profile": {"taus": PROFILE_TAUS.tolist(), "policies": {}},
+    }
+    for p in policies:
+        if p != ref:
+            out["probability_of_improvement"][p] = {
+                "coverage_final": stats.poi_interval(cov[p], cov[ref], rng, BOOTSTRAP_REPS),
+                "steps_to_90_censored": stats.poi_interval(-steps[p], -steps[ref], rng,
+                                                           BOOTSTRAP_REPS),
+            }
+        boot = stats.stratified_bootstrap(
+            cov[p], lambda s: stats.performance_profile(s, PROFILE_TAUS), rng, BOOTSTRAP_REPS)
+        lo, hi = stats.percentile_interval(boot)
+        out["performance_profile"]["policies"][p] = {
+            "fraction": np.round(stats.performance_profile(cov[p], PROFILE_TAUS), 5).tolist(),
+            "lo": np.round(lo, 5).tolist(), "hi": np.round(hi, 5).tolist()}
+    return out
 
 
 # ---------------------------------------------------------------------- reporting
@@ -282,10 +309,18 @@ def _fmt(entry: dict[str, Any], scale: float = 1.0, digits: int = 1, pct: bool =
     if entry["mean"] is None:
         return "never"
     m = entry["mean"] * scale
+    if entry["ci95"] is None:  # a single run
+        return f"{m:.{digits}f}" + (" %" if pct else "")
     lo, hi = (c * scale for c in entry["ci95"])
     if pct:
         return f"{m:.{digits}f} % [{lo:.{digits}f}, {hi:.{digits}f}]"
     return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _interval(e: dict[str, Any], scale: float, digits: int) -> str:
+    lo, hi = e["ci95"]
+    return (f"{e['estimate'] * scale:.{digits}f} [{lo * scale:.{digits}f}, "
+            f"{hi * scale:.{digits}f}]")
 
 
 def markdown(results: dict[str, Any]) -> str:
@@ -345,20 +380,33 @@ def markdown(results: dict[str, Any]) -> str:
                          f"| {_fmt(d['steps_to_90_censored'], digits=0)} "
                          f"| {_fmt(d['path_length_m'], digits=2)} |")
         lines.append("")
+    rob = results.get("robust")
+    if rob:
+        lines += [f"## Robust aggregates (all maps, {len(rob['seeds'])} seeds)", "",
+                  f"Definitions of rliable: {rob['definitions']}.", "",
+                  f"| policy | IQM final coverage | IQM steps to 90 % censored "
+                  f"| P(higher coverage than `{rob['reference']}`) "
+                  f"| P(90 % sooner than `{rob['reference']}`) |", "|---|---|---|---|---|"]
+        for name in results["policies"]:
+            c, st = rob["iqm_coverage_final"][name], rob["iqm_steps_to_90_censored"][name]
+            poi = rob["probability_of_improvement"].get(name)
+            pc = "-" if poi is None else _interval(poi["coverage_final"], 1, 2)
+            ps = "-" if poi is None else _interval(poi["steps_to_90_censored"], 1, 2)
+            lines.append(f"| {name} | {_interval(c, 100, 1)} % | {_interval(st, 1, 0)} "
+                         f"| {pc} | {ps} |")
+        lines += ["", "Performance profile of the final coverage (fraction of runs above "
+                  "each coverage, 95 % band): `performance_profile.png`.", ""]
     if skipped:
         lines += ["## Skipped policies", ""]
         lines += [f"* `{k}`: {v}" for k, v in skipped.items()]
         lines.append("")
     lines += ["Plots: `coverage_vs_steps.png`, `coverage_vs_path.png`, "
-              "`steps_to_coverage.png`.", ""]
+              "`steps_to_coverage.png`, `performance_profile.png`.", ""]
     return "\n".join(lines)
 
 
 def plot(results: dict[str, Any], out: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     cfg = results["config"]
     maps = cfg["maps"]
@@ -393,7 +441,7 @@ def plot(results: dict[str, Any], out: Path) -> list[Path]:
                            (axes[1], "steps_to_99", "steps to 99 %")):
         for i, name in enumerate(names):
             e = results["policies"][name][key]["censored"]
-            if e["mean"] is None:
+            if e["mean"] is None or e["ci95"] is None:
                 continue
             lo, hi = e["ci95"]
             ax.bar(i, e["mean"], yerr=[[e["mean"] - lo], [hi - e["mean"]]], capsize=4)
@@ -404,6 +452,22 @@ def plot(results: dict[str, Any], out: Path) -> list[Path]:
     fig.savefig(out / "steps_to_coverage.png", dpi=110)
     plt.close(fig)
     written.append(out / "steps_to_coverage.png")
+    rob = results.get("robust")
+    if rob:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        taus = np.asarray(rob["performance_profile"]["taus"])
+        for name, prof in rob["performance_profile"]["policies"].items():
+            ax.plot(100 * taus, prof["fraction"], label=name)
+            ax.fill_between(100 * taus, prof["lo"], prof["hi"], alpha=0.2)
+        ax.set(xlabel="final coverage tau (%)", ylabel="fraction of runs with coverage > tau",
+               title=f"performance profile ({len(rob['seeds'])} seeds x "
+                     f"{len(rob['tasks'])} maps, 95 % band)", ylim=(0, 1.02))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower left")
+        fig.tight_layout()
+        fig.savefig(out / "performance_profile.png", dpi=110)
+        plt.close(fig)
+        written.append(out / "performance_profile.png")
     return written
 
 
@@ -504,8 +568,8 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
         for m in maps:
             sub = [r for r in mine if r["map"] == m]
             e = summarise(sub, args.max_steps)
-            e["curves"] = {"steps": _mean_curve([r["curve_steps"] for r in sub]),
-                           "path": _mean_curve([r["curve_path"] for r in sub])}
+            e["curves"] = {"steps": mean_curve([r["curve_steps"] for r in sub]),
+                           "path": mean_curve([r["curve_path"] for r in sub])}
             entry["per_map"][m] = e
         per_policy[name] = entry
     ref = "frontier_explorer" if "frontier_explorer" in policies else policies[0]
@@ -540,6 +604,7 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
         "policies": per_policy,
         "paired_reference": ref,
         "paired": paired,
+        "robust": robust(runs, policies, maps, ref, args.max_steps),
         "skipped": skipped,
         "runs": [{k: v for k, v in r.items() if not k.startswith("curve")} for r in runs],
         "curves_per_run": [{"policy": r["policy"], "map": r["map"], "seed": r["seed"],
@@ -635,7 +700,7 @@ def report(args: argparse.Namespace) -> int:
     overall = md.split("## All maps", 1)[1].split("## ", 1)[0]
     print("\n## All maps" + overall.rstrip())
     print(f"\nwritten to {out.resolve()}: results.json, results.md, coverage_vs_steps.png, "
-          "coverage_vs_path.png, steps_to_coverage.png")
+          "coverage_vs_path.png, steps_to_coverage.png, performance_profile.png")
     if results["interrupted"]:
         raise KeyboardInterrupt(results["interrupted"])
     return 0

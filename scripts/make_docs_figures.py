@@ -8,19 +8,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from acslam_gym.scripts import _parsers
+from acslam_gym.scripts._plot import pyplot
+from acslam_gym.scripts._run import command
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from acslam_gym.scripts import _parsers  # noqa: E402
-from acslam_gym.scripts._run import command  # noqa: E402
+from acslam_gym.explore import ExploreParams, create_frontiers, field_on_grid
+from acslam_gym.lidar import Lidar, LidarParams
+from acslam_gym.maps import get_map
+from acslam_gym.slam import SLAMParams, make_filter
+from acslam_gym.slam.log import run_filter_on_log
 
-from acslam_gym.explore import ExploreParams, create_frontiers, field_on_grid  # noqa: E402
-from acslam_gym.lidar import Lidar, LidarParams  # noqa: E402
-from acslam_gym.maps import get_map  # noqa: E402
-from acslam_gym.slam import SLAMParams, make_filter  # noqa: E402
-from acslam_gym.slam.log import run_filter_on_log  # noqa: E402
+plt = pyplot()
 
 
 def _draw_map(ax, spec) -> None:

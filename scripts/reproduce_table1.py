@@ -44,13 +44,14 @@ import numpy as np
 from acslam_gym.envs.recording import record_tour
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
+from acslam_gym.scripts._plot import pyplot
 from acslam_gym.scripts._run import RunWriter, command
-from acslam_gym.scripts.reproduce_table2 import ci95
 from tqdm import tqdm
 
 from acslam_gym.robot import OdometryParams
 from acslam_gym.slam import SLAMParams, make_filter, run_filter_on_log
 from acslam_gym.slam.log import RunResult
+from acslam_gym.stats import mean_ci
 from acslam_gym.world import WorldConfig
 
 FILTERS = ("fastslam1", "fastslam2", "ceslam", "acslam")
@@ -125,12 +126,7 @@ def run_record(log: Any, res: RunResult) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------- pictures
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return pyplot()
 
 
 def plot_population(pop: dict[str, np.ndarray], path: Path, m_max: int = 20) -> None:
@@ -348,7 +344,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 "command": command_line(), "machine": machine_info(), "complete": False,
                 "interrupted": interrupted, "runs_finished": 0})
             raise
-    summary = {n: {k: ci95([r[k] for r in runs[n]]) for k in METRICS} for n in FILTERS}
+    summary = {n: {k: mean_ci([r[k] for r in runs[n]], 0.0) for k in METRICS} for n in FILTERS}
     report: dict[str, Any] = {
         "command": command_line(),
         "machine": machine_info(),

@@ -47,11 +47,13 @@ import numpy as np
 from acslam_gym.agents.explorer import EpisodeResult, FrontierExplorer, run_episode
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
+from acslam_gym.scripts._plot import pyplot
 from acslam_gym.scripts._run import RunWriter, command
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
 from acslam_gym.maps import get_map
+from acslam_gym.stats import mean_ci
 
 MAPS = ("sparse", "compressed")
 #: Table 2 of the paper: time to explore until no frontier remains, on the authors' PC (s).
@@ -105,25 +107,9 @@ def start_pose(map_name: str, seed: int) -> np.ndarray:
 
 
 def ci95(values: list[Any], lo: float | None = 0.0, hi: float | None = None) -> dict[str, Any]:
-    """Mean and 95 % confidence interval (Student t) of the non-null values, the interval
-    clipped to the metric's range ``[lo, hi]`` (``None``: open)."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=np.float64)
-    n = int(v.size)
-    if n == 0:
-        return {"n": 0, "mean": None, "ci95_low": None, "ci95_high": None, "std": None}
-    mean = float(v.mean())
-    if n == 1:
-        return {"n": 1, "mean": mean, "ci95_low": None, "ci95_high": None, "std": None}
-    from scipy import stats
-
-    sd = float(v.std(ddof=1))
-    half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
-    low, high = mean - half, mean + half
-    if lo is not None:
-        low = max(low, lo)
-    if hi is not None:
-        high = min(high, hi)
-    return {"n": n, "mean": mean, "ci95_low": low, "ci95_high": high, "std": sd}
+    """:func:`acslam_gym.stats.mean_ci` (Student t) with the range starting at 0: every
+    Table 2 metric is >= 0."""
+    return mean_ci(values, lo, hi)
 
 
 def _snapshot(explorer: FrontierExplorer, obs: Any, info: dict[str, Any], step: int,
@@ -225,10 +211,7 @@ def summarise_map(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------- pictures
 def plot_coverage(curves: dict[str, list[EpisodeResult]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     colours = {"sparse": "tab:blue", "compressed": "tab:red"}
@@ -256,10 +239,7 @@ def plot_coverage(curves: dict[str, list[EpisodeResult]], path: Path) -> None:
 
 
 def plot_snapshots(snaps: dict[str, dict[str, Any]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.patches import Circle
 
     names = [n for n in snaps if snaps[n]]

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
+from acslam_gym.scripts._plot import pyplot
 from acslam_gym.scripts._run import command, signals_ignored, worker_init
 from tqdm import tqdm
 
@@ -413,10 +414,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _plot(path: Path, episodes: list, history: list, algo: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     if episodes:

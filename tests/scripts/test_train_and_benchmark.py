@@ -57,8 +57,9 @@ def test_benchmark_runs_every_policy_and_writes_its_files(trained, tmp_path):
         "--lowlevel-model", str(lowlevel / "model.zip"), "--out", str(out),
     ]) == 0
     for name in ("results.json", "results.md", "coverage_vs_steps.png", "coverage_vs_path.png",
-                 "steps_to_coverage.png"):
+                 "steps_to_coverage.png", "performance_profile.png"):
         assert (out / name).exists(), name
+    assert len(list((out / "runs").glob("*.json"))) == 12  # one per finished run
     res = json.loads((out / "results.json").read_text())
     assert set(res["policies"]) == {"frontier_explorer", "nearest", "random", "greedy_gain",
                                     "maskable_ppo", "ppo_lowlevel"}
@@ -75,6 +76,12 @@ def test_benchmark_runs_every_policy_and_writes_its_files(trained, tmp_path):
     assert len({tuple(v) for v in pairs.values()}) == 1
     assert "cores" in res["machine"] and res["command"]
     assert "| nearest |" in (out / "results.md").read_text()
+    rob = res["robust"]
+    assert rob["seeds"] == [0, 1] and rob["tasks"] == ["small_room"]
+    assert set(rob["probability_of_improvement"]) == set(res["policies"]) - {"frontier_explorer"}
+    for entry in rob["iqm_coverage_final"].values():
+        assert entry["ci95"][0] <= entry["estimate"] <= entry["ci95"][1]
+    assert res["complete"] is True and res["command"].startswith("acslam benchmark-exploration")
 
 
 def test_benchmark_speed_option_and_bad_arguments(tmp_path):

@@ -41,13 +41,22 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from acslam_gym.explore import ExploreCommand, ExploreParams, ExplorerCore, ExploreState
+from acslam_gym.explore import (
+    ExploreCommand,
+    ExploreParams,
+    ExplorerCore,
+    ExploreState,
+    GoalSelector,
+    explore_params_for,
+    explore_params_for_world,
+)
+from acslam_gym.paths import PathSmoothness, path_smoothness
 from acslam_gym.render import Overlay, attach_overlay, detach_overlay
 
 from .policy import Policy
@@ -91,6 +100,12 @@ class FrontierExplorer(Policy):
             and ``dt`` / ``robot_radius`` are taken from the arguments.
         field_grid: ``(half_width m, n)`` of the Fig. 18 vector grid published by
             :meth:`attach_overlay`; default ``(0.6, 9)``.
+        selector: the goal selector of :class:`ExplorerCore` (a callable
+            ``GoalChoice -> index``, :mod:`acslam_gym.explore.selectors`); default the
+            nearest frontier (the paper's rule, along the planned path).
+        rechoose: when the selector is asked: ``"update"`` (default, the paper: at every
+            frontier update and whenever the goal is gone) or ``"event"`` (only when the
+            goal is reached, covered or given up).
 
     Attributes:
         core: the :class:`ExplorerCore` (frontier map, goal, stall counter).
@@ -108,6 +123,8 @@ class FrontierExplorer(Policy):
         robot_radius: float = 0.25,
         params: ExploreParams | None = None,
         field_grid: tuple[float, int] = (0.6, 9),
+        selector: GoalSelector | None = None,
+        rechoose: str = "update",
     ) -> None:
         angles = np.asarray(beam_angles, dtype=np.float64)
         if angles.ndim != 1 or angles.size < 2 or not np.all(np.isfinite(angles)):
@@ -126,27 +143,17 @@ class FrontierExplorer(Policy):
                 f"field_grid must be (half_width > 0 m, n >= 2 samples), got {field_grid!r}"
             )
         self.field_grid_spec = (float(half), int(n))
-        if params is None:
-            fov = float(angles.max() - angles.min())
-            params = ExploreParams.paper(
-                self.max_range,
-                use_planner=True,
-                initial_turn=max(0.0, 2.0 * math.pi - fov),
-                v_max=self.v_max,
-                omega_max=self.omega_max,
-                dt=dt,
-                robot_radius=robot_radius,
-            )
-        else:
-            params = replace(
-                params,
-                v_max=min(params.v_max, self.v_max),
-                omega_max=min(params.omega_max, self.omega_max),
-                dt=dt,
-                robot_radius=robot_radius,
-            )
+        params = explore_params_for(
+            max_range=self.max_range,
+            fov=float(angles.max() - angles.min()),
+            v_max=self.v_max,
+            omega_max=self.omega_max,
+            dt=dt,
+            robot_radius=robot_radius,
+            params=params,
+        )
         self.params = params
-        self.core = ExplorerCore(params)
+        self.core = ExplorerCore(params, selector=selector, rechoose=rechoose)
         self._overlay_env: Any = None
         self._overlay_field = True
         self._last: ExploreCommand | None = None
@@ -161,8 +168,10 @@ class FrontierExplorer(Policy):
 
         Reads ``env.unwrapped.world_config``: the LRF's beam angles and range
         (``lidar``), the robot's ``v_max``, ``omega_max`` and ``radius`` (``robot``) and the
-        control period ``dt``. Any env of this package with a ``world_config`` works
-        (``ACSLAMExplore-v0`` through its wrappers, ``ACSLAMSensors-v0``). ``kwargs`` go to
+        control period ``dt`` (:func:`acslam_gym.explore.explore_params_for_world`, the
+        factory ``ACSLAMFrontierChoice-v0`` uses too). Any env of this package with a
+        ``world_config`` works (``ACSLAMExplore-v0`` through its wrappers,
+        ``ACSLAMSensors-v0``). ``kwargs`` go to
         the constructor (e.g. ``field_grid``).
         """
         base = getattr(env, "unwrapped", env)
@@ -180,7 +189,7 @@ class FrontierExplorer(Policy):
             omega_max=float(rp.omega_max),
             dt=float(cfg.dt),
             robot_radius=float(rp.radius),
-            params=params,
+            params=explore_params_for_world(cfg, params),
             **kwargs,
         )
 
@@ -313,7 +322,8 @@ class EpisodeResult:
         frontiers_left: frontiers the explorer still kept at the end (0 when done).
         n_given_up, n_reached, n_updates: the explorer's counters (0 for other policies).
         trace: per step (after each env step): ``coverage``, ``path_length``,
-            ``pose_error_m``, ``n_particles`` as float arrays (T,).
+            ``pose_error_m``, ``n_particles`` as float arrays (T,), and ``true_pose``
+            (T + 1, 3) from the reset on (for :attr:`smoothness`).
         info: the env's last ``info`` (after the last step, or the reset's).
         interrupted: the name of the signal (``"SIGINT"``, ``"SIGTERM"``) that ended the
             run early when :func:`run_episode` was asked to catch it, else None.
@@ -350,6 +360,12 @@ class EpisodeResult:
         """Path length (m) travelled when the coverage reached ``fraction``, or None."""
         k = self.steps_to(fraction)
         return None if k is None else float(self.trace["path_length"][k - 1])
+
+    @property
+    def smoothness(self) -> PathSmoothness:
+        """Heading change and length of the true path (:func:`acslam_gym.paths.path_smoothness`,
+        from the reset's pose on)."""
+        return path_smoothness(self.trace.get("true_pose", np.zeros((0, 3))))
 
     def mean_of(self, key: str) -> float:
         """Mean of a trace (NaN-aware; NaN if empty)."""
@@ -393,6 +409,9 @@ def run_episode(
     path: list[float] = []
     perr: list[float] = []
     npart: list[float] = []
+    poses: list[NDArray[np.float64]] = []
+    if "true_pose" in info:
+        poses.append(np.asarray(info["true_pose"], dtype=np.float64))
     steps = 0
     terminated = truncated = False
     t_policy = 0.0
@@ -412,6 +431,8 @@ def run_episode(
             path.append(float(info["path_length"]))
             perr.append(float(info.get("pose_error_m", np.nan)))
             npart.append(float(info.get("n_particles", np.nan)))
+            if "true_pose" in info:
+                poses.append(np.asarray(info["true_pose"], dtype=np.float64))
             if callback is not None:
                 callback(steps, obs, info)
             if truncated or (terminated and stop_on_terminated):
@@ -447,6 +468,7 @@ def run_episode(
             "path_length": np.asarray(path, dtype=np.float64),
             "pose_error_m": np.asarray(perr, dtype=np.float64),
             "n_particles": np.asarray(npart, dtype=np.float64),
+            "true_pose": np.asarray(poses, dtype=np.float64).reshape(-1, 3),
         },
         info=dict(info),
         interrupted=interrupted,

@@ -87,6 +87,7 @@ def test_short_maskable_ppo_run_saves_a_model_that_loads_and_predicts(tmp_path):
         MaskablePPOFrontierPolicy(tmp_path / "missing.zip")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not SHIPPED_FRONTIER_MODEL.exists(), reason="no shipped model")
 def test_shipped_model_loads_and_beats_random_frontier_on_a_fixed_map():
     torch.set_num_threads(1)

@@ -35,6 +35,7 @@ def test_gymnasium_async_vector_env_with_spawn(env_id):
         envs.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", SIM_IDS)
 def test_sb3_subproc_vec_env_with_spawn(env_id):
     pytest.importorskip("stable_baselines3")

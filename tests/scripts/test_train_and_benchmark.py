@@ -7,6 +7,7 @@ import json
 import pytest
 
 pytest.importorskip("sb3_contrib")
+pytestmark = pytest.mark.slow  # trains two models end to end
 
 from scripts import benchmark_exploration, train_ppo  # noqa: E402
 

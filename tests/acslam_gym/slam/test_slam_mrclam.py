@@ -33,8 +33,10 @@ def _arc(pose: np.ndarray, v: float, w: float, tau: float) -> np.ndarray:
     return compose(pose[None], inc)[0]
 
 
-def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int = 0) -> dict:
-    """A robot driving arcs among 15 landmarks; exact ground truth, noiseless measurements."""
+def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int = 0,
+                 unknown_barcode: bool = True) -> dict:
+    """A robot driving arcs among 15 landmarks; exact ground truth, noiseless measurements
+    (with a row of an unknown barcode per epoch if ``unknown_barcode``)."""
     rng = np.random.default_rng(seed)
     root.mkdir(parents=True, exist_ok=True)
     landmarks = np.column_stack([LANDMARK_IDS, rng.uniform(-3, 3, (15, 2)),
@@ -67,7 +69,8 @@ def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int =
             if r < 4.0 and abs(b) < 0.6:
                 meas.append([t, _barcode(int(lid)), r, b])
         meas.append([t, _barcode(2), 1.5, 0.1])  # another robot: not a landmark
-        meas.append([t, 999, 1.0, 0.0])  # unknown barcode
+        if unknown_barcode:
+            meas.append([t, 999, 1.0, 0.0])  # unknown barcode
     meas = np.array(meas)
 
     def write(name: str, columns: str, rows: np.ndarray, fmt: str) -> None:
@@ -90,7 +93,7 @@ def write_mrclam(root: Path, robot: int = 1, duration: float = 12.0, seed: int =
 
 def test_loader_reads_tables_and_drops_non_landmarks(tmp_path):
     truth = write_mrclam(tmp_path)
-    data = load_mrclam(tmp_path, 1)
+    data = load_mrclam(tmp_path, 1, unknown_barcodes="drop")
     n_rows = truth["meas"].shape[0]
     n_epochs = int((truth["meas"][:, 1] == 999).sum())
     assert data.dropped_robot_measurements == n_epochs
@@ -101,7 +104,7 @@ def test_loader_reads_tables_and_drops_non_landmarks(tmp_path):
 
 def test_odometry_integration_reproduces_the_ground_truth(tmp_path):
     truth = write_mrclam(tmp_path)
-    log = load_mrclam_log(tmp_path, 1, dt=0.02)
+    log = load_mrclam_log(tmp_path, 1, dt=0.02, unknown_barcodes="drop")
     t_end = min(truth["gt"][-1, 0], truth["odometry"][-1, 0])
     assert log.n_steps == int(np.floor((t_end - truth["gt"][0, 0]) / 0.02 + 1e-9))
     np.testing.assert_allclose(log.times[0], truth["gt"][0, 0])
@@ -116,7 +119,7 @@ def test_odometry_integration_reproduces_the_ground_truth(tmp_path):
 
 def test_measurements_land_in_their_steps(tmp_path):
     truth = write_mrclam(tmp_path)
-    log = load_mrclam_log(tmp_path, 1, dt=0.02)
+    log = load_mrclam_log(tmp_path, 1, dt=0.02, unknown_barcodes="drop")
     lm = {int(i): xy for i, *xy in truth["landmarks"][:, :3]}
     assert log.n_observations > 20
     for t in np.unique(log.obs_step)[:20]:
@@ -141,23 +144,106 @@ def test_loader_errors_name_the_file(tmp_path):
         load_mrclam(tmp_path, 7)
 
 
+def _lines(path: Path) -> list[str]:
+    return path.read_text().splitlines(keepends=True)
+
+
+def _data_line(path: Path, row: int) -> int:
+    """1-based line number of data row ``row`` of a written file."""
+    return [k for k, line in enumerate(_lines(path), 1) if not line.startswith("#")][row]
+
+
+def _set_field(path: Path, row: int, column: int, value: str) -> int:
+    """Overwrite one field of data row ``row``; returns its 1-based line number."""
+    lines = _lines(path)
+    k = _data_line(path, row)
+    fields = lines[k - 1].split()
+    fields[column] = value
+    lines[k - 1] = " ".join(fields) + "\n"
+    path.write_text("".join(lines))
+    return k
+
+
+FILES = ["Robot1_Odometry.dat", "Robot1_Measurement.dat", "Robot1_Groundtruth.dat"]
+
+
+@pytest.mark.parametrize("name", FILES)
+@pytest.mark.parametrize(("column", "value", "message"), [
+    (2, "nan", "non-finite"),
+    (0, "5.0", "time 5.0 s is earlier"),  # the tables start at 1000 s
+])
+def test_bad_value_is_an_error_naming_file_and_line(tmp_path, name, column, value, message):
+    write_mrclam(tmp_path, unknown_barcode=False)
+    k = _set_field(tmp_path / name, 7, column, value)
+    with pytest.raises(ValueError, match=rf"{name}: line {k}: {message}") as info:
+        load_mrclam(tmp_path, 1)
+    assert "\n" not in str(info.value)
+
+
+def test_unknown_barcode_is_an_error_unless_dropped(tmp_path):
+    truth = write_mrclam(tmp_path)
+    first = int(np.flatnonzero(truth["meas"][:, 1] == 999)[0])
+    k = _data_line(tmp_path / "Robot1_Measurement.dat", first)
+    with pytest.raises(ValueError, match=rf"Robot1_Measurement.dat: line {k}: barcode 999 "
+                                         r"is not in .*Barcodes.dat"):
+        load_mrclam(tmp_path, 1)
+    assert load_mrclam(tmp_path, 1, unknown_barcodes="drop").dropped_unknown_barcodes > 0
+    with pytest.raises(ValueError, match="unknown_barcodes"):
+        load_mrclam(tmp_path, 1, unknown_barcodes="maybe")
+
+
+def test_empty_and_malformed_files(tmp_path):
+    write_mrclam(tmp_path, unknown_barcode=False)
+    path = tmp_path / "Robot1_Measurement.dat"
+    path.write_text(HEADER.format("Time [s]  Subject #  range [m]  bearing [rad]"))
+    with pytest.raises(ValueError, match="Robot1_Measurement.dat: no data rows"):
+        load_mrclam(tmp_path, 1)
+    write_mrclam(tmp_path, unknown_barcode=False)
+    lines = _lines(path)
+    k = _data_line(path, 3)
+    t, barcode, *_ = lines[k - 1].split()
+    lines[k - 1] = f"{t} {barcode} abc 0.1\n"
+    path.write_text("".join(lines))
+    with pytest.raises(ValueError, match=rf"Robot1_Measurement.dat: line {k}: expected 4 "
+                                         "numbers"):
+        load_mrclam(tmp_path, 1)
+    lines[k - 1] = f"{t} {barcode} -1.0 0.1\n"
+    path.write_text("".join(lines))
+    with pytest.raises(ValueError, match=rf"line {k}: range -1.0 m must be > 0"):
+        load_mrclam(tmp_path, 1)
+
+
+def test_replay_reports_a_bad_row_as_a_usage_error(tmp_path, capsys):
+    write_mrclam(tmp_path / "d")
+    status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
+                          "--filter", "acslam", "--out", str(tmp_path / "o")])
+    assert status == 2 and not (tmp_path / "o").exists()
+    err = capsys.readouterr().err.strip()
+    assert "Robot1_Measurement.dat: line" in err and "barcode 999" in err
+    assert len(err.splitlines()) == 1
+
+
 @pytest.mark.parametrize("algorithm", ["fastslam1", "acslam"])
 def test_replay_main_writes_the_trajectory(tmp_path, algorithm):
-    write_mrclam(tmp_path / "data")
+    write_mrclam(tmp_path / "data", unknown_barcode=False)
     out = tmp_path / "out"
-    status = replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"),
-                          "--robot", "1", "--filter", algorithm, "--out", str(out),
-                          "--seed", "3", "--particles", "12", "--max-steps", "200"])
-    assert status == 0
+    args = ["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"), "--robot", "1",
+            "--seed", "3", "--particles", "12", "--max-steps", "200"]
+    assert replay_main([*args, "--filter", algorithm, "--out", str(out)]) == 0
     doc = json.loads((out / "replay.json").read_text())
+    assert doc == {**json.loads((out / "runs" / f"data_robot1_{algorithm}_seed3.json")
+                                .read_text()), "machine": doc["machine"]}
     traj = np.array(doc["trajectory"])
     assert traj.shape == (201, 4) and np.isfinite(traj).all()
-    assert doc["algorithm"] == algorithm and doc["particles"] == 12
+    assert doc["filter"] == algorithm and doc["particles"] == 12
     assert doc["n_steps"] == 200 and doc["rmse_m"] is not None and doc["rmse_m"] < 0.5
+    tum = np.loadtxt(out / "tum" / f"data_robot1_{algorithm}_seed3.tum")
+    np.testing.assert_allclose(tum[:, :3], traj[:, :3], atol=1e-6)
+    results = json.loads((out / "results.json").read_text())
+    assert len(results["runs"]) == 1 and results["summary"][0]["filter"] == algorithm
+    assert algorithm in (out / "results.md").read_text()
     again = tmp_path / "again"
-    replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "data"),
-                 "--robot", "1", "--algorithm", algorithm, "--out", str(again),
-                 "--seed", "3", "--particles", "12", "--max-steps", "200"])
+    replay_main([*args, "--algorithm", algorithm, "--out", str(again)])
     again_doc = json.loads((again / "replay.json").read_text())
     assert again_doc["trajectory"] == doc["trajectory"]
     assert doc["command"].startswith("acslam replay ") and "--filter" in doc["command"]
@@ -165,7 +251,7 @@ def test_replay_main_writes_the_trajectory(tmp_path, algorithm):
 
 def test_replay_npz_and_module_entry_point(tmp_path):
     write_mrclam(tmp_path / "data")
-    load_mrclam_log(tmp_path / "data", 1).save(tmp_path / "Robot1.npz")
+    load_mrclam_log(tmp_path / "data", 1, unknown_barcodes="drop").save(tmp_path / "Robot1.npz")
     out = tmp_path / "npz"
     proc = subprocess.run(
         [sys.executable, "-m", "acslam_gym.scripts.replay", "--format", "npz", "--dataset-dir",
@@ -175,11 +261,12 @@ def test_replay_npz_and_module_entry_point(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((out / "replay.json").read_text())
-    assert len(doc["trajectory"]) == 51 and doc["algorithm"] == "ceslam"
+    assert len(doc["trajectory"]) == 51 and doc["filter"] == "ceslam"
     # No ground truth: rmse_m is null.
     log = SLAMLog.load(tmp_path / "Robot1.npz")
     log.true_poses = None
-    log.save(tmp_path / "nogt" / "x.npz") if (tmp_path / "nogt").mkdir() is None else None
+    (tmp_path / "nogt").mkdir()
+    log.save(tmp_path / "nogt" / "x.npz")
     assert replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "nogt"),
                         "--filter", "fastslam2", "--out", str(tmp_path / "n")]) == 0
     assert json.loads((tmp_path / "n" / "replay.json").read_text())["rmse_m"] is None
@@ -191,11 +278,14 @@ def test_replay_reports_bad_input(tmp_path, capsys):
                      "--filter", "acslam", "--out", str(tmp_path / "o")])
     assert exc.value.code == 2 and "nothing" in capsys.readouterr().err
     write_mrclam(tmp_path / "d")
-    with pytest.raises(SystemExit) as exc:
-        replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
-                     "--filter", "nope", "--out", str(tmp_path / "o")])
-    assert exc.value.code == 2 and "nope" in capsys.readouterr().err
+    for bad in (["--filter", "nope"], ["--filter", "acslam", "--seeds", "0"],
+                ["--filter", "acslam", "--measurement-noise", "0.1", "-1"],
+                ["--filter", "acslam", "--robot", "7"], ["--filters", "acslam,ekf"], []):
+        with pytest.raises(SystemExit) as info:
+            replay_main(["--format", "mrclam", "--dataset-dir", str(tmp_path / "d"),
+                         "--out", str(tmp_path / "o"), *bad])
+        assert info.value.code == 2
     (tmp_path / "empty").mkdir()  # a folder without the robot's files: status 2, no output
     assert replay_main(["--format", "npz", "--dataset-dir", str(tmp_path / "empty"),
                         "--filter", "acslam", "--out", str(tmp_path / "o")]) == 2
-    assert "Robot1.npz" in capsys.readouterr().err and not (tmp_path / "o").exists()
+    assert not (tmp_path / "o").exists()

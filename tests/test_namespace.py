@@ -73,6 +73,7 @@ def test_command_forms_work_from_any_directory(user_project: Path, form: str):
     assert "usage:" in proc.stdout
 
 
+@pytest.mark.slow
 def test_every_script_runs_by_path():
     """``python scripts/NAME.py --help`` works for every command line (no relative imports)."""
     failures = []

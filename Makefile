@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[rl,real,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[rl,real,dev,cluster]"
 	touch $(STAMP)
 
 demo: $(STAMP)

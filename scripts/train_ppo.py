@@ -104,6 +104,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-freq", type=int, default=None,
                    help="checkpoint every this many env steps (0: never)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g = p.add_argument_group("sweeps and clusters (Ray Tune; the cluster extra)")
+    g.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="ray: train as a Ray Tune trial (a sweep always runs on Ray)")
+    g.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                   help="join the Ray cluster at HOST:PORT, ray://HOST:PORT or 'auto' "
+                        "(default: start a local instance)")
+    g.add_argument("--workers", type=int, default=None,
+                   help="CPUs of the local Ray instance (default: every core)")
+    g.add_argument("--sweep", action="append", default=[], metavar="NAME=SPEC",
+                   help="search-space entry: NAME=v1,v2 (grid) or NAME=loguniform(LO,HI), "
+                        "uniform(LO,HI), randint(LO,HI); repeatable")
+    g.add_argument("--sweep-file", default=None, metavar="YAML",
+                   help="search space from a YAML file (NAME: [v1, v2] or NAME: {loguniform: "
+                        "[LO, HI]})")
+    g.add_argument("--num-samples", type=int, default=1,
+                   help="trials per grid point (sampled parameters drawn afresh)")
+    g.add_argument("--sweep-seed", type=int, default=0, help="seed of the sampled parameters")
+    g.add_argument("--storage", default=None,
+                   help="Tune's experiment folder or URI (default: OUT/tune; a multi-node "
+                        "cluster needs one that every node can write)")
     return p
 
 
@@ -449,8 +469,40 @@ def _plot(path: Path, episodes: list, history: list, algo: str) -> None:
     plt.close(fig)
 
 
+def _sweep_main(args: argparse.Namespace) -> int:
+    """``--sweep`` / ``--sweep-file`` / ``--backend ray``: the trials on Ray Tune."""
+    from acslam_gym.scripts import _ray, _sweep
+
+    try:
+        space = _sweep.parse_cli_space(args.sweep)
+        if args.sweep_file:
+            extra = _sweep.parse_yaml_space(args.sweep_file)
+            twice = sorted(set(space) & set(extra))
+            if twice:
+                raise ValueError(f"{twice} given both by --sweep and --sweep-file")
+            space.update(extra)
+        single = not space
+        if single:  # one training run, as a trial on the cluster
+            space = {"seed": {"grid": [args.seed]}}
+        report = _sweep.sweep(args, space, args.num_samples, args.sweep_seed, args.storage,
+                              single=single)
+    except (ValueError, _ray.RayBackendError) as exc:
+        print(f"train: error: {exc}", file=sys.stderr)
+        return 2
+    best = report["best"]
+    print(f"\n{len(report['trials'])} trial(s) on Ray Tune, ranked by {_sweep.METRIC}")
+    print((Path(args.out) / "sweep_results.md").read_text())
+    if best is None:
+        print("no trial reported a validation return", file=sys.stderr)
+        return 1
+    print(f"written to {Path(args.out).resolve()}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.sweep or args.sweep_file or args.backend == "ray":
+        return _sweep_main(args)
     s = train(args)
     print(f"\nTrained {s['algo']} on {s['env_id']} (seed {s['seed']}, {s['n_envs']} envs, "
           f"{s['vec']})")

@@ -1,0 +1,200 @@
+"""The Ray backend of the scripts' task runner: the same tasks on a Ray cluster.
+
+A task is a picklable pair ``(function, kwargs)`` (a module-level function and its keyword
+arguments). :func:`ray_backend` runs a list of them as Ray tasks (one CPU each) and yields
+``(index, result)`` pairs as they finish; the caller puts the results back in task order,
+so the files a command writes do not depend on the number of workers or on the order in
+which the tasks finish. Every task seeds itself from its own arguments (the run's seed),
+never from the process it lands in: a run's values are bit-identical to the same run of
+the local backends.
+
+Where the tasks run:
+
+* no address: a local Ray instance on this machine with ``workers`` CPUs (default: every
+  core), bound to the loopback interface, started for the command and shut down when it
+  ends;
+* ``address="HOST:PORT"`` (a cluster's head, as printed by ``ray start --head``),
+  ``"ray://HOST:PORT"`` (Ray Client) or ``"auto"`` (the cluster this node belongs to, or
+  ``RAY_ADDRESS``): the command joins that cluster and leaves it running. Every node needs
+  this package installed (the same version) and reads map files from its own disk.
+
+If Ray is already initialised in this process (a user calling a script's ``main`` inside
+their own Ray program), that session is used and left running.
+
+Only this module imports Ray, and only when the Ray backend is chosen; nothing else in
+the package needs it. Install it with the ``cluster`` extra: ``pip install
+"acslam-gym[cluster]"``.
+
+Closing the iterator early (an interrupt, a failing task) cancels every task that has not
+finished (``ray.cancel(force=True)`` ends the worker processes running them), waits until
+Ray reports them ended, and shuts down the local instance if this module started it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+_log = logging.getLogger(__name__)
+
+#: Seconds to wait for a cluster's head to accept a TCP connection before giving up.
+CONNECT_TIMEOUT_S = 5.0
+#: Tasks in flight per CPU of the cluster: enough to keep every CPU busy while results
+#: travel back, few enough that the driver holds a bounded number of pending references.
+IN_FLIGHT_PER_CPU = 2
+#: Seconds to wait for cancelled tasks to end before giving up on them.
+CANCEL_WAIT_S = 30.0
+
+
+class RayBackendError(RuntimeError):
+    """Ray is missing or the cluster cannot be reached; the message is one line that names
+    the address and the cause."""
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        raise RayBackendError(
+            "the ray backend needs Ray: pip install 'acslam-gym[cluster]'") from None
+    return ray
+
+
+def parse_address(address: str) -> tuple[str, int] | None:
+    """``(host, port)`` of ``"HOST:PORT"`` or ``"ray://HOST:PORT"``; None for ``"auto"``
+    (Ray finds the cluster itself). Raises :class:`ValueError` for anything else."""
+    if not isinstance(address, str) or not address.strip():
+        raise ValueError(f"Ray address must be HOST:PORT, ray://HOST:PORT or 'auto', got "
+                         f"{address!r}")
+    text = address.strip()
+    if text == "auto":
+        return None
+    rest = text[len("ray://"):] if text.startswith("ray://") else text
+    host, sep, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"Ray address must be HOST:PORT, ray://HOST:PORT or 'auto', got "
+                         f"{address!r}")
+    return host, int(port)
+
+
+def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Fail fast, with one line, when nothing listens at ``address`` (Ray itself retries
+    for minutes before it gives up). ``"auto"`` is left to Ray."""
+    hp = parse_address(address)
+    if hp is None:
+        return
+    host, port = hp
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except ConnectionRefusedError:
+        raise RayBackendError(f"no Ray cluster at {address}: connection refused (start one "
+                              "with `ray start --head` or check the port)") from None
+    except TimeoutError:
+        raise RayBackendError(f"no Ray cluster at {address}: no answer within "
+                              f"{timeout:g} s") from None
+    except socket.gaierror as exc:
+        raise RayBackendError(f"no Ray cluster at {address}: unknown host {host!r} "
+                              f"({exc.strerror})") from None
+    except OSError as exc:
+        raise RayBackendError(f"no Ray cluster at {address}: "
+                              f"{exc.strerror or type(exc).__name__}") from None
+
+
+def connect(address: str | None = None, num_cpus: int | None = None) -> bool:
+    """Join the cluster at ``address`` or start a local instance with ``num_cpus`` CPUs
+    (default: every core); return True when this call started something the caller must
+    shut down (:func:`shutdown`). A Ray session already open in this process is reused."""
+    if address is not None:
+        check_address(address)
+    if address is None and "ray" not in sys.modules:
+        # A local instance: keep Ray on the loopback interface (it would otherwise bind
+        # the machine's network address). Read by Ray when it is imported.
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    ray = _ray()
+    if ray.is_initialized():
+        return False
+    kwargs: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.WARNING,
+                              "configure_logging": True}
+    if address is None:
+        n = (os.cpu_count() or 1) if num_cpus is None else int(num_cpus)
+        kwargs.update(num_cpus=n, include_dashboard=False)
+    else:
+        kwargs["address"] = address
+    try:
+        ray.init(**kwargs)
+    except ConnectionError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RayBackendError(f"cannot join the Ray cluster at {address}: {first}") from None
+    return True
+
+
+def shutdown() -> None:
+    """Shut down this process's Ray session (the local instance it started, if any)."""
+    ray = _ray()
+    if ray.is_initialized():
+        ray.shutdown()
+
+
+def cluster_cpus() -> int:
+    """CPUs of the connected cluster (at least 1)."""
+    ray = _ray()
+    return max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+
+def _call(fn: Callable[..., Any], kwargs: dict[str, Any]) -> Any:
+    """The body of every Ray task: one task of the runner."""
+    return fn(**kwargs)
+
+
+def cancel(refs: Sequence[Any], wait_s: float = CANCEL_WAIT_S) -> int:
+    """Cancel ``refs`` (``force=True``: the worker processes running them are ended) and
+    wait until Ray reports every one of them ended; return how many were cancelled."""
+    if not refs:
+        return 0
+    ray = _ray()
+    for r in refs:
+        try:
+            ray.cancel(r, force=True)
+        except Exception as exc:  # a task that finished meanwhile cannot be cancelled
+            _log.debug("cancel %s: %s", r, exc)
+    ray.wait(list(refs), num_returns=len(refs), timeout=wait_s)
+    return len(refs)
+
+
+def ray_backend(tasks: Sequence[tuple[Callable[..., Any], dict[str, Any]]], workers: int | None,
+                address: str | None = None) -> Iterator[tuple[int, Any]]:
+    """Run ``tasks`` as Ray tasks (one CPU each) and yield ``(index, result)`` as they
+    finish. ``workers``: the CPUs of the local instance (None: every core); ignored when
+    joining a cluster at ``address``. Closing the iterator early cancels what is pending."""
+    started = connect(address, workers if address is None else None)
+    ray = _ray()
+    pending: dict[Any, int] = {}
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_call)
+        window = IN_FLIGHT_PER_CPU * cluster_cpus()
+        queue = iter(enumerate(tasks))
+        for i, (fn, kwargs) in queue:
+            pending[remote.remote(fn, kwargs)] = i
+            if len(pending) >= window:
+                break
+        while pending:
+            # A short timeout keeps the driver responsive to Ctrl-C between results.
+            done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+            for ref in done:
+                i = pending.pop(ref)
+                result = ray.get(ref)
+                nxt = next(queue, None)
+                if nxt is not None:
+                    pending[remote.remote(nxt[1][0], nxt[1][1])] = nxt[0]
+                yield i, result
+    finally:
+        if pending:
+            cancel(list(pending))
+        if started:
+            ray.shutdown()

@@ -39,6 +39,7 @@ nav:
       - 2. Exploration: tutorials/exploration.md
       - 3. Learning: tutorials/learning.md
       - 4. Hardware: tutorials/hardware.md
+      - 5. RLlib and Ray: tutorials/rllib.md
   - Reference:
       - ACSLAMExplore-v0: reference/envs/ACSLAMExplore-v0.md
       - ACSLAMSensors-v0: reference/envs/ACSLAMSensors-v0.md

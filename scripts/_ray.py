@@ -39,6 +39,8 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from acslam_gym.scripts._run import BackendUnavailable
+
 _log = logging.getLogger(__name__)
 
 #: Seconds to wait for a cluster's head to accept a TCP connection before giving up.
@@ -50,7 +52,7 @@ IN_FLIGHT_PER_CPU = 2
 CANCEL_WAIT_S = 30.0
 
 
-class RayBackendError(RuntimeError):
+class RayBackendError(BackendUnavailable):
     """Ray is missing or the cluster cannot be reached; the message is one line that names
     the address and the cause."""
 
@@ -104,6 +106,17 @@ def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
     except OSError as exc:
         raise RayBackendError(f"no Ray cluster at {address}: "
                               f"{exc.strerror or type(exc).__name__}") from None
+
+
+def preflight(address: str | None) -> None:
+    """Before a command starts its work: Ray is installed (without importing it) and, when
+    an address is given, something answers there. Raises :class:`RayBackendError`."""
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        raise RayBackendError("the ray backend needs Ray: pip install 'acslam-gym[cluster]'")
+    if address is not None:
+        check_address(address)
 
 
 def connect(address: str | None = None, num_cpus: int | None = None) -> bool:

@@ -34,8 +34,10 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import socket
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -139,11 +141,19 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> bool:
         kwargs.update(num_cpus=n, include_dashboard=False)
     else:
         kwargs["address"] = address
+    # ray.init replaces the SIGTERM handler; a command's own handler (SIGTERM as an
+    # interrupt: cancel, write what finished, exit 130) is put back. Without one, Ray's
+    # stays: it stops the local instance's processes before the driver exits.
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.getsignal(signal.SIGTERM) if main else None
     try:
         ray.init(**kwargs)
     except ConnectionError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RayBackendError(f"cannot join the Ray cluster at {address}: {first}") from None
+    finally:
+        if main and callable(old):
+            signal.signal(signal.SIGTERM, old)
     return True
 
 
@@ -158,6 +168,21 @@ def cluster_cpus() -> int:
     """CPUs of the connected cluster (at least 1)."""
     ray = _ray()
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+
+def importable(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` itself, or, for a function of a module run as ``python -m PACKAGE.MODULE``
+    (whose functions live in ``__main__``), the same function imported from
+    ``PACKAGE.MODULE``: Ray's workers then import it by name instead of receiving a copy
+    that refers to the driver's ``__main__``."""
+    if getattr(fn, "__module__", None) != "__main__":
+        return fn
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    if spec is None or not spec.name or spec.name == "__main__":
+        return fn
+    import importlib
+
+    return getattr(importlib.import_module(spec.name), fn.__name__, fn)
 
 
 def _call(fn: Callable[..., Any], kwargs: dict[str, Any]) -> Any:
@@ -191,21 +216,29 @@ def ray_backend(tasks: Sequence[tuple[Callable[..., Any], dict[str, Any]]], work
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_call)
         window = IN_FLIGHT_PER_CPU * cluster_cpus()
-        queue = iter(enumerate(tasks))
+        queue = iter((i, (importable(fn), kw)) for i, (fn, kw) in enumerate(tasks))
         for i, (fn, kwargs) in queue:
             pending[remote.remote(fn, kwargs)] = i
             if len(pending) >= window:
                 break
         while pending:
-            # A short timeout keeps the driver responsive to Ctrl-C between results.
-            done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
-            for ref in done:
-                i = pending.pop(ref)
-                result = ray.get(ref)
+            # A short timeout keeps the driver responsive to Ctrl-C between results; then
+            # every result that is ready is fetched in one call (one round trip per batch,
+            # not per task, when many workers finish at once).
+            done, rest = ray.wait(list(pending), num_returns=1, timeout=0.5)
+            if not done:
+                continue
+            if rest:
+                more, _ = ray.wait(rest, num_returns=len(rest), timeout=0)
+                done += more
+            results = ray.get(done)
+            for _ in done:  # refill the window before handing results on
                 nxt = next(queue, None)
-                if nxt is not None:
-                    pending[remote.remote(nxt[1][0], nxt[1][1])] = nxt[0]
-                yield i, result
+                if nxt is None:
+                    break
+                pending[remote.remote(nxt[1][0], nxt[1][1])] = nxt[0]
+            for ref, result in zip(done, results, strict=True):
+                yield pending.pop(ref), result
     finally:
         if pending:
             cancel(list(pending))

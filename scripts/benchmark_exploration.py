@@ -448,7 +448,7 @@ def benchmark(args: argparse.Namespace,
         raise ValueError(f"--seeds must be >= 1, got {args.seeds!r}")
     if args.max_steps < 1:
         raise ValueError(f"--max-steps must be >= 1, got {args.max_steps!r}")
-    name, workers, options = backend or resolve_backend(args, 2)
+    backend_name, workers, options = backend or resolve_backend(args, 2)
     if args.curve_every < 1 or not args.path_bin > 0:
         raise ValueError("--curve-every must be >= 1 and --path-bin > 0, got "
                          f"{args.curve_every!r} and {args.path_bin!r}")
@@ -490,7 +490,7 @@ def benchmark(args: argparse.Namespace,
     interrupted = None
     try:
         runs = run_tasks([(run_episode, {"job": job}) for job in jobs], workers=workers,
-                         backend=name, options=options,
+                         backend=backend_name, options=options,
                          on_result=on_result)
     except TasksInterrupted as exc:  # keep the (map, seed) pairs every policy finished
         interrupted = str(exc.args[0]) if exc.args else "SIGINT"

@@ -44,7 +44,13 @@ import numpy as np
 from acslam_gym.envs.recording import record_tour
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
-from acslam_gym.scripts._run import RunWriter, command
+from acslam_gym.scripts._run import (
+    RunWriter,
+    TasksInterrupted,
+    command,
+    resolve_backend,
+    run_tasks,
+)
 from acslam_gym.scripts.reproduce_table2 import ci95
 from tqdm import tqdm
 
@@ -306,48 +312,48 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     params = table1_params(args.particle_scale, args.heading_noise)
+    backend, workers, options = resolve_backend(args, 1)
     out = out_dir(args.out)
-    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in FILTERS}
-    pop = {n: np.empty((args.runs, args.steps)) for n in FILTERS}
-    err = {n: np.empty((args.runs, args.steps + 1, 2)) for n in FILTERS}
-    example = None
-    laps, collisions = [], []
     writer = RunWriter(out)
+    finished: dict[int, tuple[Any, dict[str, RunResult], dict[str, dict[str, Any]]]] = {}
     interrupted = None
-    try:
-        with tqdm(total=args.runs, desc="table 1", unit="run", mininterval=1.0) as bar:
-            for i in range(args.runs):
-                log, results = run_one(i, args, params)
-                recs = {}
-                for name, res in results.items():
-                    rec = run_record(log, res)
-                    rec["run"] = i
-                    rec["env_seed"] = args.seed + i
-                    recs[name] = rec
-                    pop[name][i] = res.n_particles
-                    err[name][i] = PX_PER_M * (res.best[:, :2] - log.true_poses[:, :2])
-                for name, rec in recs.items():
-                    runs[name].append(rec)
-                laps.append(log.metadata["laps_completed"])
-                collisions.append(log.metadata["collisions"])
-                writer.add(f"run{i}", {"run": i, "env_seed": args.seed + i, "filters": recs})
-                if i == 0:
-                    example = (log, results)
-                bar.update(1)
-                bar.set_postfix(
-                    acslam_px=f"{runs['acslam'][-1]['mean_position_error_px']:.2f}",
-                    fs2_px=f"{runs['fastslam2'][-1]['mean_position_error_px']:.2f}",
-                    refresh=False)
-    except KeyboardInterrupt as exc:  # summarise the runs that finished, then stop
-        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
-        done = len(laps)
-        pop = {n: a[:done] for n, a in pop.items()}
-        err = {n: a[:done] for n, a in err.items()}
-        if done == 0:
-            write_json(out / "table1.json", {
-                "command": command_line(), "machine": machine_info(), "complete": False,
-                "interrupted": interrupted, "runs_finished": 0})
-            raise
+    tasks = [(run_one, {"i": i, "args": args, "params": params}) for i in range(args.runs)]
+    with tqdm(total=args.runs, desc="table 1", unit="run", mininterval=1.0) as bar:
+
+        def on_result(i: int, res: tuple[Any, dict[str, RunResult]]) -> None:
+            log, results = res
+            recs = {}
+            for name, r in results.items():
+                rec = run_record(log, r)
+                rec["run"] = i
+                rec["env_seed"] = args.seed + i
+                recs[name] = rec
+            finished[i] = (log, results, recs)
+            writer.add(f"run{i}", {"run": i, "env_seed": args.seed + i, "filters": recs})
+            bar.update(1)
+            bar.set_postfix(acslam_px=f"{recs['acslam']['mean_position_error_px']:.2f}",
+                            fs2_px=f"{recs['fastslam2']['mean_position_error_px']:.2f}",
+                            refresh=False)
+
+        try:
+            run_tasks(tasks, workers=workers, backend=backend, options=options,
+                      on_result=on_result)
+        except TasksInterrupted as exc:  # summarise the runs that finished, then stop
+            interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+            if not finished:
+                write_json(out / "table1.json", {
+                    "command": command_line(), "machine": machine_info(), "complete": False,
+                    "interrupted": interrupted, "runs_finished": 0})
+                raise
+    order = sorted(finished)  # task order, whatever order the runs finished in
+    runs = {n: [finished[i][2][n] for i in order] for n in FILTERS}
+    pop = {n: np.array([finished[i][1][n].n_particles for i in order]) for n in FILTERS}
+    err = {n: np.array([PX_PER_M * (finished[i][1][n].best[:, :2]
+                                    - finished[i][0].true_poses[:, :2]) for i in order])
+           for n in FILTERS}
+    laps = [finished[i][0].metadata["laps_completed"] for i in order]
+    collisions = [finished[i][0].metadata["collisions"] for i in order]
+    example = finished[order[0]][:2]
     summary = {n: {k: ci95([r[k] for r in runs[n]]) for k in METRICS} for n in FILTERS}
     report: dict[str, Any] = {
         "command": command_line(),
@@ -359,6 +365,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "settings": {
             "map": "case1", "noise": "paper", "runs": args.runs, "steps": args.steps,
             "seed": args.seed, "particle_scale": args.particle_scale,
+            "backend": getattr(args, "backend", "local"), "workers": workers,
             "heading_noise_rad2": params.var_dtheta, "dt_s": 0.1,
             "correspondence": "unknown (maximum likelihood)",
             "n_particles": params.n_particles, "m_min": params.m_min, "m_max": params.m_max,

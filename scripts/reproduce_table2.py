@@ -47,7 +47,13 @@ import numpy as np
 from acslam_gym.agents.explorer import EpisodeResult, FrontierExplorer, run_episode
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
-from acslam_gym.scripts._run import RunWriter, command
+from acslam_gym.scripts._run import (
+    RunWriter,
+    TasksInterrupted,
+    command,
+    resolve_backend,
+    run_tasks,
+)
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
@@ -208,6 +214,15 @@ def run_one(map_name: str, seed: int, args: argparse.Namespace,
         and record["collisions"] == 0
     )
     return record, result
+
+
+def run_task(map_name: str, seed: int, args: argparse.Namespace,
+             snapshot: bool) -> tuple[dict[str, Any], EpisodeResult, dict[str, Any] | None]:
+    """One run as a task of the runner: :func:`run_one` and, if ``snapshot``, the Figs.
+    16-18 snapshot it took."""
+    snap: dict[str, Any] | None = {} if snapshot else None
+    record, result = run_one(map_name, seed, args, snap)
+    return record, result, snap
 
 
 def summarise_map(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -476,6 +491,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if not 0.0 < args.snapshot_coverage <= 1.0:
         raise ValueError(f"--snapshot-coverage must be in (0, 1], got {args.snapshot_coverage}")
     angles = frontier_angles(args.frontier_directions)
+    backend, workers, options = resolve_backend(args, 1)
     out = out_dir(args.out)
     maps = [m for m in MAPS if m in args.maps]
     load_start = _load()
@@ -486,6 +502,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "env": "ACSLAMExplore-v0",
             "noise": "none",
             "filter": args.filter,
+            "backend": getattr(args, "backend", "local"), "workers": workers,
             "policy": "acslam_gym.agents.explorer.FrontierExplorer",
             "seeds": args.seeds,
             "max_steps": args.max_steps,
@@ -499,27 +516,38 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "paper_s": PAPER_TABLE2_S,
         "maps": maps,
     }
+    writer = RunWriter(out)
+    keys = [(m, seed) for m in maps for seed in range(args.seeds)]
+    tasks = [(run_task, {"map_name": m, "seed": seed, "args": args,
+                         "snapshot": seed == args.snapshot_seed}) for m, seed in keys]
+    done: dict[int, tuple[dict[str, Any], EpisodeResult, dict[str, Any] | None]] = {}
+    interrupted = None
+    with tqdm(total=len(tasks), desc="table 2", unit="run", mininterval=1.0) as bar:
+
+        def on_result(i: int, res: tuple) -> None:
+            done[i] = res
+            m, seed = keys[i]
+            record = res[0]
+            writer.add(f"{m}-seed{seed}", {"map": m, **record})
+            bar.update(1)
+            bar.set_postfix(map=m, seed=seed, coverage=f"{record['coverage_final']:.1%}",
+                            wall=f"{record['wall_time_s']:.1f}s", refresh=False)
+
+        try:
+            run_tasks(tasks, workers=workers, backend=backend, options=options,
+                      on_result=on_result)
+        except TasksInterrupted as exc:  # summarise what finished, then stop
+            interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+    finished: dict[str, list[dict[str, Any]]] = {m: [] for m in maps}
     curves: dict[str, list[EpisodeResult]] = {m: [] for m in maps}
     snaps: dict[str, dict[str, Any]] = {m: {} for m in maps}
-    writer = RunWriter(out)
-    finished: dict[str, list[dict[str, Any]]] = {m: [] for m in maps}
-    interrupted = None
-    try:
-        with tqdm(total=len(maps) * args.seeds, desc="table 2", unit="run",
-                  mininterval=1.0) as bar:
-            for m in maps:
-                for seed in range(args.seeds):
-                    snap = snaps[m] if seed == args.snapshot_seed else None
-                    record, result = run_one(m, seed, args, snap)
-                    finished[m].append(record)
-                    writer.add(f"{m}-seed{seed}", {"map": m, **record})
-                    curves[m].append(result)
-                    bar.update(1)
-                    bar.set_postfix(map=m, seed=seed,
-                                    coverage=f"{record['coverage_final']:.1%}",
-                                    wall=f"{record['wall_time_s']:.1f}s", refresh=False)
-    except KeyboardInterrupt as exc:  # summarise what finished, then stop
-        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+    for i in sorted(done):  # task order, whatever order the runs finished in
+        m = keys[i][0]
+        record, result, snap = done[i]
+        finished[m].append(record)
+        curves[m].append(result)
+        if snap:
+            snaps[m] = snap
     maps = [m for m in maps if finished[m]]
     report["maps"] = maps
     report["complete"] = interrupted is None

@@ -20,6 +20,8 @@ from acslam_gym.scripts import benchmark_exploration  # noqa: E402
 
 #: Values that differ between any two runs (timings, the machine, the command line).
 VOLATILE = {"wall_time_s", "total_wall_time_s", "cpu_time_s", "command", "machine",
+            "runtime_s", "ms_per_step", "policy_time_s", "comparison", "wall_ms_per_step",
+            "cpu_ms_per_step", "sparse_wall_mean_s", "sparse_wall_max_s", "sparse_wall_ok",
             "load_average", "load_average_1min", "workers", "backend", "ray_address"}
 SMALL = ["--seeds", "2", "--maps", "procedural", "--policies", "nearest,random",
          "--max-steps", "150"]
@@ -143,3 +145,23 @@ def test_a_signal_cancels_the_tasks_and_stops_the_local_instance(tmp_path, sig):
         time.sleep(0.2)
     assert not [p for p in family if _running(p)]
     assert len(list((out / "runs").glob("*.json"))) < 6  # interrupted, not finished
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("module, argv, result", [
+    ("reproduce_table1", ["--seeds", "2", "--steps", "60"], "table1.json"),
+    ("reproduce_table2", ["--seeds", "2", "--maps", "sparse", "--max-steps", "150"],
+     "table2.json"),
+], ids=["table1", "table2"])
+def test_tables_on_ray_write_the_local_backends_json(tmp_path, module, argv, result):
+    import importlib
+
+    mod = importlib.import_module(f"acslam_gym.scripts.{module}")
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    assert mod.main([*argv, "--out", str(local)]) == 0
+    assert mod.main([*argv, "--backend", "ray", "--workers", "2", "--out", str(remote)]) == 0
+    a = json.loads((local / result).read_text())
+    b = json.loads((remote / result).read_text())
+    assert _strip(a) == _strip(b)
+    # Runtimes differ between any two runs; the per-seed values do not.
+    assert len(list((remote / "runs").glob("*.json"))) == 2

@@ -52,5 +52,6 @@ nav:
       - API: reference/api.md
   - How the paper was read: paper-reading.md
   - Results: results.md
+  - Scaling: scaling.md
   - Developers:
       - Conventions: developer/conventions.md

@@ -3,6 +3,7 @@ and the figures behind a projection to a large cluster.
 
     python -m acslam_gym.scripts.bench_scaling --out runs/scaling [--repeats 3] [--seeds 4]
         [--policies nearest,frontier_explorer] [--maps procedural] [--max-control-steps 1000]
+    python -m acslam_gym.scripts.bench_scaling --driver --out runs/scaling
 
 Measured, each on a fresh local Ray instance (``--workers`` CPUs, loopback):
 
@@ -21,6 +22,10 @@ Measured, each on a fresh local Ray instance (``--workers`` CPUs, loopback):
 * ``result_size``: the pickled size of one benchmark result (bytes), which the object
   store and the driver move per task.
 * ``start_up``: seconds to start the local instance and import a task's modules once.
+
+``--driver`` measures instead what the driver pays per result (``driver.json``): a
+result's pickled size and the time to write it as one run file, at budgets of 1000 and
+5000 control steps.
 
 The machine's load average (1, 5, 15 min) is recorded before and after every round:
 speed-ups measured on a shared machine are only meaningful beside it. Prints the figures
@@ -54,7 +59,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-control-steps", type=int, default=1000,
                    help="budget per run in 0.1 s control steps")
     p.add_argument("--overhead-tasks", type=int, default=200, help="empty tasks timed")
+    p.add_argument("--driver", action="store_true",
+                   help="measure the driver's cost per result instead (writes driver.json)")
     return p
+
+
+def driver_figures(out: Path, writes: int = 300) -> dict[str, Any]:
+    """What the driver pays per result: one benchmark run (``nearest``, the first held-out
+    map) at budgets of 1000 and 5000 control steps; its pickled size, and the time to
+    write it as one run file (:class:`acslam_gym.scripts._run.RunWriter`, as the commands
+    do for every finished run), the median of ``writes`` writes."""
+    import tempfile
+
+    from acslam_gym.scripts._run import RunWriter
+
+    ns = argparse.Namespace(maps="procedural", seeds=1, policies="nearest")
+    res: dict[str, Any] = {"command": command_line(), "machine": machine_info(), "budgets": {}}
+    for budget in (1000, 5000):
+        ns.max_control_steps = budget
+        r = timed_run(jobs(ns)[0])
+        w = RunWriter(tempfile.mkdtemp(prefix="acslam_driver_", dir=out))
+        times = []
+        for i in range(writes):
+            t0 = time.perf_counter()
+            w.add(f"run{i}", r)
+            times.append(time.perf_counter() - t0)
+        res["budgets"][str(budget)] = {
+            "pickled_bytes": len(pickle.dumps(r, protocol=5)),
+            "write_ms_median": 1e3 * statistics.median(times),
+            "control_steps_run": r["control_steps"], "end": r["end"]}
+    res["load_after"] = _load()
+    return res
 
 
 def _noop() -> None:
@@ -161,6 +196,16 @@ def main(argv: list[str] | None = None) -> int:
                   f"{getattr(args, name)}", file=sys.stderr)
             return 2
     out = out_dir(args.out)
+    if args.driver:
+        d = driver_figures(out)
+        write_json(out / "driver.json", d)
+        for b, f in d["budgets"].items():
+            print(f"budget {b} steps ({f['control_steps_run']} run, {f['end']}): result "
+                  f"{f['pickled_bytes']} bytes pickled, run file written in "
+                  f"{f['write_ms_median']:.2f} ms (median); load "
+                  f"{d['machine']['load_average']}")
+        print(f"written to {Path(out, 'driver.json').resolve()}")
+        return 0
     from acslam_gym.scripts.benchmark_exploration import run_episode
 
     tasks = [(timed_run, {"job": j}) for j in jobs(args)]

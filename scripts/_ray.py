@@ -154,14 +154,25 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> bool:
     finally:
         if main and callable(old):
             signal.signal(signal.SIGTERM, old)
+    if main:
+        _SAVED_SIGTERM[:] = [old]  # put back by shutdown()
     return True
 
 
+#: The SIGTERM handler in force before :func:`connect` started Ray (Ray leaves its own).
+_SAVED_SIGTERM: list[Any] = []
+
+
 def shutdown() -> None:
-    """Shut down this process's Ray session (the local instance it started, if any)."""
+    """Shut down this process's Ray session (the local instance it started, if any) and
+    put back the SIGTERM handler that was in force before :func:`connect`."""
     ray = _ray()
     if ray.is_initialized():
         ray.shutdown()
+    if _SAVED_SIGTERM and threading.current_thread() is threading.main_thread():
+        old = _SAVED_SIGTERM.pop()
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
 
 
 def cluster_cpus() -> int:
@@ -243,4 +254,4 @@ def ray_backend(tasks: Sequence[tuple[Callable[..., Any], dict[str, Any]]], work
         if pending:
             cancel(list(pending))
         if started:
-            ray.shutdown()
+            shutdown()

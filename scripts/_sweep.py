@@ -234,7 +234,8 @@ def markdown(report: dict[str, Any]) -> str:
                      f"{f(t['timesteps'])} | {f(t['train_wall_time_s'], 3)} | {t['status']} |")
     best = report["best"]
     if best is not None:
-        lines += ["", f"Best: {best['config']} -> `best/` ({METRIC} {best[METRIC]:.4g})"]
+        where = "this folder" if report.get("single") else "`best/`"
+        lines += ["", f"Best: {best['config']} -> {where} ({METRIC} {best[METRIC]:.4g})"]
     return "\n".join(lines) + "\n"
 
 
@@ -329,6 +330,7 @@ def sweep(args: argparse.Namespace, space: dict[str, Any], num_samples: int = 1,
         "trials": trials,
         "best": best_row,
         "tune_folder": storage or str(out / "tune"),
+        "single": single,
     }
     write_json(out / "sweep_results.json", report)
     (out / "sweep_results.md").write_text(markdown(report))

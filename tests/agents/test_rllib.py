@@ -7,6 +7,7 @@ configuration: the local env runner, 64 sampled steps, one epoch.
 """
 
 import os
+import signal
 
 import pytest
 
@@ -26,9 +27,11 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def local_ray():
+    old = signal.getsignal(signal.SIGTERM)  # ray.init installs its own handler
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
     ray.shutdown()
+    signal.signal(signal.SIGTERM, old)
 
 
 def _flatten(env, spaces=None, device=None):

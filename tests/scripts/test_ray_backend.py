@@ -1,6 +1,7 @@
 """The Ray backend of the task runner on a local 2-CPU Ray instance (loopback only)."""
 
 import os
+import signal
 import socket
 import sys
 import time
@@ -34,11 +35,13 @@ def local_ray():
     """A 2-CPU local instance for this module, shut down at its end."""
     # The task functions above travel by value: Ray's workers cannot import test modules.
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    before = signal.getsignal(signal.SIGTERM)
     started = _ray.connect(None, num_cpus=2)
     assert started and _ray.cluster_cpus() == 2
     yield
     _ray.shutdown()
     assert not ray.is_initialized()
+    assert signal.getsignal(signal.SIGTERM) == before  # Ray's handler is removed
 
 
 def _closed_loopback_port() -> int:

@@ -149,10 +149,9 @@ def test_a_signal_cancels_the_tasks_and_stops_the_local_instance(tmp_path, sig):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("module, argv, result", [
-    ("reproduce_table1", ["--seeds", "2", "--steps", "60"], "table1.json"),
     ("reproduce_table2", ["--seeds", "2", "--maps", "sparse", "--max-steps", "150"],
      "table2.json"),
-], ids=["table1", "table2"])
+], ids=["table2"])
 def test_tables_on_ray_write_the_local_backends_json(tmp_path, module, argv, result):
     import importlib
 

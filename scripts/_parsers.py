@@ -299,6 +299,52 @@ def _alias(p: argparse.ArgumentParser, old: str, dest: str, type: Any,
 
 
 # ---------------------------------------------------------------------- parsers
+def _cluster(p: argparse.ArgumentParser, workers_default: int | None,
+             workers_help: str) -> None:
+    """``--backend local|ray``, ``--ray-address`` and ``--workers`` (the task runner's)."""
+    g = p.add_argument_group("parallel and cluster runs")
+    g.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local: this machine's processes; ray: Ray tasks on a local Ray "
+                        "instance or the cluster at --ray-address (the cluster extra)")
+    g.add_argument("--ray-address", default=None, metavar="ADDRESS", type=ray_address,
+                   help="with --backend ray: join the cluster at HOST:PORT, ray://HOST:PORT "
+                        "or 'auto' (default: start a local instance sized to --workers)")
+    g.add_argument("--workers", type=positive_int, default=workers_default,
+                   help=workers_help)
+
+
+def ray_address(text: str) -> str:
+    """``HOST:PORT``, ``ray://HOST:PORT`` or ``auto`` (checked for form only; whether a
+    cluster answers there is checked when the command starts)."""
+    t = text.strip()
+    if t == "auto":
+        return t
+    rest = t[len("ray://"):] if t.startswith("ray://") else t
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host.strip("[]") or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(
+            f"expected HOST:PORT, ray://HOST:PORT or 'auto', got {text!r}")
+    return t
+
+
+def _sweep(p: argparse.ArgumentParser) -> None:
+    """The Ray Tune sweep options of ``train`` (acslam_gym.scripts._sweep)."""
+    g = p.add_argument_group("sweeps on Ray Tune (the cluster extra)")
+    g.add_argument("--sweep", action="append", default=[], metavar="NAME=SPEC",
+                   help="search-space entry: NAME=v1,v2 (a grid) or NAME=loguniform(LO,HI), "
+                        "uniform(LO,HI), randint(LO,HI); repeatable")
+    g.add_argument("--sweep-file", type=existing_file, default=None, metavar="YAML",
+                   help="search space from a YAML file (NAME: [v1, v2] or NAME: "
+                        "{loguniform: [LO, HI]})")
+    g.add_argument("--num-samples", type=positive_int, default=1,
+                   help="trials per grid point (sampled parameters drawn afresh; default 1)")
+    g.add_argument("--sweep-seed", type=nonneg_int, default=0,
+                   help="seed of the sampled parameters (default 0)")
+    g.add_argument("--storage", default=None, metavar="PATH_OR_URI",
+                   help="Tune's experiment folder (default OUT/tune; a multi-node cluster "
+                        "needs one every node can write)")
+
+
 def demo(prog: str | None = None) -> argparse.ArgumentParser:
     p = _parser("demo", prog)
     _map(p)
@@ -471,6 +517,8 @@ def reproduce_table2(prog: str | None = None) -> argparse.ArgumentParser:
                    help="coverage in (0, 1] at which the Figs. 16-18 snapshot is taken")
     p.add_argument("--frontier-directions", type=int_at_least(2), default=5, metavar="N",
                    help="frontier beams evenly spread over the scan (paper: 5, every 45 deg)")
+    _cluster(p, None, "parallel runs (local default 1: wall times are compared with the "
+                      "paper's; ray default: every core of the local instance)")
     return p
 
 
@@ -506,6 +554,9 @@ def train_ppo(prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-freq", type=nonneg_int, default=None,
                    help="checkpoint every this many env steps (0: never)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _cluster(p, None, "CPUs of the local Ray instance (--backend ray or a sweep; default "
+                      "every core)")
+    _sweep(p)
     return p
 
 
@@ -531,12 +582,12 @@ def benchmark_exploration(prog: str | None = None) -> argparse.ArgumentParser:
                    help="MaskablePPO model (default: the shipped frontier_maskable_ppo.zip)")
     p.add_argument("--lowlevel-model", type=existing_file, default=None,
                    help="low-level PPO model (default: the shipped lowlevel_ppo.zip if any)")
-    p.add_argument("--workers", type=positive_int, default=2,
-                   help="parallel processes (spawn); wall times are per run either way")
     p.add_argument("--curve-every", type=positive_int, default=10,
                    help="store the coverage curve every this many control steps")
     p.add_argument("--path-bin", type=positive_float, default=0.25,
                    help="bin width (m) of the coverage-against-path-length curve")
+    _cluster(p, None, "parallel runs (local default 2 spawned processes; ray default: every "
+                      "core of the local instance); wall times are per run either way")
     p.add_argument("--speed", action="store_true",
                    help="measure env throughput instead (writes speed.json)")
     p.add_argument("--speed-seconds", type=positive_float, default=10.0,
@@ -664,6 +715,9 @@ def parse_args(name: str, argv: Sequence[str] | None, prog: str | None = None
         if getattr(args, dest, None) is None and not any(getattr(args, d, None)
                                                          for d in instead):
             parser.error(f"the following arguments are required: {option}")
+    if getattr(args, "ray_address", None) is not None and args.backend != "ray" and not (
+            getattr(args, "sweep", None) or getattr(args, "sweep_file", None)):
+        parser.error("--ray-address needs --backend ray")
     sub = _common.ACSLAM_COMMANDS.get(f"acslam_gym.scripts.{name}")
     _common.set_command(["acslam", sub, *argv] if sub else
                         ["python", "-m", f"acslam_gym.scripts.{name}", *argv])

@@ -23,7 +23,8 @@ A backend is a function ``backend(tasks, workers)`` that returns an iterator of
 (``close()``: an interrupt or a failing task) it must cancel the pending tasks and stop its
 workers before it returns. Backends register in :data:`BACKENDS` by name; ``"serial"``
 (in this process) and ``"process"`` (a local pool of spawned processes that ignore SIGINT
-and die with the parent) are built in.
+and die with the parent) are built in, and ``"ray"`` (:mod:`acslam_gym.scripts._ray`:
+Ray tasks on a local instance or a cluster; option ``address``).
 
 On an interrupt :func:`run_tasks` stops the backend and raises :class:`TasksInterrupted`
 (a ``KeyboardInterrupt``) that carries the results finished so far; a task that raises
@@ -97,6 +98,9 @@ def command(prog: str, body: Callable[[], int | None], out: str | Path | None = 
     try:
         with signals_as_interrupt():
             return int(body() or 0)
+    except BackendUnavailable as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as exc:
         where = f"; results so far in {Path(out).resolve()}" if out is not None else ""
         print(f"\n{prog}: interrupted by {_signame(exc)}{where}", file=sys.stderr)
@@ -178,7 +182,40 @@ def process_backend(tasks: Sequence[Task], workers: int) -> Iterator[tuple[int, 
 
 
 #: Backends by name (another module may add one, e.g. a cluster backend).
-BACKENDS: dict[str, Backend] = {"serial": serial_backend, "process": process_backend}
+def ray_backend(tasks: Sequence[Task], workers: int,
+                address: str | None = None) -> Iterator[tuple[int, Any]]:
+    """Ray tasks on a local instance of ``workers`` CPUs or the cluster at ``address``
+    (:mod:`acslam_gym.scripts._ray`; Ray is imported only here)."""
+    from acslam_gym.scripts._ray import ray_backend as backend
+
+    return backend(tasks, workers, address)
+
+
+BACKENDS: dict[str, Backend] = {"serial": serial_backend, "process": process_backend,
+                                "ray": ray_backend}
+
+
+class BackendUnavailable(RuntimeError):
+    """The chosen backend cannot run (Ray missing, no cluster at the address): a one-line
+    message; :func:`command` turns it into a usage error (exit 2)."""
+
+
+def resolve_backend(args: Any, local_workers: int) -> tuple[str, int, dict[str, Any]]:
+    """``(backend, workers, options)`` for :func:`run_tasks` from a command's
+    ``--backend``, ``--workers`` and ``--ray-address``. ``--backend ray`` checks at once
+    that Ray is installed and that the address answers (:class:`BackendUnavailable`);
+    its workers default to every core (the local instance's size)."""
+    import os
+
+    workers = getattr(args, "workers", None)
+    if getattr(args, "backend", "local") == "ray":
+        from acslam_gym.scripts import _ray
+
+        address = getattr(args, "ray_address", None)
+        _ray.preflight(address)
+        return "ray", int(workers or os.cpu_count() or 1), {"address": address}
+    workers = int(workers or local_workers)
+    return ("serial" if workers == 1 else "process"), workers, {}
 
 
 def run_tasks(
@@ -187,19 +224,21 @@ def run_tasks(
     workers: int = 1,
     backend: str | None = None,
     on_result: Callable[[int, Any], None] | None = None,
+    options: dict[str, Any] | None = None,
 ) -> list[Any]:
     """Run independent ``tasks`` (``(function, kwargs)`` pairs) and return their results in
     task order. ``backend``: a name in :data:`BACKENDS`; default ``"serial"`` for one
     worker, ``"process"`` for more. ``on_result(index, result)`` runs in this process as
-    each task finishes. An interrupt stops the workers and raises
-    :class:`TasksInterrupted` with the results finished so far."""
+    each task finishes. ``options``: keyword arguments of the backend (``address`` of
+    ``"ray"``). An interrupt stops the workers and raises :class:`TasksInterrupted` with
+    the results finished so far."""
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     name = backend or ("serial" if workers == 1 or len(tasks) <= 1 else "process")
     if name not in BACKENDS:
         raise ValueError(f"unknown backend {name!r}; expected one of {sorted(BACKENDS)}")
     results: dict[int, Any] = {}
-    it = BACKENDS[name](list(tasks), int(workers))
+    it = BACKENDS[name](list(tasks), int(workers), **(options or {}))
     try:
         for i, res in it:
             results[i] = res

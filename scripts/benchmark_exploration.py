@@ -50,7 +50,13 @@ import numpy as np
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
 from acslam_gym.scripts._plot import pyplot
-from acslam_gym.scripts._run import RunWriter, TasksInterrupted, command, run_tasks
+from acslam_gym.scripts._run import (
+    RunWriter,
+    TasksInterrupted,
+    command,
+    resolve_backend,
+    run_tasks,
+)
 from tqdm import tqdm
 
 from acslam_gym import stats
@@ -496,15 +502,17 @@ def _models(args: argparse.Namespace, policies: list[str]) -> tuple[dict, dict]:
     return models, skipped
 
 
-def benchmark(args: argparse.Namespace) -> dict[str, Any]:
+def benchmark(args: argparse.Namespace,
+              backend: tuple[str, int, dict[str, Any]] | None = None) -> dict[str, Any]:
+    """Every (map, seed, policy) run as one task of the runner (``backend``: what
+    :func:`acslam_gym.scripts._run.resolve_backend` returns; default from ``args``)."""
     from acslam_gym.envs.frontier_choice import TEST_MAP_SEEDS
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds!r}")
     if args.max_steps < 1:
         raise ValueError(f"--max-steps must be >= 1, got {args.max_steps!r}")
-    if args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
+    backend_name, workers, options = backend or resolve_backend(args, 2)
     if args.curve_every < 1 or not args.path_bin > 0:
         raise ValueError("--curve-every must be >= 1 and --path-bin > 0, got "
                          f"{args.curve_every!r} and {args.path_bin!r}")
@@ -545,7 +553,8 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
 
     interrupted = None
     try:
-        runs = run_tasks([(run_episode, {"job": job}) for job in jobs], workers=args.workers,
+        runs = run_tasks([(run_episode, {"job": job}) for job in jobs], workers=workers,
+                         backend=backend_name, options=options,
                          on_result=on_result)
     except TasksInterrupted as exc:  # keep the (map, seed) pairs every policy finished
         interrupted = str(exc.args[0]) if exc.args else "SIGINT"
@@ -596,7 +605,8 @@ def benchmark(args: argparse.Namespace) -> dict[str, Any]:
             "seeds": args.seeds, "maps": maps, "policies": policies, "noise": args.noise,
             "max_control_steps": args.max_steps, "control_period_s": 0.1,
             "curve_every": args.curve_every, "path_bin": args.path_bin,
-            "workers": args.workers, "models": models,
+            "workers": workers, "backend": getattr(args, "backend", "local"),
+            "models": models,
             "test_map_seeds": [TEST_MAP_SEEDS[0] + i for i in range(args.seeds)]
             if "procedural" in maps else [],
         },
@@ -676,6 +686,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def report(args: argparse.Namespace) -> int:
     """Run the benchmark (or ``--speed``); write and print the results."""
+    backend = None if args.speed else resolve_backend(args, 2)
     out = out_dir(args.out)
     if args.speed:
         s = speed(args)
@@ -688,7 +699,7 @@ def report(args: argparse.Namespace) -> int:
         print(f"  ACSLAMExplore-v0 (ACSLAM) {ll['steps_per_s']:7.0f} steps/s (target 1500)")
         print(f"  written to {(out / 'speed.json').resolve()}")
         return 0
-    results = benchmark(args)
+    results = benchmark(args, backend)
     write_json(out / "results.json", results)
     if not results["runs"]:
         raise KeyboardInterrupt(results["interrupted"])

@@ -438,8 +438,40 @@ def _plot(path: Path, episodes: list, history: list, algo: str) -> None:
     plt.close(fig)
 
 
+def _sweep_main(args: argparse.Namespace) -> int:
+    """``--sweep`` / ``--sweep-file`` / ``--backend ray``: the trials on Ray Tune."""
+    from acslam_gym.scripts import _ray, _sweep
+
+    try:
+        space = _sweep.parse_cli_space(args.sweep)
+        if args.sweep_file:
+            extra = _sweep.parse_yaml_space(args.sweep_file)
+            twice = sorted(set(space) & set(extra))
+            if twice:
+                raise ValueError(f"{twice} given both by --sweep and --sweep-file")
+            space.update(extra)
+        single = not space
+        if single:  # one training run, as a trial on the cluster
+            space = {"seed": {"grid": [args.seed]}}
+        report = _sweep.sweep(args, space, args.num_samples, args.sweep_seed, args.storage,
+                              single=single)
+    except (ValueError, _ray.RayBackendError) as exc:
+        print(f"train: error: {exc}", file=sys.stderr)
+        return 2
+    best = report["best"]
+    print(f"\n{len(report['trials'])} trial(s) on Ray Tune, ranked by {_sweep.METRIC}")
+    print((Path(args.out) / "sweep_results.md").read_text())
+    if best is None:
+        print("no trial reported a validation return", file=sys.stderr)
+        return 1
+    print(f"written to {Path(args.out).resolve()}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parsers.parse_args("train_ppo", argv)
+    if args.sweep or args.sweep_file or args.backend == "ray":
+        return command("train", lambda: _sweep_main(args), args.out)
     return command("train", lambda: report(args), args.out)
 
 

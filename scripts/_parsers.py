@@ -137,6 +137,9 @@ def map_arg(text: str) -> str:
     names = map_names()
     if text in names:
         return text
+    family, sep, seed = text.partition(":")
+    if sep and family in names and seed.isdigit():
+        return text  # a seeded member of a map family, e.g. office:3
     p = Path(text)
     if p.suffix.lower() in (".png", ".yaml", ".yml"):
         if p.is_file():
@@ -669,6 +672,39 @@ def make_docs_figures(prog: str | None = None) -> argparse.ArgumentParser:
     return p
 
 
+def benchmark_floor_plans(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("benchmark_floor_plans", prog)
+    p.add_argument("--seeds", type=positive_int, default=2, help="seeds per family (default 2)")
+    p.add_argument("--maps", action=CommaList, item_type=map_arg, default=None,
+                   help="maps instead of the building families (comma-separated)")
+    p.add_argument("--laser-range", type=positive_float, default=20.0,
+                   help="LRF range in m (default 20, the LMS100's)")
+    p.add_argument("--max-steps", type=positive_int, default=30000,
+                   help="control steps per run (default 30000)")
+    _filter(p)
+    _out(p, "runs/floor_plans")
+    return p
+
+
+def bench_scaling(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("bench_scaling", prog)
+    _out(p, "runs/scaling")
+    p.add_argument("--repeats", type=positive_int, default=3,
+                   help="interleaved rounds (1 then 2 workers)")
+    p.add_argument("--seeds", type=positive_int, default=4, help="seeds per map and policy")
+    p.add_argument("--maps", default="procedural", help="comma-separated maps")
+    p.add_argument("--policies", default="nearest,frontier_explorer",
+                   help="comma-separated benchmark policies (scripted: no model needed)")
+    p.add_argument("--max-steps", type=positive_int, default=1000, dest="max_control_steps",
+                   help="budget per run in 0.1 s control steps")
+    _alias(p, "--max-control-steps", "max_control_steps", positive_int)
+    p.add_argument("--overhead-tasks", type=positive_int, default=200,
+                   help="empty tasks timed")
+    p.add_argument("--driver", action="store_true",
+                   help="measure the driver's cost per result instead (writes driver.json)")
+    return p
+
+
 #: Script module name -> parser builder (a new command adds one line).
 PARSERS: dict[str, Callable[[str | None], argparse.ArgumentParser]] = {
     "demo": demo,
@@ -685,6 +721,8 @@ PARSERS: dict[str, Callable[[str | None], argparse.ArgumentParser]] = {
     "soak": soak,
     "make_docs_figures": make_docs_figures,
     "teleop": teleop,
+    "benchmark_floor_plans": benchmark_floor_plans,
+    "bench_scaling": bench_scaling,
 }
 
 

@@ -43,25 +43,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m acslam_gym.scripts.bench_scaling",
-                                description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default="runs/scaling", help="output folder")
-    p.add_argument("--repeats", type=int, default=3, help="interleaved rounds (1 then 2)")
-    p.add_argument("--seeds", type=int, default=4, help="seeds per map and policy")
-    p.add_argument("--maps", default="procedural", help="comma-separated maps")
-    p.add_argument("--policies", default="nearest,frontier_explorer",
-                   help="comma-separated benchmark policies (scripted: no model needed)")
-    p.add_argument("--max-control-steps", type=int, default=1000,
-                   help="budget per run in 0.1 s control steps")
-    p.add_argument("--overhead-tasks", type=int, default=200, help="empty tasks timed")
-    p.add_argument("--driver", action="store_true",
-                   help="measure the driver's cost per result instead (writes driver.json)")
-    return p
+    """The command's parser (:mod:`acslam_gym.scripts._parsers`)."""
+    return _parsers.build_parser("bench_scaling")
 
 
 def driver_figures(out: Path, writes: int = 300) -> dict[str, Any]:
@@ -189,12 +177,7 @@ def _strip(results: list[dict]) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    for name in ("repeats", "seeds", "max_control_steps", "overhead_tasks"):
-        if getattr(args, name) < 1:
-            print(f"bench_scaling: error: --{name.replace('_', '-')} must be >= 1, got "
-                  f"{getattr(args, name)}", file=sys.stderr)
-            return 2
+    args = _parsers.parse_args("bench_scaling", argv)
     out = out_dir(args.out)
     if args.driver:
         d = driver_figures(out)

@@ -29,31 +29,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from acslam_gym.scripts import _parsers
 
 TARGET_COVERAGE = 0.95
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m acslam_gym.scripts.benchmark_floor_plans",
-        description="Explore building-scale floor plans with the scripted explorer.",
-    )
-    p.add_argument("--seeds", type=int, default=2, help="seeds per family (default 2)")
-    p.add_argument("--maps", nargs="+", default=None, help="maps instead of the families")
-    p.add_argument("--laser-range", type=float, default=20.0, help="LRF range in m (20)")
-    p.add_argument("--max-steps", type=int, default=30000, help="control steps per run")
-    p.add_argument("--filter", default="acslam", help="SLAM filter (default acslam)")
-    p.add_argument("--out", type=Path, default=Path("runs/floor_plans"), help="output folder")
-    return p
-
-
-def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
-    if args.seeds < 1:
-        parser.error(f"--seeds must be >= 1, got {args.seeds}")
-    if not (np.isfinite(args.laser_range) and args.laser_range > 0):
-        parser.error(f"--laser-range must be > 0 m, got {args.laser_range}")
-    if args.max_steps < 1:
-        parser.error(f"--max-steps must be >= 1, got {args.max_steps}")
+    """The command's parser (:mod:`acslam_gym.scripts._parsers`)."""
+    return _parsers.build_parser("benchmark_floor_plans")
 
 
 def run_one(map_name: str, args: argparse.Namespace) -> dict[str, Any]:
@@ -120,9 +103,8 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    _check(args, parser)
+    args = _parsers.parse_args("benchmark_floor_plans", argv)
+    args.out = Path(args.out)
     if args.maps is None:
         from acslam_gym.maps.buildings import FAMILIES
 

@@ -39,40 +39,12 @@ ACSLAM         Eq. 3, refined by Eq. 8-9 mean  inside the gate      Eq. 14-16
    (fixed filters; every such step by default, see ``SLAMParams.resample_ess_ratio``) or to
    the Eq. 16 population P (ACSLAM). A step without observations leaves the weights alone.
 
-<<<<<<< HEAD
 The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0 and ACSLAM
 (the pose is a sample of Eq. 3; for ACSLAM this is Eq. 5-6 as the paper prints them), and
 ``V + H_s Sigma_s H_s^T`` for FastSLAM 2.0 / CESLAM (the weight "that includes the motion
 noise"; with several matches, the product of each match's likelihood given the earlier
 ones). With known correspondence every refining filter, ACSLAM included, weighs with the
 pose term. A new landmark contributes ``p0`` to the weight.
-=======
-The cost of a step is therefore a fixed number of numpy calls on (M, C) and (J, M, C)
-arrays, whatever J is; no Python loop runs over particles, landmarks or (except for new
-landmarks and the rare case of two observations wanting one landmark) observations.
-
-**Data association** (unknown correspondence): for each particle, the log of Eq. 5 is
-computed for its candidate landmarks: all of them (FastSLAM 1.0 / 2.0), or for CESLAM /
-ACSLAM only those whose measurement predicted from the step's predicted pose (Eq. 4 with
-``s_hat_t``) lies within ``max_range`` and the FOV, plus the gate margins; the others get
-likelihood 0. On a large map a spatial index (:mod:`.grid`) gathers the landmarks near the
-sensor footprint once per step and Eq. 5-7 are computed on the gated pairs only, so the
-cost depends on the landmarks in range and not on the map size; on a map of at most
-``_GRID_MIN_SLOTS`` (64) landmarks per particle the gate is applied to the whole (M, C)
-block instead (cheaper at that size, same result), and above ``_BLOCK_MAX_PAIRS`` pairs
-(many particles) the gated pairs of that block are gathered first (same result again).
-If the largest likelihood is below ``p0`` a new landmark is initialised from the
-measurement, otherwise the maximum-likelihood landmark is the one observed
-(docs/paper-reading.md#data-association-threshold).
-With known correspondence the observation's id selects the slot directly.
-
-The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0 and
-ACSLAM (the pose is a sample of Eq. 3; for ACSLAM this is Eq. 5-6 as the paper prints
-them), and ``V + H_s Sigma_s H_s^T`` for FastSLAM 2.0 / CESLAM (the weight "that includes
-the motion noise"; with several matches, their joint likelihood). With known
-correspondence every refining filter, ACSLAM included, weighs with the pose term. A new
-landmark contributes ``p0`` to the weight.
->>>>>>> main
 
 **Reading of ACSLAM** (Section 3): "particles are predicted only by odometry readings, and
 are updated only when an expected measurement has a maximum likelihood". Each particle is

@@ -59,6 +59,8 @@ ACSLAM_COMMANDS = {
     "acslam_gym.scripts.soak": "soak",
     "acslam_gym.scripts.make_docs_figures": "make-docs-figures",
     "acslam_gym.scripts.teleop": "teleop",
+    "acslam_gym.scripts.benchmark_floor_plans": "benchmark-floor-plans",
+    "acslam_gym.scripts.bench_scaling": "bench-scaling",
 }
 
 #: Set by :func:`set_command` (the ``acslam`` dispatcher): the command being run.

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 from acslam_gym.scripts import _parsers
+from acslam_gym.scripts._common import command_line
 
 TARGET_COVERAGE = 0.95
 
@@ -113,8 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         maps = list(args.maps)
     args.out.mkdir(parents=True, exist_ok=True)
     report: dict[str, Any] = {
-        "command": " ".join(["python -m acslam_gym.scripts.benchmark_floor_plans",
-                             *(argv if argv is not None else sys.argv[1:])]),
+        "command": command_line(),
         "laser_range": args.laser_range,
         "load_start": [round(x, 2) for x in os.getloadavg()],
         "runs": [],

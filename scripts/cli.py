@@ -30,6 +30,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "soak": ("soak", "a long random run: memory growth, NaN / non-SPD covariances"),
     "make-docs-figures": ("make_docs_figures", "the tutorials' pictures in docs/img"),
     "teleop": ("teleop", "drive the robot from the keyboard in a window, SLAM running"),
+    "benchmark-floor-plans": ("benchmark_floor_plans",
+                              "the scripted explorer on building-scale floor plans, by family"),
+    "bench-scaling": ("bench_scaling", "the benchmark on Ray with 1 and 2 workers: speed-up"),
 }
 
 

@@ -142,13 +142,13 @@ def test_sigterm_on_the_benchmark_stops_its_workers(tmp_path):
 
 def test_ctrl_c_on_the_demo_writes_the_summary_so_far(tmp_path):
     out = tmp_path / "demo"
-    cmd = Command("demo", "--map", "sparse", "--max-steps", "6000", "--gif-every", "0",
+    cmd = Command("demo", "--map", "office:0", "--max-steps", "20000", "--gif-every", "0",
                   "--out", str(out))
     cmd.wait_for(lambda: "exploring:" in cmd.stderr and "coverage=" in cmd.stderr)
     cmd.stop(signal.SIGINT, group=True)
     _check_clean_exit(cmd, "demo", "SIGINT")
     s = json.loads((out / "summary.json").read_text())
-    assert s["interrupted"] == "SIGINT" and 0 < s["steps"] < 6000
+    assert s["interrupted"] == "SIGINT" and 0 < s["steps"] < 20000
     assert (out / "final.png").stat().st_size > 1000
 
 

@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from acslam_gym.scripts.cli import COMMANDS
+
 
 def machine_info(**extra: Any) -> dict[str, Any]:
     """CPU model, core count, OS, Python, numpy and the 1-minute load average: stated with
@@ -43,25 +45,10 @@ def machine_info(**extra: Any) -> dict[str, Any]:
     }
 
 
-#: ``acslam`` sub-command of each script module (the form recorded in result files).
-ACSLAM_COMMANDS = {
-    "acslam_gym.scripts.demo": "demo",
-    "acslam_gym.scripts.replay": "replay",
-    "acslam_gym.scripts.mrclam_sim": "mrclam-sim",
-    "acslam_gym.scripts.real": "real",
-    "acslam_gym.scripts.reproduce_table1": "table1",
-    "acslam_gym.scripts.reproduce_table2": "table2",
-    "acslam_gym.scripts.train_ppo": "train",
-    "acslam_gym.scripts.benchmark_exploration": "benchmark-exploration",
-    "acslam_gym.scripts.bench_env": "bench-env",
-    "acslam_gym.scripts.bench_slam": "bench-slam",
-    "acslam_gym.scripts.bench_lms_decode": "bench-lms-decode",
-    "acslam_gym.scripts.soak": "soak",
-    "acslam_gym.scripts.make_docs_figures": "make-docs-figures",
-    "acslam_gym.scripts.teleop": "teleop",
-    "acslam_gym.scripts.benchmark_floor_plans": "benchmark-floor-plans",
-    "acslam_gym.scripts.bench_scaling": "bench-scaling",
-}
+#: ``acslam`` sub-command of each script module (the form recorded in result files), from
+#: the command table of :mod:`acslam_gym.scripts.cli` (a light module: no heavy imports).
+ACSLAM_COMMANDS = {f"acslam_gym.scripts.{module}": name
+                   for name, (module, _summary) in COMMANDS.items()}
 
 #: Set by :func:`set_command` (the ``acslam`` dispatcher): the command being run.
 _CURRENT: list[str] | None = None

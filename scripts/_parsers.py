@@ -501,6 +501,8 @@ def reproduce_table1(prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--particle-scale", type=positive_int, default=1, metavar="S",
                    help="multiply the populations by S: fixed filters 16 S, ACSLAM in "
                         "[10 S, 20 S] (paper: 1)")
+    _cluster(p, None, "parallel runs (local default 1: runtimes are compared with the "
+                      "paper's; ray default: every core of the local instance)")
     return p
 
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import shlex
 import shutil
 import sys
 import tempfile
@@ -181,12 +182,16 @@ def n_trials(space: dict[str, Any], num_samples: int) -> int:
     return size * num_samples
 
 
-def _trial(config: dict[str, Any], base: dict[str, Any]) -> None:
+def _trial(config: dict[str, Any], base: dict[str, Any],
+           command: list[str] | None = None) -> None:
     """One Tune trial: train with ``base`` options overridden by ``config``; report the
-    validation metrics and the trained model (a checkpoint Tune stores)."""
-    from acslam_gym.scripts import train_ppo
+    validation metrics and the trained model (a checkpoint Tune stores). ``command``: the
+    driver's command line, recorded in the trial's files (not the Ray worker's argv)."""
+    from acslam_gym.scripts import _common, train_ppo
     from ray import tune
 
+    if command:
+        _common.set_command(command)
     out = Path(tempfile.mkdtemp(prefix="acslam_trial_"))
     try:
         args = argparse.Namespace(**{**base, **config, "out": str(out), "no_progress": True})
@@ -293,7 +298,9 @@ def sweep(args: argparse.Namespace, space: dict[str, Any], num_samples: int = 1,
     from ray.tune.search import BasicVariantGenerator
 
     tuner = tune.Tuner(
-        tune.with_resources(tune.with_parameters(_trial, base=base), {"cpu": cpus}),
+        tune.with_resources(tune.with_parameters(_trial, base=base,
+                                                 command=shlex.split(command_line())),
+                            {"cpu": cpus}),
         param_space=tune_space(space),
         tune_config=tune.TuneConfig(
             metric=METRIC, mode="max", num_samples=num_samples,

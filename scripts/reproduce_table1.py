@@ -2,6 +2,7 @@
 
     acslam table1 --out runs/table1 [--seeds 10] [--steps 1500] [--seed 0]
         [--particle-scale 1] [--heading-noise 1.2e-5]
+        [--workers N] [--backend local|ray [--ray-address HOST:PORT]]
 
 Each run ``i``: the simulated robot (``ACSLAMSensors-v0``, ``case1`` map, paper noise) drives
 the map's closed tour (``meta["tour"]``) with a waypoint controller for ``--steps`` steps
@@ -42,6 +43,11 @@ number of particles, which is where the paper's runtime ratios come from (docs/r
 ``--heading-noise VAR`` sets the variance (rad^2 per step) of the rotational odometry noise,
 which the paper does not give, in the simulator and in the filters alike (default: our
 1.2e-5); the localisation error follows it (docs/results.md).
+
+Each run is one task of the runner (:mod:`acslam_gym.scripts._run`): ``--workers N`` runs N
+at once in local processes, ``--backend ray`` on a local Ray instance or the cluster at
+``--ray-address``; the per-run values are the same whatever the backend (runtimes, which
+share the machine's cores, aside).
 """
 
 from __future__ import annotations
@@ -58,7 +64,7 @@ from acslam_gym.envs.recording import record_tour
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt, fmt_ci, machine_info, out_dir, write_json
 from acslam_gym.scripts._plot import pyplot
-from acslam_gym.scripts._run import RunWriter, command
+from acslam_gym.scripts._run import RunWriter, TasksInterrupted, command, resolve_backend, run_tasks
 from tqdm import tqdm
 
 from acslam_gym.robot import OdometryParams
@@ -138,6 +144,34 @@ def run_one(i: int, args: argparse.Namespace, params: SLAMParams) -> tuple[Any, 
         filt = make_filter(base, p, rng=rng, initial_pose=log.initial_pose())
         results[name] = (run_filter_on_log(filt, log, rng=rng), filt.operation_counts)
     return log, results
+
+
+def run_task(i: int, args: argparse.Namespace, params: SLAMParams,
+             example: bool = False) -> dict[str, Any]:
+    """Run ``i`` as one task of the runner (:func:`run_one`, then the per-run records):
+    ``records`` per filter, the population and x / y error (cm) per step of the paper's
+    four filters, laps and collisions, and with ``example`` the log and results that
+    Fig. 12 draws. Seeded from ``args.seed`` and ``i`` alone, so any backend gives the same
+    values."""
+    log, results = run_one(i, args, params)
+    recs = {}
+    for name, (res, ops) in results.items():
+        rec = run_record(log, res, ops)
+        rec["run"] = i
+        rec["env_seed"] = args.seed + i
+        recs[name] = rec
+    for ref_name in ("fastslam2", "fastslam2_equal"):
+        for rec in recs.values():
+            rec[f"runtime_ratio_to_{ref_name}"] = rec["runtime_s"] / recs[ref_name]["runtime_s"]
+    return {
+        "records": recs,
+        "population": {n: results[n][0].n_particles for n in FILTERS},
+        "xy_error_cm": {n: PX_PER_M * (results[n][0].best[:, :2] - log.true_poses[:, :2])
+                        for n in FILTERS},
+        "laps": log.metadata["laps_completed"], "collisions": log.metadata["collisions"],
+        "true_landmarks": int(len(log.true_landmarks)),
+        "example": (log, {n: results[n][0] for n in FILTERS}) if example else None,
+    }
 
 
 def run_record(log: Any, res: RunResult, ops: dict[str, int]) -> dict[str, Any]:
@@ -377,53 +411,41 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     params = table1_params(args.particle_scale, args.heading_noise)
+    backend, workers, options = resolve_backend(args, 1)
     out = out_dir(args.out)
-    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in ALL}
-    pop = {n: np.empty((args.runs, args.steps)) for n in FILTERS}
-    err = {n: np.empty((args.runs, args.steps + 1, 2)) for n in FILTERS}
-    example = None
-    laps, collisions = [], []
     writer = RunWriter(out)
+    tasks = [(run_task, {"i": i, "args": args, "params": params, "example": i == 0})
+             for i in range(args.runs)]
+    done: dict[int, dict[str, Any]] = {}
     interrupted = None
-    try:
-        with tqdm(total=args.runs, desc="table 1", unit="run", mininterval=1.0) as bar:
-            for i in range(args.runs):
-                log, results = run_one(i, args, params)
-                recs = {}
-                for name, (res, ops) in results.items():
-                    rec = run_record(log, res, ops)
-                    rec["run"] = i
-                    rec["env_seed"] = args.seed + i
-                    recs[name] = rec
-                    if name in FILTERS:
-                        pop[name][i] = res.n_particles
-                        err[name][i] = PX_PER_M * (res.best[:, :2] - log.true_poses[:, :2])
-                for ref_name in ("fastslam2", "fastslam2_equal"):
-                    for rec in recs.values():
-                        rec[f"runtime_ratio_to_{ref_name}"] = (
-                            rec["runtime_s"] / recs[ref_name]["runtime_s"])
-                for name, rec in recs.items():
-                    runs[name].append(rec)
-                laps.append(log.metadata["laps_completed"])
-                collisions.append(log.metadata["collisions"])
-                writer.add(f"run{i}", {"run": i, "env_seed": args.seed + i, "filters": recs})
-                if i == 0:
-                    example = (log, {n: results[n][0] for n in FILTERS})
-                bar.update(1)
-                bar.set_postfix(
-                    acslam_px=f"{runs['acslam'][-1]['mean_position_error_px']:.2f}",
-                    fs2_px=f"{runs['fastslam2'][-1]['mean_position_error_px']:.2f}",
-                    refresh=False)
-    except KeyboardInterrupt as exc:  # summarise the runs that finished, then stop
-        interrupted = str(exc.args[0]) if exc.args else "SIGINT"
-        done = len(laps)
-        pop = {n: a[:done] for n, a in pop.items()}
-        err = {n: a[:done] for n, a in err.items()}
-        if done == 0:
-            write_json(out / "table1.json", {
-                "command": command_line(), "machine": machine_info(), "complete": False,
-                "interrupted": interrupted, "runs_finished": 0})
-            raise
+    with tqdm(total=args.runs, desc="table 1", unit="run", mininterval=1.0) as bar:
+
+        def on_result(i: int, res: dict[str, Any]) -> None:
+            done[i] = res
+            recs = res["records"]
+            writer.add(f"run{i}", {"run": i, "env_seed": args.seed + i, "filters": recs})
+            bar.update(1)
+            bar.set_postfix(acslam_px=f"{recs['acslam']['mean_position_error_px']:.2f}",
+                            fs2_px=f"{recs['fastslam2']['mean_position_error_px']:.2f}",
+                            refresh=False)
+
+        try:
+            run_tasks(tasks, workers=workers, backend=backend, options=options,
+                      on_result=on_result)
+        except TasksInterrupted as exc:  # summarise the runs that finished, then stop
+            interrupted = str(exc.args[0]) if exc.args else "SIGINT"
+    order = sorted(done)  # task order, whatever order the runs finished in
+    if not order:
+        write_json(out / "table1.json", {
+            "command": command_line(), "machine": machine_info(), "complete": False,
+            "interrupted": interrupted, "runs_finished": 0})
+        raise KeyboardInterrupt(interrupted)
+    runs = {n: [done[i]["records"][n] for i in order] for n in ALL}
+    pop = {n: np.stack([done[i]["population"][n] for i in order]) for n in FILTERS}
+    err = {n: np.stack([done[i]["xy_error_cm"][n] for i in order]) for n in FILTERS}
+    laps = [done[i]["laps"] for i in order]
+    collisions = [done[i]["collisions"] for i in order]
+    example = done[0]["example"] if 0 in done else None  # Fig. 12 draws run 0
     summary = {n: {k: mean_ci([r[k] for r in runs[n]], 0.0) for k in METRICS} for n in ALL}
     report: dict[str, Any] = {
         "command": command_line(),
@@ -434,6 +456,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         "settings": {
             "map": "case1", "noise": "paper", "runs": args.runs, "steps": args.steps,
+            "backend": getattr(args, "backend", "local"), "workers": workers,
             "seed": args.seed, "particle_scale": args.particle_scale,
             "heading_noise_rad2": params.var_dtheta, "dt_s": 0.1,
             "correspondence": "unknown (maximum likelihood)",
@@ -441,7 +464,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "params": {k: getattr(params, k) for k in params.__dataclass_fields__},
             "laps_completed": laps, "collisions": collisions,
         },
-        "true_landmarks": int(len(example[0].true_landmarks)),
+        "true_landmarks": done[order[0]]["true_landmarks"],
         "paper": PAPER_TABLE1,
         "filters": {n: {**summary[n], "runs": runs[n]} for n in ALL},
     }
@@ -450,7 +473,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     (out / "table1.md").write_text(markdown(report))
     plot_population(pop, out / "table1_population.png", params.m_max)
     plot_xy_error(err, out / "table1_xy_error.png")
-    plot_trajectories(*example, out / "table1_trajectories.png")
+    if example is not None:
+        plot_trajectories(*example, out / "table1_trajectories.png")
     if interrupted:
         raise KeyboardInterrupt(interrupted)
     return report

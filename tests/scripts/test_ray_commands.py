@@ -25,13 +25,16 @@ VOLATILE = {"wall_time_s", "total_wall_time_s", "cpu_time_s", "command", "machin
             "load_average", "load_average_1min", "workers", "backend", "ray_address"}
 SMALL = ["--seeds", "2", "--maps", "procedural", "--policies", "nearest,random",
          "--max-steps", "150"]
+TABLE1 = ["--seeds", "2", "--steps", "40"]
 
 
-def _strip(obj):
+def _strip(obj, extra=frozenset()):
+    """``obj`` without the values in :data:`VOLATILE` (and ``extra``), at any depth."""
     if isinstance(obj, dict):
-        return {k: _strip(v) for k, v in obj.items() if k not in VOLATILE}
+        return {k: _strip(v, extra) for k, v in obj.items()
+                if k not in VOLATILE and k not in extra}
     if isinstance(obj, list):
-        return [_strip(v) for v in obj]
+        return [_strip(v, extra) for v in obj]
     return obj
 
 
@@ -41,10 +44,29 @@ def _closed_loopback_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    """``local_run(module, argv)``: the output folder of ``module``'s local-backend run on
+    ``argv``, run once per test process and shared by the tests that compare with it."""
+    import importlib
+
+    done: dict[tuple[str, tuple[str, ...]], Path] = {}
+
+    def run(module: str, argv: list[str]) -> Path:
+        key = (module, tuple(argv))
+        if key not in done:
+            out = tmp_path_factory.mktemp("local")
+            mod = importlib.import_module(f"acslam_gym.scripts.{module}")
+            assert mod.main([*argv, "--out", str(out)]) == 0
+            done[key] = out
+        return done[key]
+
+    return run
+
+
 @pytest.mark.slow
-def test_benchmark_on_ray_writes_the_local_backends_json(tmp_path):
-    local, remote = tmp_path / "local", tmp_path / "ray"
-    assert benchmark_exploration.main([*SMALL, "--workers", "1", "--out", str(local)]) == 0
+def test_benchmark_on_ray_writes_the_local_backends_json(tmp_path, local_run):
+    local, remote = local_run("benchmark_exploration", [*SMALL, "--workers", "1"]), tmp_path / "ray"
     assert benchmark_exploration.main([*SMALL, "--backend", "ray", "--workers", "2",
                                        "--out", str(remote)]) == 0
     a = json.loads((local / "results.json").read_text())
@@ -147,20 +169,141 @@ def test_a_signal_cancels_the_tasks_and_stops_the_local_instance(tmp_path, sig):
     assert len(list((out / "runs").glob("*.json"))) < 6  # interrupted, not finished
 
 
+#: Table 1's values that come from its filters' step wall times.
+TIMED = {"runtime_ratio_to_fastslam2", "runtime_ratio_to_fastslam2_equal"}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("module, argv, result", [
     ("reproduce_table2", ["--seeds", "2", "--maps", "sparse", "--max-steps", "150"],
      "table2.json"),
-], ids=["table2"])
-def test_tables_on_ray_write_the_local_backends_json(tmp_path, module, argv, result):
+    ("reproduce_table1", TABLE1, "table1.json"),
+], ids=["table2", "table1"])
+def test_tables_on_ray_write_the_local_backends_json(tmp_path, local_run, module, argv,
+                                                     result):
     import importlib
 
     mod = importlib.import_module(f"acslam_gym.scripts.{module}")
-    local, remote = tmp_path / "local", tmp_path / "ray"
-    assert mod.main([*argv, "--out", str(local)]) == 0
+    local, remote = local_run(module, argv), tmp_path / "ray"
     assert mod.main([*argv, "--backend", "ray", "--workers", "2", "--out", str(remote)]) == 0
     a = json.loads((local / result).read_text())
     b = json.loads((remote / result).read_text())
-    assert _strip(a) == _strip(b)
+    assert b["settings"]["backend"] == "ray" and a["settings"]["backend"] == "local"
     # Runtimes differ between any two runs; the per-seed values do not.
+    assert _strip(a, TIMED) == _strip(b, TIMED)
+    assert sorted(p.name for p in (remote / "runs").glob("*.json")) == sorted(
+        p.name for p in (local / "runs").glob("*.json"))
     assert len(list((remote / "runs").glob("*.json"))) == 2
+    for name in ("run0.json", "run1.json") if module == "reproduce_table1" else ():
+        ra = json.loads((local / "runs" / name).read_text())
+        rb = json.loads((remote / "runs" / name).read_text())
+        assert _strip(ra, TIMED) == _strip(rb, TIMED)
+
+
+# ---------------------------------------------------------------------- an existing cluster
+def _free_loopback_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _group(pgid: int) -> list[int]:
+    """The running (not zombie) processes of process group ``pgid``."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            out.append(int(d.name))
+    return out
+
+
+@pytest.fixture(scope="module")
+def head_node():
+    """A 2-CPU Ray head started by this test (``ray start --head --block`` in a session of
+    its own, its own temp dir, loopback); ``HOST:PORT``. Stopped at the end by signalling
+    that process group only: other Ray instances on the machine are left alone."""
+    import shutil
+    import tempfile
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("reads /proc")
+    temp = tempfile.mkdtemp(prefix="rayh", dir="/tmp")  # short: Ray's socket paths
+    port = _free_loopback_port()
+    log = open(os.path.join(temp, "head.log"), "w")
+    # `python -m ray.scripts.scripts`: the workers run this interpreter (and this checkout).
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ray.scripts.scripts", "start", "--head", f"--port={port}",
+         "--node-ip-address=127.0.0.1", "--num-cpus=2", "--include-dashboard=false",
+         "--disable-usage-stats", f"--temp-dir={temp}", "--block"],
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        env=_env())
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            assert proc.poll() is None, Path(temp, "head.log").read_text()[-2000:]
+            if "Ray runtime started" in Path(temp, "head.log").read_text():
+                break
+            time.sleep(0.5)
+        else:
+            pytest.fail("the head node did not start within 120 s")
+        yield f"127.0.0.1:{port}", proc
+    finally:
+        proc.send_signal(signal.SIGTERM)  # `ray start --block` stops its processes
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            pass
+        deadline = time.monotonic() + 30
+        while _group(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.5)
+        left = _group(proc.pid)
+        if left:
+            os.killpg(proc.pid, signal.SIGKILL)
+        if proc.poll() is None:
+            proc.wait(timeout=10)
+        log.close()
+        shutil.rmtree(temp, ignore_errors=True)
+        assert not left, f"Ray processes left running after SIGTERM: {left}"
+
+
+def _run_module(module: str, argv: list[str]) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", f"acslam_gym.scripts.{module}", *argv],
+                          capture_output=True, text=True, timeout=600, env=_env())
+
+
+def _env() -> dict[str, str]:
+    """This process's environment without ``RAY_ADDRESS`` (which would pick a cluster)."""
+    return {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+
+
+@pytest.mark.slow
+def test_commands_join_an_existing_cluster(tmp_path, head_node, local_run):
+    address, head = head_node
+    local, remote = local_run("benchmark_exploration", [*SMALL, "--workers", "1"]), tmp_path / "cluster"
+    res = _run_module("benchmark_exploration", [*SMALL, "--backend", "ray", "--ray-address",
+                                                address, "--out", str(remote)])
+    assert res.returncode == 0, res.stderr[-3000:]
+    a = json.loads((local / "results.json").read_text())
+    b = json.loads((remote / "results.json").read_text())
+    assert b["config"]["backend"] == "ray"
+    assert _strip(a) == _strip(b)
+    assert sorted(p.name for p in (remote / "runs").glob("*.json")) == sorted(
+        p.name for p in (local / "runs").glob("*.json"))
+    # The command joined the cluster and left it running: table1 (python -m form) joins it
+    # again, with the local backend's values.
+    assert head.poll() is None
+    argv = TABLE1
+    t_local, t_remote = local_run("reproduce_table1", argv), tmp_path / "t1"
+    res = _run_module("reproduce_table1", [*argv, "--backend", "ray", "--ray-address",
+                                           address, "--out", str(t_remote)])
+    assert res.returncode == 0, res.stderr[-3000:]
+    a = json.loads((t_local / "table1.json").read_text())
+    b = json.loads((t_remote / "table1.json").read_text())
+    assert b["settings"]["backend"] == "ray"
+    assert _strip(a, TIMED) == _strip(b, TIMED)
+    assert head.poll() is None

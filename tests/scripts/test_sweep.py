@@ -78,3 +78,47 @@ def test_two_trial_sweep_writes_the_table_and_the_best_model(tmp_path):
     assert summary["config"]["learning_rate"] == report["best"]["config"]["learning_rate"]
     trials = json.loads((out / "sweep_trials.json").read_text())["trials"]
     assert len(trials) == 2 and "| rank |" in (out / "sweep_results.md").read_text()
+
+
+#: Values of train's files that differ between any two runs.
+TRAIN_VOLATILE = {"wall_time_s", "train_wall_time_s", "steps_per_s", "machine", "command"}
+
+
+def _strip(obj):
+    if isinstance(obj, dict):
+        return {k: _strip(v) for k, v in obj.items() if k not in TRAIN_VOLATILE}
+    if isinstance(obj, list):
+        return [_strip(v) for v in obj]
+    return obj
+
+
+@pytest.mark.slow
+def test_train_on_ray_writes_the_local_runs_files(tmp_path):
+    """``train --backend ray`` without a search space: one trial on a local 2-CPU instance,
+    whose files in --out hold the same values as the same training run locally."""
+    tiny = ["--algo", "maskable-ppo", "--timesteps", "32", "--n-steps", "32", "--batch-size",
+            "32", "--n-epochs", "1", "--n-envs", "1", "--vec", "dummy", "--bc-episodes", "0",
+            "--eval-freq", "32", "--eval-episodes", "1", "--checkpoint-freq", "0",
+            "--no-progress"]
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    assert train_ppo.main([*tiny, "--out", str(local)]) == 0
+    assert train_ppo.main([*tiny, "--backend", "ray", "--workers", "2",
+                           "--out", str(remote)]) == 0
+    for name in ("model.zip", "best_model.zip", "train_summary.json", "evaluations.json",
+                 "train_episodes.json", "sweep_results.json", "sweep_results.md"):
+        assert (remote / name).is_file(), name
+    for name in ("train_summary.json", "evaluations.json", "train_episodes.json"):
+        a = json.loads((local / name).read_text())
+        b = json.loads((remote / name).read_text())
+        assert _strip(a) == _strip(b), name  # seeded: the same training, wherever it ran
+    summary = json.loads((remote / "train_summary.json").read_text())
+    # The trial records the driver's command, not the Ray worker's argv.
+    assert summary["command"].startswith("acslam train ") and "--backend ray" in summary[
+        "command"]
+    report = json.loads((remote / "sweep_results.json").read_text())
+    assert report["single"] and len(report["trials"]) == 1
+    assert report["trials"][0]["status"] == "done"
+    assert report["best"][_sweep.METRIC] == summary["best_mean_return"]
+    import ray
+
+    assert not ray.is_initialized()  # the command's local instance is shut down

@@ -66,7 +66,8 @@ def local_run(tmp_path_factory):
 
 @pytest.mark.slow
 def test_benchmark_on_ray_writes_the_local_backends_json(tmp_path, local_run):
-    local, remote = local_run("benchmark_exploration", [*SMALL, "--workers", "1"]), tmp_path / "ray"
+    local = local_run("benchmark_exploration", [*SMALL, "--workers", "1"])
+    remote = tmp_path / "ray"
     assert benchmark_exploration.main([*SMALL, "--backend", "ray", "--workers", "2",
                                        "--out", str(remote)]) == 0
     a = json.loads((local / "results.json").read_text())
@@ -284,7 +285,8 @@ def _env() -> dict[str, str]:
 @pytest.mark.slow
 def test_commands_join_an_existing_cluster(tmp_path, head_node, local_run):
     address, head = head_node
-    local, remote = local_run("benchmark_exploration", [*SMALL, "--workers", "1"]), tmp_path / "cluster"
+    local = local_run("benchmark_exploration", [*SMALL, "--workers", "1"])
+    remote = tmp_path / "cluster"
     res = _run_module("benchmark_exploration", [*SMALL, "--backend", "ray", "--ray-address",
                                                 address, "--out", str(remote)])
     assert res.returncode == 0, res.stderr[-3000:]

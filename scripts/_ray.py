@@ -212,7 +212,10 @@ def cancel(refs: Sequence[Any], wait_s: float = CANCEL_WAIT_S) -> int:
             ray.cancel(r, force=True)
         except Exception as exc:  # a task that finished meanwhile cannot be cancelled
             _log.debug("cancel %s: %s", r, exc)
-    ray.wait(list(refs), num_returns=len(refs), timeout=wait_s)
+    _, late = ray.wait(list(refs), num_returns=len(refs), timeout=wait_s)
+    if late:
+        _log.warning("%d cancelled Ray task(s) not reported ended within %g s", len(late),
+                     wait_s)
     return len(refs)
 
 

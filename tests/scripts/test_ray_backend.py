@@ -63,8 +63,8 @@ def test_results_come_back_in_completion_order_and_sort_to_task_order(local_ray)
 
 def test_closing_early_cancels_every_pending_task(local_ray, tmp_path):
     tasks = [(_mark_and_sleep, {"folder": str(tmp_path), "name": "fast", "seconds": 0.0})]
-    tasks += [(_mark_and_sleep, {"folder": str(tmp_path), "name": f"slow{i}", "seconds": 60.0})
-              for i in range(3)]
+    tasks += [(_mark_and_sleep, {"folder": str(tmp_path), "name": f"slow{i}",
+                                 "seconds": 120.0}) for i in range(3)]
     it = _ray.ray_backend(tasks, workers=2)
     first = next(it)
     assert first == (0, "fast")
@@ -75,7 +75,9 @@ def test_closing_early_cancels_every_pending_task(local_ray, tmp_path):
     assert started, "no slow task started within 20 s"
     t0 = time.monotonic()
     it.close()  # what the runner does on Ctrl-C
-    assert time.monotonic() - t0 < 20
+    # close() does not wait for the tasks (120 s each): at most for Ray to report them
+    # cancelled (bounded by CANCEL_WAIT_S; a loaded machine can take that long).
+    assert time.monotonic() - t0 < _ray.CANCEL_WAIT_S + 20 < 120
     # The workers that ran the slow tasks are gone and no slow task finished.
     pids = [int(p.read_text()) for p in started]
     deadline = time.monotonic() + 10

@@ -184,9 +184,13 @@ def test_tables_on_ray_write_the_local_backends_json(tmp_path, local_run, module
                                                      result):
     import importlib
 
-    mod = importlib.import_module(f"acslam_gym.scripts.{module}")
     local, remote = local_run(module, argv), tmp_path / "ray"
-    assert mod.main([*argv, "--backend", "ray", "--workers", "2", "--out", str(remote)]) == 0
+    ray_argv = [*argv, "--backend", "ray", "--workers", "2", "--out", str(remote)]
+    if module == "reproduce_table1":  # the `python -m` form: its tasks live in __main__
+        res = _run_module(module, ray_argv)
+        assert res.returncode == 0, res.stderr[-3000:]
+    else:
+        assert importlib.import_module(f"acslam_gym.scripts.{module}").main(ray_argv) == 0
     a = json.loads((local / result).read_text())
     b = json.loads((remote / result).read_text())
     assert b["settings"]["backend"] == "ray" and a["settings"]["backend"] == "local"
@@ -296,16 +300,4 @@ def test_commands_join_an_existing_cluster(tmp_path, head_node, local_run):
     assert _strip(a) == _strip(b)
     assert sorted(p.name for p in (remote / "runs").glob("*.json")) == sorted(
         p.name for p in (local / "runs").glob("*.json"))
-    # The command joined the cluster and left it running: table1 (python -m form) joins it
-    # again, with the local backend's values.
-    assert head.poll() is None
-    argv = TABLE1
-    t_local, t_remote = local_run("reproduce_table1", argv), tmp_path / "t1"
-    res = _run_module("reproduce_table1", [*argv, "--backend", "ray", "--ray-address",
-                                           address, "--out", str(t_remote)])
-    assert res.returncode == 0, res.stderr[-3000:]
-    a = json.loads((t_local / "table1.json").read_text())
-    b = json.loads((t_remote / "table1.json").read_text())
-    assert b["settings"]["backend"] == "ray"
-    assert _strip(a, TIMED) == _strip(b, TIMED)
-    assert head.poll() is None
+    assert head.poll() is None  # joined, not started: the cluster is left running

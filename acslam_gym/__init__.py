@@ -15,7 +15,8 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-#: env id -> (entry point, max_episode_steps, extra register() kwargs)
+#: env id -> (entry point, the env's own default step limit (its ``max_steps`` argument),
+#: extra register() kwargs)
 ENV_IDS: dict[str, tuple[str, int | None, dict]] = {
     "ACSLAMSensors-v0": ("acslam_gym.envs.sensors_env:ACSLAMSensorsEnv", 5000, {}),
     "ACSLAMExplore-v0": ("acslam_gym.envs.explore:ACSLAMExploreEnv", 5000, {}),
@@ -27,13 +28,21 @@ ENV_IDS: dict[str, tuple[str, int | None, dict]] = {
 
 
 def register_envs() -> None:
-    """Register every env id with Gymnasium; safe to call more than once."""
+    """Register every env id with Gymnasium; safe to call more than once.
+
+    ``gym.make(id)`` returns the env itself, no Gymnasium wrapper (so ``help(env)`` shows
+    its card): each env truncates at its own ``max_steps`` argument (``ENV_IDS``), raises
+    ``gymnasium.error.ResetNeeded`` on ``step()`` before ``reset()`` and checks its actions
+    itself, which ``TimeLimit``, ``OrderEnforcing`` and ``PassiveEnvChecker`` would do.
+    ``gym.make(id, max_episode_steps=N)`` still adds a ``TimeLimit(N)``.
+    """
     from gymnasium.envs.registration import register, registry
 
-    for env_id, (entry_point, max_steps, extra) in ENV_IDS.items():
+    for env_id, (entry_point, _max_steps, extra) in ENV_IDS.items():
         if env_id in registry:
             continue
-        register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, **extra)
+        register(id=env_id, entry_point=entry_point, max_episode_steps=None,
+                 order_enforce=False, disable_env_checker=True, **extra)
 
 
 class _Loader(importlib.abc.Loader):

@@ -23,6 +23,7 @@ _EXPORTS: dict[str, str] = {
     "KeyboardTeleop": "teleop",
     "run_viewer": "teleop",
     "ACSLAMRealSensorsEnv": "real.env",
+    "ACSLAMExploreRealEnv": "real.env",
     "make_real_env": "real.env",
 }
 

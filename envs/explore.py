@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.error import ResetNeeded
 
 from acslam_gym.slam import SLAMParams
 
@@ -17,7 +18,8 @@ def _forward(name: str, doc: str) -> property:
 
 
 class ACSLAMExploreEnv(gym.Env):
-    """
+    """``ACSLAMExplore-v0``: the simulated robot's sensors and a SLAM filter, as one env.
+
     ## Description
     The robot of ``ACSLAMSensors-v0`` (a differential-drive robot with the paper's 180-degree
     laser range finder in a 2-D world of walls and circular landmarks, simulated with pymunk)
@@ -65,8 +67,10 @@ class ACSLAMExploreEnv(gym.Env):
     seeded from the env's ``np_random``.
 
     ## Episode End
-    ``terminated`` at the coverage threshold; ``truncated`` by the ``TimeLimit`` of
-    ``gym.make`` (``max_episode_steps=5000``, 500 s simulated).
+    ``terminated`` at the coverage threshold; ``truncated`` after ``max_steps`` steps
+    (default 5000, 500 s simulated), by the env itself: ``gym.make`` returns this env with
+    no wrapper, so ``help(env)`` shows this card and ``env.unwrapped is env``. ``step()``
+    before the first ``reset()`` raises ``gymnasium.error.ResetNeeded``.
 
     ## Info
     The sensor env's (``true_pose``, ``coverage``, ``collisions``, ``in_contact``,
@@ -78,7 +82,8 @@ class ACSLAMExploreEnv(gym.Env):
 
     ## Arguments
     ``gym.make("ACSLAMExplore-v0", filter="acslam", slam_params=None,
-    known_correspondence=False, max_map_landmarks=64, estimate="best", **sensor_kwargs)``
+    known_correspondence=False, max_map_landmarks=64, estimate="best", max_steps=5000,
+    **sensor_kwargs)``
 
     * ``filter``: ``"acslam"``, ``"fastslam1"``, ``"fastslam2"`` or ``"ceslam"``.
     * ``slam_params``: ``acslam_gym.slam.SLAMParams``; default the paper preset with the
@@ -86,6 +91,9 @@ class ACSLAMExploreEnv(gym.Env):
     * ``known_correspondence``: give the filter the simulator's landmark ids.
     * ``max_map_landmarks``: K, the rows of ``est_landmarks`` (64).
     * ``estimate``: ``"best"`` (the heaviest particle) or ``"mean"`` (weighted mean pose).
+    * ``max_steps``: the step limit of an episode, None for none (as ``ACSLAMSensors-v0``;
+      ``gym.make(id, max_episode_steps=N)`` adds Gymnasium's ``TimeLimit(N)`` around the
+      env, which can shorten an episode but not lengthen it past ``max_steps``).
     * ``**sensor_kwargs``: the sensor env's arguments (``map``, ``noise``,
       ``max_landmarks``, ``coverage_threshold``, ``collision_penalty``, ``world_config``,
       ``render_mode``, ``render_size``), see ``help(acslam_gym.envs.ACSLAMSensorsEnv)``.
@@ -149,6 +157,7 @@ class ACSLAMExploreEnv(gym.Env):
     map_name = _forward("map_name", "The ``map`` argument.")
     beam_angles = _forward("beam_angles", "Robot-frame beam angles (rad) of the scan.")
     max_range = _forward("max_range", "The laser's range (m).")
+    max_steps = _forward("max_steps", "The step limit of an episode (None: no limit).")
     max_landmarks = _forward("max_landmarks", "Rows of the ``landmarks`` observation.")
     sensor_step = _forward("sensor_step", "The last :class:`~acslam_gym.sensing.SensorStep`.")
     overlay_sources = _forward("overlay_sources", "What is drawn over the scene.")
@@ -172,6 +181,9 @@ class ACSLAMExploreEnv(gym.Env):
         return self.slam_layer.reset(obs, info)
 
     def step(self, action):
+        if self.sensors._needs_reset:
+            raise ResetNeeded(f"{type(self).__name__}.step() called before reset(): "
+                              "call env.reset() first")
         obs, reward, terminated, truncated, info = self.sensors.step(action)
         obs, info = self.slam_layer.step(obs, info)
         return obs, reward, terminated, truncated, info
@@ -185,6 +197,6 @@ class ACSLAMExploreEnv(gym.Env):
 
 
 def make_explore_env(**kwargs: Any) -> ACSLAMExploreEnv:
-    """``ACSLAMExploreEnv(**kwargs)`` (``gym.make("ACSLAMExplore-v0", **kwargs)`` without
-    the registered wrappers)."""
+    """``ACSLAMExploreEnv(**kwargs)``, what ``gym.make("ACSLAMExplore-v0", **kwargs)``
+    returns."""
     return ACSLAMExploreEnv(**kwargs)

@@ -24,6 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from numpy.typing import NDArray
 
 from acslam_gym.angles import wrap_angle
@@ -46,6 +47,7 @@ from acslam_gym.render import Overlay, OverlaySource
 from acslam_gym.slam import SLAMParams
 
 from .explore import make_explore_env
+from .spaces import validate_max_steps
 
 logger = logging.getLogger(__name__)
 
@@ -133,7 +135,8 @@ def _estimate_spec(spec: MapSpec) -> MapSpec:
 
 
 class ACSLAMFrontierChoiceEnv(gym.Env):
-    """
+    """``ACSLAMFrontierChoice-v0``: choose which frontier to explore next (a macro-action env).
+
     ## Description
     Frontier-choice exploration: the robot of ``ACSLAMExplore-v0`` (differential drive,
     the paper's 180-degree 1.10 m LRF, ACSLAM running on its odometry and landmark
@@ -228,9 +231,11 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     ``terminated`` when no frontier is left (after one more forced frontier update with
     the last scan, as in ``ExplorerCore``) or when the ground-truth coverage reaches
     ``coverage_threshold``. ``truncated`` when ``max_control_steps`` control steps have
-    passed (default 5000 = 500 s, the limit of ``ACSLAMExplore-v0``), and by the
-    ``TimeLimit`` of ``gym.make`` (``max_episode_steps=200`` macro steps). The mask is never
-    all False while an action is due: a state without frontiers is terminal.
+    passed (default 5000 = 500 s, the limit of ``ACSLAMExplore-v0``), and after
+    ``max_steps`` macro steps (default 200), by the env itself: ``gym.make`` returns this
+    env with no wrapper, so ``help(env)`` shows this card. The mask is never all False
+    while an action is due: a state without frontiers is terminal. ``step()`` before the
+    first ``reset()`` raises ``gymnasium.error.ResetNeeded``.
 
     ## Info
     ``action_mask`` (K,) int8, ``n_frontiers``, ``outcome`` (one of ``"reached"``,
@@ -251,7 +256,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     filter="acslam", distance_cost=0.1, macro_step_budget=300, max_control_steps=5000,
     coverage_threshold=0.99, collision_penalty=0.5, explore_params=None, gain_radius=None,
     map_resolution=0.1, age_scale=50, record_trace=False, replan="goal",
-    invalid_action="first", invalid_action_penalty=0.0, render_mode=None, **kwargs)``
+    invalid_action="first", invalid_action_penalty=0.0, max_steps=200, render_mode=None,
+    **kwargs)``
 
     * ``map``, ``noise``, ``coverage_threshold``, ``collision_penalty``: as
       ``ACSLAMSensors-v0`` (``"procedural"`` draws a world per reset).
@@ -268,6 +274,10 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
       radius, and its speed limits lowered to the robot's.
     * ``gain_radius``: radius (m) of the gain disc; default the LRF range.
     * ``macro_step_budget``: control steps per macro step before it ends (``"budget"``).
+    * ``max_steps``: macro steps per episode (``truncated`` at it), None for no limit but
+      ``max_control_steps``. ``gym.make(id, max_episode_steps=N)`` adds Gymnasium's
+      ``TimeLimit(N)`` around the env, which can shorten an episode but not lengthen it
+      past ``max_steps``.
     * ``record_trace``: add per-control-step curves to ``info`` (for benchmarks).
     * ``replan``: ``"goal"`` (default): a macro step runs until the goal is reached,
       covered, given up or the budget is spent. ``"update"``: it also ends after every
@@ -306,9 +316,11 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         slam_params: SLAMParams | None = None,
         known_correspondence: bool = False,
         max_map_landmarks: int = 64,
+        max_steps: int | None = 200,
         render_mode: str | None = None,
         **sensor_kwargs: Any,
     ) -> None:
+        self.max_steps = validate_max_steps(max_steps)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -334,6 +346,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             collision_penalty=collision_penalty,
             render_mode=render_mode,
             **sensor_kwargs,
+            max_steps=None,  # the control-step limit is max_control_steps, checked here
         )
         base = self._env.unwrapped
         lidar = base.world_config.lidar
@@ -413,6 +426,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
         self._grid: CoverageGrid | None = None
         self._grid_scans: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
         self._total_steps = 0
+        self._macro_steps = 0
         self._done = False
         self._goal: NDArray[np.float64] | None = None
         self._gain_offsets = _disc_offsets(self.gain_radius, self.map_resolution)
@@ -476,6 +490,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             self.map_resolution,
         )
         self._total_steps = 0
+        self._macro_steps = 0
         self._done = False
         self._goal = None
         trace = _Trace(self.record_trace)
@@ -513,7 +528,8 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
 
     def step(self, action):
         if self._mask is None:
-            raise RuntimeError("step() called before reset()")
+            raise ResetNeeded(f"{type(self).__name__}.step() called before reset(): "
+                              "call env.reset() first")
         requested = self._validate_action(action)
         slot = self._valid_slot(requested)
         goal = self._slots[slot].copy()
@@ -560,6 +576,9 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
             result = self._advance(
                 self.core.begin(*self._core_inputs(obs_low), **self._kw(obs_low))
             )
+        self._macro_steps += 1
+        if self.max_steps is not None and self._macro_steps >= self.max_steps:
+            truncated = True
         distance = float(self._low_info["path_length"]) - start_path
         self._goal = None
         if self._pending is None:  # episode over: the slots as they stand

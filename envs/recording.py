@@ -81,7 +81,7 @@ def record_tour(
     steps = int(steps)
     ctrl = controller or WaypointController()
     env = gym.make("ACSLAMSensors-v0", map=map, noise=noise, coverage_threshold=1.0,
-                   max_episode_steps=steps + 1, **(env_kwargs or {}))
+                   max_steps=steps + 1, **(env_kwargs or {}))
     try:
         base = env.unwrapped
         spec = base.map_spec

@@ -7,6 +7,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from acslam_gym.maps import DEFAULT_MAP, MapError, MapSpec, get_map
 from acslam_gym.render import (
@@ -20,13 +21,20 @@ from acslam_gym.render import (
 from acslam_gym.sensing import SensorStep, fill_sensor_observation
 from acslam_gym.world import World, WorldConfig
 
-from .spaces import MAX_ODOMETRY_STEP, action_space, sensor_observation_space, validate_action
+from .spaces import (
+    MAX_ODOMETRY_STEP,
+    action_space,
+    sensor_observation_space,
+    validate_action,
+    validate_max_steps,
+)
 
 NOISE_PRESETS = ("paper", "none")
 
 
 class ACSLAMSensorsEnv(gym.Env):
-    """
+    """``ACSLAMSensors-v0``: the simulated robot's raw sensors, without SLAM.
+
     ## Description
     A differential-drive robot (Pioneer 3-DX defaults) in a 2-D world of walls and circular
     landmarks, simulated with pymunk, carrying the paper's 180-degree laser range finder
@@ -68,8 +76,10 @@ class ACSLAMSensorsEnv(gym.Env):
     ``options["map_seed"]``).
 
     ## Episode End
-    ``terminated`` when the coverage reaches ``coverage_threshold``; ``truncated`` by the
-    ``TimeLimit`` of ``gym.make`` (``max_episode_steps=5000``, 500 s simulated).
+    ``terminated`` when the coverage reaches ``coverage_threshold``; ``truncated`` after
+    ``max_steps`` steps (default 5000, 500 s simulated), by the env itself: ``gym.make``
+    returns this env with no wrapper, so ``help(env)`` shows this card. ``step()`` before
+    the first ``reset()`` raises ``gymnasium.error.ResetNeeded``.
 
     ## Info
     ``true_pose`` (x, y, theta), ``coverage`` in [0, 1], ``collisions`` (count),
@@ -80,7 +90,7 @@ class ACSLAMSensorsEnv(gym.Env):
     ## Arguments
     ``gym.make("ACSLAMSensors-v0", map="case1", noise="paper", max_landmarks=16,
     coverage_threshold=0.99, collision_penalty=0.5, world_config=None, render_mode=None,
-    render_size=None)``
+    render_size=None, laser_range=None, max_steps=5000)``
 
     * ``map``: a preset name (``case1``, ``sparse``, ``compressed``, ``small_room``,
       ``empty_room``), ``"procedural"``, a path to a ``.png`` / ROS ``.yaml`` file, or a
@@ -96,6 +106,10 @@ class ACSLAMSensorsEnv(gym.Env):
     * ``laser_range``: LRF range (m) replacing ``world_config.lidar.max_range``, e.g. 20.0
       for the LMS100's real range on building-scale floor plans (default: the paper's
       1.10 m). ``FrontierExplorer.for_env`` adapts the explorer to it.
+    * ``max_steps``: the step limit of an episode (``truncated`` at it), None for none.
+      ``gym.make(id, max_episode_steps=N)`` works as well: Gymnasium then puts its
+      ``TimeLimit(N)`` around the env (``help(env.unwrapped)`` is this card), which can
+      shorten an episode but not lengthen it past ``max_steps``.
 
     ## Rendering
     A frame shows the map (unseen space shaded), the robot, its scan and path, and the
@@ -120,7 +134,9 @@ class ACSLAMSensorsEnv(gym.Env):
         render_mode: str | None = None,
         render_size: tuple[int, int] | None = None,
         laser_range: float | None = None,
+        max_steps: int | None = 5000,
     ) -> None:
+        self.max_steps = validate_max_steps(max_steps)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -167,6 +183,7 @@ class ACSLAMSensorsEnv(gym.Env):
         #: shows the ``"human"`` frame itself then (so the frame shows its updated state).
         self.human_frames_by_wrapper = False
         self._steps = 0
+        self._needs_reset = True
         self._renderer: SceneRenderer | None = None
         self._window = None
         self._clock = None
@@ -199,11 +216,15 @@ class ACSLAMSensorsEnv(gym.Env):
         self.world.reset(start)
         self._true_path = [self.world.pose[:2].copy()]
         self._steps = 0
+        self._needs_reset = False
         obs, info = self._observe(np.zeros(3))
         self._render_frame_if_human()
         return obs, info
 
     def step(self, action):
+        if self._needs_reset:
+            raise ResetNeeded(f"{type(self).__name__}.step() called before reset(): "
+                              "call env.reset() first")
         a = validate_action(action)
         rp = self.world_config.robot
         # out-of-range actions are clipped to [-1, 1]
@@ -216,10 +237,11 @@ class ACSLAMSensorsEnv(gym.Env):
         reward = info["new_area_m2"] - self.collision_penalty * float(new_collision)
         terminated = info["coverage"] >= self.coverage_threshold
         self._steps += 1
+        truncated = self.max_steps is not None and self._steps >= self.max_steps
         if self.render_mode is not None:  # the drawn path
             self._true_path.append(info["true_pose"][:2].copy())
             self._render_frame_if_human()
-        return obs, float(reward), bool(terminated), False, info
+        return obs, float(reward), bool(terminated), truncated, info
 
     # ----------------------------------------------------------------- internals
     def _set_spec(self, spec: MapSpec) -> None:

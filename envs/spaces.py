@@ -75,3 +75,13 @@ def validate_action(action, shape: tuple[int, ...] = (2,)) -> np.ndarray:
     if not all(map(math.isfinite, a.tolist() if a.ndim == 1 else a.ravel().tolist())):
         raise ValueError(f"action must be finite, got {a.tolist()}")
     return a
+
+
+def validate_max_steps(max_steps: int | None) -> int | None:
+    """The ``max_steps`` argument of an env (its own step limit) as an int, or None for
+    no limit; raise ValueError naming the bad value."""
+    if max_steps is None:
+        return None
+    if isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1:
+        raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
+    return int(max_steps)

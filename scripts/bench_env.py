@@ -7,10 +7,11 @@ Five cases, each run ``--repeats`` times, round robin, each run on a fresh env (
 ``--seed`` plus the round) after ``--warmup`` untimed steps; the median of the runs is the
 figure (best and worst are kept too):
 
-* ``sensors``: ``gym.make("ACSLAMSensors-v0")`` with its wrappers (time limit, order
-  enforcing, passive checker), ``env.action_space.sample()`` every step, no rendering;
-* ``sensors_unwrapped``: the same env's ``env.unwrapped`` (truncated by hand at the same
-  episode length);
+* ``sensors``: ``gym.make("ACSLAMSensors-v0")`` (the env itself, no Gymnasium wrapper:
+  it truncates at its own ``max_steps``), ``env.action_space.sample()`` every step, no
+  rendering;
+* ``sensors_unwrapped``: the same env's ``env.unwrapped`` (the same object; a wrapped env
+  made with ``max_episode_steps`` would be truncated by hand at the same length);
 * ``sensors_render``: ``render_mode="rgb_array"``, ``env.render()`` after every step;
 * ``explore``: ``gym.make("ACSLAMExplore-v0")`` (the sensor env plus the SLAM layer).
 
@@ -103,9 +104,10 @@ def _cases(args: argparse.Namespace) -> dict[str, tuple[Callable[[], gym.Env], b
 class _Runner:
     """Steps one env with random actions, resetting at episode ends.
 
-    ``env.unwrapped`` has no time limit, so it is truncated by hand at the registered
-    ``max_episode_steps``: both raw-env cases then run the same episodes (a long episode
-    covers more of the map, which makes the coverage update cheaper).
+    An ``env.unwrapped`` under a registered ``max_episode_steps`` is truncated by hand at
+    that length, so raw and wrapped envs run the same episodes (a long episode covers more
+    of the map, which makes the coverage update cheaper); the envs of this package
+    truncate themselves (``max_steps``).
     """
 
     def __init__(self, env: gym.Env) -> None:

@@ -128,7 +128,7 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     if name in FRONTIER_POLICIES:
         env = gym.make("ACSLAMFrontierChoice-v0", map=job["map"], noise=job["noise"],
-                       max_control_steps=budget, record_trace=True, max_episode_steps=10**6)
+                       max_control_steps=budget, record_trace=True, max_steps=None)
         if name == "maskable_ppo":
             policy = _load_learned(name, job["models"][name])
         else:
@@ -150,7 +150,7 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
         end = "no_frontier" if info["no_frontier"] else ("coverage" if term else "budget")
     else:
         env = gym.make("ACSLAMExplore-v0", map=job["map"], noise=job["noise"],
-                       max_episode_steps=budget)
+                       max_steps=budget)
         if name == "frontier_explorer":
             from acslam_gym.agents.explorer import FrontierExplorer
 

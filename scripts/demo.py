@@ -159,7 +159,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         filter=args.filter,
         coverage_threshold=1.0,
         render_mode="rgb_array",
-        max_episode_steps=args.max_steps,
+        max_steps=args.max_steps,
     )
     shown = gym.wrappers.HumanRendering(env) if args.render == "human" else env
     explorer = FrontierExplorer.for_env(env)

@@ -152,7 +152,7 @@ def run_one(map_name: str, seed: int, args: argparse.Namespace,
         noise="none",
         filter=args.filter,
         coverage_threshold=1.0,
-        max_episode_steps=args.max_steps,
+        max_steps=args.max_steps,
     )
     explorer = FrontierExplorer.for_env(env)
     if args.frontier_directions != 5:

@@ -93,15 +93,18 @@ def _advance(pose: tuple[float, float, float], v: float, omega: float,
 
 
 class ACSLAMRealSensorsEnv(gym.Env):
-    """
+    """``ACSLAMExploreReal-v0``: the exploration env on a real Pioneer 3-DX with a SICK LMS100.
+
     ## Description
     A real Pioneer 3-DX (ARCOS firmware, serial link or ``socket://`` for the vendor
     simulator and the emulator) carrying a SICK LMS100 (SOPAS over TCP, CoLa-A or CoLa-B),
     seen through the observation of ``ACSLAMSensors-v0``: the laser scan, the odometry
     increment and the landmarks extracted from the scan. Nothing is simulated: a step takes
-    wall-clock time. ``gym.make("ACSLAMExploreReal-v0")`` wraps this env in the SLAM
-    observation layer (:class:`~acslam_gym.envs.slam_wrapper.SLAMObservation`); ``slam=False`` gives
-    this raw env.
+    wall-clock time. ``gym.make("ACSLAMExploreReal-v0")`` returns this env in the SLAM
+    observation layer (:class:`ACSLAMExploreRealEnv`, a
+    :class:`~acslam_gym.envs.slam_wrapper.SLAMObservation` that shows this card: it adds the
+    keys and ``info`` entries of ``ACSLAMExplore-v0``'s estimate); ``env.unwrapped`` is this
+    raw env, and ``slam=False`` gives it alone. No Gymnasium wrapper is added.
 
     **Safety**: on :meth:`close`, on any exception inside :meth:`step` or :meth:`reset`
     (including ``KeyboardInterrupt``) the robot is sent STOP, zero velocities and ENABLE 0
@@ -682,6 +685,11 @@ class ACSLAMRealSensorsEnv(gym.Env):
         return obs, info
 
 
+class ACSLAMExploreRealEnv(SLAMObservation):
+    # what gym.make("ACSLAMExploreReal-v0") returns; help(env) shows the id's card
+    __doc__ = ACSLAMRealSensorsEnv.__doc__
+
+
 def make_real_env(
     slam: bool = True,
     filter: str = "acslam",
@@ -701,5 +709,5 @@ def make_real_env(
     env = ACSLAMRealSensorsEnv(**kwargs)
     if not slam:
         return env
-    return SLAMObservation(env, filter=filter, params=slam_params,
-                           max_map_landmarks=max_map_landmarks, estimate=estimate)
+    return ACSLAMExploreRealEnv(env, filter=filter, params=slam_params,
+                                max_map_landmarks=max_map_landmarks, estimate=estimate)

@@ -100,3 +100,18 @@ def test_shipped_model_loads_and_beats_random_frontier_on_a_fixed_map():
             for s in seeds]
     assert sum(m["return"] for m in mine) > sum(r["return"] for r in rand)
     assert sum(m["steps_to_90"] for m in mine) < sum(r["steps_to_90"] for r in rand)
+
+
+def test_the_shipped_frontier_model_loads_from_any_directory(tmp_path):
+    # its pickled classes must name acslam_gym's modules, not a repo folder on sys.path
+    import subprocess
+    import sys
+
+    code = ("from acslam_gym.agents.ppo import SHIPPED_FRONTIER_MODEL, "
+            "MaskablePPOFrontierPolicy\n"
+            "p = MaskablePPOFrontierPolicy(SHIPPED_FRONTIER_MODEL)\n"
+            "print(type(p.model.policy).__module__, type(p.model.action_space).__module__)\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["acslam_gym.agents.ppo", "acslam_gym.envs.frontier_choice"]

@@ -110,3 +110,81 @@ def test_registration_is_idempotent():
     acslam_gym.register_envs()
     acslam_gym.register_envs()
     assert set(gym.registry) == before
+
+
+# ---------------------------------------------------------------- gym.make returns the env
+ALL_KW = {"ACSLAMExploreReal-v0": {"emulate": True}}  # nothing connects before reset
+
+
+@pytest.mark.parametrize("env_id", list(acslam_gym.ENV_IDS))
+def test_help_on_what_gym_make_returns_shows_the_ids_card(env_id):
+    import pydoc
+
+    env = gym.make(env_id, **ALL_KW.get(env_id, {}))
+    text = pydoc.render_doc(env, renderer=pydoc.plaintext)
+    title = type(env).__doc__.splitlines()[0]
+    assert title.startswith(f"``{env_id}``: ")
+    assert title in text and "## Description" in text and "## Arguments" in text
+    for wrapper in ("class TimeLimit", "class OrderEnforcing", "class PassiveEnvChecker"):
+        assert wrapper not in text
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", list(acslam_gym.ENV_IDS))
+def test_step_before_reset_raises_reset_needed(env_id):
+    env = gym.make(env_id, **ALL_KW.get(env_id, {}))
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        env.step(env.action_space.sample())
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", SIM_IDS)
+def test_the_env_is_unwrapped_and_its_default_step_limit_is_the_registered_one(env_id):
+    env = gym.make(env_id)
+    assert env.unwrapped is env
+    assert env.max_steps == acslam_gym.ENV_IDS[env_id][1]
+    assert env.spec.max_episode_steps is None and not env.spec.order_enforce
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ["ACSLAMSensors-v0", "ACSLAMExplore-v0"])
+def test_the_env_truncates_itself_at_max_steps(env_id):
+    env = gym.make(env_id, map="small_room", max_steps=6)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    flags = [env.step(env.action_space.sample())[3] for _ in range(6)]
+    assert flags == [False] * 5 + [True]
+    env.reset(seed=1)  # the count starts again
+    assert not env.step(env.action_space.sample())[3]
+    env.close()
+    # no limit at all
+    env = gym.make(env_id, map="small_room", max_steps=None)
+    env.reset(seed=0)
+    assert not any(env.step(np.zeros(2))[3] for _ in range(3))
+    env.close()
+
+
+def test_frontier_choice_truncates_at_max_steps_macro_steps():
+    env = gym.make("ACSLAMFrontierChoice-v0", max_steps=2, macro_step_budget=5)
+    obs, info = env.reset(seed=0)
+    flags = []
+    for _ in range(2):
+        obs, _r, term, trunc, info = env.step(int(np.argmax(obs["frontier_mask"])))
+        assert not term
+        flags.append(trunc)
+    assert flags == [False, True]
+    env.close()
+
+
+def test_gym_make_max_episode_steps_still_truncates():
+    env = gym.make("ACSLAMSensors-v0", map="small_room", max_episode_steps=3)
+    assert isinstance(env, gym.wrappers.TimeLimit) and env.spec.max_episode_steps == 3
+    env.reset(seed=0)
+    assert [env.step(np.zeros(2))[3] for _ in range(3)] == [False, False, True]
+    env.close()
+
+
+@pytest.mark.parametrize("bad", [0, -5, 2.5, True, "10"])
+def test_bad_max_steps_is_a_clear_error(bad):
+    with pytest.raises((ValueError, TypeError), match="max_steps"):
+        gym.make("ACSLAMSensors-v0", max_steps=bad)

@@ -327,6 +327,7 @@ class EpisodeResult:
         info: the env's last ``info`` (after the last step, or the reset's).
         interrupted: the name of the signal (``"SIGINT"``, ``"SIGTERM"``) that ended the
             run early when :func:`run_episode` was asked to catch it, else None.
+        episode_return: the sum of the env's rewards over the steps taken.
     """
 
     steps: int
@@ -347,6 +348,7 @@ class EpisodeResult:
     trace: dict[str, FloatArray] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
     interrupted: str | None = None
+    episode_return: float = 0.0
 
     def steps_to(self, fraction: float) -> int | None:
         """First step (1-based) at which the coverage reached ``fraction``, or None."""
@@ -385,18 +387,24 @@ def run_episode(
     stop_on_terminated: bool = False,
     callback: Callable[[int, Mapping[str, Any], dict[str, Any]], None] | None = None,
     catch_interrupt: bool = False,
+    act: Callable[[Mapping[str, Any], dict[str, Any]], Any] | None = None,
+    on_reset: Callable[[Mapping[str, Any], dict[str, Any]], None] | None = None,
 ) -> EpisodeResult:
     """Reset ``env`` and run ``policy`` until it is done, the step cap, or truncation.
 
-    ``policy`` needs ``reset()`` and ``act(observation)``; a ``done`` property (as on
-    :class:`FrontierExplorer`) ends the run when it turns true. The env's ``terminated``
-    (``ACSLAMExplore-v0``: the coverage threshold) only ends the run with
-    ``stop_on_terminated``: the explorer's own end is "no frontier left" (Section 4), and
-    this env stays valid after the flag. ``callback(step, observation, info)`` runs after
-    every env step (progress bars, GIF frames). With ``catch_interrupt`` a
-    ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into one) ends the run after the last
-    finished step and the result says so in ``interrupted``: the caller writes what was
-    done, then stops.
+    The one episode loop of the scripts (the demo, Table 2, the benchmarks, the training
+    script's validation runs). ``policy`` needs ``act(observation)`` and, if it keeps
+    state, ``reset()`` (called after the env's reset); a ``done`` property (as on
+    :class:`FrontierExplorer`) ends the run when it turns true. ``act(observation, info)``,
+    if given, replaces ``policy.act`` (e.g. an SB3 model's ``predict`` with the action mask
+    from ``info``). The env's ``terminated`` (``ACSLAMExplore-v0``: the coverage threshold)
+    only ends the run with ``stop_on_terminated``: the explorer's own end is "no frontier
+    left" (Section 4), and this env stays valid after the flag. ``on_reset(observation,
+    info)`` runs once after the reset, ``callback(step, observation, info)`` after every
+    env step (progress bars, GIF frames, per-control-step traces). With
+    ``catch_interrupt`` a ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into one) ends
+    the run after the last finished step and the result says so in ``interrupted``: the
+    caller writes what was done, then stops.
 
     Returns:
         :class:`EpisodeResult`.
@@ -404,7 +412,13 @@ def run_episode(
     if max_steps is not None and (int(max_steps) != max_steps or max_steps < 0):
         raise ValueError(f"max_steps must be an integer >= 0 or None, got {max_steps!r}")
     obs, info = env.reset(seed=seed, options=options)
-    policy.reset()
+    if hasattr(policy, "reset"):
+        policy.reset()
+    if on_reset is not None:
+        on_reset(obs, info)
+    if act is None:
+        def act(observation: Mapping[str, Any], _info: dict[str, Any]) -> Any:
+            return policy.act(observation)
     cov: list[float] = []
     path: list[float] = []
     perr: list[float] = []
@@ -415,17 +429,19 @@ def run_episode(
     steps = 0
     terminated = truncated = False
     t_policy = 0.0
+    total = 0.0
     t0 = time.perf_counter()
     c0 = time.process_time()
     interrupted = None
     try:
         while max_steps is None or steps < max_steps:
             t1 = time.perf_counter()
-            action = policy.act(obs)
+            action = act(obs, info)
             t_policy += time.perf_counter() - t1
             if getattr(policy, "done", False):
                 break
-            obs, _, terminated, truncated, info = env.step(action)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += float(reward)
             steps += 1
             cov.append(float(info["coverage"]))
             path.append(float(info["path_length"]))
@@ -472,4 +488,5 @@ def run_episode(
         },
         info=dict(info),
         interrupted=interrupted,
+        episode_return=total,
     )

@@ -112,6 +112,7 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
     ``max_control_steps``, ``curve_every``, ``path_bin``, ``models`` (name -> path).
     """
     import gymnasium as gym
+    from acslam_gym.agents.explorer import run_episode as run_policy
 
     import acslam_gym  # noqa: F401
 
@@ -135,19 +136,22 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
             from acslam_gym.agents.baselines import make_baseline
 
             policy = make_baseline(name, **({"seed": seed} if name == "random" else {}))
-        obs, info = env.reset(seed=seed, options=options)
-        policy.reset()
         cov, path, coll = [], [], []
-        _extend(cov, path, coll, info)  # the first scan (and any turn at the start)
-        macro = 0
-        while True:
-            action, _ = policy.predict(obs, deterministic=True)
-            obs, _r, term, trunc, info = env.step(action)
-            macro += 1
-            _extend(cov, path, coll, info)
-            if term or trunc:
-                break
-        end = "no_frontier" if info["no_frontier"] else ("coverage" if term else "budget")
+
+        def record(info: dict[str, Any]) -> None:  # a macro step's control steps
+            tr = info["trace"]
+            cov.extend(float(c) for c in tr["coverage"])
+            path.extend(float(p) for p in tr["path_length"])
+            coll.extend(int(c) for c in tr["collisions"])
+
+        # the reset's trace: the first scan (and any turn at the start); the env ends the
+        # episode at the control-step budget
+        result = run_policy(env, policy, seed=seed, options=options, stop_on_terminated=True,
+                            on_reset=lambda _obs, info: record(info),
+                            callback=lambda _step, _obs, info: record(info))
+        macro = result.steps
+        end = ("no_frontier" if result.info["no_frontier"]
+               else ("coverage" if result.terminated else "budget"))
     else:
         env = gym.make("ACSLAMExplore-v0", map=job["map"], noise=job["noise"],
                        max_steps=budget)
@@ -161,25 +165,19 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
             policy = ReactiveWanderer(env.unwrapped.beam_angles, rng=np.random.default_rng(seed))
         else:
             policy = _load_learned(name, job["models"][name])
-        obs, info = env.reset(seed=seed, options=options)
-        policy.reset()
-        cov, path, coll = [info["coverage"]], [info["path_length"]], [info["collisions"]]
-        macro = None
-        end = "budget"
-        while len(cov) - 1 < budget:
-            action, _ = policy.predict(obs, deterministic=True)
-            if getattr(policy, "done", False):
-                end = "no_frontier"
-                break
-            obs, _r, term, trunc, info = env.step(action)
+        cov, path, coll = [], [], []
+
+        def record(info: dict[str, Any]) -> None:
             cov.append(info["coverage"])
             path.append(info["path_length"])
             coll.append(info["collisions"])
-            if term:
-                end = "coverage"
-                break
-            if trunc:
-                break
+
+        result = run_policy(env, policy, seed=seed, options=options, max_steps=budget,
+                            stop_on_terminated=True, on_reset=lambda _obs, info: record(info),
+                            callback=lambda _step, _obs, info: record(info))
+        macro = None
+        end = ("no_frontier" if result.done
+               else ("coverage" if result.terminated else "budget"))
     wall = time.perf_counter() - t0
     env.close()
     cov_a = np.asarray(cov, dtype=np.float64)
@@ -208,14 +206,6 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
     out["curve_steps"] = np.round(padded[grid], 5).tolist()
     out["curve_path"] = _coverage_vs_path(cov_a, path_a, float(job["path_bin"])).tolist()
     return out
-
-
-def _extend(cov: list, path: list, coll: list, info: dict) -> None:
-    """Append a macro step's per-control-step trace."""
-    tr = info["trace"]
-    cov.extend(float(c) for c in tr["coverage"])
-    path.extend(float(p) for p in tr["path_length"])
-    coll.extend(int(c) for c in tr["collisions"])
 
 
 def _coverage_vs_path(cov: np.ndarray, path: np.ndarray, bin_m: float) -> np.ndarray:

@@ -125,31 +125,30 @@ def evaluate(
 ) -> dict[str, Any]:
     """Run ``model`` on the first ``n_episodes`` validation maps (map seed V0 + i, reset
     seed i); return per-episode return, final coverage and control steps, and the means."""
+    from acslam_gym.agents.explorer import run_episode
     from acslam_gym.agents.ppo import make_frontier_env, make_lowlevel_env
     from acslam_gym.envs.frontier_choice import VALIDATION_MAP_SEEDS
 
-    maker = make_frontier_env if algo == "maskable-ppo" else make_lowlevel_env
+    if algo == "maskable-ppo":
+        maker = make_frontier_env
+
+        def act(obs: Any, info: dict[str, Any]) -> Any:
+            mask = info["action_mask"].astype(bool)
+            return model.predict(obs, action_masks=mask, deterministic=deterministic)[0]
+    else:
+        maker = make_lowlevel_env
+
+        def act(obs: Any, info: dict[str, Any]) -> Any:
+            o = obs_normaliser.normalize_obs(obs) if obs_normaliser is not None else obs
+            return model.predict(o, deterministic=deterministic)[0]
     env = maker(VALIDATION_MAP_SEEDS, monitor=False)
     returns, coverage, steps = [], [], []
     for i in range(n_episodes):
-        obs, info = env.reset(seed=i, options={"map_seed": VALIDATION_MAP_SEEDS[0] + i})
-        total, n = 0.0, 0
-        while True:
-            if algo == "maskable-ppo":
-                action, _ = model.predict(
-                    obs, action_masks=info["action_mask"].astype(bool), deterministic=deterministic
-                )
-            else:
-                o = obs_normaliser.normalize_obs(obs) if obs_normaliser is not None else obs
-                action, _ = model.predict(o, deterministic=deterministic)
-            obs, r, term, trunc, info = env.step(action)
-            total += float(r)
-            n += 1
-            if term or trunc:
-                break
-        returns.append(total)
-        coverage.append(float(info["coverage"]))
-        steps.append(int(info.get("total_control_steps", n)))
+        res = run_episode(env, model, seed=i, stop_on_terminated=True, act=act,
+                          options={"map_seed": VALIDATION_MAP_SEEDS[0] + i})
+        returns.append(res.episode_return)
+        coverage.append(res.coverage)
+        steps.append(int(res.info.get("total_control_steps", res.steps)))
     env.close()
     return {
         "returns": returns,

@@ -215,6 +215,40 @@ def test_run_episode_step_cap_and_result_helpers():
         run_episode(env, FrontierExplorer.for_env(env), max_steps=-1)
 
 
+def test_run_episode_hooks_act_on_reset_and_return():
+    """The shared loop's hooks: ``act(obs, info)`` replaces ``policy.act`` and sees the
+    latest info, ``on_reset`` runs once with the reset's info, ``callback`` after every
+    step, and ``episode_return`` is the sum of the rewards; a policy without ``reset``
+    (an SB3 model) is fine."""
+    env = gym.make("ACSLAMFrontierChoice-v0", map="small_room", max_steps=4)
+    seen_infos, resets, steps = [], [], []
+
+    class Model:  # an SB3-like model: predict only, no reset, no done
+        def predict(self, obs, action_masks=None, deterministic=True):
+            return int(np.flatnonzero(action_masks)[0]), None
+
+    model = Model()
+
+    def act(obs, info):
+        seen_infos.append(info)
+        return model.predict(obs, action_masks=info["action_mask"].astype(bool))[0]
+
+    r = run_episode(env, model, seed=0, act=act, stop_on_terminated=True,
+                    on_reset=lambda obs, info: resets.append(info["outcome"]),
+                    callback=lambda step, obs, info: steps.append(step))
+    assert resets == ["reset"] and steps == list(range(1, r.steps + 1))
+    assert r.steps == len(seen_infos) and seen_infos[0]["outcome"] == "reset"
+    assert r.truncated or r.terminated
+    assert r.trace["coverage"].shape == (r.steps,)
+    # the return is what the env paid: replay the same actions by hand
+    total, info = 0.0, env.reset(seed=0)[1]
+    for _ in range(r.steps):
+        _o, rew, _term, _trunc, info = env.step(int(np.flatnonzero(info["action_mask"])[0]))
+        total += float(rew)
+    assert r.episode_return == total and np.isfinite(total)
+    env.close()
+
+
 # ---------------------------------------------------------------------- drawing
 def test_overlay_is_published_and_rendered():
     env = make_env(render_mode="rgb_array", max_episode_steps=100)

@@ -82,11 +82,16 @@ def test_benchmark_on_ray_writes_the_local_backends_json(tmp_path, local_run):
     assert not ray.is_initialized()  # the command's local instance is shut down
 
 
-def test_bad_ray_address_is_a_one_line_usage_error(tmp_path):
+@pytest.mark.parametrize("module, argv", [
+    ("benchmark_exploration", SMALL),
+    ("reproduce_table1", ["--seeds", "1", "--steps", "10"]),
+    ("train_ppo", ["--timesteps", "32"]),
+], ids=["benchmark-exploration", "table1", "train"])
+def test_bad_ray_address_is_a_one_line_usage_error(tmp_path, module, argv):
     port = _closed_loopback_port()
     out = tmp_path / "o"
     res = subprocess.run(
-        [sys.executable, "-m", "acslam_gym.scripts.benchmark_exploration", *SMALL,
+        [sys.executable, "-m", f"acslam_gym.scripts.{module}", *argv,
          "--backend", "ray", "--ray-address", f"127.0.0.1:{port}", "--out", str(out)],
         capture_output=True, text=True, timeout=120)
     assert res.returncode == 2, res.stderr

@@ -395,6 +395,134 @@ class SLAMFilter:
         if n_z and not self._always_resamples:
             self._next_generation()
 
+    def filter_log(
+        self,
+        odometry: FloatArray,
+        offsets: IntArray,
+        ranges: FloatArray,
+        bearings: FloatArray,
+        ids: IntArray | None,
+        best: FloatArray,
+        mean: FloatArray,
+        n_particles: IntArray,
+        ess: FloatArray,
+    ) -> None:
+        """Filter a whole recorded log: step t applies ``odometry[t]`` (T, 3) and the
+        observations ``offsets[t]..offsets[t + 1]`` of the flat ``ranges`` / ``bearings`` /
+        ``ids`` (N,). The same as calling :meth:`step` T times (the same kernels and the same
+        draws from the filter's generator, so the same particles bit for bit), but run in
+        one compiled loop (:func:`.kernels.filter_log`), so there is no per-step Python.
+
+        Per step t the estimates go into ``best[t + 1]`` and ``mean[t + 1]`` (the
+        :meth:`best_pose` and :meth:`mean_pose` after the step), ``n_particles[t]`` and
+        ``ess[t]``. A step that needs more landmark slots than are allocated is run by
+        :meth:`step` (which grows them) and the loop goes on from the next one.
+        """
+        p = self.params
+        odo = np.ascontiguousarray(odometry, dtype=np.float64)
+        off = np.ascontiguousarray(offsets, dtype=np.int64)
+        r = np.ascontiguousarray(ranges, dtype=np.float64)
+        b = np.ascontiguousarray(bearings, dtype=np.float64)
+        t_total = odo.shape[0]
+        if odo.ndim != 2 or odo.shape[1] != 3:
+            raise ValueError(f"odometry must have shape (T, 3), got shape {odo.shape}")
+        if off.shape != (t_total + 1,) or off[0] != 0 or off[-1] != r.shape[0] or (
+                np.diff(off) < 0).any():
+            raise ValueError(f"offsets must be {t_total + 1} non-decreasing indices from 0 to "
+                             f"{r.shape[0]}, got {off!r}")
+        if r.ndim != 1 or b.shape != r.shape:
+            raise ValueError(f"ranges and bearings must have the same shape (N,), got "
+                             f"{r.shape} and {b.shape}")
+        known = p.known_correspondence
+        ps = self._ps
+        if known:
+            slot, weigh_new, create, created = self._log_slots(off, r, b, ids)
+            ps.ensure_capacity(int(ps.counts[0]) + len(created))
+        else:
+            slot = np.zeros(0, dtype=np.int64)
+            weigh_new = create = np.zeros(0, dtype=np.bool_)
+            created = []
+        n_registered = 0
+        width = max(int(np.diff(off).max(initial=0)), 1)
+        if width > self._z.shape[0]:
+            self._z = np.empty((2 * width, 2))
+            self._kept = np.empty(2 * width, dtype=np.int64)
+        z, kept = self._z, self._kept
+        k_slots = np.empty(z.shape[0], dtype=np.int64)
+        k_new = np.empty(z.shape[0], dtype=np.bool_)
+        k_create = np.empty(z.shape[0], dtype=np.bool_)
+        rows = max(ps.row_capacity, p.m_max)
+        eps_motion, eps_pose = np.empty((rows, 3)), np.empty((rows, 3))
+        t = 0
+        while t < t_total:
+            grid = self._grid
+            t, code, n, self._ess = kernels.filter_log(
+                self._rng, t, t_total, odo, off, r, b, slot, weigh_new, create, known,
+                *ps.state(), self._score, ps.n, z, kept, k_slots, k_new, k_create,
+                p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations,
+                self._motion_var, self._motion_sd, eps_motion, eps_pose, self._draw_motion,
+                self.samples_motion, self.refines_pose, self.samples_refined_pose,
+                self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
+                p.gate_range, p.gate_half_fov, p.gate_range_margin, p.gate_bearing_margin,
+                grid.head, grid.entry_slot, grid.entry_next, grid.n_entries, grid.cell,
+                self._pose_cov, self._counters, self._lw_norm, self._w_norm,
+                self.adapts_population, p.m_min, p.m_max, self._idx, ps._resamples,
+                self._always_resamples, p.resample_ess_ratio, best, mean, n_particles, ess)
+            ps.set_population(n)
+            while n_registered < len(created) and created[n_registered][0] < t:
+                ps.register_known_slot(created[n_registered][1], created[n_registered][2])
+                n_registered += 1
+            if code < 0:
+                a, e = off[t], off[t + 1]
+                _raise_input_error(-code, odo[t], r[a:e], b[a:e])
+            if code == kernels.LOG_NEEDS_ROOM:
+                a, e = off[t], off[t + 1]
+                self.step(odo[t], r[a:e], b[a:e], None if ids is None else ids[a:e])
+                while n_registered < len(created) and created[n_registered][0] <= t:
+                    n_registered += 1  # step() registered them
+                best[t + 1], mean[t + 1] = self.best_pose(), self.mean_pose()
+                n_particles[t], ess[t] = self.n_particles, self._ess
+                t += 1
+
+    def _log_slots(self, offsets: IntArray, ranges: FloatArray, bearings: FloatArray,
+                   ids: IntArray | None) -> tuple[IntArray, np.ndarray, np.ndarray, list]:
+        """Known correspondence over a flat log: per observation the slot its id selects,
+        whether the id is not in the map at the start of its step (weighed with p0) and
+        whether it is its first sighting there (created), as :meth:`_step_known` decides
+        them step by step (-1 / False for an observation :meth:`step` drops); and the
+        (step, id, slot) of every id created, in order."""
+        p = self.params
+        n_obs = ranges.shape[0]
+        id_arr = _validate_ids(ids, (n_obs,))
+        drop = ranges < p.min_range
+        if p.drop_edge_observations:
+            drop |= (ranges > p.max_range) | (np.abs(bearings) > 0.5 * p.fov)
+        slot = np.full(n_obs, -1, dtype=np.int64)
+        weigh_new = np.zeros(n_obs, dtype=np.bool_)
+        create = np.zeros(n_obs, dtype=np.bool_)
+        known = dict(self._ps.slot_of_id)
+        next_slot = int(self._ps.counts[0])
+        created: list[tuple[int, int, int]] = []
+        id_list, drop_list = id_arr.tolist(), drop.tolist()
+        for t in range(offsets.shape[0] - 1):
+            new_ids: dict[int, int] = {}
+            for i in range(int(offsets[t]), int(offsets[t + 1])):
+                if drop_list[i]:
+                    continue
+                lid = id_list[i]
+                s = known.get(lid)
+                if s is None:
+                    weigh_new[i] = True
+                    s = new_ids.get(lid)
+                    if s is None:
+                        s = new_ids[lid] = next_slot
+                        next_slot += 1
+                        create[i] = True
+                        created.append((t, lid, s))
+                slot[i] = s
+            known.update(new_ids)
+        return slot, weigh_new, create, created
+
     def _step_unknown(self, odo: FloatArray, z: FloatArray, eps_motion: FloatArray,
                       eps_pose: FloatArray, u: float) -> tuple[float, int, int]:
         ps = self._ps

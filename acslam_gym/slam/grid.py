@@ -14,8 +14,9 @@ written for it (new landmarks and EKF updates that cross a cell boundary), (ii) 
 only copies positions that already exist, and (iii) entries are never removed. Stale entries
 only cost a few extra candidates.
 
-The index lives in compiled structures (a typed dict cell -> first entry, and linked entry
-arrays) that the step kernels of :mod:`.kernels` read and extend in place.
+The index lives in plain arrays that the step kernels of :mod:`.kernels` read and extend in
+place: a cell table (open addressing: cell key -> first entry) and linked entry arrays
+(slot, next entry).
 """
 
 from __future__ import annotations
@@ -38,14 +39,24 @@ class SlotGrid:
         self.head = kernels.new_grid()
         self.entry_slot = np.zeros(max(int(capacity), 1), dtype=np.int64)
         self.entry_next = np.zeros(max(int(capacity), 1), dtype=np.int64)
-        self.n_entries = np.zeros(1, dtype=np.int64)
+        #: [entries, occupied cells]
+        self.n_entries = np.zeros(2, dtype=np.int64)
 
     def __len__(self) -> int:
         """Number of occupied cells."""
-        return len(self.head)
+        return int(self.n_entries[1])
 
     def reserve(self, extra: int) -> None:
-        """Room for ``extra`` more entries (the kernels never reallocate)."""
+        """Room for ``extra`` more entries and cells (the kernels never reallocate; the cell
+        table is kept at most half full)."""
+        cells = int(self.n_entries[1]) + int(extra)
+        if 2 * cells > self.head.shape[0]:
+            size = self.head.shape[0]
+            while 2 * cells > size:
+                size *= 2
+            table = kernels.new_grid(size)
+            kernels.grid_rehash(self.head, table)
+            self.head = table
         need = int(self.n_entries[0]) + int(extra)
         if need > self.entry_slot.shape[0]:
             size = max(2 * self.entry_slot.shape[0], need)

@@ -46,8 +46,6 @@ import numpy as np
 
 try:
     from numba import njit
-    from numba import types as _nb_types
-    from numba.typed import Dict as _NbDict
 except ImportError as exc:  # pragma: no cover - numba is a declared dependency
     raise ImportError(
         "acslam_gym.slam needs numba (>= 0.68) to compile its filter kernels; install it with "
@@ -260,28 +258,36 @@ def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11):
     d2 = wrap(mean[2] - s0[2])
     e0 = n0 - (a0 * d0 + a1 * d1)
     e1 = wrap(n1 - (b0 * d0 + b1 * d1 + b2 * d2))
-    ph0 = np.empty(3)  # Sigma H^T, (3, 2) by columns
-    ph1 = np.empty(3)
-    for k in range(3):
-        ph0[k] = cov[k, 0] * a0 + cov[k, 1] * a1
-        ph1[k] = cov[k, 0] * b0 + cov[k, 1] * b1 + cov[k, 2] * b2
-    s00 = a0 * ph0[0] + a1 * ph0[1] + v00
-    s01 = a0 * ph1[0] + a1 * ph1[1] + v01
-    s11 = b0 * ph1[0] + b1 * ph1[1] + b2 * ph1[2] + v11
+    # Sigma H^T, (3, 2): column p = Sigma (a0, a1, 0), column q = Sigma (b0, b1, b2)
+    p0 = cov[0, 0] * a0 + cov[0, 1] * a1
+    p1 = cov[1, 0] * a0 + cov[1, 1] * a1
+    p2 = cov[2, 0] * a0 + cov[2, 1] * a1
+    q0 = cov[0, 0] * b0 + cov[0, 1] * b1 + cov[0, 2] * b2
+    q1 = cov[1, 0] * b0 + cov[1, 1] * b1 + cov[1, 2] * b2
+    q2 = cov[2, 0] * b0 + cov[2, 1] * b1 + cov[2, 2] * b2
+    s00 = a0 * p0 + a1 * p1 + v00  # S = H Sigma H^T + V
+    s01 = a0 * q0 + a1 * q1 + v01
+    s11 = b0 * q0 + b1 * q1 + b2 * q2 + v11
     det = max(s00 * s11 - s01 * s01, MIN_DET)
     i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-    for k in range(3):
-        k0 = ph0[k] * i00 + ph1[k] * i01
-        k1 = ph0[k] * i01 + ph1[k] * i11
-        mean[k] += k0 * e0 + k1 * e1
-        for col in range(3):
-            cov[k, col] -= k0 * ph0[col] + k1 * ph1[col]
-    mean[2] = wrap(mean[2])
-    for k in range(3):
-        for col in range(k + 1, 3):
-            sym = 0.5 * (cov[k, col] + cov[col, k])
-            cov[k, col] = sym
-            cov[col, k] = sym
+    # K = Sigma H^T S^-1, rows k0 / k1 per pose component
+    k00, k01 = p0 * i00 + q0 * i01, p0 * i01 + q0 * i11
+    k10, k11 = p1 * i00 + q1 * i01, p1 * i01 + q1 * i11
+    k20, k21 = p2 * i00 + q2 * i01, p2 * i01 + q2 * i11
+    mean[0] += k00 * e0 + k01 * e1  # mu += K nu
+    mean[1] += k10 * e0 + k11 * e1
+    mean[2] = wrap(mean[2] + k20 * e0 + k21 * e1)
+    # Sigma -= K S K^T = K (Sigma H^T)^T, kept symmetric
+    c00 = cov[0, 0] - (k00 * p0 + k01 * q0)
+    c11 = cov[1, 1] - (k10 * p1 + k11 * q1)
+    c22 = cov[2, 2] - (k20 * p2 + k21 * q2)
+    c01 = 0.5 * ((cov[0, 1] - (k00 * p1 + k01 * q1)) + (cov[1, 0] - (k10 * p0 + k11 * q0)))
+    c02 = 0.5 * ((cov[0, 2] - (k00 * p2 + k01 * q2)) + (cov[2, 0] - (k20 * p0 + k21 * q0)))
+    c12 = 0.5 * ((cov[1, 2] - (k10 * p2 + k11 * q2)) + (cov[2, 1] - (k20 * p1 + k21 * q1)))
+    cov[0, 0], cov[1, 1], cov[2, 2] = c00, c11, c22
+    cov[0, 1] = cov[1, 0] = c01
+    cov[0, 2] = cov[2, 0] = c02
+    cov[1, 2] = cov[2, 1] = c12
     return log_likelihood_eq5(e0, e1, s00, s01, s11)
 
 
@@ -540,10 +546,19 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
 # -- the spatial index of landmark slots (CESLAM / ACSLAM) ---------------------------------
 
 
-@njit(cache=True)
-def new_grid():
-    """An empty cell -> first entry table (typed dict) for :func:`grid_add`."""
-    return _NbDict.empty(key_type=_nb_types.int64, value_type=_nb_types.int64)
+#: The key of an empty row of a cell table (no cell key is this small).
+EMPTY_CELL = np.iinfo(np.int64).min
+
+
+def new_grid(size: int = 64) -> np.ndarray:
+    """An empty cell table for :func:`grid_add`: an open-addressing hash table (``size``
+    rows, a power of two) of (cell key, first entry of the cell's slot list)."""
+    if size < 2 or size & (size - 1):
+        raise ValueError(f"the cell table size must be a power of two >= 2, got {size}")
+    table = np.empty((size, 2), dtype=np.int64)
+    table[:, 0] = EMPTY_CELL
+    table[:, 1] = -1
+    return table
 
 
 @njit(cache=True)
@@ -553,22 +568,48 @@ def cell_key(x, y, cell):
 
 
 @njit(cache=True)
+def cell_row(head, key):
+    """The row of the cell table ``head`` that holds ``key``, or the empty row where it
+    would go (linear probing from its Fibonacci hash)."""
+    mask = head.shape[0] - 1
+    h = key * -7046029254386353131
+    i = (h ^ (h >> 29)) & mask
+    while head[i, 0] != key and head[i, 0] != EMPTY_CELL:
+        i = (i + 1) & mask
+    return i
+
+
+@njit(cache=True)
+def grid_rehash(old, new):
+    """Every occupied row of the cell table ``old`` into the (larger, empty) ``new``."""
+    for i in range(old.shape[0]):
+        if old[i, 0] != EMPTY_CELL:
+            j = cell_row(new, old[i, 0])
+            new[j, 0] = old[i, 0]
+            new[j, 1] = old[i, 1]
+
+
+@njit(cache=True)
 def grid_add(head, entry_slot, entry_next, n_entries, slot, x, y, cell):
     """Register that slot ``slot`` has a copy at (x, y): add it to that cell's list unless it
-    is listed there already. Entries are never removed (stale ones cost a few extra
-    candidates); the candidates of a query are therefore a superset of the slots that can
-    be in the gate."""
+    is listed there already (``n_entries`` = [entries, occupied cells]). Entries are never
+    removed (stale ones cost a few extra candidates); the candidates of a query are
+    therefore a superset of the slots that can be in the gate."""
     key = cell_key(x, y, cell)
-    e = head[key] if key in head else -1
-    first = e
+    row = cell_row(head, key)
+    first = head[row, 1] if head[row, 0] == key else -1
+    e = first
     while e >= 0:
         if entry_slot[e] == slot:
             return
         e = entry_next[e]
+    if head[row, 0] != key:
+        head[row, 0] = key
+        n_entries[1] += 1
     i = n_entries[0]
     entry_slot[i] = slot
     entry_next[i] = first
-    head[key] = i
+    head[row, 1] = i
     n_entries[0] = i + 1
 
 
@@ -612,7 +653,8 @@ def grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots):
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
             key = np.int64(i) * 4294967296 + np.int64(j)
-            e = head[key] if key in head else -1
+            row = cell_row(head, key)
+            e = head[row, 1] if head[row, 0] == key else -1
             while e >= 0:
                 s = entry_slot[e]
                 if s < n_slots and not seen[s]:
@@ -851,6 +893,7 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     n_z = z.shape[0]
     predict_eq3(poses, n, odometry, sd, eps_motion if sample_motion else eps_motion[:0])
     mean = np.empty(3)
+    s0 = np.empty(3)
     chol = np.empty((3, 3))
     for m in range(n):
         counters[PARTICLE_STEPS] += 1
@@ -868,8 +911,9 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 sigma[m, k, 0, 1], sigma[m, k, 1, 1], r00, r11)
             n0, n1 = z[j, 0] - zr, wrap(z[j, 1] - zb)
             if refines:
-                inc += proposal_eq8_9(mean, pose_cov[m], mean.copy(), h00, h01, h10, h11,
-                                      n0, n1, v00, v01, v11)
+                s0[0], s0[1], s0[2] = mean[0], mean[1], mean[2]
+                inc += proposal_eq8_9(mean, pose_cov[m], s0, h00, h01, h10, h11, n0, n1,
+                                      v00, v01, v11)
             else:
                 inc += log_likelihood_eq5(n0, n1, v00, v01, v11)
         if refines:
@@ -891,6 +935,138 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     return finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
                        n_dirty, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
                        resamples)
+
+
+# -- a whole recorded log in one call ------------------------------------------------------
+
+LOG_DONE, LOG_NEEDS_ROOM = 0, 1
+
+
+@njit(cache=True)
+def draw_standard_normal(rng, out, n):
+    """Rows ``0..n-1`` of ``out`` (., 3) filled from ``rng`` in C order: the same numbers as
+    ``rng.standard_normal((n, 3))``."""
+    for m in range(n):
+        for i in range(3):
+            out[m, i] = rng.standard_normal()
+
+
+@njit(cache=True)
+def best_and_mean_pose(poses, score, w, n, best, mean):
+    """The estimates recorded per step: ``best`` the pose of the particle with the largest
+    score (the first on ties), ``mean`` the ``w``-weighted mean pose with the circular mean
+    of the headings."""
+    top = 0
+    for m in range(1, n):
+        if score[m] > score[top]:
+            top = m
+    best[0], best[1], best[2] = poses[top, 0], poses[top, 1], poses[top, 2]
+    sx = sy = ss = sc = 0.0
+    for m in range(n):
+        sx += w[m] * poses[m, 0]
+        sy += w[m] * poses[m, 1]
+        ss += w[m] * math.sin(poses[m, 2])
+        sc += w[m] * math.cos(poses[m, 2])
+    mean[0], mean[1] = sx, sy
+    mean[2] = 0.0 if ss == 0.0 and sc == 0.0 else wrap(math.atan2(ss, sc))
+
+
+@njit(cache=True)
+def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, obs_slot,
+               obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
+               dirty, written, dirty_list, n_dirty, score, n, z, kept, slots, weigh_new,
+               create, min_range, max_range, half_fov, drop_edge, var, sd, eps_motion,
+               eps_pose, draw_motion, sample_motion, refines, samples_refined,
+               assoc_pose_term, gated, r00, r11, log_p0, gate_range, gate_half_fov,
+               gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
+               n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
+               m_max, idx, resamples, always_resamples, resample_ess_ratio, out_best,
+               out_mean, out_n, out_ess):
+    """Steps ``t_start..t_end-1`` of a recorded log in one call: for each step exactly what
+    :meth:`.filters.SLAMFilter.step` does (:func:`select_observations`, the draws from
+    ``rng`` in the same order, :func:`step_known` / :func:`step_unknown`, the ESS-triggered
+    resampling of the fixed filters), then the step's estimates into ``out_best[t + 1]``,
+    ``out_mean[t + 1]`` (:func:`best_and_mean_pose`), ``out_n[t]``, ``out_ess[t]``.
+
+    The log is flat (``offsets[t]..offsets[t + 1]`` index the observations of step t);
+    with known correspondence ``obs_slot`` / ``obs_weigh_new`` / ``obs_create`` give, per
+    observation, the slot its id selects and whether it is new to the map / its first
+    sighting (-1 for an observation that is dropped).
+
+    Returns ``(t, code, n, ess)``: the step reached, the population and last ESS, with
+    ``code`` :data:`LOG_DONE`, :data:`LOG_NEEDS_ROOM` (step t needs more landmark slots or
+    index entries than are allocated: the caller grows them, runs step t itself and calls
+    again) or minus a :func:`select_observations` error code.
+    """
+    ess = 0.0
+    for t in range(t_start, t_end):
+        a = offsets[t]
+        n_z = select_observations(odometry[t], obs_range[a:offsets[t + 1]],
+                                  obs_bearing[a:offsets[t + 1]], min_range, max_range,
+                                  half_fov, drop_edge, z, kept)
+        if n_z < 0:
+            return t, n_z, n, ess
+        if known:
+            for j in range(n_z):
+                slots[j] = obs_slot[a + kept[j]]
+                weigh_new[j] = obs_weigh_new[a + kept[j]]
+                create[j] = obs_create[a + kept[j]]
+                if slots[j] >= mu.shape[1]:
+                    return t, LOG_NEEDS_ROOM, n, ess
+        elif n_z and (largest_count(count, n) + n_z > mu.shape[1] or (
+                gated and (n_entries[0] + 2 * n * n_z > entry_slot.shape[0]
+                           or 2 * (n_entries[1] + 2 * n * n_z) > head.shape[0]))):
+            return t, LOG_NEEDS_ROOM, n, ess
+        if draw_motion:
+            draw_standard_normal(rng, eps_motion, n)
+        if samples_refined:
+            draw_standard_normal(rng, eps_pose, n)
+        u = rng.random() if n_z and always_resamples else -1.0
+        e_motion = eps_motion[:n] if draw_motion else eps_motion[:0]
+        e_pose = eps_pose[:n] if samples_refined else eps_pose[:0]
+        if known:
+            ess, n_next, _ = step_known(
+                poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
+                n_dirty, score, n, z[:n_z], slots[:n_z], weigh_new[:n_z], create[:n_z],
+                odometry[t], var, sd, e_motion, e_pose, sample_motion, refines,
+                samples_refined, r00, r11, log_p0, pose_cov, counters, out_log_w, out_w, u,
+                population, m_min, m_max, idx, resamples)
+        else:
+            ess, n_next, _ = step_unknown(
+                poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
+                n_dirty, score, n, z[:n_z], odometry[t], var, sd, e_motion, e_pose,
+                sample_motion, refines, samples_refined, assoc_pose_term, gated, r00, r11,
+                log_p0, gate_range, gate_half_fov, gate_range_margin, gate_bearing_margin,
+                head, entry_slot, entry_next, n_entries, cell, pose_cov, counters,
+                out_log_w, out_w, u, population, m_min, m_max, idx, resamples)
+        n = n_next
+        if n_z and not always_resamples:
+            resample_if_degenerate(rng, ess, resample_ess_ratio, poses, log_w, count, mu,
+                                   sigma, n_obs_lm, dirty, written, dirty_list, n_dirty,
+                                   score, n, out_log_w, out_w, idx, resamples)
+        normalise_weights(log_w, n, out_log_w, out_w)
+        best_and_mean_pose(poses, score, out_w, n, out_best[t + 1], out_mean[t + 1])
+        out_n[t] = n
+        out_ess[t] = ess
+    return t_end, LOG_DONE, n, ess
+
+
+@njit(cache=True)
+def resample_if_degenerate(rng, ess, ratio, poses, log_w, count, mu, sigma, n_obs_lm, dirty,
+                           written, dirty_list, n_dirty, score, n, out_log_w, out_w, idx,
+                           resamples):
+    """The fixed filters with ``resample_ess_ratio < 1``, after a step with observations:
+    low-variance resampling (one uniform from ``rng``) when ``ESS < ratio * M``, else the
+    normalised log weights are kept (``out_log_w`` / ``out_w`` hold the step's)."""
+    if ess >= ratio * n:
+        for m in range(n):
+            log_w[m] = out_log_w[m]
+        return
+    next_generation(out_w, n, n, rng.random(), idx, poses, count, mu, sigma, n_obs_lm, dirty,
+                    written, dirty_list, n_dirty, resamples)
+    for m in range(n):
+        score[m] = out_log_w[idx[m]]
+    log_w[:] = -math.log(n)
 
 
 def check_compiled() -> None:

@@ -201,6 +201,11 @@ class SLAMLog:
             return self.true_poses[0].copy()
         return np.zeros(3)
 
+    @property
+    def offsets(self) -> IntArray:
+        """(T + 1,): the observations of step t are rows ``offsets[t]..offsets[t + 1]``."""
+        return self._offsets
+
     def observations(self, t: int) -> tuple[FloatArray, FloatArray, IntArray | None]:
         """(ranges, bearings, ids or None) of step t."""
         a, b = self._offsets[t], self._offsets[t + 1]
@@ -285,7 +290,7 @@ class RunResult:
     mean: FloatArray  # (T + 1, 3) weighted mean pose
     n_particles: IntArray  # (T,) population after each step
     ess: FloatArray  # (T,) ESS of each step's weights (before resampling)
-    step_seconds: FloatArray  # (T,) wall time of each filter step
+    step_seconds: FloatArray  # (T,) wall time per step (see run_filter_on_log)
     landmarks: FloatArray  # (K, 2) final map of the best particle
     landmark_covariances: FloatArray  # (K, 2, 2)
 
@@ -318,8 +323,15 @@ def run_filter_on_log(
     max_steps: int | None = None,
     reset: bool = True,
     rng: np.random.Generator | None = None,
+    stepwise: bool = False,
 ) -> RunResult:
-    """Run ``filt`` over ``log`` (from the log's initial pose when ``reset``)."""
+    """Run ``filt`` over ``log`` (from the log's initial pose when ``reset``).
+
+    By default the whole log is filtered in one compiled call
+    (:meth:`~acslam_gym.slam.filters.SLAMFilter.filter_log`) and ``step_seconds`` is the
+    call's wall time shared evenly among the steps; ``stepwise=True`` calls
+    :meth:`~acslam_gym.slam.filters.SLAMFilter.step` once per step and times each step.
+    Both give the same particles, bit for bit."""
     if reset:
         filt.reset(log.initial_pose(), rng)
     known = filt.params.known_correspondence
@@ -333,15 +345,24 @@ def run_filter_on_log(
     seconds = np.empty(t_total)
     best[0], mean[0] = filt.best_pose(), filt.mean_pose()
     clock = time.perf_counter
-    for t in range(t_total):
-        ranges, bearings, ids = log.observations(t)
+    if stepwise:
+        for t in range(t_total):
+            ranges, bearings, ids = log.observations(t)
+            start = clock()
+            filt.step(log.odometry[t], ranges, bearings, ids if known else None)
+            seconds[t] = clock() - start
+            best[t + 1] = filt.best_pose()
+            mean[t + 1] = filt.mean_pose()
+            n_particles[t] = filt.n_particles
+            ess[t] = filt.ess
+    else:
+        offsets = log.offsets[: t_total + 1]
+        n_obs = int(offsets[-1])
         start = clock()
-        filt.step(log.odometry[t], ranges, bearings, ids if known else None)
-        seconds[t] = clock() - start
-        best[t + 1] = filt.best_pose()
-        mean[t + 1] = filt.mean_pose()
-        n_particles[t] = filt.n_particles
-        ess[t] = filt.ess
+        filt.filter_log(log.odometry[:t_total], offsets, log.obs_range[:n_obs],
+                        log.obs_bearing[:n_obs], log.obs_id[:n_obs] if known else None,
+                        best, mean, n_particles, ess)
+        seconds[:] = (clock() - start) / max(t_total, 1)
     lm, lm_cov = filt.landmark_map()
     return RunResult(filt.name, log.times[: t_total + 1].copy(), best, mean, n_particles, ess,
                      seconds, lm, lm_cov)

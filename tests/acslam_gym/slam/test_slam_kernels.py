@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from slam_scenario import make_scenario
 
-from acslam_gym.slam import SLAMParams, kernels, make_filter
+from acslam_gym.slam import SLAMLog, SLAMParams, kernels, make_filter, run_filter_on_log
 from acslam_gym.slam import reference as ref
 
 NAMES = ["fastslam1", "fastslam2", "ceslam", "acslam"]
@@ -362,3 +362,75 @@ def test_seeded_runs_are_bit_identical_across_processes():
                               check=True).stdout.strip() for _ in range(2)]
     assert digests[0] == digests[1] and len(digests[0]) == 64
     assert hashlib.sha256(b"").hexdigest() not in digests
+
+
+# -- a whole log in one compiled call equals stepping it ------------------------------
+
+
+def _scenario_log(seed: int, every: int = 2) -> SLAMLog:
+    scn = make_scenario(loops=1, seed=seed)
+    steps = range(0, scn.n_steps, every)
+    odo = np.array([scn.odometry[t] for t in steps])
+    obs_step = np.concatenate([np.full(scn.ranges[t].size, i) for i, t in enumerate(steps)])
+    cat = [np.concatenate([getattr(scn, key)[t] for t in steps])
+           for key in ("ranges", "bearings", "ids")]
+    return SLAMLog(odo, obs_step, cat[0], cat[1], cat[2], true_poses=np.array(
+        [scn.true_poses[0]] + [scn.true_poses[t + 1] for t in steps]))
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("known", [False, True])
+@pytest.mark.parametrize("ratio", [1.0, 0.5])
+def test_whole_log_call_equals_step_by_step(name, known, ratio):
+    """``run_filter_on_log`` (one compiled call, :func:`kernels.filter_log`) and stepping
+    the same log give the same particles, maps, weights, estimates and operation counts,
+    bit for bit (the mean pose within round-off); a small initial capacity makes the call
+    hand steps back to :meth:`step` to grow the buffers."""
+    log = _scenario_log(4)
+    params = SLAMParams(n_particles=7, m_min=3, m_max=9, known_correspondence=known,
+                        resample_ess_ratio=ratio, initial_capacity=2)
+    runs = []
+    for stepwise in (True, False):
+        f = make_filter(name, params, initial_pose=log.initial_pose())
+        res = run_filter_on_log(f, log, rng=np.random.default_rng(11), stepwise=stepwise)
+        runs.append((f, res))
+    (fa, a), (fb, b) = runs
+    np.testing.assert_array_equal(a.best, b.best)
+    np.testing.assert_allclose(a.mean, b.mean, atol=1e-12)
+    np.testing.assert_array_equal(a.n_particles, b.n_particles)
+    np.testing.assert_array_equal(a.ess, b.ess)
+    np.testing.assert_array_equal(a.landmarks, b.landmarks)
+    np.testing.assert_array_equal(fa.poses, fb.poses)
+    np.testing.assert_array_equal(fa.particles.counts, fb.particles.counts)
+    k = int(fa.particles.counts.max())
+    np.testing.assert_array_equal(fa.particles.means[:, :k], fb.particles.means[:, :k])
+    np.testing.assert_array_equal(fa.particles.covariances[:, :k],
+                                  fb.particles.covariances[:, :k])
+    np.testing.assert_array_equal(fa.particles.log_weights, fb.particles.log_weights)
+    np.testing.assert_array_equal(fa.landmark_ids(), fb.landmark_ids())
+    assert fa.operation_counts == fb.operation_counts
+    assert fa.particles.capacity > 2  # the buffers grew during the call
+    assert b.runtime_s > 0.0
+
+
+def test_whole_log_call_rejects_bad_input_like_step():
+    """A non-finite range in a flat log raises step()'s ValueError, after the steps before
+    it, which leave the filter as stepping them would."""
+    log = _scenario_log(5, every=3)
+    r = log.obs_range.copy()
+    bad_step = 20
+    r[log.offsets[bad_step]] = np.nan
+    params = SLAMParams(n_particles=5)
+    f = make_filter("acslam", params, rng=np.random.default_rng(2),
+                    initial_pose=log.initial_pose())
+    t = log.n_steps
+    out = np.empty((t + 1, 3)), np.empty((t + 1, 3)), np.empty(t, np.int64), np.empty(t)
+    with pytest.raises(ValueError, match="ranges must be finite"):
+        f.filter_log(log.odometry, log.offsets, r, log.obs_bearing, None, *out)
+    g = make_filter("acslam", params, rng=np.random.default_rng(2),
+                    initial_pose=log.initial_pose())
+    for step in range(bad_step):
+        g.step(log.odometry[step], *log.observations(step)[:2])
+    np.testing.assert_array_equal(f.poses, g.poses)
+    with pytest.raises(ValueError, match="offsets"):
+        f.filter_log(log.odometry, log.offsets[:-1], r, log.obs_bearing, None, *out)

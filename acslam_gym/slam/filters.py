@@ -119,6 +119,8 @@ def _validate_ids(ids: ArrayLike | None, shape: tuple[int, ...]) -> IntArray:
             f"ids of shape {shape} are required with known_correspondence=True, got None"
         )
     raw = np.asarray(ids)
+    if raw.dtype == np.int64 and raw.shape == shape:
+        return raw
     if raw.shape != shape:
         raise ValueError(f"ids must have the shape of ranges {shape}, got shape {raw.shape}")
     if raw.size and not np.issubdtype(raw.dtype, np.integer):
@@ -240,9 +242,16 @@ class SLAMFilter:
         self._score = np.zeros(max(self._ps.row_capacity, p.m_max))
         self._ess = float(n)
         self._counters = np.zeros(4, dtype=np.int64)
-        self._z = np.empty((16, 2))
-        self._kept = np.empty(16, dtype=np.int64)
+        self._observation_buffers(16)
         self._allocate_scratch()
+
+    def _observation_buffers(self, size: int) -> None:
+        """The step's observation buffers, for up to ``size`` observations."""
+        self._z = np.empty((size, 2))
+        self._kept = np.empty(size, dtype=np.int64)
+        self._slots = np.empty(size, dtype=np.int64)
+        self._weigh_new = np.empty(size, dtype=np.bool_)
+        self._create = np.empty(size, dtype=np.bool_)
 
     def preload_map(
         self, means: ArrayLike, covariances: ArrayLike | None = None, ids: ArrayLike | None = None
@@ -286,6 +295,8 @@ class SLAMFilter:
         self._lw_norm = np.zeros(rows)
         self._w_norm = np.zeros(rows)
         self._idx = np.zeros(max(rows, self.params.m_max), dtype=np.int64)
+        self._eps_motion = np.empty((max(rows, self.params.m_max), 3))
+        self._eps_pose = np.empty((max(rows, self.params.m_max), 3))
         #: every step with observations resamples (so its uniform draw is made up front)
         self._always_resamples = self.adapts_population or self.params.resample_ess_ratio >= 1.0
 
@@ -366,32 +377,31 @@ class SLAMFilter:
         odo, r, b = _shaped_inputs(odometry, ranges, bearings)
         n_in = r.shape[0]
         if n_in > self._z.shape[0]:
-            self._z = np.empty((2 * n_in, 2))
-            self._kept = np.empty(2 * n_in, dtype=np.int64)
+            self._observation_buffers(2 * n_in)
         n_z = kernels.select_observations(odo, r, b, p.min_range, p.max_range, 0.5 * p.fov,
                                           p.drop_edge_observations, self._z, self._kept)
         if n_z < 0:
             _raise_input_error(-n_z, odo, r, b)
-        id_arr = None
-        if known:
-            id_arr = _validate_ids(ids, r.shape)
-            if n_z < n_in:
-                id_arr = id_arr[self._kept[:n_z]]
+        id_arr = _validate_ids(ids, r.shape) if known else None
         if n_z < n_in:
             logger.debug("dropping %d observations (closer than min_range or at the scan "
                          "edge)", n_in - n_z)
         z = self._z[:n_z]
-        ps = self._ps
-        n = ps.n
+        n = self._ps.n
+        if n > self._eps_motion.shape[0]:
+            self._allocate_scratch()
         rng = self._rng
-        eps_motion = rng.standard_normal((n, 3)) if self._draw_motion else _NO_DRAWS
-        eps_pose = rng.standard_normal((n, 3)) if self.samples_refined_pose else _NO_DRAWS
+        eps_motion = eps_pose = _NO_DRAWS
+        if self._draw_motion:
+            eps_motion = rng.standard_normal(out=self._eps_motion[:n])
+        if self.samples_refined_pose:
+            eps_pose = rng.standard_normal(out=self._eps_pose[:n])
         u = rng.random() if n_z and self._always_resamples else -1.0
         if known:
             self._ess, n_next, _ = self._step_known(odo, z, id_arr, eps_motion, eps_pose, u)
         else:
             self._ess, n_next, _ = self._step_unknown(odo, z, eps_motion, eps_pose, u)
-        ps.set_population(n_next)
+        self._ps.set_population(n_next)
         if n_z and not self._always_resamples:
             self._next_generation()
 
@@ -445,22 +455,17 @@ class SLAMFilter:
         n_registered = 0
         width = max(int(np.diff(off).max(initial=0)), 1)
         if width > self._z.shape[0]:
-            self._z = np.empty((2 * width, 2))
-            self._kept = np.empty(2 * width, dtype=np.int64)
-        z, kept = self._z, self._kept
-        k_slots = np.empty(z.shape[0], dtype=np.int64)
-        k_new = np.empty(z.shape[0], dtype=np.bool_)
-        k_create = np.empty(z.shape[0], dtype=np.bool_)
-        rows = max(ps.row_capacity, p.m_max)
-        eps_motion, eps_pose = np.empty((rows, 3)), np.empty((rows, 3))
+            self._observation_buffers(2 * width)
         t = 0
         while t < t_total:
             grid = self._grid
             t, code, n, self._ess = kernels.filter_log(
                 self._rng, t, t_total, odo, off, r, b, slot, weigh_new, create, known,
-                *ps.state(), self._score, ps.n, z, kept, k_slots, k_new, k_create,
+                *ps.state(), self._score, ps.n, self._z, self._kept, self._slots,
+                self._weigh_new, self._create,
                 p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations,
-                self._motion_var, self._motion_sd, eps_motion, eps_pose, self._draw_motion,
+                self._motion_var, self._motion_sd, self._eps_motion, self._eps_pose,
+                self._draw_motion,
                 self.samples_motion, self.refines_pose, self.samples_refined_pose,
                 self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
                 p.gate_range, p.gate_half_fov, p.gate_range_margin, p.gate_bearing_margin,
@@ -550,30 +555,21 @@ class SLAMFilter:
         second observation of it in the same step then updates it."""
         ps = self._ps
         n_z = z.shape[0]
-        slots = np.empty(n_z, dtype=np.int64)
-        weigh_new = np.zeros(n_z, dtype=np.bool_)
-        create = np.zeros(n_z, dtype=np.bool_)
-        new_ids: dict[int, int] = {}
+        slots, weigh_new, create = self._slots[:n_z], self._weigh_new[:n_z], self._create[:n_z]
         first_free = int(ps.counts[0]) if n_z else 0
-        for j, lid in enumerate(id_arr.tolist()):
-            slot = ps.slot_of_id.get(lid)
-            if slot is None:
-                weigh_new[j] = True
-                slot = new_ids.get(lid)
-                if slot is None:
-                    slot = new_ids[lid] = first_free + len(new_ids)
-                    create[j] = True
-            slots[j] = slot
-        if new_ids:
-            ps.ensure_capacity(first_free + len(new_ids))
+        n_new = kernels.known_slots(ps.id_table, id_arr, self._kept, n_z, first_free, slots,
+                                    weigh_new, create)
+        if n_new:
+            ps.ensure_capacity(first_free + n_new)
         out = kernels.step_known(
             *ps.state(), self._score, ps.n, z, slots, weigh_new, create, odo, self._motion_var,
             self._motion_sd, eps_motion, eps_pose, self.samples_motion, self.refines_pose,
             self.samples_refined_pose, self._r00, self._r11, self._log_p0, self._pose_cov,
             self._counters, self._lw_norm, self._w_norm, *self._resampling(u),
         )
-        for lid, slot in new_ids.items():
-            ps.register_known_slot(lid, slot)
+        if n_new:
+            for j in np.flatnonzero(create).tolist():
+                ps.register_known_slot(int(id_arr[self._kept[j]]), int(slots[j]))
         return out
 
     def _resampling(self, u: float) -> tuple:

@@ -107,17 +107,16 @@ def motion_covariance_eq3(th, var, out):
     """World-frame covariance of the Eq. 3 draw around its mean, into ``out`` (3, 3):
     ``R(th) diag(var_dx, var_dy) R(th)^T`` for (x, y), ``var_dtheta`` for the heading (the
     pose prior ``Sigma_{s_t, t-1}`` of Eq. 8-9)."""
-    c = math.cos(th)
-    s = math.sin(th)
-    out[:, :] = 0.0
     if var[0] == var[1]:
-        out[0, 0] = var[0]
-        out[1, 1] = var[0]
+        out[0, 0], out[0, 1], out[1, 0], out[1, 1] = var[0], 0.0, 0.0, var[0]
     else:
+        c = math.cos(th)
+        s = math.sin(th)
         out[0, 0] = c * c * var[0] + s * s * var[1]
         out[0, 1] = c * s * (var[0] - var[1])
         out[1, 0] = out[0, 1]
         out[1, 1] = s * s * var[0] + c * c * var[1]
+    out[0, 2] = out[1, 2] = out[2, 0] = out[2, 1] = 0.0
     out[2, 2] = var[2]
 
 
@@ -296,7 +295,7 @@ def cholesky3(a, out):
     """Lower Cholesky factor of a symmetric positive SEMI-definite (3, 3) matrix; a zero
     pivot (zero noise) gives a zero column, so a draw from a degenerate Gaussian is its
     mean."""
-    out[:, :] = 0.0
+    out[0, 1] = out[0, 2] = out[1, 2] = 0.0
     for j in range(3):
         d = a[j, j]
         for k in range(j):
@@ -496,26 +495,28 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
     src = np.empty(rows, np.int64)
     for r in range(rows):
         src[r] = idx[r] if r < n_out else idx[0]
-    new_poses = np.empty((rows, 3))
-    new_count = np.empty(rows, np.int64)
-    for r in range(rows):
-        new_poses[r] = poses[src[r]]
-        new_count[r] = count[src[r]]
-    poses[:, :] = new_poses
-    count[:] = new_count
-    nd = n_dirty[0]
-    col_mu = np.empty((rows, 2))
-    col_sigma = np.empty((rows, 2, 2))
+    # each column through a scratch column: a row may be the ancestor of another
+    col = np.empty((rows, 7))
     col_n = np.empty(rows, np.int64)
+    for r in range(rows):
+        col[r, 0], col[r, 1], col[r, 2] = poses[src[r], 0], poses[src[r], 1], poses[src[r], 2]
+        col_n[r] = count[src[r]]
+    for r in range(rows):
+        poses[r, 0], poses[r, 1], poses[r, 2] = col[r, 0], col[r, 1], col[r, 2]
+        count[r] = col_n[r]
+    nd = n_dirty[0]
     for d in range(nd):
         k = dirty_list[d]
         for r in range(rows):
-            col_mu[r] = mu[src[r], k]
-            col_sigma[r] = sigma[src[r], k]
-            col_n[r] = n_obs[src[r], k]
+            a = src[r]
+            col[r, 0], col[r, 1] = mu[a, k, 0], mu[a, k, 1]
+            col[r, 2], col[r, 3] = sigma[a, k, 0, 0], sigma[a, k, 0, 1]
+            col[r, 4], col[r, 5] = sigma[a, k, 1, 0], sigma[a, k, 1, 1]
+            col_n[r] = n_obs[a, k]
         for r in range(rows):
-            mu[r, k] = col_mu[r]
-            sigma[r, k] = col_sigma[r]
+            mu[r, k, 0], mu[r, k, 1] = col[r, 0], col[r, 1]
+            sigma[r, k, 0, 0], sigma[r, k, 0, 1] = col[r, 2], col[r, 3]
+            sigma[r, k, 1, 0], sigma[r, k, 1, 1] = col[r, 4], col[r, 5]
             n_obs[r, k] = col_n[r]
     if nd:
         resamples[0] += 1
@@ -546,15 +547,16 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
 # -- the spatial index of landmark slots (CESLAM / ACSLAM) ---------------------------------
 
 
-#: The key of an empty row of a cell table (no cell key is this small).
+#: The key of an empty row of a table (no cell key or landmark id is this small).
 EMPTY_CELL = np.iinfo(np.int64).min
 
 
 def new_grid(size: int = 64) -> np.ndarray:
-    """An empty cell table for :func:`grid_add`: an open-addressing hash table (``size``
-    rows, a power of two) of (cell key, first entry of the cell's slot list)."""
+    """An empty open-addressing hash table of ``size`` (a power of two) rows (key, value):
+    the spatial index's cell table (cell key -> first entry of the cell's slot list,
+    :func:`grid_add`) and the known-correspondence id table (landmark id -> slot)."""
     if size < 2 or size & (size - 1):
-        raise ValueError(f"the cell table size must be a power of two >= 2, got {size}")
+        raise ValueError(f"the table size must be a power of two >= 2, got {size}")
     table = np.empty((size, 2), dtype=np.int64)
     table[:, 0] = EMPTY_CELL
     table[:, 1] = -1
@@ -569,14 +571,50 @@ def cell_key(x, y, cell):
 
 @njit(cache=True)
 def cell_row(head, key):
-    """The row of the cell table ``head`` that holds ``key``, or the empty row where it
-    would go (linear probing from its Fibonacci hash)."""
+    """The row of the table ``head`` (:func:`new_grid`) that holds ``key``, or the empty row
+    where it would go (linear probing from its Fibonacci hash)."""
     mask = head.shape[0] - 1
     h = key * -7046029254386353131
     i = (h ^ (h >> 29)) & mask
     while head[i, 0] != key and head[i, 0] != EMPTY_CELL:
         i = (i + 1) & mask
     return i
+
+
+@njit(cache=True)
+def table_put(head, key, value):
+    """Store ``key -> value`` in the table ``head`` (which has an empty row left)."""
+    row = cell_row(head, key)
+    head[row, 0] = key
+    head[row, 1] = value
+
+
+@njit(cache=True)
+def known_slots(id_table, ids, kept, n_z, first_free, slots, weigh_new, create):
+    """Known correspondence: the slot of each kept observation ``ids[kept[j]]``, j < n_z.
+    An id in ``id_table`` (landmark id -> slot) with a slot below ``first_free`` is in the
+    map; any other id is new this step (``weigh_new[j]``: it is weighed with p0) and its
+    first sighting (``create[j]``) takes the next free slot, a second sighting the same
+    slot. Returns the number of new ids."""
+    n_new = 0
+    for j in range(n_z):
+        lid = ids[kept[j]]
+        row = cell_row(id_table, lid)
+        create[j] = False
+        if id_table[row, 0] == lid and id_table[row, 1] < first_free:
+            slots[j] = id_table[row, 1]
+            weigh_new[j] = False
+            continue
+        weigh_new[j] = True
+        slots[j] = -1
+        for i in range(j):
+            if create[i] and ids[kept[i]] == lid:
+                slots[j] = slots[i]
+        if slots[j] < 0:
+            slots[j] = first_free + n_new
+            create[j] = True
+            n_new += 1
+    return n_new
 
 
 @njit(cache=True)

@@ -87,6 +87,8 @@ class ParticleSet:
         #: Known correspondence: landmark id -> slot, shared by all particles.
         self.slot_of_id: dict[int, int] = {}
         self._id_of_slot: list[int] = []
+        #: the same mapping as a compiled table (:func:`.kernels.known_slots`)
+        self.id_table = kernels.new_grid(16)
         self._refresh_views()
 
     def _refresh_views(self) -> None:
@@ -276,6 +278,11 @@ class ParticleSet:
         """Known correspondence: record that ``landmark_id`` lives in ``slot``."""
         self.slot_of_id[landmark_id] = slot
         self._id_of_slot.append(landmark_id)
+        if 2 * len(self._id_of_slot) > self.id_table.shape[0]:
+            table = kernels.new_grid(2 * self.id_table.shape[0])
+            kernels.grid_rehash(self.id_table, table)
+            self.id_table = table
+        kernels.table_put(self.id_table, landmark_id, slot)
 
     def preload(self, means: FloatArray, covs: FloatArray, ids: IntArray | None = None) -> None:
         """Give every particle the same initial map (an empty set only).

@@ -59,6 +59,22 @@ def mean_nearest_distance(means: np.ndarray, truth: np.ndarray) -> float:
         total += np.sqrt(best)
     return total / means.shape[0]
 
+@njit(cache=True)
+def fill_estimate(pose: np.ndarray, means: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  truth: np.ndarray, est_pose: np.ndarray, est: np.ndarray,
+                  mask: np.ndarray) -> float:
+    """The estimate's observation entries in one pass: ``est_pose`` (3,) float32 the
+    ``pose`` clipped to ``[lo, hi]``, ``est`` / ``mask`` by :func:`nearest_landmarks`; returns
+    the map error (:func:`mean_nearest_distance` to ``truth``; NaN for an empty map or
+    truth)."""
+    for i in range(3):
+        est_pose[i] = min(max(pose[i], lo[i]), hi[i])
+    nearest_landmarks(means, pose[0], pose[1], lo[:2], hi[:2], est, mask)
+    if means.shape[0] == 0 or truth.shape[0] == 0:
+        return np.nan
+    return mean_nearest_distance(means, truth)
+
+
 #: Poses in the estimate's frame are bounded by this margin (m) around the map.
 POSE_MARGIN = 5.0
 
@@ -150,10 +166,12 @@ class SLAMLayer:
             }
         )
         self._lo, self._hi = lo, hi
-        self._lo64, self._hi64 = lo[:2].astype(np.float64), hi[:2].astype(np.float64)
+        self._lo64, self._hi64 = lo.astype(np.float64), hi.astype(np.float64)
         self._est_path: list[np.ndarray] = []
-        self._truth: np.ndarray | None = None  # true landmark positions (K, 2), if known
+        #: true landmark positions (K, 2); no rows without ground truth
+        self._truth = np.zeros((0, 2))
         self._status: dict[str, str] = {}
+        self._renders = False  # the sensor env draws frames (the overlay is kept then)
         if hasattr(sensors, "add_overlay_source"):
             sensors.add_overlay_source(self)
             sensors.human_frames_by_wrapper = True
@@ -180,9 +198,10 @@ class SLAMLayer:
         start = step.true_pose if step.true_pose is not None else sensors.start_pose
         self.slam.reset(np.asarray(start, dtype=np.float64), rng=rng)
         self._est_path = []
+        self._renders = getattr(sensors, "render_mode", None) is not None
         spec = getattr(sensors, "map_spec", None)
         self._truth = (np.ascontiguousarray(spec.landmarks[:, :2], dtype=np.float64)
-                       if spec is not None and spec.n_landmarks else None)
+                       if spec is not None and spec.n_landmarks else np.zeros((0, 2)))
         out = self.augment(obs, info, step)
         self._human_frame()
         return out
@@ -206,39 +225,35 @@ class SLAMLayer:
     def augment(self, obs: dict, info: dict, step: SensorStep) -> tuple[dict, dict]:
         """Add the estimate's keys to ``obs`` and ``info`` (in place; both are returned)."""
         slam = self.slam
-        pose = slam.best_pose() if self.estimate == "best" else slam.mean_pose()
-        means = np.ascontiguousarray(slam.landmark_means(), dtype=np.float64).reshape(-1, 2)
-        n = len(means)
+        ps = slam.particles
+        best = slam.best_index
+        pose = ps.poses[best].copy() if self.estimate == "best" else slam.mean_pose()
+        means = ps.means[best, : ps.counts[best]]
         k = self.max_map_landmarks
+        est_pose = np.empty(3, dtype=np.float32)
         est = np.empty((k, 2), dtype=np.float32)
         mask = np.empty(k, dtype=np.int8)
-        nearest_landmarks(means, float(pose[0]), float(pose[1]), self._lo64, self._hi64, est,
-                          mask)
-        obs["est_pose"] = np.minimum(np.maximum(pose, self._lo), self._hi).astype(np.float32)
+        map_error = fill_estimate(pose, means, self._lo64, self._hi64, self._truth, est_pose,
+                                  est, mask)
+        n_particles = ps.n
+        obs["est_pose"] = est_pose
         obs["est_landmarks"] = est
         obs["est_landmarks_mask"] = mask
-        obs["n_particles"] = np.array([slam.n_particles], dtype=np.float32)
+        obs["n_particles"] = np.array([n_particles], dtype=np.float32)
         info["ess"] = float(slam.ess)
-        info["n_particles"] = int(slam.n_particles)
+        info["n_particles"] = n_particles
         info["est_pose"] = pose
-        info["n_est_landmarks"] = n
+        info["n_est_landmarks"] = int(means.shape[0])
         true_pose = step.true_pose
         info["pose_error_m"] = (math.hypot(pose[0] - true_pose[0], pose[1] - true_pose[1])
                                 if true_pose is not None else float("nan"))
-        info["map_error_m"] = self._map_error(means)
-        self._publish_overlay(pose, info)
+        info["map_error_m"] = map_error
+        if self._renders:
+            self._publish_overlay(pose, info)
         return obs, info
-
-    def _map_error(self, means: np.ndarray) -> float:
-        truth = self._truth
-        if truth is None or not len(means):
-            return float("nan")
-        return float(mean_nearest_distance(means, truth))
 
     def _publish_overlay(self, pose: np.ndarray, info: dict) -> None:
         """Keep what a frame needs (only when the base env renders)."""
-        if getattr(self.sensors, "render_mode", None) is None:
-            return
         self._est_path.append(pose[:2].copy())
         status = {"particles": str(int(info["n_particles"])), "ESS": f"{info['ess']:.1f}"}
         if math.isfinite(info["pose_error_m"]):

@@ -120,7 +120,7 @@ class ParticleSet:
 
     @property
     def max_count(self) -> int:
-        return int(self._count[: self._n].max())
+        return kernels.largest_count(self._count, self._n)
 
     # -- read-only views ------------------------------------------------------------------
 

@@ -228,7 +228,7 @@ class SLAMLayer:
         ps = slam.particles
         best = slam.best_index
         pose = ps.poses[best].copy() if self.estimate == "best" else slam.mean_pose()
-        means = ps.means[best, : ps.counts[best]]
+        means = ps.state()[3][best, : ps.counts[best]]  # a view, read only here
         k = self.max_map_landmarks
         est_pose = np.empty(3, dtype=np.float32)
         est = np.empty((k, 2), dtype=np.float32)

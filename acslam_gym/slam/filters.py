@@ -96,6 +96,8 @@ _NO_DRAWS = np.zeros((0, 3))
 
 
 def _as_float_array(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
     try:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -330,7 +332,7 @@ class SLAMFilter:
     @property
     def best_index(self) -> int:
         """Particle with the largest importance weight of the last update."""
-        return int(np.argmax(self._score[: self._ps.n]))
+        return kernels.best_particle(self._score, self._ps.n)
 
     def best_pose(self) -> FloatArray:
         return self._ps.poses[self.best_index].copy()

@@ -990,14 +990,21 @@ def draw_standard_normal(rng, out, n):
 
 
 @njit(cache=True)
-def best_and_mean_pose(poses, score, w, n, best, mean):
-    """The estimates recorded per step: ``best`` the pose of the particle with the largest
-    score (the first on ties), ``mean`` the ``w``-weighted mean pose with the circular mean
-    of the headings."""
+def best_particle(score, n):
+    """The particle of ``0..n-1`` with the largest score (the first on ties)."""
     top = 0
     for m in range(1, n):
         if score[m] > score[top]:
             top = m
+    return top
+
+
+@njit(cache=True)
+def best_and_mean_pose(poses, score, w, n, best, mean):
+    """The estimates recorded per step: ``best`` the pose of the particle with the largest
+    score (:func:`best_particle`), ``mean`` the ``w``-weighted mean pose with the circular
+    mean of the headings."""
+    top = best_particle(score, n)
     best[0], best[1], best[2] = poses[top, 0], poses[top, 1], poses[top, 2]
     sx = sy = ss = sc = 0.0
     for m in range(n):

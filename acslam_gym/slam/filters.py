@@ -24,17 +24,22 @@ ACSLAM         Eq. 3, refined by Eq. 8-9 mean  inside the gate      Eq. 14-16
    pose inside ``max_range`` and the FOV, widened to the step's largest measured range and
    bearing plus ``gate_range_margin`` / ``gate_bearing_margin``) BEFORE any Eq. 4-7
    arithmetic: a pair outside the gate costs one gate test and nothing else, at every map
-   size. Eq. 4-7 and log Eq. 5 of every observation are evaluated on the pairs left, and
-   each observation takes its maximum-likelihood landmark if the likelihood reaches p0, in
-   observation order and at most one observation per landmark and step; otherwise it
-   makes a new landmark (docs/paper-reading.md: the paper states the rule backwards).
+   size. Eq. 4-7, the Mahalanobis distance^2 and log Eq. 5 of every observation are
+   evaluated on the pairs left. A pair may match only inside the chi-square gate
+   (``SLAMParams.gate_probability``, 2 dof) and above p0; the step's matches are the
+   one-to-one assignment (no landmark gets two observations of a step) with the largest
+   joint likelihood, solved exactly per particle (:func:`.kernels.associate_eq5`). An
+   unmatched observation makes a new landmark when its distance^2 to every landmark
+   evaluated exceeds ``SLAMParams.new_landmark_d2``; otherwise it is rejected as an
+   outlier and changes no landmark (docs/paper-reading.md: the paper states the p0 rule
+   backwards).
    Known correspondence: the id selects the slot; observations are taken one at a time.
 3. FastSLAM 2.0 / CESLAM / ACSLAM refine the pose by the matched observations (Eq. 8-9 one
    after the other; with unknown correspondence linearised at the predicted pose, with
    known correspondence at the current refined mean). FastSLAM 2.0 / CESLAM draw the pose
    from the refined Gaussian; ACSLAM's pose is the refined mean.
 4. "After updating the pose of particles, landmarks are updated": Eq. 11-13 for every
-   matched landmark and a new landmark per unmatched observation, from the final pose.
+   matched landmark and a new landmark per new-landmark observation, from the final pose.
 5. On a step with observations: ESS (Eq. 14-15) and low-variance resampling, to M particles
    (fixed filters; every such step by default, see ``SLAMParams.resample_ess_ratio``) or to
    the Eq. 16 population P (ACSLAM). A step without observations leaves the weights alone.
@@ -44,7 +49,8 @@ The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0
 ``V + H_s Sigma_s H_s^T`` for FastSLAM 2.0 / CESLAM (the weight "that includes the motion
 noise"; with several matches, the product of each match's likelihood given the earlier
 ones). With known correspondence every refining filter, ACSLAM included, weighs with the
-pose term. A new landmark contributes ``p0`` to the weight.
+pose term. An unmatched observation (new landmark or rejected outlier) contributes ``p0``
+to the weight.
 
 **Reading of ACSLAM** (Section 3): "particles are predicted only by odometry readings, and
 are updated only when an expected measurement has a maximum likelihood". Each particle is
@@ -207,6 +213,8 @@ class SLAMFilter:
         self._draw_motion = self.samples_motion and bool((self._motion_var > 0.0).any())
         self._r00, self._r11 = float(p.var_range), float(p.var_bearing)
         self._log_p0 = float(p.log_p0)
+        self._gate_d2 = float(p.association_d2)
+        self._new_d2 = float(p.new_landmark_d2)
         self.reset(initial_pose)
 
     # -- life cycle ---------------------------------------------------------------------
@@ -409,7 +417,10 @@ class SLAMFilter:
             *ps.state(), self._score, ps.n, z, odo, self._motion_var, self._motion_sd, eps_motion,
             eps_pose, self.samples_motion, self.refines_pose, self.samples_refined_pose,
             self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
-            p.gate_range, p.gate_half_fov, p.gate_range_margin, p.gate_bearing_margin,
+            self._gate_d2, self._new_d2, p.landmark_existence, p.existence_hit,
+            p.existence_miss, p.existence_remove, p.existence_max, p.view_range,
+            p.view_half_fov, p.gate_range, p.gate_half_fov, p.gate_range_margin,
+            p.gate_bearing_margin,
             grid.head, grid.entry_slot, grid.entry_next, grid.n_entries, grid.cell,
             self._pose_cov, self._counters, self._lw_norm, self._w_norm, *self._resampling(u),
         )

@@ -13,7 +13,8 @@ kernel                             equations
 :func:`pose_term_eq10`             ``H_s Sigma_s H_s^T`` with Eq. 10's H_s
 :func:`log_likelihood_eq5`         log of Eq. 5
 :func:`in_gate`                    the CESLAM / ACSLAM gate: Eq. 4 inside range and FOV
-:func:`associate_eq5`              maximum-likelihood association with the threshold p0
+:func:`associate_eq5`              joint maximum-likelihood association: chi-square gate,
+                                   one observation per landmark, new-landmark threshold
 :func:`proposal_eq8_9`             Eq. 8-9 (Kalman form), one measurement
 :func:`sample_pose_eq8_9`          a draw from the Eq. 8-9 Gaussian (FastSLAM 2.0, CESLAM)
 :func:`landmark_update_eq11_13`    the landmark EKF, Eq. 11-13
@@ -213,29 +214,156 @@ def in_gate(x, y, cos_th, sin_th, lx, ly, max_range, half_fov):
 
 # -- Eq. 5: maximum-likelihood association ------------------------------------------------
 
+#: ``match[j]`` of an observation that makes a new landmark / that is rejected (an outlier,
+#: or an observation that lost its landmark to another of the step).
+NEW_LANDMARK, REJECTED = -1, -2
+
 
 @njit(cache=True)
-def associate_eq5(ll, n_obs, n_cand, log_p0, taken, match, best):
-    """Maximum-likelihood association of each observation j (in order) among the ``n_cand``
-    candidates of ``ll`` (J, C) (log Eq. 5): ``match[j]`` is the candidate with the largest
-    likelihood if that reaches ``log_p0`` (else -1: a new landmark) and ``best[j]`` its
-    value. A candidate matched by an earlier observation of the step is not available
-    again (one observation per landmark and step); ties go to the first candidate."""
+def mahalanobis_eq5(n0, n1, i00, i01, i11):
+    """``nu^T V^-1 nu`` of the innovation (n0, n1), V^-1 from :func:`gaussian_eq5`: the
+    squared Mahalanobis distance in the exponent of Eq. 5."""
+    return i00 * n0 * n0 + 2.0 * i01 * n0 * n1 + i11 * n1 * n1
+
+
+@njit(cache=True)
+def match_gain(ll, d2, j, c, log_p0, gate_d2):
+    """The gain ``log(Eq. 5 / p0)`` of matching observation j to candidate c, or -inf when
+    the pair is outside the chi-square gate (``d2 > gate_d2``) or below p0."""
+    if d2[j, c] <= gate_d2 and ll[j, c] > log_p0:
+        return ll[j, c] - log_p0
+    return -math.inf
+
+
+@njit(cache=True)
+def hungarian_min_cost(cost, n_rows, n_cols, row_col):
+    """Kuhn-Munkres with potentials (Jonker-Volgenant style, O(n^2 m)): the assignment of
+    each row ``0..n_rows-1`` to a distinct column of ``cost`` (n_rows <= n_cols) of least
+    total cost, into ``row_col``."""
+    inf = math.inf
+    u = np.zeros(n_rows + 1)
+    v = np.zeros(n_cols + 1)
+    owner = np.zeros(n_cols + 1, np.int64)  # owner[col] = row (1-based), 0 = free
+    way = np.zeros(n_cols + 1, np.int64)
+    min_v = np.empty(n_cols + 1)
+    used = np.empty(n_cols + 1, np.bool_)
+    for i in range(1, n_rows + 1):
+        owner[0] = i
+        j0 = 0
+        min_v[:] = inf
+        used[:] = False
+        while True:
+            used[j0] = True
+            i0 = owner[j0]
+            delta = inf
+            j1 = 0
+            for j in range(1, n_cols + 1):
+                if not used[j]:
+                    cur = cost[i0 - 1, j - 1] - u[i0] - v[j]
+                    if cur < min_v[j]:
+                        min_v[j] = cur
+                        way[j] = j0
+                    if min_v[j] < delta:
+                        delta = min_v[j]
+                        j1 = j
+            for j in range(n_cols + 1):
+                if used[j]:
+                    u[owner[j]] += delta
+                    v[j] -= delta
+                else:
+                    min_v[j] -= delta
+            j0 = j1
+            if owner[j0] == 0:
+                break
+        while j0 != 0:
+            j1 = way[j0]
+            owner[j0] = owner[j1]
+            j0 = j1
+    for j in range(1, n_cols + 1):
+        if owner[j] > 0:
+            row_col[owner[j] - 1] = j - 1
+
+
+@njit(cache=True)
+def joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match):
+    """The one-to-one assignment of observations to candidates (or to none) with the
+    largest total gain (:func:`match_gain`), i.e. the largest joint likelihood of the step,
+    into ``match`` (-1: none). A minimum-cost assignment (:func:`hungarian_min_cost`) of
+    the observations to the candidates they can match plus one "no match" column per
+    observation (cost 0 for its own, prohibitive for the others)."""
+    cols = np.empty(n_cand, np.int64)
+    n_cols = 0
+    total = 1.0
     for c in range(n_cand):
-        taken[c] = False
+        admissible = False
+        for j in range(n_obs):
+            g = match_gain(ll, d2, j, c, log_p0, gate_d2)
+            if g > 0.0:
+                admissible = True
+                total += g
+        if admissible:
+            cols[n_cols] = c
+            n_cols += 1
+    width = n_cols + n_obs
+    cost = np.empty((n_obs, width))
     for j in range(n_obs):
-        top = -math.inf
+        for k in range(n_cols):
+            g = match_gain(ll, d2, j, cols[k], log_p0, gate_d2)
+            cost[j, k] = -g if g > 0.0 else total
+        for k in range(n_obs):
+            cost[j, n_cols + k] = 0.0 if k == j else total
+    row_col = np.empty(n_obs, np.int64)
+    hungarian_min_cost(cost, n_obs, width, row_col)
+    for j in range(n_obs):
+        k = row_col[j]
+        match[j] = cols[k] if k < n_cols and cost[j, k] < 0.0 else -1
+
+
+@njit(cache=True)
+def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, best):
+    """Data association of a particle's step: observations ``j < n_obs`` against candidates
+    ``c < n_cand`` with log Eq. 5 ``ll`` (J, C) and Mahalanobis distance^2 ``d2`` (J, C).
+
+    1. Gate: j may match c only when ``d2[j, c] <= gate_d2`` (the chi-square gate) and the
+       likelihood exceeds p0 (:func:`match_gain`).
+    2. Mutual exclusion, solved jointly: the one-to-one assignment with the largest joint
+       likelihood ``sum ll[j, match[j]] + (unmatched) log p0``. When every observation's
+       best gated candidate is its own, that is the answer; otherwise
+       :func:`joint_assignment` solves it exactly.
+    3. New landmark or outlier: an unmatched observation is ``NEW_LANDMARK`` when its d^2 to
+       every candidate exceeds ``new_d2``, else ``REJECTED``.
+
+    ``match[j]`` is the candidate or one of those codes; ``best[j]`` the log-likelihood the
+    observation adds to the weight (``ll`` of its match, else ``log_p0``). ``owner`` (C,)
+    int64 scratch. Ties between candidates go to the first."""
+    for c in range(n_cand):
+        owner[c] = -1
+    conflict = False
+    for j in range(n_obs):
+        top = 0.0
         col = -1
         for c in range(n_cand):
-            if not taken[c] and ll[j, c] > top:
-                top = ll[j, c]
+            g = match_gain(ll, d2, j, c, log_p0, gate_d2)
+            if g > top:
+                top = g
                 col = c
-        best[j] = top
-        if col >= 0 and top >= log_p0:
-            taken[col] = True
-            match[j] = col
-        else:
-            match[j] = -1
+        match[j] = col
+        if col >= 0:
+            if owner[col] >= 0:
+                conflict = True
+            owner[col] = j
+    if conflict:
+        joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match)
+    for j in range(n_obs):
+        c = match[j]
+        if c >= 0:
+            best[j] = ll[j, c]
+            continue
+        nearest = math.inf
+        for c in range(n_cand):
+            nearest = min(nearest, d2[j, c])
+        match[j] = NEW_LANDMARK if nearest > new_d2 else REJECTED
+        best[j] = log_p0
 
 
 # -- Eq. 8-9: the proposal ---------------------------------------------------------------
@@ -375,6 +503,58 @@ def init_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
     sigma[m, k, 1, 1] = s * s * r00 + g11 * g11 * r11
 
 
+# -- landmark existence (log odds) -------------------------------------------------------
+
+
+@njit(cache=True)
+def existence_hit(exist, m, k, hit, top):
+    """Landmark k of particle m was re-observed: its existence log odds rise by ``hit``, at
+    most to ``top`` (a preloaded landmark, +inf, stays certain)."""
+    if exist[m, k] < top:
+        exist[m, k] = min(exist[m, k] + hit, top)
+
+
+@njit(cache=True)
+def remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k):
+    """Remove landmark k of particle m: the particle's last landmark moves into slot k."""
+    last = count[m] - 1
+    if k != last:
+        mu[m, k, 0], mu[m, k, 1] = mu[m, last, 0], mu[m, last, 1]
+        for a in range(2):
+            for b in range(2):
+                sigma[m, k, a, b] = sigma[m, last, a, b]
+        n_obs_lm[m, k] = n_obs_lm[m, last]
+        exist[m, k] = exist[m, last]
+    count[m] = last
+
+
+@njit(cache=True)
+def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d2, miss,
+                     remove, view_range, view_half_fov, doomed):
+    """The existence log odds of the candidates of particle m's step that no observation
+    explains (none matched it, none lies within ``new_d2`` of it) and that are predicted
+    inside the sensor's view (``view_range``, ``view_half_fov``) from the final pose
+    (x, y, th): each falls by ``miss``. Returns the number of those now below ``remove``,
+    their slots (ascending) in ``doomed``."""
+    cos_th, sin_th = math.cos(th), math.sin(th)
+    n_doomed = 0
+    for ci in range(n_c):
+        seen = False
+        for j in range(n_z):
+            if match[j] == ci or d2[j, ci] <= new_d2:
+                seen = True
+        if seen:
+            continue
+        k = slot_of[ci]
+        if in_gate(x, y, cos_th, sin_th, mu[m, k, 0], mu[m, k, 1], view_range,
+                   view_half_fov):
+            exist[m, k] -= miss
+            if exist[m, k] < remove:
+                doomed[n_doomed] = k
+                n_doomed += 1
+    return n_doomed
+
+
 # -- weights, Eq. 14-16, resampling ---------------------------------------------------
 
 
@@ -476,7 +656,7 @@ def mark_dirty(dirty, written, dirty_list, n_dirty, k):
 
 @njit(cache=True)
 def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written,
-                       dirty_list, n_dirty, resamples):
+                       dirty_list, n_dirty, resamples, exist):
     """The next generation: row r becomes a copy of particle ``idx[r]`` (rows past
     ``n_out``, kept for a later larger population, copy ``idx[0]``).
 
@@ -501,16 +681,19 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
     col_mu = np.empty((rows, 2))
     col_sigma = np.empty((rows, 2, 2))
     col_n = np.empty(rows, np.int64)
+    col_e = np.empty(rows)
     for d in range(nd):
         k = dirty_list[d]
         for r in range(rows):
             col_mu[r] = mu[src[r], k]
             col_sigma[r] = sigma[src[r], k]
             col_n[r] = n_obs[src[r], k]
+            col_e[r] = exist[src[r], k]
         for r in range(rows):
             mu[r, k] = col_mu[r]
             sigma[r, k] = col_sigma[r]
             n_obs[r, k] = col_n[r]
+            exist[r, k] = col_e[r]
     if nd:
         resamples[0] += 1
         if resamples[0] % CLEAN_CHECK_EVERY == 0:
@@ -525,7 +708,8 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
                             and sigma[r, k, 0, 1] == sigma[0, k, 0, 1]
                             and sigma[r, k, 1, 0] == sigma[0, k, 1, 0]
                             and sigma[r, k, 1, 1] == sigma[0, k, 1, 1]
-                            and n_obs[r, k] == n_obs[0, k])
+                            and n_obs[r, k] == n_obs[0, k]
+                            and exist[r, k] == exist[0, k])
                     r += 1
                 if same:
                     dirty[k] = False
@@ -691,12 +875,13 @@ def update_seen_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11
 
 @njit(cache=True)
 def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
-                 dirty_list, n_dirty, score, n, z, odometry, var, sd, eps_motion, eps_pose,
+                 dirty_list, n_dirty, exist, score, n, z, odometry, var, sd, eps_motion, eps_pose,
                  sample_motion, refines, samples_refined, assoc_pose_term, gated,
-                 r00, r11, log_p0, gate_range, gate_half_fov, gate_range_margin,
-                 gate_bearing_margin, head, entry_slot, entry_next, n_entries, cell,
-                 pose_cov, counters, out_log_w, out_w, u, population, m_min, m_max, idx,
-                 resamples):
+                 r00, r11, log_p0, gate_d2, new_d2, manage_existence, exist_hit, exist_miss,
+                 exist_remove, exist_max, view_range, view_half_fov, gate_range, gate_half_fov,
+                 gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
+                 n_entries, cell, pose_cov, counters, out_log_w, out_w, u, population, m_min,
+                 m_max, idx, resamples):
     """One step with unknown correspondence for particles ``0..n-1``.
 
     1. Eq. 3: FastSLAM 1.0 / ACSLAM (``sample_motion``) draw the pose; FastSLAM 2.0 /
@@ -706,15 +891,22 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
        slots near the sensor footprint (spatial index), each put through :func:`in_gate`
        at the predicted pose (range and FOV widened to the step's largest measured range and
        bearing plus the margins) BEFORE any Eq. 4-7 arithmetic.
-    3. Eq. 4-7 (with ``H_s Sigma_s H_s^T`` added when ``assoc_pose_term``) and log Eq. 5 of
-       every observation against each candidate; :func:`associate_eq5`.
+    3. Eq. 4-7 (with ``H_s Sigma_s H_s^T`` added when ``assoc_pose_term``), the Mahalanobis
+       distance^2 and log Eq. 5 of every observation against each candidate;
+       :func:`associate_eq5` (chi-square gate ``gate_d2``, one-to-one, new landmark beyond
+       ``new_d2``, else rejected).
     4. Weight (Eq. 10 / 12): FastSLAM 1.0 and ACSLAM add log Eq. 5 of each match; FastSLAM
        2.0 / CESLAM the likelihood of each match including the motion noise, from Eq. 8-9.
-       A new landmark adds ``log_p0``. The refining filters fuse the matches one after the
+       An unmatched observation (new landmark or rejected) adds ``log_p0``. The refining
+       filters fuse the matches one after the
        other (Eq. 8-9, linearised at the predicted pose); FastSLAM 2.0 / CESLAM then draw
        the pose from the result (``eps_pose``), ACSLAM keeps its mean.
-    5. Eq. 11-13 for each matched landmark and a new landmark per unmatched observation,
-       from the final pose.
+    5. Eq. 11-13 for each matched landmark and a new landmark per ``NEW_LANDMARK``
+       observation, from the final pose; a rejected observation changes no landmark.
+       With ``manage_existence``: a matched landmark's existence log odds rise by
+       ``exist_hit`` (at most ``exist_max``), a new one starts at 0 (provisional), and
+       :func:`existence_misses` lowers those in view that nothing explains; a landmark
+       below ``exist_remove`` is removed (:func:`remove_landmark`, highest slot first).
     6. :func:`finish_step`: the weights, their ESS (Eq. 14-15) and, given the uniform
        draw ``u >= 0``, the next generation (Eq. 16 for ACSLAM, low-variance resampling).
 
@@ -742,12 +934,14 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     slot_of = np.empty(n_cand_all, np.int64)
     terms = np.empty((n_cand_all, 9))
     ll = np.empty((n_z, n_cand_all))
-    taken = np.empty(n_cand_all, np.bool_)
+    d2 = np.empty((n_z, n_cand_all))
+    owner = np.empty(n_cand_all, np.int64)
     match = np.empty(n_z, np.int64)
     best = np.empty(n_z)
     s0 = np.empty(3)
     mean = np.empty(3)
     chol = np.empty((3, 3))
+    doomed = np.empty(n_cand_all, np.int64)
     for m in range(n):
         counters[PARTICLE_STEPS] += 1
         _pose_prior(poses, m, var, refines, pose_cov)
@@ -778,10 +972,11 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 t[6], t[7], t[8] = v00, v01, v11
                 i00, i01, i11, log_norm = gaussian_eq5(a, b, c)
                 for j in range(n_z):
-                    ll[j, n_c] = log_likelihood_from_eq5(z[j, 0] - zr, wrap(z[j, 1] - zb),
-                                                         i00, i01, i11, log_norm)
+                    dist2 = mahalanobis_eq5(z[j, 0] - zr, wrap(z[j, 1] - zb), i00, i01, i11)
+                    d2[j, n_c] = dist2
+                    ll[j, n_c] = log_norm - 0.5 * dist2  # log Eq. 5
                 n_c += 1
-        associate_eq5(ll, n_z, n_c, log_p0, taken, match, best)
+        associate_eq5(ll, d2, n_z, n_c, log_p0, gate_d2, new_d2, owner, match, best)
         # importance weight and proposal
         inc = 0.0
         if refines:
@@ -813,26 +1008,43 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 update_seen_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
                 counters[LANDMARK_UPDATES] += 1
                 n_obs_lm[m, k] += 1
+                if manage_existence:
+                    existence_hit(exist, m, k, exist_hit, exist_max)
                 if gated and cell_key(mu[m, k, 0], mu[m, k, 1], cell) != old:
                     grid_add(head, entry_slot, entry_next, n_entries, k, mu[m, k, 0],
                              mu[m, k, 1], cell)
-            else:
+                mark_dirty(dirty, written, dirty_list, n_dirty, k)
+            elif ci == NEW_LANDMARK:
                 k = count[m]
                 count[m] = k + 1
                 init_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
                 n_obs_lm[m, k] = 1
+                exist[m, k] = 0.0  # provisional
                 if gated:
                     grid_add(head, entry_slot, entry_next, n_entries, k, mu[m, k, 0],
                              mu[m, k, 1], cell)
-            mark_dirty(dirty, written, dirty_list, n_dirty, k)
+                mark_dirty(dirty, written, dirty_list, n_dirty, k)
+        # existence: misses of the landmarks in view that nothing explains, removals
+        if manage_existence and n_z:
+            n_doomed = existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z,
+                                        new_d2, exist_miss, exist_remove, view_range,
+                                        view_half_fov, doomed)
+            for d in range(n_doomed - 1, -1, -1):
+                k = doomed[d]
+                remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k)
+                if k < count[m]:
+                    mark_dirty(dirty, written, dirty_list, n_dirty, k)
+                    if gated:
+                        grid_add(head, entry_slot, entry_next, n_entries, k, mu[m, k, 0],
+                                 mu[m, k, 1], cell)
     return finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
-                       n_dirty, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
-                       resamples)
+                       n_dirty, exist, score, n, out_log_w, out_w, u, population, m_min, m_max,
+                       idx, resamples)
 
 
 @njit(cache=True)
 def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
-               dirty_list, n_dirty, score, n, z, slots, weigh_new, create, odometry, var, sd,
+               dirty_list, n_dirty, exist, score, n, z, slots, weigh_new, create, odometry, var, sd,
                eps_motion, eps_pose, sample_motion, refines, samples_refined, r00, r11,
                log_p0, pose_cov, counters, out_log_w, out_w, u, population, m_min, m_max,
                idx, resamples):
@@ -882,6 +1094,7 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
             if create[j]:
                 init_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
                 n_obs_lm[m, k] = 1
+                exist[m, k] = 0.0
                 count[m] = max(count[m], k + 1)
             else:
                 update_seen_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
@@ -889,8 +1102,8 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 n_obs_lm[m, k] += 1
             mark_dirty(dirty, written, dirty_list, n_dirty, k)
     return finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
-                       n_dirty, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
-                       resamples)
+                       n_dirty, exist, score, n, out_log_w, out_w, u, population, m_min, m_max,
+                       idx, resamples)
 
 
 def check_compiled() -> None:
@@ -913,17 +1126,17 @@ def check_compiled() -> None:
 
 @njit(cache=True)
 def next_generation(w, n, n_out, u, idx, poses, count, mu, sigma, n_obs, dirty, written,
-                    dirty_list, n_dirty, resamples):
+                    dirty_list, n_dirty, resamples, exist):
     """Low-variance resampling of particles ``0..n-1`` (weights ``w``, draw ``u``) to
     ``n_out`` particles (``idx`` receives the ancestors), then the copies."""
     low_variance_resample(w, n, n_out, u, idx)
     resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written,
-                       dirty_list, n_dirty, resamples)
+                       dirty_list, n_dirty, resamples, exist)
 
 
 @njit(cache=True)
 def finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
-                n_dirty, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
+                n_dirty, exist, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
                 resamples):
     """The end of a step: normalised weights and their ESS (Eq. 14-15); then, given a
     uniform draw ``u >= 0``, the next generation: P particles by Eq. 16 (``population``,
@@ -937,7 +1150,7 @@ def finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_
     if u >= 0.0:
         n_next = population_eq16(ess, n, m_min, m_max) if population else n
         next_generation(out_w, n, n_next, u, idx, poses, count, mu, sigma, n_obs_lm, dirty,
-                        written, dirty_list, n_dirty, resamples)
+                        written, dirty_list, n_dirty, resamples, exist)
         for r in range(n_next):
             score[r] = out_log_w[idx[r]]
         log_w[:] = -math.log(n_next)

@@ -12,7 +12,11 @@ What the paper does not give, and what is chosen here (each documented on its fi
   a cluster of laser hits (``acslam_gym.landmarks``), which is noisier than a single beam, so
   the filter assumes ``var_range = 1e-4 m^2`` (1 cm standard deviation) and
   ``var_bearing = (1 deg)^2`` rather than the raw-beam 1e-5 m^2,
-* the new-landmark threshold ``p0`` on the Eq. 5 likelihood.
+* the data association rule (:mod:`.kernels`, ``associate_eq5``): a chi-square gate on the
+  Mahalanobis distance of each (observation, landmark) pair (``gate_probability``), one
+  observation per landmark and step solved jointly per particle, and a separate
+  new-landmark threshold ``new_landmark_d2``; the weight ``p0`` of an observation that
+  matches no landmark.
 
 R must be strictly positive even when the simulated sensor is noise-free: Eq. 5 and Eq. 11
 divide by it. The motion noise may be exactly zero (the paper's Case II); the filters then
@@ -27,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-#: The Mahalanobis distance^2 (at V = R) that the default new-landmark threshold p0 maps to.
+#: The Mahalanobis distance^2 (at V = R) that the default weight p0 of an unmatched
+#: observation maps to, and the default new-landmark threshold ``new_landmark_d2``.
 #: Not the 3-sigma chi-square gate (13.8 at 99.9 %): after resampling, a particle cloud of
 #: 10-20 particles is overconfident (it forgets its map uncertainty, Bailey et al. 2006), so
 #: on returning to a mapped area a tight gate rejects the old landmarks and duplicates them.
@@ -35,6 +40,18 @@ import numpy as np
 #: those loops on the synthetic benchmark, and stays far below the spacing of the paper's
 #: landmark posts. Lower it for densely packed landmarks.
 DEFAULT_GATE_D2 = 50.0
+
+
+#: The default chi-square gate probability (2 dof): d^2 <= 50.7 (7.1 sigma). Not 0.999
+#: (13.8): the innovation covariance of FastSLAM 1.0 / ACSLAM (Eq. 6's V) has no pose
+#: term, and 10-20 particles under-represent the pose uncertainty after a loop, so a 99.9 %
+#: gate rejects true re-observations on returning to a mapped area (measured on Case I,
+#: 30 runs: 1.6-1.9x the true landmark count without existence management against
+#: 1.4-1.5x at d^2 = 36.8; docs/results.md).
+DEFAULT_GATE_PROBABILITY = 1.0 - 1e-11
+#: The default new-landmark threshold on d^2 (10 sigma): between the gate and this, an
+#: unmatched observation is rejected as an outlier.
+DEFAULT_NEW_LANDMARK_D2 = 100.0
 
 
 def p0_from_mahalanobis(d2: float, var_range: float, var_bearing: float) -> float:
@@ -48,6 +65,12 @@ def p0_from_mahalanobis(d2: float, var_range: float, var_bearing: float) -> floa
     """
     det_r = var_range * var_bearing
     return float(math.exp(-0.5 * d2) / (2.0 * math.pi * math.sqrt(det_r)))
+
+
+def chi2_2dof_quantile(probability: float) -> float:
+    """The chi-square quantile with 2 degrees of freedom: ``-2 ln(1 - probability)`` (the
+    2-dof chi-square CDF is ``1 - exp(-d2 / 2)``); 0.99 -> 9.21, 0.999 -> 13.82."""
+    return -2.0 * math.log1p(-probability)
 
 
 _DEFAULT_VAR_RANGE = 1e-4
@@ -71,14 +94,42 @@ class SLAMParams:
             paper; 1.2e-5 rad^2 (about 0.2 deg standard deviation) is our documented choice.
         var_range: the filter's assumed range noise (m^2) in R (circle-fit centres: 1e-4).
         var_bearing: the filter's assumed bearing noise (rad^2) in R (``(1 deg)^2``).
-        p0: new-landmark threshold on the Eq. 5 likelihood (a density, 1/(m rad)). If the
-            LARGEST likelihood over the (gated) landmarks is below p0, the measurement makes
-            a new landmark; otherwise the maximum-likelihood landmark is updated
-            (docs/paper-reading.md#data-association-threshold; the paper states the rule
-            backwards). The default equals a
-            Mahalanobis gate of d^2 = 50 at V = R (:func:`p0_from_mahalanobis`; see
-            :data:`DEFAULT_GATE_D2` for why not the chi^2 99.9 % value 13.8). A new landmark
-            contributes ``p0`` to the weight.
+        p0: the Eq. 5 likelihood (a density, 1/(m rad)) an observation that matches no
+            landmark contributes to the weight (a new landmark or a rejected outlier), and the
+            floor of a match: a pair whose likelihood is below p0 is never matched
+            (docs/paper-reading.md#data-association-threshold). The default is the
+            likelihood at d^2 = 50 when V = R (:func:`p0_from_mahalanobis`, see
+            :data:`DEFAULT_GATE_D2`).
+        gate_probability: the chi-square association gate (2 dof): an observation may be
+            matched to a landmark only when the Mahalanobis distance^2 of its innovation
+            (under the covariance that weighs it, Eq. 6's V or V + H_s Sigma_s H_s^T) is at
+            most ``chi2_2dof_quantile(gate_probability)`` (default ``1 - 1e-11`` -> 50.7; see
+            :data:`DEFAULT_GATE_PROBABILITY`; 0.999 -> 13.8). The matches of a
+            step are the one-to-one assignment of the gated pairs with the largest joint
+            likelihood (kernels.associate_eq5).
+        new_landmark_d2: an observation left unmatched makes a new landmark only when its
+            Mahalanobis distance^2 to EVERY landmark evaluated exceeds this; otherwise it is
+            rejected (an outlier, or the loser of two observations of one landmark) and
+            changes no landmark. Must be at least the gate's d^2. Default 100.
+        landmark_existence: manage the landmarks' existence (unknown correspondence only; with
+            known correspondence the ids say which landmarks exist). Each landmark copy has
+            an existence log odds ``l``: 0 when it is made (provisional), ``+existence_hit``
+            (at most ``existence_max``) each step it is matched, ``-existence_miss`` each step
+            with observations in which it is predicted inside the sensor's view
+            (:attr:`view_range`, :attr:`view_half_fov`, from the particle's final pose) and
+            no observation lies within ``new_landmark_d2`` of it; it is removed when ``l <
+            existence_remove``. A step without observations is no evidence (a log such as
+            MRCLAM's records measurements only when the camera saw something). In the
+            binary Bayes filter of a detector with detection probability ``p_D`` and
+            false-alarm probability ``p_F``: hit = ln(p_D / p_F), miss = -ln((1 - p_D) /
+            (1 - p_F)).
+        existence_hit: log-odds rise per re-observation (default 2.0: ``p_D / p_F = 7.4``).
+        existence_miss: log-odds fall per unexplained in-view miss (default 1.0).
+        existence_remove: removal threshold (default -1.5: a provisional landmark missed twice
+            before it is seen again is removed).
+        existence_max: the log odds saturate here (default 8.0), so a landmark that has
+            left the world is removed after about ``(existence_max - existence_remove) /
+            existence_miss`` misses.
         max_range: LRF range (m); paper preset 110 px = 1.10 m.
         fov: LRF field of view (rad), centred on the heading; paper: pi (-pi/2 .. pi/2).
         gate_range_margin: CESLAM / ACSLAM evaluate a landmark only when its predicted range is
@@ -121,6 +172,13 @@ class SLAMParams:
     var_range: float = _DEFAULT_VAR_RANGE
     var_bearing: float = _DEFAULT_VAR_BEARING
     p0: float = p0_from_mahalanobis(DEFAULT_GATE_D2, _DEFAULT_VAR_RANGE, _DEFAULT_VAR_BEARING)
+    gate_probability: float = DEFAULT_GATE_PROBABILITY
+    new_landmark_d2: float = DEFAULT_NEW_LANDMARK_D2
+    landmark_existence: bool = True
+    existence_hit: float = 2.0
+    existence_miss: float = 1.0
+    existence_remove: float = -1.5
+    existence_max: float = 8.0
     max_range: float = 1.10
     fov: float = math.pi
     gate_range_margin: float = 0.05
@@ -146,10 +204,23 @@ class SLAMParams:
             value = float(getattr(self, name))
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"SLAMParams.{name} must be finite and >= 0, got {value!r}")
-        for name in ("var_range", "var_bearing", "p0", "max_range", "fov"):
+        for name in ("var_range", "var_bearing", "p0", "max_range", "fov", "existence_hit",
+                     "existence_miss", "existence_max"):
             value = float(getattr(self, name))
             if not math.isfinite(value) or value <= 0.0:
                 raise ValueError(f"SLAMParams.{name} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(self.gate_probability) and 0.0 < self.gate_probability < 1.0):
+            raise ValueError(f"SLAMParams.gate_probability must be in (0, 1), got "
+                             f"{self.gate_probability!r}")
+        if not (math.isfinite(self.new_landmark_d2)
+                and self.new_landmark_d2 >= self.association_d2):
+            raise ValueError(
+                f"SLAMParams.new_landmark_d2 must be finite and >= the gate's d^2 "
+                f"{self.association_d2:.4g} (gate_probability={self.gate_probability!r}), "
+                f"got {self.new_landmark_d2!r}")
+        if not (math.isfinite(self.existence_remove) and self.existence_remove < 0.0):
+            raise ValueError(f"SLAMParams.existence_remove must be finite and < 0 (a new "
+                             f"landmark starts at 0), got {self.existence_remove!r}")
         if self.fov > 2.0 * math.pi:
             raise ValueError(f"SLAMParams.fov must be <= 2*pi, got {self.fov!r}")
         if not 0.0 <= self.resample_ess_ratio <= 1.0:
@@ -189,7 +260,9 @@ class SLAMParams:
         """A starting point for the UTIAS MRCLAM dataset (camera range-bearing to barcoded
         landmarks, 0.02 s odometry steps). Rough, documented guesses: range sd 0.14 m,
         bearing sd 0.05 rad, 1 mm / 2 mrad increment noise per step, gate out to 10 m over
-        180 degrees (a superset of the camera's view; the gate only saves work)."""
+        the camera's 60-degree view (the existence misses need the real view), a
+        small existence miss (0.2: the camera reports a post in a frame with a probability
+        of about 0.1-0.3)."""
         var_range, var_bearing = 0.02, 0.05**2
         base = cls(
             var_dx=1e-6,
@@ -199,8 +272,9 @@ class SLAMParams:
             var_bearing=var_bearing,
             p0=p0_from_mahalanobis(DEFAULT_GATE_D2, var_range, var_bearing),
             max_range=10.0,
-            fov=math.pi,
+            fov=math.radians(60.0),
             grid_cell=2.0,
+            existence_miss=0.2,
         )
         return replace(base, **overrides)
 
@@ -219,6 +293,24 @@ class SLAMParams:
     @property
     def log_p0(self) -> float:
         return math.log(self.p0)
+
+    @property
+    def association_d2(self) -> float:
+        """The chi-square gate on the Mahalanobis distance^2 of a match (2 dof,
+        ``gate_probability``)."""
+        return chi2_2dof_quantile(self.gate_probability)
+
+    @property
+    def view_range(self) -> float:
+        """The range (m) inside which a landmark is expected to be seen (existence misses):
+        ``max_range - gate_range_margin`` (a landmark at the edge is seen only in part)."""
+        return max(self.max_range - self.gate_range_margin, 0.0)
+
+    @property
+    def view_half_fov(self) -> float:
+        """The half field of view (rad) inside which a landmark is expected to be seen:
+        ``fov / 2 - gate_bearing_margin``."""
+        return max(0.5 * self.fov - self.gate_bearing_margin, 0.0)
 
     @property
     def gate_range(self) -> float:

@@ -76,6 +76,8 @@ class ParticleSet:
         self._mu = np.zeros((rows, cap, 2))
         self._sigma = np.tile(np.eye(2), (rows, cap, 1, 1))
         self._n_obs = np.zeros((rows, cap), dtype=np.int64)
+        #: existence log odds of each landmark copy (kernels.existence_eq)
+        self._exist = np.zeros((rows, cap))
         # dirty slots: a flag per slot, their list, and the slots written since the last
         # clean check (see kernels.resample_particles)
         self._dirty = np.zeros(cap, dtype=np.bool_)
@@ -148,6 +150,11 @@ class ParticleSet:
         return self._view("_n_obs")
 
     @property
+    def existence(self) -> FloatArray:
+        """Existence log odds (M, K) of each landmark copy (+inf: a preloaded landmark)."""
+        return self._view("_exist")
+
+    @property
     def dirty_slots(self) -> frozenset[int]:
         """Slots whose values may differ between rows (see the module docstring)."""
         return frozenset(self._dirty_list[: int(self._n_dirty[0])].tolist())
@@ -170,9 +177,9 @@ class ParticleSet:
     def state(self) -> tuple:
         """The writable arrays the step kernels work on, in their argument order: poses,
         log weights, counts, means, covariances, observation counts, dirty flags, written
-        flags, dirty list, number of dirty slots."""
+        flags, dirty list, number of dirty slots, existence log odds."""
         return (self._poses, self._log_w, self._count, self._mu, self._sigma, self._n_obs,
-                self._dirty, self._written, self._dirty_list, self._n_dirty)
+                self._dirty, self._written, self._dirty_list, self._n_dirty, self._exist)
 
     # -- writes ------------------------------------------------------------------------------
 
@@ -198,10 +205,12 @@ class ParticleSet:
         mu = np.zeros((rows, new_cap, 2))
         sigma = np.tile(np.eye(2), (rows, new_cap, 1, 1))
         n_obs = np.zeros((rows, new_cap), dtype=np.int64)
+        exist = np.zeros((rows, new_cap))
         mu[:, :cap] = self._mu
         sigma[:, :cap] = self._sigma
         n_obs[:, :cap] = self._n_obs
-        self._mu, self._sigma, self._n_obs = mu, sigma, n_obs
+        exist[:, :cap] = self._exist
+        self._mu, self._sigma, self._n_obs, self._exist = mu, sigma, n_obs, exist
         for name, dtype in (("_dirty", np.bool_), ("_written", np.bool_),
                             ("_dirty_list", np.int64)):
             old = getattr(self, name)
@@ -251,6 +260,7 @@ class ParticleSet:
         self._mu.reshape(-1, 2)[flat] = mean
         self._sigma.reshape(-1, 2, 2)[flat] = cov
         self._n_obs.reshape(-1)[flat] = 1
+        self._exist.reshape(-1)[flat] = 0.0
         self._count[rows] += 1
         self._touch(slots)
         if self._grid is not None:
@@ -289,6 +299,7 @@ class ParticleSet:
         self._mu[:, :k] = means
         self._sigma[:, :k] = covs
         self._n_obs[:, :k] = 1
+        self._exist[:, :k] = math.inf  # a given map is certain: never removed
         self._count[:] = k
         if ids is not None:
             for slot, lid in enumerate(np.asarray(ids).tolist()):
@@ -321,7 +332,7 @@ class ParticleSet:
             self._grow_rows(p)
         kernels.resample_particles(idx, p, self._poses, self._count, self._mu, self._sigma,
                                    self._n_obs, self._dirty, self._written, self._dirty_list,
-                                   self._n_dirty, self._resamples)
+                                   self._n_dirty, self._resamples, self._exist)
         self._resampled(p)
 
     def resample_systematic(self, weights: FloatArray, n_out: int, u: float,
@@ -332,7 +343,7 @@ class ParticleSet:
             self._grow_rows(n_out)
         kernels.next_generation(weights, self._n, n_out, u, idx, self._poses, self._count,
                                 self._mu, self._sigma, self._n_obs, self._dirty, self._written,
-                                self._dirty_list, self._n_dirty, self._resamples)
+                                self._dirty_list, self._n_dirty, self._resamples, self._exist)
         self._resampled(n_out)
 
     def set_population(self, p: int) -> None:
@@ -357,4 +368,5 @@ class ParticleSet:
         self._mu = np.concatenate([self._mu, np.repeat(self._mu[:1], extra, 0)])
         self._sigma = np.concatenate([self._sigma, np.repeat(self._sigma[:1], extra, 0)])
         self._n_obs = np.concatenate([self._n_obs, np.repeat(self._n_obs[:1], extra, 0)])
+        self._exist = np.concatenate([self._exist, np.repeat(self._exist[:1], extra, 0)])
         self._refresh_views()

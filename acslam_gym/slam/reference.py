@@ -117,19 +117,47 @@ def in_gate(pose: FloatArray, landmark: FloatArray, max_range: float, half_fov: 
 # -- Eq. 5 association, Eq. 8-9 proposal, Eq. 11-13 update -------------------------------
 
 
-def associate(ll: FloatArray, log_p0: float) -> list[int]:
-    """Per observation (row of ``ll`` (J, C)), in order: the candidate of largest
-    likelihood among those not taken yet if it reaches ``log_p0``, else -1."""
-    taken: set[int] = set()
+#: ``associate`` codes of an observation without a match (as in :mod:`.kernels`).
+NEW_LANDMARK, REJECTED = -1, -2
+
+
+def mahalanobis(nu: FloatArray, cov_inv: FloatArray) -> float:
+    """``nu^T V^-1 nu``: the squared Mahalanobis distance of Eq. 5's exponent."""
+    return float(nu @ cov_inv @ nu)
+
+
+def associate(ll: FloatArray, d2: FloatArray, log_p0: float, gate_d2: float,
+              new_d2: float) -> list[int]:
+    """Joint association of one particle's step (``ll``, ``d2``: log Eq. 5 and Mahalanobis
+    distance^2 of each observation (row) against each candidate (column)): of all the
+    one-to-one assignments of observations to candidates inside the chi-square gate
+    (``d2 <= gate_d2``) and above p0, the one of largest joint likelihood (matched: ``ll``,
+    unmatched: ``log_p0``), found by trying them all. An unmatched observation is
+    NEW_LANDMARK when its d^2 to every candidate exceeds ``new_d2``, else REJECTED."""
+    n_obs, n_cand = ll.shape
+    allowed = [[c for c in range(n_cand) if d2[j, c] <= gate_d2 and ll[j, c] > log_p0]
+               for j in range(n_obs)]
+    best_total, best_match = 0.0, [-1] * n_obs
+
+    def search(j: int, chosen: list[int], total: float) -> None:
+        nonlocal best_total, best_match
+        if j == n_obs:
+            if total > best_total:
+                best_total, best_match = total, chosen.copy()
+            return
+        search(j + 1, chosen + [-1], total)
+        for c in allowed[j]:
+            if c not in chosen:
+                search(j + 1, chosen + [c], total + ll[j, c] - log_p0)
+
+    search(0, [], 0.0)
     out = []
-    for row in ll:
-        free = [c for c in range(row.shape[0]) if c not in taken]
-        best = max(free, key=lambda c: row[c], default=-1)
-        if best >= 0 and row[best] >= log_p0:
-            taken.add(best)
-            out.append(best)
+    for j, c in enumerate(best_match):
+        if c >= 0:
+            out.append(c)
         else:
-            out.append(-1)
+            nearest = min(d2[j].tolist(), default=math.inf)
+            out.append(NEW_LANDMARK if nearest > new_d2 else REJECTED)
     return out
 
 
@@ -234,6 +262,8 @@ class Particle:
     pose: FloatArray
     lm: list[FloatArray] = field(default_factory=list)
     lm_cov: list[FloatArray] = field(default_factory=list)
+    #: existence log odds of each landmark (+inf: preloaded)
+    exist: list[float] = field(default_factory=list)
     log_w: float = 0.0
     score: float = 0.0
 
@@ -323,10 +353,12 @@ class ReferenceFilter:
                 cands.append(k)
                 terms.append((z_hat, h_s, v, big_l))
         parts = [gaussian(t[3]) for t in terms]
-        ll = np.array([[log_likelihood_from(innovation(zj, t[0]), *g)
+        d2 = np.array([[mahalanobis(innovation(zj, t[0]), g[0])
                         for t, g in zip(terms, parts, strict=True)]
                        for zj in z]).reshape(z.shape[0], len(terms))
-        match = associate(ll, p.log_p0)
+        ll = np.array([[g[1] - 0.5 * d2[j, c] for c, g in enumerate(parts)]
+                       for j in range(z.shape[0])]).reshape(d2.shape)
+        match = associate(ll, d2, p.log_p0, p.association_d2, p.new_landmark_d2)
         inc = 0.0
         mean, s0 = q.pose.copy(), q.pose.copy()
         for j, c in enumerate(match):
@@ -344,10 +376,37 @@ class ReferenceFilter:
         for j, c in enumerate(match):
             if c >= 0:
                 self._update(q, cands[c], z[j])
-            else:
+                if p.landmark_existence and q.exist[cands[c]] < p.existence_max:
+                    q.exist[cands[c]] = min(q.exist[cands[c]] + p.existence_hit,
+                                            p.existence_max)
+            elif c == NEW_LANDMARK:
                 mu, sigma = init_landmark(q.pose, z[j], self.r)
                 q.lm.append(mu)
                 q.lm_cov.append(sigma)
+                q.exist.append(0.0)
+        if p.landmark_existence and z.shape[0]:
+            self._existence(q, cands, match, d2)
+
+    def _existence(self, q: Particle, cands: list[int], match: list[int],
+                   d2: FloatArray) -> None:
+        """Existence log odds: every candidate no observation explains (matched, or within
+        ``new_landmark_d2``) that lies inside the sensor's view from the final pose loses
+        ``existence_miss``; those below ``existence_remove`` are removed, the particle's
+        last landmark taking the slot (highest slot first)."""
+        p = self.p
+        doomed = []
+        for c, k in enumerate(cands):
+            if c in match or (d2[:, c] <= p.new_landmark_d2).any():
+                continue
+            z_hat = predict_measurement(q.pose, q.lm[k])
+            if z_hat[0] <= p.view_range and abs(z_hat[1]) <= p.view_half_fov:
+                q.exist[k] -= p.existence_miss
+                if q.exist[k] < p.existence_remove:
+                    doomed.append(k)
+        for k in sorted(doomed, reverse=True):
+            for lst in (q.lm, q.lm_cov, q.exist):
+                lst[k] = lst[-1]
+                lst.pop()
 
     def _known(self, q: Particle, z: FloatArray, id_list: list[int],
                eps: FloatArray | None) -> None:
@@ -381,6 +440,7 @@ class ReferenceFilter:
                 created[lid] = len(q.lm)
                 q.lm.append(mu)
                 q.lm_cov.append(sigma)
+                q.exist.append(0.0)
             else:
                 self._update(q, k, z[j])
 
@@ -404,7 +464,7 @@ class ReferenceFilter:
     def _copy(q: Particle) -> Particle:
         """A particle with its own copy of the map (no sharing between particles)."""
         return Particle(q.pose.copy(), [m.copy() for m in q.lm], [c.copy() for c in q.lm_cov],
-                        q.log_w, q.score)
+                        list(q.exist), q.log_w, q.score)
 
     def _resample(self, had_observations: bool) -> None:
         p = self.p

@@ -3,6 +3,7 @@ reference (acslam_gym.slam.reference), on random inputs; and whole filter runs o
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import subprocess
@@ -106,23 +107,84 @@ def test_in_gate_equals_eq4_inside_range_and_fov(seed, max_range, half_fov):
         assert got == ref.in_gate(pose, lm, max_range, min(half_fov, math.pi))
 
 
-@settings(max_examples=200, deadline=None)
+GATE_D2, NEW_D2, LOG_P0 = 13.8, 50.0, -20.0
+
+
+def _association_inputs(rng: np.random.Generator, n_obs: int, n_cand: int, crowded: bool):
+    """log Eq. 5 and d^2 of a random step: candidates with random V, observations near
+    some of them (inside the gate), outliers beyond it, far ones (new landmarks); with
+    ``crowded`` several observations land near one candidate."""
+    log_norm = rng.uniform(-2.0, 6.0, n_cand)
+    d2 = rng.choice([1.0, 10.0, 30.0, 200.0], (n_obs, n_cand)) * rng.uniform(0.05, 1.0,
+                                                                            (n_obs, n_cand))
+    if crowded and n_cand:
+        d2[:, 0] = rng.uniform(0.0, GATE_D2, n_obs)  # every observation wants candidate 0
+    ll = log_norm[None, :] - 0.5 * d2
+    return np.ascontiguousarray(ll), np.ascontiguousarray(d2)
+
+
+def _joint_value(ll, match, log_p0):
+    return sum(ll[j, c] if c >= 0 else log_p0 for j, c in enumerate(match))
+
+
+@settings(max_examples=300, deadline=None)
 @given(seeds, st.integers(0, 6), st.integers(0, 6), st.booleans())
-def test_associate_eq5_equals_the_reference(seed, n_obs, n_cand, ties):
-    """Maximum likelihood with the p0 threshold, one observation per landmark and step,
-    including candidates wanted by several observations, ties and empty scans."""
+def test_associate_eq5_equals_the_reference(seed, n_obs, n_cand, crowded):
+    """The joint association against trying every assignment: gated pairs, observations
+    competing for one landmark, outliers beyond the chi-square gate, new landmarks, empty
+    scans. The assignment is one-to-one, inside the gate, and as likely as the best."""
     rng = np.random.default_rng(seed)
-    ll = rng.normal(size=(n_obs, n_cand))
-    if ties:
-        ll = np.round(ll)  # many equal likelihoods: the first candidate wins
-    ll[rng.random(ll.shape) < 0.2] = -np.inf
+    ll, d2 = _association_inputs(rng, n_obs, n_cand, crowded)
     match, best = np.empty(n_obs, np.int64), np.empty(n_obs)
-    kernels.associate_eq5(np.ascontiguousarray(ll), n_obs, n_cand, -0.5,
-                          np.empty(n_cand, np.bool_), match, best)
-    assert match.tolist() == ref.associate(ll, -0.5)
-    for j, c in enumerate(match):
+    kernels.associate_eq5(ll, d2, n_obs, n_cand, LOG_P0, GATE_D2, NEW_D2,
+                          np.empty(n_cand, np.int64), match, best)
+    want = ref.associate(ll, d2, LOG_P0, GATE_D2, NEW_D2)
+    got = match.tolist()
+    assert got == want
+    matched = [c for c in got if c >= 0]
+    assert len(matched) == len(set(matched))  # no landmark gets two observations
+    for j, c in enumerate(got):
         if c >= 0:
-            assert best[j] == ll[j, c]
+            assert d2[j, c] <= GATE_D2 and best[j] == ll[j, c]
+        else:
+            assert best[j] == LOG_P0
+            nearest = d2[j].min(initial=np.inf)
+            assert c == (kernels.NEW_LANDMARK if nearest > NEW_D2 else kernels.REJECTED)
+    assert _joint_value(ll, got, LOG_P0) == pytest.approx(_joint_value(ll, want, LOG_P0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(seeds, st.integers(1, 7), st.integers(1, 7))
+def test_joint_assignment_is_the_best_of_all_assignments(seed, n_obs, n_cand):
+    """The Hungarian solution of a crowded step (every pair gated, integer gains with many
+    ties) is one-to-one and reaches the largest joint likelihood of any assignment."""
+    rng = np.random.default_rng(seed)
+    d2 = np.ascontiguousarray(rng.integers(0, 14, (n_obs, n_cand)).astype(float))
+    ll = np.ascontiguousarray(rng.integers(-3, 4, n_cand)[None, :] - 0.5 * d2)
+    match = np.empty(n_obs, np.int64)
+    kernels.joint_assignment(ll, d2, n_obs, n_cand, LOG_P0, GATE_D2, match)
+    got = match.tolist()
+    matched = [c for c in got if c >= 0]
+    assert len(matched) == len(set(matched))
+    want = ref.associate(ll, d2, LOG_P0, GATE_D2, NEW_D2)
+    assert _joint_value(ll, got, LOG_P0) == pytest.approx(_joint_value(ll, want, LOG_P0))
+
+
+def test_two_observations_of_one_landmark_get_one_match():
+    """Both observations are nearest to landmark 0; the joint assignment gives it to the
+    one that makes the step most likely and the other one takes landmark 1 (greedy order
+    would have given landmark 0 to observation 0 and rejected observation 1)."""
+    d2 = np.array([[1.0, 12.0], [2.0, 40.0]])
+    ll = -0.5 * d2
+    match, best = np.empty(2, np.int64), np.empty(2)
+    kernels.associate_eq5(ll, d2, 2, 2, LOG_P0, GATE_D2, NEW_D2, np.empty(2, np.int64),
+                          match, best)
+    assert match.tolist() == [1, 0]
+    # an outlier 20 d^2 from the landmark: outside the gate, too close to be new
+    d2 = np.array([[1.0], [20.0], [60.0]])
+    kernels.associate_eq5(-0.5 * d2, d2, 3, 1, LOG_P0, GATE_D2, NEW_D2,
+                          np.empty(1, np.int64), match := np.empty(3, np.int64), np.empty(3))
+    assert match.tolist() == [0, kernels.REJECTED, kernels.NEW_LANDMARK]
 
 
 # -- Eq. 8-9, Eq. 11-13, new landmarks ------------------------------------------------
@@ -237,6 +299,7 @@ def _compare(name: str, params: SLAMParams, steps, seed: int, initial_pose=(0.0,
         for q in r.particles:
             q.lm = [m.copy() for m in preload]
             q.lm_cov = [np.eye(2) * params.var_range for _ in preload]
+            q.exist = [math.inf for _ in preload]
     for args in steps:
         f.step(*args)
         r.step(*args)
@@ -249,6 +312,7 @@ def _compare(name: str, params: SLAMParams, steps, seed: int, initial_pose=(0.0,
                 np.testing.assert_allclose(ps.means[i, : len(q.lm)], q.lm, atol=1e-9)
                 np.testing.assert_allclose(ps.covariances[i, : len(q.lm)], q.lm_cov,
                                            rtol=1e-6, atol=1e-15)
+                np.testing.assert_allclose(ps.existence[i, : len(q.lm)], q.exist, atol=1e-12)
         # the scores that pick best_pose() (ties among them may break either way)
         np.testing.assert_allclose(f._score[: ps.n], [q.score for q in r.particles], atol=1e-8)
         assert f.ess == pytest.approx(r.ess, rel=1e-6)
@@ -275,6 +339,8 @@ def _runs(draw):
         if ids.size and rng.random() < 0.3:
             ids = np.append(ids, ids[0])  # an id seen twice in one step
         obs = z[ids] + rng.normal(0, 0.01, (ids.size, 2))
+        if ids.size and rng.random() < 0.3:
+            obs[-1, 0] += rng.uniform(0.05, 0.5)  # an outlier: rejected, or a new landmark
         steps.append((odo + rng.normal(0, 0.003, 3), np.abs(obs[:, 0]), obs[:, 1], ids))
     return seed, steps, draw(st.integers(1, 20)), draw(st.sampled_from(NAMES)), draw(
         st.booleans())
@@ -325,6 +391,63 @@ def test_gated_filters_evaluate_eq_4_7_only_inside_the_gate(name):
     assert got["pair_evaluations"] == want["pair_evaluations"]
     particle_steps = got["particle_steps"]
     assert got["pair_evaluations"] < got["gate_tests"] < 0.2 * particle_steps * 400
+
+
+def _spurious_landmark_steps():
+    """Two posts in view, and on the second step an outlier 0.4 m behind the first; then
+    the posts again for six steps (the outlier's landmark is in view and never seen)."""
+    posts = np.array([[0.6, 0.2], [0.5, -0.3]])
+    steps = []
+    pose = np.zeros(3)
+    for t in range(8):
+        odo = np.array([0.01, 0.0, 0.0])
+        pose = ref.compose(pose, odo)
+        z = ref.predict_measurement(pose, posts)
+        r, b, ids = z[:, 0], z[:, 1], np.array([0, 1])
+        if t == 1:
+            r, b, ids = np.append(r, r[0] + 0.4), np.append(b, b[0]), np.array([0, 1, 2])
+        steps.append((odo, r, b, ids))
+    return steps
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_existence_removes_a_spurious_landmark_like_the_reference(name):
+    """The outlier makes a provisional landmark; predicted in view and not seen, its log
+    odds fall by existence_miss per step until it is removed, in the kernel as in the
+    reference. The re-observed posts gain existence_hit per step up to existence_max."""
+    params = SLAMParams(n_particles=3, m_min=2, m_max=4, var_dx=1e-8, var_dy=1e-8,
+                        var_dtheta=1e-8)
+    f = make_filter(name, params, rng=np.random.default_rng(0))
+    steps = _spurious_landmark_steps()
+    for t, args in enumerate(steps):
+        f.step(*args[:3])
+        if t == 1:
+            assert (f.particles.counts == 3).all()
+            np.testing.assert_array_equal(f.particles.existence[:, 2], 0.0)
+    assert (f.particles.counts == 2).all()
+    np.testing.assert_allclose(f.particles.existence[:, :2], params.existence_max)
+    _compare(name, params, [a[:3] for a in steps], 0)
+    # without existence management the outlier's landmark stays
+    g = make_filter(name, dataclasses.replace(params, landmark_existence=False),
+                    rng=np.random.default_rng(0))
+    for args in steps:
+        g.step(*args[:3])
+    assert (g.particles.counts == 3).all()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_two_observations_of_one_landmark_in_one_step_update_it_once(name):
+    """Mutual exclusion in a filter step: two observations 2 cm apart of the one landmark
+    of a one-particle filter; one updates it (observation count 2), the other is rejected
+    (too close to be a new landmark), in the kernel and the reference alike."""
+    params = SLAMParams(n_particles=1, m_min=1, m_max=1)
+    f = make_filter(name, params, rng=np.random.default_rng(0))
+    f.preload_map([[0.5, 0.0]])
+    f.step((0.0, 0.0, 0.0), [0.5, 0.52], [0.0, 0.0])
+    assert f.particles.counts.tolist() == [1]
+    assert f.particles.observation_counts[0, 0] == 2
+    _compare(name, params, [((0.0, 0.0, 0.0), [0.5, 0.52], [0.0, 0.0])], 0,
+             preload=np.array([[0.5, 0.0]]))
 
 
 def test_empty_scan_and_one_particle():

@@ -51,10 +51,23 @@ def test_presets():
     ("field", "value"),
     [("n_particles", 0), ("m_min", 0), ("var_dx", -1e-5), ("var_range", 0.0),
      ("var_bearing", float("nan")), ("p0", 0.0), ("max_range", -1.0), ("fov", 7.0),
-     ("resample_ess_ratio", 1.5), ("grid_cell", 0.0), ("n_particles", 2.5)],
+     ("resample_ess_ratio", 1.5), ("grid_cell", 0.0), ("n_particles", 2.5),
+     ("gate_probability", 1.0), ("gate_probability", 0.0), ("new_landmark_d2", 5.0),
+     ("new_landmark_d2", float("inf")), ("existence_hit", float("nan")),
+     ("existence_miss", 0.0), ("existence_remove", 0.5), ("existence_max", -1.0)],
 )
 def test_validation_names_the_field(field, value):
-    with pytest.raises(ValueError, match=f"SLAMParams.{field}"):
+    with pytest.raises(ValueError, match=f"SLAMParams.{field} .*got {value!r}"):
         SLAMParams(**{field: value})
     with pytest.raises(ValueError, match="m_min must be <= m_max"):
         SLAMParams(m_min=21)
+
+
+def test_association_gate_is_the_chi_square_quantile():
+    from acslam_gym.slam.params import chi2_2dof_quantile
+    assert chi2_2dof_quantile(0.999) == pytest.approx(13.8155, rel=1e-4)
+    assert chi2_2dof_quantile(0.99) == pytest.approx(9.2103, rel=1e-4)
+    p = SLAMParams(gate_probability=0.999, new_landmark_d2=20.0)
+    assert p.association_d2 == pytest.approx(13.8155, rel=1e-4)
+    assert SLAMParams().new_landmark_d2 >= SLAMParams().association_d2
+    assert SLAMParams().view_range < SLAMParams().max_range

@@ -191,10 +191,7 @@ def time_against_reference(name: str, case, particles: int, seed: int, steps: in
     if preload is not None:
         ids = np.arange(preload.shape[0])
         fast.preload_map(preload, ids=ids if known else None)
-        cov = np.eye(2) * params.var_range
-        for q in slow.particles:
-            q.lm = [m.copy() for m in preload]
-            q.lm_cov = [cov.copy() for _ in preload]
+        slow.preload_map(preload)
         if known:
             slow.slot_of_id = {int(i): int(i) for i in ids}
     n = min(steps, len(odo))

@@ -302,6 +302,17 @@ class ReferenceFilter:
         self.r = params.measurement_noise
         self.var = params.motion_variances
 
+    def preload_map(self, means: ArrayLike, covariances: ArrayLike | None = None) -> None:
+        """Every particle gets the same map (as :meth:`SLAMFilter.preload_map`): ``means``
+        (K, 2), ``covariances`` (K, 2, 2) (default ``var_range * I``), existence +inf."""
+        mu = np.asarray(means, dtype=np.float64)
+        cov = (np.tile(np.eye(2) * self.p.var_range, (mu.shape[0], 1, 1))
+               if covariances is None else np.asarray(covariances, dtype=np.float64))
+        for q in self.particles:
+            q.lm = [m.copy() for m in mu]
+            q.lm_cov = [c.copy() for c in cov]
+            q.exist = [math.inf] * mu.shape[0]
+
     def best_pose(self) -> FloatArray:
         return self.particles[int(np.argmax([q.score for q in self.particles]))].pose.copy()
 

@@ -296,10 +296,7 @@ def _compare(name: str, params: SLAMParams, steps, seed: int, initial_pose=(0.0,
     r = ref.ReferenceFilter(name, params, np.random.default_rng(seed), initial_pose)
     if preload is not None:
         f.preload_map(preload)
-        for q in r.particles:
-            q.lm = [m.copy() for m in preload]
-            q.lm_cov = [np.eye(2) * params.var_range for _ in preload]
-            q.exist = [math.inf for _ in preload]
+        r.preload_map(preload)
     for args in steps:
         f.step(*args)
         r.step(*args)

@@ -258,20 +258,18 @@ class SLAMParams:
     @classmethod
     def mrclam(cls, **overrides: Any) -> SLAMParams:
         """A starting point for the UTIAS MRCLAM dataset (camera range-bearing to barcoded
-        landmarks, 0.02 s odometry steps), set from what is known of such recordings and
-        checked on the simulated ones (``acslam mrclam-sim``, docs/results.md): range sd
-        0.1 m and bearing sd 1 degree (MRCLAM's camera: 0.08-0.12 m, 0.6-1.1 deg), per-step
-        increment noise 1 mm / 1 mm / 0.0039 rad (the heading sd fitted over 1 s windows,
-        :func:`acslam_gym.slam.noise.estimate_noise`: the odometry error is correlated in
-        time), the gate out to 10 m over the camera's 60-degree view (the existence misses
-        need the real view), no edge dropping (a point detector, no clipped circle fits),
-        and a small existence miss (0.2: the camera reports a post in only a fraction of
-        its frames)."""
-        var_range, var_bearing = 0.1**2, math.radians(1.0) ** 2
+        landmarks, 0.02 s odometry steps). Rough, documented guesses: range sd 0.14 m,
+        bearing sd 0.05 rad, 1 mm / 2 mrad increment noise per step, the gate out to 10 m
+        over the camera's 60-degree view (the existence misses need the real view), no edge
+        dropping (a point detector, no clipped circle fits), and a small existence miss
+        (0.2: the camera reports a post in only a fraction of its frames). The noise
+        models fitted to a log (:func:`acslam_gym.slam.noise.estimate_noise`) were tried on
+        the simulated recordings and not adopted (docs/results.md)."""
+        var_range, var_bearing = 0.02, 0.05**2
         base = cls(
             var_dx=1e-6,
             var_dy=1e-6,
-            var_dtheta=1.5e-5,
+            var_dtheta=4e-6,
             var_range=var_range,
             var_bearing=var_bearing,
             p0=p0_from_mahalanobis(DEFAULT_GATE_D2, var_range, var_bearing),

@@ -98,10 +98,14 @@ def _scores(scores: Any) -> np.ndarray:
 
 def iqm(scores: Any) -> float:
     """Interquartile mean: the mean of the middle 50 % of all run x task scores (the 25 %
-    trimmed mean over the flattened array, as ``rliable.metrics.aggregate_iqm``)."""
-    from scipy import stats
+    trimmed mean over the flattened array, as ``rliable.metrics.aggregate_iqm``).
 
-    return float(stats.trim_mean(_scores(scores), proportiontocut=0.25, axis=None))
+    The steps of ``scipy.stats.trim_mean(a, 0.25, axis=None)`` (partition at the cuts,
+    mean of the middle) without its array-API dispatch: the same value at a fraction of
+    the cost; the bootstrap of every benchmark summary calls it 2000 times per score."""
+    a = _scores(scores).ravel()
+    cut = int(0.25 * a.size)
+    return float(np.mean(np.partition(a, (cut, a.size - cut - 1))[cut:a.size - cut]))
 
 
 def probability_of_improvement(x: Any, y: Any) -> float:

@@ -43,6 +43,9 @@ BENCHMARK_POLICIES = ("frontier_explorer", "nearest", "random", "greedy_gain", "
 BENCHMARK_DEFAULT_POLICIES = BENCHMARK_POLICIES[:-1]
 BENCHMARK_DEFAULT_MAPS = ("procedural", "sparse", "compressed")
 BENCH_ENV_CASES = ("sensors", "sensors_unwrapped", "sensors_render", "explore", "cartpole")
+#: acslam_gym.scripts.bench_interrupt.CASES
+BENCH_INTERRUPT_CASES = ("demo", "table1", "table2", "train", "train_subproc", "benchmark",
+                         "soak", "floor_plans")
 
 
 # ---------------------------------------------------------------------- value types
@@ -705,6 +708,18 @@ def bench_scaling(prog: str | None = None) -> argparse.ArgumentParser:
     return p
 
 
+def bench_interrupt(prog: str | None = None) -> argparse.ArgumentParser:
+    p = _parser("bench_interrupt", prog)
+    _out(p, "runs/interrupt")
+    p.add_argument("--cases", action=CommaList, item_choices=BENCH_INTERRUPT_CASES,
+                   default=None, help=f"some of {','.join(BENCH_INTERRUPT_CASES)} (default all)")
+    p.add_argument("--signals", action=CommaList, item_choices=("sigint", "sigterm"),
+                   default=None, help="some of sigint,sigterm (default both)")
+    p.add_argument("--repeats", type=positive_int, default=1,
+                   help="rounds over the cases (default 1)")
+    return p
+
+
 #: Script module name -> parser builder (a new command adds one line).
 PARSERS: dict[str, Callable[[str | None], argparse.ArgumentParser]] = {
     "demo": demo,
@@ -723,6 +738,7 @@ PARSERS: dict[str, Callable[[str | None], argparse.ArgumentParser]] = {
     "teleop": teleop,
     "benchmark_floor_plans": benchmark_floor_plans,
     "bench_scaling": bench_scaling,
+    "bench_interrupt": bench_interrupt,
 }
 
 

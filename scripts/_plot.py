@@ -22,6 +22,15 @@ def pyplot() -> Any:
     return plt
 
 
+def preload() -> None:
+    """Import matplotlib in a background thread now, so that a command that draws its
+    figures when it ends (or is interrupted) does not start its clean-up with the import
+    (about 0.6 s of CPU; several seconds on a loaded machine)."""
+    import threading
+
+    threading.Thread(target=pyplot, name="preload-matplotlib", daemon=True).start()
+
+
 def save(fig: Any, path: str | Path, dpi: int = 110) -> Path:
     """Write ``fig`` to ``path`` (folders created) and close it."""
     p = Path(path)

@@ -91,10 +91,18 @@ def signals_as_interrupt() -> Iterator[None]:
             signal.signal(s, h)
 
 
-def command(prog: str, body: Callable[[], int | None], out: str | Path | None = None) -> int:
+def command(prog: str, body: Callable[[], int | None], out: str | Path | None = None,
+            plots: bool = False) -> int:
     """Run a command's ``body()`` and return its exit status: its return value (None: 0),
     or :data:`EXIT_INTERRUPTED` after SIGINT / SIGTERM / SIGHUP, with one line on stderr
-    naming the signal and the folder ``out`` that holds what finished."""
+    naming the signal and the folder ``out`` that holds what finished. ``plots``: the
+    command draws figures at its end, also after an interrupt; matplotlib is imported in
+    the background while it works (:func:`acslam_gym.scripts._plot.preload`), so that
+    stopping does not wait for the import."""
+    if plots:
+        from acslam_gym.scripts._plot import preload
+
+        preload()
     try:
         with signals_as_interrupt():
             return int(body() or 0)

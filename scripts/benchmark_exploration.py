@@ -671,7 +671,7 @@ def speed(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parsers.parse_args("benchmark_exploration", argv)
-    return command("benchmark-exploration", lambda: report(args), args.out)
+    return command("benchmark-exploration", lambda: report(args), args.out, plots=True)
 
 
 def report(args: argparse.Namespace) -> int:

@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import resource
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ from typing import Any
 import numpy as np
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line
+from acslam_gym.scripts._run import command
 
 TARGET_COVERAGE = 0.95
 
@@ -119,7 +119,14 @@ def main(argv: list[str] | None = None) -> int:
         "load_start": [round(x, 2) for x in os.getloadavg()],
         "runs": [],
         "families": {},
+        "interrupted": None,
     }
+    return command("benchmark-floor-plans", lambda: _run_maps(maps, args, report), args.out)
+
+
+def _run_maps(maps: list[str], args: argparse.Namespace, report: dict[str, Any]) -> int:
+    """Run the maps one after the other, writing the report after each (an interrupt keeps
+    the finished ones and marks the report ``interrupted``)."""
     try:
         for m in maps:
             rec = run_one(m, args)
@@ -145,9 +152,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"{rec['collisions']}, given up {rec['given_up']}, heading change "
                   f"{rec['heading_change_per_m']:.2f} rad/m, {rec['cpu_ms_per_step']:.1f} "
                   "ms/step", flush=True)
-    except KeyboardInterrupt:
-        print(f"interrupted; {len(report['runs'])} runs written to {args.out}", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        report["interrupted"] = str(exc.args[0]) if exc.args else "SIGINT"
+        (args.out / "floor_plans.json").write_text(json.dumps(report, indent=2))
+        raise  # command(): one line, exit 130
     print(f"written to {args.out}: floor_plans.json, floor_plans.md")
     return 0
 

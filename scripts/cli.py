@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "benchmark-floor-plans": ("benchmark_floor_plans",
                               "the scripted explorer on building-scale floor plans, by family"),
     "bench-scaling": ("bench_scaling", "the benchmark on Ray with 1 and 2 workers: speed-up"),
+    "bench-interrupt": ("bench_interrupt", "seconds from SIGINT / SIGTERM to each command's exit"),
 }
 
 

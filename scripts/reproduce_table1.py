@@ -458,7 +458,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parsers.parse_args("reproduce_table1", argv)
-    return command("table1", lambda: report_table(args), args.out)
+    return command("table1", lambda: report_table(args), args.out, plots=True)
 
 
 def report_table(args: argparse.Namespace) -> int:

@@ -567,7 +567,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parsers.parse_args("reproduce_table2", argv)
-    return command("table2", lambda: report_table(args), args.out)
+    return command("table2", lambda: report_table(args), args.out, plots=True)
 
 
 def report_table(args: argparse.Namespace) -> int:

@@ -381,6 +381,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             venv.save(str(vecnormalize_path(out / "model.zip")))
     if cfg["eval_freq"] and not interrupted:
         periodic.run_eval()  # final evaluation
+    if interrupted and args.vec == "subproc":
+        _stop_workers(venv)
     venv.close()
     summary = {
         "algo": args.algo,
@@ -410,6 +412,21 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     if interrupted:
         raise KeyboardInterrupt(interrupted)
     return summary
+
+
+def _stop_workers(venv: Any) -> None:
+    """After an interrupt: end the SubprocVecEnv's env workers at once. ``close()`` would
+    first wait for the step they are in (a frontier-choice macro step can take seconds)
+    and then ask each to close; their envs hold nothing to save."""
+    base = venv.unwrapped
+    for proc in getattr(base, "processes", []):
+        proc.terminate()
+    for proc in getattr(base, "processes", []):
+        proc.join(timeout=5)
+    for remote in getattr(base, "remotes", []):
+        remote.close()
+    base.waiting = False
+    base.closed = True
 
 
 def _plot(path: Path, episodes: list, history: list, algo: str) -> None:
@@ -471,7 +488,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parsers.parse_args("train_ppo", argv)
     if args.sweep or args.sweep_file or args.backend == "ray":
         return command("train", lambda: _sweep_main(args), args.out)
-    return command("train", lambda: report(args), args.out)
+    return command("train", lambda: report(args), args.out, plots=True)
 
 
 def report(args: argparse.Namespace) -> int:

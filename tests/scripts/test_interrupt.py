@@ -6,91 +6,22 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
-import threading
 import time
-from pathlib import Path
 
 import pytest
 from acslam_gym.scripts import _run
+from acslam_gym.scripts.bench_interrupt import Running, alive, descendants
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _children(pid: int) -> set[int]:
-    """Every live descendant of ``pid`` (from /proc)."""
-    parents: dict[int, int] = {}
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-        except OSError:
-            continue
-        fields = stat.rsplit(")", 1)[1].split()
-        if fields[0] != "Z":
-            parents[int(d.name)] = int(fields[1])
-    out: set[int] = set()
-    todo = [pid]
-    while todo:
-        p = todo.pop()
-        for c, pp in parents.items():
-            if pp == p and c not in out:
-                out.add(c)
-                todo.append(c)
-    return out
+_children = descendants
+_alive = alive
 
 
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+class Command(Running):
+    """A running ``acslam`` command (:class:`acslam_gym.scripts.bench_interrupt.Running`)
+    whose :meth:`stop` returns the seconds until it exited."""
 
-
-class Command:
-    """A command started in its own process group; stderr collected by a thread."""
-
-    def __init__(self, *args: str) -> None:
-        env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MPLBACKEND": "Agg"}
-        self.proc = subprocess.Popen([sys.executable, "-m", "acslam_gym.scripts.cli", *args],
-                                     cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, start_new_session=True)
-        self.err: list[str] = []
-        self._t = threading.Thread(target=lambda: self.err.extend(self.proc.stderr), daemon=True)
-        self._t.start()
-
-    def wait_for(self, cond, timeout: float = 240.0) -> None:
-        t0 = time.monotonic()
-        while not cond():
-            if self.proc.poll() is not None:
-                raise AssertionError(f"ended early ({self.proc.returncode}): {self.stderr}")
-            if time.monotonic() - t0 > timeout:
-                self.proc.kill()
-                raise AssertionError(f"timed out waiting: {self.stderr}")
-            time.sleep(0.1)
-
-    def stop(self, sig: int, group: bool) -> float:
-        """Send ``sig`` (to the whole group, as a terminal's Ctrl-C does, or to the command
-        alone, as ``kill`` does); return the seconds until it exited."""
-        t0 = time.monotonic()
-        if group:
-            os.killpg(self.proc.pid, sig)
-        else:
-            self.proc.send_signal(sig)
-        try:
-            self.proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            raise
-        self._t.join(timeout=5)
-        return time.monotonic() - t0
-
-    @property
-    def stderr(self) -> str:
-        return "".join(self.err)
+    def stop(self, sig: int, group: bool) -> float:  # type: ignore[override]
+        return super().stop(sig, group)["exit_s"]
 
 
 def _no_orphans(pids: set[int]) -> None:
@@ -150,6 +81,18 @@ def test_ctrl_c_on_the_demo_writes_the_summary_so_far(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["interrupted"] == "SIGINT" and 0 < s["steps"] < 20000
     assert (out / "final.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_sigterm_on_the_floor_plan_benchmark_keeps_the_finished_maps(tmp_path):
+    out = tmp_path / "fp"
+    cmd = Command("benchmark-floor-plans", "--maps", "office:0,office:1,office:2,office:3",
+                  "--max-steps", "300", "--out", str(out))
+    cmd.wait_for(lambda: (out / "floor_plans.json").exists())
+    cmd.stop(signal.SIGTERM, group=False)
+    _check_clean_exit(cmd, "benchmark-floor-plans", "SIGTERM")
+    rep = json.loads((out / "floor_plans.json").read_text())
+    assert rep["interrupted"] == "SIGTERM" and 1 <= len(rep["runs"]) < 4
 
 
 @pytest.mark.slow
@@ -227,3 +170,25 @@ def test_run_writer_writes_one_file_per_run(tmp_path):
     assert json.loads((tmp_path / "runs" / "sparse_seed_0.json").read_text()) == {
         "a": 1.0, "b": None}
     assert not list((tmp_path / "runs").glob(".*tmp"))
+
+
+# ---------------------------------------------------------------------- the stop-time figures
+def test_bench_interrupt_cases_are_the_parsers_choices():
+    from acslam_gym.scripts import _parsers, bench_interrupt
+
+    assert tuple(bench_interrupt.CASES) == _parsers.BENCH_INTERRUPT_CASES
+
+
+@pytest.mark.slow
+def test_bench_interrupt_measures_a_command_and_its_checks(tmp_path, capsys):
+    from acslam_gym.scripts import bench_interrupt
+
+    assert bench_interrupt.main(["--cases", "table2", "--signals", "sigterm",
+                                 "--out", str(tmp_path)]) == 0
+    rep = json.loads((tmp_path / "interrupt.json").read_text())
+    (row,) = rep["runs"]
+    assert row["case"] == "table2" and row["signal"] == "sigterm"
+    assert row["clean"] and row["returncode"] == 130 and row["exit_s"] > 0
+    assert rep["complete"] and rep["summary"]["table2/sigterm"]["all_clean"]
+    assert len(row["load_before"]) == 3 and rep["command"].startswith("acslam bench-interrupt")
+    assert "table2/sigterm" in capsys.readouterr().out

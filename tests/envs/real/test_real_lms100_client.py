@@ -147,15 +147,22 @@ def test_stall_without_auto_reconnect_raises():
                     lms.read_scan()
 
 
-def test_laser_gone_gives_up_after_bounded_attempts():
+def test_laser_gone_gives_up_after_bounded_attempts(caplog):
+    # bounded by count and back-off (what the log says the client did), not by wall time,
+    # which a loaded machine stretches
     laser = FakeLMS100().start()
     lms = client(laser, max_reconnects=3, backoff_initial=0.02, backoff_max=0.05).__enter__()
     lms.read_scan()
     laser.stop()
-    t0 = time.monotonic()
-    with pytest.raises(ScanTimeout, match="3 reconnect attempts failed"):
-        lms.read_scan()
-    assert time.monotonic() - t0 < 3.0
+    with caplog.at_level(logging.WARNING, logger="acslam_gym.envs.real.lms100"):
+        with pytest.raises(ScanTimeout, match="3 reconnect attempts failed"):
+            for _ in range(3):  # scans sent before the stop may still be unread: read on
+                lms.read_scan()
+    planned = [r.args for r in caplog.records if r.getMessage().startswith("LMS100 ")
+               and "reconnect attempt" in r.getMessage() and " in " in r.getMessage()]
+    assert [(a[2], a[3]) for a in planned] == [(1, 3), (2, 3), (3, 3)]
+    assert [a[4] for a in planned] == [0.02, 0.04, 0.05]  # doubled, capped at backoff_max
+    assert lms.reconnects == 0
     lms.close()
 
 

@@ -22,13 +22,18 @@ def pyplot() -> Any:
     return plt
 
 
+def _import_for_the_end() -> None:
+    pyplot()
+    import scipy.stats  # noqa: F401  (the summaries' intervals, acslam_gym.stats)
+
+
 def preload() -> None:
-    """Import matplotlib in a background thread now, so that a command that draws its
-    figures when it ends (or is interrupted) does not start its clean-up with the import
-    (about 0.6 s of CPU; several seconds on a loaded machine)."""
+    """Import matplotlib and scipy.stats in a background thread now, so that a command
+    that draws its figures and intervals when it ends (or is interrupted) does not start
+    its clean-up with the imports (``acslam bench-interrupt`` measures the stop)."""
     import threading
 
-    threading.Thread(target=pyplot, name="preload-matplotlib", daemon=True).start()
+    threading.Thread(target=_import_for_the_end, name="preload", daemon=True).start()
 
 
 def save(fig: Any, path: str | Path, dpi: int = 110) -> Path:

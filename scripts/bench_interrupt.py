@@ -7,10 +7,10 @@ Each case starts a real command (``python -m acslam_gym.scripts.cli ...``, in it
 process group, its output folder under ``--out``), waits until it is in the middle of its
 work (a progress line with a rate, a finished run file, or a checkpoint, per case), sends
 the signal and polls ``/proc`` every 10 ms. Figures per run: ``exit_s``, the wall time from
-the signal to the command's exit; ``cpu_s``, the CPU time the command itself used in that
-interval (on a loaded machine the wall time stretches with the load, the CPU time does not:
-it is about what an idle core would take); ``children_s``, the wall time until the last
-child process was gone. Signals:
+the signal to the command's exit; ``cpu_s``, the CPU time the command and its child
+processes used in that interval (on a loaded machine the wall time stretches with the load,
+the CPU time does not: it is about what idle cores would take); ``children_s``, the wall
+time until the last child process was gone. Signals:
 
 * ``sigint``: SIGINT to the whole process group, as a terminal's Ctrl-C does;
 * ``sigterm``: SIGTERM to the command alone, as ``kill`` or a job scheduler does.
@@ -83,9 +83,13 @@ def alive(pid: int) -> bool:
 
 
 def _cpu_s(pid: int) -> float:
-    """CPU time (user + system, s) used so far by process ``pid`` itself."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU time (user + system, s) used so far by process ``pid`` and its waited-for
+    children (0 if it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return sum(int(f) for f in fields[11:15]) / os.sysconf("SC_CLK_TCK")
 
 
 class Running:
@@ -134,7 +138,9 @@ class Running:
         as ``kill``) and wait: ``exit_s`` (signal to the command's exit), ``children_s``
         (signal to the last descendant gone; None if it had none), ``children``."""
         kids = descendants(self.proc.pid)
-        cpu0 = _cpu_s(self.proc.pid)
+        # what the command and its live children had used: the exit's rusage counts the
+        # command and every child it waited for
+        cpu0 = _cpu_s(self.proc.pid) + sum(_cpu_s(k) for k in kids)
         t0 = time.monotonic()
         if group:
             os.killpg(self.proc.pid, sig)

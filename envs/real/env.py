@@ -137,11 +137,12 @@ class ACSLAMRealSensorsEnv(gym.Env):
       at reset. No-echo readings (NaN from the client: raw values 0..15) are reported as
       ``max_range``, and ranges are clipped to ``[0, max_range]`` (1.10 m, the paper's LRF:
       the LMS100 sees 20 m, the SLAM and explorer parameters are the paper's).
-    * ``odometry``: the body-frame increment (CONVENTIONS) between the odometry poses of
-      successive steps. Each pose is the newest SIP's, extrapolated with the SIP's wheel
-      velocities to the arrival time of the scan used in the same step (at most 0.2 s;
-      ``extrapolate_odometry=False`` turns this off), so odometry and landmarks refer to
-      the same instant. An increment beyond 1 m raises ``OdometryError``.
+    * ``odometry``: the body-frame increment (:func:`acslam_gym.robot.relative_increment`)
+      between the odometry poses of successive steps. Each pose is the newest SIP's,
+      extrapolated with the SIP's wheel velocities to the arrival time of the scan used in
+      the same step (at most 0.2 s; ``extrapolate_odometry=False`` turns this off), so
+      odometry and landmarks refer to the same instant. An increment beyond 1 m raises
+      ``OdometryError``.
     * ``landmarks``: :class:`acslam_gym.landmarks.LandmarkExtractor` (the simulated env's
       extractor) on the resampled scan with the NaNs kept (invalid readings, never part of
       a cluster) and ``max_range``; observations are moved from the laser frame into the

@@ -70,25 +70,48 @@ def _signame(exc: BaseException) -> str:
     return "SIGINT"
 
 
+#: Signals received inside :func:`signals_as_interrupt` and not yet raised by
+#: :func:`check_interrupt` (names, oldest first).
+_PENDING: list[str] = []
+
+
+def check_interrupt() -> None:
+    """Raise ``KeyboardInterrupt(name)`` for a signal that came inside
+    :func:`signals_as_interrupt` and that no code saw. Python raises the handler's
+    ``KeyboardInterrupt`` wherever the main thread is; raised inside a finaliser (a
+    generator the garbage collector closes, a ``__del__``) it is printed and dropped, and
+    the command would run on. A loop that calls this once per step cannot miss a signal."""
+    if _PENDING:
+        name = _PENDING[0]
+        _PENDING.clear()
+        raise KeyboardInterrupt(name)
+
+
 @contextlib.contextmanager
 def signals_as_interrupt() -> Iterator[None]:
-    """Inside the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt("SIGTERM")`` (or
-    ``"SIGHUP"``) in the main thread, as SIGINT does: one clean-up path for all three.
-    Outside the main thread this does nothing."""
+    """Inside the block, SIGINT, SIGTERM and SIGHUP raise ``KeyboardInterrupt("SIGINT")``
+    (``"SIGTERM"``, ``"SIGHUP"``) in the main thread: one clean-up path for all three; each
+    is also remembered for :func:`check_interrupt`. Outside the main thread this does
+    nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(signal.Signals(signum).name)
+        name = signal.Signals(signum).name
+        _PENDING.append(name)
+        raise KeyboardInterrupt(name)
 
-    wanted = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
-    old = {s: signal.signal(s, handler) for s in wanted}
+    wanted = [signal.SIGINT, signal.SIGTERM] + (
+        [signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    old = {s: signal.signal(s, handler) for s in wanted
+           if s != signal.SIGINT or signal.getsignal(s) is not signal.SIG_IGN}
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        _PENDING.clear()
 
 
 def command(prog: str, body: Callable[[], int | None], out: str | Path | None = None,

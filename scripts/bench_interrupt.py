@@ -228,6 +228,7 @@ def measure(case: str, how: str, out: Path) -> dict[str, Any]:
             "clean": (cmd.proc.returncode == 130 and "Traceback" not in cmd.stderr
                       and len(lines) == 1),
             "wait_s": started_s, "load_before": [round(x, 2) for x in load],
+            "stderr_tail": cmd.stderr[-2000:],
             "command": " ".join(["acslam", *args, "--out", str(folder)])}
 
 

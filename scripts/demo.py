@@ -34,7 +34,7 @@ import numpy as np
 from acslam_gym.agents.explorer import EpisodeResult, FrontierExplorer, run_episode
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, fmt_value, machine_info, out_dir, write_json
-from acslam_gym.scripts._run import command
+from acslam_gym.scripts._run import check_interrupt, command
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
@@ -176,6 +176,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     with tqdm(total=args.max_steps, desc="exploring", unit="step", mininterval=0.5) as bar:
 
         def on_step(step: int, obs: Any, info: dict[str, Any]) -> None:
+            check_interrupt()  # a signal whose KeyboardInterrupt a finaliser dropped
             bar.update(1)
             st = explorer.state
             bar.set_postfix(

@@ -192,3 +192,25 @@ def test_bench_interrupt_measures_a_command_and_its_checks(tmp_path, capsys):
     assert rep["complete"] and rep["summary"]["table2/sigterm"]["all_clean"]
     assert len(row["load_before"]) == 3 and rep["command"].startswith("acslam bench-interrupt")
     assert "table2/sigterm" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_signal_whose_interrupt_a_finaliser_dropped_is_raised_by_the_next_check():
+    class Finalised:
+        def __del__(self):  # the handler's KeyboardInterrupt lands in here and is dropped
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.5)
+
+    went_on: list[bool] = []
+
+    def body() -> int:
+        Finalised()  # collected at once: the interrupt is printed as ignored
+        went_on.append(True)  # ... and the body goes on
+        for _ in range(50):
+            _run.check_interrupt()
+            time.sleep(0.01)
+        return 0
+
+    assert _run.command("x", body) == 130
+    assert went_on == [True]
+    _run.check_interrupt()  # nothing pending after the command

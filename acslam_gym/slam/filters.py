@@ -96,6 +96,8 @@ _NO_DRAWS = np.zeros((0, 3))
 
 
 def _as_float_array(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
     try:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -119,6 +121,8 @@ def _validate_ids(ids: ArrayLike | None, shape: tuple[int, ...]) -> IntArray:
             f"ids of shape {shape} are required with known_correspondence=True, got None"
         )
     raw = np.asarray(ids)
+    if raw.dtype == np.int64 and raw.shape == shape:
+        return raw
     if raw.shape != shape:
         raise ValueError(f"ids must have the shape of ranges {shape}, got shape {raw.shape}")
     if raw.size and not np.issubdtype(raw.dtype, np.integer):
@@ -240,9 +244,16 @@ class SLAMFilter:
         self._score = np.zeros(max(self._ps.row_capacity, p.m_max))
         self._ess = float(n)
         self._counters = np.zeros(4, dtype=np.int64)
-        self._z = np.empty((16, 2))
-        self._kept = np.empty(16, dtype=np.int64)
+        self._observation_buffers(16)
         self._allocate_scratch()
+
+    def _observation_buffers(self, size: int) -> None:
+        """The step's observation buffers, for up to ``size`` observations."""
+        self._z = np.empty((size, 2))
+        self._kept = np.empty(size, dtype=np.int64)
+        self._slots = np.empty(size, dtype=np.int64)
+        self._weigh_new = np.empty(size, dtype=np.bool_)
+        self._create = np.empty(size, dtype=np.bool_)
 
     def preload_map(
         self, means: ArrayLike, covariances: ArrayLike | None = None, ids: ArrayLike | None = None
@@ -286,6 +297,8 @@ class SLAMFilter:
         self._lw_norm = np.zeros(rows)
         self._w_norm = np.zeros(rows)
         self._idx = np.zeros(max(rows, self.params.m_max), dtype=np.int64)
+        self._eps_motion = np.empty((max(rows, self.params.m_max), 3))
+        self._eps_pose = np.empty((max(rows, self.params.m_max), 3))
         #: every step with observations resamples (so its uniform draw is made up front)
         self._always_resamples = self.adapts_population or self.params.resample_ess_ratio >= 1.0
 
@@ -319,7 +332,7 @@ class SLAMFilter:
     @property
     def best_index(self) -> int:
         """Particle with the largest importance weight of the last update."""
-        return int(np.argmax(self._score[: self._ps.n]))
+        return kernels.best_particle(self._score, self._ps.n)
 
     def best_pose(self) -> FloatArray:
         return self._ps.poses[self.best_index].copy()
@@ -366,34 +379,156 @@ class SLAMFilter:
         odo, r, b = _shaped_inputs(odometry, ranges, bearings)
         n_in = r.shape[0]
         if n_in > self._z.shape[0]:
-            self._z = np.empty((2 * n_in, 2))
-            self._kept = np.empty(2 * n_in, dtype=np.int64)
+            self._observation_buffers(2 * n_in)
         n_z = kernels.select_observations(odo, r, b, p.min_range, p.max_range, 0.5 * p.fov,
                                           p.drop_edge_observations, self._z, self._kept)
         if n_z < 0:
             _raise_input_error(-n_z, odo, r, b)
-        id_arr = None
-        if known:
-            id_arr = _validate_ids(ids, r.shape)
-            if n_z < n_in:
-                id_arr = id_arr[self._kept[:n_z]]
+        id_arr = _validate_ids(ids, r.shape) if known else None
         if n_z < n_in:
             logger.debug("dropping %d observations (closer than min_range or at the scan "
                          "edge)", n_in - n_z)
         z = self._z[:n_z]
-        ps = self._ps
-        n = ps.n
+        n = self._ps.n
+        if n > self._eps_motion.shape[0]:
+            self._allocate_scratch()
         rng = self._rng
-        eps_motion = rng.standard_normal((n, 3)) if self._draw_motion else _NO_DRAWS
-        eps_pose = rng.standard_normal((n, 3)) if self.samples_refined_pose else _NO_DRAWS
+        eps_motion = eps_pose = _NO_DRAWS
+        if self._draw_motion:
+            eps_motion = rng.standard_normal(out=self._eps_motion[:n])
+        if self.samples_refined_pose:
+            eps_pose = rng.standard_normal(out=self._eps_pose[:n])
         u = rng.random() if n_z and self._always_resamples else -1.0
         if known:
             self._ess, n_next, _ = self._step_known(odo, z, id_arr, eps_motion, eps_pose, u)
         else:
             self._ess, n_next, _ = self._step_unknown(odo, z, eps_motion, eps_pose, u)
-        ps.set_population(n_next)
+        self._ps.set_population(n_next)
         if n_z and not self._always_resamples:
             self._next_generation()
+
+    def filter_log(
+        self,
+        odometry: FloatArray,
+        offsets: IntArray,
+        ranges: FloatArray,
+        bearings: FloatArray,
+        ids: IntArray | None,
+        best: FloatArray,
+        mean: FloatArray,
+        n_particles: IntArray,
+        ess: FloatArray,
+    ) -> None:
+        """Filter a whole recorded log: step t applies ``odometry[t]`` (T, 3) and the
+        observations ``offsets[t]..offsets[t + 1]`` of the flat ``ranges`` / ``bearings`` /
+        ``ids`` (N,). The same as calling :meth:`step` T times (the same kernels and the same
+        draws from the filter's generator, so the same particles bit for bit), but run in
+        one compiled loop (:func:`.kernels.filter_log`), so there is no per-step Python.
+
+        Per step t the estimates go into ``best[t + 1]`` and ``mean[t + 1]`` (the
+        :meth:`best_pose` and :meth:`mean_pose` after the step), ``n_particles[t]`` and
+        ``ess[t]``. A step that needs more landmark slots than are allocated is run by
+        :meth:`step` (which grows them) and the loop goes on from the next one.
+        """
+        p = self.params
+        odo = np.ascontiguousarray(odometry, dtype=np.float64)
+        off = np.ascontiguousarray(offsets, dtype=np.int64)
+        r = np.ascontiguousarray(ranges, dtype=np.float64)
+        b = np.ascontiguousarray(bearings, dtype=np.float64)
+        t_total = odo.shape[0]
+        if odo.ndim != 2 or odo.shape[1] != 3:
+            raise ValueError(f"odometry must have shape (T, 3), got shape {odo.shape}")
+        if off.shape != (t_total + 1,) or off[0] != 0 or off[-1] != r.shape[0] or (
+                np.diff(off) < 0).any():
+            raise ValueError(f"offsets must be {t_total + 1} non-decreasing indices from 0 to "
+                             f"{r.shape[0]}, got {off!r}")
+        if r.ndim != 1 or b.shape != r.shape:
+            raise ValueError(f"ranges and bearings must have the same shape (N,), got "
+                             f"{r.shape} and {b.shape}")
+        known = p.known_correspondence
+        ps = self._ps
+        if known:
+            slot, weigh_new, create, created = self._log_slots(off, r, b, ids)
+            ps.ensure_capacity(int(ps.counts[0]) + len(created))
+        else:
+            slot = np.zeros(0, dtype=np.int64)
+            weigh_new = create = np.zeros(0, dtype=np.bool_)
+            created = []
+        n_registered = 0
+        width = max(int(np.diff(off).max(initial=0)), 1)
+        if width > self._z.shape[0]:
+            self._observation_buffers(2 * width)
+        t = 0
+        while t < t_total:
+            grid = self._grid
+            t, code, n, self._ess = kernels.filter_log(
+                self._rng, t, t_total, odo, off, r, b, slot, weigh_new, create, known,
+                *ps.state(), self._score, ps.n, self._z, self._kept, self._slots,
+                self._weigh_new, self._create,
+                p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations,
+                self._motion_var, self._motion_sd, self._eps_motion, self._eps_pose,
+                self._draw_motion,
+                self.samples_motion, self.refines_pose, self.samples_refined_pose,
+                self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
+                p.gate_range, p.gate_half_fov, p.gate_range_margin, p.gate_bearing_margin,
+                grid.head, grid.entry_slot, grid.entry_next, grid.n_entries, grid.cell,
+                self._pose_cov, self._counters, self._lw_norm, self._w_norm,
+                self.adapts_population, p.m_min, p.m_max, self._idx, ps._resamples,
+                self._always_resamples, p.resample_ess_ratio, best, mean, n_particles, ess)
+            ps.set_population(n)
+            while n_registered < len(created) and created[n_registered][0] < t:
+                ps.register_known_slot(created[n_registered][1], created[n_registered][2])
+                n_registered += 1
+            if code < 0:
+                a, e = off[t], off[t + 1]
+                _raise_input_error(-code, odo[t], r[a:e], b[a:e])
+            if code == kernels.LOG_NEEDS_ROOM:
+                a, e = off[t], off[t + 1]
+                self.step(odo[t], r[a:e], b[a:e], None if ids is None else ids[a:e])
+                while n_registered < len(created) and created[n_registered][0] <= t:
+                    n_registered += 1  # step() registered them
+                best[t + 1], mean[t + 1] = self.best_pose(), self.mean_pose()
+                n_particles[t], ess[t] = self.n_particles, self._ess
+                t += 1
+
+    def _log_slots(self, offsets: IntArray, ranges: FloatArray, bearings: FloatArray,
+                   ids: IntArray | None) -> tuple[IntArray, np.ndarray, np.ndarray, list]:
+        """Known correspondence over a flat log: per observation the slot its id selects,
+        whether the id is not in the map at the start of its step (weighed with p0) and
+        whether it is its first sighting there (created), as :meth:`_step_known` decides
+        them step by step (-1 / False for an observation :meth:`step` drops); and the
+        (step, id, slot) of every id created, in order."""
+        p = self.params
+        n_obs = ranges.shape[0]
+        id_arr = _validate_ids(ids, (n_obs,))
+        drop = ranges < p.min_range
+        if p.drop_edge_observations:
+            drop |= (ranges > p.max_range) | (np.abs(bearings) > 0.5 * p.fov)
+        slot = np.full(n_obs, -1, dtype=np.int64)
+        weigh_new = np.zeros(n_obs, dtype=np.bool_)
+        create = np.zeros(n_obs, dtype=np.bool_)
+        known = dict(self._ps.slot_of_id)
+        next_slot = int(self._ps.counts[0])
+        created: list[tuple[int, int, int]] = []
+        id_list, drop_list = id_arr.tolist(), drop.tolist()
+        for t in range(offsets.shape[0] - 1):
+            new_ids: dict[int, int] = {}
+            for i in range(int(offsets[t]), int(offsets[t + 1])):
+                if drop_list[i]:
+                    continue
+                lid = id_list[i]
+                s = known.get(lid)
+                if s is None:
+                    weigh_new[i] = True
+                    s = new_ids.get(lid)
+                    if s is None:
+                        s = new_ids[lid] = next_slot
+                        next_slot += 1
+                        create[i] = True
+                        created.append((t, lid, s))
+                slot[i] = s
+            known.update(new_ids)
+        return slot, weigh_new, create, created
 
     def _step_unknown(self, odo: FloatArray, z: FloatArray, eps_motion: FloatArray,
                       eps_pose: FloatArray, u: float) -> tuple[float, int, int]:
@@ -422,30 +557,21 @@ class SLAMFilter:
         second observation of it in the same step then updates it."""
         ps = self._ps
         n_z = z.shape[0]
-        slots = np.empty(n_z, dtype=np.int64)
-        weigh_new = np.zeros(n_z, dtype=np.bool_)
-        create = np.zeros(n_z, dtype=np.bool_)
-        new_ids: dict[int, int] = {}
+        slots, weigh_new, create = self._slots[:n_z], self._weigh_new[:n_z], self._create[:n_z]
         first_free = int(ps.counts[0]) if n_z else 0
-        for j, lid in enumerate(id_arr.tolist()):
-            slot = ps.slot_of_id.get(lid)
-            if slot is None:
-                weigh_new[j] = True
-                slot = new_ids.get(lid)
-                if slot is None:
-                    slot = new_ids[lid] = first_free + len(new_ids)
-                    create[j] = True
-            slots[j] = slot
-        if new_ids:
-            ps.ensure_capacity(first_free + len(new_ids))
+        n_new = kernels.known_slots(ps.id_table, id_arr, self._kept, n_z, first_free, slots,
+                                    weigh_new, create)
+        if n_new:
+            ps.ensure_capacity(first_free + n_new)
         out = kernels.step_known(
             *ps.state(), self._score, ps.n, z, slots, weigh_new, create, odo, self._motion_var,
             self._motion_sd, eps_motion, eps_pose, self.samples_motion, self.refines_pose,
             self.samples_refined_pose, self._r00, self._r11, self._log_p0, self._pose_cov,
             self._counters, self._lw_norm, self._w_norm, *self._resampling(u),
         )
-        for lid, slot in new_ids.items():
-            ps.register_known_slot(lid, slot)
+        if n_new:
+            for j in np.flatnonzero(create).tolist():
+                ps.register_known_slot(int(id_arr[self._kept[j]]), int(slots[j]))
         return out
 
     def _resampling(self, u: float) -> tuple:

@@ -394,7 +394,8 @@ def field_terms(
         else np.zeros(2)
     )
     if waypoint is not None and params.path_repulsion == "lateral":
-        # on a planned path: keep the sideways part of the push, drop what brakes the pull
+        # on a planned path: keep the sideways part of the push (scaled by
+        # path_repulsion_gain), drop what brakes the pull
         n = float(np.hypot(att[0], att[1]))
         if n > 1e-12:
             u = att / n
@@ -402,8 +403,9 @@ def field_terms(
             along = float(push[0] * u[0] + push[1] * u[1])
             ramp = max(params.beta * params.s_O, params.beta_W * params.s_W)
             # only the ramps steer; inside an obstacle's capped disc the full push stays
-            if along < 0.0 and float(np.hypot(push[0], push[1])) <= ramp:
-                return att + push - along * u, att, rep, wall
+            if float(np.hypot(push[0], push[1])) <= ramp:
+                side = push - min(along, 0.0) * u
+                return att + params.path_repulsion_gain * side, att, rep, wall
     return att + rep + wall, att, rep, wall  # Eq. 21-22
 
 

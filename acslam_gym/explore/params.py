@@ -180,6 +180,20 @@ class ExploreParams:
             robot but cannot stop it on a path that already keeps ``robot_radius +
             planner_margin`` of clearance; without a path the paper's sum is used.
             :func:`explore_params_for` switches it on.
+        path_repulsion_gain: with ``path_repulsion="lateral"``, the factor on the
+            sideways part of the ramps' push (Eq. 19-20 and the hit points outside their
+            capped discs). Default 1.0. :func:`explore_params_for` uses 0: on a planned
+            path, which already keeps ``robot_radius + planner_margin`` of clearance, the
+            ramps no longer steer (their pushes, passing post after post, made the robot
+            weave along corridors and post rows); inside an obstacle's capped disc the
+            full push of Eq. 19-20 stays, and without a path the paper's sum is used.
+        path_smoothing: extension: the planner's 8-connected grid path is shortcut into
+            straight segments (:func:`.planner.shortcut_path`, string pulling on the
+            traversable cells), which the look-ahead point then follows; no staircase to
+            steer along. Default False; :func:`explore_params_for` switches it on.
+        path_smoothing_margin: a shortcut keeps a clearance of at least ``robot_radius +
+            planner_margin + path_smoothing_margin`` (m), or the smallest clearance of the
+            grid-path cells it replaces if that is less. Default 0.05 m.
         frontier_source: ``"beams"`` (default, Section 4.1: frontiers where the paper's
             frontier beams reach maximum range) or ``"grid"`` (extension, needs
             ``use_planner``: after every frontier update the frontiers are the groups of
@@ -192,8 +206,9 @@ class ExploreParams:
         turn_cost: goal order (Section 5's "nearest", :class:`.GoalChoice`): a candidate
             costs its path length plus this many metres per radian of bearing away from
             the heading (m/rad). Default 0 (the paper's nearest); :func:`explore_params_for`
-            uses 0.5 m/rad, which keeps the robot going the way it faces instead of
-            turning back at every frontier update.
+            uses 3 m/rad, which keeps the robot going the way it faces instead of
+            turning back at every frontier update (on Table 2's maps the heading change
+            per metre falls with the turn cost up to about 2-3 m/rad and no further).
 
     Differential-drive command (Eq. 22 -> (v, omega)):
         v_max: forward speed limit (m/s). Default 0.5.
@@ -255,6 +270,9 @@ class ExploreParams:
     planner_lookahead: float = 0.4
     replan_steps: int = 20
     path_repulsion: PathRepulsion = "full"
+    path_repulsion_gain: float = 1.0
+    path_smoothing: bool = False
+    path_smoothing_margin: float = 0.05
     frontier_source: FrontierSource = "beams"
     grid_frontier_min_size: float = 0.5
     turn_cost: float = 0.0
@@ -310,6 +328,8 @@ class ExploreParams:
             "planner_start_radius",
             "turn_cost",
             "grid_frontier_min_size",
+            "path_repulsion_gain",
+            "path_smoothing_margin",
         )
         for f in fields(self):
             value = getattr(self, f.name)
@@ -458,12 +478,14 @@ def explore_params_for(
     Without ``params``: ``ExploreParams.paper(max_range)`` with the robot's ``v_max``,
     ``omega_max``, ``dt`` and ``robot_radius``, and these extensions on: ``use_planner``
     (paths through the known free space), ``initial_turn = 2 pi - fov`` (look all round
-    at the start; pi for the 180-degree LRF), ``path_repulsion="lateral"`` (obstacles
-    steer but do not stop the robot on a planned path) and ``turn_cost=0.5`` m/rad (goal
-    order favours what lies ahead). For a long-range laser (beyond :data:`LONG_RANGE_M`,
-    e.g. the LMS100's 20 m) the range-scaled step length, merge distance and blacklist
-    radius are capped (:data:`MAX_STEP_LENGTH` ...) and frontiers come from the grid
-    boundary (``frontier_source="grid"``); for the paper's 1.10 m nothing changes.
+    at the start; pi for the 180-degree LRF), ``path_repulsion="lateral"`` with
+    ``path_repulsion_gain=0`` (on a planned path only an obstacle's capped disc pushes),
+    ``path_smoothing`` (straight segments instead of the grid staircase) and
+    ``turn_cost=3`` m/rad (goal order favours what lies ahead). For a long-range laser
+    (beyond :data:`LONG_RANGE_M`, e.g. the LMS100's 20 m) the range-scaled step length,
+    merge distance and blacklist radius are capped (:data:`MAX_STEP_LENGTH` ...) and
+    frontiers come from the grid boundary (``frontier_source="grid"``); for the paper's
+    1.10 m nothing changes.
     With ``params``: those, with ``v_max`` / ``omega_max`` lowered to the robot's limits
     if larger (the env would clip a faster command) and ``dt`` / ``robot_radius`` taken
     from the robot.
@@ -479,7 +501,9 @@ def explore_params_for(
             use_planner=True,
             initial_turn=max(0.0, 2.0 * math.pi - float(fov)),
             path_repulsion="lateral",
-            turn_cost=0.5,
+            path_repulsion_gain=0.0,
+            path_smoothing=True,
+            turn_cost=3.0,
             v_max=float(v_max),
             omega_max=float(omega_max),
             dt=float(dt),

@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.sparse import coo_matrix, dia_matrix
@@ -95,9 +96,14 @@ class _Tree:
     ys: FloatArray  # cell-centre y of its rows
     position: FloatArray  # (2,) the robot's position
     frontiers: FloatArray  # (N, 2)
+    free: NDArray[np.bool_] | None = None  # traversable cells of the box (smoothing)
+    clear: FloatArray | None = None  # their clearance (m)
+    smooth_clearance: float = 0.0  # clearance (m) a shortcut keeps (see shortcut_path)
 
     def path(self, i: int) -> FloatArray | None:
-        """Robot position, cell centres along the tree, frontier ``i``; None if unreachable."""
+        """Robot position, cell centres along the tree (shortcut by :func:`shortcut_path`
+        when the tree holds the box's ``free`` cells), frontier ``i``; None if
+        unreachable."""
         if not 0 <= i < self.best.shape[0] or self.best[i] < 0:
             return None
         pred = self.pred
@@ -110,7 +116,10 @@ class _Tree:
             chain.append(prev)
         chain.reverse()
         cr, cc = np.divmod(np.asarray(chain, dtype=np.int64), self.xs.shape[0])
-        pts = np.empty((len(chain) + 1, 2))
+        if self.free is not None and len(chain) > 2:
+            keep = shortcut_path(cr, cc, self.free, self.clear, self.smooth_clearance)
+            cr, cc = cr[keep], cc[keep]
+        pts = np.empty((cr.shape[0] + 1, 2))
         pts[:-1, 0] = self.xs[cc]
         pts[:-1, 1] = self.ys[cr]
         pts[0] = self.position  # start exactly at the robot
@@ -138,6 +147,68 @@ def _maybe_covered(
             ahead = dx * math.cos(pose[2]) + dy * math.sin(pose[2])
             keep &= ahead >= -((max_range + slack) * math.sin(beyond) + slack)
     return keep
+
+
+@njit(cache=True)
+def _segment_clear(
+    r0: int, c0: int, r1: int, c1: int, free: NDArray[np.bool_], clear: FloatArray,
+    need: float,
+) -> bool:
+    """True if every cell the straight segment between the centres of cells (r0, c0) and
+    (r1, c1) passes (sampled every quarter cell) is traversable with clearance >= need."""
+    dr, dc = r1 - r0, c1 - c0
+    n = 4 * max(abs(dr), abs(dc))
+    for k in range(n + 1):
+        t = k / n if n > 0 else 0.0
+        r = int(math.floor(r0 + 0.5 + t * dr))
+        c = int(math.floor(c0 + 0.5 + t * dc))
+        if not free[r, c] or clear[r, c] < need:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _shortcut(
+    rows: IntArray, cols: IntArray, free: NDArray[np.bool_], clear: FloatArray, keep_clear: float
+) -> IntArray:
+    n = rows.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    out[0] = 0
+    m = 1
+    i = 0
+    while i < n - 1:
+        j = i + 1
+        low = min(clear[rows[i], cols[i]], clear[rows[j], cols[j]])
+        while j + 1 < n:
+            low = min(low, clear[rows[j + 1], cols[j + 1]])
+            need = min(keep_clear, low)
+            if not _segment_clear(rows[i], cols[i], rows[j + 1], cols[j + 1], free, clear, need):
+                break
+            j += 1
+        out[m] = j
+        m += 1
+        i = j
+    return out[:m]
+
+
+def shortcut_path(
+    rows: IntArray, cols: IntArray, free: NDArray[np.bool_], clear: FloatArray,
+    keep_clear: float,
+) -> IntArray:
+    """Indices of the cells of a grid path (rows, cols) that a shortcut path keeps.
+
+    Extension (``ExploreParams.path_smoothing``): greedy string pulling. From each kept
+    cell the path goes straight to the farthest later cell it can see, where a straight
+    segment is allowed when every cell it crosses is traversable and keeps a clearance of
+    at least ``min(keep_clear, the smallest clearance of the grid path's cells it
+    replaces)``: a shortcut is never nearer an obstacle than ``keep_clear`` unless the
+    planned path already was. The 8-connected staircase becomes straight segments joined
+    at corners (the controller's look-ahead point rounds them). First and last cell are
+    kept. Cost: O(P * L) cell tests for P path cells and segments of L cells.
+    """
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    cols = np.ascontiguousarray(cols, dtype=np.int64)
+    return _shortcut(rows, cols, free, clear, float(keep_clear))
 
 
 def _lower_to(dist: FloatArray, rows: IntArray, cols: IntArray, cap: int) -> None:
@@ -711,8 +782,12 @@ class GridPlanner:
             rb[np.arange(n_f), jr, 0] * bx + cb[np.arange(n_f), 0, jc],
             -1,
         )
+        smooth = prm.path_smoothing
         tree = _Tree(
-            pred, best_cell, s, xs[bc : bc + bx], ys[br : br + by], p.copy(), frontiers
+            pred, best_cell, s, xs[bc : bc + bx], ys[br : br + by], p.copy(), frontiers,
+            free=free[box] if smooth else None,
+            clear=np.ascontiguousarray(clear[box]) if smooth else None,
+            smooth_clearance=hard + prm.path_smoothing_margin,
         )
         want_idx = np.flatnonzero(np.isfinite(out)) if want is None else np.asarray(want).ravel()
         paths: list[FloatArray | None] = [None] * n_f

@@ -93,3 +93,36 @@ def test_laser_range_option_sets_the_lidar_range():
     with pytest.raises(ValueError, match="laser_range"):
         gym.make("ACSLAMSensors-v0", map="small_room", laser_range=-1.0)
     env.close()
+
+
+def test_path_repulsion_gain_zero_lets_only_the_capped_disc_push_on_a_path():
+    prm = dataclasses.replace(ExploreParams(), path_repulsion="lateral",
+                              path_repulsion_gain=0.0)
+    pose = np.array([0.0, 0.0, 0.0])
+    goal, waypoint = np.array([2.0, 0.0]), np.array([0.4, 0.0])
+    ramp_hit = np.array([[0.3, 0.3]])  # within the ramp: no push on the path
+    f, att, _rep, wall = field_terms(pose, goal, waypoint, 2.0, np.zeros((0, 2)), None,
+                                     ramp_hit, prm)
+    assert np.hypot(*wall) > 0
+    np.testing.assert_allclose(f, att)
+    disc_hit = np.array([[0.1, 0.15]])  # inside r_W: the capped push stays in full
+    f, att, _rep, wall = field_terms(pose, goal, waypoint, 2.0, np.zeros((0, 2)), None,
+                                     disc_hit, prm)
+    np.testing.assert_allclose(f, att + wall)
+    # half the gain, half the sideways push
+    half = dataclasses.replace(prm, path_repulsion_gain=0.5)
+    one = dataclasses.replace(prm, path_repulsion_gain=1.0)
+    f_half = field_terms(pose, goal, waypoint, 2.0, np.zeros((0, 2)), None, ramp_hit, half)[0]
+    f_one = field_terms(pose, goal, waypoint, 2.0, np.zeros((0, 2)), None, ramp_hit, one)[0]
+    assert f_half[1] == pytest.approx(0.5 * f_one[1])
+    with pytest.raises(ValueError, match="path_repulsion_gain"):
+        ExploreParams(path_repulsion_gain=-0.1)
+    with pytest.raises(ValueError, match="path_smoothing_margin"):
+        ExploreParams(path_smoothing_margin=float("nan"))
+
+
+def test_the_factory_follows_smoothed_paths_without_the_ramps():
+    prm = explore_params_for(max_range=1.10, fov=np.pi, v_max=0.5, omega_max=1.5, dt=0.1,
+                             robot_radius=0.25)
+    assert prm.path_smoothing and prm.path_repulsion == "lateral"
+    assert prm.path_repulsion_gain == 0.0 and prm.turn_cost == 3.0

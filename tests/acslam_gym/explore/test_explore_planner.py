@@ -278,3 +278,59 @@ def test_paper_literal_switches_the_new_extensions_off():
     p = ExploreParams.paper_literal()
     assert p.use_planner is False and p.landmark_merge_distance == 0.0
     assert p.initial_turn == 0.0
+
+
+# ---------------------------------------------------------------------- path smoothing
+def _segments_clear(path, lms, clearance):
+    """Smallest distance of the straight segments of ``path`` (sampled every 1 cm) to
+    the landmark centres."""
+    pts = np.concatenate([np.linspace(a, b, max(2, int(np.hypot(*(b - a)) / 0.01)))
+                          for a, b in zip(path[:-1], path[1:], strict=True)])
+    return float(np.min(np.hypot(*(pts[:, None, :] - lms[None]).transpose(2, 0, 1))))
+
+
+def test_shortcut_path_straightens_the_grid_staircase():
+    walls = box(-3, -3, 3, 3)
+    planner = scanned_planner([0.0, 0.0, 0.0], walls,
+                              params=dataclasses.replace(P, path_smoothing=True))
+    rough = scanned_planner([0.0, 0.0, 0.0], walls)
+    goal = np.array([[0.9, 0.35]])  # not on a grid line: the raw path is a staircase
+    smooth_path = planner.plan([0.0, 0.0, 0.0], goal, np.zeros((0, 2))).paths[0]
+    raw_path = rough.plan([0.0, 0.0, 0.0], goal, np.zeros((0, 2))).paths[0]
+    assert smooth_path.shape[0] <= 4 < raw_path.shape[0]
+    assert path_length(smooth_path) <= path_length(raw_path)
+    assert path_length(smooth_path) == pytest.approx(float(np.hypot(0.9, 0.35)), abs=0.08)
+
+
+def test_shortcut_path_keeps_the_clearance_around_a_landmark():
+    walls = box(-3, -3, 3, 3)
+    lms = np.array([[0.6, 0.0]])
+    prm = dataclasses.replace(P, path_smoothing=True)
+    planner = scanned_planner([0.0, 0.0, 0.0], walls, params=prm)
+    path = planner.plan([0.0, 0.0, 0.0], np.array([[1.05, 0.0]]), lms).paths[0]
+    assert path is not None and path.shape[0] >= 3  # a corner to go round the post
+    hard = prm.robot_radius + prm.planner_margin + prm.landmark_radius
+    # the straight segments between the kept cells, not only the cells, keep clear
+    assert _segments_clear(path[1:-1], lms, hard) >= hard - planner.resolution
+
+
+def test_shortcut_path_on_a_hand_made_grid():
+    from acslam_gym.explore.planner import shortcut_path
+
+    free = np.ones((5, 9), dtype=bool)
+    free[1:4, 4] = False  # a wall in the middle, open at rows 0 and 4
+    clear = np.ones((5, 9))
+    rows = np.array([2, 1, 0, 0, 0, 0, 1, 2])
+    cols = np.array([1, 2, 3, 4, 5, 6, 7, 8])
+    keep = shortcut_path(rows, cols, free, clear, 0.5)
+    assert keep[0] == 0 and keep[-1] == rows.size - 1
+    # every kept segment crosses free cells only: the wall cell (row 1..3, col 4) is avoided
+    assert all(not (rows[a] > 0 and rows[b] > 0 and cols[a] < 4 < cols[b])
+               for a, b in zip(keep[:-1], keep[1:], strict=True))
+    assert keep.size < rows.size
+    # off the path every cell is tight: a shortcut may not leave the path's cells, so
+    # both corners of the top run stay, and the straight run between them is one segment
+    tight = np.full((5, 9), 0.1)
+    tight[rows, cols] = 1.0
+    keep_tight = shortcut_path(rows, cols, free, tight, 0.5)
+    assert {2, 5} <= set(keep_tight.tolist()) and not {3, 4} & set(keep_tight.tolist())

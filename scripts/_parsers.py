@@ -672,13 +672,46 @@ def make_docs_figures(prog: str | None = None) -> argparse.ArgumentParser:
     return p
 
 
+def explore_override(text: str) -> tuple[str, Any]:
+    """``FIELD=VALUE``: one :class:`acslam_gym.explore.ExploreParams` field (a number,
+    ``true`` / ``false`` or a word)."""
+    import dataclasses
+
+    from acslam_gym.explore import ExploreParams
+
+    key, sep, raw = text.partition("=")
+    names = [f.name for f in dataclasses.fields(ExploreParams)]
+    if not sep or key not in names:
+        raise argparse.ArgumentTypeError(
+            f"expected FIELD=VALUE with an ExploreParams field, got {text!r}")
+    value: Any = raw
+    if raw.lower() in ("true", "false"):
+        value = raw.lower() == "true"
+    else:
+        try:
+            value = int(raw)
+        except ValueError:
+            try:
+                value = float(raw)
+            except ValueError:
+                value = raw
+    return key, value
+
+
 def benchmark_floor_plans(prog: str | None = None) -> argparse.ArgumentParser:
     p = _parser("benchmark_floor_plans", prog)
     p.add_argument("--seeds", type=positive_int, default=2, help="seeds per family (default 2)")
     p.add_argument("--maps", action=CommaList, item_type=map_arg, default=None,
                    help="maps instead of the building families (comma-separated)")
+    p.add_argument("--runs", type=positive_int, default=1,
+                   help="runs per map, env seeds 0..N-1 (default 1)")
     p.add_argument("--laser-range", type=positive_float, default=20.0,
                    help="LRF range in m (default 20, the LMS100's)")
+    p.add_argument("--noise", choices=("none", "paper"), default="none",
+                   help="sensor and motion noise (default none)")
+    p.add_argument("--explore", type=explore_override, action="append", default=[],
+                   metavar="FIELD=VALUE",
+                   help="override an ExploreParams field of the factory's (repeatable)")
     p.add_argument("--max-steps", type=positive_int, default=30000,
                    help="control steps per run (default 30000)")
     _filter(p)

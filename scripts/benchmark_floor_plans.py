@@ -3,12 +3,21 @@
     python -m acslam_gym.scripts.benchmark_floor_plans --seeds 3 --out runs/floor_plans
     python -m acslam_gym.scripts.benchmark_floor_plans --maps office:0 sparse --out runs/cost
     python -m acslam_gym.scripts.benchmark_floor_plans --maps plan.yaml --laser-range 20
+    python -m acslam_gym.scripts.benchmark_floor_plans --maps sparse,compressed \
+        --laser-range 1.1 --noise paper --runs 10 --explore turn_cost=0 --out runs/ablation
 
-Each run: ``ACSLAMExplore-v0`` with ``noise="none"`` and ``laser_range`` (default the
-LMS100's 20 m), driven by ``FrontierExplorer.for_env`` (its parameters from the robot and
-the laser) until it reports that no frontier is left or ``--max-steps``. Maps: every
-family of ``acslam_gym.maps.buildings.FAMILIES`` with seeds ``0..--seeds-1`` (default), or
-``--maps`` (names as ``get_map`` takes them, e.g. ``office:3``, ``sparse``, a ROS yaml).
+Each run: ``ACSLAMExplore-v0`` with ``--noise`` (default ``none``) and ``laser_range``
+(default the LMS100's 20 m), driven by ``FrontierExplorer.for_env`` (its parameters from
+the robot and the laser, with any ``--explore FIELD=VALUE`` overrides of
+``ExploreParams``) until it reports that no frontier is left or ``--max-steps``. Maps:
+every family of ``acslam_gym.maps.buildings.FAMILIES`` with seeds ``0..--seeds-1``
+(default), or ``--maps`` (names as ``get_map`` takes them, e.g. ``office:3``,
+``sparse``, a ROS yaml). Each map runs ``--runs`` times, with env seeds ``0..--runs-1``
+from the map's start pose.
+
+Per map (means over its runs): the CPU time per control step and its ratio to the
+first map of the run (the per-step cost of a large map against a small one, measured in
+one process on the same load).
 
 Per run: coverage, collisions, frontiers given up, whether exploration finished, control
 steps, path length, heading change per metre (``acslam_gym.paths``), CPU time per control
@@ -40,23 +49,31 @@ def build_parser() -> argparse.ArgumentParser:
     return _parsers.build_parser("benchmark_floor_plans")
 
 
-def run_one(map_name: str, args: argparse.Namespace) -> dict[str, Any]:
+def run_one(map_name: str, args: argparse.Namespace, seed: int = 0) -> dict[str, Any]:
+    """One exploration of ``map_name`` from env seed ``seed``; the run's record."""
+    import dataclasses
+
     import gymnasium as gym
     from acslam_gym.agents.explorer import FrontierExplorer, run_episode
 
     import acslam_gym  # noqa: F401
 
-    env = gym.make("ACSLAMExplore-v0", map=map_name, noise="none", coverage_threshold=1.0,
-                   laser_range=args.laser_range, filter=args.filter)
+    env = gym.make("ACSLAMExplore-v0", map=map_name, noise=args.noise,
+                   coverage_threshold=1.0, laser_range=args.laser_range, filter=args.filter)
     explorer = FrontierExplorer.for_env(env)
+    overrides = dict(getattr(args, "explore", None) or [])
+    if overrides:
+        explorer = FrontierExplorer.for_env(
+            env, params=dataclasses.replace(explorer.params, **overrides))
     spec = env.unwrapped.map_spec
     c0 = time.process_time()
-    result = run_episode(env, explorer, seed=0, max_steps=args.max_steps)
+    result = run_episode(env, explorer, seed=seed, max_steps=args.max_steps)
     cpu = time.process_time() - c0
     env.close()
     sm = result.smoothness
     rec = {
         "map": map_name,
+        "seed": seed,
         "family": spec.meta.get("family", map_name),
         "size_m": list(spec.size),
         "landmarks": spec.n_landmarks,
@@ -69,6 +86,7 @@ def run_one(map_name: str, args: argparse.Namespace) -> dict[str, Any]:
         "heading_change_per_m": sm.heading_change_per_m,
         "cpu_s": cpu,
         "cpu_ms_per_step": 1000.0 * cpu / max(result.steps, 1),
+        "policy_share": result.policy_time_s / max(result.wall_time_s, 1e-12),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
     rec["target_met"] = bool(rec["coverage"] >= TARGET_COVERAGE and rec["collisions"] == 0
@@ -80,15 +98,17 @@ def markdown(report: dict[str, Any]) -> str:
     lines = [
         "# Floor-plan exploration benchmark", "",
         f"Command: `{report['command']}`", "",
-        f"Laser range {report['laser_range']} m, noise off, FrontierExplorer.for_env; "
-        f"load average at the start {report['load_start']}.", "",
-        "| map | family | size (m) | coverage (%) | collisions | given up | finished "
+        f"Laser range {report['laser_range']} m, noise {report.get('noise', 'none')}, "
+        f"FrontierExplorer.for_env{_overrides(report)}; load average at the start "
+        f"{report['load_start']}, at the end {report.get('load_end')}.", "",
+        "| map | seed | family | size (m) | coverage (%) | collisions | given up | finished "
         "| steps | path (m) | heading change (rad/m) | CPU ms/step | peak RSS (MB) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in report["runs"]:
         lines.append(
-            f"| {r['map']} | {r['family']} | {r['size_m'][0]:.1f} x {r['size_m'][1]:.1f} "
+            f"| {r['map']} | {r.get('seed', 0)} | {r['family']} "
+            f"| {r['size_m'][0]:.1f} x {r['size_m'][1]:.1f} "
             f"| {100 * r['coverage']:.1f} | {r['collisions']} | {r['given_up']} "
             f"| {r['finished']} | {r['steps']} | {r['path_length_m']:.1f} "
             f"| {r['heading_change_per_m']:.2f} | {r['cpu_ms_per_step']:.1f} "
@@ -100,7 +120,49 @@ def markdown(report: dict[str, Any]) -> str:
         lines.append(f"| {fam} | {rows['maps']} | {100 * rows['coverage']:.1f} "
                      f"| {rows['targets_met']}/{rows['maps']} "
                      f"| {rows['heading_change_per_m']:.2f} | {rows['cpu_ms_per_step']:.1f} |")
+    if report.get("maps"):
+        lines += ["", "Per map (mean over its runs; cost ratio: CPU per step against the "
+                  "first map's):", "",
+                  "| map | runs | coverage (%) | collisions | given up | steps | path (m) "
+                  "| heading change (rad/m) | CPU ms/step | cost ratio |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for m, r in report["maps"].items():
+            lines.append(f"| {m} | {r['runs']} | {100 * r['coverage']:.2f} "
+                         f"| {r['collisions']} | {r['given_up']} | {r['steps']:.0f} "
+                         f"| {r['path_length_m']:.1f} | {r['heading_change_per_m']:.2f} "
+                         f"| {r['cpu_ms_per_step']:.2f} | {r['cost_ratio']:.2f} |")
     return "\n".join(lines) + "\n"
+
+
+def _overrides(report: dict[str, Any]) -> str:
+    ov = report.get("explore_overrides") or {}
+    return "" if not ov else " with " + ", ".join(f"{k}={v!r}" for k, v in ov.items())
+
+
+def summarise_maps(runs: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per map: means over its runs, and the CPU per step against the first map's."""
+    by: dict[str, list[dict[str, Any]]] = {}
+    for r in runs:
+        by.setdefault(r["map"], []).append(r)
+    out: dict[str, dict[str, Any]] = {}
+    ref = None
+    for m, rows in by.items():
+        cpu_step = 1000.0 * sum(r["cpu_s"] for r in rows) / max(sum(r["steps"] for r in rows), 1)
+        ref = cpu_step if ref is None else ref
+        out[m] = {
+            "runs": len(rows),
+            "coverage": float(np.mean([r["coverage"] for r in rows])),
+            "coverage_min": float(np.min([r["coverage"] for r in rows])),
+            "collisions": int(sum(r["collisions"] for r in rows)),
+            "given_up": int(sum(r["given_up"] for r in rows)),
+            "finished": int(sum(r["finished"] for r in rows)),
+            "steps": float(np.mean([r["steps"] for r in rows])),
+            "path_length_m": float(np.mean([r["path_length_m"] for r in rows])),
+            "heading_change_per_m": float(np.mean([r["heading_change_per_m"] for r in rows])),
+            "cpu_ms_per_step": cpu_step,
+            "cost_ratio": cpu_step / ref if ref > 0 else float("nan"),
+        }
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -116,14 +178,17 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {
         "command": command_line(),
         "laser_range": args.laser_range,
+        "noise": args.noise,
+        "explore_overrides": dict(args.explore),
         "load_start": [round(x, 2) for x in os.getloadavg()],
         "runs": [],
         "families": {},
     }
     try:
-        for m in maps:
-            rec = run_one(m, args)
+        for m, seed in [(m, s) for m in maps for s in range(args.runs)]:
+            rec = run_one(m, args, seed)
             report["runs"].append(rec)
+            report["maps"] = summarise_maps(report["runs"])
             fams: dict[str, list[dict[str, Any]]] = {}
             for r in report["runs"]:
                 fams.setdefault(r["family"], []).append(r)
@@ -141,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
             report["load_end"] = [round(x, 2) for x in os.getloadavg()]
             (args.out / "floor_plans.json").write_text(json.dumps(report, indent=2))
             (args.out / "floor_plans.md").write_text(markdown(report))
-            print(f"{m}: coverage {100 * rec['coverage']:.1f} %, collisions "
+            print(f"{m} (seed {seed}): coverage {100 * rec['coverage']:.1f} %, collisions "
                   f"{rec['collisions']}, given up {rec['given_up']}, heading change "
                   f"{rec['heading_change_per_m']:.2f} rad/m, {rec['cpu_ms_per_step']:.1f} "
                   "ms/step", flush=True)

@@ -21,7 +21,8 @@ one process on the same load).
 
 Per run: coverage, collisions, frontiers given up, whether exploration finished, control
 steps, path length, heading change per metre (``acslam_gym.paths``), CPU time per control
-step (explorer + env + SLAM) and the process's peak resident memory so far. Per family:
+step (explorer + env + SLAM), the CPU time of loading the map alone, and the process's
+peak resident memory so far. Per family:
 means and the target check (>= 95 % coverage, no collision, nothing given up, finished).
 Written as the runs go to ``--out``: ``floor_plans.json`` and ``floor_plans.md``.
 """
@@ -57,7 +58,11 @@ def run_one(map_name: str, args: argparse.Namespace, seed: int = 0) -> dict[str,
     from acslam_gym.agents.explorer import FrontierExplorer, run_episode
 
     import acslam_gym  # noqa: F401
+    from acslam_gym.maps import get_map
 
+    t0 = time.process_time()
+    get_map(map_name)  # the map's load (or build) time, on its own
+    load_cpu = time.process_time() - t0
     env = gym.make("ACSLAMExplore-v0", map=map_name, noise=args.noise,
                    coverage_threshold=1.0, laser_range=args.laser_range, filter=args.filter)
     explorer = FrontierExplorer.for_env(env)
@@ -85,6 +90,7 @@ def run_one(map_name: str, args: argparse.Namespace, seed: int = 0) -> dict[str,
         "path_length_m": result.path_length_m,
         "heading_change_per_m": sm.heading_change_per_m,
         "cpu_s": cpu,
+        "load_cpu_s": load_cpu,
         "cpu_ms_per_step": 1000.0 * cpu / max(result.steps, 1),
         "policy_share": result.policy_time_s / max(result.wall_time_s, 1e-12),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import presets
 from .buildings import FAMILIES, add_landmark_posts, building_map
-from .loaders import load_png, load_ros_map, occupancy_to_map
+from .loaders import load_png, load_ros_map, occupancy_to_map, ros_occupancy, save_ros_map
 from .procedural import ProceduralParams, generate
 from .spec import MapError, MapSpec, box_walls
 
@@ -79,6 +79,8 @@ __all__ = [
     "get_map",
     "load_png",
     "load_ros_map",
+    "ros_occupancy",
+    "save_ros_map",
     "map_names",
     "occupancy_to_map",
 ]

@@ -677,13 +677,10 @@ def make_docs_figures(prog: str | None = None) -> argparse.ArgumentParser:
 def explore_override(text: str) -> tuple[str, Any]:
     """``FIELD=VALUE``: one :class:`acslam_gym.explore.ExploreParams` field (a number,
     ``true`` / ``false`` or a word)."""
-    import dataclasses
-
-    from acslam_gym.explore import ExploreParams
+    from acslam_gym.explore import PARAM_GROUP
 
     key, sep, raw = text.partition("=")
-    names = [f.name for f in dataclasses.fields(ExploreParams)]
-    if not sep or key not in names:
+    if not sep or key not in PARAM_GROUP:
         raise argparse.ArgumentTypeError(
             f"expected FIELD=VALUE with an ExploreParams field, got {text!r}")
     value: Any = raw

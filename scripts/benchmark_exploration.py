@@ -341,15 +341,24 @@ def markdown(results: dict[str, Any]) -> str:
         "",
     ]
     skipped = results.get("skipped", {})
-    for scope in ["all", *cfg["maps"]]:
-        title = "All maps" if scope == "all" else f"Map `{scope}`"
+    fams = cfg.get("families") or {}
+    scopes = ["all", *[("family", f) for f in fams], *cfg["maps"]]
+    for scope in scopes:
+        if scope == "all":
+            title = "All maps"
+        elif isinstance(scope, tuple):
+            title = f"Family `{scope[1]}` ({', '.join(fams[scope[1]])})"
+        else:
+            title = f"Map `{scope}`"
         lines += [f"## {title}", "",
                   "| policy | final coverage | steps to 90 % | (reached) | steps to 90 % censored "
                   "| steps to 99 % | (reached) | steps to 99 % censored | path to 90 % (m) "
                   "| path length (m) | collisions | wall time / run (s) |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for name, res in results["policies"].items():
-            s = res if scope == "all" else res["per_map"].get(scope)
+            s = (res if scope == "all"
+                 else res.get("per_family", {}).get(scope[1]) if isinstance(scope, tuple)
+                 else res["per_map"].get(scope))
             if s is None:
                 continue
             lines.append(
@@ -515,7 +524,9 @@ def benchmark(args: argparse.Namespace,
         raise ValueError("--maps is empty")
     from acslam_gym.maps import map_names
 
-    unknown = [m for m in maps if m not in map_names() and not Path(m).exists()]
+    names = map_names()
+    unknown = [m for m in maps if m not in names and not Path(m).exists()
+               and not _is_family_member(m, names)]
     if unknown:
         raise ValueError(f"unknown maps {unknown}; expected names of {map_names()} or files")
     models, skipped = _models(args, policies)
@@ -559,6 +570,7 @@ def benchmark(args: argparse.Namespace,
         return {"command": command_line(), "machine": machine_info(), "complete": False,
                 "interrupted": interrupted, "runs": []}
     maps = [m for m in maps if any(r["map"] == m for r in runs)]
+    families = map_families(maps)
     per_policy: dict[str, Any] = {}
     for name in policies:
         mine = [r for r in runs if r["policy"] == name]
@@ -570,6 +582,10 @@ def benchmark(args: argparse.Namespace,
             e["curves"] = {"steps": mean_curve([r["curve_steps"] for r in sub]),
                            "path": mean_curve([r["curve_path"] for r in sub])}
             entry["per_map"][m] = e
+        entry["per_family"] = {
+            fam: summarise([r for r in mine if r["map"] in members], args.max_steps)
+            for fam, members in families.items()
+        }
         per_policy[name] = entry
     ref = "frontier_explorer" if "frontier_explorer" in policies else policies[0]
     paired = {}
@@ -592,7 +608,8 @@ def benchmark(args: argparse.Namespace,
         "complete": interrupted is None,
         "interrupted": interrupted,
         "config": {
-            "seeds": args.seeds, "maps": maps, "policies": policies, "noise": args.noise,
+            "seeds": args.seeds, "maps": maps, "families": families,
+            "policies": policies, "noise": args.noise,
             "max_control_steps": args.max_steps, "control_period_s": 0.1,
             "curve_every": args.curve_every, "path_bin": args.path_bin,
             "workers": workers, "backend": getattr(args, "backend", "local"),
@@ -611,6 +628,33 @@ def benchmark(args: argparse.Namespace,
                             "steps": r["curve_steps"], "path": r["curve_path"]} for r in runs],
     }
     return results
+
+
+def _is_family_member(name: str, names: list[str]) -> bool:
+    family, sep, seed = name.partition(":")
+    return bool(sep) and family in names and seed.isdigit()
+
+
+def map_family(name: str) -> str:
+    """The family a benchmark map belongs to: ``procedural``, ``case_ii`` (the paper's
+    ``sparse`` and ``compressed``), a building family (``office:3`` -> ``office``; its
+    ``MapSpec.meta["family"]``), else the map's own name."""
+    if name == "procedural":
+        return "procedural"
+    from acslam_gym.maps import get_map
+
+    spec = get_map(name, seed=0) if name in ("procedural",) else get_map(name)
+    if str(spec.meta.get("source", "")).startswith("paper Case II"):
+        return "case_ii"
+    return str(spec.meta.get("family", Path(name).stem if Path(name).suffix else name))
+
+
+def map_families(maps: list[str]) -> dict[str, list[str]]:
+    """Family -> its maps (in the order given)."""
+    out: dict[str, list[str]] = {}
+    for m in maps:
+        out.setdefault(map_family(m), []).append(m)
+    return out
 
 
 def _items(value: str | list[str]) -> list[str]:

@@ -21,7 +21,8 @@ one process on the same load).
 
 Per run: coverage, collisions, frontiers given up, whether exploration finished, control
 steps, path length, heading change per metre (``acslam_gym.paths``), CPU time per control
-step (explorer + env + SLAM), the CPU time of loading the map alone, and the process's
+step (explorer + env + SLAM; the env's reset, which sets the coverage grid up, is timed
+apart), the CPU time of loading the map alone, and the process's
 peak resident memory so far. Per family:
 means and the target check (>= 95 % coverage, no collision, nothing given up, finished).
 Written as the runs go to ``--out``: ``floor_plans.json`` and ``floor_plans.md``.
@@ -89,9 +90,10 @@ def run_one(map_name: str, args: argparse.Namespace, seed: int = 0) -> dict[str,
         "steps": result.steps,
         "path_length_m": result.path_length_m,
         "heading_change_per_m": sm.heading_change_per_m,
-        "cpu_s": cpu,
+        "cpu_s": result.cpu_time_s,  # the control steps (explorer + env), reset excluded
+        "episode_cpu_s": cpu,  # with the env's reset (the coverage grid's set-up)
         "load_cpu_s": load_cpu,
-        "cpu_ms_per_step": 1000.0 * cpu / max(result.steps, 1),
+        "cpu_ms_per_step": 1000.0 * result.cpu_time_s / max(result.steps, 1),
         "policy_share": result.policy_time_s / max(result.wall_time_s, 1e-12),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }

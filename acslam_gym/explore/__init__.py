@@ -1,6 +1,8 @@
 """Frontier exploration (Section 4) and potential-field path planning (Section 5), numpy only.
 
-- :mod:`.params`: :class:`ExploreParams`, every knob with documented defaults.
+- :mod:`.params`: :class:`ExploreParams`, every knob with documented defaults, in groups
+  (:class:`FieldParams`, :class:`FrontierParams`, :class:`PlannerParams`,
+  :class:`RobotParams`, :class:`StallParams`).
 - :mod:`.frontiers`: frontier creation / deletion / merging / give-up, :class:`FrontierMap`.
 - :mod:`.potential_field`: Eq. 17-22 and the conversion to ``(v, omega)``.
 - :mod:`.planner`: extension: :class:`GridPlanner`, cheapest paths over the known free
@@ -38,7 +40,13 @@ from .frontiers import (
 )
 from .params import (
     PAPER_FRONTIER_ANGLES,
+    PARAM_GROUP,
     ExploreParams,
+    FieldParams,
+    FrontierParams,
+    PlannerParams,
+    RobotParams,
+    StallParams,
     explore_params_for,
     explore_params_for_world,
 )
@@ -65,6 +73,12 @@ __all__ = [
     "GreedyGainSelector",
     "RandomSelector",
     "explore_params_for",
+    "PARAM_GROUP",
+    "FieldParams",
+    "FrontierParams",
+    "PlannerParams",
+    "RobotParams",
+    "StallParams",
     "explore_params_for_world",
     "nearest_selector",
     "run_step",

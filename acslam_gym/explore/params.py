@@ -5,7 +5,8 @@ s_O, and only "about one metre" (real robot, 20 m laser) for the step between fr
 updates. The defaults below are chosen for the project's paper preset
 (docs/paper-reading.md#units-and-scale: 5 m x 5 m room, 180-degree LRF with 1.10 m range,
 Pioneer 3-DX of radius 0.25 m, landmark posts of radius 0.06 m) and are documented one by one in
-:class:`ExploreParams`.
+the groups of :class:`ExploreParams`: :class:`FieldParams`, :class:`FrontierParams`,
+:class:`PlannerParams`, :class:`RobotParams` and :class:`StallParams`.
 
 Units are SI throughout. The field of Eq. 17-22 is read as a velocity (Eq. 22 turns its
 length into the speed ``v``), so ``alpha`` and ``beta`` are gains in 1/s and the field
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -38,10 +39,14 @@ BLACKLIST_FRACTION = 0.25
 
 
 @dataclass(frozen=True)
-class ExploreParams:
-    """Every knob of the frontier explorer and the potential-field controller.
+class FieldParams:
+    """The potential field (Section 5, Eq. 17-21): attraction, repulsion of the
+    landmarks and of the scan's hit points, and how they combine on a planned path.
 
-    Attractive field (Eq. 17-18):
+    ``robot_radius`` is in :class:`RobotParams`; ``r_O`` and ``r_W`` need it and are
+    properties of :class:`ExploreParams`.
+
+    Attributes:
         alpha: gain (1/s). Default 1.0, so that ``alpha * s_G`` = 0.5 m/s = ``v_max``: far
             from the goal the robot drives at full speed, inside ``s_G + r_G`` it slows
             down linearly.
@@ -53,8 +58,6 @@ class ExploreParams:
             continuously to 0 at ``r_G``, so a robot driven by it only approaches the
             ``r_G`` circle asymptotically; the tolerance makes "reached" happen in finite
             time (about ``ln(s_G / goal_tolerance) / alpha`` = 2.8 s from the ramp's edge).
-
-    Repulsive field of the SLAM landmarks (Eq. 19-20):
         beta: gain (1/s). Default 3.0: the ramp's maximum ``beta * s_O`` = 0.75 m/s is larger
             than the attraction's maximum 0.5 m/s, so a goal alone cannot pull the robot
             into the "infinite" disc.
@@ -75,7 +78,6 @@ class ExploreParams:
             (default): ``repulsion_cap`` along the unit vector pointing away from the
             obstacle. ``"paper"``: Eq. 19-20 literally, ``(-sign(cos th), -sign(sin th)) *
             repulsion_cap`` (a diagonal vector of length up to ``sqrt(2) * cap``).
-
         landmark_merge_distance: extension: estimated landmarks closer than this (m) to
             one another are one obstacle; of each such group only the landmark nearest to
             the robot repels (greedy, nearest first). Default 0.2 m. A SLAM map can hold
@@ -84,9 +86,6 @@ class ExploreParams:
             between the posts of a dense map. Two real posts this close leave no gap for
             the robot anyway (``2 * robot_radius`` = 0.5 m), so merging them loses no
             passage; keeping the nearest copy keeps the strongest push. 0 disables it.
-
-    Repulsion from the scan's hit points (an extension; the paper's obstacles are only the
-    landmarks, its maps' walls are not in the SLAM map):
         use_scan_points: add the hit-point term to Eq. 21-22. Default True. Set False for
             the paper's field exactly.
         wall_margin: ``r_W = robot_radius + wall_margin`` (a hit point has no size).
@@ -98,8 +97,65 @@ class ExploreParams:
             direction with the magnitude of the strongest single term (a wall pushes like
             its nearest point, a corner pushes along the bisector). ``"mean"``: the sum
             divided by the number of points within ``s_W + r_W``. ``"sum"``: the plain sum.
+        path_repulsion: how the repulsion (Eq. 19-20 and the hit points) combines with
+            the attraction while a planned path is followed. ``"full"`` (default here, the
+            paper's sum Eq. 21): all of it; between two posts or a post and a wall whose
+            ramps overlap the pushes can cancel the pull along the path, and the robot
+            stops in a gap it fits through (a local minimum the planner has already
+            solved). ``"lateral"``: the part of the repulsion that points against the
+            path direction is dropped, the sideways part is kept, so obstacles steer the
+            robot but cannot stop it on a path that already keeps ``robot_radius +
+            planner_margin`` of clearance; without a path the paper's sum is used.
+            :func:`explore_params_for` switches it on.
+        path_repulsion_gain: with ``path_repulsion="lateral"``, the factor on the
+            sideways part of the ramps' push (Eq. 19-20 and the hit points outside their
+            capped discs). Default 1.0. :func:`explore_params_for` uses 0: on a planned
+            path, which already keeps ``robot_radius + planner_margin`` of clearance, the
+            ramps no longer steer (their pushes, passing post after post, made the robot
+            weave along corridors and post rows); inside an obstacle's capped disc the
+            full push of Eq. 19-20 stays, and without a path the paper's sum is used.
+    """
 
-    Frontiers (Section 4):
+    alpha: float = 1.0
+    r_G: float = 0.15
+    s_G: float = 0.5
+    goal_tolerance: float = 0.03
+    beta: float = 3.0
+    landmark_radius: float = 0.06
+    obstacle_margin: float = 0.05
+    s_O: float = 0.25
+    repulsion_cap: float = 2.0
+    repulsion_style: RepulsionStyle = "radial"
+    landmark_merge_distance: float = 0.2
+    use_scan_points: bool = True
+    wall_margin: float = 0.05
+    s_W: float = 0.25
+    beta_W: float = 3.0
+    wall_cap: float = 2.0
+    wall_normalisation: PointNormalisation = "strongest"
+    path_repulsion: PathRepulsion = "full"
+    path_repulsion_gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_group(self, 'field')
+        if self.repulsion_cap < self.beta * self.s_O:
+            raise ValueError(
+                f"ExploreParams.repulsion_cap ({self.repulsion_cap!r}) must be >= beta * s_O "
+                f"({self.beta * self.s_O!r}): the capped 'infinite' repulsion of Eq. 19-20 "
+                "may not be weaker than the ramp next to it"
+            )
+        if self.wall_cap < self.beta_W * self.s_W:
+            raise ValueError(
+                f"ExploreParams.wall_cap ({self.wall_cap!r}) must be >= beta_W * s_W "
+                f"({self.beta_W * self.s_W!r})"
+            )
+
+
+@dataclass(frozen=True)
+class FrontierParams:
+    """Frontier detection and bookkeeping (Section 4).
+
+    Attributes:
         step_length: distance (m) the estimated pose must move from the pose of the last
             frontier update before the next update (Section 4.2: "moves a meter forward"
             on the real robot with a 20 m laser). Default 0.55 m = 0.5 x 1.10 m: each new
@@ -141,9 +197,50 @@ class ExploreParams:
             it) nor reached, and would only be given up after a stall. In simulation
             (paper preset maps) 0.1 m halves the give-ups and the exploration time at equal
             coverage; 0.15 m and more starve dense maps of frontiers. 0 disables it.
+        frontier_source: ``"beams"`` (default, Section 4.1: frontiers where the paper's
+            frontier beams reach maximum range) or ``"grid"`` (extension, needs
+            ``use_planner``: after every frontier update the frontiers are the groups of
+            known free cells of the planner's grid next to unknown ones, at least
+            ``frontier_clearance`` from wall hits, :meth:`.GridPlanner.boundary_frontiers`;
+            no wall-bounded pocket is left, and with a long-range laser, whose beams rarely
+            reach maximum range indoors, there are frontiers at all).
+        grid_frontier_min_size: with ``frontier_source="grid"``, boundary groups shorter
+            than this (m) are no frontier (gaps a robot cannot see through). Default 0.5 m.
+    """
 
-    Path planning (extension, :mod:`acslam_gym.explore.planner`; the paper uses the field
-    alone, docs/paper-reading.md#potential-field recovers from its local minima):
+    step_length: float = STEP_FRACTION * 1.10
+    update_angle: float = math.pi / 2.0
+    initial_turn: float = 0.0
+    merge_distance: float = MERGE_FRACTION * 1.10
+    blacklist_radius: float = BLACKLIST_FRACTION * 1.10
+    frontier_angles: tuple[float, ...] = PAPER_FRONTIER_ANGLES
+    frontier_angle_tol: float = math.radians(5.0)
+    max_range_tol: float = 0.01
+    coverage_margin: float = 0.05
+    remember_scans: bool = True
+    frontier_clearance: float = 0.1
+    frontier_source: FrontierSource = "beams"
+    grid_frontier_min_size: float = 0.5
+
+    def __post_init__(self) -> None:
+        _check_group(self, 'frontiers')
+        angles = tuple(float(a) for a in self.frontier_angles) if isinstance(
+            self.frontier_angles, (tuple, list, np.ndarray)) else ()
+        if len(angles) == 0 or not all(math.isfinite(a) for a in angles):
+            raise ValueError(
+                "ExploreParams.frontier_angles must be a non-empty tuple of finite angles, "
+                f"got {self.frontier_angles!r}"
+            )
+        object.__setattr__(self, "frontier_angles", angles)
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Path planning and goal order (extension, :mod:`acslam_gym.explore.planner`;
+    the paper uses the field alone, docs/paper-reading.md#potential-field recovers from
+    its local minima).
+
+    Attributes:
         use_planner: plan on a grid of the known free space (the update scans) and steer
             the attraction of Eq. 17-18 along the path; the goal is the frontier with the
             cheapest path (frontiers with none fall back to the straight-line nearest and
@@ -170,23 +267,6 @@ class ExploreParams:
             on Table 2 (10 seeds, all successful either way): 99 % coverage after 548 vs
             575 steps (sparse) and 909 vs 873 (compressed, where one seed stops at 97.9 %
             instead of passing 99 %); the frontier-choice env runs 20 % faster.
-        path_repulsion: how the repulsion (Eq. 19-20 and the hit points) combines with
-            the attraction while a planned path is followed. ``"full"`` (default here, the
-            paper's sum Eq. 21): all of it; between two posts or a post and a wall whose
-            ramps overlap the pushes can cancel the pull along the path, and the robot
-            stops in a gap it fits through (a local minimum the planner has already
-            solved). ``"lateral"``: the part of the repulsion that points against the
-            path direction is dropped, the sideways part is kept, so obstacles steer the
-            robot but cannot stop it on a path that already keeps ``robot_radius +
-            planner_margin`` of clearance; without a path the paper's sum is used.
-            :func:`explore_params_for` switches it on.
-        path_repulsion_gain: with ``path_repulsion="lateral"``, the factor on the
-            sideways part of the ramps' push (Eq. 19-20 and the hit points outside their
-            capped discs). Default 1.0. :func:`explore_params_for` uses 0: on a planned
-            path, which already keeps ``robot_radius + planner_margin`` of clearance, the
-            ramps no longer steer (their pushes, passing post after post, made the robot
-            weave along corridors and post rows); inside an obstacle's capped disc the
-            full push of Eq. 19-20 stays, and without a path the paper's sum is used.
         path_smoothing: extension: the planner's 8-connected grid path is shortcut into
             straight segments (:func:`.planner.shortcut_path`, string pulling on the
             traversable cells), which the look-ahead point then follows; no staircase to
@@ -194,72 +274,14 @@ class ExploreParams:
         path_smoothing_margin: a shortcut keeps a clearance of at least ``robot_radius +
             planner_margin + path_smoothing_margin`` (m), or the smallest clearance of the
             grid-path cells it replaces if that is less. Default 0.05 m.
-        frontier_source: ``"beams"`` (default, Section 4.1: frontiers where the paper's
-            frontier beams reach maximum range) or ``"grid"`` (extension, needs
-            ``use_planner``: after every frontier update the frontiers are the groups of
-            known free cells of the planner's grid next to unknown ones, at least
-            ``frontier_clearance`` from wall hits, :meth:`.GridPlanner.boundary_frontiers`;
-            no wall-bounded pocket is left, and with a long-range laser, whose beams rarely
-            reach maximum range indoors, there are frontiers at all).
-        grid_frontier_min_size: with ``frontier_source="grid"``, boundary groups shorter
-            than this (m) are no frontier (gaps a robot cannot see through). Default 0.5 m.
         turn_cost: goal order (Section 5's "nearest", :class:`.GoalChoice`): a candidate
             costs its path length plus this many metres per radian of bearing away from
             the heading (m/rad). Default 0 (the paper's nearest); :func:`explore_params_for`
             uses 3 m/rad, which keeps the robot going the way it faces instead of
             turning back at every frontier update (on Table 2's maps the heading change
             per metre falls with the turn cost up to about 2-3 m/rad and no further).
-
-    Differential-drive command (Eq. 22 -> (v, omega)):
-        v_max: forward speed limit (m/s). Default 0.5.
-        omega_max: turn-rate limit (rad/s). Default 1.5.
-        k_omega: heading gain (1/s): ``omega = clip(k_omega * wrap(heading - theta))``.
-            Default 2.0.
-
-    Stall / local-minimum detection:
-        dt: control period (s), only used to turn ``stall_time`` into control steps.
-            Default 0.1 s.
-        stall_time: when the distance to the goal has not decreased by more than
-            ``stall_progress`` during this long, a frontier update is forced and the goal,
-            unless that update finds it covered, is given up (blacklisted). Default 6 s
-            (room for a half turn on the spot at ``omega_max``, about 2.1 s, and a detour).
-        stall_progress: minimum progress (m) that resets the stall timer. Default 0.05 m.
     """
 
-    # Eq. 17-18
-    alpha: float = 1.0
-    r_G: float = 0.15
-    s_G: float = 0.5
-    goal_tolerance: float = 0.03
-    # Eq. 19-20
-    beta: float = 3.0
-    landmark_radius: float = 0.06
-    robot_radius: float = 0.25
-    obstacle_margin: float = 0.05
-    s_O: float = 0.25
-    repulsion_cap: float = 2.0
-    repulsion_style: RepulsionStyle = "radial"
-    landmark_merge_distance: float = 0.2
-    # extension: scan hit points
-    use_scan_points: bool = True
-    wall_margin: float = 0.05
-    s_W: float = 0.25
-    beta_W: float = 3.0
-    wall_cap: float = 2.0
-    wall_normalisation: PointNormalisation = "strongest"
-    # Section 4
-    step_length: float = STEP_FRACTION * 1.10
-    update_angle: float = math.pi / 2.0
-    initial_turn: float = 0.0
-    merge_distance: float = MERGE_FRACTION * 1.10
-    blacklist_radius: float = BLACKLIST_FRACTION * 1.10
-    frontier_angles: tuple[float, ...] = PAPER_FRONTIER_ANGLES
-    frontier_angle_tol: float = math.radians(5.0)
-    max_range_tol: float = 0.01
-    coverage_margin: float = 0.05
-    remember_scans: bool = True
-    frontier_clearance: float = 0.1
-    # extension: path planning
     use_planner: bool = False
     planner_resolution: float = 0.05
     planner_margin: float = 0.03
@@ -269,129 +291,194 @@ class ExploreParams:
     planner_start_radius: float = 0.3
     planner_lookahead: float = 0.4
     replan_steps: int = 20
-    path_repulsion: PathRepulsion = "full"
-    path_repulsion_gain: float = 1.0
     path_smoothing: bool = False
     path_smoothing_margin: float = 0.05
-    frontier_source: FrontierSource = "beams"
-    grid_frontier_min_size: float = 0.5
     turn_cost: float = 0.0
-    # robot limits
-    v_max: float = 0.5
-    omega_max: float = 1.5
-    k_omega: float = 2.0
-    # stall detection
-    dt: float = 0.1
-    stall_time: float = 6.0
-    stall_progress: float = 0.05
 
     def __post_init__(self) -> None:
-        positive = (
-            "alpha",
-            "s_G",
-            "beta",
-            "s_O",
-            "repulsion_cap",
-            "s_W",
-            "beta_W",
-            "wall_cap",
-            "step_length",
-            "update_angle",
-            "v_max",
-            "omega_max",
-            "k_omega",
-            "dt",
-            "stall_time",
-            "stall_progress",
-            "robot_radius",
-            "planner_resolution",
-            "planner_goal_radius",
-            "planner_lookahead",
-        )
-        non_negative = (
-            "r_G",
-            "goal_tolerance",
-            "landmark_radius",
-            "obstacle_margin",
-            "landmark_merge_distance",
-            "initial_turn",
-            "wall_margin",
-            "merge_distance",
-            "blacklist_radius",
-            "frontier_clearance",
-            "frontier_angle_tol",
-            "max_range_tol",
-            "coverage_margin",
-            "planner_margin",
-            "planner_soft_clearance",
-            "planner_clearance_cost",
-            "planner_start_radius",
-            "turn_cost",
-            "grid_frontier_min_size",
-            "path_repulsion_gain",
-            "path_smoothing_margin",
-        )
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in positive:
-                if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
-                    raise ValueError(f"ExploreParams.{f.name} must be > 0, got {value!r}")
-                if f.name != "update_angle" and not math.isfinite(value):
-                    raise ValueError(f"ExploreParams.{f.name} must be finite, got {value!r}")
-            elif f.name in non_negative:
-                if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                    raise ValueError(
-                        f"ExploreParams.{f.name} must be a finite number >= 0, got {value!r}"
-                    )
-        if self.repulsion_cap < self.beta * self.s_O:
-            raise ValueError(
-                f"ExploreParams.repulsion_cap ({self.repulsion_cap!r}) must be >= beta * s_O "
-                f"({self.beta * self.s_O!r}): the capped 'infinite' repulsion of Eq. 19-20 "
-                "may not be weaker than the ramp next to it"
-            )
-        if self.wall_cap < self.beta_W * self.s_W:
-            raise ValueError(
-                f"ExploreParams.wall_cap ({self.wall_cap!r}) must be >= beta_W * s_W "
-                f"({self.beta_W * self.s_W!r})"
-            )
-        if self.repulsion_style not in ("radial", "paper"):
-            raise ValueError(
-                f"ExploreParams.repulsion_style must be 'radial' or 'paper', "
-                f"got {self.repulsion_style!r}"
-            )
-        if self.frontier_source not in ("beams", "grid"):
-            raise ValueError(
-                "ExploreParams.frontier_source must be 'beams' or 'grid', "
-                f"got {self.frontier_source!r}"
-            )
-        if self.frontier_source == "grid" and not self.use_planner:
-            raise ValueError("ExploreParams.frontier_source='grid' needs use_planner=True")
-        if self.path_repulsion not in ("full", "lateral"):
-            raise ValueError(
-                "ExploreParams.path_repulsion must be 'full' or 'lateral', "
-                f"got {self.path_repulsion!r}"
-            )
-        if self.wall_normalisation not in ("capped", "strongest", "mean", "sum"):
-            raise ValueError(
-                "ExploreParams.wall_normalisation must be 'capped', 'strongest', 'mean' or "
-                "'sum', "
-                f"got {self.wall_normalisation!r}"
-            )
+        _check_group(self, 'planner')
         if (
             isinstance(self.replan_steps, bool)
-            or int(self.replan_steps) != self.replan_steps
+            or not isinstance(self.replan_steps, (int, np.integer))
             or self.replan_steps < 1
         ):
             raise ValueError(
                 f"ExploreParams.replan_steps must be an integer >= 1, got {self.replan_steps!r}"
             )
-        angles = tuple(float(a) for a in self.frontier_angles)
-        if len(angles) == 0 or not all(math.isfinite(a) for a in angles):
-            raise ValueError(
-                "ExploreParams.frontier_angles must be a non-empty tuple of finite angles, "
-                f"got {self.frontier_angles!r}"
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """The robot: its size and the differential-drive command (Eq. 22 -> (v, omega)).
+
+    Attributes:
+        robot_radius: the robot's radius (m), part of ``r_O`` and ``r_W`` (see
+            :class:`FieldParams`) and of the planner's clearance. Default 0.25 m
+            (Pioneer 3-DX).
+        v_max: forward speed limit (m/s). Default 0.5.
+        omega_max: turn-rate limit (rad/s). Default 1.5.
+        k_omega: heading gain (1/s): ``omega = clip(k_omega * wrap(heading - theta))``.
+            Default 2.0.
+    """
+
+    robot_radius: float = 0.25
+    v_max: float = 0.5
+    omega_max: float = 1.5
+    k_omega: float = 2.0
+
+    def __post_init__(self) -> None:
+        _check_group(self, 'robot')
+
+
+@dataclass(frozen=True)
+class StallParams:
+    """Stall / local-minimum detection.
+
+    Attributes:
+        dt: control period (s), only used to turn ``stall_time`` into control steps.
+            Default 0.1 s.
+        stall_time: when the distance to the goal has not decreased by more than
+            ``stall_progress`` during this long, a frontier update is forced and the goal,
+            unless that update finds it covered, is given up (blacklisted). Default 6 s
+            (room for a half turn on the spot at ``omega_max``, about 2.1 s, and a detour).
+        stall_progress: minimum progress (m) that resets the stall timer. Default 0.05 m.
+    """
+
+    dt: float = 0.1
+    stall_time: float = 6.0
+    stall_progress: float = 0.05
+
+    def __post_init__(self) -> None:
+        _check_group(self, 'stall')
+
+
+#: The parameter groups of :class:`ExploreParams`: attribute name -> group class.
+GROUPS: dict[str, type] = {
+    "field": FieldParams,
+    "frontiers": FrontierParams,
+    "planner": PlannerParams,
+    "robot": RobotParams,
+    "stall": StallParams,
+}
+#: Every parameter's name -> the group that holds it.
+PARAM_GROUP: dict[str, str] = {
+    f.name: g for g, cls in GROUPS.items() for f in fields(cls)
+}
+
+_POSITIVE = frozenset((
+    "alpha", "s_G", "beta", "s_O", "repulsion_cap", "s_W", "beta_W", "wall_cap",
+    "step_length", "update_angle", "v_max", "omega_max", "k_omega", "dt", "stall_time",
+    "stall_progress", "robot_radius", "planner_resolution", "planner_goal_radius",
+    "planner_lookahead",
+))
+_NON_NEGATIVE = frozenset((
+    "r_G", "goal_tolerance", "landmark_radius", "obstacle_margin", "landmark_merge_distance",
+    "initial_turn", "wall_margin", "merge_distance", "blacklist_radius", "frontier_clearance",
+    "frontier_angle_tol", "max_range_tol", "coverage_margin", "planner_margin",
+    "planner_soft_clearance", "planner_clearance_cost", "planner_start_radius", "turn_cost",
+    "grid_frontier_min_size", "path_repulsion_gain", "path_smoothing_margin",
+))
+_CHOICES: dict[str, tuple[object, ...]] = {
+    "repulsion_style": ("radial", "paper"),
+    "wall_normalisation": ("capped", "strongest", "mean", "sum"),
+    "path_repulsion": ("full", "lateral"),
+    "frontier_source": ("beams", "grid"),
+}
+_FLAGS = frozenset(("use_scan_points", "remember_scans", "use_planner", "path_smoothing"))
+
+
+def _check_group(group: object, name: str) -> None:
+    """Validate one group's numbers, choices and flags; errors name the parameter as
+    ``ExploreParams.<parameter>`` (``ExploreParams(<parameter>=...)`` sets it)."""
+    for f in fields(group):  # type: ignore[arg-type]
+        value = getattr(group, f.name)
+        if f.name in _POSITIVE:
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and value > 0 and not math.isnan(value)
+            ):
+                raise ValueError(f"ExploreParams.{f.name} must be > 0, got {value!r}")
+            if f.name != "update_angle" and not math.isfinite(value):
+                raise ValueError(f"ExploreParams.{f.name} must be finite, got {value!r}")
+        elif f.name in _NON_NEGATIVE:
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+            ):
+                raise ValueError(
+                    f"ExploreParams.{f.name} must be a finite number >= 0, got {value!r}"
+                )
+        elif f.name in _CHOICES and value not in _CHOICES[f.name]:
+            options = " or ".join(repr(c) for c in _CHOICES[f.name])
+            raise ValueError(f"ExploreParams.{f.name} must be {options}, got {value!r}")
+        elif f.name in _FLAGS and not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"ExploreParams.{f.name} must be True or False, got {value!r}")
+
+
+@dataclass(frozen=True, init=False)
+class ExploreParams:
+    """Every knob of the frontier explorer and the potential-field controller, in groups.
+
+    ``field`` (:class:`FieldParams`: Eq. 17-21), ``frontiers`` (:class:`FrontierParams`:
+    Section 4), ``planner`` (:class:`PlannerParams`: the grid planner and the goal
+    order), ``robot`` (:class:`RobotParams`: size and Eq. 22's command) and ``stall``
+    (:class:`StallParams`). Each group's class documents its parameters one by one.
+
+    Build it from groups, from parameter names, or both (names override the groups they
+    belong to)::
+
+        ExploreParams(planner=PlannerParams(replan_steps=10))
+        ExploreParams(replan_steps=10, v_max=0.4)
+        dataclasses.replace(params, turn_cost=0.0)   # names work here too
+
+    Every parameter also reads by its name (``params.replan_steps`` is
+    ``params.planner.replan_steps``). A bad value raises ``ValueError`` naming the
+    parameter; an unknown name raises ``TypeError`` naming it.
+    """
+
+    field: FieldParams
+    frontiers: FrontierParams
+    planner: PlannerParams
+    robot: RobotParams
+    stall: StallParams
+
+    def __init__(
+        self,
+        field: FieldParams | None = None,
+        frontiers: FrontierParams | None = None,
+        planner: PlannerParams | None = None,
+        robot: RobotParams | None = None,
+        stall: StallParams | None = None,
+        **params: object,
+    ) -> None:
+        given = {"field": field, "frontiers": frontiers, "planner": planner, "robot": robot,
+                 "stall": stall}
+        unknown = sorted(set(params) - set(PARAM_GROUP))
+        if unknown:
+            raise TypeError(
+                f"ExploreParams has no parameter {unknown[0]!r} (groups: "
+                f"{', '.join(GROUPS)}; parameters: see the group classes)"
             )
-        object.__setattr__(self, "frontier_angles", angles)
+        for g, cls in GROUPS.items():
+            group = given[g]
+            if group is None:
+                group = cls()
+            elif not isinstance(group, cls):
+                raise ValueError(
+                    f"ExploreParams.{g} must be a {cls.__name__}, got {type(group).__name__}")
+            mine = {k: v for k, v in params.items() if PARAM_GROUP[k] == g}
+            if mine:
+                group = replace(group, **mine)
+            object.__setattr__(self, g, group)
+            for f in fields(group):  # every parameter also readable by name
+                object.__setattr__(self, f.name, getattr(group, f.name))
+        if self.frontiers.frontier_source == "grid" and not self.planner.use_planner:
+            raise ValueError("ExploreParams.frontier_source='grid' needs use_planner=True")
+
+    if TYPE_CHECKING:  # the parameters read by name (set in __init__)
+        def __getattr__(self, name: str) -> Any: ...
+
+    def flat(self) -> dict[str, object]:
+        """Every parameter by name (for JSON reports and ``dataclasses.replace``)."""
+        return {n: getattr(self, n) for n in PARAM_GROUP}
 
     # ------------------------------------------------------------------ derived values
     @property

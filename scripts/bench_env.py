@@ -291,6 +291,32 @@ def main(argv: list[str] | None = None) -> int:
     return command("bench-env", lambda: run(args), args.out)
 
 
+#: The speed targets the figures are printed against (a quiet machine is assumed).
+SENSORS_TARGET_STEPS_PER_S = 12_000
+EXPLORE_TARGET_RATIO = 0.60
+
+
+def target_lines(results: dict[str, Any]) -> list[str]:
+    """Each target figure of the run beside its target: ``ACSLAMSensors-v0`` steps/s
+    (median, wall and CPU time) and ``ACSLAMExplore-v0`` / ``ACSLAMSensors-v0``."""
+    lines = []
+    if "sensors" in results:
+        s = results["sensors"]
+        for label, key in (("wall", "steps_per_s_median"), ("CPU", "cpu_steps_per_s_median")):
+            if key in s:
+                lines.append(f"target: ACSLAMSensors-v0 {s[key]:.0f} steps/s ({label} time) >= "
+                             f"{SENSORS_TARGET_STEPS_PER_S} on a quiet machine: "
+                             f"{s[key] / SENSORS_TARGET_STEPS_PER_S:.2f} of it")
+    if "sensors" in results and "explore" in results:
+        for label, key in (("wall", "steps_per_s_median"), ("CPU", "cpu_steps_per_s_median")):
+            if key in results["sensors"] and key in results["explore"]:
+                ratio = results["explore"][key] / results["sensors"][key]
+                lines.append(f"target: ACSLAMExplore-v0 / ACSLAMSensors-v0 steps/s ({label} "
+                             f"time) {ratio:.3f} >= {EXPLORE_TARGET_RATIO:.2f}: "
+                             f"{'met' if ratio >= EXPLORE_TARGET_RATIO else 'not met'}")
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
     """Time the cases; print the table and write ``bench_env.json`` to ``--out``."""
     _check_args(args)
@@ -309,9 +335,8 @@ def run(args: argparse.Namespace) -> int:
     if gauge and "sensors" in results:
         print(f"machine gauge: CartPole-v1 {gauge['steps_per_s_median']:.0f} steps/s; "
               f"ACSLAMSensors-v0 {results['sensors']['steps_per_s_median']:.0f} steps/s")
-    if "sensors" in results and "explore" in results:
-        ratio = results["explore"]["steps_per_s_median"] / results["sensors"]["steps_per_s_median"]
-        print(f"ACSLAMExplore-v0 / ACSLAMSensors-v0 steps/s: {ratio:.2f}")
+    for line in target_lines(results):
+        print(line)
     if components:
         print("anatomy of an ACSLAMSensors-v0 step (CPU us per call, median):")
         step_us = components["ACSLAMSensorsEnv.step"]["us_per_call"]

@@ -35,6 +35,7 @@ Usage: ``acslam bench-slam --out runs/bench [--particles 20] [--steps 300]`` (wr
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import subprocess
@@ -216,18 +217,37 @@ def time_against_reference(name: str, case, particles: int, seed: int, steps: in
 
 
 _COLD = """
-import time
+import json, time
 t0 = time.perf_counter()
 import numpy as np
-from acslam_gym.slam import SLAMParams, make_filter
-t1 = time.perf_counter()
-for known in (False, True):
-    for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
-        f = make_filter(name, SLAMParams(known_correspondence=known),
-                        rng=np.random.default_rng(0))
-        f.step([0.05, 0.0, 0.0], [0.5], [0.1], [0] if known else None)
-t2 = time.perf_counter()
-print(t1 - t0, t2 - t1)
+import numba.core.event as ev
+with ev.install_recorder("numba:compile") as rec:
+    from acslam_gym.slam import SLAMLog, SLAMParams, make_filter, run_filter_on_log
+    t1 = time.perf_counter()
+    log = SLAMLog(np.full((2, 3), 0.05), [0, 1], [0.5, 0.6], [0.1, 0.2], [0, 1])
+    for known in (False, True):
+        for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
+            f = make_filter(name, SLAMParams(known_correspondence=known),
+                            rng=np.random.default_rng(0))
+            f.step([0.05, 0.0, 0.0], [0.5], [0.1], [0] if known else None)
+            run_filter_on_log(f, log)
+    t2 = time.perf_counter()
+# per kernel: seconds from its compile start to end (inclusive) and without the kernels it
+# compiled meanwhile (self)
+stack, own = [], {}
+for ts, e in rec.buffer:
+    key = e.data["dispatcher"].py_func.__qualname__
+    if e.status == ev.EventStatus.START:
+        stack.append([key, ts, 0.0])
+    else:
+        k, start, inner = stack.pop()
+        total = ts - start
+        own.setdefault(k, [0.0, 0.0])
+        own[k][0] += total
+        own[k][1] += total - inner
+        if stack:
+            stack[-1][2] += total
+print(json.dumps({"import_s": t1 - t0, "first_steps_s": t2 - t1, "kernels": own}))
 """
 
 
@@ -254,9 +274,41 @@ def compile_times() -> dict:
             res = subprocess.run([sys.executable, "-c", _COLD], capture_output=True, text=True,
                                  env=env, check=True)
             total = time.perf_counter() - w0
-            imp, first = (float(v) for v in res.stdout.split())
-            out[label] = {"process_s": total, "import_s": imp, "first_steps_s": first}
+            doc = json.loads(res.stdout.strip().splitlines()[-1])
+            kernels = {k: {"inclusive_s": v[0], "self_s": v[1]}
+                       for k, v in sorted(doc["kernels"].items(), key=lambda kv: -kv[1][1])}
+            out[label] = {"process_s": total, "import_s": doc["import_s"],
+                          "first_steps_s": doc["first_steps_s"], "kernels": kernels}
     return out
+
+
+#: Targets the figures are printed against: the compiled filters' speed-up over the
+#: per-particle reference (known correspondence, ``--particles``), and the growth of the
+#: gated filters' step time from the smallest to the largest map.
+REFERENCE_SPEEDUP_TARGET = 150.0
+GATED_GROWTH_TARGET = 2.0
+
+
+def target_lines(doc: dict) -> list[str]:
+    """Each target figure of the run beside its target."""
+    lines = []
+    for key in ("fastslam2_known", "fastslam1_known"):
+        v = doc["versus_reference"].get(key)
+        if v:
+            lines.append(f"target: {key} compiled vs reference speed-up {v['speedup']:.0f}x "
+                         f">= {REFERENCE_SPEEDUP_TARGET:.0f}x: "
+                         f"{'met' if v['speedup'] >= REFERENCE_SPEEDUP_TARGET else 'not met'}")
+    for name in ("ceslam", "acslam"):
+        e = doc["filters"].get(name)
+        if e and len(e["ms_per_step_by_map_size"]) > 1:
+            row = list(e["ms_per_step_by_map_size"].values())
+            cpu = list(e["cpu_ms_per_step_by_map_size"].values())
+            growth, cpu_growth = row[-1] / row[0], cpu[-1] / cpu[0]
+            met = max(growth, cpu_growth) <= GATED_GROWTH_TARGET
+            lines.append(f"target: {name} step time largest / smallest map {growth:.2f} (CPU "
+                         f"{cpu_growth:.2f}) <= {GATED_GROWTH_TARGET:.0f}: "
+                         f"{'met' if met else 'not met'}")
+    return lines
 
 
 def best_of(repeats: int, fn):
@@ -378,6 +430,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"\ncold start (empty numba cache): import {c['import_s']:.2f} s + first steps "
               f"{c['first_steps_s']:.2f} s; warm start (cached): import {w['import_s']:.2f} s "
               f"+ first steps {w['first_steps_s']:.2f} s")
+        print("compile time per kernel, cold (self s / with the kernels it calls s):")
+        for k, v in list(c["kernels"].items())[:12]:
+            print(f"  {k:<28} {v['self_s']:6.2f} {v['inclusive_s']:6.2f}")
+    for line in target_lines(doc):
+        print(line)
     first = results[next(iter(results))]
     print(f"\nobservations per step: room {first['observations_per_step']:.1f}, local "
           f"{first['local_observations_per_step']:.1f}; max RSS {ru:.0f} MB")

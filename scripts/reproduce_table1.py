@@ -91,6 +91,8 @@ PAPER_TABLE1 = {
     "acslam": {"runtime_s": 56.64, "error_px": 1.15},
 }
 PX_PER_M = 100.0
+#: The runtime ratios to FastSLAM 2.0 (paper populations) the results are printed against.
+RUNTIME_RATIO_TARGETS = {"ceslam": 0.57, "acslam": 0.40}
 METRICS = ("runtime_s", "mean_position_error_m", "mean_position_error_px", "mean_particles",
            "final_landmarks", "ms_per_step", "runtime_ratio_to_fastslam2",
            "runtime_ratio_to_fastslam2_equal", *(f"{op}_per_step" for op in OPS))
@@ -179,6 +181,7 @@ def run_record(log: Any, res: RunResult, ops: dict[str, int]) -> dict[str, Any]:
     steps = max(log.n_steps, 1)
     return {
         "runtime_s": res.runtime_s,
+        "cpu_s": res.cpu_s,
         "ms_per_step": 1e3 * res.runtime_s / steps,
         "mean_position_error_m": float(err.mean()),
         "mean_position_error_px": float(PX_PER_M * err.mean()),
@@ -498,6 +501,15 @@ def report_table(args: argparse.Namespace) -> int:
               f"{s['runtime_s']['mean']:>8.3f} {c['runtime_ratio'][n]:>6.2f} "
               f"{PAPER_TABLE1[n]['error_px']:>9.2f} {s['mean_position_error_px']['mean']:>7.2f} "
               f"{s['mean_particles']['mean']:>6.2f} {s['final_landmarks']['mean']:>5.1f}")
+    for name, target in RUNTIME_RATIO_TARGETS.items():
+        r = report["filters"][name]["runtime_ratio_to_fastslam2"]
+        print(f"target: {LABELS[name]} / FastSLAM 2.0 runtime {r['mean']:.3f} "
+              f"[{fmt(r['ci95_low'], 3)}, {fmt(r['ci95_high'], 3)}] <= {target:.2f}: "
+              f"{'met' if r['mean'] <= target else 'not met'}")
+        per_run = [a["cpu_s"] / b["cpu_s"] for a, b in zip(
+            report["filters"][name]["runs"], report["filters"]["fastslam2"]["runs"],
+            strict=True)]
+        print(f"        the same in CPU time: {fmt_ci(mean_ci(per_run, 0.0), 3)}")
     print(f"\nwritten to {Path(args.out).resolve()}: table1.json, table1.md, "
           "table1_population.png, table1_xy_error.png, table1_trajectories.png")
     return 0

@@ -293,6 +293,7 @@ class RunResult:
     step_seconds: FloatArray  # (T,) wall time per step (see run_filter_on_log)
     landmarks: FloatArray  # (K, 2) final map of the best particle
     landmark_covariances: FloatArray  # (K, 2, 2)
+    cpu_s: float = math.nan  # CPU time of the filter's work (s), the process's
 
     @property
     def runtime_s(self) -> float:
@@ -345,12 +346,14 @@ def run_filter_on_log(
     seconds = np.empty(t_total)
     best[0], mean[0] = filt.best_pose(), filt.mean_pose()
     clock = time.perf_counter
+    cpu = 0.0
     if stepwise:
         for t in range(t_total):
             ranges, bearings, ids = log.observations(t)
-            start = clock()
+            start, cpu_start = clock(), time.process_time()
             filt.step(log.odometry[t], ranges, bearings, ids if known else None)
             seconds[t] = clock() - start
+            cpu += time.process_time() - cpu_start
             best[t + 1] = filt.best_pose()
             mean[t + 1] = filt.mean_pose()
             n_particles[t] = filt.n_particles
@@ -358,11 +361,12 @@ def run_filter_on_log(
     else:
         offsets = log.offsets[: t_total + 1]
         n_obs = int(offsets[-1])
-        start = clock()
+        start, cpu_start = clock(), time.process_time()
         filt.filter_log(log.odometry[:t_total], offsets, log.obs_range[:n_obs],
                         log.obs_bearing[:n_obs], log.obs_id[:n_obs] if known else None,
                         best, mean, n_particles, ess)
         seconds[:] = (clock() - start) / max(t_total, 1)
+        cpu = time.process_time() - cpu_start
     lm, lm_cov = filt.landmark_map()
     return RunResult(filt.name, log.times[: t_total + 1].copy(), best, mean, n_particles, ess,
-                     seconds, lm, lm_cov)
+                     seconds, lm, lm_cov, cpu)

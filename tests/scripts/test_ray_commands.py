@@ -171,7 +171,7 @@ def test_a_signal_cancels_the_tasks_and_stops_the_local_instance(tmp_path, sig):
 
 
 #: Table 1's values that come from its filters' step wall times.
-TIMED = {"runtime_ratio_to_fastslam2", "runtime_ratio_to_fastslam2_equal"}
+TIMED = {"runtime_ratio_to_fastslam2", "runtime_ratio_to_fastslam2_equal", "cpu_s"}
 
 
 @pytest.mark.slow

@@ -126,10 +126,31 @@ def world_config(params: SLAMParams) -> WorldConfig:
     return WorldConfig(odometry=OdometryParams(var_dtheta=params.var_dtheta))
 
 
+#: Processes whose filter kernels :func:`warm_up` has compiled (or loaded from the cache).
+_WARM_PIDS: set[int] = set()
+
+
+def warm_up(params: SLAMParams) -> None:
+    """Compile every filter's kernels (or load them from numba's cache) before anything is
+    timed: one short untimed run of each filter, once per process (worker processes of the
+    task runner included). Its own seeds; the timed runs' values do not depend on it."""
+    if os.getpid() in _WARM_PIDS:
+        return
+    log = record_tour("case1", "paper", seed=0, steps=30,
+                      env_kwargs={"world_config": world_config(params)})
+    for name in FILTERS:
+        rng = np.random.default_rng(0)
+        filt = make_filter(name, params, rng=rng, initial_pose=log.initial_pose())
+        run_filter_on_log(filt, log, rng=rng)
+    _WARM_PIDS.add(os.getpid())
+
+
 def run_one(i: int, args: argparse.Namespace, params: SLAMParams) -> tuple[Any, dict]:
     """Record run ``i`` and run every filter on it: (log, {filter: (RunResult, operation
     counts)}). The filter of index k in :data:`ALL` gets ``default_rng([seed, i, k])``;
-    ACSLAM runs before the ``_equal`` variants, which take its mean population."""
+    ACSLAM runs before the ``_equal`` variants, which take its mean population. The
+    kernels are compiled first (:func:`warm_up`), so that no run's runtime includes it."""
+    warm_up(params)
     log = record_tour("case1", "paper", seed=args.seed + i, steps=args.steps,
                       env_kwargs={"world_config": world_config(params)})
     results: dict[str, tuple[RunResult, dict[str, int]]] = {}

@@ -5,7 +5,7 @@ They print figures; no test asserts a speed (timing asserts are flaky on shared 
 
 import json
 
-from scripts import bench_env, bench_lms_decode, bench_slam, cli
+from acslam_gym.scripts import bench_env, bench_lms_decode, bench_slam, cli
 
 
 def test_bench_env_writes_every_case(tmp_path, capsys):

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 
 import pytest
+from acslam_gym.scripts import demo
 from PIL import Image
-
-from scripts import demo
 
 
 def test_demo_writes_summary_png_and_gif(tmp_path, capsys):

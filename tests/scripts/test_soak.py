@@ -6,8 +6,7 @@ import json
 from types import SimpleNamespace
 
 import numpy as np
-
-from scripts import soak
+from acslam_gym.scripts import soak
 
 
 def test_soak_tiny(tmp_path, capsys):

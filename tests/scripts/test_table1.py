@@ -5,8 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from scripts import reproduce_table1 as t1
+from acslam_gym.scripts import reproduce_table1 as t1
 
 FILTER_KEYS = ("runtime_s", "mean_position_error_m", "mean_position_error_px", "mean_particles",
                "final_landmarks", "runs")
@@ -87,3 +86,22 @@ def test_table1_particle_scale_multiplies_the_populations(tmp_path):
     assert report["filters"]["fastslam2"]["mean_particles"]["mean"] == 48
     assert 30 <= report["filters"]["acslam"]["mean_particles"]["mean"] <= 60
     assert "48 particles (fixed filters), ACSLAM M in [30, 60]" in (out / "table1.md").read_text()
+
+
+def test_kernels_are_compiled_before_the_first_timed_run(monkeypatch):
+    """warm_up runs every filter once per process before run_one times anything, and only
+    once: no run's runtime includes numba's compile (or cache load)."""
+    params = t1.table1_params()
+    monkeypatch.setattr(t1, "_WARM_PIDS", set())
+    calls: list[str] = []
+    real_make_filter = t1.make_filter
+
+    def spy(name, *a, **kw):
+        calls.append(name)
+        return real_make_filter(name, *a, **kw)
+
+    monkeypatch.setattr(t1, "make_filter", spy)
+    t1.warm_up(params)
+    assert calls == list(t1.FILTERS)
+    t1.warm_up(params)  # a second call in the same process does nothing
+    assert calls == list(t1.FILTERS)

@@ -7,8 +7,7 @@ import math
 
 import numpy as np
 import pytest
-
-from scripts import reproduce_table2 as t2
+from acslam_gym.scripts import reproduce_table2 as t2
 
 RUN_KEYS = ("wall_time_s", "sim_time_s", "steps", "coverage_final", "steps_to_90",
             "steps_to_99", "path_length_m", "collisions", "frontiers_left")

@@ -9,7 +9,7 @@ import pytest
 pytest.importorskip("sb3_contrib")
 pytestmark = pytest.mark.slow  # trains two models end to end
 
-from scripts import benchmark_exploration, train_ppo  # noqa: E402
+from acslam_gym.scripts import benchmark_exploration, train_ppo  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -328,6 +328,10 @@ class EpisodeResult:
         interrupted: the name of the signal (``"SIGINT"``, ``"SIGTERM"``) that ended the
             run early when :func:`run_episode` was asked to catch it, else None.
         episode_return: the sum of the env's rewards over the steps taken.
+        stop_reason: what the ``stop`` hook of :func:`run_episode` returned to end the
+            run, else None.
+        error: ``"Type: message"`` of the exception (one of ``catch``) that ended the run,
+            else None.
     """
 
     steps: int
@@ -349,6 +353,8 @@ class EpisodeResult:
     info: dict[str, Any] = field(default_factory=dict)
     interrupted: str | None = None
     episode_return: float = 0.0
+    stop_reason: str | None = None
+    error: str | None = None
 
     def steps_to(self, fraction: float) -> int | None:
         """First step (1-based) at which the coverage reached ``fraction``, or None."""
@@ -389,6 +395,8 @@ def run_episode(
     catch_interrupt: bool = False,
     act: Callable[[Mapping[str, Any], dict[str, Any]], Any] | None = None,
     on_reset: Callable[[Mapping[str, Any], dict[str, Any]], None] | None = None,
+    stop: Callable[[int, float], str | None] | None = None,
+    catch: tuple[type[BaseException], ...] = (),
 ) -> EpisodeResult:
     """Reset ``env`` and run ``policy`` until it is done, the step cap, or truncation.
 
@@ -404,7 +412,12 @@ def run_episode(
     env step (progress bars, GIF frames, per-control-step traces). With
     ``catch_interrupt`` a ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into one) ends
     the run after the last finished step and the result says so in ``interrupted``: the
-    caller writes what was done, then stops.
+    caller writes what was done, then stops. ``stop(steps, elapsed_s)``, if given, is asked
+    before every step (steps taken, wall seconds since the reset): a reason it returns ends
+    the run (``stop_reason``; e.g. a real robot's time budget). An exception of a type in
+    ``catch`` raised by a step ends the run the same way (``error``; e.g. a device that
+    stopped answering). Keys the env's ``info`` lacks (a real robot has no true coverage)
+    read as NaN.
 
     Returns:
         :class:`EpisodeResult`.
@@ -432,9 +445,13 @@ def run_episode(
     total = 0.0
     t0 = time.perf_counter()
     c0 = time.process_time()
-    interrupted = None
+    interrupted = stop_reason = error = None
     try:
         while max_steps is None or steps < max_steps:
+            if stop is not None:
+                stop_reason = stop(steps, time.perf_counter() - t0)
+                if stop_reason is not None:
+                    break
             t1 = time.perf_counter()
             action = act(obs, info)
             t_policy += time.perf_counter() - t1
@@ -443,8 +460,8 @@ def run_episode(
             obs, reward, terminated, truncated, info = env.step(action)
             total += float(reward)
             steps += 1
-            cov.append(float(info["coverage"]))
-            path.append(float(info["path_length"]))
+            cov.append(float(info.get("coverage", np.nan)))
+            path.append(float(info.get("path_length", np.nan)))
             perr.append(float(info.get("pose_error_m", np.nan)))
             npart.append(float(info.get("n_particles", np.nan)))
             if "true_pose" in info:
@@ -460,6 +477,11 @@ def run_episode(
         n = min(len(cov), len(path), len(perr), len(npart))
         del cov[n:], path[n:], perr[n:], npart[n:]
         steps = n
+    except catch as exc:
+        error = f"{type(exc).__name__}: {exc}"
+        n = min(len(cov), len(path), len(perr), len(npart))
+        del cov[n:], path[n:], perr[n:], npart[n:]
+        steps = n
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
     st = getattr(policy, "state", None)
@@ -469,9 +491,9 @@ def run_episode(
         wall_time_s=wall,
         cpu_time_s=cpu,
         policy_time_s=t_policy,
-        coverage=float(info["coverage"]),
-        path_length_m=float(info["path_length"]),
-        collisions=int(info["collisions"]),
+        coverage=float(info.get("coverage", np.nan)),
+        path_length_m=float(info.get("path_length", np.nan)),
+        collisions=int(info.get("collisions", 0)),
         done=bool(getattr(policy, "done", False)),
         terminated=bool(terminated),
         truncated=bool(truncated),
@@ -489,4 +511,6 @@ def run_episode(
         info=dict(info),
         interrupted=interrupted,
         episode_return=total,
+        stop_reason=stop_reason,
+        error=error,
     )

@@ -72,7 +72,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from acslam_gym.agents.explorer import FrontierExplorer
+from acslam_gym.agents.explorer import FrontierExplorer, run_episode
 from acslam_gym.envs.real.emulation import Emulation
 from acslam_gym.envs.real.env import FACTORY_LASER_HOST, USUAL_ROBOT_PORT
 from acslam_gym.envs.real.errors import RealRobotError
@@ -172,8 +172,10 @@ def env_kwargs(args: argparse.Namespace, rig: Emulation | None) -> dict[str, Any
 
 def explore(env: gym.Env, explorer: FrontierExplorer, args: argparse.Namespace,
             rig: Emulation | None) -> dict[str, Any]:
-    """The control loop; returns what the summary needs (never raises for device errors,
-    Ctrl-C or SIGTERM: they end the run with a stop reason)."""
+    """The control loop, on the scripts' shared episode loop
+    (:func:`acslam_gym.agents.explorer.run_episode` with the step / time budget as its
+    ``stop`` hook); returns what the summary needs (never raises for device errors, Ctrl-C
+    or SIGTERM: they end the run with a stop reason)."""
     trace = Trace()
     res: dict[str, Any] = {"steps": 0, "stop_reason": None, "error": None, "info": {},
                            "obs": None, "connect_time_s": None, "wall_time_s": 0.0,
@@ -186,64 +188,68 @@ def explore(env: gym.Env, explorer: FrontierExplorer, args: argparse.Namespace,
         cov = None  # the env's scan geometry is not the emulated LRF's: no true coverage
     res["true_coverage"] = None
     truth = locked(rig.world) if rig is not None else None
-    t_connect = time.perf_counter()
-    t0 = c0 = None
-    try:
-        obs, info = env.reset(seed=args.seed)
-        res["connect_time_s"] = time.perf_counter() - t_connect
-        explorer.reset()
+    start = np.zeros(3)
+
+    def record(obs: dict[str, Any], info: dict[str, Any]) -> None:
         res["obs"], res["info"] = obs, info
-        start = np.asarray(info["start_pose"], dtype=np.float64)
+        trace.est.append(np.asarray(info["est_pose"], dtype=np.float64).copy())
+        trace.odo.append(_odo_in_slam_frame(start, info["odometry_pose"]))
+        trace.particles.append(float(info["n_particles"]))
+        if truth is not None:
+            pose = truth.pose()
+            trace.true.append(pose)
+            trace.pose_error.append(float(np.hypot(pose[0] - info["est_pose"][0],
+                                                   pose[1] - info["est_pose"][1])))
+            if cov is not None:
+                cov.update(np.array(pose), np.asarray(obs["scan"], dtype=np.float64))
 
-        def record(obs: dict[str, Any], info: dict[str, Any]) -> None:
-            trace.est.append(np.asarray(info["est_pose"], dtype=np.float64).copy())
-            trace.odo.append(_odo_in_slam_frame(start, info["odometry_pose"]))
-            trace.particles.append(float(info["n_particles"]))
-            if truth is not None:
-                pose = truth.pose()
-                trace.true.append(pose)
-                trace.pose_error.append(float(np.hypot(pose[0] - info["est_pose"][0],
-                                                       pose[1] - info["est_pose"][1])))
-                if cov is not None:
-                    cov.update(np.array(pose), np.asarray(obs["scan"], dtype=np.float64))
-
+    def on_reset(obs: dict[str, Any], info: dict[str, Any]) -> None:
+        res["connect_time_s"] = time.perf_counter() - t_connect
+        start[:] = np.asarray(info["start_pose"], dtype=np.float64)
         record(obs, info)
-        t0, c0 = time.perf_counter(), time.process_time()
-        while True:
-            if res["steps"] >= args.max_steps:
-                res["stop_reason"] = "max_steps"
-                break
-            if time.perf_counter() - t0 >= args.seconds:
-                res["stop_reason"] = "time_limit"
-                break
-            t1 = time.perf_counter()
-            action = explorer.act(obs)
-            res["policy_time_s"] += time.perf_counter() - t1
-            if explorer.done:
-                res["stop_reason"] = "exploration_done"
-                break
-            obs, _, _, _, info = env.step(action)
-            res["steps"] += 1
-            res["obs"], res["info"] = obs, info
-            record(obs, info)
-            if res["steps"] % 50 == 0:
-                log.info("step %d  t %.1f s  scans %.1f Hz  particles %d  landmarks %d  "
-                         "battery %.1f V", res["steps"], info["sim_time"], info["scan_rate_hz"],
-                         info["n_particles"], info["n_est_landmarks"], info["battery_v"])
-    except KeyboardInterrupt:
+
+    def after_step(step: int, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        res["steps"] = step
+        record(obs, info)
+        if step % 50 == 0:
+            log.info("step %d  t %.1f s  scans %.1f Hz  particles %d  landmarks %d  "
+                     "battery %.1f V", step, info["sim_time"], info["scan_rate_hz"],
+                     info["n_particles"], info["n_est_landmarks"], info["battery_v"])
+
+    def budget(steps: int, elapsed_s: float) -> str | None:
+        if steps >= args.max_steps:
+            return "max_steps"
+        if elapsed_s >= args.seconds:
+            return "time_limit"
+        return None
+
+    t_connect = time.perf_counter()
+    try:
+        ep = run_episode(env, explorer, seed=args.seed, on_reset=on_reset, callback=after_step,
+                         stop=budget, catch_interrupt=True, catch=(RealRobotError,))
+        res.update(steps=ep.steps, wall_time_s=ep.wall_time_s, cpu_time_s=ep.cpu_time_s,
+                   policy_time_s=ep.policy_time_s, error=ep.error)
+        if ep.interrupted is not None:
+            res["stop_reason"] = "interrupted"
+        elif ep.error is not None:
+            res["stop_reason"] = "error"
+        elif ep.stop_reason is not None:
+            res["stop_reason"] = ep.stop_reason
+        elif ep.done:
+            res["stop_reason"] = "exploration_done"
+    except KeyboardInterrupt:  # during the connection (the env's reset)
         res["stop_reason"] = "interrupted"
-        log.warning("interrupted: stopping the robot")
-    except RealRobotError as e:
+    except RealRobotError as e:  # a device that did not answer the connection
         res["stop_reason"] = "error"
         res["error"] = f"{type(e).__name__}: {e}"
-        log.error("device failure: %s", res["error"])
     finally:
-        if t0 is not None:
-            res["wall_time_s"] = time.perf_counter() - t0
-            res["cpu_time_s"] = time.process_time() - c0
-        if cov is not None:
-            res["true_coverage"] = float(cov.fraction)
         env.close()  # stop, motors off, links closed
+    if res["stop_reason"] == "interrupted":
+        log.warning("interrupted: stopping the robot")
+    elif res["stop_reason"] == "error":
+        log.error("device failure: %s", res["error"])
+    if cov is not None:
+        res["true_coverage"] = float(cov.fraction)
     return res
 
 

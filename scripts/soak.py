@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, write_json
-from acslam_gym.scripts._run import command
+from acslam_gym.scripts._run import check_interrupt, command
 from tqdm import tqdm
 
 import acslam_gym  # noqa: F401  (registers the env ids)
@@ -105,6 +105,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 hold = int(rng.integers(1, 21))
             hold -= 1
             obs, _, terminated, truncated, info = env.step(action)
+            check_interrupt()  # a signal whose KeyboardInterrupt pymunk's callback dropped
             ep_len += 1
             if not np.isfinite(obs["est_pose"]).all():
                 totals["nan_obs"] += 1

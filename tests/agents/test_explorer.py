@@ -246,6 +246,44 @@ def test_run_episode_hooks_act_on_reset_and_return():
         _o, rew, _term, _trunc, info = env.step(int(np.flatnonzero(info["action_mask"])[0]))
         total += float(rew)
     assert r.episode_return == total and np.isfinite(total)
+
+
+def test_run_episode_stop_hook_and_caught_errors_end_the_run_with_a_reason():
+    """``stop(steps, elapsed)`` is asked before every step and its reason ends the run; an
+    exception of a ``catch`` type raised by a step ends it with ``error`` and the steps that
+    finished (the real robot's budget and device failures); others propagate."""
+    env = make_env()
+    asked = []
+
+    def stop(steps, elapsed):
+        asked.append((steps, elapsed))
+        return "budget" if steps >= 3 else None
+
+    r = run_episode(env, FrontierExplorer.for_env(env), seed=0, stop=stop)
+    assert r.stop_reason == "budget" and r.error is None and r.steps == 3
+    assert [s for s, _ in asked] == [0, 1, 2, 3]
+    assert all(e >= 0.0 for _, e in asked)
+
+    class DeviceGone(RuntimeError):
+        pass
+
+    class Failing(gym.Wrapper):
+        def step(self, action):
+            if self.n == 2:
+                raise DeviceGone("laser stopped answering")
+            self.n += 1
+            return self.env.step(action)
+
+        def reset(self, **kw):
+            self.n = 0
+            return self.env.reset(**kw)
+
+    failing = Failing(env)
+    r = run_episode(failing, FrontierExplorer.for_env(env), seed=0, catch=(DeviceGone,))
+    assert r.error == "DeviceGone: laser stopped answering" and r.stop_reason is None
+    assert r.steps == 2 and r.trace["coverage"].shape == (2,)
+    with pytest.raises(DeviceGone):
+        run_episode(failing, FrontierExplorer.for_env(env), seed=0)
     env.close()
 
 

@@ -474,14 +474,12 @@ def run_episode(
         if not catch_interrupt:
             raise
         interrupted = str(exc.args[0]) if exc.args else "SIGINT"
-        n = min(len(cov), len(path), len(perr), len(npart))
-        del cov[n:], path[n:], perr[n:], npart[n:]
-        steps = n
     except catch as exc:
         error = f"{type(exc).__name__}: {exc}"
-        n = min(len(cov), len(path), len(perr), len(npart))
-        del cov[n:], path[n:], perr[n:], npart[n:]
-        steps = n
+    # an interrupt or a caught error may come part-way through recording a step: keep the
+    # steps recorded in full (after a complete run this is every step)
+    steps = min(len(cov), len(path), len(perr), len(npart))
+    del cov[steps:], path[steps:], perr[steps:], npart[steps:]
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
     st = getattr(policy, "state", None)

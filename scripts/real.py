@@ -209,7 +209,6 @@ def explore(env: gym.Env, explorer: FrontierExplorer, args: argparse.Namespace,
         record(obs, info)
 
     def after_step(step: int, obs: dict[str, Any], info: dict[str, Any]) -> None:
-        res["steps"] = step
         record(obs, info)
         if step % 50 == 0:
             log.info("step %d  t %.1f s  scans %.1f Hz  particles %d  landmarks %d  "

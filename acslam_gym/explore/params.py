@@ -319,12 +319,17 @@ class RobotParams:
         omega_max: turn-rate limit (rad/s). Default 1.5.
         k_omega: heading gain (1/s): ``omega = clip(k_omega * wrap(heading - theta))``.
             Default 2.0.
+        heading_deadband: extension (rad): a heading error ``|e|`` up to this drives
+            straight on (``omega = 0``); larger errors turn at ``k_omega * e``. The small
+            corrections it drops add up to heading change without changing the route.
+            Default 0 (the paper: always steer).
     """
 
     robot_radius: float = 0.25
     v_max: float = 0.5
     omega_max: float = 1.5
     k_omega: float = 2.0
+    heading_deadband: float = 0.0
 
     def __post_init__(self) -> None:
         _check_group(self, 'robot')
@@ -377,6 +382,7 @@ _NON_NEGATIVE = frozenset((
     "frontier_angle_tol", "max_range_tol", "coverage_margin", "planner_margin",
     "planner_soft_clearance", "planner_clearance_cost", "planner_start_radius", "turn_cost",
     "grid_frontier_min_size", "path_repulsion_gain", "path_smoothing_margin",
+    "heading_deadband",
 ))
 _CHOICES: dict[str, tuple[object, ...]] = {
     "repulsion_style": ("radial", "paper"),
@@ -548,6 +554,9 @@ LONG_RANGE_M = 4.0
 MAX_STEP_LENGTH = 1.0
 MAX_MERGE_DISTANCE = 0.5
 MAX_BLACKLIST_RADIUS = 0.5
+#: The factory's heading deadband (rad; ``RobotParams.heading_deadband``): docs/results.md
+#: "Path smoothness and floor plans" has the deadbands measured on the Table 2 maps.
+HEADING_DEADBAND = 0.25
 
 
 def explore_params_for(
@@ -568,7 +577,9 @@ def explore_params_for(
     at the start; pi for the 180-degree LRF), ``path_repulsion="lateral"`` with
     ``path_repulsion_gain=0`` (on a planned path only an obstacle's capped disc pushes),
     ``path_smoothing`` (straight segments instead of the grid staircase) and
-    ``turn_cost=3`` m/rad (goal order favours what lies ahead). For a long-range laser
+    ``turn_cost=3`` m/rad (goal order favours what lies ahead) and
+    ``heading_deadband`` = :data:`HEADING_DEADBAND` (no steering for a heading error
+    below 0.25 rad, about 14 degrees). For a long-range laser
     (beyond :data:`LONG_RANGE_M`, e.g. the LMS100's 20 m) the range-scaled step length,
     merge distance and blacklist radius are capped (:data:`MAX_STEP_LENGTH` ...) and
     frontiers come from the grid boundary (``frontier_source="grid"``); for the paper's
@@ -591,6 +602,7 @@ def explore_params_for(
             path_repulsion_gain=0.0,
             path_smoothing=True,
             turn_cost=3.0,
+            heading_deadband=HEADING_DEADBAND,
             v_max=float(v_max),
             omega_max=float(omega_max),
             dt=float(dt),

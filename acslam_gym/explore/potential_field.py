@@ -415,6 +415,8 @@ def to_velocity_command(
         omega = clip(k_omega * e, -omega_max, omega_max)
         v     = clip(s * cos(e), 0, v_max)   if |e| < pi/2,   else 0   (turn on the spot)
 
+    Extension ``heading_deadband``: ``omega = 0`` while ``|e| <= heading_deadband``.
+
     The robot never reverses. A zero field (inside the goal disc, no obstacle near) gives
     ``(0, 0)``.
 
@@ -439,7 +441,8 @@ def to_velocity_command(
         return 0.0, 0.0
     heading = math.atan2(dy, dx)  # Eq. 22: theta = atan2(dy, dx)
     err = wrap_scalar(heading - float(p[2]))
-    omega = min(max(params.k_omega * err, -params.omega_max), params.omega_max)
+    steer = err if abs(err) > params.heading_deadband else 0.0  # extension: deadband
+    omega = min(max(params.k_omega * steer, -params.omega_max), params.omega_max)
     v = speed * math.cos(err) if abs(err) < math.pi / 2.0 else 0.0
     v = min(max(v, 0.0), params.v_max)
     return float(v), float(omega)

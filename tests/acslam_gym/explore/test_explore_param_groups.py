@@ -17,6 +17,7 @@ from acslam_gym.explore import (
     StallParams,
     explore_params_for,
 )
+from acslam_gym.explore.params import HEADING_DEADBAND
 
 
 def test_groups_hold_every_parameter_once():
@@ -73,7 +74,8 @@ def test_errors_name_the_bad_parameter():
 def test_the_factory_sets_values_in_their_groups():
     p = explore_params_for(max_range=20.0, fov=3.14159, v_max=0.4, omega_max=1.2, dt=0.1,
                            robot_radius=0.2)
-    assert p.robot == RobotParams(robot_radius=0.2, v_max=0.4, omega_max=1.2)
+    assert p.robot == RobotParams(robot_radius=0.2, v_max=0.4, omega_max=1.2,
+                                  heading_deadband=HEADING_DEADBAND)
     assert p.planner.use_planner and p.frontiers.frontier_source == "grid"
     q = explore_params_for(max_range=20.0, fov=3.14159, v_max=0.3, omega_max=1.2, dt=0.1,
                            robot_radius=0.2, params=p)

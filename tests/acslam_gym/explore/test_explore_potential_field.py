@@ -292,6 +292,17 @@ def test_velocity_turns_on_the_spot_when_field_points_sideways_or_back(err, sign
     assert w == pytest.approx(sign * P.omega_max)
 
 
+def test_velocity_heading_deadband_drives_straight_on_small_errors():
+    # extension heading_deadband: |e| <= deadband -> omega = 0 (speed still s cos e);
+    # beyond it the paper's proportional turn
+    prm = dataclasses.replace(P, heading_deadband=0.25)
+    cases = [(0.2, 0.0), (-0.25, 0.0), (0.3, P.k_omega * 0.3), (-0.4, -P.k_omega * 0.4)]
+    for err, w_expected in cases:
+        v, w = to_velocity_command(0.3 * math.cos(err), 0.3 * math.sin(err), [0, 0, 0.0], prm)
+        assert w == pytest.approx(w_expected)
+        assert v == pytest.approx(0.3 * math.cos(err))
+
+
 def test_velocity_zero_field_stops():
     assert to_velocity_command(0.0, 0.0, [0.0, 0.0, 1.0], P) == (0.0, 0.0)
 

@@ -248,8 +248,9 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     ``coverage``, ``path_length`` (m), ``collisions``, ``sim_time`` (s), ``true_pose``,
     ``est_pose``, ``pose_error_m``, ``no_frontier`` (True when the episode ended for lack
     of frontiers), and with ``record_trace=True`` a ``trace`` dict of per-control-step
-    ``coverage``, ``path_length`` and ``collisions`` arrays (one entry per control step of
-    the macro step; at reset the state of the first scan followed by the turning steps).
+    ``coverage``, ``path_length`` and ``collisions`` arrays and the ``true_pose`` (N, 3)
+    (one entry per control step of the macro step; at reset the state of the first scan
+    followed by the turning steps).
 
     ## Arguments
     ``gym.make("ACSLAMFrontierChoice-v0", map="case1", noise="paper", n_slots=8,
@@ -837,25 +838,29 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
 
 
 class _Trace:
-    """Per-control-step coverage, path length and collisions (``record_trace``)."""
+    """Per-control-step coverage, path length, collisions and true pose
+    (``record_trace``)."""
 
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled
         self.coverage: list[float] = []
         self.path: list[float] = []
         self.collisions: list[int] = []
+        self.poses: list[NDArray] = []
 
     def add(self, info: dict[str, Any]) -> None:
         if self.enabled:
             self.coverage.append(float(info["coverage"]))
             self.path.append(float(info["path_length"]))
             self.collisions.append(int(info["collisions"]))
+            self.poses.append(np.asarray(info["true_pose"], dtype=np.float64))
 
     def as_dict(self) -> dict[str, NDArray]:
         return {
             "coverage": np.asarray(self.coverage, dtype=np.float64),
             "path_length": np.asarray(self.path, dtype=np.float64),
             "collisions": np.asarray(self.collisions, dtype=np.int64),
+            "true_pose": np.asarray(self.poses, dtype=np.float64).reshape(-1, 3),
         }
 
 

@@ -26,11 +26,15 @@ Policies (``--policies``):
 
 Metrics per run: coverage against control steps and against path length (whole curves),
 control steps and path length to 90 % and 99 % coverage (null when never reached), final
-coverage, path length, collisions, wall time. Written to ``--out``: ``results.json`` (per
-policy the per-seed values, means and 95 % confidence intervals, per map and overall, and
-the mean curves, the paired differences against the reference policy and the robust
-aggregates of rliable: interquartile mean with stratified-bootstrap intervals, probability
-of improvement, performance profile), ``results.md`` (tables), ``coverage_vs_steps.png``,
+coverage, path length, path smoothness (``heading_change_per_m``: total absolute change of
+the true heading per metre driven, :func:`acslam_gym.paths.path_smoothness`, the start's
+look-around turn included, as in Table 2; null when the robot did not move), collisions,
+wall time. Written to ``--out``: ``results.json`` (per policy the per-seed values, means
+and 95 % confidence intervals, overall, per map family and per map, and the mean curves,
+the paired differences against the reference policy and the robust aggregates of rliable:
+interquartile mean with stratified-bootstrap intervals, probability of improvement,
+performance profile; ``config`` names the backend and, with ``--ray-address``, the
+cluster), ``results.md`` (tables), ``coverage_vs_steps.png``,
 ``coverage_vs_path.png``, ``steps_to_coverage.png``, ``performance_profile.png`` and
 ``runs/`` (one JSON per finished run, written as it finishes). ``--speed`` measures env throughput
 instead and writes ``speed.json``.
@@ -60,6 +64,7 @@ from acslam_gym.scripts._run import (
 from tqdm import tqdm
 
 from acslam_gym import stats
+from acslam_gym.paths import path_smoothness
 from acslam_gym.stats import mean_ci, mean_curve, paired_difference
 
 FRONTIER_POLICIES = ("nearest", "random", "greedy_gain", "maskable_ppo")
@@ -73,6 +78,7 @@ THRESHOLDS = (0.90, 0.99)
 METRICS = {
     "coverage_final": "coverage_final",
     "path_length_m": "path_length_m",
+    "heading_change_per_m": "heading_change_per_m",
     "steps_to_90": "steps_to_90",
     "steps_to_99": "steps_to_99",
     "path_to_90_m": "path_to_90_m",
@@ -136,13 +142,14 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
             from acslam_gym.agents.baselines import make_baseline
 
             policy = make_baseline(name, **({"seed": seed} if name == "random" else {}))
-        cov, path, coll = [], [], []
+        cov, path, coll, poses = [], [], [], []
 
         def record(info: dict[str, Any]) -> None:  # a macro step's control steps
             tr = info["trace"]
             cov.extend(float(c) for c in tr["coverage"])
             path.extend(float(p) for p in tr["path_length"])
             coll.extend(int(c) for c in tr["collisions"])
+            poses.extend(tr["true_pose"])
 
         # the reset's trace: the first scan (and any turn at the start); the env ends the
         # episode at the control-step budget
@@ -165,12 +172,13 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
             policy = ReactiveWanderer(env.unwrapped.beam_angles, rng=np.random.default_rng(seed))
         else:
             policy = _load_learned(name, job["models"][name])
-        cov, path, coll = [], [], []
+        cov, path, coll, poses = [], [], [], []
 
         def record(info: dict[str, Any]) -> None:
             cov.append(info["coverage"])
             path.append(info["path_length"])
             coll.append(info["collisions"])
+            poses.append(info["true_pose"])
 
         result = run_policy(env, policy, seed=seed, options=options, max_steps=budget,
                             stop_on_terminated=True, on_reset=lambda _obs, info: record(info),
@@ -182,6 +190,8 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
     env.close()
     cov_a = np.asarray(cov, dtype=np.float64)
     path_a = np.asarray(path, dtype=np.float64)
+    smooth = path_smoothness(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
+    per_m = smooth.heading_change_per_m
     out: dict[str, Any] = {
         "policy": name,
         "map": job["map"],
@@ -192,6 +202,8 @@ def run_episode(job: dict[str, Any]) -> dict[str, Any]:
         "end": end,
         "coverage_final": float(cov_a[-1]),
         "path_length_m": float(path_a[-1]),
+        "heading_change_rad": smooth.heading_change_rad,
+        "heading_change_per_m": per_m if math.isfinite(per_m) else None,
         "collisions": int(coll[-1]),
         "wall_time_s": wall,
     }
@@ -313,6 +325,27 @@ def _fmt(entry: dict[str, Any], scale: float = 1.0, digits: int = 1, pct: bool =
     return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
+def _loadavg() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages now (None where the OS has none)."""
+    import os
+
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):  # pragma: no cover - not on every OS
+        return None
+
+
+def _load(machine: dict[str, Any]) -> str:
+    """``"a, b, c at the start; d, e, f at the end"`` of a run's machine record."""
+    def fmt(v: list[float] | None) -> str:
+        return "unknown" if v is None else ", ".join(f"{x:.2f}" for x in v)
+
+    start, end = machine.get("load_average_start"), machine.get("load_average")
+    if "load_average_start" not in machine:
+        return fmt(end)
+    return f"{fmt(start)} at the start, {fmt(end)} at the end"
+
+
 def _interval(e: dict[str, Any], scale: float, digits: int) -> str:
     lo, hi = e["ci95"]
     return (f"{e['estimate'] * scale:.{digits}f} [{lo * scale:.{digits}f}, "
@@ -330,7 +363,10 @@ def markdown(results: dict[str, Any]) -> str:
            "policy finished before it.", ""] if results.get("interrupted") else []),
         f"Command: `{results['command']}`  ",
         f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores, "
-        f"Python {results['machine']['python']}, {cfg['workers']} worker process(es)  ",
+        f"Python {results['machine']['python']}, {cfg['workers']} worker process(es), "
+        f"backend {cfg.get('backend', 'local')}"
+        + (f" (cluster at {cfg['ray_address']})" if cfg.get("ray_address") else "")
+        + f"; load average {_load(results['machine'])}  ",
         f"Maps: {', '.join(cfg['maps'])}; {cfg['seeds']} paired seeds per map{held_out}; "
         f"noise {cfg['noise']!r}; budget {cfg['max_control_steps']} control steps of 0.1 s.",
         "",
@@ -353,8 +389,9 @@ def markdown(results: dict[str, Any]) -> str:
         lines += [f"## {title}", "",
                   "| policy | final coverage | steps to 90 % | (reached) | steps to 90 % censored "
                   "| steps to 99 % | (reached) | steps to 99 % censored | path to 90 % (m) "
-                  "| path length (m) | collisions | wall time / run (s) |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| path length (m) | heading change (rad/m) | collisions "
+                  "| wall time / run (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for name, res in results["policies"].items():
             s = (res if scope == "all"
                  else res.get("per_family", {}).get(scope[1]) if isinstance(scope, tuple)
@@ -370,6 +407,7 @@ def markdown(results: dict[str, Any]) -> str:
                 f"| {s['steps_to_99']['n_reached']}/{s['n_runs']} "
                 f"| {_fmt(s['steps_to_99']['censored'], digits=0)} "
                 f"| {_fmt(s['path_to_90_m'])} | {_fmt(s['path_length_m'])} "
+                f"| {_fmt(s['heading_change_per_m'], digits=2)} "
                 f"| {_fmt(s['collisions'], digits=2)} | {_fmt(s['wall_time_s'], digits=2)} |"
             )
         lines.append("")
@@ -379,11 +417,13 @@ def markdown(results: dict[str, Any]) -> str:
                   "Per-seed difference (policy minus reference), mean and 95 % CI; an interval "
                   "that excludes 0 is a significant difference.", "",
                   "| policy | final coverage (points of %) | steps to 90 % censored "
-                  "| path length (m) |", "|---|---|---|---|"]
+                  "| path length (m) | heading change (rad/m) |", "|---|---|---|---|---|"]
         for name, d in results["paired"].items():
+            heading = d.get("heading_change_per_m")
             lines.append(f"| {name} | {_fmt(d['coverage_final'], 100, 2)} "
                          f"| {_fmt(d['steps_to_90_censored'], digits=0)} "
-                         f"| {_fmt(d['path_length_m'], digits=2)} |")
+                         f"| {_fmt(d['path_length_m'], digits=2)} "
+                         f"| {'-' if heading is None else _fmt(heading, digits=2)} |")
         lines.append("")
     rob = results.get("robust")
     if rob:
@@ -542,6 +582,7 @@ def benchmark(args: argparse.Namespace,
                     "curve_every": args.curve_every, "path_bin": args.path_bin,
                     "models": models,
                 })
+    load_start = _loadavg()
     t0 = time.perf_counter()
     bar = tqdm(total=len(jobs), desc="benchmark", unit="run", file=sys.stderr,
                mininterval=0.5 if sys.stderr.isatty() else 30.0)
@@ -601,10 +642,12 @@ def benchmark(args: argparse.Namespace,
                 [args.max_steps if v is None else v for v in b["steps_to_90"]["per_seed"]]),
             "path_length_m": paired_difference(a["path_length_m"]["per_seed"],
                                                b["path_length_m"]["per_seed"]),
+            "heading_change_per_m": paired_difference(a["heading_change_per_m"]["per_seed"],
+                                                      b["heading_change_per_m"]["per_seed"]),
         }
     results = {
         "command": command_line(),
-        "machine": machine_info(),
+        "machine": machine_info(load_average_start=load_start),
         "complete": interrupted is None,
         "interrupted": interrupted,
         "config": {
@@ -613,6 +656,9 @@ def benchmark(args: argparse.Namespace,
             "max_control_steps": args.max_steps, "control_period_s": 0.1,
             "curve_every": args.curve_every, "path_bin": args.path_bin,
             "workers": workers, "backend": getattr(args, "backend", "local"),
+            # the cluster joined (--ray-address), or None: a local Ray instance of
+            # `workers` CPUs (with --backend ray) or local processes
+            "ray_address": options.get("address") if backend_name == "ray" else None,
             "models": models,
             "test_map_seeds": [TEST_MAP_SEEDS[0] + i for i in range(args.seeds)]
             if "procedural" in maps else [],

@@ -255,6 +255,7 @@ def test_nearest_slot_with_update_replanning_reproduces_the_scripted_explorer():
     explorer = FrontierExplorer.for_env(low)
     explorer.reset()
     ref_cov, ref_path = [info["coverage"]], [info["path_length"]]
+    ref_pose = [np.asarray(info["true_pose"], dtype=np.float64)]
     for _ in range(n):
         a = explorer.act(obs)
         if explorer.done:
@@ -262,21 +263,26 @@ def test_nearest_slot_with_update_replanning_reproduces_the_scripted_explorer():
         obs, _r, term, trunc, info = low.step(a)
         ref_cov.append(info["coverage"])
         ref_path.append(info["path_length"])
+        ref_pose.append(np.asarray(info["true_pose"], dtype=np.float64))
         if term or trunc:
             break
     env = _make(replan="update", record_trace=True)
     obs, info = env.reset(seed=5)
     cov, path = list(info["trace"]["coverage"]), list(info["trace"]["path_length"])
+    pose = list(info["trace"]["true_pose"])
     while len(cov) < len(ref_cov):
         obs, _r, term, trunc, info = env.step(0)
         cov += list(info["trace"]["coverage"])
         path += list(info["trace"]["path_length"])
+        pose += list(info["trace"]["true_pose"])
         if term or trunc:
             break
     m = min(len(cov), len(ref_cov))
     assert m >= min(len(ref_cov), 100)
+    assert len(pose) == len(cov)
     assert cov[:m] == ref_cov[:m]
     assert path[:m] == ref_path[:m]
+    np.testing.assert_array_equal(np.array(pose[:m]), np.array(ref_pose[:m]))
     low.close()
     env.close()
 

@@ -41,6 +41,7 @@ def test_robust_needs_a_seed_every_policy_finished():
 def _results(runs, rob):
     base = {"n_runs": 3, "per_map": {}}
     for m in ("coverage_final", "steps_to_90", "steps_to_99", "path_to_90_m", "path_length_m",
+              "heading_change_per_m",
               "collisions", "wall_time_s"):
         base[m] = {"mean": None, "ci95": None, "n_reached": 0, "censored": {"mean": None}}
     return {"command": "acslam benchmark-exploration", "machine": {"cpu": "x", "cores": 2,

@@ -73,6 +73,7 @@ def test_benchmark_on_ray_writes_the_local_backends_json(tmp_path, local_run):
     a = json.loads((local / "results.json").read_text())
     b = json.loads((remote / "results.json").read_text())
     assert b["config"]["backend"] == "ray" and a["config"].get("backend", "local") == "local"
+    assert b["config"]["ray_address"] is None  # a local instance, not a cluster
     assert _strip(a) == _strip(b)  # per-seed values bit-identical (JSON floats round-trip)
     assert len(b["runs"]) == 4
     assert sorted(p.name for p in (remote / "runs").glob("*.json")) == sorted(
@@ -301,7 +302,7 @@ def test_commands_join_an_existing_cluster(tmp_path, head_node, local_run):
     assert res.returncode == 0, res.stderr[-3000:]
     a = json.loads((local / "results.json").read_text())
     b = json.loads((remote / "results.json").read_text())
-    assert b["config"]["backend"] == "ray"
+    assert b["config"]["backend"] == "ray" and b["config"]["ray_address"] == address
     assert _strip(a) == _strip(b)
     assert sorted(p.name for p in (remote / "runs").glob("*.json")) == sorted(
         p.name for p in (local / "runs").glob("*.json"))

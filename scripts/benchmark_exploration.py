@@ -541,6 +541,15 @@ def _models(args: argparse.Namespace, policies: list[str]) -> tuple[dict, dict]:
     return models, skipped
 
 
+def _shown(path: Path) -> str:
+    """``path`` as a result file names it: relative to the working directory when inside
+    it (the shipped model as ``agents/models/...`` in a checkout), else as given."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def benchmark(args: argparse.Namespace,
               backend: tuple[str, int, dict[str, Any]] | None = None) -> dict[str, Any]:
     """Every (map, seed, policy) run as one task of the runner (``backend``: what
@@ -659,7 +668,7 @@ def benchmark(args: argparse.Namespace,
             # the cluster joined (--ray-address), or None: a local Ray instance of
             # `workers` CPUs (with --backend ray) or local processes
             "ray_address": options.get("address") if backend_name == "ray" else None,
-            "models": models,
+            "models": {name: _shown(Path(path)) for name, path in models.items()},
             "test_map_seeds": [TEST_MAP_SEEDS[0] + i for i in range(args.seeds)]
             if "procedural" in maps else [],
         },

@@ -86,3 +86,13 @@ def test_the_local_backend_is_recorded_without_a_ray_address(results):
     assert res["config"]["backend"] == "local" and res["config"]["ray_address"] is None
     assert len(res["machine"]["load_average_start"]) == 3
     assert "backend local; load average" in md
+
+
+def test_model_paths_are_recorded_relative_to_the_working_directory(tmp_path, monkeypatch):
+    model = tmp_path / "agents" / "models" / "m.zip"
+    model.parent.mkdir(parents=True)
+    model.write_bytes(b"")
+    monkeypatch.chdir(tmp_path)
+    assert benchmark_exploration._shown(model) == "agents/models/m.zip"
+    monkeypatch.chdir(model.parent)
+    assert benchmark_exploration._shown(tmp_path / "other.zip") == str(tmp_path / "other.zip")

@@ -49,44 +49,84 @@ def rasterise_obstacles(spec: MapSpec, resolution: float) -> NDArray[np.bool_]:
     return blocked
 
 
-#: Heading sectors of the precomputed scan windows (each covers 360 / N degrees of heading).
-_SECTORS = 32
-#: Angular slack (rad) of the window culling, far above the rounding of the tests it guards.
+#: Bearing bins of the precomputed disc of window cells (each ``2 pi / _BINS`` wide).
+_BINS = 1024
+#: Cells nearer than this (cell units) to the robot's cell are tested without culling.
+_NEAR_CELLS = 4.0
+#: Largest offset (cell units) of the robot from its cell's centre: half the diagonal.
+_HALF_DIAG = 0.5 * math.sqrt(2.0)
+#: Angular (rad) and radial (cells) slack of the culling, far above the rounding of the
+#: tests it guards.
 _ANGLE_SLACK = 1e-6
+_RANGE_SLACK = 1e-6
 
 
-@functools.lru_cache(maxsize=32)
-def _sector_offsets(
-    k: int, res: float, max_range: float, half_fov: float
-) -> tuple[tuple[NDArray[np.intp], NDArray[np.intp]], ...]:
-    """Cell offsets (x, y) from the robot's cell of the window cells that can be seen, per
-    heading sector (read-only, shared by every grid with the same scanner)."""
+@functools.lru_cache(maxsize=8)
+def _disc_offsets(
+    k: int, res: float, max_range: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.intp]]:
+    """The cells around the robot's cell that a scan can reach, by bearing bin and distance.
+
+    Returns the cell offsets ``(ox, oy)`` (cells) from the robot's cell, their centre
+    distances ``d`` (cells) and ``start`` (``_BINS + 1``,): the cells of bin ``b`` (bearing
+    of the offset in ``[-pi + b w, -pi + (b + 1) w)``, ``w = 2 pi / _BINS``) are
+    ``start[b]:start[b + 1]``, nearest first. Read-only, shared by every grid with the same
+    scanner.
+    """
     oy, ox = np.mgrid[-k : k + 1, -k : k + 1]
     ox, oy = ox.ravel(), oy.ravel()
-    # a cell at offset o has its centre in the unit square around o (cell units) relative
-    # to the robot: test the disc around o that holds that square
-    half_diag = 0.5 * np.sqrt(2.0)
     dist = np.hypot(ox, oy)
-    near = dist - half_diag <= (max_range + 0.5 * res) / res + 1e-9
-    spread = np.arcsin(np.minimum(1.0, half_diag / np.maximum(dist, 1e-12)))
-    spread = np.where(dist <= half_diag, np.pi, spread)
-    bearing = np.arctan2(oy, ox)
-    width = 2.0 * np.pi / _SECTORS
-    offsets = []
-    for sector in range(_SECTORS):
-        heading = -np.pi + (sector + 0.5) * width
-        off = np.abs(np.mod(bearing - heading + np.pi, 2.0 * np.pi) - np.pi)
-        keep = near & (off - (half_fov + 0.5 * width) <= spread + _ANGLE_SLACK)
-        sx, sy = ox[keep].astype(np.intp), oy[keep].astype(np.intp)
-        sx.flags.writeable = sy.flags.writeable = False
-        offsets.append((sx, sy))
-    return tuple(offsets)
+    # a cell's centre is at most _HALF_DIAG cells nearer to the robot than to its cell's
+    near = dist - _HALF_DIAG <= (max_range + 0.5 * res) / res + 1e-9
+    ox, oy, dist = ox[near], oy[near], dist[near]
+    width = 2.0 * np.pi / _BINS
+    b = np.floor((np.arctan2(oy, ox) + np.pi) / width).astype(np.intp) % _BINS
+    order = np.lexsort((dist, b))
+    ox, oy, dist, b = ox[order], oy[order], dist[order], b[order]
+    start = np.searchsorted(b, np.arange(_BINS + 1)).astype(np.intp)
+    out = (ox.astype(np.intp), oy.astype(np.intp), dist.astype(np.float64), start)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+@njit(cache=True)
+def _seen_test(
+    c: int,
+    cx: NDArray[np.float64],
+    cy: NDArray[np.float64],
+    x: float,
+    y: float,
+    th: float,
+    a0: float,
+    da: float,
+    half_fov: float,
+    ranges: NDArray[np.float64],
+    half_cell: float,
+    max_range: float,
+) -> bool:
+    """Whether the scan from ``(x, y, th)`` covers the centre of cell ``c`` (Fig. 7 test):
+    within the field of view (``|bearing| <= half_fov``) and no farther than the beam
+    nearest its bearing sees: the beam's range plus half a cell, or ``max_range`` for a
+    beam that hit nothing. Beam ``j`` points at ``a0 + j da`` in the robot frame."""
+    dx = cx[c] - x
+    dy = cy[c] - y
+    bearing = (math.atan2(dy, dx) - th + math.pi) % (2.0 * math.pi) - math.pi
+    j = np.rint((bearing - a0) / da)
+    if not (0.0 <= j < ranges.shape[0]) or abs(bearing) > half_fov:
+        return False
+    r = ranges[int(j)]
+    reach = max_range if r >= max_range else r + half_cell
+    return math.hypot(dx, dy) <= reach
 
 
 @njit(cache=True)
 def mark_seen(
-    window: NDArray[np.intp],
+    flat: NDArray[np.intp],
+    dist: NDArray[np.float64],
+    start: NDArray[np.intp],
     base: int,
+    res: float,
     cx: NDArray[np.float64],
     cy: NDArray[np.float64],
     x: float,
@@ -100,34 +140,112 @@ def mark_seen(
     max_range: float,
     todo: NDArray[np.bool_],
     seen: NDArray[np.bool_],
-) -> int:
-    """Mark seen the cells ``base + window[i]`` (flat indices into the padded grid, centres
-    ``(cx, cy)``) that a scan from ``(x, y, th)`` covers; returns how many were new.
+) -> tuple[int, int]:
+    """Mark seen the not yet seen (``todo``) cells ``base + flat[i]`` (flat indices into the
+    padded grid, centres ``(cx, cy)``) that a scan from ``(x, y, th)`` covers
+    (:func:`_seen_test`); returns ``(new, tested)``: the newly seen and the tested cells.
 
-    A cell not yet seen (``todo``) is covered when its centre lies within the field of view
-    (``|bearing| <= half_fov``) and no farther than the beam nearest its bearing sees: the
-    beam's range plus half a cell, or ``max_range`` for a beam that hit nothing. Beam ``j``
-    points at ``a0 + j da`` in the robot frame.
+    The work follows the beams: the cells come by bearing bin (``start``, nearest first,
+    centre distances ``dist`` in cells from the robot's cell, :func:`_disc_offsets`), and
+    only the bins the field of view can reach are walked, each only as far as the
+    farthest reach of the beams that can point into it. Both bounds allow for the robot
+    being anywhere in its cell (``asin(HALF_DIAG / d)`` of bearing, ``HALF_DIAG`` cells of
+    distance), so the cells marked are those of the test applied to every cell.
     """
     n_beams = ranges.shape[0]
+    reach = np.empty(n_beams)
+    far = 0.0
+    for j in range(n_beams):
+        r = ranges[j]
+        reach[j] = max_range if r >= max_range else r + half_cell
+        far = max(far, reach[j])
+    width = 2.0 * math.pi / _BINS
+    slack = math.asin(min(1.0, _HALF_DIAG / _NEAR_CELLS)) + width + _ANGLE_SLACK
+    # a field of view near a full turn: no culling by bearing (bins wrap around)
+    full = half_fov + slack >= math.pi - width
     new = 0
-    for w in window:
-        c = base + w
+    tested = 0
+    # the cells next to the robot first, in every bin (their bearing is the least certain)
+    for b in range(_BINS):
+        for i in range(start[b], start[b + 1]):
+            if dist[i] > _NEAR_CELLS:
+                break
+            c = base + flat[i]
+            if todo[c]:
+                tested += 1
+                if _seen_test(c, cx, cy, x, y, th, a0, da, half_fov, ranges, half_cell,
+                              max_range):
+                    seen[c] = True
+                    todo[c] = False
+                    new += 1
+    if full:
+        b_lo, b_hi = 0, _BINS - 1
+    else:
+        b_lo = int(math.floor((th - half_fov - slack + math.pi) / width))
+        b_hi = int(math.floor((th + half_fov + slack + math.pi) / width))
+    for bb in range(b_lo, b_hi + 1):
+        b = bb % _BINS
+        # the bin's bearings relative to the heading
+        mid = ((-math.pi + (b + 0.5) * width - th + math.pi) % (2.0 * math.pi)) - math.pi
+        for i in range(start[b], start[b + 1]):
+            c = base + flat[i]
+            if not todo[c]:
+                continue
+            d = dist[i]
+            if d > _NEAR_CELLS:
+                s = math.asin(_HALF_DIAG / d) + 0.5 * width + _ANGLE_SLACK
+                if full:
+                    top = far
+                else:
+                    lo, hi = mid - s, mid + s
+                    if lo > half_fov or hi < -half_fov:
+                        break  # outside the field of view, and farther cells too
+                    j0 = max(int(math.floor((lo - a0) / da)) - 1, 0)
+                    j1 = min(int(math.ceil((hi - a0) / da)) + 1, n_beams - 1)
+                    top = 0.0
+                    for j in range(j0, j1 + 1):
+                        top = max(top, reach[j])
+                if (d - _HALF_DIAG) * res > top + _RANGE_SLACK:
+                    break  # beyond every beam that can point here, and farther cells too
+            elif d <= _NEAR_CELLS:
+                continue  # tested above
+            tested += 1
+            if _seen_test(c, cx, cy, x, y, th, a0, da, half_fov, ranges, half_cell, max_range):
+                seen[c] = True
+                todo[c] = False
+                new += 1
+    return new, tested
+
+
+@njit(cache=True)
+def _mark_window(
+    window: NDArray[np.intp],
+    cx: NDArray[np.float64],
+    cy: NDArray[np.float64],
+    x: float,
+    y: float,
+    th: float,
+    a0: float,
+    da: float,
+    half_fov: float,
+    ranges: NDArray[np.float64],
+    half_cell: float,
+    max_range: float,
+    todo: NDArray[np.bool_],
+    seen: NDArray[np.bool_],
+) -> tuple[int, int]:
+    """:func:`mark_seen` over an explicit list of flat cell indices (no culling)."""
+    new = 0
+    tested = 0
+    for c in window:
         if not todo[c]:
             continue
-        dx = cx[c] - x
-        dy = cy[c] - y
-        bearing = (math.atan2(dy, dx) - th + math.pi) % (2.0 * math.pi) - math.pi
-        j = np.rint((bearing - a0) / da)
-        if not (0.0 <= j < n_beams) or abs(bearing) > half_fov:
-            continue
-        r = ranges[int(j)]
-        reach = max_range if r >= max_range else r + half_cell
-        if math.hypot(dx, dy) <= reach:
+        tested += 1
+        if _seen_test(c, cx, cy, x, y, th, a0, da, half_fov, ranges, half_cell, max_range):
             seen[c] = True
             todo[c] = False
             new += 1
-    return new
+    return new, tested
 
 
 class CoverageGrid:
@@ -138,9 +256,10 @@ class CoverageGrid:
 
     The grids live inside a border of ``pad`` cells, flattened, so a scan's window is a list
     of precomputed flat offsets from the robot's cell, with no bounds checks, that the
-    compiled :func:`mark_seen` walks. The windows are precomputed per heading sector: only the
-    cells that can be in the field of view from somewhere in the robot's cell, for some
-    heading of the sector, within ``max_range`` plus half a cell.
+    compiled :func:`mark_seen` walks: the disc of cells within ``max_range`` plus half a
+    cell, by bearing, of which it visits the bins in the field of view as far as their
+    beams reach (the cost follows the scan, not the laser's range).
+    :attr:`last_tested` is the number of cells the last :meth:`update` tested.
     """
 
     def __init__(
@@ -191,10 +310,10 @@ class CoverageGrid:
         rows = np.arange(-pad, ny + pad)
         self._cx_flat = np.tile((cols + 0.5) * self.resolution, ny + 2 * pad)
         self._cy_flat = np.repeat((rows + 0.5) * self.resolution, nx + 2 * pad)
-        self._windows = [
-            oy * self._row + ox
-            for ox, oy in _sector_offsets(self._k, self.resolution, self.max_range, self._half_fov)
-        ]
+        ox, oy, self._disc_dist, self._disc_start = _disc_offsets(
+            self._k, self.resolution, self.max_range)
+        self._disc_flat = oy * self._row + ox
+        self.last_tested = 0
 
     @property
     def fraction(self) -> float:
@@ -218,16 +337,19 @@ class CoverageGrid:
             return 0
         ix, iy = int(x / res), int(y / res)
         ny, nx = self.shape
-        if 0.0 <= x and 0.0 <= y and ix < nx and iy < ny:
-            sector = int((th + math.pi) % (2.0 * math.pi) / (2.0 * math.pi / _SECTORS)) % _SECTORS
-            window = self._windows[sector]
-            base = (iy + self._pad) * self._row + ix + self._pad
-        else:  # outside the grid: the plain window, bounds-checked
-            window, base = self._outside_window(ix, iy), 0
         r = np.asarray(ranges, dtype=np.float64)
-        new = mark_seen(window, base, self._cx_flat, self._cy_flat, x, y, th, self._a0,
-                        self._da, self._half_fov, r, 0.5 * res, self.max_range,
-                        self._todo_flat, self._seen_flat)
+        if 0.0 <= x and 0.0 <= y and ix < nx and iy < ny:
+            base = (iy + self._pad) * self._row + ix + self._pad
+            new, tested = mark_seen(
+                self._disc_flat, self._disc_dist, self._disc_start, base, res,
+                self._cx_flat, self._cy_flat, x, y, th, self._a0, self._da, self._half_fov,
+                r, 0.5 * res, self.max_range, self._todo_flat, self._seen_flat)
+        else:  # outside the grid: the plain window, bounds-checked
+            new, tested = _mark_window(
+                self._outside_window(ix, iy), self._cx_flat, self._cy_flat, x, y, th,
+                self._a0, self._da, self._half_fov, r, 0.5 * res, self.max_range,
+                self._todo_flat, self._seen_flat)
+        self.last_tested = tested
         self.n_seen += new
         return new
 

@@ -210,16 +210,16 @@ def bench_components(args: argparse.Namespace) -> dict[str, dict[str, float]]:
     rng = np.random.default_rng(args.seed)
     buffers = (np.empty(len(lidar.angles)), np.empty(len(lidar.angles), dtype=np.int64),
                np.empty(len(lidar.angles), dtype=np.int64))
-    # operations per call: (beam, shape) intersection tests of a cast, window cells of a
+    # operations per call: (beam, shape) intersection tests of a cast, cells tested by a
     # coverage update, circle fits of an extraction (clusters that pass the chord bound)
     pairs = [len(lidar.angles) * sum(map(len, scene.candidates(p[0], p[1]))) for p in poses]
     found = [extractor.extract_into(r) for r in scans]
     cov = world.coverage
     cells = []
-    for p in poses:
-        th = float(p[2])
-        sector = int((th + np.pi) % (2 * np.pi) / (2 * np.pi / 32)) % 32
-        cells.append(len(cov._windows[sector]))
+    cov.reset()
+    for p, r in zip(poses, scans, strict=True):
+        cov.update(p, r)
+        cells.append(cov.last_tested)
 
     def physics() -> None:
         world.reset()
@@ -249,7 +249,7 @@ def bench_components(args: argparse.Namespace) -> dict[str, dict[str, float]]:
         "cast (Lidar.scan_scene_into)": (scan, "beam-shape tests", statistics.mean(pairs)),
         "extraction (LandmarkExtractor.extract_into)": (
             extract, "landmarks found", statistics.mean(found)),
-        "coverage (CoverageGrid.update)": (coverage, "window cells", statistics.mean(cells)),
+        "coverage (CoverageGrid.update)": (coverage, "cells tested", statistics.mean(cells)),
         "ACSLAMSensorsEnv.step": (whole_step, "", float("nan")),
     }
     out: dict[str, dict[str, float]] = {}

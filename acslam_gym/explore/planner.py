@@ -371,14 +371,26 @@ class GridPlanner:
         new_nx, new_ny = (np.rint((new_hi - new_lo) / h)).astype(int)
         known = np.zeros((new_ny, new_nx), dtype=bool)
         wall = np.zeros((new_ny, new_nx), dtype=bool)
+        ox = oy = 0
         if nx and ny:
             ox, oy = np.rint((self._origin - new_lo) / h).astype(int)
             known[oy : oy + ny, ox : ox + nx] = self._known
             wall[oy : oy + ny, ox : ox + nx] = self._wall
+        dist = None
+        cap = self._cap_cells()
+        if self._wall_dist is not None and nx and ny and cap <= int(_GROW_PAD_M / h):
+            # every wall cell lies at least _GROW_PAD_M inside the old grid (add_scan grows
+            # it to the scan's reach plus that), so the new cells are all >= cap from walls
+            dist = np.full((new_ny, new_nx), float(cap))
+            dist[oy : oy + ny, ox : ox + nx] = self._wall_dist
+        if self._known_box is not None and nx and ny and self._known_box[0] < self._known_box[1]:
+            r0, r1, c0, c1 = self._known_box
+            self._known_box = (r0 + oy, r1 + oy, c0 + ox, c1 + ox)
+        else:
+            self._known_box = None
         self._origin = new_lo
         self._known, self._wall = known, wall
-        self._wall_dist = None
-        self._known_box = None
+        self._wall_dist = dist
 
     def _cell(self, xy: FloatArray) -> IntArray:
         """(..., 2) world points -> (..., 2) integer (col, row), not clipped."""
@@ -455,35 +467,49 @@ class GridPlanner:
         cells) are dropped, and each group gives one frontier: its cell nearest to the
         group's centroid (so the point lies on the boundary). Returns (F, 2) world points.
         """
-        from scipy import ndimage
-
         known, wall = self._known, self._wall
         if known.size == 0 or not known.any():
             return np.zeros((0, 2))
         h = self.resolution
-        unknown = np.pad(~known & ~wall, 1, constant_values=True)
+        # frontier cells are known cells: work on the box of the known cells and one cell
+        # around it (the labels keep their raster order, so the result is the whole grid's)
+        r0, r1, c0, c1 = self._known_bounds()
+        ny, nx = known.shape
+        ra, rb, ca, cb = max(r0 - 1, 0), min(r1 + 1, ny), max(c0 - 1, 0), min(c1 + 1, nx)
+        kn, wl = known[ra:rb, ca:cb], wall[ra:rb, ca:cb]
+        unknown = np.pad(~kn & ~wl, 1, constant_values=True)
         nb = unknown[:-2, 1:-1] | unknown[2:, 1:-1] | unknown[1:-1, :-2] | unknown[1:-1, 2:]
-        front = known & ~wall & nb
+        front = kn & ~wl & nb
         if clearance > 0 and wall.any():
-            far = ndimage.distance_transform_edt(~wall) * h >= clearance
+            cap = self._cap_cells()
+            if cap * h >= clearance:  # the kept wall distance tells clearance apart
+                far = self._wall_distance()[ra:rb, ca:cb] * h >= clearance
+            else:
+                far = ndimage.distance_transform_edt(~wall)[ra:rb, ca:cb] * h >= clearance
             front &= far
         if not front.any():
             return np.zeros((0, 2))
         labels, n = ndimage.label(front, structure=np.ones((3, 3), dtype=bool))
-        idx = np.arange(1, n + 1)
-        sizes = ndimage.sum_labels(front, labels, idx)
-        keep = idx[sizes * h >= min_size]
+        rows, cols = np.nonzero(front)  # raster order
+        lab = labels[rows, cols]
+        rows, cols = rows + ra, cols + ca  # the grid's cells (the centroids round as there)
+        sizes = np.bincount(lab, minlength=n + 1)
+        keep = np.flatnonzero(sizes * h >= min_size)
+        keep = keep[keep > 0]
         if keep.size == 0:
             return np.zeros((0, 2))
-        rows, cols = np.nonzero(front)
-        lab = labels[rows, cols]
-        out = []
-        for k in keep:
-            sel = lab == k
-            r, c = rows[sel], cols[sel]
-            j = int(np.argmin((r - r.mean()) ** 2 + (c - c.mean()) ** 2))
-            out.append((self._origin[0] + (c[j] + 0.5) * h, self._origin[1] + (r[j] + 0.5) * h))
-        return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+        # each kept group's cell nearest to its centroid (first in raster order on ties)
+        sel = np.isin(lab, keep)
+        rows, cols, lab = rows[sel], cols[sel], lab[sel]
+        cnt = sizes[lab].astype(np.float64)
+        mr = np.bincount(lab, weights=rows, minlength=n + 1)[lab] / cnt
+        mc = np.bincount(lab, weights=cols, minlength=n + 1)[lab] / cnt
+        d2 = (rows - mr) ** 2 + (cols - mc) ** 2
+        order = np.lexsort((d2, lab))  # stable: raster order among equal distances
+        first = order[np.r_[True, lab[order][1:] != lab[order][:-1]]]
+        r, c = rows[first], cols[first]
+        out = np.column_stack([self._origin[0] + (c + 0.5) * h, self._origin[1] + (r + 0.5) * h])
+        return out.astype(np.float64).reshape(-1, 2)
 
     def _landmark_discs(self, landmarks, radii, origin, ny: int, nx: int):
         """Yield (row0, col0, mask) of each landmark's disc (radius plus half a cell) on the

@@ -89,17 +89,16 @@ POSES = [[0.0, 0.0, 0.0], [0.3, -0.8, 1.0], [-0.9, 0.2, 2.5], [1.2, 0.9, -2.0], 
 def test_wall_distance_kept_up_to_date_equals_a_fresh_transform():
     planner = _scanned(POSES[:2], WALLS)
     planner._wall_distance()  # from now on add_scan lowers it where new walls appear
-    shape = planner.shape
-    for pose in POSES[2:] + [[0.1, 0.1, -1.5], [-0.2, -0.3, 3.0]]:
+    grew = 0
+    for pose in POSES[2:] + [[0.1, 0.1, -1.5], [-0.2, -0.3, 3.0], [4.0, 3.0, 0.5]]:
         pose = np.asarray(pose, float)
+        shape = planner.shape
         planner.add_scan(pose, cast(pose, ANGLES, R, WALLS), ANGLES, R)
-        if planner.shape != shape:  # the grid grew: computed afresh at the next plan
-            assert planner._wall_dist is None
-            planner._wall_distance()
-            shape = planner.shape
-    kept = planner._wall_dist.copy()
-    fresh = np.minimum(ndimage.distance_transform_edt(~planner.walls), planner._cap_cells())
-    np.testing.assert_array_equal(kept, fresh)
+        grew += planner.shape != shape  # kept across the growth too (new cells: no wall)
+        kept = planner._wall_dist.copy()
+        fresh = np.minimum(ndimage.distance_transform_edt(~planner.walls), planner._cap_cells())
+        np.testing.assert_array_equal(kept, fresh)
+    assert grew
 
 
 @pytest.mark.parametrize("k", range(len(POSES)))

@@ -15,6 +15,7 @@ from numba import njit
 from acslam_gym.render import Overlay
 from acslam_gym.sensing import SensorStep
 from acslam_gym.slam import FILTERS, SLAMParams, make_filter
+from acslam_gym.slam.kernels import best_particle
 
 FILTER_NAMES = tuple(FILTERS)
 
@@ -60,19 +61,29 @@ def mean_nearest_distance(means: np.ndarray, truth: np.ndarray) -> float:
     return total / means.shape[0]
 
 @njit(cache=True)
-def fill_estimate(pose: np.ndarray, means: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                  truth: np.ndarray, est_pose: np.ndarray, est: np.ndarray,
-                  mask: np.ndarray) -> float:
-    """The estimate's observation entries in one pass: ``est_pose`` (3,) float32 the
-    ``pose`` clipped to ``[lo, hi]``, ``est`` / ``mask`` by :func:`nearest_landmarks`; returns
-    the map error (:func:`mean_nearest_distance` to ``truth``; NaN for an empty map or
-    truth)."""
+def fill_estimate(poses: np.ndarray, score: np.ndarray, n: int, counts: np.ndarray,
+                  means: np.ndarray, use_best: bool, pose: np.ndarray, lo: np.ndarray,
+                  hi: np.ndarray, truth: np.ndarray, est_pose: np.ndarray, est: np.ndarray,
+                  mask: np.ndarray) -> tuple[float, int]:
+    """The estimate's observation entries in one call, from the filter's particles
+    (``poses`` (M, 3), selection ``score`` (M,), landmark ``counts`` (M,) and ``means``
+    (M, K, 2), particles ``0..n-1``): with ``use_best`` ``pose`` (3,) receives the pose of
+    the particle with the largest score (:func:`~acslam_gym.slam.kernels.best_particle`),
+    otherwise it holds the estimate already; ``est_pose`` (3,) float32 is ``pose`` clipped
+    to ``[lo, hi]``, ``est`` / ``mask`` the best particle's landmarks by
+    :func:`nearest_landmarks`. Returns the map error (:func:`mean_nearest_distance` to
+    ``truth``; NaN for an empty map or truth) and the number of landmarks in that map."""
+    top = best_particle(score, n)
+    if use_best:
+        pose[0], pose[1], pose[2] = poses[top, 0], poses[top, 1], poses[top, 2]
     for i in range(3):
         est_pose[i] = min(max(pose[i], lo[i]), hi[i])
-    nearest_landmarks(means, pose[0], pose[1], lo[:2], hi[:2], est, mask)
-    if means.shape[0] == 0 or truth.shape[0] == 0:
-        return np.nan
-    return mean_nearest_distance(means, truth)
+    k = counts[top]
+    mine = means[top, :k]
+    nearest_landmarks(mine, pose[0], pose[1], lo[:2], hi[:2], est, mask)
+    if k == 0 or truth.shape[0] == 0:
+        return np.nan, k
+    return mean_nearest_distance(mine, truth), k
 
 
 #: Poses in the estimate's frame are bounded by this margin (m) around the map.
@@ -223,27 +234,31 @@ class SLAMLayer:
         return out
 
     def augment(self, obs: dict, info: dict, step: SensorStep) -> tuple[dict, dict]:
-        """Add the estimate's keys to ``obs`` and ``info`` (in place; both are returned)."""
+        """Add the estimate's keys to ``obs`` and ``info`` (in place; both are returned).
+
+        The arrays added are the step's own (fresh each step, so an observation can be
+        kept); they are filled by one compiled call (:func:`fill_estimate`)."""
         slam = self.slam
         ps = slam.particles
-        best = slam.best_index
-        pose = ps.poses[best].copy() if self.estimate == "best" else slam.mean_pose()
-        means = ps.state()[3][best, : ps.counts[best]]  # a view, read only here
         k = self.max_map_landmarks
+        use_best = self.estimate == "best"
+        pose = np.empty(3) if use_best else slam.mean_pose()
         est_pose = np.empty(3, dtype=np.float32)
         est = np.empty((k, 2), dtype=np.float32)
         mask = np.empty(k, dtype=np.int8)
-        map_error = fill_estimate(pose, means, self._lo64, self._hi64, self._truth, est_pose,
-                                  est, mask)
+        poses, _, counts, means = ps.state()[:4]
         n_particles = ps.n
+        map_error, n_landmarks = fill_estimate(
+            poses, slam.scores, n_particles, counts, means, use_best, pose, self._lo64,
+            self._hi64, self._truth, est_pose, est, mask)
         obs["est_pose"] = est_pose
         obs["est_landmarks"] = est
         obs["est_landmarks_mask"] = mask
         obs["n_particles"] = np.array([n_particles], dtype=np.float32)
-        info["ess"] = float(slam.ess)
+        info["ess"] = slam.ess
         info["n_particles"] = n_particles
         info["est_pose"] = pose
-        info["n_est_landmarks"] = int(means.shape[0])
+        info["n_est_landmarks"] = n_landmarks
         true_pose = step.true_pose
         info["pose_error_m"] = (math.hypot(pose[0] - true_pose[0], pose[1] - true_pose[1])
                                 if true_pose is not None else float("nan"))

@@ -98,7 +98,7 @@ from .types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
 
-_NO_DRAWS = np.zeros((0, 3))
+_NO_IDS = np.zeros(0, dtype=np.int64)
 
 
 def _as_float_array(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
@@ -219,6 +219,15 @@ class SLAMFilter:
         self._log_p0 = float(p.log_p0)
         self._gate_d2 = float(p.association_d2)
         self._new_d2 = float(p.new_landmark_d2)
+        #: the constant arguments of the step kernels, in their order
+        self._select_args = (p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations)
+        self._model_args = (
+            self.samples_motion, self.refines_pose, self.samples_refined_pose,
+            self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
+            self._gate_d2, self._new_d2, p.landmark_existence, p.existence_hit,
+            p.existence_miss, p.existence_remove, p.existence_max, p.view_range,
+            p.view_half_fov, p.gate_range, p.gate_half_fov, p.gate_range_margin,
+            p.gate_bearing_margin)
         self.reset(initial_pose)
 
     # -- life cycle ---------------------------------------------------------------------
@@ -257,6 +266,7 @@ class SLAMFilter:
 
     def _observation_buffers(self, size: int) -> None:
         """The step's observation buffers, for up to ``size`` observations."""
+        self._packed = None  # the arrays change: FilterArrays is made again
         self._z = np.empty((size, 2))
         self._kept = np.empty(size, dtype=np.int64)
         self._slots = np.empty(size, dtype=np.int64)
@@ -300,6 +310,7 @@ class SLAMFilter:
         return dict(zip(kernels.COUNTER_NAMES, self._counters.tolist(), strict=True))
 
     def _allocate_scratch(self) -> None:
+        self._packed = None  # the arrays change: FilterArrays is made again
         rows = self._ps.row_capacity
         self._pose_cov = np.zeros((rows, 3, 3))
         self._lw_norm = np.zeros(rows)
@@ -309,6 +320,7 @@ class SLAMFilter:
         self._eps_pose = np.empty((max(rows, self.params.m_max), 3))
         #: every step with observations resamples (so its uniform draw is made up front)
         self._always_resamples = self.adapts_population or self.params.resample_ess_ratio >= 1.0
+        self._population_args = (self.params.m_min, self.params.m_max)
 
     # -- public state -------------------------------------------------------------------
 
@@ -336,6 +348,13 @@ class SLAMFilter:
     @property
     def poses(self) -> FloatArray:
         return self._ps.poses
+
+    @property
+    def scores(self) -> FloatArray:
+        """Per particle row, the log-weight increments since the last resampling (the
+        criterion of :attr:`best_index`; rows ``0..n_particles-1`` are the particles).
+        The filter's own array, for compiled readers: do not write to it."""
+        return self._score
 
     @property
     def best_index(self) -> int:
@@ -382,38 +401,69 @@ class SLAMFilter:
         ``ids`` (J,) are the landmark ids; they are required with known correspondence and
         ignored otherwise.
         """
-        p = self.params
-        known = p.known_correspondence
+        known = self.params.known_correspondence
         odo, r, b = _shaped_inputs(odometry, ranges, bearings)
         n_in = r.shape[0]
         if n_in > self._z.shape[0]:
             self._observation_buffers(2 * n_in)
-        n_z = kernels.select_observations(odo, r, b, p.min_range, p.max_range, 0.5 * p.fov,
-                                          p.drop_edge_observations, self._z, self._kept)
+        n_z = kernels.select_observations(odo, r, b, *self._select_args, self._z, self._kept)
         if n_z < 0:
             _raise_input_error(-n_z, odo, r, b)
-        id_arr = _validate_ids(ids, r.shape) if known else None
+        id_arr = _validate_ids(ids, r.shape) if known else _NO_IDS
         if n_z < n_in:
             logger.debug("dropping %d observations (closer than min_range or at the scan "
                          "edge)", n_in - n_z)
-        z = self._z[:n_z]
-        n = self._ps.n
+        ps = self._ps
+        n = ps.n
         if n > self._eps_motion.shape[0]:
             self._allocate_scratch()
         rng = self._rng
-        eps_motion = eps_pose = _NO_DRAWS
-        if self._draw_motion:
-            eps_motion = rng.standard_normal(out=self._eps_motion[:n])
+        if self._draw_motion:  # the draws go into the arrays filter_step reads
+            rng.standard_normal(out=self._eps_motion[:n])
         if self.samples_refined_pose:
-            eps_pose = rng.standard_normal(out=self._eps_pose[:n])
+            rng.standard_normal(out=self._eps_pose[:n])
         u = rng.random() if n_z and self._always_resamples else -1.0
-        if known:
-            self._ess, n_next, _ = self._step_known(odo, z, id_arr, eps_motion, eps_pose, u)
-        else:
-            self._ess, n_next, _ = self._step_unknown(odo, z, eps_motion, eps_pose, u)
-        self._ps.set_population(n_next)
+        while True:  # one call; again after growing the arrays if the step needs room
+            code, ess, n_next, n_new = kernels.filter_step(
+                self._arrays(), known, n, n_z, odo, id_arr, self._draw_motion,
+                *self._model_args, self._grid.cell, u, self.adapts_population,
+                *self._population_args)
+            if code == kernels.STEP_DONE:
+                break
+            self._make_room(n_z, n_new)
+        self._ess = ess
+        ps.set_population(n_next)
+        if n_new:
+            for j in np.flatnonzero(self._create[:n_z]).tolist():
+                ps.register_known_slot(int(id_arr[self._kept[j]]), int(self._slots[j]))
         if n_z and not self._always_resamples:
             self._next_generation()
+
+    def _arrays(self) -> kernels.FilterArrays:
+        """The filter's arrays as one argument of :func:`.kernels.filter_step`, made again
+        after any of them was reallocated."""
+        key = (self._ps.layout, self._grid.layout)
+        if self._packed is None or self._packed_key != key:
+            ps, grid = self._ps, self._grid
+            self._packed = kernels.filter_arrays(
+                *ps.state(), ps.id_table, self._score, self._z, self._kept, self._slots,
+                self._weigh_new, self._create, self._motion_var, self._motion_sd,
+                self._eps_motion, self._eps_pose, grid.head, grid.entry_slot, grid.entry_next,
+                grid.n_entries, self._pose_cov, self._counters, self._lw_norm, self._w_norm,
+                self._idx, ps._resamples)
+            self._packed_key = key
+        return self._packed
+
+    def _make_room(self, n_z: int, n_new: int) -> None:
+        """Grow the landmark slots (and the spatial index) for a step of ``n_z``
+        observations, ``n_new`` of them new ids (known correspondence)."""
+        ps = self._ps
+        if self.params.known_correspondence:
+            ps.ensure_capacity(int(ps.counts[0]) + n_new)
+            return
+        ps.ensure_capacity(ps.max_count + n_z)
+        if self.gated:
+            self._grid.reserve(2 * ps.n * n_z)
 
     def filter_log(
         self,
@@ -506,7 +556,7 @@ class SLAMFilter:
                    ids: IntArray | None) -> tuple[IntArray, np.ndarray, np.ndarray, list]:
         """Known correspondence over a flat log: per observation the slot its id selects,
         whether the id is not in the map at the start of its step (weighed with p0) and
-        whether it is its first sighting there (created), as :meth:`_step_known` decides
+        whether it is its first sighting there (created), as :meth:`step` decides
         them step by step (-1 / False for an observation :meth:`step` drops); and the
         (step, id, slot) of every id created, in order."""
         p = self.params
@@ -540,59 +590,6 @@ class SLAMFilter:
                 slot[i] = s
             known.update(new_ids)
         return slot, weigh_new, create, created
-
-    def _step_unknown(self, odo: FloatArray, z: FloatArray, eps_motion: FloatArray,
-                      eps_pose: FloatArray, u: float) -> tuple[float, int, int]:
-        ps = self._ps
-        n_z = z.shape[0]
-        if n_z:
-            ps.ensure_capacity(ps.max_count + n_z)
-            if self.gated:
-                self._grid.reserve(2 * ps.n * n_z)
-        p = self.params
-        grid = self._grid
-        return kernels.step_unknown(
-            *ps.state(), self._score, ps.n, z, odo, self._motion_var, self._motion_sd, eps_motion,
-            eps_pose, self.samples_motion, self.refines_pose, self.samples_refined_pose,
-            self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
-            self._gate_d2, self._new_d2, p.landmark_existence, p.existence_hit,
-            p.existence_miss, p.existence_remove, p.existence_max, p.view_range,
-            p.view_half_fov, p.gate_range, p.gate_half_fov, p.gate_range_margin,
-            p.gate_bearing_margin,
-            grid.head, grid.entry_slot, grid.entry_next, grid.n_entries, grid.cell,
-            self._pose_cov, self._counters, self._lw_norm, self._w_norm, *self._resampling(u),
-        )
-
-    def _step_known(self, odo: FloatArray, z: FloatArray, id_arr: IntArray,
-                    eps_motion: FloatArray, eps_pose: FloatArray,
-                    u: float) -> tuple[float, int, int]:
-        """Known correspondence: map the ids to slots. An id not in the map yet is weighed
-        with p0 and created at the end of the step from the first of its observations; a
-        second observation of it in the same step then updates it."""
-        ps = self._ps
-        n_z = z.shape[0]
-        slots, weigh_new, create = self._slots[:n_z], self._weigh_new[:n_z], self._create[:n_z]
-        first_free = int(ps.counts[0]) if n_z else 0
-        n_new = kernels.known_slots(ps.id_table, id_arr, self._kept, n_z, first_free, slots,
-                                    weigh_new, create)
-        if n_new:
-            ps.ensure_capacity(first_free + n_new)
-        out = kernels.step_known(
-            *ps.state(), self._score, ps.n, z, slots, weigh_new, create, odo, self._motion_var,
-            self._motion_sd, eps_motion, eps_pose, self.samples_motion, self.refines_pose,
-            self.samples_refined_pose, self._r00, self._r11, self._log_p0, self._pose_cov,
-            self._counters, self._lw_norm, self._w_norm, *self._resampling(u),
-        )
-        if n_new:
-            for j in np.flatnonzero(create).tolist():
-                ps.register_known_slot(int(id_arr[self._kept[j]]), int(slots[j]))
-        return out
-
-    def _resampling(self, u: float) -> tuple:
-        """The step kernels' resampling arguments: the uniform draw (< 0: none), whether the
-        population follows Eq. 16, its bounds, the ancestor buffer, the resampling count."""
-        p = self.params
-        return (u, self.adapts_population, p.m_min, p.m_max, self._idx, self._ps._resamples)
 
     def _next_generation(self) -> None:
         """After a step with observations of a filter that resamples only when the ESS falls

@@ -41,6 +41,8 @@ class SlotGrid:
         self.entry_next = np.zeros(max(int(capacity), 1), dtype=np.int64)
         #: [entries, occupied cells]
         self.n_entries = np.zeros(2, dtype=np.int64)
+        #: bumped whenever an array is reallocated (so holders of the arrays refresh them)
+        self.layout = 0
 
     def __len__(self) -> int:
         """Number of occupied cells."""
@@ -57,6 +59,7 @@ class SlotGrid:
             table = kernels.new_grid(size)
             kernels.grid_rehash(self.head, table)
             self.head = table
+            self.layout += 1
         need = int(self.n_entries[0]) + int(extra)
         if need > self.entry_slot.shape[0]:
             size = max(2 * self.entry_slot.shape[0], need)
@@ -65,6 +68,7 @@ class SlotGrid:
                 new = np.zeros(size, dtype=np.int64)
                 new[: old.shape[0]] = old
                 setattr(self, name, new)
+            self.layout += 1
 
     def register(self, slots: IntArray, positions: FloatArray) -> None:
         """Record that each slot has a copy at the matching position (N,) / (N, 2)."""

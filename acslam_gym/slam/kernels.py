@@ -42,11 +42,15 @@ from __future__ import annotations
 import logging
 import math
 import os
+from types import SimpleNamespace
 
 import numpy as np
 
 try:
+    from numba import config as numba_config
     from numba import njit
+    from numba.core import types as nb
+    from numba.experimental import structref
 except ImportError as exc:  # pragma: no cover - numba is a declared dependency
     raise ImportError(
         "acslam_gym.slam needs numba (>= 0.68) to compile its filter kernels; install it with "
@@ -1185,6 +1189,132 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     return finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
                        n_dirty, exist, score, n, out_log_w, out_w, u, population, m_min, m_max,
                        idx, resamples)
+
+
+# -- one step called from Python ---------------------------------------------------------
+#
+# A compiled call costs about 50 ns per array argument (numba wraps each array on the way
+# in), so the step's ~30 arrays travel as one struct, :class:`FilterArrays`, built when an
+# array is (re)allocated and passed as a single argument.
+
+@structref.register
+class FilterArraysType(nb.StructRef):
+    """The numba type of :class:`FilterArrays`."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, nb.unliteral(t)) for name, t in fields)
+
+
+class FilterArrays(structref.StructRefProxy):
+    """A filter's arrays, as one argument of :func:`filter_step` (made by
+    :func:`filter_arrays`; it holds the arrays themselves, not copies, so it is made again
+    whenever one of them is reallocated)."""
+
+
+structref.define_boxing(FilterArraysType, FilterArrays)
+
+_F1, _F2, _F3, _F4 = nb.float64[::1], nb.float64[:, ::1], nb.float64[:, :, ::1], \
+    nb.float64[:, :, :, ::1]
+_I1, _I2, _B1 = nb.int64[::1], nb.int64[:, ::1], nb.bool_[::1]
+#: The fields of :class:`FilterArrays`: the particle set's arrays
+#: (:meth:`.particles.ParticleSet.state`), its id table, the selection score, the step's
+#: observation buffers, the motion noise, the draw buffers, the spatial index and the
+#: step's scratch, in :func:`filter_arrays`' argument order.
+FILTER_ARRAYS_TYPE = FilterArraysType((
+    ("poses", _F2), ("log_w", _F1), ("count", _I1), ("mu", _F3), ("sigma", _F4),
+    ("n_obs_lm", _I2), ("dirty", _B1), ("written", _B1), ("dirty_list", _I1),
+    ("n_dirty", _I1), ("exist", _F2), ("id_table", _I2), ("score", _F1), ("z", _F2),
+    ("kept", _I1), ("slots", _I1), ("weigh_new", _B1), ("create", _B1), ("var", _F1),
+    ("sd", _F1), ("eps_motion", _F2), ("eps_pose", _F2), ("head", _I2), ("entry_slot", _I1),
+    ("entry_next", _I1), ("n_entries", _I1), ("pose_cov", _F3), ("counters", _I1),
+    ("out_log_w", _F1), ("out_w", _F1), ("idx", _I1), ("resamples", _I1),
+))
+
+
+@njit(cache=True)
+def _new_filter_arrays(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
+                  n_dirty, exist, id_table, score, z, kept, slots, weigh_new, create, var, sd,
+                  eps_motion, eps_pose, head, entry_slot, entry_next, n_entries, pose_cov,
+                  counters, out_log_w, out_w, idx, resamples):
+    a = structref.new(FILTER_ARRAYS_TYPE)
+    a.poses, a.log_w, a.count, a.mu, a.sigma = poses, log_w, count, mu, sigma
+    a.n_obs_lm, a.dirty, a.written, a.dirty_list = n_obs_lm, dirty, written, dirty_list
+    a.n_dirty, a.exist, a.id_table, a.score = n_dirty, exist, id_table, score
+    a.z, a.kept, a.slots, a.weigh_new, a.create = z, kept, slots, weigh_new, create
+    a.var, a.sd, a.eps_motion, a.eps_pose = var, sd, eps_motion, eps_pose
+    a.head, a.entry_slot, a.entry_next, a.n_entries = head, entry_slot, entry_next, n_entries
+    a.pose_cov, a.counters, a.out_log_w, a.out_w = pose_cov, counters, out_log_w, out_w
+    a.idx, a.resamples = idx, resamples
+    return a
+
+
+def filter_arrays(*arrays: np.ndarray) -> FilterArrays:
+    """The :class:`FilterArrays` of ``arrays`` (C-contiguous, of the field types of
+    :data:`FILTER_ARRAYS_TYPE`, in its order). With ``NUMBA_DISABLE_JIT`` a plain namespace
+    of the same fields, which the kernels run as Python read the same way."""
+    if numba_config.DISABLE_JIT:
+        names = list(FILTER_ARRAYS_TYPE.field_dict)
+        return SimpleNamespace(**dict(zip(names, arrays, strict=True)))
+    return _new_filter_arrays(*arrays)
+
+
+STEP_DONE, STEP_NEEDS_ROOM = 0, 1
+
+
+@njit(cache=True)
+def filter_step(a, known, n, n_z, odometry, ids, draw_motion, sample_motion, refines,
+                samples_refined, assoc_pose_term, gated, r00, r11, log_p0, gate_d2, new_d2,
+                manage_existence, exist_hit, exist_miss, exist_remove, exist_max, view_range,
+                view_half_fov, gate_range, gate_half_fov, gate_range_margin,
+                gate_bearing_margin, cell, u, population, m_min, m_max):
+    """What :meth:`.filters.SLAMFilter.step` runs after its input checks
+    (:func:`select_observations`, whose ``a.z[:n_z]`` / ``a.kept`` it takes) and its draws
+    (``a.eps_motion[:n]`` when ``draw_motion``, ``a.eps_pose[:n]`` when
+    ``samples_refined``, the uniform ``u``), as one call on the filter's arrays ``a``
+    (:class:`FilterArrays`): with known correspondence the slots of the ``ids``
+    (:func:`known_slots`), then :func:`step_known` or :func:`step_unknown`.
+
+    Nothing is changed when the step needs more room than is allocated (landmark slots:
+    the largest count plus ``n_z``, or the first free slot plus the new ids; spatial-index
+    entries and cells: ``2 n n_z`` more): the caller grows the arrays and calls again.
+
+    Returns ``(code, ESS, the number of particles now, the number of new ids)`` with
+    ``code`` :data:`STEP_DONE` or :data:`STEP_NEEDS_ROOM`.
+    """
+    z = a.z[:n_z]
+    mu = a.mu
+    count = a.count
+    e_motion = a.eps_motion[:n] if draw_motion else a.eps_motion[:0]
+    e_pose = a.eps_pose[:n] if samples_refined else a.eps_pose[:0]
+    if known:
+        first_free = count[0] if n_z else 0
+        n_new = known_slots(a.id_table, ids, a.kept, n_z, first_free, a.slots, a.weigh_new,
+                            a.create)
+        if first_free + n_new > mu.shape[1]:
+            return STEP_NEEDS_ROOM, 0.0, n, n_new
+        ess, n_next, _ = step_known(
+            a.poses, a.log_w, count, mu, a.sigma, a.n_obs_lm, a.dirty, a.written,
+            a.dirty_list, a.n_dirty, a.exist, a.score, n, z, a.slots[:n_z],
+            a.weigh_new[:n_z], a.create[:n_z], odometry, a.var, a.sd, e_motion, e_pose,
+            sample_motion, refines, samples_refined, r00, r11, log_p0, a.pose_cov,
+            a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
+            a.resamples)
+        return STEP_DONE, ess, n_next, n_new
+    n_entries = a.n_entries
+    if n_z and (largest_count(count, n) + n_z > mu.shape[1] or (
+            gated and (n_entries[0] + 2 * n * n_z > a.entry_slot.shape[0]
+                       or 2 * (n_entries[1] + 2 * n * n_z) > a.head.shape[0]))):
+        return STEP_NEEDS_ROOM, 0.0, n, 0
+    ess, n_next, _ = step_unknown(
+        a.poses, a.log_w, count, mu, a.sigma, a.n_obs_lm, a.dirty, a.written, a.dirty_list,
+        a.n_dirty, a.exist, a.score, n, z, odometry, a.var, a.sd, e_motion, e_pose,
+        sample_motion, refines, samples_refined, assoc_pose_term, gated, r00, r11, log_p0,
+        gate_d2, new_d2, manage_existence, exist_hit, exist_miss, exist_remove, exist_max,
+        view_range, view_half_fov, gate_range, gate_half_fov, gate_range_margin,
+        gate_bearing_margin, a.head, a.entry_slot, a.entry_next, n_entries, cell,
+        a.pose_cov, a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
+        a.resamples)
+    return STEP_DONE, ess, n_next, 0
 
 
 # -- a whole recorded log in one call ------------------------------------------------------

@@ -91,6 +91,8 @@ class ParticleSet:
         self._id_of_slot: list[int] = []
         #: the same mapping as a compiled table (:func:`.kernels.known_slots`)
         self.id_table = kernels.new_grid(16)
+        #: bumped whenever an array is reallocated (so holders of the arrays refresh them)
+        self.layout = 0
         self._refresh_views()
 
     def _refresh_views(self) -> None:
@@ -219,6 +221,7 @@ class ParticleSet:
             new = np.zeros(new_cap, dtype=dtype)
             new[:cap] = old
             setattr(self, name, new)
+        self.layout += 1
         self._refresh_views()
 
     def _flat(self, rows: IntArray, slots: IntArray) -> IntArray:
@@ -292,6 +295,7 @@ class ParticleSet:
             table = kernels.new_grid(2 * self.id_table.shape[0])
             kernels.grid_rehash(self.id_table, table)
             self.id_table = table
+            self.layout += 1
         kernels.table_put(self.id_table, landmark_id, slot)
 
     def preload(self, means: FloatArray, covs: FloatArray, ids: IntArray | None = None) -> None:
@@ -376,4 +380,5 @@ class ParticleSet:
         self._sigma = np.concatenate([self._sigma, np.repeat(self._sigma[:1], extra, 0)])
         self._n_obs = np.concatenate([self._n_obs, np.repeat(self._n_obs[:1], extra, 0)])
         self._exist = np.concatenate([self._exist, np.repeat(self._exist[:1], extra, 0)])
+        self.layout += 1
         self._refresh_views()

@@ -15,7 +15,11 @@ Scenarios (unknown correspondence, default :class:`SLAMParams` except ``--partic
 * ``reference``: the compiled FastSLAM 2.0 and FastSLAM 1.0 (known correspondence) against
   the per-particle matrix-form reference filters of :mod:`acslam_gym.slam.reference` on the
   same inputs (the ``local`` case, ``--particles``), timed step by step in alternation, and
-  the speed-up; the same for unknown correspondence.
+  the speed-up; the same for unknown correspondence. The compiled filter is timed two ways
+  against the same reference time: stepped (one ``step()`` call from Python per step, the
+  way an env or a script drives it) and whole log (the same steps, inputs and draws in one
+  ``filter_log`` call, the way ``run_filter_on_log`` and Table 1 run it; it ends on the
+  same particles bit for bit). Both speed-ups are printed against the target.
 * ``compile`` (``--compile-times``): the cold start (numba compiles the kernels on first
   use and writes its cache) and the warm start (a later process loads them from the cache),
   each in a fresh process: import of ``acslam_gym.slam`` plus the first step of every
@@ -54,7 +58,7 @@ from acslam_gym.scripts._common import command_line, machine_info, write_json  #
 from acslam_gym.scripts._run import command  # noqa: E402
 
 from acslam_gym.angles import wrap_angle  # noqa: E402
-from acslam_gym.slam import SLAMParams, make_filter  # noqa: E402
+from acslam_gym.slam import SLAMLog, SLAMParams, make_filter, run_filter_on_log  # noqa: E402
 from acslam_gym.slam.reference import ReferenceFilter, compose  # noqa: E402
 
 NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam")
@@ -181,35 +185,65 @@ def per_step_counts(f, n_steps: int) -> dict[str, float]:
     return {k: v / n_steps for k, v in f.operation_counts.items()}
 
 
+def _preloaded(name: str, params: SLAMParams, seed: int, start, preload, known: bool):
+    """The compiled filter of a case, seeded, with the case's map preloaded."""
+    f = make_filter(name, params, rng=np.random.default_rng(seed), initial_pose=start)
+    if preload is not None:
+        f.preload_map(preload, ids=np.arange(preload.shape[0]) if known else None)
+    return f
+
+
+def time_whole_log(name: str, params: SLAMParams, seed: int, case, n: int, known: bool):
+    """The compiled filter over the first ``n`` steps of the case in ONE call
+    (:meth:`~acslam_gym.slam.filters.SLAMFilter.filter_log`: the same kernels and draws as
+    stepping it, with no per-step Python): (wall s, CPU s) per step and the filter."""
+    preload, start, odo, obs, _ = case
+    f = _preloaded(name, params, seed, start, preload, known)
+    offsets = np.concatenate([[0], np.cumsum([len(o[0]) for o in obs[:n]])])
+    flat = [np.concatenate([o[k] for o in obs[:n]]) for k in range(3)]
+    best, mean = np.empty((n + 1, 3)), np.empty((n + 1, 3))
+    n_particles, ess = np.empty(n, dtype=np.int64), np.empty(n)
+    w0, c0 = time.perf_counter(), time.process_time()
+    f.filter_log(odo[:n], offsets, flat[0], flat[1], flat[2].astype(np.int64) if known else None,
+                 best, mean, n_particles, ess)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    return wall / n, cpu / n, f
+
+
 def time_against_reference(name: str, case, particles: int, seed: int, steps: int,
                            known: bool) -> dict:
     """The compiled filter and the per-particle reference on the same inputs, stepped in
-    alternation (so both see the same machine load): mean wall seconds per step of each."""
+    alternation (so both see the same machine load): mean wall seconds per step of each.
+    The compiled filter is also run over the same steps in one call (:func:`time_whole_log`,
+    right after), so both ways of calling it are shown against the same reference time."""
     preload, start, odo, obs, _ = case
     params = SLAMParams(n_particles=particles, known_correspondence=known)
-    fast = make_filter(name, params, rng=np.random.default_rng(seed), initial_pose=start)
+    fast = _preloaded(name, params, seed, start, preload, known)
     slow = ReferenceFilter(name, params, np.random.default_rng(seed), start)
     if preload is not None:
-        ids = np.arange(preload.shape[0])
-        fast.preload_map(preload, ids=ids if known else None)
         slow.preload_map(preload)
         if known:
-            slow.slot_of_id = {int(i): int(i) for i in ids}
+            slow.slot_of_id = {int(i): int(i) for i in range(preload.shape[0])}
     n = min(steps, len(odo))
-    t_fast = t_slow = 0.0
+    t_fast = t_slow = c_fast = 0.0
     for t in range(n):
         r, b, i = obs[t]
-        w0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         fast.step(odo[t], r, b, i)
-        w1 = time.perf_counter()
+        w1, c1 = time.perf_counter(), time.process_time()
         slow.step(odo[t], r, b, i)
         w2 = time.perf_counter()
         t_fast += w1 - w0
+        c_fast += c1 - c0
         t_slow += w2 - w1
+    log_wall, log_cpu, whole = time_whole_log(name, params, seed, case, n, known)
     gap = float(np.abs(fast.poses - np.array([q.pose for q in slow.particles])).max())
-    return {"compiled_ms_per_step": 1e3 * t_fast / n, "reference_ms_per_step": 1e3 * t_slow / n,
-            "speedup": t_slow / t_fast, "steps": n,
-            "observations_per_step": float(np.mean([len(o[0]) for o in obs[:n]])),
+    same = bool(np.array_equal(whole.poses, fast.poses))
+    return {"compiled_ms_per_step": 1e3 * t_fast / n, "compiled_cpu_ms_per_step": 1e3 * c_fast / n,
+            "reference_ms_per_step": 1e3 * t_slow / n, "speedup": t_slow / t_fast,
+            "whole_log_ms_per_step": 1e3 * log_wall, "whole_log_cpu_ms_per_step": 1e3 * log_cpu,
+            "whole_log_speedup": t_slow / n / log_wall, "whole_log_equals_stepped": same,
+            "steps": n, "observations_per_step": float(np.mean([len(o[0]) for o in obs[:n]])),
             "max_pose_difference_m": gap, "ops_per_step": per_step_counts(fast, n)}
 
 
@@ -249,14 +283,17 @@ print(json.dumps({"import_s": t1 - t0, "first_steps_s": t2 - t1, "kernels": own}
 
 
 def warm_up() -> None:
-    """One step of every filter in both correspondence modes, so the timings below never
-    include loading the compiled kernels from numba's cache."""
+    """Two steps of every filter in both correspondence modes, stepped and in one whole-log
+    call, so the timings below never include loading the compiled kernels from numba's
+    cache."""
+    log = SLAMLog(np.full((2, 3), 0.05), [0, 1], [0.5, 0.6], [0.1, 0.2], [0, 1])
     for known in (False, True):
         for name in NAMES:
             f = make_filter(name, SLAMParams(known_correspondence=known),
                             rng=np.random.default_rng(0))
             f.step([0.05, 0.0, 0.0], [0.5], [0.1], [0] if known else None)
             f.step([0.05, 0.0, 0.0], [0.5], [0.1], [0] if known else None)
+            run_filter_on_log(f, log)
 
 
 def compile_times() -> dict:
@@ -291,10 +328,14 @@ def target_lines(doc: dict) -> list[str]:
     lines = []
     for key in ("fastslam2_known", "fastslam1_known"):
         v = doc["versus_reference"].get(key)
-        if v:
-            lines.append(f"target: {key} compiled vs reference speed-up {v['speedup']:.0f}x "
+        if not v:
+            continue
+        for how, field in (("stepped from Python, one call per step", "speedup"),
+                           ("whole log in one call", "whole_log_speedup")):
+            x = v[field]
+            lines.append(f"target: {key} compiled ({how}) vs reference speed-up {x:.0f}x "
                          f">= {REFERENCE_SPEEDUP_TARGET:.0f}x: "
-                         f"{'met' if v['speedup'] >= REFERENCE_SPEEDUP_TARGET else 'not met'}")
+                         f"{'met' if x >= REFERENCE_SPEEDUP_TARGET else 'not met'}")
     for name in ("ceslam", "acslam"):
         e = doc["filters"].get(name)
         if e and len(e["ms_per_step_by_map_size"]) > 1:
@@ -408,14 +449,21 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name:<10} {e['ms_per_step']:8.3f} {e['ms_per_step_local']:9.3f} " +
               " ".join(f"{row[s]:9.3f}" for s in sizes) +
               f" {ratio:8.2f} {e['peak_memory_mb']:8.1f}")
-    print(f"\ncompiled vs per-particle reference ({args.particles} particles, local case, "
-          "stepped in alternation):")
+    print(f"\ncompiled vs per-particle reference ({args.particles} particles, local case; "
+          "'stepped': one step() call per step, in alternation with the reference; "
+          "'whole log': the same steps in one filter_log call):")
     for key, v in versus.items():
-        print(f"  {key:<18} compiled {v['compiled_ms_per_step']:8.4f} ms  reference "
-              f"{v['reference_ms_per_step']:8.3f} ms  speed-up {v['speedup']:7.1f}x "
-              f"(repeats {', '.join(f'{x:.0f}' for x in v['speedups_of_repeats'])}; "
-              f"{v['observations_per_step']:.1f} obs/step, max pose gap "
-              f"{v['max_pose_difference_m']:.1e} m)")
+        ops = v["ops_per_step"]
+        print(f"  {key:<18} stepped {v['compiled_ms_per_step']:8.4f} ms "
+              f"(CPU {v['compiled_cpu_ms_per_step']:.4f})  whole log "
+              f"{v['whole_log_ms_per_step']:8.4f} ms (CPU {v['whole_log_cpu_ms_per_step']:.4f})"
+              f"  reference {v['reference_ms_per_step']:8.3f} ms  speed-up stepped "
+              f"{v['speedup']:6.1f}x, whole log {v['whole_log_speedup']:6.1f}x")
+        print(f"  {'':<18} repeats {', '.join(f'{x:.0f}' for x in v['speedups_of_repeats'])}; "
+              f"{v['observations_per_step']:.1f} obs/step; per step {ops['pair_evaluations']:.1f}"
+              f" pair evaluations, {ops['particle_steps']:.1f} particle-steps; max pose gap "
+              f"to the reference {v['max_pose_difference_m']:.1e} m; whole log = stepped bit "
+              f"for bit: {v['whole_log_equals_stepped']}")
     print("\noperations per step at the largest map (pair evaluations / gate tests / "
           "particle-steps):")
     for name, e in results.items():

@@ -12,7 +12,7 @@ import acslam_gym.slam
 
 PACKAGE = Path(acslam_gym.slam.__file__).parent
 ALLOWED_ROOTS = {"__future__", "argparse", "collections", "dataclasses", "json", "logging",
-                 "math", "os", "copy", "pathlib", "sys", "time", "typing", "warnings",
+                 "math", "os", "copy", "pathlib", "sys", "time", "types", "typing", "warnings",
                  "zipfile", "numpy", "numba", "scipy", "evo", "acslam_gym"}
 
 

@@ -65,7 +65,8 @@ def run_one(map_name: str, args: argparse.Namespace, seed: int = 0) -> dict[str,
     get_map(map_name)  # the map's load (or build) time, on its own
     load_cpu = time.process_time() - t0
     env = gym.make("ACSLAMExplore-v0", map=map_name, noise=args.noise,
-                   coverage_threshold=1.0, laser_range=args.laser_range, filter=args.filter)
+                   coverage_threshold=1.0, laser_range=args.laser_range, filter=args.filter,
+                   max_steps=args.max_steps)  # the env's own step limit would cut earlier
     explorer = FrontierExplorer.for_env(env)
     overrides = dict(getattr(args, "explore", None) or [])
     if overrides:

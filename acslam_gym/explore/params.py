@@ -280,6 +280,15 @@ class PlannerParams:
             uses 3 m/rad, which keeps the robot going the way it faces instead of
             turning back at every frontier update (on Table 2's maps the heading change
             per metre falls with the turn cost up to about 2-3 m/rad and no further).
+        planner_search_radius: extension (m): 0 (default) searches the whole known area
+            at every plan; a positive radius ``L`` searches only the cells within path
+            cost ``L`` of the robot (on the box of half-width ``L`` around it) and doubles
+            ``L`` until the search holds what the plan is asked for: the goal's path
+            (``want=[i]``), or the cheapest frontier with room for the turn cost
+            (``min distance + pi turn_cost <= L``); frontiers farther than the last
+            ``L`` then report ``inf``. The cost of a plan follows the distance to the
+            frontiers instead of the size of the known area. :func:`explore_params_for`
+            uses :data:`LONG_RANGE_SEARCH_RADIUS` for a long-range laser.
     """
 
     use_planner: bool = False
@@ -294,6 +303,7 @@ class PlannerParams:
     path_smoothing: bool = False
     path_smoothing_margin: float = 0.05
     turn_cost: float = 0.0
+    planner_search_radius: float = 0.0
 
     def __post_init__(self) -> None:
         _check_group(self, 'planner')
@@ -381,6 +391,7 @@ _NON_NEGATIVE = frozenset((
     "initial_turn", "wall_margin", "merge_distance", "blacklist_radius", "frontier_clearance",
     "frontier_angle_tol", "max_range_tol", "coverage_margin", "planner_margin",
     "planner_soft_clearance", "planner_clearance_cost", "planner_start_radius", "turn_cost",
+    "planner_search_radius",
     "grid_frontier_min_size", "path_repulsion_gain", "path_smoothing_margin",
     "heading_deadband",
 ))
@@ -557,6 +568,9 @@ MAX_BLACKLIST_RADIUS = 0.5
 #: The factory's heading deadband (rad; ``RobotParams.heading_deadband``): docs/results.md
 #: "Path smoothness and floor plans" has the deadbands measured on the Table 2 maps.
 HEADING_DEADBAND = 0.25
+#: The factory's first planner search radius (m) for a long-range laser
+#: (``PlannerParams.planner_search_radius``).
+LONG_RANGE_SEARCH_RADIUS = 8.0
 
 
 def explore_params_for(
@@ -581,8 +595,10 @@ def explore_params_for(
     ``heading_deadband`` = :data:`HEADING_DEADBAND` (no steering for a heading error
     below 0.25 rad, about 14 degrees). For a long-range laser
     (beyond :data:`LONG_RANGE_M`, e.g. the LMS100's 20 m) the range-scaled step length,
-    merge distance and blacklist radius are capped (:data:`MAX_STEP_LENGTH` ...) and
-    frontiers come from the grid boundary (``frontier_source="grid"``); for the paper's
+    merge distance and blacklist radius are capped (:data:`MAX_STEP_LENGTH` ...),
+    frontiers come from the grid boundary (``frontier_source="grid"``) and the planner
+    searches outward from the robot only as far as it needs
+    (``planner_search_radius``); for the paper's
     1.10 m nothing changes.
     With ``params``: those, with ``v_max`` / ``omega_max`` lowered to the robot's limits
     if larger (the env would clip a faster command) and ``dt`` / ``robot_radius`` taken
@@ -596,6 +612,7 @@ def explore_params_for(
             merge_distance=min(MERGE_FRACTION * float(max_range), MAX_MERGE_DISTANCE),
             blacklist_radius=min(BLACKLIST_FRACTION * float(max_range), MAX_BLACKLIST_RADIUS),
             frontier_source="grid" if long_range else "beams",
+            planner_search_radius=LONG_RANGE_SEARCH_RADIUS if long_range else 0.0,
             use_planner=True,
             initial_turn=max(0.0, 2.0 * math.pi - float(fov)),
             path_repulsion="lateral",

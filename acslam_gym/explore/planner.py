@@ -224,13 +224,15 @@ def _lower_to(dist: FloatArray, rows: IntArray, cols: IntArray, cap: int) -> Non
 
 
 def _search(
-    free: NDArray[np.bool_], cost: FloatArray, h: float, start: tuple[int, int]
+    free: NDArray[np.bool_], cost: FloatArray, h: float, start: tuple[int, int],
+    limit: float = np.inf,
 ) -> tuple[FloatArray, NDArray[np.int32], int]:
     """Dijkstra over the 8-connected ``free`` cells (no corner cutting) from ``start``.
 
     A step of length ``l`` between neighbouring cells ``a`` and ``b`` costs
-    ``l * 0.5 * (cost[a] + cost[b])``. Returns ``dist`` (rows, cols), ``pred`` (flat cell
-    indices, -9999 for none) and the start's flat index.
+    ``l * 0.5 * (cost[a] + cost[b])``; cells farther than ``limit`` are not settled
+    (``inf``). Returns ``dist`` (rows, cols), ``pred`` (flat cell indices, -9999 for none)
+    and the start's flat index.
     """
     ny, nx = free.shape
     n = ny * nx
@@ -260,7 +262,8 @@ def _search(
             (data.reshape(4, n), np.array([1, nx - 1, nx, nx + 1])), shape=(n, n)
         ).tocsr()  # rows sorted by column, explicit zeros dropped
     s = start[0] * nx + start[1]
-    dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True)
+    dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True,
+                          limit=limit)
     return dist.reshape(ny, nx), pred, s
 
 
@@ -721,11 +724,49 @@ class GridPlanner:
             :class:`Plan`.
         """
         prm = self.params
-        h = self.resolution
         p = np.asarray(pose, dtype=np.float64)[:2]
         n_f = int(frontiers.shape[0])
         if n_f == 0:
             return Plan(np.zeros(0), ())
+        bound = float(prm.planner_search_radius)
+        if bound <= 0:
+            return self._plan(p, frontiers, landmarks, radii, hits, want, None)[0]
+        # extension planner_search_radius: search outward only as far as needed
+        straight = np.hypot(*(frontiers - p).T)
+        asked = None if want is None else np.asarray(want, dtype=np.int64).ravel()
+        asked = None if asked is None or asked.size == 0 else asked[(asked >= 0) & (asked < n_f)]
+        if asked is not None and asked.size:
+            bound = max(bound, 1.5 * float(np.max(straight[asked])))
+        else:
+            bound = max(bound, 1.5 * float(np.min(straight)) + math.pi * prm.turn_cost)
+        while True:
+            plan, whole = self._plan(p, frontiers, landmarks, radii, hits, want, bound)
+            d = plan.distances
+            if whole:
+                return plan
+            if asked is not None and asked.size:
+                if np.all(d[asked] <= bound):
+                    return plan
+            elif np.isfinite(d).any() and float(np.min(d)) + math.pi * prm.turn_cost <= bound:
+                return plan
+            bound *= 2.0
+
+    def _plan(
+        self,
+        p: FloatArray,
+        frontiers: FloatArray,
+        landmarks: FloatArray,
+        radii: FloatArray | None,
+        hits: FloatArray | None,
+        want: ArrayLike | None,
+        bound: float | None,
+    ) -> tuple[Plan, bool]:
+        """:meth:`plan` with the search limited to path cost ``bound`` (m; None: the whole
+        known area); also returns whether the search covered everything the unlimited
+        one would (then the plan is the unlimited one's)."""
+        prm = self.params
+        h = self.resolution
+        n_f = int(frontiers.shape[0])
         lo = np.minimum(p, frontiers.min(axis=0)) - prm.planner_goal_radius
         hi = np.maximum(p, frontiers.max(axis=0)) + prm.planner_goal_radius
         self._ensure(lo, hi)
@@ -742,6 +783,17 @@ class GridPlanner:
         else:
             r_a, r_b = c_lo[1] - pad, c_hi[1] + pad + 1
             c_a, c_b = c_lo[0] - pad, c_hi[0] + pad + 1
+        whole = True
+        if bound is not None:
+            # the cells within path cost `bound` lie within `bound` of the robot (a step
+            # costs at least its length); the window keeps `pad` more for the clearance
+            # and the goal radius around them
+            pc = self._cell(p).tolist()
+            kb = int(math.ceil((bound + prm.planner_goal_radius) / h)) + pad + 1
+            lim = (pc[1] - kb, pc[1] + kb + 1, pc[0] - kb, pc[0] + kb + 1)
+            whole = lim[0] <= r_a and lim[1] >= r_b and lim[2] <= c_a and lim[3] >= c_b
+            r_a, r_b = max(r_a, lim[0]), min(r_b, lim[1])
+            c_a, c_b = max(c_a, lim[2]), min(c_b, lim[3])
         win = (slice(max(r_a, 0), min(r_b, gy)), slice(max(c_a, 0), min(c_b, gx)))
         o = self._origin + np.array([win[1].start, win[0].start]) * h
         known = self._known[win]
@@ -775,7 +827,8 @@ class GridPlanner:
         soft = max(prm.planner_soft_clearance, 1e-9)
         excess = np.clip((np.minimum(clear[box], 1e9) - hard) / soft, 0.0, 1.0)
         cost = 1.0 + prm.planner_clearance_cost * (1.0 - excess)
-        dist_box, pred, s = _search(free[box], cost, h, (start[0] - br, start[1] - bc))
+        dist_box, pred, s = _search(free[box], cost, h, (start[0] - br, start[1] - bc),
+                                    limit=np.inf if whole else float(bound))
         by, bx = dist_box.shape
         # each frontier: best traversable cell within the goal radius, + straight line
         gr = prm.planner_goal_radius
@@ -821,7 +874,7 @@ class GridPlanner:
             i = int(i)
             if 0 <= i < n_f:
                 paths[i] = tree.path(i)
-        return Plan(out, tuple(paths), tree)
+        return Plan(out, tuple(paths), tree), whole
 
 
 def path_length(path: FloatArray) -> float:

@@ -276,3 +276,37 @@ def test_add_scan_marks_the_cells_the_plain_coverage_test_marks(fov):
         known[y0:y1, x0:x1] = ref.reshape(X.shape)
         np.testing.assert_array_equal(planner.known, known)
         assert known.any()
+
+
+@pytest.mark.parametrize("k", range(len(POSES)))
+def test_bounded_search_finds_what_the_whole_search_finds(k):
+    # planner_search_radius: the cheapest frontier (with room for the turn cost) and an
+    # asked-for path come out as the search over the whole known area gives them (to the
+    # rounding of the cell centres, which a smaller window places from its own corner)
+    import dataclasses
+
+    whole = _scanned(POSES, WALLS)
+    rng = np.random.default_rng(k)
+    frontiers = rng.uniform([-1.9, -1.4], [2.4, 1.4], (8, 2))
+    # off the cell boundaries: the robot's cell is then the same from every window
+    pose = np.asarray(POSES[k], float) + [0.0123, 0.0071, 0.0]
+    ref = whole.plan(pose, frontiers, np.zeros((0, 2)))
+    for radius, turn_cost in ((0.2, 0.0), (0.5, 0.3), (1.0, 0.0)):
+        bounded = GridPlanner(dataclasses.replace(
+            P, planner_search_radius=radius, turn_cost=turn_cost))
+        bounded._known, bounded._wall = whole._known, whole._wall
+        bounded._origin = whole._origin
+        plan = bounded.plan(pose, frontiers, np.zeros((0, 2)), want=())
+        d, d_ref = plan.distances, ref.distances
+        if np.isfinite(d_ref).any():
+            best = float(np.min(d_ref))
+            assert float(np.min(d)) == pytest.approx(best, rel=1e-12)
+            assert int(np.argmin(d)) == int(np.argmin(d_ref))
+            # every frontier within the bound it stopped at is exact, the others inf
+            near = d_ref <= best + math.pi * turn_cost
+            np.testing.assert_allclose(d[near], d_ref[near], rtol=1e-12)
+            assert np.all(np.isinf(d[~np.isfinite(d_ref)]))
+        for i in np.flatnonzero(np.isfinite(d_ref))[:3]:
+            one = bounded.plan(pose, frontiers, np.zeros((0, 2)), want=[int(i)])
+            assert one.distances[i] == pytest.approx(d_ref[i], rel=1e-12)
+            assert one.paths[i] is not None

@@ -31,6 +31,14 @@ generation. Randomness is never drawn here: the kernels take standard-normal and
 draws made by the caller from its ``numpy.random.Generator``, so a seeded run is the same
 bit for bit in every process.
 
+Kernels that allocate no array are compiled with ``_nrt=False``: numba then emits no
+reference counting in them. With it, every array argument of a call that is not inlined
+costs an atomic increment on entry and an atomic decrement on exit; on the per-particle
+path (proposal, landmark update, existence, dirty slots, ...) that was about 40 % of a
+CESLAM / ACSLAM step and 27 % of a FastSLAM 2.0 step on the Table 1 runs (see
+docs/reference/filters.md, "Cost of a step"). Only the kernels that allocate (scratch of
+the step, the assignment solver, the spatial index query) keep it.
+
 Operation counters (``counters``, int64 (4,)): ``[PAIR_EVALS]`` (particle, landmark) pairs
 on which Eq. 4-7 were evaluated for association or weighting, ``[GATE_TESTS]`` gate tests
 (CESLAM / ACSLAM), ``[PARTICLE_STEPS]`` particles stepped, ``[LANDMARK_UPDATES]`` Eq. 11-13
@@ -91,7 +99,7 @@ def compose_eq3(x, y, th, dx, dy, dth):
     return x + c * dx - s * dy, y + s * dx + c * dy, wrap(th + dth)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def predict_eq3(poses, n, odometry, sd, eps):
     """Eq. 3, ``s_t^m ~ p(s_t | s_{t-1}^m, u_t)``, for particles ``0..n-1`` in place: the
     increment ``u_t`` plus ``sd * eps[m]`` (``eps`` standard normal draws (n, 3); an empty
@@ -107,7 +115,7 @@ def predict_eq3(poses, n, odometry, sd, eps):
             poses[m, 0], poses[m, 1], poses[m, 2], dx, dy, dth)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def motion_covariance_eq3(th, var, out):
     """World-frame covariance of the Eq. 3 draw around its mean, into ``out`` (3, 3):
     ``R(th) diag(var_dx, var_dy) R(th)^T`` for (x, y), ``var_dtheta`` for the heading (the
@@ -370,7 +378,7 @@ def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, 
 # -- Eq. 8-9: the proposal ---------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11):
     """Eq. 8-9 for one measurement, in place on the pose Gaussian (``mean`` (3,), ``cov``
     (3, 3)); returns the log-likelihood of the measurement under it (the weight "that
@@ -422,7 +430,7 @@ def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11):
     return log_likelihood_eq5(e0, e1, s00, s01, s11)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def cholesky3(a, out):
     """Lower Cholesky factor of a symmetric positive SEMI-definite (3, 3) matrix; a zero
     pivot (zero noise) gives a zero column, so a draw from a degenerate Gaussian is its
@@ -441,7 +449,7 @@ def cholesky3(a, out):
             out[i, j] = v / ljj if ljj > 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def sample_pose_eq8_9(mean, cov, eps, chol, out):
     """A draw ``mean + L eps`` from N(mean, cov) (FastSLAM 2.0 / CESLAM sample their pose
     from the Eq. 8-9 Gaussian); ``eps`` (3,) standard normal, ``chol`` a (3, 3) scratch."""
@@ -457,7 +465,7 @@ def sample_pose_eq8_9(mean, cov, eps, chol, out):
 # -- Eq. 11-13: landmark EKF -----------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def landmark_update_eq11_13(mu, sigma, m, k, n0, n1, h00, h01, h10, h11, v00, v01, v11,
                             r00, r11):
     """Eq. 11-13 for landmark k of particle m, in place: ``K = Sigma H^T V^-1`` (Eq. 11),
@@ -495,7 +503,7 @@ def landmark_update_eq11_13(mu, sigma, m, k, n0, n1, h00, h01, h10, h11, v00, v0
     sigma[m, k, 1, 1] = n11
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def init_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
     """A new landmark k of particle m from a measurement (the inverse of g, Eq. 4):
     ``mu = (x + r cos phi, y + r sin phi)``, ``Sigma = G R G^T`` with ``G = d mu / d z =
@@ -515,7 +523,7 @@ def init_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
 # -- landmark existence (log odds) -------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def existence_hit(exist, m, k, hit, top):
     """Landmark k of particle m was re-observed: its existence log odds rise by ``hit``, at
     most to ``top`` (a preloaded landmark, +inf, stays certain)."""
@@ -523,7 +531,7 @@ def existence_hit(exist, m, k, hit, top):
         exist[m, k] = min(exist[m, k] + hit, top)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k):
     """Remove landmark k of particle m: the particle's last landmark moves into slot k."""
     last = count[m] - 1
@@ -537,7 +545,7 @@ def remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k):
     count[m] = last
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d2, miss,
                      remove, view_range, view_half_fov, doomed):
     """The existence log odds of the candidates of particle m's step that no observation
@@ -567,7 +575,7 @@ def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d
 # -- weights, Eq. 14-16, resampling ---------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def normalise_weights(log_w, n, out_log_w, out_w):
     """Normalised log weights and weights of particles ``0..n-1``, computed stably in log
     space. If no weight is usable (all -inf, or NaN / +inf) they are reset to uniform: the
@@ -595,7 +603,7 @@ def normalise_weights(log_w, n, out_log_w, out_w):
         out_w[m] = out_w[m] / total
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ess_eq14_15(w, n):
     """Eq. 14-15, ``ESS = M / (1 + cv^2)`` with ``cv^2 = (1/M) sum (M w_i - 1)^2``; for
     normalised weights that is ``1 / sum w_i^2``, clipped to [1, M]."""
@@ -616,7 +624,7 @@ def population_eq16(ess, m_current, m_min, m_max):
     return int(min(max(p, m_min), m_max))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def low_variance_resample(w, n, n_out, u, idx):
     """Systematic resampling: ``idx[k]`` is the particle whose slice of the cumulative
     weights holds the pointer ``(u + k) / n_out`` (``u`` one uniform draw in [0, 1)).
@@ -634,14 +642,14 @@ def low_variance_resample(w, n, n_out, u, idx):
         idx[k] = i
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def weigh(log_w, n, out_log_w, out_w):
     """Normalised weights of the step and their ESS (Eq. 14-15)."""
     normalise_weights(log_w, n, out_log_w, out_w)
     return ess_eq14_15(out_w, n)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def largest_count(count, n):
     """The largest landmark count of particles ``0..n-1``."""
     top = 0
@@ -653,7 +661,7 @@ def largest_count(count, n):
 # -- the particle set's bookkeeping ---------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def mark_dirty(dirty, written, dirty_list, n_dirty, k):
     """Slot k was written: its copies may now differ between particles."""
     written[k] = True
@@ -814,7 +822,7 @@ def grid_rehash(old, new):
             new[j, 1] = old[i, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def grid_add(head, entry_slot, entry_next, n_entries, slot, x, y, cell):
     """Register that slot ``slot`` has a copy at (x, y): add it to that cell's list unless it
     is listed there already (``n_entries`` = [entries, occupied cells]). Entries are never
@@ -897,7 +905,7 @@ def grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots):
 INPUT_OK, BAD_ODOMETRY, BAD_RANGE, BAD_BEARING, NEGATIVE_RANGE = 0, 1, 2, 3, 4
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def select_observations(odometry, ranges, bearings, min_range, max_range, half_fov,
                         drop_edge, z, kept):
     """Check a step's input and keep the usable observations: ``z[i] = (range, bearing)``
@@ -929,13 +937,13 @@ def select_observations(odometry, ranges, bearings, min_range, max_range, half_f
 # -- one filter step -------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _pose_prior(poses, m, var, refines, pose_cov):
     if refines:
         motion_covariance_eq3(poses[m, 2], var, pose_cov[m])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def final_pose_eq8_9(poses, m, mean, cov, eps, samples_refined, chol):
     """Particle m's pose after Eq. 8-9: a draw from the refined Gaussian (FastSLAM 2.0 /
     CESLAM, standard normal ``eps[m]``) or its mean (ACSLAM)."""
@@ -945,7 +953,7 @@ def final_pose_eq8_9(poses, m, mean, cov, eps, samples_refined, chol):
         poses[m, 0], poses[m, 1], poses[m, 2] = mean[0], mean[1], mean[2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def update_seen_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
     """Landmark k of particle m seen at (z_range, z_bearing) from the final pose (x, y, th):
     Eq. 4-7 there, then Eq. 11-13."""
@@ -1331,7 +1339,7 @@ def draw_standard_normal(rng, out, n):
             out[m, i] = rng.standard_normal()
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def best_particle(score, n):
     """The particle of ``0..n-1`` with the largest score (the first on ties)."""
     top = 0
@@ -1341,7 +1349,7 @@ def best_particle(score, n):
     return top
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def best_and_mean_pose(poses, score, w, n, best, mean):
     """The estimates recorded per step: ``best`` the pose of the particle with the largest
     score (:func:`best_particle`), ``mean`` the ``w``-weighted mean pose with the circular

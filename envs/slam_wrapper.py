@@ -63,8 +63,9 @@ def mean_nearest_distance(means: np.ndarray, truth: np.ndarray) -> float:
 @njit(cache=True)
 def fill_estimate(poses: np.ndarray, score: np.ndarray, n: int, counts: np.ndarray,
                   means: np.ndarray, use_best: bool, pose: np.ndarray, lo: np.ndarray,
-                  hi: np.ndarray, truth: np.ndarray, est_pose: np.ndarray, est: np.ndarray,
-                  mask: np.ndarray) -> tuple[float, int]:
+                  hi: np.ndarray, truth: np.ndarray, true_pose: np.ndarray,
+                  est_pose: np.ndarray, est: np.ndarray,
+                  mask: np.ndarray) -> tuple[float, int, float, float]:
     """The estimate's observation entries in one call, from the filter's particles
     (``poses`` (M, 3), selection ``score`` (M,), landmark ``counts`` (M,) and ``means``
     (M, K, 2), particles ``0..n-1``): with ``use_best`` ``pose`` (3,) receives the pose of
@@ -72,7 +73,9 @@ def fill_estimate(poses: np.ndarray, score: np.ndarray, n: int, counts: np.ndarr
     otherwise it holds the estimate already; ``est_pose`` (3,) float32 is ``pose`` clipped
     to ``[lo, hi]``, ``est`` / ``mask`` the best particle's landmarks by
     :func:`nearest_landmarks`. Returns the map error (:func:`mean_nearest_distance` to
-    ``truth``; NaN for an empty map or truth) and the number of landmarks in that map."""
+    ``truth``; NaN for an empty map or truth), the number of landmarks in that map and the
+    position error (x, y) of ``pose`` from ``true_pose`` (NaN without one: ``true_pose``
+    empty)."""
     top = best_particle(score, n)
     if use_best:
         pose[0], pose[1], pose[2] = poses[top, 0], poses[top, 1], poses[top, 2]
@@ -81,10 +84,15 @@ def fill_estimate(poses: np.ndarray, score: np.ndarray, n: int, counts: np.ndarr
     k = counts[top]
     mine = means[top, :k]
     nearest_landmarks(mine, pose[0], pose[1], lo[:2], hi[:2], est, mask)
+    dx = dy = np.nan
+    if true_pose.shape[0]:
+        dx, dy = pose[0] - true_pose[0], pose[1] - true_pose[1]
     if k == 0 or truth.shape[0] == 0:
-        return np.nan, k
-    return mean_nearest_distance(mine, truth), k
+        return np.nan, k, dx, dy
+    return mean_nearest_distance(mine, truth), k, dx, dy
 
+
+_NO_POSE = np.zeros(0)
 
 #: Poses in the estimate's frame are bounded by this margin (m) around the map.
 POSE_MARGIN = 5.0
@@ -248,9 +256,11 @@ class SLAMLayer:
         mask = np.empty(k, dtype=np.int8)
         poses, _, counts, means = ps.state()[:4]
         n_particles = ps.n
-        map_error, n_landmarks = fill_estimate(
+        true_pose = step.true_pose
+        map_error, n_landmarks, dx, dy = fill_estimate(
             poses, slam.scores, n_particles, counts, means, use_best, pose, self._lo64,
-            self._hi64, self._truth, est_pose, est, mask)
+            self._hi64, self._truth, _NO_POSE if true_pose is None else true_pose, est_pose,
+            est, mask)
         obs["est_pose"] = est_pose
         obs["est_landmarks"] = est
         obs["est_landmarks_mask"] = mask
@@ -259,9 +269,7 @@ class SLAMLayer:
         info["n_particles"] = n_particles
         info["est_pose"] = pose
         info["n_est_landmarks"] = n_landmarks
-        true_pose = step.true_pose
-        info["pose_error_m"] = (math.hypot(pose[0] - true_pose[0], pose[1] - true_pose[1])
-                                if true_pose is not None else float("nan"))
+        info["pose_error_m"] = math.hypot(dx, dy) if true_pose is not None else math.nan
         info["map_error_m"] = map_error
         if self._renders:
             self._publish_overlay(pose, info)

@@ -15,11 +15,13 @@ Scenarios (unknown correspondence, default :class:`SLAMParams` except ``--partic
 * ``reference``: the compiled FastSLAM 2.0 and FastSLAM 1.0 (known correspondence) against
   the per-particle matrix-form reference filters of :mod:`acslam_gym.slam.reference` on the
   same inputs (the ``local`` case, ``--particles``), timed step by step in alternation, and
-  the speed-up; the same for unknown correspondence. The compiled filter is timed two ways
-  against the same reference time: stepped (one ``step()`` call from Python per step, the
+  the speed-up; the same for unknown correspondence. The compiled filter is timed against
+  the same reference time: stepped (one ``step()`` call from Python per step, the
   way an env or a script drives it) and whole log (the same steps, inputs and draws in one
   ``filter_log`` call, the way ``run_filter_on_log`` and Table 1 run it; it ends on the
-  same particles bit for bit). Both speed-ups are printed against the target.
+  same particles bit for bit). Stepped in alternation, each compiled step starts on caches
+  the reference's step has just filled, so the stepped filter is also timed in a loop of
+  its own. All three speed-ups are printed against the target.
 * ``compile`` (``--compile-times``): the cold start (numba compiles the kernels on first
   use and writes its cache) and the warm start (a later process loads them from the cache),
   each in a fresh process: import of ``acslam_gym.slam`` plus the first step of every
@@ -214,8 +216,10 @@ def time_against_reference(name: str, case, particles: int, seed: int, steps: in
                            known: bool) -> dict:
     """The compiled filter and the per-particle reference on the same inputs, stepped in
     alternation (so both see the same machine load): mean wall seconds per step of each.
-    The compiled filter is also run over the same steps in one call (:func:`time_whole_log`,
-    right after), so both ways of calling it are shown against the same reference time."""
+    Stepped in alternation, each compiled step starts with caches the reference step has
+    just filled with its own data, so the compiled filter is also timed, right after, over
+    the same steps stepped on their own (one ``step()`` call per step in a loop) and in one
+    call (:func:`time_whole_log`); all three are shown against the same reference time."""
     preload, start, odo, obs, _ = case
     params = SLAMParams(n_particles=particles, known_correspondence=known)
     fast = _preloaded(name, params, seed, start, preload, known)
@@ -237,10 +241,19 @@ def time_against_reference(name: str, case, particles: int, seed: int, steps: in
         c_fast += c1 - c0
         t_slow += w2 - w1
     log_wall, log_cpu, whole = time_whole_log(name, params, seed, case, n, known)
+    alone = _preloaded(name, params, seed, start, preload, known)
+    w0, c0 = time.perf_counter(), time.process_time()
+    for t in range(n):
+        r, b, i = obs[t]
+        alone.step(odo[t], r, b, i)
+    alone_wall, alone_cpu = (time.perf_counter() - w0) / n, (time.process_time() - c0) / n
     gap = float(np.abs(fast.poses - np.array([q.pose for q in slow.particles])).max())
     same = bool(np.array_equal(whole.poses, fast.poses))
     return {"compiled_ms_per_step": 1e3 * t_fast / n, "compiled_cpu_ms_per_step": 1e3 * c_fast / n,
             "reference_ms_per_step": 1e3 * t_slow / n, "speedup": t_slow / t_fast,
+            "stepped_alone_ms_per_step": 1e3 * alone_wall,
+            "stepped_alone_cpu_ms_per_step": 1e3 * alone_cpu,
+            "stepped_alone_speedup": t_slow / n / alone_wall,
             "whole_log_ms_per_step": 1e3 * log_wall, "whole_log_cpu_ms_per_step": 1e3 * log_cpu,
             "whole_log_speedup": t_slow / n / log_wall, "whole_log_equals_stepped": same,
             "steps": n, "observations_per_step": float(np.mean([len(o[0]) for o in obs[:n]])),
@@ -330,8 +343,10 @@ def target_lines(doc: dict) -> list[str]:
         v = doc["versus_reference"].get(key)
         if not v:
             continue
-        for how, field in (("stepped from Python, one call per step", "speedup"),
-                           ("whole log in one call", "whole_log_speedup")):
+        for how, field in (
+                ("stepped from Python in alternation with the reference step", "speedup"),
+                ("stepped from Python in a loop of its own", "stepped_alone_speedup"),
+                ("whole log in one call", "whole_log_speedup")):
             x = v[field]
             lines.append(f"target: {key} compiled ({how}) vs reference speed-up {x:.0f}x "
                          f">= {REFERENCE_SPEEDUP_TARGET:.0f}x: "
@@ -450,15 +465,18 @@ def run(args: argparse.Namespace) -> int:
               " ".join(f"{row[s]:9.3f}" for s in sizes) +
               f" {ratio:8.2f} {e['peak_memory_mb']:8.1f}")
     print(f"\ncompiled vs per-particle reference ({args.particles} particles, local case; "
-          "'stepped': one step() call per step, in alternation with the reference; "
+          "ms per step; 'alternating': one step() call per step, in alternation with the "
+          "reference's step; 'alone': one step() call per step in a loop of its own; "
           "'whole log': the same steps in one filter_log call):")
     for key, v in versus.items():
         ops = v["ops_per_step"]
-        print(f"  {key:<18} stepped {v['compiled_ms_per_step']:8.4f} ms "
-              f"(CPU {v['compiled_cpu_ms_per_step']:.4f})  whole log "
-              f"{v['whole_log_ms_per_step']:8.4f} ms (CPU {v['whole_log_cpu_ms_per_step']:.4f})"
-              f"  reference {v['reference_ms_per_step']:8.3f} ms  speed-up stepped "
-              f"{v['speedup']:6.1f}x, whole log {v['whole_log_speedup']:6.1f}x")
+        print(f"  {key:<18} reference {v['reference_ms_per_step']:8.3f}; compiled alternating "
+              f"{v['compiled_ms_per_step']:.4f} (CPU {v['compiled_cpu_ms_per_step']:.4f}), "
+              f"alone {v['stepped_alone_ms_per_step']:.4f} (CPU "
+              f"{v['stepped_alone_cpu_ms_per_step']:.4f}), whole log "
+              f"{v['whole_log_ms_per_step']:.4f} (CPU {v['whole_log_cpu_ms_per_step']:.4f})")
+        print(f"  {'':<18} speed-up alternating {v['speedup']:.1f}x, alone "
+              f"{v['stepped_alone_speedup']:.1f}x, whole log {v['whole_log_speedup']:.1f}x")
         print(f"  {'':<18} repeats {', '.join(f'{x:.0f}' for x in v['speedups_of_repeats'])}; "
               f"{v['observations_per_step']:.1f} obs/step; per step {ops['pair_evaluations']:.1f}"
               f" pair evaluations, {ops['particle_steps']:.1f} particle-steps; max pose gap "

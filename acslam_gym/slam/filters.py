@@ -101,8 +101,11 @@ logger = logging.getLogger(__name__)
 _NO_IDS = np.zeros(0, dtype=np.int64)
 
 
+_F64, _I64 = np.dtype(np.float64), np.dtype(np.int64)
+
+
 def _as_float_array(name: str, value: ArrayLike, shape_text: str) -> np.ndarray:
-    if type(value) is np.ndarray and value.dtype == np.float64:
+    if type(value) is np.ndarray and (value.dtype is _F64 or value.dtype == _F64):
         return value
     try:
         return np.asarray(value, dtype=np.float64)
@@ -127,7 +130,7 @@ def _validate_ids(ids: ArrayLike | None, shape: tuple[int, ...]) -> IntArray:
             f"ids of shape {shape} are required with known_correspondence=True, got None"
         )
     raw = np.asarray(ids)
-    if raw.dtype == np.int64 and raw.shape == shape:
+    if (raw.dtype is _I64 or raw.dtype == _I64) and raw.shape == shape:
         return raw
     if raw.shape != shape:
         raise ValueError(f"ids must have the shape of ranges {shape}, got shape {raw.shape}")

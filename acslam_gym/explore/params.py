@@ -284,11 +284,13 @@ class PlannerParams:
             at every plan; a positive radius ``L`` searches only the cells within path
             cost ``L`` of the robot (on the box of half-width ``L`` around it) and doubles
             ``L`` until the search holds what the plan is asked for: the goal's path
-            (``want=[i]``), or the cheapest frontier with room for the turn cost
-            (``min distance + pi turn_cost <= L``); frontiers farther than the last
-            ``L`` then report ``inf``. The cost of a plan follows the distance to the
-            frontiers instead of the size of the known area. :func:`explore_params_for`
-            uses :data:`LONG_RANGE_SEARCH_RADIUS` for a long-range laser.
+            (``want=[i]``), or the frontier that is first in the goal order
+            (:class:`.GoalChoice`: path plus ``turn_cost`` per radian of bearing, which
+            must be ``<= L``, so that no frontier left out can come before it); frontiers
+            farther than the last ``L`` then report ``inf``. The cost of a plan follows
+            the distance to the frontiers instead of the size of the known area.
+            :func:`explore_params_for` uses :data:`LONG_RANGE_SEARCH_RADIUS` for a
+            long-range laser.
     """
 
     use_planner: bool = False

@@ -44,6 +44,8 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix, dia_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from ..angles import wrap_angle
+from ..coverage import _BINS, _HALF_DIAG, _NEAR_CELLS, _disc_offsets
 from .frontiers import _covered_core
 from .params import ExploreParams
 
@@ -127,26 +129,69 @@ class _Tree:
         return pts
 
 
-def _maybe_covered(
-    pts: FloatArray, pose: FloatArray, angles: FloatArray, max_range: float, slack: float
-) -> NDArray[np.bool_]:
-    """(N,) False only for points that a scan from ``pose`` with the sorted beam ``angles``
-    cannot cover (:func:`.frontiers._covered_core`): farther than ``max_range``, or behind
-    the robot when the field of view spans at most a half turn plus a quarter turn of
-    slack. ``slack`` (m) widens both bounds."""
-    dx = pts[:, 0] - pose[0]
-    dy = pts[:, 1] - pose[1]
-    keep = dx * dx + dy * dy < (max_range + slack) ** 2
+@njit(cache=True)
+def _scan_candidates(
+    off_x: NDArray[np.intp],
+    off_y: NDArray[np.intp],
+    dist: NDArray[np.float64],
+    start: NDArray[np.intp],
+    cx: int,
+    cy: int,
+    nx: int,
+    ny: int,
+    h: float,
+    th: float,
+    angles: FloatArray,
+    ranges: FloatArray,
+    out: NDArray[np.intp],
+) -> int:
+    """The grid cells (flat ``row * nx + col``, into ``out``; returns how many) that a scan
+    from the robot's cell ``(cx, cy)`` with heading ``th``, sorted beam ``angles`` and their
+    ``ranges`` may cover (:func:`.frontiers._covered_core`: nearer than the smaller range
+    of the two beams bracketing the bearing): a superset, walked by bearing bin of the
+    disc around the robot's cell (:func:`acslam_gym.coverage._disc_offsets`), each bin only
+    as far as the longest range of the beams that can bracket a bearing in it (the robot
+    anywhere in its cell: ``asin(HALF_DIAG / d)`` of bearing, ``HALF_DIAG`` cells of
+    distance)."""
     n = angles.shape[0]
-    if n > 1:
-        half = 0.5 * float(np.max(np.diff(angles)))
-        beyond = max(0.0, -math.pi / 2 - (float(angles[0]) - half),
-                     float(angles[-1]) + half - math.pi / 2)
-        if beyond < math.pi / 4:
-            # |bearing| <= pi/2 + beyond: the forward component is >= -range sin(beyond)
-            ahead = dx * math.cos(pose[2]) + dy * math.sin(pose[2])
-            keep &= ahead >= -((max_range + slack) * math.sin(beyond) + slack)
-    return keep
+    width = 2.0 * math.pi / _BINS
+    far = 0.0
+    for j in range(n):
+        far = max(far, ranges[j])
+    spacing = 0.0
+    for j in range(1, n):
+        spacing = max(spacing, angles[j] - angles[j - 1])
+    lo_fov = angles[0] - spacing
+    hi_fov = angles[n - 1] + spacing
+    # a bearing of the field of view plus the largest slack must not wrap around
+    slack = math.asin(_HALF_DIAG / _NEAR_CELLS) + 0.5 * width + 1e-6
+    full = max(abs(lo_fov), abs(hi_fov)) + slack >= math.pi - width
+    m = 0
+    for b in range(_BINS):
+        mid = ((-math.pi + (b + 0.5) * width - th + math.pi) % (2.0 * math.pi)) - math.pi
+        for i in range(start[b], start[b + 1]):
+            d = dist[i]
+            if d > _NEAR_CELLS:
+                s = math.asin(_HALF_DIAG / d) + 0.5 * width + 1e-6
+                lo, hi = mid - s, mid + s
+                if full:
+                    top = far
+                else:
+                    if lo > hi_fov or hi < lo_fov:
+                        break  # outside the field of view, and farther cells too
+                    j0 = max(np.searchsorted(angles, lo - spacing) - 1, 0)
+                    j1 = min(np.searchsorted(angles, hi + spacing) + 1, n - 1)
+                    top = 0.0
+                    for j in range(j0, j1 + 1):
+                        top = max(top, ranges[j])
+                if (d - _HALF_DIAG) * h >= top + 1e-9:
+                    break  # beyond every beam that can bracket it, and farther cells too
+            x = cx + off_x[i]
+            y = cy + off_y[i]
+            if 0 <= x < nx and 0 <= y < ny:
+                out[m] = y * nx + x
+                m += 1
+    return m
 
 
 @njit(cache=True)
@@ -318,6 +363,7 @@ class GridPlanner:
         # rows and columns [r0, r1) x [c0, c1) holding every known cell (r0 = r1 if none);
         # None: recompute from the grid
         self._known_box: tuple[int, int, int, int] | None = None
+        self._cand_buffer: NDArray[np.intp] | None = None
 
     @property
     def resolution(self) -> float:
@@ -413,40 +459,32 @@ class GridPlanner:
         p = np.asarray(pose, dtype=np.float64)
         reach = float(max_range) + h
         self._ensure(p[:2] - reach, p[:2] + reach)
-        c0 = self._cell(p[:2] - reach)
-        c1 = self._cell(p[:2] + reach)
         ny, nx = self.shape
-        x0, y0 = max(c0[0], 0), max(c0[1], 0)
-        x1, y1 = min(c1[0] + 1, nx), min(c1[1] + 1, ny)
-        xs = self._origin[0] + (np.arange(x0, x1) + 0.5) * h
-        ys = self._origin[1] + (np.arange(y0, y1) + 0.5) * h
-        X, Y = np.meshgrid(xs, ys)
-        pts = np.column_stack([X.ravel(), Y.ravel()])
         order = np.argsort(angles, kind="stable")
-        a_sorted = angles[order]
-        # only cells that can be covered go through the test (it is per cell): nearer than
-        # max_range, and in front of the robot when the field of view is at most a half
-        # turn (plus a little); both bounds are loose
-        cand = _maybe_covered(pts, p, a_sorted, float(max_range), h)
-        cov = np.zeros(pts.shape[0], dtype=bool)
-        if cand.any():
-            cov[cand] = _covered_core(pts[cand], p[None, :], ranges[None, order], a_sorted, 0.0)[0]
-        cov = cov.reshape(X.shape)
-        self._known[y0:y1, x0:x1] |= cov
-        if self._known_box is not None:
-            rows = np.flatnonzero(cov.any(axis=1))
-            if rows.size:
-                cols = np.flatnonzero(cov.any(axis=0))
-                r0, r1, c0, c1 = self._known_box
-                box = (
-                    y0 + int(rows[0]),
-                    y0 + int(rows[-1]) + 1,
-                    x0 + int(cols[0]),
-                    x0 + int(cols[-1]) + 1,
-                )
-                if r0 < r1:  # grow the old box
-                    box = (min(r0, box[0]), max(r1, box[1]), min(c0, box[2]), max(c1, box[3]))
-                self._known_box = box
+        a_sorted = np.ascontiguousarray(angles[order], dtype=np.float64)
+        r_sorted = np.ascontiguousarray(ranges[order], dtype=np.float64)
+        # only cells the scan may cover go through the test (it is per cell): by bearing,
+        # as far as the beams reach (a superset, so the cells marked are the test's)
+        k = int(math.ceil(float(max_range) / h)) + 1
+        off_x, off_y, dist, start = _disc_offsets(k, h, float(max_range))
+        rc = self._cell(p[:2]).tolist()
+        buf = self._cand_buffer
+        if buf is None or buf.shape[0] < off_x.shape[0]:
+            buf = self._cand_buffer = np.empty(off_x.shape[0], dtype=np.intp)
+        m = _scan_candidates(off_x, off_y, dist, start, int(rc[0]), int(rc[1]), nx, ny, h,
+                             float(p[2]), a_sorted, r_sorted, buf)
+        rows, cols = np.divmod(buf[:m], nx)
+        pts = np.column_stack([self._origin[0] + (cols + 0.5) * h,
+                               self._origin[1] + (rows + 0.5) * h])
+        cov = _covered_core(pts, p[None, :], r_sorted[None, :], a_sorted, 0.0)[0]
+        rows, cols = rows[cov], cols[cov]
+        self._known[rows, cols] = True
+        if self._known_box is not None and rows.size:
+            r0, r1, c0, c1 = self._known_box
+            box = (int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1)
+            if r0 < r1:  # grow the old box
+                box = (min(r0, box[0]), max(r1, box[1]), min(c0, box[2]), max(c1, box[3]))
+            self._known_box = box
         hit = ranges < float(max_range) - prm.max_range_tol
         if np.any(hit):
             a = p[2] + angles[hit]
@@ -724,7 +762,8 @@ class GridPlanner:
             :class:`Plan`.
         """
         prm = self.params
-        p = np.asarray(pose, dtype=np.float64)[:2]
+        full_pose = np.asarray(pose, dtype=np.float64).ravel()
+        p = full_pose[:2]
         n_f = int(frontiers.shape[0])
         if n_f == 0:
             return Plan(np.zeros(0), ())
@@ -732,13 +771,21 @@ class GridPlanner:
         if bound <= 0:
             return self._plan(p, frontiers, landmarks, radii, hits, want, None)[0]
         # extension planner_search_radius: search outward only as far as needed
-        straight = np.hypot(*(frontiers - p).T)
+        rel = frontiers - p
+        straight = np.hypot(rel[:, 0], rel[:, 1])
+        # what the goal order adds to a path (GoalChoice: turn_cost per radian of bearing)
+        if full_pose.shape[0] >= 3:
+            bearing = np.abs(np.asarray(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0])
+                                                   - full_pose[2])))
+            extra = prm.turn_cost * bearing.reshape(-1)
+        else:
+            extra = np.full(n_f, math.pi * prm.turn_cost)
         asked = None if want is None else np.asarray(want, dtype=np.int64).ravel()
         asked = None if asked is None or asked.size == 0 else asked[(asked >= 0) & (asked < n_f)]
         if asked is not None and asked.size:
             bound = max(bound, 1.5 * float(np.max(straight[asked])))
         else:
-            bound = max(bound, 1.5 * float(np.min(straight)) + math.pi * prm.turn_cost)
+            bound = max(bound, 1.5 * float(np.min(straight + extra)))
         while True:
             plan, whole = self._plan(p, frontiers, landmarks, radii, hits, want, bound)
             d = plan.distances
@@ -747,7 +794,8 @@ class GridPlanner:
             if asked is not None and asked.size:
                 if np.all(d[asked] <= bound):
                     return plan
-            elif np.isfinite(d).any() and float(np.min(d)) + math.pi * prm.turn_cost <= bound:
+            elif np.isfinite(d).any() and float(np.min(d + extra)) + 1e-9 <= bound:
+                # every frontier not found costs more than `bound`: none can be cheaper
                 return plan
             bound *= 2.0
 

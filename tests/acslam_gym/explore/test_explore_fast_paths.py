@@ -298,12 +298,15 @@ def test_bounded_search_finds_what_the_whole_search_finds(k):
         bounded._origin = whole._origin
         plan = bounded.plan(pose, frontiers, np.zeros((0, 2)), want=())
         d, d_ref = plan.distances, ref.distances
+        rel = frontiers - pose[:2]
+        turn = turn_cost * np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - pose[2]))
         if np.isfinite(d_ref).any():
-            best = float(np.min(d_ref))
-            assert float(np.min(d)) == pytest.approx(best, rel=1e-12)
-            assert int(np.argmin(d)) == int(np.argmin(d_ref))
+            key_ref = d_ref + turn  # the goal order of GoalChoice
+            best = float(np.min(key_ref))
+            assert int(np.argmin(d + turn)) == int(np.argmin(key_ref))
+            assert float(np.min(d + turn)) == pytest.approx(best, rel=1e-12)
             # every frontier within the bound it stopped at is exact, the others inf
-            near = d_ref <= best + math.pi * turn_cost
+            near = d_ref <= best
             np.testing.assert_allclose(d[near], d_ref[near], rtol=1e-12)
             assert np.all(np.isinf(d[~np.isfinite(d_ref)]))
         for i in np.flatnonzero(np.isfinite(d_ref))[:3]:

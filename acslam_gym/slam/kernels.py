@@ -680,8 +680,10 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
     Only the dirty slots of the maps are copied: a clean slot holds bit-identical values in
     every row, so copying it would not change a byte. Every :data:`CLEAN_CHECK_EVERY`
     resamplings, dirty slots not written since the last check and now identical in every
-    row are marked clean. The result is that of copying whole maps, at a cost that follows
-    the landmarks recently touched, not the map size.
+    row are marked clean (:func:`clean_check`). The result is that of copying whole maps,
+    at a cost that follows the landmarks recently touched, not the map size. Each column
+    goes through a scratch column, since a row may be the ancestor of another; for sorted
+    ancestors (low-variance resampling's) :func:`resample_sorted` needs none.
     """
     rows = poses.shape[0]
     src = np.empty(rows, np.int64)
@@ -712,31 +714,79 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
             sigma[r, k, 1, 0], sigma[r, k, 1, 1] = col[r, 4], col[r, 5]
             n_obs[r, k] = col_n[r]
             exist[r, k] = col[r, 6]
-    if nd:
-        resamples[0] += 1
-        if resamples[0] % CLEAN_CHECK_EVERY == 0:
-            keep = 0
-            for d in range(nd):
-                k = dirty_list[d]
-                same = not written[k]
-                r = 1
-                while same and r < rows:
-                    same = (mu[r, k, 0] == mu[0, k, 0] and mu[r, k, 1] == mu[0, k, 1]
-                            and sigma[r, k, 0, 0] == sigma[0, k, 0, 0]
-                            and sigma[r, k, 0, 1] == sigma[0, k, 0, 1]
-                            and sigma[r, k, 1, 0] == sigma[0, k, 1, 0]
-                            and sigma[r, k, 1, 1] == sigma[0, k, 1, 1]
-                            and n_obs[r, k] == n_obs[0, k]
-                            and exist[r, k] == exist[0, k])
-                    r += 1
-                if same:
-                    dirty[k] = False
-                else:
-                    dirty_list[keep] = k
-                    keep += 1
-            n_dirty[0] = keep
-            for d in range(keep):  # only dirty slots are ever written
-                written[dirty_list[d]] = False
+    clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist)
+
+
+@njit(cache=True, _nrt=False)
+def copy_particle(src, dst, poses, count, mu, sigma, n_obs, exist, dirty_list, nd):
+    """Row ``dst`` becomes a copy of row ``src``: its pose, landmark count and the dirty
+    slots ``dirty_list[:nd]`` of its map (a clean slot holds the same bits in every row)."""
+    poses[dst, 0], poses[dst, 1], poses[dst, 2] = poses[src, 0], poses[src, 1], poses[src, 2]
+    count[dst] = count[src]
+    for d in range(nd):
+        k = dirty_list[d]
+        mu[dst, k, 0], mu[dst, k, 1] = mu[src, k, 0], mu[src, k, 1]
+        sigma[dst, k, 0, 0], sigma[dst, k, 0, 1] = sigma[src, k, 0, 0], sigma[src, k, 0, 1]
+        sigma[dst, k, 1, 0], sigma[dst, k, 1, 1] = sigma[src, k, 1, 0], sigma[src, k, 1, 1]
+        n_obs[dst, k] = n_obs[src, k]
+        exist[dst, k] = exist[src, k]
+
+
+@njit(cache=True, _nrt=False)
+def resample_sorted(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written, dirty_list,
+                    n_dirty, resamples, exist):
+    """:func:`resample_particles` for ancestors sorted in ascending order (those of
+    :func:`low_variance_resample`), in place: no scratch copy, and a row that is its own
+    ancestor is not copied at all. Rows whose ancestor lies above them are copied in
+    ascending order, rows whose ancestor lies below them in descending order; with sorted
+    ancestors no row is overwritten before the rows that copy it. Rows past ``n_out`` then
+    copy row 0 (a copy of ``idx[0]``). The same bits as :func:`resample_particles`."""
+    nd = n_dirty[0]
+    for r in range(n_out):
+        if idx[r] > r:
+            copy_particle(idx[r], r, poses, count, mu, sigma, n_obs, exist, dirty_list, nd)
+    for r in range(n_out - 1, -1, -1):
+        if idx[r] < r:
+            copy_particle(idx[r], r, poses, count, mu, sigma, n_obs, exist, dirty_list, nd)
+    for r in range(n_out, poses.shape[0]):
+        copy_particle(0, r, poses, count, mu, sigma, n_obs, exist, dirty_list, nd)
+    clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist)
+
+
+@njit(cache=True, _nrt=False)
+def clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist):
+    """The bookkeeping after a resampling: every :data:`CLEAN_CHECK_EVERY` resamplings that
+    copied dirty slots, those not written since the last check and now identical in every
+    row are marked clean."""
+    nd = n_dirty[0]
+    if not nd:
+        return
+    resamples[0] += 1
+    if resamples[0] % CLEAN_CHECK_EVERY:
+        return
+    rows = mu.shape[0]
+    keep = 0
+    for d in range(nd):
+        k = dirty_list[d]
+        same = not written[k]
+        r = 1
+        while same and r < rows:
+            same = (mu[r, k, 0] == mu[0, k, 0] and mu[r, k, 1] == mu[0, k, 1]
+                    and sigma[r, k, 0, 0] == sigma[0, k, 0, 0]
+                    and sigma[r, k, 0, 1] == sigma[0, k, 0, 1]
+                    and sigma[r, k, 1, 0] == sigma[0, k, 1, 0]
+                    and sigma[r, k, 1, 1] == sigma[0, k, 1, 1]
+                    and n_obs[r, k] == n_obs[0, k]
+                    and exist[r, k] == exist[0, k])
+            r += 1
+        if same:
+            dirty[k] = False
+        else:
+            dirty_list[keep] = k
+            keep += 1
+    n_dirty[0] = keep
+    for d in range(keep):  # only dirty slots are ever written
+        written[dirty_list[d]] = False
 
 
 # -- the spatial index of landmark slots (CESLAM / ACSLAM) ---------------------------------
@@ -876,12 +926,13 @@ def sector_box(poses, n, radius, half_fov):
 
 
 @njit(cache=True)
-def grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots):
-    """Sorted distinct slots (< ``n_slots``) registered in the cells overlapping the box."""
+def grid_query_into(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots, seen, out):
+    """The distinct slots (< ``n_slots``) registered in the cells overlapping the box, sorted,
+    into ``out``; returns how many. ``seen`` (bool, >= ``n_slots``) is scratch."""
     i0, i1 = int(math.floor(x0 / cell)), int(math.floor(x1 / cell))
     j0, j1 = int(math.floor(y0 / cell)), int(math.floor(y1 / cell))
-    seen = np.zeros(n_slots, np.bool_)
-    out = np.empty(n_slots, np.int64)
+    for s in range(n_slots):
+        seen[s] = False
     n = 0
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
@@ -895,9 +946,17 @@ def grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots):
                     out[n] = s
                     n += 1
                 e = entry_next[e]
-    res = out[:n].copy()
-    res.sort()
-    return res
+    out[:n].sort()
+    return n
+
+
+@njit(cache=True)
+def grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots):
+    """Sorted distinct slots (< ``n_slots``) registered in the cells overlapping the box."""
+    out = np.empty(n_slots, np.int64)
+    n = grid_query_into(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots,
+                        np.empty(n_slots, np.bool_), out)
+    return out[:n].copy()
 
 
 # -- the step's input -----------------------------------------------------------------
@@ -937,6 +996,21 @@ def select_observations(odometry, ranges, bearings, min_range, max_range, half_f
 # -- one filter step -------------------------------------------------------------------
 
 
+@njit(cache=True)
+def step_scratch(n_slots, n_obs):
+    """The scratch arrays of a step with up to ``n_slots`` landmark slots per particle and
+    ``n_obs`` observations, for :func:`step_unknown` / :func:`step_known`: candidate slots,
+    the spatial index query's marks, per candidate its slot and Eq. 4-7 terms, log Eq. 5 and
+    d^2 per (observation, candidate), the association's owner / match / best, the pose
+    Gaussian (s0, mean) and its Cholesky factor, the landmarks to remove. Made once per
+    :func:`filter_log` call (or per capacity of the filter), not once per step."""
+    return (np.empty(n_slots, np.int64), np.empty(n_slots, np.bool_),
+            np.empty(n_slots, np.int64), np.empty((n_slots, 9)),
+            np.empty((n_obs, n_slots)), np.empty((n_obs, n_slots)),
+            np.empty(n_slots, np.int64), np.empty(n_obs, np.int64), np.empty(n_obs),
+            np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(n_slots, np.int64))
+
+
 @njit(cache=True, _nrt=False)
 def _pose_prior(poses, m, var, refines, pose_cov):
     if refines:
@@ -972,8 +1046,10 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                  exist_remove, exist_max, view_range, view_half_fov, gate_range, gate_half_fov,
                  gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
                  n_entries, cell, pose_cov, counters, out_log_w, out_w, u, population, m_min,
-                 m_max, idx, resamples):
-    """One step with unknown correspondence for particles ``0..n-1``.
+                 m_max, idx, resamples, work):
+    """One step with unknown correspondence for particles ``0..n-1`` (``work`` from
+    :func:`step_scratch`, for at least ``mu.shape[1]`` slots and ``z.shape[0]``
+    observations).
 
     1. Eq. 3: FastSLAM 1.0 / ACSLAM (``sample_motion``) draw the pose; FastSLAM 2.0 /
        CESLAM keep the noise-free prediction as the mean of a Gaussian with the motion
@@ -1015,24 +1091,16 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     max_count = 0
     for m in range(n):
         max_count = max(max_count, count[m])
+    # per-pair scratch: which slot, Eq. 4-7 terms, log Eq. 5 of each observation
+    cand, seen, slot_of, terms, ll, d2, owner, match, best, s0, mean, chol, doomed = work
     if gated and n_z and max_count:
         x0, y0, x1, y1 = sector_box(poses, n, g_range + 0.1, min(g_fov + 0.1, math.pi))
-        cand = grid_query(head, entry_slot, entry_next, cell, x0, y0, x1, y1, max_count)
+        n_cand_all = grid_query_into(head, entry_slot, entry_next, cell, x0, y0, x1, y1,
+                                     max_count, seen, cand)
     else:
-        cand = np.arange(max_count)
-    n_cand_all = cand.shape[0]
-    # per-pair scratch: which slot, Eq. 4-7 terms, log Eq. 5 of each observation
-    slot_of = np.empty(n_cand_all, np.int64)
-    terms = np.empty((n_cand_all, 9))
-    ll = np.empty((n_z, n_cand_all))
-    d2 = np.empty((n_z, n_cand_all))
-    owner = np.empty(n_cand_all, np.int64)
-    match = np.empty(n_z, np.int64)
-    best = np.empty(n_z)
-    s0 = np.empty(3)
-    mean = np.empty(3)
-    chol = np.empty((3, 3))
-    doomed = np.empty(n_cand_all, np.int64)
+        n_cand_all = max_count
+        for ci in range(max_count):
+            cand[ci] = ci
     for m in range(n):
         counters[PARTICLE_STEPS] += 1
         _pose_prior(poses, m, var, refines, pose_cov)
@@ -1138,7 +1206,7 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                dirty_list, n_dirty, exist, score, n, z, slots, weigh_new, create, odometry, var, sd,
                eps_motion, eps_pose, sample_motion, refines, samples_refined, r00, r11,
                log_p0, pose_cov, counters, out_log_w, out_w, u, population, m_min, m_max,
-               idx, resamples):
+               idx, resamples, work):
     """One step with known correspondence for particles ``0..n-1``: the id selects slot
     ``slots[j]`` in every particle, so there is no association and no gate.
 
@@ -1153,9 +1221,7 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     """
     n_z = z.shape[0]
     predict_eq3(poses, n, odometry, sd, eps_motion if sample_motion else eps_motion[:0])
-    mean = np.empty(3)
-    s0 = np.empty(3)
-    chol = np.empty((3, 3))
+    s0, mean, chol = work[9], work[10], work[11]
     for m in range(n):
         counters[PARTICLE_STEPS] += 1
         _pose_prior(poses, m, var, refines, pose_cov)
@@ -1306,7 +1372,7 @@ def filter_step(a, known, n, n_z, odometry, ids, draw_motion, sample_motion, ref
             a.weigh_new[:n_z], a.create[:n_z], odometry, a.var, a.sd, e_motion, e_pose,
             sample_motion, refines, samples_refined, r00, r11, log_p0, a.pose_cov,
             a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
-            a.resamples)
+            a.resamples, step_scratch(mu.shape[1], n_z))
         return STEP_DONE, ess, n_next, n_new
     n_entries = a.n_entries
     if n_z and (largest_count(count, n) + n_z > mu.shape[1] or (
@@ -1321,7 +1387,7 @@ def filter_step(a, known, n, n_z, odometry, ids, draw_motion, sample_motion, ref
         view_range, view_half_fov, gate_range, gate_half_fov, gate_range_margin,
         gate_bearing_margin, a.head, a.entry_slot, a.entry_next, n_entries, cell,
         a.pose_cov, a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
-        a.resamples)
+        a.resamples, step_scratch(mu.shape[1], n_z))
     return STEP_DONE, ess, n_next, 0
 
 
@@ -1396,6 +1462,7 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
     again) or minus a :func:`select_observations` error code.
     """
     ess = 0.0
+    work = step_scratch(mu.shape[1], z.shape[0])
     for t in range(t_start, t_end):
         a = offsets[t]
         n_z = select_observations(odometry[t], obs_range[a:offsets[t + 1]],
@@ -1427,7 +1494,7 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
                 n_dirty, exist, score, n, z[:n_z], slots[:n_z], weigh_new[:n_z], create[:n_z],
                 odometry[t], var, sd, e_motion, e_pose, sample_motion, refines,
                 samples_refined, r00, r11, log_p0, pose_cov, counters, out_log_w, out_w, u,
-                population, m_min, m_max, idx, resamples)
+                population, m_min, m_max, idx, resamples, work)
         else:
             ess, n_next, _ = step_unknown(
                 poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
@@ -1437,7 +1504,7 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
                 exist_remove, exist_max, view_range, view_half_fov, gate_range,
                 gate_half_fov, gate_range_margin, gate_bearing_margin,
                 head, entry_slot, entry_next, n_entries, cell, pose_cov, counters,
-                out_log_w, out_w, u, population, m_min, m_max, idx, resamples)
+                out_log_w, out_w, u, population, m_min, m_max, idx, resamples, work)
         n = n_next
         if n_z and not always_resamples:
             resample_if_degenerate(rng, ess, resample_ess_ratio, poses, log_w, count, mu,
@@ -1486,17 +1553,18 @@ def check_compiled() -> None:
 
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def next_generation(w, n, n_out, u, idx, poses, count, mu, sigma, n_obs, dirty, written,
                     dirty_list, n_dirty, resamples, exist):
     """Low-variance resampling of particles ``0..n-1`` (weights ``w``, draw ``u``) to
-    ``n_out`` particles (``idx`` receives the ancestors), then the copies."""
+    ``n_out`` particles (``idx`` receives the ancestors, sorted), then the copies
+    (:func:`resample_sorted`)."""
     low_variance_resample(w, n, n_out, u, idx)
-    resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written,
-                       dirty_list, n_dirty, resamples, exist)
+    resample_sorted(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written, dirty_list,
+                    n_dirty, resamples, exist)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def finish_step(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
                 n_dirty, exist, score, n, out_log_w, out_w, u, population, m_min, m_max, idx,
                 resamples):

@@ -221,16 +221,17 @@ class SLAMFilter:
         self._r00, self._r11 = float(p.var_range), float(p.var_bearing)
         self._log_p0 = float(p.log_p0)
         self._gate_d2 = float(p.association_d2)
+        self._known_gate_d2 = float(p.known_gate_d2)
         self._new_d2 = float(p.new_landmark_d2)
         #: the constant arguments of the step kernels, in their order
         self._select_args = (p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations)
         self._model_args = (
             self.samples_motion, self.refines_pose, self.samples_refined_pose,
             self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
-            self._gate_d2, self._new_d2, p.landmark_existence, p.existence_hit,
-            p.existence_miss, p.existence_remove, p.existence_max, p.view_range,
-            p.view_half_fov, p.gate_range, p.gate_half_fov, p.gate_range_margin,
-            p.gate_bearing_margin)
+            self._gate_d2, self._known_gate_d2, self._new_d2, p.landmark_existence,
+            p.existence_hit, p.existence_miss, p.existence_remove, p.existence_max,
+            p.existence_decay, p.view_range, p.view_half_fov, p.gate_range, p.gate_half_fov,
+            p.gate_range_margin, p.gate_bearing_margin)
         self.reset(initial_pose)
 
     # -- life cycle ---------------------------------------------------------------------
@@ -531,9 +532,9 @@ class SLAMFilter:
                 self._draw_motion,
                 self.samples_motion, self.refines_pose, self.samples_refined_pose,
                 self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
-                self._gate_d2, self._new_d2, p.landmark_existence, p.existence_hit,
-                p.existence_miss, p.existence_remove, p.existence_max, p.view_range,
-                p.view_half_fov,
+                self._gate_d2, self._known_gate_d2, self._new_d2, p.landmark_existence,
+                p.existence_hit, p.existence_miss, p.existence_remove, p.existence_max,
+                p.existence_decay, p.view_range, p.view_half_fov,
                 p.gate_range, p.gate_half_fov, p.gate_range_margin, p.gate_bearing_margin,
                 grid.head, grid.entry_slot, grid.entry_next, grid.n_entries, grid.cell,
                 self._pose_cov, self._counters, self._lw_norm, self._w_norm,

@@ -547,18 +547,19 @@ def remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k):
 
 @njit(cache=True, _nrt=False)
 def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d2, miss,
-                     remove, view_range, view_half_fov, doomed):
+                     view_range, view_half_fov):
     """The existence log odds of the candidates of particle m's step that no observation
-    explains (none matched it, none lies within ``new_d2`` of it) and that are predicted
-    inside the sensor's view (``view_range``, ``view_half_fov``) from the final pose
-    (x, y, th): each falls by ``miss``. Returns the number of those now below ``remove``,
-    their slots (ascending) in ``doomed``."""
+    explains (none matched it, and no observation the step rejected lies within ``new_d2``
+    of it: an observation matched to another landmark is that landmark's) and that are
+    predicted inside the sensor's view (``view_range``, ``view_half_fov``) from the final
+    pose (x, y, th): each falls by ``miss`` (:func:`existence_sweep` then removes those
+    below the threshold). So of two copies of one landmark, the one the assignment does not
+    choose loses existence."""
     cos_th, sin_th = math.cos(th), math.sin(th)
-    n_doomed = 0
     for ci in range(n_c):
         seen = False
         for j in range(n_z):
-            if match[j] == ci or d2[j, ci] <= new_d2:
+            if match[j] == ci or (match[j] == REJECTED and d2[j, ci] <= new_d2):
                 seen = True
         if seen:
             continue
@@ -566,9 +567,24 @@ def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d
         if in_gate(x, y, cos_th, sin_th, mu[m, k, 0], mu[m, k, 1], view_range,
                    view_half_fov):
             exist[m, k] -= miss
-            if exist[m, k] < remove:
-                doomed[n_doomed] = k
-                n_doomed += 1
+
+
+@njit(cache=True)
+def existence_sweep(exist, count, m, decay, remove, doomed, dirty, written, dirty_list,
+                    n_dirty):
+    """After the misses of particle m's step: its provisional landmarks (existence log odds
+    <= 0, never re-observed more often than missed; a landmark made this step included)
+    lose ``decay``, so one that is never seen again, in view or not, is removed after
+    about ``-remove / decay`` steps with observations. Returns the number of landmarks now
+    below ``remove`` (missed or decayed), their slots (ascending) in ``doomed``."""
+    n_doomed = 0
+    for k in range(count[m]):
+        if exist[m, k] <= 0.0 and decay > 0.0:
+            exist[m, k] -= decay
+            mark_dirty(dirty, written, dirty_list, n_dirty, k)
+        if exist[m, k] < remove:
+            doomed[n_doomed] = k
+            n_doomed += 1
     return n_doomed
 
 
@@ -1043,7 +1059,8 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                  dirty_list, n_dirty, exist, score, n, z, odometry, var, sd, eps_motion, eps_pose,
                  sample_motion, refines, samples_refined, assoc_pose_term, gated,
                  r00, r11, log_p0, gate_d2, new_d2, manage_existence, exist_hit, exist_miss,
-                 exist_remove, exist_max, view_range, view_half_fov, gate_range, gate_half_fov,
+                 exist_remove, exist_max, exist_decay, view_range, view_half_fov, gate_range,
+                 gate_half_fov,
                  gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
                  n_entries, cell, pose_cov, counters, out_log_w, out_w, u, population, m_min,
                  m_max, idx, resamples, work):
@@ -1072,7 +1089,8 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
        observation, from the final pose; a rejected observation changes no landmark.
        With ``manage_existence``: a matched landmark's existence log odds rise by
        ``exist_hit`` (at most ``exist_max``), a new one starts at 0 (provisional), and
-       :func:`existence_misses` lowers those in view that nothing explains; a landmark
+       :func:`existence_misses` lowers those in view that nothing explains;
+       :func:`existence_sweep` lowers the provisional ones by ``exist_decay``; a landmark
        below ``exist_remove`` is removed (:func:`remove_landmark`, highest slot first).
     6. :func:`finish_step`: the weights, their ESS (Eq. 14-15) and, given the uniform
        draw ``u >= 0``, the next generation (Eq. 16 for ACSLAM, low-variance resampling).
@@ -1185,9 +1203,10 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 mark_dirty(dirty, written, dirty_list, n_dirty, k)
         # existence: misses of the landmarks in view that nothing explains, removals
         if manage_existence and n_z:
-            n_doomed = existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z,
-                                        new_d2, exist_miss, exist_remove, view_range,
-                                        view_half_fov, doomed)
+            existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d2,
+                             exist_miss, view_range, view_half_fov)
+            n_doomed = existence_sweep(exist, count, m, exist_decay, exist_remove, doomed,
+                                       dirty, written, dirty_list, n_dirty)
             for d in range(n_doomed - 1, -1, -1):
                 k = doomed[d]
                 remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k)
@@ -1205,8 +1224,8 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
 def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                dirty_list, n_dirty, exist, score, n, z, slots, weigh_new, create, odometry, var, sd,
                eps_motion, eps_pose, sample_motion, refines, samples_refined, r00, r11,
-               log_p0, pose_cov, counters, out_log_w, out_w, u, population, m_min, m_max,
-               idx, resamples, work):
+               log_p0, gate_d2, pose_cov, counters, out_log_w, out_w, u, population, m_min,
+               m_max, idx, resamples, work):
     """One step with known correspondence for particles ``0..n-1``: the id selects slot
     ``slots[j]`` in every particle, so there is no association and no gate.
 
@@ -1214,20 +1233,26 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     (with ``V + H_s Sigma_s H_s^T`` for the refining filters, ACSLAM included) and, for the
     refining filters, refining the pose by Eq. 8-9 (linearised at the current mean, whose
     refined covariance is the prior of the next observation). A landmark not in the map yet
-    (``weigh_new[j]``) adds ``log_p0``. Then, from the final pose and in order, Eq. 11-13
-    for every known landmark and a new landmark where ``create[j]`` (the first sighting of an
-    id; a second sighting in the same step updates it). Then :func:`finish_step`, as in
-    :func:`step_unknown`, whose return value it shares.
+    (``weigh_new[j]``) adds ``log_p0``. The chi-square gate rejects outliers here too: an
+    observation of a mapped id whose innovation has a Mahalanobis distance^2 above
+    ``gate_d2`` (under the covariance that weighs it) adds ``log_p0`` instead, refines no
+    pose and updates no landmark (``gate_d2 = inf``: no gate). Then, from the final pose
+    and in order, Eq. 11-13 for every other known landmark and a new landmark where
+    ``create[j]`` (the first sighting of an id; a second sighting in the same step updates
+    it). Then :func:`finish_step`, as in :func:`step_unknown`, whose return value it shares.
     """
     n_z = z.shape[0]
     predict_eq3(poses, n, odometry, sd, eps_motion if sample_motion else eps_motion[:0])
     s0, mean, chol = work[9], work[10], work[11]
+    rejected = work[7]  # 1: the observation is beyond the gate (the match scratch, unused)
+    gating = gate_d2 < math.inf
     for m in range(n):
         counters[PARTICLE_STEPS] += 1
         _pose_prior(poses, m, var, refines, pose_cov)
         mean[0], mean[1], mean[2] = poses[m, 0], poses[m, 1], poses[m, 2]
         inc = 0.0
         for j in range(n_z):
+            rejected[j] = 0
             if weigh_new[j]:
                 inc += log_p0
                 continue
@@ -1237,6 +1262,16 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 mean[0], mean[1], mean[2], mu[m, k, 0], mu[m, k, 1], sigma[m, k, 0, 0],
                 sigma[m, k, 0, 1], sigma[m, k, 1, 1], r00, r11)
             n0, n1 = z[j, 0] - zr, wrap(z[j, 1] - zb)
+            if gating:
+                a, b, c = v00, v01, v11
+                if refines:
+                    e00, e01, e11 = pose_term_eq10(h00, h01, h10, h11, pose_cov[m])
+                    a, b, c = a + e00, b + e01, c + e11
+                i00, i01, i11, _ = gaussian_eq5(a, b, c)
+                if mahalanobis_eq5(n0, n1, i00, i01, i11) > gate_d2:
+                    rejected[j] = 1
+                    inc += log_p0
+                    continue
             if refines:
                 s0[0], s0[1], s0[2] = mean[0], mean[1], mean[2]
                 inc += proposal_eq8_9(mean, pose_cov[m], s0, h00, h01, h10, h11, n0, n1,
@@ -1249,6 +1284,8 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
         score[m] += inc
         x, y, th = poses[m, 0], poses[m, 1], poses[m, 2]
         for j in range(n_z):
+            if rejected[j]:
+                continue
             k = slots[j]
             if create[j]:
                 init_landmark(mu, sigma, m, k, x, y, th, z[j, 0], z[j, 1], r00, r11)
@@ -1337,10 +1374,10 @@ STEP_DONE, STEP_NEEDS_ROOM = 0, 1
 
 @njit(cache=True)
 def filter_step(a, known, n, n_z, odometry, ids, draw_motion, sample_motion, refines,
-                samples_refined, assoc_pose_term, gated, r00, r11, log_p0, gate_d2, new_d2,
-                manage_existence, exist_hit, exist_miss, exist_remove, exist_max, view_range,
-                view_half_fov, gate_range, gate_half_fov, gate_range_margin,
-                gate_bearing_margin, cell, u, population, m_min, m_max):
+                samples_refined, assoc_pose_term, gated, r00, r11, log_p0, gate_d2,
+                known_gate_d2, new_d2, manage_existence, exist_hit, exist_miss, exist_remove,
+                exist_max, exist_decay, view_range, view_half_fov, gate_range, gate_half_fov,
+                gate_range_margin, gate_bearing_margin, cell, u, population, m_min, m_max):
     """What :meth:`.filters.SLAMFilter.step` runs after its input checks
     (:func:`select_observations`, whose ``a.z[:n_z]`` / ``a.kept`` it takes) and its draws
     (``a.eps_motion[:n]`` when ``draw_motion``, ``a.eps_pose[:n]`` when
@@ -1370,8 +1407,8 @@ def filter_step(a, known, n, n_z, odometry, ids, draw_motion, sample_motion, ref
             a.poses, a.log_w, count, mu, a.sigma, a.n_obs_lm, a.dirty, a.written,
             a.dirty_list, a.n_dirty, a.exist, a.score, n, z, a.slots[:n_z],
             a.weigh_new[:n_z], a.create[:n_z], odometry, a.var, a.sd, e_motion, e_pose,
-            sample_motion, refines, samples_refined, r00, r11, log_p0, a.pose_cov,
-            a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
+            sample_motion, refines, samples_refined, r00, r11, log_p0, known_gate_d2,
+            a.pose_cov, a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
             a.resamples, step_scratch(mu.shape[1], n_z))
         return STEP_DONE, ess, n_next, n_new
     n_entries = a.n_entries
@@ -1384,7 +1421,7 @@ def filter_step(a, known, n, n_z, odometry, ids, draw_motion, sample_motion, ref
         a.n_dirty, a.exist, a.score, n, z, odometry, a.var, a.sd, e_motion, e_pose,
         sample_motion, refines, samples_refined, assoc_pose_term, gated, r00, r11, log_p0,
         gate_d2, new_d2, manage_existence, exist_hit, exist_miss, exist_remove, exist_max,
-        view_range, view_half_fov, gate_range, gate_half_fov, gate_range_margin,
+        exist_decay, view_range, view_half_fov, gate_range, gate_half_fov, gate_range_margin,
         gate_bearing_margin, a.head, a.entry_slot, a.entry_next, n_entries, cell,
         a.pose_cov, a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
         a.resamples, step_scratch(mu.shape[1], n_z))
@@ -1438,8 +1475,10 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
                dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
                weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
                eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
-               assoc_pose_term, gated, r00, r11, log_p0, gate_d2, new_d2, manage_existence,
-               exist_hit, exist_miss, exist_remove, exist_max, view_range, view_half_fov,
+               assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
+               manage_existence,
+               exist_hit, exist_miss, exist_remove, exist_max, exist_decay, view_range,
+               view_half_fov,
                gate_range, gate_half_fov,
                gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
                n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
@@ -1493,15 +1532,15 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
                 poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
                 n_dirty, exist, score, n, z[:n_z], slots[:n_z], weigh_new[:n_z], create[:n_z],
                 odometry[t], var, sd, e_motion, e_pose, sample_motion, refines,
-                samples_refined, r00, r11, log_p0, pose_cov, counters, out_log_w, out_w, u,
-                population, m_min, m_max, idx, resamples, work)
+                samples_refined, r00, r11, log_p0, known_gate_d2, pose_cov, counters,
+                out_log_w, out_w, u, population, m_min, m_max, idx, resamples, work)
         else:
             ess, n_next, _ = step_unknown(
                 poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
                 n_dirty, exist, score, n, z[:n_z], odometry[t], var, sd, e_motion, e_pose,
                 sample_motion, refines, samples_refined, assoc_pose_term, gated, r00, r11,
                 log_p0, gate_d2, new_d2, manage_existence, exist_hit, exist_miss,
-                exist_remove, exist_max, view_range, view_half_fov, gate_range,
+                exist_remove, exist_max, exist_decay, view_range, view_half_fov, gate_range,
                 gate_half_fov, gate_range_margin, gate_bearing_margin,
                 head, entry_slot, entry_next, n_entries, cell, pose_cov, counters,
                 out_log_w, out_w, u, population, m_min, m_max, idx, resamples, work)

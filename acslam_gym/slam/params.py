@@ -130,6 +130,14 @@ class SLAMParams:
         existence_max: the log odds saturate here (default 8.0), so a landmark that has
             left the world is removed after about ``(existence_max - existence_remove) /
             existence_miss`` misses.
+        existence_decay: the fall per step with observations of a provisional landmark's
+            log odds (at most 0: never re-observed more often than missed), in view or
+            not; so a landmark made from a spurious observation and never seen again is
+            removed after ``-existence_remove / existence_decay`` steps with observations
+            (default 0.005: 300 such steps, 30 s on Case I, about 1.5 laps of its tour:
+            shorter lifetimes removed real landmarks seen once per lap before the loop
+            closed, which broke the loop closure). 0 keeps provisional landmarks until
+            they are missed in view.
         max_range: LRF range (m); paper preset 110 px = 1.10 m.
         fov: LRF field of view (rad), centred on the heading; paper: pi (-pi/2 .. pi/2).
         gate_range_margin: CESLAM / ACSLAM evaluate a landmark only when its predicted range is
@@ -153,6 +161,10 @@ class SLAMParams:
             nothing for a point-landmark sensor without that effect.
         known_correspondence: use landmark ids given with the observations instead of
             maximum-likelihood data association.
+        gate_known_correspondence: with known correspondence, the chi-square gate of
+            ``gate_probability`` still rejects an observation of a mapped id whose
+            innovation lies beyond it (an outlier, such as a camera range off by metres):
+            it is weighed with p0 and changes no pose or landmark (default True).
         resample_ess_ratio: the fixed-size filters resample on a step with observations when
             ``ESS < resample_ess_ratio * M``; the default 1.0 means every step with
             observations. ACSLAM always resamples to its new population P (Eq. 16) on every
@@ -179,6 +191,7 @@ class SLAMParams:
     existence_miss: float = 1.0
     existence_remove: float = -1.5
     existence_max: float = 8.0
+    existence_decay: float = 0.005
     max_range: float = 1.10
     fov: float = math.pi
     gate_range_margin: float = 0.05
@@ -186,6 +199,7 @@ class SLAMParams:
     min_range: float = 1e-3
     drop_edge_observations: bool = True
     known_correspondence: bool = False
+    gate_known_correspondence: bool = True
     resample_ess_ratio: float = 1.0
     initial_capacity: int = 16
     grid_cell: float | None = None
@@ -199,7 +213,7 @@ class SLAMParams:
             raise ValueError(
                 f"SLAMParams.m_min must be <= m_max, got m_min={self.m_min}, m_max={self.m_max}"
             )
-        for name in ("var_dx", "var_dy", "var_dtheta", "gate_range_margin",
+        for name in ("var_dx", "var_dy", "var_dtheta", "gate_range_margin", "existence_decay",
                      "gate_bearing_margin", "min_range"):
             value = float(getattr(self, name))
             if not math.isfinite(value) or value < 0.0:
@@ -302,6 +316,12 @@ class SLAMParams:
         """The chi-square gate on the Mahalanobis distance^2 of a match (2 dof,
         ``gate_probability``)."""
         return chi2_2dof_quantile(self.gate_probability)
+
+    @property
+    def known_gate_d2(self) -> float:
+        """The gate on observations of known ids: :attr:`association_d2`, or inf when
+        ``gate_known_correspondence`` is off."""
+        return self.association_d2 if self.gate_known_correspondence else math.inf
 
     @property
     def view_range(self) -> float:

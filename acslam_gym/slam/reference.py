@@ -400,20 +400,23 @@ class ReferenceFilter:
 
     def _existence(self, q: Particle, cands: list[int], match: list[int],
                    d2: FloatArray) -> None:
-        """Existence log odds: every candidate no observation explains (matched, or within
-        ``new_landmark_d2``) that lies inside the sensor's view from the final pose loses
-        ``existence_miss``; those below ``existence_remove`` are removed, the particle's
-        last landmark taking the slot (highest slot first)."""
+        """Existence log odds: every candidate no observation explains (matched, or a
+        rejected observation within ``new_landmark_d2``) that lies inside the sensor's view
+        from the final pose loses ``existence_miss``; then every provisional landmark (log
+        odds <= 0) loses ``existence_decay``; those below ``existence_remove`` are removed,
+        the particle's last landmark taking the slot (highest slot first)."""
         p = self.p
-        doomed = []
         for c, k in enumerate(cands):
-            if c in match or (d2[:, c] <= p.new_landmark_d2).any():
+            rejected = [j for j, mj in enumerate(match) if mj == REJECTED]
+            if c in match or any(d2[j, c] <= p.new_landmark_d2 for j in rejected):
                 continue
             z_hat = predict_measurement(q.pose, q.lm[k])
             if z_hat[0] <= p.view_range and abs(z_hat[1]) <= p.view_half_fov:
                 q.exist[k] -= p.existence_miss
-                if q.exist[k] < p.existence_remove:
-                    doomed.append(k)
+        for k in range(len(q.exist)):
+            if q.exist[k] <= 0.0 and p.existence_decay > 0.0:
+                q.exist[k] -= p.existence_decay
+        doomed = [k for k in range(len(q.exist)) if q.exist[k] < p.existence_remove]
         for k in sorted(doomed, reverse=True):
             for lst in (q.lm, q.lm_cov, q.exist):
                 lst[k] = lst[-1]
@@ -425,6 +428,7 @@ class ReferenceFilter:
         cov = motion_covariance(q.pose[2], self.var) if self.refines else None
         mean = q.pose.copy()
         inc = 0.0
+        rejected: set[int] = set()
         for j, lid in enumerate(id_list):
             if lid not in self.slot_of_id:
                 inc += p.log_p0
@@ -435,6 +439,11 @@ class ReferenceFilter:
             h_lm, h_s = jacobians(mean, mu)
             v = h_lm @ sigma @ h_lm.T + self.r
             nu = innovation(z[j], predict_measurement(mean, mu))
+            big_l = v + h_s @ cov @ h_s.T if self.refines else v
+            if mahalanobis(nu, gaussian(big_l)[0]) > p.known_gate_d2:
+                rejected.add(j)  # the chi-square gate: an outlier
+                inc += p.log_p0
+                continue
             if self.refines:
                 mean, cov, lik = proposal(mean, cov, mean.copy(), h_s, nu, v)
                 inc += lik
@@ -445,6 +454,8 @@ class ReferenceFilter:
         q.score += inc
         created: dict[int, int] = {}
         for j, lid in enumerate(id_list):
+            if j in rejected:
+                continue
             k = self.slot_of_id.get(lid, created.get(lid))
             if k is None:
                 mu, sigma = init_landmark(q.pose, z[j], self.r)

@@ -143,8 +143,19 @@ SUMMARY_KEYS = ("rmse_m", "rmse_over_odometry", "mean_position_error_m", "ape_rm
                 "mean_particles")
 
 
+#: The summary keys that get a 95 % confidence interval over the seeds.
+CI_KEYS = ("rmse_m", "rmse_over_odometry", "landmark_ratio")
+
+
 def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (dataset, robot, filter): mean of :data:`SUMMARY_KEYS` over the seeds."""
+    """One row per (dataset, robot, filter): mean of :data:`SUMMARY_KEYS` over the seeds,
+    with the sample sd and the Student-t 95 % interval over the seeds of :data:`CI_KEYS`
+    (``KEY_sd``, ``KEY_ci95``: None with one seed). With more than one robot of a dataset
+    also one row per (dataset, filter) with ``robot`` ``"all"``: the mean over the robots of
+    their means, its interval over the robots (the seeds of one log are not independent
+    draws of the log, so the robots are the replicates)."""
+    from acslam_gym.stats import mean_ci
+
     groups: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
     for r in records:
         groups.setdefault((r["dataset"], r["robot"], r["filter"]), []).append(r)
@@ -157,8 +168,25 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for key in SUMMARY_KEYS:
             vals = [r[key] for r in runs if r.get(key) is not None]
             row[key] = float(np.mean(vals)) if vals else None
-            if key in ("rmse_m", "rmse_over_odometry") and len(vals) > 1:
-                row[key + "_sd"] = float(np.std(vals, ddof=1))
+            if key in CI_KEYS:
+                ci = mean_ci(vals)
+                row[key + "_sd"], row[key + "_ci95"] = ci["std"], ci["ci95"]
+        rows.append(row)
+    pooled: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in rows:
+        pooled.setdefault((row["dataset"], row["filter"]), []).append(row)
+    for (dataset, name), per_robot in pooled.items():
+        if len(per_robot) < 2:
+            continue
+        row = {"dataset": dataset, "robot": "all", "filter": name,
+               "runs": sum(r["runs"] for r in per_robot),
+               "true_landmarks": per_robot[0]["true_landmarks"], "odometry_rmse_m": None}
+        for key in SUMMARY_KEYS:
+            vals = [r[key] for r in per_robot if r.get(key) is not None]
+            row[key] = float(np.mean(vals)) if vals else None
+            if key in CI_KEYS:
+                ci = mean_ci(vals)
+                row[key + "_sd"], row[key + "_ci95"] = ci["std"], ci["ci95"]
         rows.append(row)
     return rows
 
@@ -167,15 +195,22 @@ def _f(x: Any, nd: int) -> str:
     return "-" if x is None else f"{x:.{nd}f}"
 
 
+def _ci(row: dict[str, Any], key: str, nd: int) -> str:
+    ci = row.get(key + "_ci95")
+    text = _f(row.get(key), nd)
+    return text if not ci else f"{text} [{ci[0]:.{nd}f}, {ci[1]:.{nd}f}]"
+
+
 def results_markdown(rows: list[dict[str, Any]]) -> str:
-    """The results table (one line per dataset, robot and filter)."""
+    """The results table (one line per dataset, robot and filter; mean [95 % CI] over the
+    seeds, or over the robots in the rows of robot "all")."""
     lines = ["| dataset | robot | filter | runs | RMSE (m) | / odometry | mean err (m) | "
              "APE RMSE (m) | RPE (m / deg) | landmarks est / true | map err (m) | ms/step |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['dataset']} | {r['robot']} | {r['filter']} | {r['runs']} | "
-            f"{_f(r['rmse_m'], 3)} | {_f(r['rmse_over_odometry'], 2)} | "
+            f"{_f(r['rmse_m'], 3)} | {_ci(r, 'rmse_over_odometry', 2)} | "
             f"{_f(r['mean_position_error_m'], 3)} | {_f(r['ape_rmse_m'], 3)} | "
             f"{_f(r['rpe_trans_rmse_m'], 3)} / {_f(r['rpe_rot_rmse_deg'], 2)} | "
             f"{_f(r['estimated_landmarks'], 1)} / {r['true_landmarks'] or '-'} | "

@@ -418,9 +418,9 @@ def test_existence_removes_a_spurious_landmark_like_the_reference(name):
     steps = _spurious_landmark_steps()
     for t, args in enumerate(steps):
         f.step(*args[:3])
-        if t == 1:
+        if t == 1:  # provisional: 0, less the decay of the step it was made in
             assert (f.particles.counts == 3).all()
-            np.testing.assert_array_equal(f.particles.existence[:, 2], 0.0)
+            np.testing.assert_allclose(f.particles.existence[:, 2], -params.existence_decay)
     assert (f.particles.counts == 2).all()
     np.testing.assert_allclose(f.particles.existence[:, :2], params.existence_max)
     _compare(name, params, [a[:3] for a in steps], 0)
@@ -430,6 +430,86 @@ def test_existence_removes_a_spurious_landmark_like_the_reference(name):
     for args in steps:
         g.step(*args[:3])
     assert (g.particles.counts == 3).all()
+
+
+def _out_of_view_outlier_steps(n_steps: int):
+    """A post in view at every step; on the first step also an outlier 0.6 m behind the
+    robot's side (a provisional landmark that is never in view again: the robot drives
+    away from it with the post ahead)."""
+    post = np.array([[0.8, 0.0]])
+    steps = []
+    pose = np.zeros(3)
+    for t in range(n_steps):
+        odo = np.array([0.005, 0.0, 0.0])
+        pose = ref.compose(pose, odo)
+        z = ref.predict_measurement(pose, post)
+        r, b = z[:, 0], z[:, 1]
+        if t == 0:
+            r, b = np.append(r, 0.6), np.append(b, 1.56)  # beyond view_half_fov
+        steps.append((odo, r, b))
+    return steps
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_provisional_landmark_never_seen_again_is_removed_after_the_decay(name):
+    """A provisional landmark never re-observed and never predicted in view again loses
+    existence_decay per step with observations and is removed when it falls below
+    existence_remove (at the first step past -existence_remove / existence_decay steps), in
+    the kernel as in the reference; with existence_decay = 0 it stays."""
+    params = SLAMParams(n_particles=3, m_min=2, m_max=4, var_dx=1e-8, var_dy=1e-8,
+                        var_dtheta=1e-8, existence_decay=0.25)
+    lifetime = math.floor(-params.existence_remove / params.existence_decay) + 1  # 7 steps
+    steps = _out_of_view_outlier_steps(lifetime + 3)
+    f = make_filter(name, params, rng=np.random.default_rng(0))
+    for t, args in enumerate(steps):
+        f.step(*args)
+        assert (f.particles.counts == (2 if t < lifetime - 1 else 1)).all(), t
+    _compare(name, params, steps, 0)
+    g = make_filter(name, dataclasses.replace(params, existence_decay=0.0),
+                    rng=np.random.default_rng(0))
+    for args in steps:
+        g.step(*args)
+    assert (g.particles.counts == 2).all()
+    np.testing.assert_array_equal(g.particles.existence[:, 1], 0.0)
+
+
+def test_a_copy_whose_observation_went_to_its_twin_is_missed():
+    """The miss rule (kernels.existence_misses): an unmatched landmark in view is explained
+    only by an observation the step rejected within new_landmark_d2 of it, not by one the
+    assignment gave to another landmark (its twin loses existence, so duplicates die)."""
+    mu = np.array([[[1.0, 0.0], [1.05, 0.0]]])
+    d2 = np.array([[1.0, 20.0]])  # the one observation: near both copies
+    slot_of = np.array([0, 1])
+    for code, missed in ((0, True), (kernels.REJECTED, False)):
+        exist = np.zeros((1, 2))
+        kernels.existence_misses(mu, exist, 0, 0.0, 0.0, 0.0, slot_of, 2, d2,
+                                 np.array([code]), 1, 100.0, 1.0, 5.0, 1.0)
+        assert exist[0, 1] == (-1.0 if missed else 0.0)
+        assert exist[0, 0] == 0.0  # matched, or explained by the rejected observation
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_known_correspondence_gate_rejects_a_range_outlier_like_the_reference(name):
+    """Known ids: an observation of a mapped post 0.4 m off in range (an outlier) lies
+    beyond the chi-square gate: weighed with p0, it updates no landmark (the post's
+    observation count stays and its estimate does not move), in the kernel and the
+    reference alike; without the gate it drags the post."""
+    post = np.array([[0.6, 0.1]])
+    z = ref.predict_measurement(np.zeros(3), post)[0]
+    steps = [((0.0, 0.0, 0.0), [z[0]], [z[1]], [7]),
+             ((0.0, 0.0, 0.0), [z[0] + 0.4], [z[1]], [7]),
+             ((0.0, 0.0, 0.0), [z[0]], [z[1]], [7])]
+    params = SLAMParams(n_particles=3, m_min=2, m_max=4, known_correspondence=True,
+                        var_dx=1e-8, var_dy=1e-8, var_dtheta=1e-8)
+    for gate, moved in ((True, False), (False, True)):
+        p = dataclasses.replace(params, gate_known_correspondence=gate)
+        f = make_filter(name, p, rng=np.random.default_rng(0))
+        for args in steps[:2]:
+            f.step(*args)
+        off = np.hypot(*(f.particles.means[:, 0] - post[0]).T)
+        assert (off > 0.1).all() == moved and (off < 0.01).all() != moved
+        assert (f.particles.observation_counts[:, 0] == (2 if moved else 1)).all()
+        _compare(name, p, steps, 0)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -177,7 +177,19 @@ def test_replay_all_robots_seeds_noise_options_and_table(sim_dir, tmp_path):
     doc = json.loads((out / "results.json").read_text())
     assert len(doc["runs"]) == 2 * 2 * 2
     assert {(r["robot"], r["filter"]) for r in doc["summary"]} == {
-        (1, "fastslam2"), (1, "acslam"), (2, "fastslam2"), (2, "acslam")}
+        (1, "fastslam2"), (1, "acslam"), (2, "fastslam2"), (2, "acslam"), ("all", "fastslam2"),
+        ("all", "acslam")}
+    # mean and 95 % CI over the seeds per log; over the robots' means in the "all" rows
+    rows = {(r["robot"], r["filter"]): r for r in doc["summary"]}
+    per_seed = [r["rmse_over_odometry"] for r in doc["runs"]
+                if r["robot"] == 1 and r["filter"] == "acslam"]
+    row = rows[(1, "acslam")]
+    assert row["rmse_over_odometry"] == pytest.approx(np.mean(per_seed))
+    low, high = row["rmse_over_odometry_ci95"]
+    assert low < row["rmse_over_odometry"] < high
+    pooled = rows[("all", "acslam")]
+    assert pooled["runs"] == 4 and pooled["rmse_over_odometry"] == pytest.approx(
+        np.mean([rows[(k, "acslam")]["rmse_over_odometry"] for k in (1, 2)]))
     run = doc["runs"][0]
     assert run["params"]["var_range"] == pytest.approx(0.01)
     assert run["params"]["var_dtheta"] == pytest.approx(1.6e-5)
@@ -190,7 +202,7 @@ def test_replay_all_robots_seeds_noise_options_and_table(sim_dir, tmp_path):
     seeds = [r for r in doc["runs"] if r["robot"] == 1 and r["filter"] == "acslam"]
     assert seeds[0]["rmse_m"] != seeds[1]["rmse_m"]
     table = (out / "results.md").read_text()
-    assert table.count("\n") == 2 + 4 and "acslam" in table
+    assert table.count("\n") == 2 + 6 and "acslam" in table and "| all |" in table
     assert (out / "tum" / f"{sim_dir.name}_robot2_groundtruth.tum").is_file()
     assert len(list((out / "runs").glob("*.json"))) == 8 and not (out / "replay.json").exists()
 

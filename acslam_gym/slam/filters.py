@@ -215,9 +215,14 @@ class SLAMFilter:
         self.params = params if params is not None else SLAMParams()
         self._rng = rng if rng is not None else np.random.default_rng()
         p = self.params
-        self._motion_var = p.motion_variances
+        self._motion_base = p.motion_variances
+        self._motion_per_m = p.motion_variances_per_m
+        self._motion_per_rad = p.motion_variances_per_rad
+        self._scaled_motion = p.scaled_motion_noise
+        self._motion_var = self._motion_base.copy()  # this step's (motion_variances_eq3)
         self._motion_sd = np.sqrt(self._motion_var)
-        self._draw_motion = self.samples_motion and bool((self._motion_var > 0.0).any())
+        self._draw_motion = self.samples_motion and bool(
+            (self._motion_base > 0.0).any() or self._scaled_motion)
         self._r00, self._r11 = float(p.var_range), float(p.var_bearing)
         self._log_p0 = float(p.log_p0)
         self._gate_d2 = float(p.association_d2)
@@ -422,6 +427,10 @@ class SLAMFilter:
         if n > self._eps_motion.shape[0]:
             self._allocate_scratch()
         rng = self._rng
+        if self._scaled_motion:
+            kernels.motion_variances_eq3(odo, self._motion_base, self._motion_per_m,
+                                         self._motion_per_rad, self._motion_var,
+                                         self._motion_sd)
         if self._draw_motion:  # the draws go into the arrays filter_step reads
             rng.standard_normal(out=self._eps_motion[:n])
         if self.samples_refined_pose:
@@ -528,7 +537,8 @@ class SLAMFilter:
                 *ps.state(), self._score, ps.n, self._z, self._kept, self._slots,
                 self._weigh_new, self._create,
                 p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations,
-                self._motion_var, self._motion_sd, self._eps_motion, self._eps_pose,
+                self._motion_var, self._motion_sd, self._scaled_motion, self._motion_base,
+                self._motion_per_m, self._motion_per_rad, self._eps_motion, self._eps_pose,
                 self._draw_motion,
                 self.samples_motion, self.refines_pose, self.samples_refined_pose,
                 self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,

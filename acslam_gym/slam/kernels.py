@@ -8,6 +8,7 @@ spelled out in scalars. They read top to bottom like Section 2-3 of the paper:
 kernel                             equations
 =================================  ===========================================================
 :func:`predict_eq3`                Eq. 3, the odometry motion model (a draw per particle)
+:func:`motion_variances_eq3`      its noise, growing with the motion driven (optional)
 :func:`motion_covariance_eq3`      the covariance of that draw: the pose prior of Eq. 8-9
 :func:`measurement_eq4_7`          Eq. 4 (g), Eq. 7 (H_theta), Eq. 6 (V) of one pair
 :func:`pose_term_eq10`             ``H_s Sigma_s H_s^T`` with Eq. 10's H_s
@@ -113,6 +114,19 @@ def predict_eq3(poses, n, odometry, sd, eps):
             dx, dy, dth = odometry[0], odometry[1], odometry[2]
         poses[m, 0], poses[m, 1], poses[m, 2] = compose_eq3(
             poses[m, 0], poses[m, 1], poses[m, 2], dx, dy, dth)
+
+
+@njit(cache=True, _nrt=False)
+def motion_variances_eq3(odometry, base, per_m, per_rad, var, sd):
+    """The Eq. 3 increment noise of a step whose noise grows with the motion driven (an
+    odometry motion model): per component ``var = base + per_m * |(dx, dy)| + per_rad *
+    |dtheta|`` of the increment ``odometry`` (variances add along the path, so the model
+    does not depend on the step length), into ``var`` (3,) and its square root ``sd``."""
+    dist = math.sqrt(odometry[0] * odometry[0] + odometry[1] * odometry[1])
+    turn = abs(odometry[2])
+    for i in range(3):
+        var[i] = base[i] + per_m[i] * dist + per_rad[i] * turn
+        sd[i] = math.sqrt(var[i])
 
 
 @njit(cache=True, _nrt=False)
@@ -1474,6 +1488,7 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
                obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
                dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
                weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
+               scaled_motion, var_base, var_per_m, var_per_rad,
                eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
                assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
                manage_existence,
@@ -1488,7 +1503,9 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
     :meth:`.filters.SLAMFilter.step` does (:func:`select_observations`, the draws from
     ``rng`` in the same order, :func:`step_known` / :func:`step_unknown`, the ESS-triggered
     resampling of the fixed filters), then the step's estimates into ``out_best[t + 1]``,
-    ``out_mean[t + 1]`` (:func:`best_and_mean_pose`), ``out_n[t]``, ``out_ess[t]``.
+    ``out_mean[t + 1]`` (:func:`best_and_mean_pose`), ``out_n[t]``, ``out_ess[t]``. With
+    ``scaled_motion`` the motion noise ``var`` / ``sd`` of each step is
+    :func:`motion_variances_eq3` of its odometry.
 
     The log is flat (``offsets[t]..offsets[t + 1]`` index the observations of step t);
     with known correspondence ``obs_slot`` / ``obs_weigh_new`` / ``obs_create`` give, per
@@ -1509,6 +1526,8 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
                                   half_fov, drop_edge, z, kept)
         if n_z < 0:
             return t, n_z, n, ess
+        if scaled_motion:
+            motion_variances_eq3(odometry[t], var_base, var_per_m, var_per_rad, var, sd)
         if known:
             for j in range(n_z):
                 slots[j] = obs_slot[a + kept[j]]

@@ -92,6 +92,14 @@ class SLAMParams:
         var_dy: variance (m^2) of the lateral odometry increment noise, per step (same).
         var_dtheta: variance (rad^2) of the rotational increment noise, per step. Not in the
             paper; 1.2e-5 rad^2 (about 0.2 deg standard deviation) is our documented choice.
+        var_dx_per_m: variance (m^2) added to ``var_dx`` per metre the step's increment
+            drives (``|(dx, dy)|``): an odometry motion model whose noise grows with the
+            motion (variances add along the path, so it does not depend on the step length;
+            kernels.motion_variances_eq3). Default 0.
+        var_dy_per_m: the same for ``var_dy`` (m^2 per m).
+        var_dtheta_per_m: the same for ``var_dtheta`` (rad^2 per m).
+        var_dtheta_per_rad: variance (rad^2) added to ``var_dtheta`` per radian the step
+            turns (``|dtheta|``).
         var_range: the filter's assumed range noise (m^2) in R (circle-fit centres: 1e-4).
         var_bearing: the filter's assumed bearing noise (rad^2) in R (``(1 deg)^2``).
         p0: the Eq. 5 likelihood (a density, 1/(m rad)) an observation that matches no
@@ -181,6 +189,10 @@ class SLAMParams:
     var_dx: float = 1e-5
     var_dy: float = 1e-5
     var_dtheta: float = 1.2e-5
+    var_dx_per_m: float = 0.0
+    var_dy_per_m: float = 0.0
+    var_dtheta_per_m: float = 0.0
+    var_dtheta_per_rad: float = 0.0
     var_range: float = _DEFAULT_VAR_RANGE
     var_bearing: float = _DEFAULT_VAR_BEARING
     p0: float = p0_from_mahalanobis(DEFAULT_GATE_D2, _DEFAULT_VAR_RANGE, _DEFAULT_VAR_BEARING)
@@ -213,7 +225,9 @@ class SLAMParams:
             raise ValueError(
                 f"SLAMParams.m_min must be <= m_max, got m_min={self.m_min}, m_max={self.m_max}"
             )
-        for name in ("var_dx", "var_dy", "var_dtheta", "gate_range_margin", "existence_decay",
+        for name in ("var_dx", "var_dy", "var_dtheta", "var_dx_per_m", "var_dy_per_m",
+                     "var_dtheta_per_m", "var_dtheta_per_rad", "gate_range_margin",
+                     "existence_decay",
                      "gate_bearing_margin", "min_range"):
             value = float(getattr(self, name))
             if not math.isfinite(value) or value < 0.0:
@@ -301,6 +315,23 @@ class SLAMParams:
     def motion_variances(self) -> np.ndarray:
         """Odometry increment noise variances (var_dx, var_dy, var_dtheta), shape (3,)."""
         return np.array([self.var_dx, self.var_dy, self.var_dtheta], dtype=np.float64)
+
+    @property
+    def motion_variances_per_m(self) -> np.ndarray:
+        """Variances added per metre driven (var_dx_per_m, var_dy_per_m, var_dtheta_per_m)."""
+        return np.array([self.var_dx_per_m, self.var_dy_per_m, self.var_dtheta_per_m],
+                        dtype=np.float64)
+
+    @property
+    def motion_variances_per_rad(self) -> np.ndarray:
+        """Variances added per radian turned (0, 0, var_dtheta_per_rad)."""
+        return np.array([0.0, 0.0, self.var_dtheta_per_rad], dtype=np.float64)
+
+    @property
+    def scaled_motion_noise(self) -> bool:
+        """Whether the motion noise grows with the motion (a ``*_per_m`` / ``*_per_rad``
+        variance is set)."""
+        return bool(self.motion_variances_per_m.any() or self.var_dtheta_per_rad > 0.0)
 
     @property
     def measurement_noise(self) -> np.ndarray:

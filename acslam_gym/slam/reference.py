@@ -328,7 +328,12 @@ class ReferenceFilter:
         known = p.known_correspondence
         id_list = np.asarray(ids, dtype=np.int64)[keep].tolist() if known else []
         n = len(self.particles)
-        draw_motion = self.samples_motion and bool((self.var > 0).any())
+        if p.scaled_motion_noise:  # an odometry motion model: noise grows with the motion
+            dist = math.sqrt(odo[0] * odo[0] + odo[1] * odo[1])
+            self.var = (p.motion_variances + p.motion_variances_per_m * dist
+                        + p.motion_variances_per_rad * abs(odo[2]))
+        draw_motion = self.samples_motion and bool((self.var > 0).any()
+                                                   or p.scaled_motion_noise)
         eps_motion = self.rng.standard_normal((n, 3)) if draw_motion else None
         eps_pose = self.rng.standard_normal((n, 3)) if self.samples_refined else None
         new_ids = [lid for j, lid in enumerate(id_list) if lid not in self.slot_of_id

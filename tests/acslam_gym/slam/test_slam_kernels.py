@@ -368,6 +368,43 @@ def test_whole_seeded_run_equals_the_reference(name, known):
         assert got[key] == want[key], key
 
 
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("known", [False, True])
+def test_motion_noise_growing_with_the_motion_equals_the_reference(name, known):
+    """The odometry motion model (var_*_per_m, var_dtheta_per_rad): a seeded lap of the
+    synthetic scenario gives the same particles, maps and counts as the reference, and
+    the whole-log call the same as stepping."""
+    scn = make_scenario(loops=1, seed=1)
+    steps = [(scn.odometry[t], scn.ranges[t], scn.bearings[t], scn.ids[t])
+             for t in range(0, scn.n_steps, 3)]
+    params = SLAMParams(n_particles=6, m_min=4, m_max=8, known_correspondence=known,
+                        var_dx=1e-7, var_dy=0.0, var_dtheta=0.0, var_dx_per_m=2e-4,
+                        var_dy_per_m=1e-4, var_dtheta_per_m=3e-3, var_dtheta_per_rad=2e-3)
+    got, want = _compare(name, params, steps, 3, initial_pose=scn.true_poses[0])
+    for key in want:
+        assert got[key] == want[key], key
+
+
+def test_motion_noise_growing_with_the_motion_is_zero_when_still():
+    """kernels.motion_variances_eq3: base + per metre driven + per radian turned; a robot
+    that does not move gets only the base variance (here none: the particles stay put)."""
+    var, sd = np.empty(3), np.empty(3)
+    base, per_m, per_rad = np.array([1e-6, 0.0, 0.0]), np.array([1e-3, 2e-3, 3e-3]), \
+        np.array([0.0, 0.0, 4e-3])
+    kernels.motion_variances_eq3(np.array([0.03, 0.04, -0.5]), base, per_m, per_rad, var, sd)
+    np.testing.assert_allclose(var, [1e-6 + 5e-5, 1e-4, 1.5e-4 + 2e-3])
+    np.testing.assert_allclose(sd, np.sqrt(var))
+    params = SLAMParams(n_particles=5, m_min=5, m_max=5, var_dx=0.0, var_dy=0.0,
+                        var_dtheta=0.0, var_dtheta_per_m=1e-2)
+    f = make_filter("fastslam1", params, rng=np.random.default_rng(0))
+    for _ in range(20):
+        f.step((0.0, 0.0, 0.0))
+    np.testing.assert_array_equal(f.poses, 0.0)
+    for _ in range(20):
+        f.step((0.05, 0.0, 0.0))
+    assert np.ptp(f.poses[:, 2]) > 0.05
+
+
 @pytest.mark.parametrize("name", ["ceslam", "acslam"])
 def test_gated_filters_evaluate_eq_4_7_only_inside_the_gate(name):
     """The counter of Eq. 4-7 evaluations equals the number of (particle, landmark) pairs
@@ -580,15 +617,18 @@ def _scenario_log(seed: int, every: int = 2) -> SLAMLog:
 
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("known", [False, True])
-@pytest.mark.parametrize("ratio", [1.0, 0.5])
-def test_whole_log_call_equals_step_by_step(name, known, ratio):
+@pytest.mark.parametrize(("ratio", "scaled"), [(1.0, False), (0.5, False), (1.0, True)])
+def test_whole_log_call_equals_step_by_step(name, known, ratio, scaled):
     """``run_filter_on_log`` (one compiled call, :func:`kernels.filter_log`) and stepping
     the same log give the same particles, maps, weights, estimates and operation counts,
     bit for bit (the mean pose within round-off); a small initial capacity makes the call
-    hand steps back to :meth:`step` to grow the buffers."""
+    hand steps back to :meth:`step` to grow the buffers. ``scaled``: motion noise that
+    grows with the motion."""
     log = _scenario_log(4)
+    motion = ({"var_dx_per_m": 1e-4, "var_dtheta_per_m": 2e-3, "var_dtheta_per_rad": 1e-3}
+              if scaled else {})
     params = SLAMParams(n_particles=7, m_min=3, m_max=9, known_correspondence=known,
-                        resample_ess_ratio=ratio, initial_capacity=2)
+                        resample_ess_ratio=ratio, initial_capacity=2, **motion)
     runs = []
     for stepwise in (True, False):
         f = make_filter(name, params, initial_pose=log.initial_pose())

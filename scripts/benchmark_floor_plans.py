@@ -17,7 +17,7 @@ from the map's start pose.
 
 Per map (means over its runs): the CPU time per control step and its ratio to the
 first map of the run (the per-step cost of a large map against a small one, measured in
-one process on the same load).
+one process on the same load), printed at the end against the target of at most 2x.
 
 Per run: coverage, collisions, frontiers given up, whether exploration finished, control
 steps, path length, heading change per metre (``acslam_gym.paths``), CPU time per control
@@ -44,6 +44,9 @@ from acslam_gym.scripts._common import command_line
 from acslam_gym.scripts._run import command
 
 TARGET_COVERAGE = 0.95
+#: Per-step cost of a building-scale map against the first map of the run (issue: a 25 m
+#: map at most twice the 5 m sparse map's).
+TARGET_COST_RATIO = 2.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -230,6 +233,14 @@ def _run_maps(maps: list[str], args: argparse.Namespace, report: dict[str, Any])
         report["interrupted"] = str(exc.args[0]) if exc.args else "SIGINT"
         (args.out / "floor_plans.json").write_text(json.dumps(report, indent=2))
         raise  # command(): one line, exit 130
+    maps_done = report.get("maps") or {}
+    if len(maps_done) > 1:
+        first = next(iter(maps_done))
+        for m, r in list(maps_done.items())[1:]:
+            verdict = "met" if r["cost_ratio"] <= TARGET_COST_RATIO else "not met"
+            print(f"per-step cost {m} / {first}: {r['cost_ratio']:.2f} "
+                  f"({r['cpu_ms_per_step']:.2f} / {maps_done[first]['cpu_ms_per_step']:.2f} "
+                  f"ms of CPU; target <= {TARGET_COST_RATIO:g}x: {verdict})")
     print(f"written to {args.out}: floor_plans.json, floor_plans.md")
     return 0
 

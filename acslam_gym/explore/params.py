@@ -567,8 +567,10 @@ LONG_RANGE_M = 4.0
 MAX_STEP_LENGTH = 1.0
 MAX_MERGE_DISTANCE = 0.5
 MAX_BLACKLIST_RADIUS = 0.5
-#: The factory's heading deadband (rad; ``RobotParams.heading_deadband``): docs/results.md
-#: "Path smoothness and floor plans" has the deadbands measured on the Table 2 maps.
+#: The factory's heading deadband (rad; ``RobotParams.heading_deadband``) for a short-range
+#: laser: docs/results.md "Path smoothness and floor plans" has the deadbands measured on
+#: the Table 2 maps. None for a long-range one: on the building plans it turned more per
+#: metre, and in the 3.8 m corridor the robot touched a wall.
 HEADING_DEADBAND = 0.25
 #: The factory's first planner search radius (m) for a long-range laser
 #: (``PlannerParams.planner_search_radius``).
@@ -593,9 +595,9 @@ def explore_params_for(
     at the start; pi for the 180-degree LRF), ``path_repulsion="lateral"`` with
     ``path_repulsion_gain=0`` (on a planned path only an obstacle's capped disc pushes),
     ``path_smoothing`` (straight segments instead of the grid staircase) and
-    ``turn_cost=3`` m/rad (goal order favours what lies ahead) and
-    ``heading_deadband`` = :data:`HEADING_DEADBAND` (no steering for a heading error
-    below 0.25 rad, about 14 degrees). For a long-range laser
+    ``turn_cost=3`` m/rad (goal order favours what lies ahead) and, for the paper's
+    short range, ``heading_deadband`` = :data:`HEADING_DEADBAND` (no steering for a
+    heading error below 0.25 rad, about 14 degrees). For a long-range laser
     (beyond :data:`LONG_RANGE_M`, e.g. the LMS100's 20 m) the range-scaled step length,
     merge distance and blacklist radius are capped (:data:`MAX_STEP_LENGTH` ...),
     frontiers come from the grid boundary (``frontier_source="grid"``) and the planner
@@ -621,7 +623,7 @@ def explore_params_for(
             path_repulsion_gain=0.0,
             path_smoothing=True,
             turn_cost=3.0,
-            heading_deadband=HEADING_DEADBAND,
+            heading_deadband=0.0 if long_range else HEADING_DEADBAND,
             v_max=float(v_max),
             omega_max=float(omega_max),
             dt=float(dt),

@@ -74,8 +74,11 @@ def test_errors_name_the_bad_parameter():
 def test_the_factory_sets_values_in_their_groups():
     p = explore_params_for(max_range=20.0, fov=3.14159, v_max=0.4, omega_max=1.2, dt=0.1,
                            robot_radius=0.2)
-    assert p.robot == RobotParams(robot_radius=0.2, v_max=0.4, omega_max=1.2,
-                                  heading_deadband=HEADING_DEADBAND)
+    # a long-range laser: no heading deadband (the short-range factory has one)
+    assert p.robot == RobotParams(robot_radius=0.2, v_max=0.4, omega_max=1.2)
+    short = explore_params_for(max_range=1.1, fov=3.14159, v_max=0.4, omega_max=1.2, dt=0.1,
+                               robot_radius=0.2)
+    assert short.heading_deadband == HEADING_DEADBAND > 0
     assert p.planner.use_planner and p.frontiers.frontier_source == "grid"
     q = explore_params_for(max_range=20.0, fov=3.14159, v_max=0.3, omega_max=1.2, dt=0.1,
                            robot_radius=0.2, params=p)

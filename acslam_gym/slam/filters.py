@@ -218,7 +218,7 @@ class SLAMFilter:
         self._motion_base = p.motion_variances
         self._motion_per_m = p.motion_variances_per_m
         self._motion_per_rad = p.motion_variances_per_rad
-        self._scaled_motion = p.scaled_motion_noise
+        self._scaled_motion = bool(p.scaled_motion_noise)
         self._motion_var = self._motion_base.copy()  # this step's (motion_variances_eq3)
         self._motion_sd = np.sqrt(self._motion_var)
         self._draw_motion = self.samples_motion and bool(
@@ -229,14 +229,16 @@ class SLAMFilter:
         self._known_gate_d2 = float(p.known_gate_d2)
         self._new_d2 = float(p.new_landmark_d2)
         #: the constant arguments of the step kernels, in their order
-        self._select_args = (p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations)
+        self._select_args = (float(p.min_range), float(p.max_range), 0.5 * float(p.fov),
+                             bool(p.drop_edge_observations))
         self._model_args = (
             self.samples_motion, self.refines_pose, self.samples_refined_pose,
             self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
-            self._gate_d2, self._known_gate_d2, self._new_d2, p.landmark_existence,
-            p.existence_hit, p.existence_miss, p.existence_remove, p.existence_max,
-            p.existence_decay, p.view_range, p.view_half_fov, p.gate_range, p.gate_half_fov,
-            p.gate_range_margin, p.gate_bearing_margin)
+            self._gate_d2, self._known_gate_d2, self._new_d2, bool(p.landmark_existence),
+            float(p.existence_hit), float(p.existence_miss), float(p.existence_remove),
+            float(p.existence_max), float(p.existence_decay), float(p.view_range),
+            float(p.view_half_fov), float(p.gate_range), float(p.gate_half_fov),
+            float(p.gate_range_margin), float(p.gate_bearing_margin))
         self.reset(initial_pose)
 
     # -- life cycle ---------------------------------------------------------------------
@@ -275,7 +277,7 @@ class SLAMFilter:
 
     def _observation_buffers(self, size: int) -> None:
         """The step's observation buffers, for up to ``size`` observations."""
-        self._packed = None  # the arrays change: FilterArrays is made again
+        self._packed = None  # the arrays change: FilterState is made again
         self._z = np.empty((size, 2))
         self._kept = np.empty(size, dtype=np.int64)
         self._slots = np.empty(size, dtype=np.int64)
@@ -319,7 +321,7 @@ class SLAMFilter:
         return dict(zip(kernels.COUNTER_NAMES, self._counters.tolist(), strict=True))
 
     def _allocate_scratch(self) -> None:
-        self._packed = None  # the arrays change: FilterArrays is made again
+        self._packed = None  # the arrays change: FilterState is made again
         rows = self._ps.row_capacity
         self._pose_cov = np.zeros((rows, 3, 3))
         self._lw_norm = np.zeros(rows)
@@ -329,7 +331,7 @@ class SLAMFilter:
         self._eps_pose = np.empty((max(rows, self.params.m_max), 3))
         #: every step with observations resamples (so its uniform draw is made up front)
         self._always_resamples = self.adapts_population or self.params.resample_ess_ratio >= 1.0
-        self._population_args = (self.params.m_min, self.params.m_max)
+        self._population_args = (int(self.params.m_min), int(self.params.m_max))
 
     # -- public state -------------------------------------------------------------------
 
@@ -410,40 +412,32 @@ class SLAMFilter:
         ``ids`` (J,) are the landmark ids; they are required with known correspondence and
         ignored otherwise.
         """
-        known = self.params.known_correspondence
         odo, r, b = _shaped_inputs(odometry, ranges, bearings)
         n_in = r.shape[0]
         if n_in > self._z.shape[0]:
             self._observation_buffers(2 * n_in)
-        n_z = kernels.select_observations(odo, r, b, *self._select_args, self._z, self._kept)
-        if n_z < 0:
-            _raise_input_error(-n_z, odo, r, b)
-        id_arr = _validate_ids(ids, r.shape) if known else _NO_IDS
-        if n_z < n_in:
-            logger.debug("dropping %d observations (closer than min_range or at the scan "
-                         "edge)", n_in - n_z)
+        id_arr = _NO_IDS
+        if self.params.known_correspondence:
+            try:
+                id_arr = _validate_ids(ids, r.shape)
+            except ValueError:
+                self._check_observations(odo, r, b)  # a bad observation is reported first
+                raise
         ps = self._ps
         n = ps.n
         if n > self._eps_motion.shape[0]:
             self._allocate_scratch()
-        rng = self._rng
-        if self._scaled_motion:
-            kernels.motion_variances_eq3(odo, self._motion_base, self._motion_per_m,
-                                         self._motion_per_rad, self._motion_var,
-                                         self._motion_sd)
-        if self._draw_motion:  # the draws go into the arrays filter_step reads
-            rng.standard_normal(out=self._eps_motion[:n])
-        if self.samples_refined_pose:
-            rng.standard_normal(out=self._eps_pose[:n])
-        u = rng.random() if n_z and self._always_resamples else -1.0
         while True:  # one call; again after growing the arrays if the step needs room
-            code, ess, n_next, n_new = kernels.filter_step(
-                self._arrays(), known, n, n_z, odo, id_arr, self._draw_motion,
-                *self._model_args, self._grid.cell, u, self.adapts_population,
-                *self._population_args)
+            code, n_z, ess, n_next, n_new = kernels.filter_step(self._state(), n, odo, r, b,
+                                                                id_arr)
             if code == kernels.STEP_DONE:
                 break
+            if code < 0:
+                _raise_input_error(-code, odo, r, b)
             self._make_room(n_z, n_new)
+        if n_z < n_in:
+            logger.debug("dropping %d observations (closer than min_range or at the scan "
+                         "edge)", n_in - n_z)
         self._ess = ess
         ps.set_population(n_next)
         if n_new:
@@ -452,18 +446,29 @@ class SLAMFilter:
         if n_z and not self._always_resamples:
             self._next_generation()
 
-    def _arrays(self) -> kernels.FilterArrays:
-        """The filter's arrays as one argument of :func:`.kernels.filter_step`, made again
-        after any of them was reallocated."""
-        key = (self._ps.layout, self._grid.layout)
+    def _check_observations(self, odo: FloatArray, r: FloatArray, b: FloatArray) -> None:
+        """ValueError naming a non-finite or negative input, if there is one."""
+        n_z = kernels.select_observations(odo, r, b, *self._select_args, self._z, self._kept)
+        if n_z < 0:
+            _raise_input_error(-n_z, odo, r, b)
+
+    def _state(self) -> kernels.FilterState:
+        """The filter's arrays, constants and generator as one argument of
+        :func:`.kernels.filter_step`, made again after any array was reallocated (or the
+        generator replaced)."""
+        key = (self._ps.layout, self._grid.layout, self._rng)
         if self._packed is None or self._packed_key != key:
             ps, grid = self._ps, self._grid
-            self._packed = kernels.filter_arrays(
+            self._packed = kernels.filter_state(
                 *ps.state(), ps.id_table, self._score, self._z, self._kept, self._slots,
                 self._weigh_new, self._create, self._motion_var, self._motion_sd,
+                self._motion_base, self._motion_per_m, self._motion_per_rad,
                 self._eps_motion, self._eps_pose, grid.head, grid.entry_slot, grid.entry_next,
                 grid.n_entries, self._pose_cov, self._counters, self._lw_norm, self._w_norm,
-                self._idx, ps._resamples)
+                self._idx, ps._resamples, self._rng, self.params.known_correspondence,
+                *self._select_args, self._scaled_motion, self._draw_motion,
+                *self._model_args, grid.cell, self._always_resamples, self.adapts_population,
+                *self._population_args)
             self._packed_key = key
         return self._packed
 

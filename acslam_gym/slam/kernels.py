@@ -1319,127 +1319,228 @@ def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
 # -- one step called from Python ---------------------------------------------------------
 #
 # A compiled call costs about 50 ns per array argument (numba wraps each array on the way
-# in), so the step's ~30 arrays travel as one struct, :class:`FilterArrays`, built when an
-# array is (re)allocated and passed as a single argument.
+# in), and a Generator argument about 10 us, so a step's arrays, constants and random
+# generator travel as one struct, :class:`FilterState`, built when one of them is
+# (re)allocated and passed as a single argument.
 
 @structref.register
-class FilterArraysType(nb.StructRef):
-    """The numba type of :class:`FilterArrays`."""
+class FilterStateType(nb.StructRef):
+    """The numba type of :class:`FilterState`."""
 
     def preprocess_fields(self, fields):
         return tuple((name, nb.unliteral(t)) for name, t in fields)
 
 
-class FilterArrays(structref.StructRefProxy):
-    """A filter's arrays, as one argument of :func:`filter_step` (made by
-    :func:`filter_arrays`; it holds the arrays themselves, not copies, so it is made again
-    whenever one of them is reallocated)."""
+class FilterState(structref.StructRefProxy):
+    """A filter's arrays, constants and random generator as one argument of
+    :func:`filter_step` (made by :func:`filter_state`; it holds the arrays and the
+    generator themselves, not copies, so it is made again whenever an array is reallocated
+    or the generator replaced)."""
 
 
-structref.define_boxing(FilterArraysType, FilterArrays)
+structref.define_boxing(FilterStateType, FilterState)
 
 _F1, _F2, _F3, _F4 = nb.float64[::1], nb.float64[:, ::1], nb.float64[:, :, ::1], \
     nb.float64[:, :, :, ::1]
 _I1, _I2, _B1 = nb.int64[::1], nb.int64[:, ::1], nb.bool_[::1]
-#: The fields of :class:`FilterArrays`: the particle set's arrays
-#: (:meth:`.particles.ParticleSet.state`), its id table, the selection score, the step's
-#: observation buffers, the motion noise, the draw buffers, the spatial index and the
-#: step's scratch, in :func:`filter_arrays`' argument order.
-FILTER_ARRAYS_TYPE = FilterArraysType((
+_F, _I, _B = nb.float64, nb.int64, nb.boolean
+_RNG = nb.NumPyRandomGeneratorType("NumPyRandomGeneratorType")
+#: The fields of :class:`FilterState`, in :func:`filter_state`'s argument order: the
+#: particle set's arrays (:meth:`.particles.ParticleSet.state`), its id table, the
+#: selection score, the step's observation buffers, the motion noise, the draw buffers, the
+#: spatial index, the step's scratch; the generator; the filter's constants (the
+#: :func:`select_observations`, :func:`motion_variances_eq3`, :func:`step_unknown` /
+#: :func:`step_known` and :func:`finish_step` arguments of the same names).
+FILTER_STATE_TYPE = FilterStateType((
     ("poses", _F2), ("log_w", _F1), ("count", _I1), ("mu", _F3), ("sigma", _F4),
-    ("n_obs_lm", _I2), ("dirty", _B1), ("written", _B1), ("dirty_list", _I1),
-    ("n_dirty", _I1), ("exist", _F2), ("id_table", _I2), ("score", _F1), ("z", _F2),
-    ("kept", _I1), ("slots", _I1), ("weigh_new", _B1), ("create", _B1), ("var", _F1),
-    ("sd", _F1), ("eps_motion", _F2), ("eps_pose", _F2), ("head", _I2), ("entry_slot", _I1),
-    ("entry_next", _I1), ("n_entries", _I1), ("pose_cov", _F3), ("counters", _I1),
-    ("out_log_w", _F1), ("out_w", _F1), ("idx", _I1), ("resamples", _I1),
+    ("n_obs_lm", _I2), ("dirty", _B1), ("written", _B1), ("dirty_list", _I1), ("n_dirty",
+    _I1), ("exist", _F2), ("id_table", _I2), ("score", _F1), ("z", _F2), ("kept", _I1),
+    ("slots", _I1), ("weigh_new", _B1), ("create", _B1), ("var", _F1), ("sd", _F1),
+    ("motion_base", _F1), ("motion_per_m", _F1), ("motion_per_rad", _F1), ("eps_motion",
+    _F2), ("eps_pose", _F2), ("head", _I2), ("entry_slot", _I1), ("entry_next", _I1),
+    ("n_entries", _I1), ("pose_cov", _F3), ("counters", _I1), ("out_log_w", _F1), ("out_w",
+    _F1), ("idx", _I1), ("resamples", _I1), ("rng", _RNG), ("known", _B), ("min_range",
+    _F), ("max_range", _F), ("half_fov", _F), ("drop_edge", _B), ("scaled_motion", _B),
+    ("draw_motion", _B), ("sample_motion", _B), ("refines", _B), ("samples_refined", _B),
+    ("assoc_pose_term", _B), ("gated", _B), ("r00", _F), ("r11", _F), ("log_p0", _F),
+    ("gate_d2", _F), ("known_gate_d2", _F), ("new_d2", _F), ("manage_existence", _B),
+    ("exist_hit", _F), ("exist_miss", _F), ("exist_remove", _F), ("exist_max", _F),
+    ("exist_decay", _F), ("view_range", _F), ("view_half_fov", _F), ("gate_range", _F),
+    ("gate_half_fov", _F), ("gate_range_margin", _F), ("gate_bearing_margin", _F), ("cell",
+    _F), ("always_resamples", _B), ("population", _B), ("m_min", _I), ("m_max", _I)
 ))
 
 
 @njit(cache=True)
-def _new_filter_arrays(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
-                  n_dirty, exist, id_table, score, z, kept, slots, weigh_new, create, var, sd,
-                  eps_motion, eps_pose, head, entry_slot, entry_next, n_entries, pose_cov,
-                  counters, out_log_w, out_w, idx, resamples):
-    a = structref.new(FILTER_ARRAYS_TYPE)
-    a.poses, a.log_w, a.count, a.mu, a.sigma = poses, log_w, count, mu, sigma
-    a.n_obs_lm, a.dirty, a.written, a.dirty_list = n_obs_lm, dirty, written, dirty_list
-    a.n_dirty, a.exist, a.id_table, a.score = n_dirty, exist, id_table, score
-    a.z, a.kept, a.slots, a.weigh_new, a.create = z, kept, slots, weigh_new, create
-    a.var, a.sd, a.eps_motion, a.eps_pose = var, sd, eps_motion, eps_pose
-    a.head, a.entry_slot, a.entry_next, a.n_entries = head, entry_slot, entry_next, n_entries
-    a.pose_cov, a.counters, a.out_log_w, a.out_w = pose_cov, counters, out_log_w, out_w
-    a.idx, a.resamples = idx, resamples
-    return a
+def _new_filter_state(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, dirty_list,
+                      n_dirty, exist, id_table, score, z, kept, slots, weigh_new, create,
+                      var, sd, motion_base, motion_per_m, motion_per_rad, eps_motion,
+                      eps_pose, head, entry_slot, entry_next, n_entries, pose_cov, counters,
+                      out_log_w, out_w, idx, resamples, rng, known, min_range, max_range,
+                      half_fov, drop_edge, scaled_motion, draw_motion, sample_motion,
+                      refines, samples_refined, assoc_pose_term, gated, r00, r11, log_p0,
+                      gate_d2, known_gate_d2, new_d2, manage_existence, exist_hit,
+                      exist_miss, exist_remove, exist_max, exist_decay, view_range,
+                      view_half_fov, gate_range, gate_half_fov, gate_range_margin,
+                      gate_bearing_margin, cell, always_resamples, population, m_min,
+                      m_max):
+    s = structref.new(FILTER_STATE_TYPE)
+    s.poses = poses
+    s.log_w = log_w
+    s.count = count
+    s.mu = mu
+    s.sigma = sigma
+    s.n_obs_lm = n_obs_lm
+    s.dirty = dirty
+    s.written = written
+    s.dirty_list = dirty_list
+    s.n_dirty = n_dirty
+    s.exist = exist
+    s.id_table = id_table
+    s.score = score
+    s.z = z
+    s.kept = kept
+    s.slots = slots
+    s.weigh_new = weigh_new
+    s.create = create
+    s.var = var
+    s.sd = sd
+    s.motion_base = motion_base
+    s.motion_per_m = motion_per_m
+    s.motion_per_rad = motion_per_rad
+    s.eps_motion = eps_motion
+    s.eps_pose = eps_pose
+    s.head = head
+    s.entry_slot = entry_slot
+    s.entry_next = entry_next
+    s.n_entries = n_entries
+    s.pose_cov = pose_cov
+    s.counters = counters
+    s.out_log_w = out_log_w
+    s.out_w = out_w
+    s.idx = idx
+    s.resamples = resamples
+    s.rng = rng
+    s.known = known
+    s.min_range = min_range
+    s.max_range = max_range
+    s.half_fov = half_fov
+    s.drop_edge = drop_edge
+    s.scaled_motion = scaled_motion
+    s.draw_motion = draw_motion
+    s.sample_motion = sample_motion
+    s.refines = refines
+    s.samples_refined = samples_refined
+    s.assoc_pose_term = assoc_pose_term
+    s.gated = gated
+    s.r00 = r00
+    s.r11 = r11
+    s.log_p0 = log_p0
+    s.gate_d2 = gate_d2
+    s.known_gate_d2 = known_gate_d2
+    s.new_d2 = new_d2
+    s.manage_existence = manage_existence
+    s.exist_hit = exist_hit
+    s.exist_miss = exist_miss
+    s.exist_remove = exist_remove
+    s.exist_max = exist_max
+    s.exist_decay = exist_decay
+    s.view_range = view_range
+    s.view_half_fov = view_half_fov
+    s.gate_range = gate_range
+    s.gate_half_fov = gate_half_fov
+    s.gate_range_margin = gate_range_margin
+    s.gate_bearing_margin = gate_bearing_margin
+    s.cell = cell
+    s.always_resamples = always_resamples
+    s.population = population
+    s.m_min = m_min
+    s.m_max = m_max
+    return s
 
 
-def filter_arrays(*arrays: np.ndarray) -> FilterArrays:
-    """The :class:`FilterArrays` of ``arrays`` (C-contiguous, of the field types of
-    :data:`FILTER_ARRAYS_TYPE`, in its order). With ``NUMBA_DISABLE_JIT`` a plain namespace
-    of the same fields, which the kernels run as Python read the same way."""
+def filter_state(*values) -> FilterState:
+    """The :class:`FilterState` of ``values`` (in the order of :data:`FILTER_STATE_TYPE`;
+    the arrays C-contiguous, of the field types). With ``NUMBA_DISABLE_JIT`` a plain
+    namespace of the same fields, which the kernels run as Python read the same way."""
     if numba_config.DISABLE_JIT:
-        names = list(FILTER_ARRAYS_TYPE.field_dict)
-        return SimpleNamespace(**dict(zip(names, arrays, strict=True)))
-    return _new_filter_arrays(*arrays)
+        return SimpleNamespace(**dict(zip(FILTER_STATE_TYPE.field_dict, values, strict=True)))
+    return _new_filter_state(*values)
 
 
 STEP_DONE, STEP_NEEDS_ROOM = 0, 1
 
 
 @njit(cache=True)
-def filter_step(a, known, n, n_z, odometry, ids, draw_motion, sample_motion, refines,
-                samples_refined, assoc_pose_term, gated, r00, r11, log_p0, gate_d2,
-                known_gate_d2, new_d2, manage_existence, exist_hit, exist_miss, exist_remove,
-                exist_max, exist_decay, view_range, view_half_fov, gate_range, gate_half_fov,
-                gate_range_margin, gate_bearing_margin, cell, u, population, m_min, m_max):
-    """What :meth:`.filters.SLAMFilter.step` runs after its input checks
-    (:func:`select_observations`, whose ``a.z[:n_z]`` / ``a.kept`` it takes) and its draws
-    (``a.eps_motion[:n]`` when ``draw_motion``, ``a.eps_pose[:n]`` when
-    ``samples_refined``, the uniform ``u``), as one call on the filter's arrays ``a``
-    (:class:`FilterArrays`): with known correspondence the slots of the ``ids``
-    (:func:`known_slots`), then :func:`step_known` or :func:`step_unknown`.
+def filter_step(s, n, odometry, ranges, bearings, ids):
+    """One step of :meth:`.filters.SLAMFilter.step` for particles ``0..n-1`` on the filter's
+    state ``s`` (:class:`FilterState`), as one call:
 
-    Nothing is changed when the step needs more room than is allocated (landmark slots:
-    the largest count plus ``n_z``, or the first free slot plus the new ids; spatial-index
-    entries and cells: ``2 n n_z`` more): the caller grows the arrays and calls again.
+    1. :func:`select_observations` (into ``s.z`` / ``s.kept``); known correspondence: the
+       slots of the ``ids`` (:func:`known_slots`).
+    2. Room: nothing is changed when the step needs more than is allocated (landmark
+       slots: the largest count plus the observations, or the first free slot plus the new
+       ids; spatial-index entries and cells: ``2 n n_z`` more); the caller grows the
+       arrays and calls again.
+    3. The step's motion noise (:func:`motion_variances_eq3`, with ``scaled_motion``) and
+       the draws from ``s.rng``, in this order: the Eq. 3 noise (n, 3) (``draw_motion``),
+       the Eq. 8-9 draw (n, 3) (``samples_refined``), and on a step with observations of a
+       filter that resamples every such step one uniform.
+    4. :func:`step_known` or :func:`step_unknown`.
 
-    Returns ``(code, ESS, the number of particles now, the number of new ids)`` with
-    ``code`` :data:`STEP_DONE` or :data:`STEP_NEEDS_ROOM`.
+    Returns ``(code, n_z, ESS, the number of particles now, the number of new ids)`` with
+    ``code`` :data:`STEP_DONE`, :data:`STEP_NEEDS_ROOM` or minus a
+    :func:`select_observations` error code (nothing drawn or changed then).
     """
-    z = a.z[:n_z]
-    mu = a.mu
-    count = a.count
-    e_motion = a.eps_motion[:n] if draw_motion else a.eps_motion[:0]
-    e_pose = a.eps_pose[:n] if samples_refined else a.eps_pose[:0]
-    if known:
+    z, kept = s.z, s.kept
+    n_z = select_observations(odometry, ranges, bearings, s.min_range, s.max_range,
+                              s.half_fov, s.drop_edge, z, kept)
+    if n_z < 0:
+        return n_z, 0, 0.0, n, 0
+    mu, count = s.mu, s.count
+    n_new = 0
+    if s.known:
         first_free = count[0] if n_z else 0
-        n_new = known_slots(a.id_table, ids, a.kept, n_z, first_free, a.slots, a.weigh_new,
-                            a.create)
+        n_new = known_slots(s.id_table, ids, kept, n_z, first_free, s.slots, s.weigh_new,
+                            s.create)
         if first_free + n_new > mu.shape[1]:
-            return STEP_NEEDS_ROOM, 0.0, n, n_new
+            return STEP_NEEDS_ROOM, n_z, 0.0, n, n_new
+    elif n_z and (largest_count(count, n) + n_z > mu.shape[1] or (
+            s.gated and (s.n_entries[0] + 2 * n * n_z > s.entry_slot.shape[0]
+                         or 2 * (s.n_entries[1] + 2 * n * n_z) > s.head.shape[0]))):
+        return STEP_NEEDS_ROOM, n_z, 0.0, n, 0
+    if s.scaled_motion:
+        motion_variances_eq3(odometry, s.motion_base, s.motion_per_m, s.motion_per_rad,
+                             s.var, s.sd)
+    rng = s.rng
+    if s.draw_motion:
+        draw_standard_normal(rng, s.eps_motion, n)
+    if s.samples_refined:
+        draw_standard_normal(rng, s.eps_pose, n)
+    u = rng.random() if n_z and s.always_resamples else -1.0
+    e_motion = s.eps_motion[:n] if s.draw_motion else s.eps_motion[:0]
+    e_pose = s.eps_pose[:n] if s.samples_refined else s.eps_pose[:0]
+    work = step_scratch(mu.shape[1], n_z)
+    if s.known:
         ess, n_next, _ = step_known(
-            a.poses, a.log_w, count, mu, a.sigma, a.n_obs_lm, a.dirty, a.written,
-            a.dirty_list, a.n_dirty, a.exist, a.score, n, z, a.slots[:n_z],
-            a.weigh_new[:n_z], a.create[:n_z], odometry, a.var, a.sd, e_motion, e_pose,
-            sample_motion, refines, samples_refined, r00, r11, log_p0, known_gate_d2,
-            a.pose_cov, a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
-            a.resamples, step_scratch(mu.shape[1], n_z))
-        return STEP_DONE, ess, n_next, n_new
-    n_entries = a.n_entries
-    if n_z and (largest_count(count, n) + n_z > mu.shape[1] or (
-            gated and (n_entries[0] + 2 * n * n_z > a.entry_slot.shape[0]
-                       or 2 * (n_entries[1] + 2 * n * n_z) > a.head.shape[0]))):
-        return STEP_NEEDS_ROOM, 0.0, n, 0
-    ess, n_next, _ = step_unknown(
-        a.poses, a.log_w, count, mu, a.sigma, a.n_obs_lm, a.dirty, a.written, a.dirty_list,
-        a.n_dirty, a.exist, a.score, n, z, odometry, a.var, a.sd, e_motion, e_pose,
-        sample_motion, refines, samples_refined, assoc_pose_term, gated, r00, r11, log_p0,
-        gate_d2, new_d2, manage_existence, exist_hit, exist_miss, exist_remove, exist_max,
-        exist_decay, view_range, view_half_fov, gate_range, gate_half_fov, gate_range_margin,
-        gate_bearing_margin, a.head, a.entry_slot, a.entry_next, n_entries, cell,
-        a.pose_cov, a.counters, a.out_log_w, a.out_w, u, population, m_min, m_max, a.idx,
-        a.resamples, step_scratch(mu.shape[1], n_z))
-    return STEP_DONE, ess, n_next, 0
+            s.poses, s.log_w, count, mu, s.sigma, s.n_obs_lm, s.dirty, s.written,
+            s.dirty_list, s.n_dirty, s.exist, s.score, n, z[:n_z], s.slots[:n_z],
+            s.weigh_new[:n_z], s.create[:n_z], odometry, s.var, s.sd, e_motion, e_pose,
+            s.sample_motion, s.refines, s.samples_refined, s.r00, s.r11, s.log_p0,
+            s.known_gate_d2, s.pose_cov, s.counters, s.out_log_w, s.out_w, u, s.population,
+            s.m_min, s.m_max, s.idx, s.resamples, work)
+    else:
+        ess, n_next, _ = step_unknown(
+            s.poses, s.log_w, count, mu, s.sigma, s.n_obs_lm, s.dirty, s.written,
+            s.dirty_list, s.n_dirty, s.exist, s.score, n, z[:n_z], odometry, s.var, s.sd,
+            e_motion, e_pose, s.sample_motion, s.refines, s.samples_refined,
+            s.assoc_pose_term, s.gated, s.r00, s.r11, s.log_p0, s.gate_d2, s.new_d2,
+            s.manage_existence, s.exist_hit, s.exist_miss, s.exist_remove, s.exist_max,
+            s.exist_decay, s.view_range, s.view_half_fov, s.gate_range, s.gate_half_fov,
+            s.gate_range_margin, s.gate_bearing_margin, s.head, s.entry_slot, s.entry_next,
+            s.n_entries, s.cell, s.pose_cov, s.counters, s.out_log_w, s.out_w, u,
+            s.population, s.m_min, s.m_max, s.idx, s.resamples, work)
+    return STEP_DONE, n_z, ess, n_next, n_new
 
 
 # -- a whole recorded log in one call ------------------------------------------------------

@@ -44,6 +44,7 @@ import argparse
 import json
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -212,6 +213,10 @@ def time_whole_log(name: str, params: SLAMParams, seed: int, case, n: int, known
     return wall / n, cpu / n, f
 
 
+#: Runs of the compiled filter alone and over the whole log per comparison (median kept).
+SHORT_RUNS = 5
+
+
 def time_against_reference(name: str, case, particles: int, seed: int, steps: int,
                            known: bool) -> dict:
     """The compiled filter and the per-particle reference on the same inputs, stepped in
@@ -219,7 +224,8 @@ def time_against_reference(name: str, case, particles: int, seed: int, steps: in
     Stepped in alternation, each compiled step starts with caches the reference step has
     just filled with its own data, so the compiled filter is also timed, right after, over
     the same steps stepped on their own (one ``step()`` call per step in a loop) and in one
-    call (:func:`time_whole_log`); all three are shown against the same reference time."""
+    call (:func:`time_whole_log`), each the median of :data:`SHORT_RUNS` runs; all three are
+    shown against the same reference time."""
     preload, start, odo, obs, _ = case
     params = SLAMParams(n_particles=particles, known_correspondence=known)
     fast = _preloaded(name, params, seed, start, preload, known)
@@ -240,13 +246,21 @@ def time_against_reference(name: str, case, particles: int, seed: int, steps: in
         t_fast += w1 - w0
         c_fast += c1 - c0
         t_slow += w2 - w1
-    log_wall, log_cpu, whole = time_whole_log(name, params, seed, case, n, known)
-    alone = _preloaded(name, params, seed, start, preload, known)
-    w0, c0 = time.perf_counter(), time.process_time()
-    for t in range(n):
-        r, b, i = obs[t]
-        alone.step(odo[t], r, b, i)
-    alone_wall, alone_cpu = (time.perf_counter() - w0) / n, (time.process_time() - c0) / n
+    # these runs take milliseconds, so one preemption can double one: the median of a few
+    logs = [time_whole_log(name, params, seed, case, n, known) for _ in range(SHORT_RUNS)]
+    log_wall = statistics.median(x[0] for x in logs)
+    log_cpu = statistics.median(x[1] for x in logs)
+    whole = logs[0][2]
+    alone_runs = []
+    for _ in range(SHORT_RUNS):
+        alone = _preloaded(name, params, seed, start, preload, known)
+        w0, c0 = time.perf_counter(), time.process_time()
+        for t in range(n):
+            r, b, i = obs[t]
+            alone.step(odo[t], r, b, i)
+        alone_runs.append(((time.perf_counter() - w0) / n, (time.process_time() - c0) / n))
+    alone_wall = statistics.median(x[0] for x in alone_runs)
+    alone_cpu = statistics.median(x[1] for x in alone_runs)
     gap = float(np.abs(fast.poses - np.array([q.pose for q in slow.particles])).max())
     same = bool(np.array_equal(whole.poses, fast.poses))
     return {"compiled_ms_per_step": 1e3 * t_fast / n, "compiled_cpu_ms_per_step": 1e3 * c_fast / n,

@@ -259,22 +259,35 @@ def match_gain(ll, d2, j, c, log_p0, gate_d2):
 
 
 @njit(cache=True)
-def hungarian_min_cost(cost, n_rows, n_cols, row_col):
+def assignment_scratch(n_obs, n_cand):
+    """Scratch of :func:`joint_assignment` for up to ``n_obs`` observations and ``n_cand``
+    candidates: the admissible columns, the cost matrix, the row -> column answer and the
+    potentials, owners, paths, minima and marks of :func:`hungarian_min_cost`."""
+    width = n_cand + n_obs + 1
+    return (np.empty(n_cand, np.int64), np.empty((n_obs, width)), np.empty(n_obs, np.int64),
+            np.empty(width), np.empty(width), np.empty(width, np.int64),
+            np.empty(width, np.int64), np.empty(width), np.empty(width, np.bool_))
+
+
+@njit(cache=True, _nrt=False)
+def hungarian_min_cost(cost, n_rows, n_cols, row_col, scratch):
     """Kuhn-Munkres with potentials (Jonker-Volgenant style, O(n^2 m)): the assignment of
     each row ``0..n_rows-1`` to a distinct column of ``cost`` (n_rows <= n_cols) of least
-    total cost, into ``row_col``."""
+    total cost, into ``row_col`` (``scratch`` from :func:`assignment_scratch`)."""
     inf = math.inf
-    u = np.zeros(n_rows + 1)
-    v = np.zeros(n_cols + 1)
-    owner = np.zeros(n_cols + 1, np.int64)  # owner[col] = row (1-based), 0 = free
-    way = np.zeros(n_cols + 1, np.int64)
-    min_v = np.empty(n_cols + 1)
-    used = np.empty(n_cols + 1, np.bool_)
+    u, v, owner, way, min_v, used = scratch[3:]
+    for i in range(n_rows + 1):
+        u[i] = 0.0
+    for j in range(n_cols + 1):
+        v[j] = 0.0
+        owner[j] = 0  # owner[col] = row (1-based), 0 = free
+        way[j] = 0
     for i in range(1, n_rows + 1):
         owner[0] = i
         j0 = 0
-        min_v[:] = inf
-        used[:] = False
+        for j in range(n_cols + 1):
+            min_v[j] = inf
+            used[j] = False
         while True:
             used[j0] = True
             i0 = owner[j0]
@@ -307,14 +320,15 @@ def hungarian_min_cost(cost, n_rows, n_cols, row_col):
             row_col[owner[j] - 1] = j - 1
 
 
-@njit(cache=True)
-def joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match):
+@njit(cache=True, _nrt=False)
+def joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match, scratch):
     """The one-to-one assignment of observations to candidates (or to none) with the
     largest total gain (:func:`match_gain`), i.e. the largest joint likelihood of the step,
     into ``match`` (-1: none). A minimum-cost assignment (:func:`hungarian_min_cost`) of
     the observations to the candidates they can match plus one "no match" column per
-    observation (cost 0 for its own, prohibitive for the others)."""
-    cols = np.empty(n_cand, np.int64)
+    observation (cost 0 for its own, prohibitive for the others). ``scratch`` from
+    :func:`assignment_scratch`."""
+    cols, cost, row_col = scratch[0], scratch[1], scratch[2]
     n_cols = 0
     total = 1.0
     for c in range(n_cand):
@@ -328,22 +342,21 @@ def joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match):
             cols[n_cols] = c
             n_cols += 1
     width = n_cols + n_obs
-    cost = np.empty((n_obs, width))
     for j in range(n_obs):
         for k in range(n_cols):
             g = match_gain(ll, d2, j, cols[k], log_p0, gate_d2)
             cost[j, k] = -g if g > 0.0 else total
         for k in range(n_obs):
             cost[j, n_cols + k] = 0.0 if k == j else total
-    row_col = np.empty(n_obs, np.int64)
-    hungarian_min_cost(cost, n_obs, width, row_col)
+    hungarian_min_cost(cost, n_obs, width, row_col, scratch)
     for j in range(n_obs):
         k = row_col[j]
         match[j] = cols[k] if k < n_cols and cost[j, k] < 0.0 else -1
 
 
-@njit(cache=True)
-def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, best):
+@njit(cache=True, _nrt=False)
+def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, best,
+                  scratch):
     """Data association of a particle's step: observations ``j < n_obs`` against candidates
     ``c < n_cand`` with log Eq. 5 ``ll`` (J, C) and Mahalanobis distance^2 ``d2`` (J, C).
 
@@ -358,7 +371,8 @@ def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, 
 
     ``match[j]`` is the candidate or one of those codes; ``best[j]`` the log-likelihood the
     observation adds to the weight (``ll`` of its match, else ``log_p0``). ``owner`` (C,)
-    int64 scratch. Ties between candidates go to the first."""
+    int64 scratch, ``scratch`` that of :func:`joint_assignment`
+    (:func:`assignment_scratch`). Ties between candidates go to the first."""
     for c in range(n_cand):
         owner[c] = -1
     conflict = False
@@ -376,7 +390,7 @@ def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, 
                 conflict = True
             owner[col] = j
     if conflict:
-        joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match)
+        joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match, scratch)
     for j in range(n_obs):
         c = match[j]
         if c >= 0:
@@ -955,7 +969,7 @@ def sector_box(poses, n, radius, half_fov):
     return x0 + px0, y0 + py0, x1 + px1, y1 + py1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def grid_query_into(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots, seen, out):
     """The distinct slots (< ``n_slots``) registered in the cells overlapping the box, sorted,
     into ``out``; returns how many. ``seen`` (bool, >= ``n_slots``) is scratch."""
@@ -976,8 +990,25 @@ def grid_query_into(head, entry_slot, entry_next, cell, x0, y0, x1, y1, n_slots,
                     out[n] = s
                     n += 1
                 e = entry_next[e]
-    out[:n].sort()
+    sort_slots(out, n)
     return n
+
+
+@njit(cache=True, _nrt=False)
+def sort_slots(a, n):
+    """``a[:n]`` sorted in place (Shell sort, gaps 1, 4, 13, ...: no allocation)."""
+    gap = 1
+    while gap < n // 3:
+        gap = 3 * gap + 1
+    while gap >= 1:
+        for i in range(gap, n):
+            v = a[i]
+            j = i
+            while j >= gap and a[j - gap] > v:
+                a[j] = a[j - gap]
+                j -= gap
+            a[j] = v
+        gap //= 3
 
 
 @njit(cache=True)
@@ -1038,7 +1069,8 @@ def step_scratch(n_slots, n_obs):
             np.empty(n_slots, np.int64), np.empty((n_slots, 9)),
             np.empty((n_obs, n_slots)), np.empty((n_obs, n_slots)),
             np.empty(n_slots, np.int64), np.empty(n_obs, np.int64), np.empty(n_obs),
-            np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(n_slots, np.int64))
+            np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(n_slots, np.int64),
+            assignment_scratch(n_obs, n_slots))
 
 
 @njit(cache=True, _nrt=False)
@@ -1068,7 +1100,7 @@ def update_seen_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11
                             h10, h11, v00, v01, v11, r00, r11)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                  dirty_list, n_dirty, exist, score, n, z, odometry, var, sd, eps_motion, eps_pose,
                  sample_motion, refines, samples_refined, assoc_pose_term, gated,
@@ -1124,7 +1156,7 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
     for m in range(n):
         max_count = max(max_count, count[m])
     # per-pair scratch: which slot, Eq. 4-7 terms, log Eq. 5 of each observation
-    cand, seen, slot_of, terms, ll, d2, owner, match, best, s0, mean, chol, doomed = work
+    cand, seen, slot_of, terms, ll, d2, owner, match, best, s0, mean, chol, doomed, assign = work
     if gated and n_z and max_count:
         x0, y0, x1, y1 = sector_box(poses, n, g_range + 0.1, min(g_fov + 0.1, math.pi))
         n_cand_all = grid_query_into(head, entry_slot, entry_next, cell, x0, y0, x1, y1,
@@ -1167,7 +1199,7 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                     d2[j, n_c] = dist2
                     ll[j, n_c] = log_norm - 0.5 * dist2  # log Eq. 5
                 n_c += 1
-        associate_eq5(ll, d2, n_z, n_c, log_p0, gate_d2, new_d2, owner, match, best)
+        associate_eq5(ll, d2, n_z, n_c, log_p0, gate_d2, new_d2, owner, match, best, assign)
         # importance weight and proposal
         inc = 0.0
         if refines:
@@ -1234,7 +1266,7 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                        idx, resamples)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def step_known(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                dirty_list, n_dirty, exist, score, n, z, slots, weigh_new, create, odometry, var, sd,
                eps_motion, eps_pose, sample_motion, refines, samples_refined, r00, r11,

@@ -137,7 +137,8 @@ def test_associate_eq5_equals_the_reference(seed, n_obs, n_cand, crowded):
     ll, d2 = _association_inputs(rng, n_obs, n_cand, crowded)
     match, best = np.empty(n_obs, np.int64), np.empty(n_obs)
     kernels.associate_eq5(ll, d2, n_obs, n_cand, LOG_P0, GATE_D2, NEW_D2,
-                          np.empty(n_cand, np.int64), match, best)
+                          np.empty(n_cand, np.int64), match, best,
+                          kernels.assignment_scratch(n_obs, n_cand))
     want = ref.associate(ll, d2, LOG_P0, GATE_D2, NEW_D2)
     got = match.tolist()
     assert got == want
@@ -162,7 +163,8 @@ def test_joint_assignment_is_the_best_of_all_assignments(seed, n_obs, n_cand):
     d2 = np.ascontiguousarray(rng.integers(0, 14, (n_obs, n_cand)).astype(float))
     ll = np.ascontiguousarray(rng.integers(-3, 4, n_cand)[None, :] - 0.5 * d2)
     match = np.empty(n_obs, np.int64)
-    kernels.joint_assignment(ll, d2, n_obs, n_cand, LOG_P0, GATE_D2, match)
+    kernels.joint_assignment(ll, d2, n_obs, n_cand, LOG_P0, GATE_D2, match,
+                             kernels.assignment_scratch(n_obs, n_cand))
     got = match.tolist()
     matched = [c for c in got if c >= 0]
     assert len(matched) == len(set(matched))
@@ -178,12 +180,13 @@ def test_two_observations_of_one_landmark_get_one_match():
     ll = -0.5 * d2
     match, best = np.empty(2, np.int64), np.empty(2)
     kernels.associate_eq5(ll, d2, 2, 2, LOG_P0, GATE_D2, NEW_D2, np.empty(2, np.int64),
-                          match, best)
+                          match, best, kernels.assignment_scratch(2, 2))
     assert match.tolist() == [1, 0]
     # an outlier 20 d^2 from the landmark: outside the gate, too close to be new
     d2 = np.array([[1.0], [20.0], [60.0]])
     kernels.associate_eq5(-0.5 * d2, d2, 3, 1, LOG_P0, GATE_D2, NEW_D2,
-                          np.empty(1, np.int64), match := np.empty(3, np.int64), np.empty(3))
+                          np.empty(1, np.int64), match := np.empty(3, np.int64), np.empty(3),
+                          kernels.assignment_scratch(3, 1))
     assert match.tolist() == [0, kernels.REJECTED, kernels.NEW_LANDMARK]
 
 

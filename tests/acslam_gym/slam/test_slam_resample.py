@@ -47,3 +47,14 @@ def test_resample_sorted_equals_resample_particles(seed):
     np.testing.assert_array_equal(b[1], before[1][src])
     dirty = before[7][: int(before[8][0])]
     np.testing.assert_array_equal(b[2][:, dirty], before[2][src][:, dirty])
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_sort_slots_sorts_in_place(seed):
+    rng = np.random.default_rng(seed)
+    a = rng.integers(0, 50, int(rng.integers(0, 60))).astype(np.int64)
+    n = int(rng.integers(0, a.size + 1))
+    got = a.copy()
+    kernels.sort_slots(got, n)
+    np.testing.assert_array_equal(got[:n], np.sort(a[:n]))
+    np.testing.assert_array_equal(got[n:], a[n:])

@@ -21,6 +21,16 @@ simulator has the truth):
   robots are correlated over time (wheel slip, scale errors), so the per-step variance
   depends on the horizon: 1 s is about the time between two landmark measurements on
   MRCLAM, the span over which the filter must bridge on odometry alone.
+* **Odometry motion model.** The same windows, over the longer ``model_horizon_s``
+  (default 10 s: a robot with a 60-degree camera goes that long without seeing a
+  landmark), fitted as variances per metre driven and per radian turned
+  (``E[e^2] = a D + b A`` with ``D``, ``A`` the window's odometry path length and absolute
+  turn, non-negative least squares): ``var_dtheta_per_m``, ``var_dtheta_per_rad`` of the
+  heading, and ``var_dx_per_m``, ``var_dy_per_m`` over the short ``horizon_s`` windows (over
+  long windows the position error is mostly the heading error's, which the heading term
+  carries). These are the :class:`~acslam_gym.slam.params.SLAMParams` fields of the motion
+  model whose noise grows with the motion (:meth:`NoiseEstimate.apply` with
+  ``motion_model=True``).
 """
 
 from __future__ import annotations
@@ -47,7 +57,10 @@ class NoiseEstimate:
     ``range_sd_fit`` / ``bearing_sd_fit`` are ``(a, b)`` of ``sd(r) = a + b r``.
     ``outlier_fraction`` counts observations beyond ``outlier_sigmas`` robust sds;
     ``far_range_fraction`` those off in range by more than 0.5 m. ``var_dx``, ``var_dy``,
-    ``var_dtheta`` are per step of ``dt`` (m^2, m^2, rad^2), fitted at ``horizon_s``.
+    ``var_dtheta`` are per step of ``dt`` (m^2, m^2, rad^2), fitted at ``horizon_s``;
+    ``var_dx_per_m``, ``var_dy_per_m`` (m^2 per m, at ``horizon_s``), ``var_dtheta_per_m``
+    (rad^2 per m) and ``var_dtheta_per_rad`` (rad^2 per rad, at ``model_horizon_s``) the
+    odometry motion model (module docstring).
     """
 
     n_observations: int
@@ -68,15 +81,27 @@ class NoiseEstimate:
     var_dx: float
     var_dy: float
     var_dtheta: float
+    model_horizon_s: float = 0.0
+    var_dx_per_m: float = 0.0
+    var_dy_per_m: float = 0.0
+    var_dtheta_per_m: float = 0.0
+    var_dtheta_per_rad: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def apply(self, params: SLAMParams) -> SLAMParams:
-        """``params`` with the fitted R and motion noise (:func:`with_noise`)."""
-        return with_noise(params, self.range_sd, self.bearing_sd,
-                          (math.sqrt(self.var_dx), math.sqrt(self.var_dy),
-                           math.sqrt(self.var_dtheta)))
+    def apply(self, params: SLAMParams, motion_model: bool = False) -> SLAMParams:
+        """``params`` with the fitted R and motion noise (:func:`with_noise`): the white
+        per-step noise, or with ``motion_model`` the noise that grows with the motion (the
+        per-step part set to zero)."""
+        if not motion_model:
+            return with_noise(params, self.range_sd, self.bearing_sd,
+                              (math.sqrt(self.var_dx), math.sqrt(self.var_dy),
+                               math.sqrt(self.var_dtheta)))
+        return replace(with_noise(params, self.range_sd, self.bearing_sd, (0.0, 0.0, 0.0)),
+                       var_dx_per_m=self.var_dx_per_m, var_dy_per_m=self.var_dy_per_m,
+                       var_dtheta_per_m=self.var_dtheta_per_m,
+                       var_dtheta_per_rad=self.var_dtheta_per_rad)
 
     def command_line(self) -> str:
         """The ``acslam replay`` options that set these values."""
@@ -102,6 +127,10 @@ class NoiseEstimate:
             f"motion per {self.dt:g} s step (fitted over {self.horizon_s:g} s windows, "
             f"{self.n_windows}): sd dx {math.sqrt(self.var_dx):.3g} m, dy "
             f"{math.sqrt(self.var_dy):.3g} m, dtheta {math.sqrt(self.var_dtheta):.3g} rad",
+            f"motion model (heading over {self.model_horizon_s:g} s windows): var_dx_per_m "
+            f"{self.var_dx_per_m:.3g}, var_dy_per_m {self.var_dy_per_m:.3g}, "
+            f"var_dtheta_per_m {self.var_dtheta_per_m:.3g}, var_dtheta_per_rad "
+            f"{self.var_dtheta_per_rad:.3g} (SLAMParams fields)",
             f"options: {self.command_line()}",
         ])
 
@@ -110,7 +139,8 @@ def with_noise(params: SLAMParams, range_sd: float | None = None,
                bearing_sd: float | None = None,
                motion_sd: tuple[float, float, float] | None = None) -> SLAMParams:
     """``params`` with the measurement noise sds (m, rad) and / or the per-step odometry
-    increment sds (m, m, rad). A new R keeps the new-landmark threshold at the same
+    increment sds (m, m, rad; the white model of Eq. 3: any noise growing with the motion
+    is switched off). A new R keeps the new-landmark threshold at the same
     Mahalanobis distance (``p0`` rescaled, :func:`~acslam_gym.slam.params.p0_from_mahalanobis`
     at ``DEFAULT_GATE_D2``)."""
     changes: dict[str, float] = {}
@@ -130,7 +160,8 @@ def with_noise(params: SLAMParams, range_sd: float | None = None,
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"motion {name} must be finite and >= 0, got {v!r}")
         changes.update(var_dx=float(motion_sd[0]) ** 2, var_dy=float(motion_sd[1]) ** 2,
-                       var_dtheta=float(motion_sd[2]) ** 2)
+                       var_dtheta=float(motion_sd[2]) ** 2, var_dx_per_m=0.0,
+                       var_dy_per_m=0.0, var_dtheta_per_m=0.0, var_dtheta_per_rad=0.0)
     return replace(params, **changes)
 
 
@@ -192,12 +223,35 @@ def motion_window_errors(log: SLAMLog, k: int) -> FloatArray:
     return err
 
 
+def motion_model_fit(log: SLAMLog, k: int) -> tuple[FloatArray, FloatArray]:
+    """Per component, the variances ``(per metre driven, per radian turned)`` that fit the
+    squared errors of the ``k``-step windows (:func:`motion_window_errors`) as ``a D + b A``
+    (non-negative least squares; ``D``, ``A`` the window's odometry path length and absolute
+    turn). Returns ``(per_m (3,), per_rad (3,))``."""
+    from scipy.optimize import nnls
+
+    err = motion_window_errors(log, k)
+    n = err.shape[0]
+    starts = np.arange(n) * k
+    odo = log.odometry[: n * k]
+    design = np.column_stack([np.add.reduceat(np.hypot(odo[:, 0], odo[:, 1]), starts),
+                              np.add.reduceat(np.abs(odo[:, 2]), starts)])
+    per_m, per_rad = np.zeros(3), np.zeros(3)
+    if not design.any():
+        return per_m, per_rad
+    for c in range(3):
+        coef, _ = nnls(design, err[:, c] ** 2)
+        per_m[c], per_rad[c] = coef
+    return per_m, per_rad
+
+
 def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
-                   outlier_sigmas: float = 5.0) -> NoiseEstimate:
+                   outlier_sigmas: float = 5.0, model_horizon_s: float = 10.0) -> NoiseEstimate:
     """Fit the measurement and motion noise of ``log`` against its ground truth (module
     docstring). Needs true poses, true landmarks and observation ids."""
-    if not (math.isfinite(horizon_s) and horizon_s > 0.0):
-        raise ValueError(f"horizon_s must be > 0, got {horizon_s!r}")
+    for name, value in (("horizon_s", horizon_s), ("model_horizon_s", model_horizon_s)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be > 0, got {value!r}")
     if not outlier_sigmas > 0.0:
         raise ValueError(f"outlier_sigmas must be > 0, got {outlier_sigmas!r}")
     r, e_r, e_b = measurement_residuals(log)
@@ -209,6 +263,9 @@ def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
     k = max(1, int(round(horizon_s / log.dt)))
     err = motion_window_errors(log, k)
     var = np.mean(err * err, axis=0) / k
+    short_per_m, _ = motion_model_fit(log, k)
+    k_model = max(1, min(int(round(model_horizon_s / log.dt)), log.n_steps))
+    long_per_m, long_per_rad = motion_model_fit(log, k_model)
     duration = float(log.times[-1] - log.times[0])
     return NoiseEstimate(
         n_observations=int(r.size),
@@ -229,4 +286,9 @@ def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
         var_dx=float(var[0]),
         var_dy=float(var[1]),
         var_dtheta=float(var[2]),
+        model_horizon_s=k_model * log.dt,
+        var_dx_per_m=float(short_per_m[0]),
+        var_dy_per_m=float(short_per_m[1]),
+        var_dtheta_per_m=float(long_per_m[2]),
+        var_dtheta_per_rad=float(long_per_rad[2]),
     )

@@ -285,19 +285,33 @@ class SLAMParams:
 
     @classmethod
     def mrclam(cls, **overrides: Any) -> SLAMParams:
-        """A starting point for the UTIAS MRCLAM dataset (camera range-bearing to barcoded
-        landmarks, 0.02 s odometry steps). Rough, documented guesses: range sd 0.14 m,
-        bearing sd 0.05 rad, 1 mm / 2 mrad increment noise per step, the gate out to 10 m
-        over the camera's 60-degree view (the existence misses need the real view), no edge
-        dropping (a point detector, no clipped circle fits), and a small existence miss
-        (0.2: the camera reports a post in only a fraction of its frames). The noise
-        models fitted to a log (:func:`acslam_gym.slam.noise.estimate_noise`) were tried on
-        the simulated recordings and not adopted (docs/results.md)."""
-        var_range, var_bearing = 0.02, 0.05**2
+        """One preset for recordings of the UTIAS MRCLAM kind (a monocular camera measuring
+        range and bearing to barcoded posts at 0.5-8.6 m over a 60-degree view, about 1.7
+        measurements a second, (v, omega) odometry at 0.02 s steps). Its noise models are
+        the measured ones (:func:`acslam_gym.slam.noise.estimate_noise`, rounded, the same
+        for every robot and log; docs/results.md):
+
+        * R: range sd 0.11 m, bearing sd 0.9 deg (the camera's inlier noise; MRCLAM's own
+          figures are 0.08-0.12 m and 0.6-1.1 deg),
+        * the odometry motion model, noise growing with the motion driven and none when the
+          robot stands still: heading 0.02 rad^2 per metre and 0.008 rad^2 per radian
+          turned (fitted over 10 s windows: the odometry error is correlated in time, and a
+          60-degree camera leaves the filter on odometry for seconds at a time), forward
+          3e-4 m^2 and lateral 1e-4 m^2 per metre;
+
+        the gate out to 10 m over the camera's 60-degree view (the existence misses need the
+        real view), no edge dropping (a point detector, no clipped circle fits), and a
+        small existence miss (0.2: the camera reports a post in only a fraction of its
+        frames)."""
+        var_range, var_bearing = 0.11**2, math.radians(0.9) ** 2
         base = cls(
-            var_dx=1e-6,
-            var_dy=1e-6,
-            var_dtheta=4e-6,
+            var_dx=0.0,
+            var_dy=0.0,
+            var_dtheta=0.0,
+            var_dx_per_m=3e-4,
+            var_dy_per_m=1e-4,
+            var_dtheta_per_m=2e-2,
+            var_dtheta_per_rad=8e-3,
             var_range=var_range,
             var_bearing=var_bearing,
             p0=p0_from_mahalanobis(DEFAULT_GATE_D2, var_range, var_bearing),

@@ -150,10 +150,10 @@ CI_KEYS = ("rmse_m", "rmse_over_odometry", "landmark_ratio")
 def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per (dataset, robot, filter): mean of :data:`SUMMARY_KEYS` over the seeds,
     with the sample sd and the Student-t 95 % interval over the seeds of :data:`CI_KEYS`
-    (``KEY_sd``, ``KEY_ci95``: None with one seed). With more than one robot of a dataset
-    also one row per (dataset, filter) with ``robot`` ``"all"``: the mean over the robots of
-    their means, its interval over the robots (the seeds of one log are not independent
-    draws of the log, so the robots are the replicates)."""
+    (``KEY_sd``, ``KEY_ci95`` clipped at 0: None with one seed). With more than one robot
+    of a dataset also one row per (dataset, filter) with ``robot`` ``"all"``: the mean over
+    the robots of their means, its interval over the robots (the seeds of one log are not
+    independent draws of the log, so the robots are the replicates)."""
     from acslam_gym.stats import mean_ci
 
     groups: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
@@ -169,7 +169,7 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             vals = [r[key] for r in runs if r.get(key) is not None]
             row[key] = float(np.mean(vals)) if vals else None
             if key in CI_KEYS:
-                ci = mean_ci(vals)
+                ci = mean_ci(vals, lo=0.0)
                 row[key + "_sd"], row[key + "_ci95"] = ci["std"], ci["ci95"]
         rows.append(row)
     pooled: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -185,7 +185,7 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             vals = [r[key] for r in per_robot if r.get(key) is not None]
             row[key] = float(np.mean(vals)) if vals else None
             if key in CI_KEYS:
-                ci = mean_ci(vals)
+                ci = mean_ci(vals, lo=0.0)
                 row[key + "_sd"], row[key + "_ci95"] = ci["std"], ci["ci95"]
         rows.append(row)
     return rows

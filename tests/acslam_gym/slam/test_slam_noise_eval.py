@@ -102,6 +102,41 @@ def test_estimate_noise_recovers_white_motion_noise():
         assert est.var_dy == pytest.approx(var[1], rel=0.15 if horizon < 0.1 else 1.0)
 
 
+def test_estimate_noise_recovers_motion_noise_that_grows_with_the_motion():
+    """A log whose heading noise is var per metre driven plus var per radian turned (and
+    none when still): the odometry motion model fit recovers both at any window length, and
+    apply(motion_model=True) puts them in the parameters with no per-step part."""
+    rng = np.random.default_rng(3)
+    n = 40000
+    # 400-step stretches of driving straight, turning in place, both, and standing still
+    kind = (np.arange(n) // 400) % 4
+    dist = np.where((kind == 0) | (kind == 2), rng.uniform(0.0, 0.01, n), 0.0)
+    turn = np.where((kind == 1) | (kind == 2), rng.uniform(-0.02, 0.02, n), 0.0)
+    per_m, per_rad = 2e-2, 8e-3
+    odo = np.column_stack([dist, np.zeros(n), turn])  # the commands, as MRCLAM logs them
+    true_inc = odo.copy()
+    true_inc[:, 2] += rng.standard_normal(n) * np.sqrt(per_m * dist + per_rad * np.abs(turn))
+    poses = np.zeros((n + 1, 3))
+    for t in range(n):
+        poses[t + 1] = compose_poses(poses[t : t + 1], true_inc[t : t + 1])[0]
+    log = SLAMLog(odo, np.array([3, 9]), np.array([1.0, 2.0]), np.array([0.1, 0.2]),
+                  np.array([0, 1]), dt=0.05, true_poses=poses,
+                  true_landmarks=np.array([[1.0, 0.5], [-0.5, 2.0]]),
+                  true_landmark_ids=np.array([0, 1]))
+    for horizon in (1.0, 10.0):
+        est = estimate_noise(log, model_horizon_s=horizon)
+        assert est.model_horizon_s == pytest.approx(horizon)
+        # 200 windows of 10 s: a chi-square(1) mean of that many is good to ~30 %
+        assert est.var_dtheta_per_m == pytest.approx(per_m, rel=0.3)
+        assert est.var_dtheta_per_rad == pytest.approx(per_rad, rel=0.3)
+    params = est.apply(SLAMParams.mrclam(), motion_model=True)
+    assert params.scaled_motion_noise and params.var_dtheta == 0.0
+    assert params.var_dtheta_per_m == est.var_dtheta_per_m
+    assert "var_dtheta_per_m" in est.summary()
+    with pytest.raises(ValueError, match="model_horizon_s"):
+        estimate_noise(log, model_horizon_s=-1.0)
+
+
 def test_estimate_noise_needs_ground_truth():
     log = _white_noise_log((1e-6, 1e-6, 1e-6), n=50)
     log.true_landmarks = None

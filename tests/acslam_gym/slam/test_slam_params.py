@@ -44,7 +44,12 @@ def test_presets():
                                                       nf.var_bearing))
     assert SLAMParams.paper(n_particles=30).n_particles == 30
     assert SLAMParams.noise_free(known_correspondence=True).known_correspondence
-    assert SLAMParams.mrclam().max_range > 1.1
+    mr = SLAMParams.mrclam()
+    assert mr.max_range > 1.1
+    # the measured camera noise and an odometry motion model (none when standing still)
+    assert mr.var_range == pytest.approx(0.11**2) and mr.scaled_motion_noise
+    assert mr.motion_variances.tolist() == [0.0, 0.0, 0.0] and mr.var_dtheta_per_m > 0
+    assert not SLAMParams.paper().scaled_motion_noise
 
 
 @pytest.mark.parametrize(

@@ -407,10 +407,12 @@ def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, 
 
 
 @njit(cache=True, _nrt=False)
-def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11):
+def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11, full=True):
     """Eq. 8-9 for one measurement, in place on the pose Gaussian (``mean`` (3,), ``cov``
     (3, 3)); returns the log-likelihood of the measurement under it (the weight "that
-    includes the motion noise").
+    includes the motion noise"). With ``full=False`` only the mean moves (Eq. 9) and 0.0 is
+    returned: ACSLAM's last match of a step, whose pose is the mean (nothing reads the
+    covariance) and whose weight is Eq. 5 of the association.
 
     H_s (Eq. 10, from H_theta) and the innovation (n0, n1) are linearised at ``s0``; the
     innovation at the current mean is ``nu - H_s (mean - s0)``. The Kalman form
@@ -444,6 +446,8 @@ def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11):
     mean[0] += k00 * e0 + k01 * e1  # mu += K nu
     mean[1] += k10 * e0 + k11 * e1
     mean[2] = wrap(mean[2] + k20 * e0 + k21 * e1)
+    if not full:
+        return 0.0
     # Sigma -= K S K^T = K (Sigma H^T)^T, kept symmetric
     c00 = cov[0, 0] - (k00 * p0 + k01 * q0)
     c11 = cov[1, 1] - (k10 * p1 + k11 * q1)
@@ -952,7 +956,8 @@ def sector_box(poses, n, radius, half_fov):
     x0 = x1 = poses[0, 0]
     y0 = y1 = poses[0, 1]
     for m in range(n):
-        spread = max(spread, abs(wrap(poses[m, 2] - th0)))
+        d = abs(poses[m, 2] - th0)  # headings in (-pi, pi]: |wrap(d)| = min(d, 2 pi - d)
+        spread = max(spread, min(d, TWO_PI - d))
         x0 = min(x0, poses[m, 0])
         x1 = max(x1, poses[m, 0])
         y0 = min(y0, poses[m, 1])
@@ -1202,9 +1207,14 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
         associate_eq5(ll, d2, n_z, n_c, log_p0, gate_d2, new_d2, owner, match, best, assign)
         # importance weight and proposal
         inc = 0.0
+        last = -1  # ACSLAM's last match: Eq. 9 alone (see proposal_eq8_9)
         if refines:
             s0[0], s0[1], s0[2] = x, y, th
             mean[0], mean[1], mean[2] = x, y, th
+            if not samples_refined:
+                for j in range(n_z):
+                    if match[j] >= 0:
+                        last = j
         for j in range(n_z):
             ci = match[j]
             if ci < 0:
@@ -1215,7 +1225,8 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                 continue
             t = terms[ci]
             lik = proposal_eq8_9(mean, pose_cov[m], s0, t[2], t[3], t[4], t[5],
-                                 z[j, 0] - t[0], wrap(z[j, 1] - t[1]), t[6], t[7], t[8])
+                                 z[j, 0] - t[0], wrap(z[j, 1] - t[1]), t[6], t[7], t[8],
+                                 j != last)
             inc += lik if samples_refined else best[j]
         if refines:
             final_pose_eq8_9(poses, m, mean, pose_cov[m], eps_pose, samples_refined, chol)

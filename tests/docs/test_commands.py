@@ -216,6 +216,8 @@ def check(cmd: Command, tmp: Path) -> list[str]:
 
 def _stand_in(value: str, kind: str, tmp: Path) -> str:
     """An input path: the repository's file if it has one, else an empty stand-in."""
+    if kind == "map_arg" and "," in value:  # a list of maps: each stood in on its own
+        return ",".join(_stand_in(v, kind, tmp) for v in value.split(","))
     if kind == "map_arg" and not re.search(r"\.(png|pgm|yaml|yml)$", value):
         return value  # a preset name
     if (ROOT / value).exists():

@@ -12,8 +12,10 @@ CESLAM         sample of Eq. 8-9               inside the gate      fixed
 ACSLAM         Eq. 3, refined by Eq. 8-9 mean  inside the gate      Eq. 14-16
 =============  ==============================  ===================  ====================
 
-**A step** ``step(odometry, ranges, bearings, ids=None)``, per particle
-(:func:`.kernels.step_unknown`, :func:`.kernels.step_known`):
+**A step** ``step(odometry, ranges, bearings, ids=None)`` is one compiled call,
+:func:`.kernels.filter_step`, on the filter's :class:`.kernels.FilterState` (its arrays,
+constants and generator as one argument: see docs/reference/filters.md, "A step called
+from Python"); per particle (:func:`.kernels.step_unknown`, :func:`.kernels.step_known`):
 
 1. Predict from the odometry increment (Eq. 3). FastSLAM 2.0 / CESLAM keep the noise-free
    prediction as the mean of a pose Gaussian with the motion covariance; FastSLAM 1.0 /
@@ -62,8 +64,9 @@ from the refined pose; the population of the next generation is P of Eq. 16.
 
 **Randomness**: per step the filter draws, from the ``numpy.random.Generator`` it was given,
 the Eq. 3 noise (M, 3) (FastSLAM 1.0 / ACSLAM, when the motion noise is not zero), the
-proposal draw (M, 3) (FastSLAM 2.0 / CESLAM) and, when it resamples, one uniform; the
-kernels take these draws. A seeded run is therefore the same bit for bit in every process.
+proposal draw (M, 3) (FastSLAM 2.0 / CESLAM) and, when it resamples, one uniform, in that
+order (inside :func:`.kernels.filter_step`, after the input checks); the equation kernels
+take these draws. A seeded run is therefore the same bit for bit in every process.
 
 **Operation counts** (:attr:`SLAMFilter.operation_counts`): pairs on which Eq. 4-7 were
 evaluated, gate tests, particle-steps and landmark updates since :meth:`SLAMFilter.reset`.

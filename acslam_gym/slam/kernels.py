@@ -28,9 +28,12 @@ kernel                             equations
 
 :func:`step_unknown` and :func:`step_known` run one filter step from these (the four filters
 differ only in flags, see :mod:`.filters`); :func:`resample_particles` makes the next
-generation. Randomness is never drawn here: the kernels take standard-normal and uniform
-draws made by the caller from its ``numpy.random.Generator``, so a seeded run is the same
-bit for bit in every process.
+generation. :func:`filter_step` is a step as called from Python (input selection, room
+check, the draws, the step, in one call on the filter's :class:`FilterState`), and
+:func:`filter_log` a whole recorded log in one call. Randomness: the equation kernels take
+standard-normal and uniform draws as arguments; only :func:`filter_step` and
+:func:`filter_log` draw them, from the caller's ``numpy.random.Generator`` and in a fixed
+order, so a seeded run is the same bit for bit in every process, stepped or over a log.
 
 Kernels that allocate no array are compiled with ``_nrt=False``: numba then emits no
 reference counting in them. With it, every array argument of a call that is not inlined

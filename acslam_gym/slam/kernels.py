@@ -84,6 +84,9 @@ PAIR_EVALS, GATE_TESTS, PARTICLE_STEPS, LANDMARK_UPDATES = 0, 1, 2, 3
 COUNTER_NAMES = ("pair_evaluations", "gate_tests", "particle_steps", "landmark_updates")
 #: Resamplings between two checks for dirty slots that became identical in every row.
 CLEAN_CHECK_EVERY = 8
+#: The provisional-landmark decay (:func:`existence_sweep`) visits a particle's newest
+#: slots only, this many: the cost of a step stays independent of the map's size.
+DECAY_WINDOW = 128
 
 
 @njit(cache=True)
@@ -605,15 +608,31 @@ def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d
 
 
 @njit(cache=True)
-def existence_sweep(exist, count, m, decay, remove, doomed, dirty, written, dirty_list,
-                    n_dirty):
+def existence_sweep(exist, count, m, decay, remove, slot_of, n_c, doomed, dirty, written,
+                    dirty_list, n_dirty):
     """After the misses of particle m's step: its provisional landmarks (existence log odds
     <= 0, never re-observed more often than missed; a landmark made this step included)
-    lose ``decay``, so one that is never seen again, in view or not, is removed after
-    about ``-remove / decay`` steps with observations. Returns the number of landmarks now
-    below ``remove`` (missed or decayed), their slots (ascending) in ``doomed``."""
+    among its newest ``DECAY_WINDOW`` slots lose ``decay``, so one that is never seen
+    again, in view or not, is removed after about ``-remove / decay`` steps with
+    observations. New landmarks are appended, so the newest slots hold the provisional
+    ones, and the sweep's cost does not grow with the map. Returns the number of landmarks
+    now below ``remove`` (decayed, or missed: the step's candidates ``slot_of[:n_c]``),
+    their slots (ascending) in ``doomed``."""
+    lo = max(count[m] - DECAY_WINDOW, 0)
     n_doomed = 0
-    for k in range(count[m]):
+    for ci in range(n_c):  # missed landmarks below the window
+        k = slot_of[ci]
+        if k < lo and exist[m, k] < remove:
+            doomed[n_doomed] = k
+            n_doomed += 1
+    for a in range(1, n_doomed):  # ascending (insertion sort of a few slots)
+        k = doomed[a]
+        b = a - 1
+        while b >= 0 and doomed[b] > k:
+            doomed[b + 1] = doomed[b]
+            b -= 1
+        doomed[b + 1] = k
+    for k in range(lo, count[m]):
         if exist[m, k] <= 0.0 and decay > 0.0:
             exist[m, k] -= decay
             mark_dirty(dirty, written, dirty_list, n_dirty, k)
@@ -1265,8 +1284,8 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
         if manage_existence and n_z:
             existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d2,
                              exist_miss, view_range, view_half_fov)
-            n_doomed = existence_sweep(exist, count, m, exist_decay, exist_remove, doomed,
-                                       dirty, written, dirty_list, n_dirty)
+            n_doomed = existence_sweep(exist, count, m, exist_decay, exist_remove, slot_of,
+                                       n_c, doomed, dirty, written, dirty_list, n_dirty)
             for d in range(n_doomed - 1, -1, -1):
                 k = doomed[d]
                 remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k)

@@ -140,8 +140,9 @@ class SLAMParams:
             existence_miss`` misses.
         existence_decay: the fall per step with observations of a provisional landmark's
             log odds (at most 0: never re-observed more often than missed), in view or
-            not; so a landmark made from a spurious observation and never seen again is
-            removed after ``-existence_remove / existence_decay`` steps with observations
+            not, among the particle's newest ``kernels.DECAY_WINDOW`` (128) landmarks; so
+            a landmark made from a spurious observation and never seen again is removed
+            after ``-existence_remove / existence_decay`` steps with observations
             (default 0.005: 300 such steps, 30 s on Case I, about 1.5 laps of its tour:
             shorter lifetimes removed real landmarks seen once per lap before the loop
             closed, which broke the loop closure). 0 keeps provisional landmarks until

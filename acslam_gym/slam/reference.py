@@ -25,6 +25,10 @@ from numpy.typing import ArrayLike
 from .params import SLAMParams
 from .types import FloatArray, IntArray
 
+#: The decay of provisional landmarks acts on a particle's newest slots only, this many (a
+#: landmark is appended when made); the compiled kernels use the same bound.
+DECAY_WINDOW = 128
+
 #: Predicted ranges are clamped to this (m) before dividing by them.
 MIN_RANGE = 1e-6
 LOG_2PI = math.log(2.0 * math.pi)
@@ -408,7 +412,8 @@ class ReferenceFilter:
         """Existence log odds: every candidate no observation explains (matched, or a
         rejected observation within ``new_landmark_d2``) that lies inside the sensor's view
         from the final pose loses ``existence_miss``; then every provisional landmark (log
-        odds <= 0) loses ``existence_decay``; those below ``existence_remove`` are removed,
+        odds <= 0) among the newest ``DECAY_WINDOW`` loses ``existence_decay``; those
+        below ``existence_remove`` are removed,
         the particle's last landmark taking the slot (highest slot first)."""
         p = self.p
         for c, k in enumerate(cands):
@@ -418,7 +423,8 @@ class ReferenceFilter:
             z_hat = predict_measurement(q.pose, q.lm[k])
             if z_hat[0] <= p.view_range and abs(z_hat[1]) <= p.view_half_fov:
                 q.exist[k] -= p.existence_miss
-        for k in range(len(q.exist)):
+        newest = range(max(len(q.exist) - DECAY_WINDOW, 0), len(q.exist))
+        for k in newest:
             if q.exist[k] <= 0.0 and p.existence_decay > 0.0:
                 q.exist[k] -= p.existence_decay
         doomed = [k for k in range(len(q.exist)) if q.exist[k] < p.existence_remove]

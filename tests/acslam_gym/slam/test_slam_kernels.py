@@ -677,3 +677,31 @@ def test_whole_log_call_rejects_bad_input_like_step():
     np.testing.assert_array_equal(f.poses, g.poses)
     with pytest.raises(ValueError, match="offsets"):
         f.filter_log(log.odometry, log.offsets[:-1], r, log.obs_bearing, None, *out)
+
+
+def test_existence_sweep_decays_the_newest_slots_and_dooms_missed_older_ones():
+    """kernels.existence_sweep: the decay acts on the newest DECAY_WINDOW slots only (a
+    step's cost does not grow with the map); a landmark below that window is doomed when a
+    miss of this step (a candidate) took it below existence_remove; doomed slots ascend."""
+    w = kernels.DECAY_WINDOW
+    n_lm = w + 50
+    exist = np.full((1, n_lm), 3.0)
+    exist[0, 5] = 0.0        # provisional, below the window: no decay
+    exist[0, 10] = -1.6      # missed this step (a candidate) below existence_remove
+    exist[0, 20] = -1.7      # as low, but not a candidate of this step: not doomed here
+    exist[0, n_lm - 1] = 0.0  # provisional in the window: decays
+    exist[0, n_lm - 2] = -1.45  # in the window, decays below existence_remove
+    count = np.array([n_lm])
+    slot_of = np.array([10, 3, n_lm - 1], dtype=np.int64)
+    doomed = np.zeros(n_lm, dtype=np.int64)
+    dirty = np.zeros(n_lm, dtype=np.bool_)
+    written = np.zeros(n_lm, dtype=np.bool_)
+    dirty_list = np.zeros(n_lm, dtype=np.int64)
+    n_dirty = np.zeros(1, dtype=np.int64)
+    n_doomed = kernels.existence_sweep(exist, count, 0, 0.1, -1.5, slot_of, 3, doomed, dirty,
+                                       written, dirty_list, n_dirty)
+    assert doomed[:n_doomed].tolist() == [10, n_lm - 2]
+    assert exist[0, 5] == 0.0 and exist[0, 20] == -1.7
+    np.testing.assert_allclose(exist[0, [n_lm - 2, n_lm - 1]], [-1.55, -0.1])
+    assert sorted(dirty_list[:n_dirty[0]].tolist()) == [n_lm - 2, n_lm - 1]
+    assert ref.DECAY_WINDOW == w

@@ -95,6 +95,9 @@ def test_explorer_drives_the_emulated_robot_end_to_end():
             obs, info = env.reset(seed=0)
             explorer.reset()
             assert "true_pose" not in info and env.observation_space.contains(obs)
+            # the first step loads (or compiles) the explorer's and the SLAM layer's
+            # kernels: the rate below is that of the steps after it
+            obs, reward, terminated, truncated, info = env.step(explorer.act(obs))
             t0 = time.monotonic()
             while time.monotonic() - t0 < t_run and not explorer.done:
                 obs, reward, terminated, truncated, info = env.step(explorer.act(obs))

@@ -49,8 +49,15 @@ def rasterise_obstacles(spec: MapSpec, resolution: float) -> NDArray[np.bool_]:
     return blocked
 
 
-#: Bearing bins of the precomputed disc of window cells (each ``2 pi / _BINS`` wide).
+#: Most bearing bins of the precomputed disc of window cells (each ``2 pi / bins`` wide):
+#: a disc of radius k cells gets the power of two nearest above its rim's ``2 pi k`` cells,
+#: from 64 to this (:func:`disc_bins`), so a bin holds about one rim cell.
 _BINS = 1024
+
+
+def disc_bins(k: int) -> int:
+    """Bearing bins of the disc of radius ``k`` cells (:func:`_disc_offsets`)."""
+    return int(min(_BINS, max(64, 1 << math.ceil(math.log2(max(2.0 * math.pi * k, 1.0))))))
 #: Cells nearer than this (cell units) to the robot's cell are tested without culling.
 _NEAR_CELLS = 4.0
 #: Largest offset (cell units) of the robot from its cell's centre: half the diagonal.
@@ -68,8 +75,9 @@ def _disc_offsets(
     """The cells around the robot's cell that a scan can reach, by bearing bin and distance.
 
     Returns the cell offsets ``(ox, oy)`` (cells) from the robot's cell, their centre
-    distances ``d`` (cells) and ``start`` (``_BINS + 1``,): the cells of bin ``b`` (bearing
-    of the offset in ``[-pi + b w, -pi + (b + 1) w)``, ``w = 2 pi / _BINS``) are
+    distances ``d`` (cells) and ``start`` (``bins + 1``,, ``bins = disc_bins(k)``): the
+    cells of bin ``b`` (bearing of the offset in ``[-pi + b w, -pi + (b + 1) w)``,
+    ``w = 2 pi / bins``) are
     ``start[b]:start[b + 1]``, nearest first. Read-only, shared by every grid with the same
     scanner.
     """
@@ -79,11 +87,12 @@ def _disc_offsets(
     # a cell's centre is at most _HALF_DIAG cells nearer to the robot than to its cell's
     near = dist - _HALF_DIAG <= (max_range + 0.5 * res) / res + 1e-9
     ox, oy, dist = ox[near], oy[near], dist[near]
-    width = 2.0 * np.pi / _BINS
-    b = np.floor((np.arctan2(oy, ox) + np.pi) / width).astype(np.intp) % _BINS
+    bins = disc_bins(k)
+    width = 2.0 * np.pi / bins
+    b = np.floor((np.arctan2(oy, ox) + np.pi) / width).astype(np.intp) % bins
     order = np.lexsort((dist, b))
     ox, oy, dist, b = ox[order], oy[order], dist[order], b[order]
-    start = np.searchsorted(b, np.arange(_BINS + 1)).astype(np.intp)
+    start = np.searchsorted(b, np.arange(bins + 1)).astype(np.intp)
     out = (ox.astype(np.intp), oy.astype(np.intp), dist.astype(np.float64), start)
     for a in out:
         a.flags.writeable = False
@@ -125,6 +134,7 @@ def mark_seen(
     flat: NDArray[np.intp],
     dist: NDArray[np.float64],
     start: NDArray[np.intp],
+    near: NDArray[np.intp],
     base: int,
     res: float,
     cx: NDArray[np.float64],
@@ -147,7 +157,8 @@ def mark_seen(
 
     The work follows the beams: the cells come by bearing bin (``start``, nearest first,
     centre distances ``dist`` in cells from the robot's cell, :func:`_disc_offsets`), and
-    only the bins the field of view can reach are walked, each only as far as the
+    only the bins the field of view can reach are walked (after the cells within
+    ``_NEAR_CELLS`` of the robot's cell, indices into the disc in ``near``), each as far as the
     farthest reach of the beams that can point into it. Both bounds allow for the robot
     being anywhere in its cell (``asin(HALF_DIAG / d)`` of bearing, ``HALF_DIAG`` cells of
     distance), so the cells marked are those of the test applied to every cell.
@@ -159,32 +170,31 @@ def mark_seen(
         r = ranges[j]
         reach[j] = max_range if r >= max_range else r + half_cell
         far = max(far, reach[j])
-    width = 2.0 * math.pi / _BINS
+    n_bins = start.shape[0] - 1
+    width = 2.0 * math.pi / n_bins
     slack = math.asin(min(1.0, _HALF_DIAG / _NEAR_CELLS)) + width + _ANGLE_SLACK
     # a field of view near a full turn: no culling by bearing (bins wrap around)
     full = half_fov + slack >= math.pi - width
     new = 0
     tested = 0
-    # the cells next to the robot first, in every bin (their bearing is the least certain)
-    for b in range(_BINS):
-        for i in range(start[b], start[b + 1]):
-            if dist[i] > _NEAR_CELLS:
-                break
-            c = base + flat[i]
-            if todo[c]:
-                tested += 1
-                if _seen_test(c, cx, cy, x, y, th, a0, da, half_fov, ranges, half_cell,
-                              max_range):
-                    seen[c] = True
-                    todo[c] = False
-                    new += 1
+    # the cells next to the robot first, in every bin (their bearing is the least certain):
+    # ``near`` lists them (the disc's cells within _NEAR_CELLS, in its order)
+    for i in near:
+        c = base + flat[i]
+        if todo[c]:
+            tested += 1
+            if _seen_test(c, cx, cy, x, y, th, a0, da, half_fov, ranges, half_cell,
+                          max_range):
+                seen[c] = True
+                todo[c] = False
+                new += 1
     if full:
-        b_lo, b_hi = 0, _BINS - 1
+        b_lo, b_hi = 0, n_bins - 1
     else:
         b_lo = int(math.floor((th - half_fov - slack + math.pi) / width))
         b_hi = int(math.floor((th + half_fov + slack + math.pi) / width))
     for bb in range(b_lo, b_hi + 1):
-        b = bb % _BINS
+        b = bb % n_bins
         # the bin's bearings relative to the heading
         mid = ((-math.pi + (b + 0.5) * width - th + math.pi) % (2.0 * math.pi)) - math.pi
         for i in range(start[b], start[b + 1]):
@@ -313,6 +323,7 @@ class CoverageGrid:
         ox, oy, self._disc_dist, self._disc_start = _disc_offsets(
             self._k, self.resolution, self.max_range)
         self._disc_flat = oy * self._row + ox
+        self._disc_near = np.flatnonzero(self._disc_dist <= _NEAR_CELLS).astype(np.intp)
         self.last_tested = 0
 
     @property
@@ -341,7 +352,8 @@ class CoverageGrid:
         if 0.0 <= x and 0.0 <= y and ix < nx and iy < ny:
             base = (iy + self._pad) * self._row + ix + self._pad
             new, tested = mark_seen(
-                self._disc_flat, self._disc_dist, self._disc_start, base, res,
+                self._disc_flat, self._disc_dist, self._disc_start, self._disc_near, base,
+                res,
                 self._cx_flat, self._cy_flat, x, y, th, self._a0, self._da, self._half_fov,
                 r, 0.5 * res, self.max_range, self._todo_flat, self._seen_flat)
         else:  # outside the grid: the plain window, bounds-checked

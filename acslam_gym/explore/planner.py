@@ -45,7 +45,7 @@ from scipy.sparse import coo_matrix, dia_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from ..angles import wrap_angle
-from ..coverage import _BINS, _HALF_DIAG, _NEAR_CELLS, _disc_offsets
+from ..coverage import _HALF_DIAG, _NEAR_CELLS, _disc_offsets
 from .frontiers import _covered_core
 from .params import ExploreParams
 
@@ -154,7 +154,8 @@ def _scan_candidates(
     anywhere in its cell: ``asin(HALF_DIAG / d)`` of bearing, ``HALF_DIAG`` cells of
     distance)."""
     n = angles.shape[0]
-    width = 2.0 * math.pi / _BINS
+    n_bins = start.shape[0] - 1
+    width = 2.0 * math.pi / n_bins
     far = 0.0
     for j in range(n):
         far = max(far, ranges[j])
@@ -167,7 +168,7 @@ def _scan_candidates(
     slack = math.asin(_HALF_DIAG / _NEAR_CELLS) + 0.5 * width + 1e-6
     full = max(abs(lo_fov), abs(hi_fov)) + slack >= math.pi - width
     m = 0
-    for b in range(_BINS):
+    for b in range(n_bins):
         mid = ((-math.pi + (b + 0.5) * width - th + math.pi) % (2.0 * math.pi)) - math.pi
         for i in range(start[b], start[b + 1]):
             d = dist[i]

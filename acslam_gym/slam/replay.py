@@ -154,8 +154,6 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     of a dataset also one row per (dataset, filter) with ``robot`` ``"all"``: the mean over
     the robots of their means, its interval over the robots (the seeds of one log are not
     independent draws of the log, so the robots are the replicates)."""
-    from acslam_gym.stats import mean_ci
-
     groups: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
     for r in records:
         groups.setdefault((r["dataset"], r["robot"], r["filter"]), []).append(r)
@@ -165,12 +163,7 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
                                "runs": len(runs),
                                "true_landmarks": runs[0].get("true_landmarks"),
                                "odometry_rmse_m": runs[0].get("odometry_rmse_m")}
-        for key in SUMMARY_KEYS:
-            vals = [r[key] for r in runs if r.get(key) is not None]
-            row[key] = float(np.mean(vals)) if vals else None
-            if key in CI_KEYS:
-                ci = mean_ci(vals, lo=0.0)
-                row[key + "_sd"], row[key + "_ci95"] = ci["std"], ci["ci95"]
+        _fill_means(row, runs)
         rows.append(row)
     pooled: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in rows:
@@ -181,14 +174,22 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row = {"dataset": dataset, "robot": "all", "filter": name,
                "runs": sum(r["runs"] for r in per_robot),
                "true_landmarks": per_robot[0]["true_landmarks"], "odometry_rmse_m": None}
-        for key in SUMMARY_KEYS:
-            vals = [r[key] for r in per_robot if r.get(key) is not None]
-            row[key] = float(np.mean(vals)) if vals else None
-            if key in CI_KEYS:
-                ci = mean_ci(vals, lo=0.0)
-                row[key + "_sd"], row[key + "_ci95"] = ci["std"], ci["ci95"]
+        _fill_means(row, per_robot)
         rows.append(row)
     return rows
+
+
+def _fill_means(row: dict[str, Any], runs: list[dict[str, Any]]) -> None:
+    """``row[key]``: the mean over ``runs`` of each summary key (``None`` where no run has
+    it), with the standard deviation and 95 % interval (clipped at 0) of the CI keys."""
+    from acslam_gym.stats import mean_ci
+
+    for key in SUMMARY_KEYS:
+        vals = [r[key] for r in runs if r.get(key) is not None]
+        row[key] = float(np.mean(vals)) if vals else None
+        if key in CI_KEYS:
+            ci = mean_ci(vals, lo=0.0)
+            row[key + "_sd"], row[key + "_ci95"] = ci["std"], ci["ci95"]
 
 
 def _f(x: Any, nd: int) -> str:

@@ -1091,7 +1091,8 @@ def step_scratch(n_slots, n_obs):
     the spatial index query's marks, per candidate its slot and Eq. 4-7 terms, log Eq. 5 and
     d^2 per (observation, candidate), the association's owner / match / best, the pose
     Gaussian (s0, mean) and its Cholesky factor, the landmarks to remove. Made once per
-    :func:`filter_log` call (or per capacity of the filter), not once per step."""
+    :func:`filter_log` call; :func:`filter_step` (a step called from Python) makes it once
+    per step."""
     return (np.empty(n_slots, np.int64), np.empty(n_slots, np.bool_),
             np.empty(n_slots, np.int64), np.empty((n_slots, 9)),
             np.empty((n_obs, n_slots)), np.empty((n_obs, n_slots)),

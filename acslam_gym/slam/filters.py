@@ -431,8 +431,9 @@ class SLAMFilter:
         if n > self._eps_motion.shape[0]:
             self._allocate_scratch()
         while True:  # one call; again after growing the arrays if the step needs room
-            code, n_z, ess, n_next, n_new = kernels.filter_step(self._state(), n, odo, r, b,
-                                                                id_arr)
+            state = self._state()
+            code, n_z, ess, n_next, n_new = kernels.filter_step(state, n, odo, r, b, id_arr,
+                                                                self._work)
             if code == kernels.STEP_DONE:
                 break
             if code < 0:
@@ -458,7 +459,8 @@ class SLAMFilter:
     def _state(self) -> kernels.FilterState:
         """The filter's arrays, constants and generator as one argument of
         :func:`.kernels.filter_step`, made again after any array was reallocated (or the
-        generator replaced)."""
+        generator replaced), with the step's scratch (:func:`.kernels.step_scratch`) for
+        the arrays' capacity."""
         key = (self._ps.layout, self._grid.layout, self._rng)
         if self._packed is None or self._packed_key != key:
             ps, grid = self._ps, self._grid
@@ -472,6 +474,7 @@ class SLAMFilter:
                 *self._select_args, self._scaled_motion, self._draw_motion,
                 *self._model_args, grid.cell, self._always_resamples, self.adapts_population,
                 *self._population_args)
+            self._work = kernels.step_scratch(ps.state()[3].shape[1], self._z.shape[0])
             self._packed_key = key
         return self._packed
 

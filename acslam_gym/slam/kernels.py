@@ -1091,8 +1091,8 @@ def step_scratch(n_slots, n_obs):
     the spatial index query's marks, per candidate its slot and Eq. 4-7 terms, log Eq. 5 and
     d^2 per (observation, candidate), the association's owner / match / best, the pose
     Gaussian (s0, mean) and its Cholesky factor, the landmarks to remove. Made once per
-    :func:`filter_log` call; :func:`filter_step` (a step called from Python) makes it once
-    per step."""
+    :func:`filter_log` call, and by the filter once per capacity for :func:`filter_step`,
+    not once per step."""
     return (np.empty(n_slots, np.int64), np.empty(n_slots, np.bool_),
             np.empty(n_slots, np.int64), np.empty((n_slots, 9)),
             np.empty((n_obs, n_slots)), np.empty((n_obs, n_slots)),
@@ -1538,7 +1538,7 @@ STEP_DONE, STEP_NEEDS_ROOM = 0, 1
 
 
 @njit(cache=True)
-def filter_step(s, n, odometry, ranges, bearings, ids):
+def filter_step(s, n, odometry, ranges, bearings, ids, work):
     """One step of :meth:`.filters.SLAMFilter.step` for particles ``0..n-1`` on the filter's
     state ``s`` (:class:`FilterState`), as one call:
 
@@ -1553,6 +1553,9 @@ def filter_step(s, n, odometry, ranges, bearings, ids):
        the Eq. 8-9 draw (n, 3) (``samples_refined``), and on a step with observations of a
        filter that resamples every such step one uniform.
     4. :func:`step_known` or :func:`step_unknown`.
+
+    ``work`` is the step's scratch (:func:`step_scratch` for the slots of ``s.mu`` and the
+    observations of ``s.z``), made by the caller once per capacity.
 
     Returns ``(code, n_z, ESS, the number of particles now, the number of new ids)`` with
     ``code`` :data:`STEP_DONE`, :data:`STEP_NEEDS_ROOM` or minus a
@@ -1586,7 +1589,6 @@ def filter_step(s, n, odometry, ranges, bearings, ids):
     u = rng.random() if n_z and s.always_resamples else -1.0
     e_motion = s.eps_motion[:n] if s.draw_motion else s.eps_motion[:0]
     e_pose = s.eps_pose[:n] if s.samples_refined else s.eps_pose[:0]
-    work = step_scratch(mu.shape[1], n_z)
     if s.known:
         ess, n_next, _ = step_known(
             s.poses, s.log_w, count, mu, s.sigma, s.n_obs_lm, s.dirty, s.written,

@@ -210,7 +210,7 @@ def explore(env: gym.Env, explorer: FrontierExplorer, args: argparse.Namespace,
 
     def after_step(step: int, obs: dict[str, Any], info: dict[str, Any]) -> None:
         record(obs, info)
-        if step % 50 == 0:
+        if step == 1 or step % 50 == 0:  # the first step shows the loop is running
             log.info("step %d  t %.1f s  scans %.1f Hz  particles %d  landmarks %d  "
                      "battery %.1f V", step, info["sim_time"], info["scan_rate_hz"],
                      info["n_particles"], info["n_est_landmarks"], info["battery_v"])

@@ -62,13 +62,15 @@ def test_ctrl_c_stops_the_robot_and_still_reports(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:  # wait until the robot is connected and driving
+        while time.monotonic() < deadline:  # wait until the robot has driven its first step
             line = proc.stderr.readline()
             if not line and proc.poll() is not None:
                 pytest.fail(f"acslam_gym.scripts.real exited early with {proc.returncode}")
-            if "acslam_gym.envs.real.env: connected" in line:
+            if "acslam_gym.scripts.real: step 1 " in line:
                 break
-        time.sleep(1.5)
+        else:
+            pytest.fail("no step within 60 s")
+        time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
     finally:

@@ -636,8 +636,15 @@ def bench_slam(prog: str | None = None) -> argparse.ArgumentParser:
                    help="pre-populated map sizes (default 100,1000,10000)")
     p.add_argument("--filters", action=CommaList, item_choices=FILTER_NAMES,
                    default=list(FILTER_NAMES), help="filters to time (default all four)")
-    p.add_argument("--reference-steps", type=positive_int, default=60,
-                   help="steps of the compiled-vs-reference comparison (default 60)")
+    p.add_argument("--reference-steps", type=positive_int, default=100,
+                   help="steps of the compiled-vs-reference comparison (default 100)")
+    p.add_argument("--reference-block", type=positive_int, default=20,
+                   help="steps per block of the interleaved compiled-vs-reference timing: "
+                        "the reference runs a block, then the compiled filter the same "
+                        "steps (default 20)")
+    p.add_argument("--gap-curve", action="store_true",
+                   help="also time the compiled filter's step after an idle gap of 0 to 16 ms "
+                        "(the cold-cache cost behind the per-step alternation figure)")
     p.add_argument("--compile-times", action="store_true",
                    help="also measure the cold start (empty numba cache) and the warm start, "
                         "each in a fresh process (minutes on a loaded machine)")

@@ -14,14 +14,21 @@ Scenarios (unknown correspondence, default :class:`SLAMParams` except ``--partic
 
 * ``reference``: the compiled FastSLAM 2.0 and FastSLAM 1.0 (known correspondence) against
   the per-particle matrix-form reference filters of :mod:`acslam_gym.slam.reference` on the
-  same inputs (the ``local`` case, ``--particles``), timed step by step in alternation, and
-  the speed-up; the same for unknown correspondence. The compiled filter is timed against
-  the same reference time: stepped (one ``step()`` call from Python per step, the
-  way an env or a script drives it) and whole log (the same steps, inputs and draws in one
-  ``filter_log`` call, the way ``run_filter_on_log`` and Table 1 run it; it ends on the
-  same particles bit for bit). Stepped in alternation, each compiled step starts on caches
-  the reference's step has just filled, so the stepped filter is also timed in a loop of
-  its own. All three speed-ups are printed against the target.
+  same inputs (the ``local`` case, ``--particles``, ``--reference-steps``), interleaved so
+  both see the same machine load, and the speed-up; the same for unknown correspondence.
+  The headline is **blocks**: the reference runs ``--reference-block`` steps (20), then the
+  compiled filter the same steps (one ``step()`` call each from Python, the way an env or a
+  script drives it), block after block. Also timed, each against the same reference time:
+  the compiled filter stepped in a loop of its own, and the whole log (the same steps,
+  inputs and draws in one ``filter_log`` call, the way ``run_filter_on_log`` and Table 1
+  run it). Every one of these ends on the same particles bit for bit. **Per-step
+  alternation** (one reference step, then the same compiled step) is the cold-cache figure:
+  each compiled step then starts ~10 ms after its last one, and on this shared VM a step
+  that has not run for milliseconds finds its code, data and branch history evicted and
+  costs up to ~4x a warm one. ``--gap-curve`` measures that: the compiled step's time
+  against an idle gap (a busy-spin) of 0 to 16 ms between two steps. A block's first
+  compiled step is such a cold step and is counted; with 20 steps a block it adds at most
+  ~15-20 % to the block's mean. Every speed-up is printed against the 150x target.
 * ``compile`` (``--compile-times``): the cold start (numba compiles the kernels on first
   use and writes its cache) and the warm start (a later process loads them from the cache),
   each in a fresh process: import of ``acslam_gym.slam`` plus the first step of every
@@ -34,8 +41,8 @@ Every timing is the mean wall time per step of one run, the best of ``--repeats`
 (the machine may be shared); CPU time per step is reported too. Peak memory is measured by
 ``tracemalloc`` in a separate short run at the largest map size.
 
-Usage: ``acslam bench-slam --out runs/bench [--particles 20] [--steps 300]`` (writes
-``bench_slam.json`` to ``--out``, after each filter).
+Usage: ``acslam bench-slam --out runs/bench [--particles 20] [--steps 300] [--gap-curve]``
+(writes ``bench_slam.json`` to ``--out``, after each filter).
 """
 
 from __future__ import annotations
@@ -215,26 +222,81 @@ def time_whole_log(name: str, params: SLAMParams, seed: int, case, n: int, known
 
 #: Runs of the compiled filter alone and over the whole log per comparison (median kept).
 SHORT_RUNS = 5
+#: Steps per block of the interleaved comparison: the reference runs a block of steps, then
+#: the compiled filter runs the same steps (one ``step()`` call each), block after block.
+#: Only the first compiled step of a block starts on caches the reference has evicted (see
+#: :func:`gap_curve`: ~0.12 ms more after a gap of 8 ms or more, against ~0.04 ms a warm
+#: step); with 20 steps a block that first step adds at most ~15 % to the mean, and the
+#: two halves of a pair still run within ~0.2 s of each other, under the same load.
+REFERENCE_BLOCK = 20
+#: The idle gaps (ms) of :func:`gap_curve`.
+GAP_CURVE_MS = (0.0, 0.3, 1.0, 2.0, 4.0, 8.0, 16.0)
 
 
-def time_against_reference(name: str, case, particles: int, seed: int, steps: int,
-                           known: bool) -> dict:
-    """The compiled filter and the per-particle reference on the same inputs, stepped in
-    alternation (so both see the same machine load): mean wall seconds per step of each.
-    Stepped in alternation, each compiled step starts with caches the reference step has
-    just filled with its own data, so the compiled filter is also timed, right after, over
-    the same steps stepped on their own (one ``step()`` call per step in a loop) and in one
-    call (:func:`time_whole_log`), each the median of :data:`SHORT_RUNS` runs; all three are
-    shown against the same reference time."""
-    preload, start, odo, obs, _ = case
-    params = SLAMParams(n_particles=particles, known_correspondence=known)
+def _reference_pair(name: str, case, params: SLAMParams, seed: int, known: bool):
+    """The compiled filter and the per-particle reference of a case, the same seed and map."""
+    preload, start, _, _, _ = case
     fast = _preloaded(name, params, seed, start, preload, known)
     slow = ReferenceFilter(name, params, np.random.default_rng(seed), start)
     if preload is not None:
         slow.preload_map(preload)
         if known:
             slow.slot_of_id = {int(i): int(i) for i in range(preload.shape[0])}
+    return fast, slow
+
+
+def _pose_gap(fast, slow) -> float:
+    return float(np.abs(fast.poses - np.array([q.pose for q in slow.particles])).max())
+
+
+def time_against_reference(name: str, case, particles: int, seed: int, steps: int,
+                           known: bool, block: int = REFERENCE_BLOCK) -> dict:
+    """The compiled filter and the per-particle reference on the same inputs, interleaved
+    (so both see the same machine load), wall seconds per step of each, timed
+
+    * in blocks (the headline): the reference runs ``block`` steps, then the compiled
+      filter the same ``block`` steps, one ``step()`` call each, and so on over the log;
+      the compiled steps run one after the other, as a script or an env steps a filter.
+      Per block the mean step time of each (the compiled one includes the block's first,
+      cold step); the speed-up is the median over the blocks of their ratio, the times
+      the medians over the blocks (one preemption spoils one block, not the figure);
+    * in per-step alternation (the cold-cache figure): one reference step, then the same
+      step of the compiled filter. Each compiled step then follows ~10 ms of other code,
+      which on this VM leaves its code and data cold (:func:`gap_curve`): it is the cost of
+      a step run once every 10 ms, not of a filter stepped in a loop. Mean over the log.
+
+    Right after, the compiled filter is also timed over the same steps stepped on its own
+    (one ``step()`` call per step in a loop) and in one call (:func:`time_whole_log`), each
+    the median of :data:`SHORT_RUNS` runs; all four are shown against the reference time of
+    the blocks (the per-step alternation against its own). Every run ends on the same
+    particles bit for bit."""
+    preload, start, odo, obs, _ = case
+    params = SLAMParams(n_particles=particles, known_correspondence=known)
     n = min(steps, len(odo))
+    # blocks: reference block, then the compiled filter on the same steps
+    fast, slow = _reference_pair(name, case, params, seed, known)
+    b_fast, b_slow, b_cpu, first, later = [], [], 0.0, [], []
+    for t0 in range(0, n, block):
+        t1 = min(t0 + block, n)
+        w0 = time.perf_counter()
+        for t in range(t0, t1):
+            r, b, i = obs[t]
+            slow.step(odo[t], r, b, i)
+        b_slow.append((time.perf_counter() - w0) / (t1 - t0))
+        c0, total = time.process_time(), 0.0
+        for t in range(t0, t1):
+            r, b, i = obs[t]
+            w0 = time.perf_counter()
+            fast.step(odo[t], r, b, i)
+            dt = time.perf_counter() - w0
+            total += dt
+            (later if t > t0 else first).append(dt)
+        b_cpu += time.process_time() - c0
+        b_fast.append(total / (t1 - t0))
+    block_gap = _pose_gap(fast, slow)
+    blocked = fast
+    # per-step alternation: one reference step, then the same compiled step
+    fast, slow = _reference_pair(name, case, params, seed, known)
     t_fast = t_slow = c_fast = 0.0
     for t in range(n):
         r, b, i = obs[t]
@@ -261,17 +323,60 @@ def time_against_reference(name: str, case, particles: int, seed: int, steps: in
         alone_runs.append(((time.perf_counter() - w0) / n, (time.process_time() - c0) / n))
     alone_wall = statistics.median(x[0] for x in alone_runs)
     alone_cpu = statistics.median(x[1] for x in alone_runs)
-    gap = float(np.abs(fast.poses - np.array([q.pose for q in slow.particles])).max())
-    same = bool(np.array_equal(whole.poses, fast.poses))
-    return {"compiled_ms_per_step": 1e3 * t_fast / n, "compiled_cpu_ms_per_step": 1e3 * c_fast / n,
+    # per block the two halves ran under the same load; one preemption spoils one block,
+    # so the median over the blocks (a block's mean includes its cold first step)
+    ref_block = statistics.median(b_slow)
+    ratios = [a / c for a, c in zip(b_slow, b_fast, strict=True)]
+    return {"block_steps": block, "blocks": len(b_fast),
+            "block_compiled_ms_per_step": 1e3 * statistics.median(b_fast),
+            "block_compiled_cpu_ms_per_step": 1e3 * b_cpu / n,
+            "block_reference_ms_per_step": 1e3 * ref_block,
+            "block_speedup": statistics.median(ratios), "block_speedups": ratios,
+            "block_first_step_median_ms": 1e3 * statistics.median(first),
+            "block_later_steps_median_ms": 1e3 * statistics.median(later) if later else None,
+            "compiled_ms_per_step": 1e3 * t_fast / n, "compiled_cpu_ms_per_step": 1e3 * c_fast / n,
             "reference_ms_per_step": 1e3 * t_slow / n, "speedup": t_slow / t_fast,
             "stepped_alone_ms_per_step": 1e3 * alone_wall,
             "stepped_alone_cpu_ms_per_step": 1e3 * alone_cpu,
-            "stepped_alone_speedup": t_slow / n / alone_wall,
+            "stepped_alone_speedup": ref_block / alone_wall,
             "whole_log_ms_per_step": 1e3 * log_wall, "whole_log_cpu_ms_per_step": 1e3 * log_cpu,
-            "whole_log_speedup": t_slow / n / log_wall, "whole_log_equals_stepped": same,
+            "whole_log_speedup": ref_block / log_wall,
+            "whole_log_equals_stepped": bool(np.array_equal(whole.poses, fast.poses)
+                                             and np.array_equal(whole.poses, blocked.poses)),
             "steps": n, "observations_per_step": float(np.mean([len(o[0]) for o in obs[:n]])),
-            "max_pose_difference_m": gap, "ops_per_step": per_step_counts(fast, n)}
+            "max_pose_difference_m": max(_pose_gap(fast, slow), block_gap),
+            "ops_per_step": per_step_counts(fast, n)}
+
+
+def gap_curve(name: str, case, particles: int, seed: int, steps: int,
+              gaps_ms=GAP_CURVE_MS) -> dict:
+    """The compiled filter's ``step()`` (known correspondence) after an idle gap: per gap g
+    (ms), a fresh filter steps the case's first ``steps`` steps with a busy-spin on
+    ``perf_counter`` of g between two steps (the process keeps the CPU and runs nothing
+    else), and the median and the smallest wall time of a step are kept. The step time
+    grows with the gap: that is the cost of starting a step on caches (code, data, branch
+    history) that other work on the host has evicted, the difference between the per-step
+    alternation and the blocks of :func:`time_against_reference`."""
+    preload, start, odo, obs, _ = case
+    params = SLAMParams(n_particles=particles, known_correspondence=True)
+    n = min(steps, len(odo))
+    median, low = [], []
+    for g in gaps_ms:
+        f = _preloaded(name, params, seed, start, preload, True)
+        gap = 1e-3 * g
+        times = []
+        for t in range(n):
+            r, b, i = obs[t]
+            w0 = time.perf_counter()
+            f.step(odo[t], r, b, i)
+            w1 = time.perf_counter()
+            times.append(w1 - w0)
+            while time.perf_counter() - w1 < gap:
+                pass
+        median.append(1e3 * statistics.median(times))
+        low.append(1e3 * min(times))
+    return {"filter": name, "steps": n, "gaps_ms": list(gaps_ms), "median_ms": median,
+            "min_ms": low}
 
 
 _COLD = """
@@ -358,9 +463,11 @@ def target_lines(doc: dict) -> list[str]:
         if not v:
             continue
         for how, field in (
-                ("stepped from Python in alternation with the reference step", "speedup"),
+                ("stepped from Python in blocks interleaved with the reference's",
+                 "block_speedup"),
                 ("stepped from Python in a loop of its own", "stepped_alone_speedup"),
-                ("whole log in one call", "whole_log_speedup")):
+                ("whole log in one call", "whole_log_speedup"),
+                ("cold cache: stepped in per-step alternation with the reference", "speedup")):
             x = v[field]
             lines.append(f"target: {key} compiled ({how}) vs reference speed-up {x:.0f}x "
                          f">= {REFERENCE_SPEEDUP_TARGET:.0f}x: "
@@ -417,18 +524,24 @@ def run(args: argparse.Namespace) -> int:
     versus: dict[str, dict] = {}
     doc = {"command": cmd, "machine": info, "particles": args.particles, "steps": args.steps,
            "repeats": args.repeats, "complete": False, "filters": results,
-           "versus_reference": versus, "compile": None}
+           "versus_reference": versus, "gap_curve": None, "compile": None}
     if args.compile_times:
         doc["compile"] = compile_times()
         write_json(out, doc)
     warm_up()
+    if args.gap_curve:
+        doc["gap_curve"] = [gap_curve(name, local, args.particles, args.seed,
+                                      args.reference_steps)
+                            for name in ("fastslam2", "fastslam1")]
+        write_json(out, doc)
     for name in ("fastslam2", "fastslam1"):
         for known in (True, False):
             key = f"{name}_{'known' if known else 'unknown'}"
             runs = [time_against_reference(name, local, args.particles, args.seed,
-                                           args.reference_steps, known)
+                                           args.reference_steps, known, args.reference_block)
                     for _ in range(args.repeats)]
-            versus[key] = max(runs, key=lambda r: r["speedup"])
+            versus[key] = max(runs, key=lambda r: r["block_speedup"])
+            versus[key]["block_speedups_of_repeats"] = [r["block_speedup"] for r in runs]
             versus[key]["speedups_of_repeats"] = [r["speedup"] for r in runs]
             write_json(out, doc)
     for name in args.filters:
@@ -479,23 +592,38 @@ def run(args: argparse.Namespace) -> int:
               " ".join(f"{row[s]:9.3f}" for s in sizes) +
               f" {ratio:8.2f} {e['peak_memory_mb']:8.1f}")
     print(f"\ncompiled vs per-particle reference ({args.particles} particles, local case; "
-          "ms per step; 'alternating': one step() call per step, in alternation with the "
-          "reference's step; 'alone': one step() call per step in a loop of its own; "
-          "'whole log': the same steps in one filter_log call):")
+          f"ms per step; 'blocks': the reference runs {args.reference_block} steps, then the "
+          "compiled filter the same steps, one step() call each, block after block; "
+          "'alternating' (cold cache): one reference step, then the same compiled step; "
+          "'alone': one step() call per step in a loop of its own; 'whole log': the same "
+          "steps in one filter_log call):")
     for key, v in versus.items():
         ops = v["ops_per_step"]
-        print(f"  {key:<18} reference {v['reference_ms_per_step']:8.3f}; compiled alternating "
-              f"{v['compiled_ms_per_step']:.4f} (CPU {v['compiled_cpu_ms_per_step']:.4f}), "
+        print(f"  {key:<18} blocks: reference {v['block_reference_ms_per_step']:8.3f}, compiled "
+              f"{v['block_compiled_ms_per_step']:.4f} (CPU "
+              f"{v['block_compiled_cpu_ms_per_step']:.4f}; median first step of a block "
+              f"{v['block_first_step_median_ms']:.4f}, later steps "
+              f"{v['block_later_steps_median_ms'] or float('nan'):.4f})")
+        print(f"  {'':<18} alternating: reference {v['reference_ms_per_step']:8.3f}, compiled "
+              f"{v['compiled_ms_per_step']:.4f} (CPU {v['compiled_cpu_ms_per_step']:.4f}); "
               f"alone {v['stepped_alone_ms_per_step']:.4f} (CPU "
               f"{v['stepped_alone_cpu_ms_per_step']:.4f}), whole log "
               f"{v['whole_log_ms_per_step']:.4f} (CPU {v['whole_log_cpu_ms_per_step']:.4f})")
-        print(f"  {'':<18} speed-up alternating {v['speedup']:.1f}x, alone "
-              f"{v['stepped_alone_speedup']:.1f}x, whole log {v['whole_log_speedup']:.1f}x")
-        print(f"  {'':<18} repeats {', '.join(f'{x:.0f}' for x in v['speedups_of_repeats'])}; "
+        print(f"  {'':<18} speed-up blocks {v['block_speedup']:.1f}x, alternating "
+              f"{v['speedup']:.1f}x, alone {v['stepped_alone_speedup']:.1f}x, whole log "
+              f"{v['whole_log_speedup']:.1f}x")
+        print(f"  {'':<18} repeats: blocks "
+              f"{', '.join(f'{x:.0f}' for x in v['block_speedups_of_repeats'])}, alternating "
+              f"{', '.join(f'{x:.0f}' for x in v['speedups_of_repeats'])}; "
               f"{v['observations_per_step']:.1f} obs/step; per step {ops['pair_evaluations']:.1f}"
               f" pair evaluations, {ops['particle_steps']:.1f} particle-steps; max pose gap "
               f"to the reference {v['max_pose_difference_m']:.1e} m; whole log = stepped bit "
               f"for bit: {v['whole_log_equals_stepped']}")
+    for g in doc["gap_curve"] or ():
+        print(f"\ncompiled {g['filter']} step (known correspondence) after an idle gap "
+              f"(busy-spin), {g['steps']} steps per gap; gap ms: median / min step ms")
+        for gap, med, low in zip(g["gaps_ms"], g["median_ms"], g["min_ms"], strict=True):
+            print(f"  {gap:6.1f}: {med:.4f} / {low:.4f}")
     print("\noperations per step at the largest map (pair evaluations / gate tests / "
           "particle-steps):")
     for name, e in results.items():

@@ -27,7 +27,8 @@ def test_bench_env_writes_every_case(tmp_path, capsys):
 def test_bench_slam_writes_per_filter_figures(tmp_path):
     assert bench_slam.main(["--out", str(tmp_path), "--steps", "10", "--steps-large", "3",
                             "--repeats", "1", "--map-sizes", "100,1000",
-                            "--reference-steps", "3"]) == 0
+                            "--reference-steps", "3", "--reference-block", "2",
+                            "--gap-curve"]) == 0
     data = json.loads((tmp_path / "bench_slam.json").read_text())
     assert data["complete"] is True
     for name in ("fastslam1", "fastslam2", "ceslam", "acslam"):
@@ -40,6 +41,12 @@ def test_bench_slam_writes_per_filter_figures(tmp_path):
                            "fastslam1_unknown"}
     for v in versus.values():  # the same inputs and draws give the same particles
         assert v["speedup"] > 0 and v["max_pose_difference_m"] < 1e-9
+        assert v["whole_log_equals_stepped"] is True
+        assert v["blocks"] == 2 and v["block_speedup"] > 0
+    curves = data["gap_curve"]
+    assert [c["filter"] for c in curves] == ["fastslam2", "fastslam1"]
+    assert all(len(c["median_ms"]) == len(c["gaps_ms"]) and min(c["min_ms"]) > 0
+               for c in curves)
 
 
 def test_bench_lms_decode_writes_figures(tmp_path):

@@ -128,6 +128,8 @@ def validate_pose(pose: ArrayLike, name: str = "initial_pose") -> FloatArray:
 
 
 def _validate_ids(ids: ArrayLike | None, shape: tuple[int, ...]) -> IntArray:
+    if type(ids) is np.ndarray and ids.dtype is _I64 and ids.shape == shape:
+        return ids  # the common case: no numpy call
     if ids is None:
         raise ValueError(
             f"ids of shape {shape} are required with known_correspondence=True, got None"
@@ -148,6 +150,11 @@ def _validate_ids(ids: ArrayLike | None, shape: tuple[int, ...]) -> IntArray:
 def _shaped_inputs(
     odometry: ArrayLike, ranges: ArrayLike, bearings: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    if (type(odometry) is np.ndarray and type(ranges) is np.ndarray
+            and type(bearings) is np.ndarray and odometry.dtype is _F64
+            and ranges.dtype is _F64 and bearings.dtype is _F64 and odometry.shape == (3,)
+            and ranges.ndim == 1 and bearings.shape == ranges.shape):
+        return odometry, ranges, bearings  # the common case: no numpy call
     odo = _as_float_array("odometry", odometry, "(3,)")
     if odo.shape != (3,):
         raise ValueError(
@@ -432,8 +439,10 @@ class SLAMFilter:
             self._allocate_scratch()
         while True:  # one call; again after growing the arrays if the step needs room
             state = self._state()
-            code, n_z, ess, n_next, n_new = kernels.filter_step(state, n, odo, r, b, id_arr,
-                                                                self._work)
+            # arrays of the compiled signature's layout: its entry point, without the typing
+            call = self._entry if (odo.flags.carray and r.flags.carray and b.flags.carray
+                                   and id_arr.flags.carray) else kernels.filter_step
+            code, n_z, ess, n_next, n_new = call(state, n, odo, r, b, id_arr)
             if code == kernels.STEP_DONE:
                 break
             if code < 0:
@@ -459,7 +468,7 @@ class SLAMFilter:
     def _state(self) -> kernels.FilterState:
         """The filter's arrays, constants and generator as one argument of
         :func:`.kernels.filter_step`, made again after any array was reallocated (or the
-        generator replaced), with the step's scratch (:func:`.kernels.step_scratch`) for
+        generator replaced); it makes the step's scratch (:func:`.kernels.step_scratch`) for
         the arrays' capacity."""
         key = (self._ps.layout, self._grid.layout, self._rng)
         if self._packed is None or self._packed_key != key:
@@ -474,8 +483,8 @@ class SLAMFilter:
                 *self._select_args, self._scaled_motion, self._draw_motion,
                 *self._model_args, grid.cell, self._always_resamples, self.adapts_population,
                 *self._population_args)
-            self._work = kernels.step_scratch(ps.state()[3].shape[1], self._z.shape[0])
             self._packed_key = key
+            self._entry = kernels.filter_step_for_c_arrays()
         return self._packed
 
     def _make_room(self, n_z: int, n_new: int) -> None:

@@ -1091,8 +1091,8 @@ def step_scratch(n_slots, n_obs):
     the spatial index query's marks, per candidate its slot and Eq. 4-7 terms, log Eq. 5 and
     d^2 per (observation, candidate), the association's owner / match / best, the pose
     Gaussian (s0, mean) and its Cholesky factor, the landmarks to remove. Made once per
-    :func:`filter_log` call, and by the filter once per capacity for :func:`filter_step`,
-    not once per step."""
+    :func:`filter_log` call, and once per :class:`FilterState` (the filter's capacity) for
+    :func:`filter_step`, not once per step."""
     return (np.empty(n_slots, np.int64), np.empty(n_slots, np.bool_),
             np.empty(n_slots, np.int64), np.empty((n_slots, 9)),
             np.empty((n_obs, n_slots)), np.empty((n_obs, n_slots)),
@@ -1411,12 +1411,17 @@ _F1, _F2, _F3, _F4 = nb.float64[::1], nb.float64[:, ::1], nb.float64[:, :, ::1],
 _I1, _I2, _B1 = nb.int64[::1], nb.int64[:, ::1], nb.bool_[::1]
 _F, _I, _B = nb.float64, nb.int64, nb.boolean
 _RNG = nb.NumPyRandomGeneratorType("NumPyRandomGeneratorType")
+#: The type of :func:`step_scratch`'s tuple (with :func:`assignment_scratch`'s inside).
+_WORK = nb.types.Tuple((_I1, _B1, _I1, _F2, _F2, _F2, _I1, _I1, _F1, _F1, _F1, _F2, _I1,
+                        nb.types.Tuple((_I1, _F2, _I1, _F1, _F1, _I1, _I1, _F1, _B1))))
 #: The fields of :class:`FilterState`, in :func:`filter_state`'s argument order: the
 #: particle set's arrays (:meth:`.particles.ParticleSet.state`), its id table, the
 #: selection score, the step's observation buffers, the motion noise, the draw buffers, the
 #: spatial index, the step's scratch; the generator; the filter's constants (the
 #: :func:`select_observations`, :func:`motion_variances_eq3`, :func:`step_unknown` /
-#: :func:`step_known` and :func:`finish_step` arguments of the same names).
+#: :func:`step_known` and :func:`finish_step` arguments of the same names). Last, not an
+#: argument of :func:`filter_state`: the step's scratch (:func:`step_scratch` for the slots
+#: of ``mu`` and the observations of ``z``), which :func:`filter_state` makes.
 FILTER_STATE_TYPE = FilterStateType((
     ("poses", _F2), ("log_w", _F1), ("count", _I1), ("mu", _F3), ("sigma", _F4),
     ("n_obs_lm", _I2), ("dirty", _B1), ("written", _B1), ("dirty_list", _I1), ("n_dirty",
@@ -1433,7 +1438,8 @@ FILTER_STATE_TYPE = FilterStateType((
     ("exist_hit", _F), ("exist_miss", _F), ("exist_remove", _F), ("exist_max", _F),
     ("exist_decay", _F), ("view_range", _F), ("view_half_fov", _F), ("gate_range", _F),
     ("gate_half_fov", _F), ("gate_range_margin", _F), ("gate_bearing_margin", _F), ("cell",
-    _F), ("always_resamples", _B), ("population", _B), ("m_min", _I), ("m_max", _I)
+    _F), ("always_resamples", _B), ("population", _B), ("m_min", _I), ("m_max", _I),
+    ("work", _WORK)
 ))
 
 
@@ -1522,15 +1528,20 @@ def _new_filter_state(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written, 
     s.population = population
     s.m_min = m_min
     s.m_max = m_max
+    s.work = step_scratch(mu.shape[1], z.shape[0])
     return s
 
 
 def filter_state(*values) -> FilterState:
-    """The :class:`FilterState` of ``values`` (in the order of :data:`FILTER_STATE_TYPE`;
-    the arrays C-contiguous, of the field types). With ``NUMBA_DISABLE_JIT`` a plain
-    namespace of the same fields, which the kernels run as Python read the same way."""
+    """The :class:`FilterState` of ``values`` (in the order of :data:`FILTER_STATE_TYPE`,
+    all fields but the last; the arrays C-contiguous, of the field types), with the step's
+    scratch :func:`step_scratch` made for their capacity (once, not once per step). With
+    ``NUMBA_DISABLE_JIT`` a plain namespace of the same fields, which the kernels run as
+    Python read the same way."""
     if numba_config.DISABLE_JIT:
-        return SimpleNamespace(**dict(zip(FILTER_STATE_TYPE.field_dict, values, strict=True)))
+        fields = dict(zip(list(FILTER_STATE_TYPE.field_dict)[:-1], values, strict=True))
+        fields["work"] = step_scratch(fields["mu"].shape[1], fields["z"].shape[0])
+        return SimpleNamespace(**fields)
     return _new_filter_state(*values)
 
 
@@ -1538,7 +1549,7 @@ STEP_DONE, STEP_NEEDS_ROOM = 0, 1
 
 
 @njit(cache=True)
-def filter_step(s, n, odometry, ranges, bearings, ids, work):
+def filter_step(s, n, odometry, ranges, bearings, ids):
     """One step of :meth:`.filters.SLAMFilter.step` for particles ``0..n-1`` on the filter's
     state ``s`` (:class:`FilterState`), as one call:
 
@@ -1554,8 +1565,9 @@ def filter_step(s, n, odometry, ranges, bearings, ids, work):
        filter that resamples every such step one uniform.
     4. :func:`step_known` or :func:`step_unknown`.
 
-    ``work`` is the step's scratch (:func:`step_scratch` for the slots of ``s.mu`` and the
-    observations of ``s.z``), made by the caller once per capacity.
+    The step's scratch is ``s.work`` (made with the state, once per capacity): a tuple
+    argument costs numba's dispatcher ~4 us a call to type (each of its ~20 arrays
+    through Python), the state ~nothing.
 
     Returns ``(code, n_z, ESS, the number of particles now, the number of new ids)`` with
     ``code`` :data:`STEP_DONE`, :data:`STEP_NEEDS_ROOM` or minus a
@@ -1596,7 +1608,7 @@ def filter_step(s, n, odometry, ranges, bearings, ids, work):
             s.weigh_new[:n_z], s.create[:n_z], odometry, s.var, s.sd, e_motion, e_pose,
             s.sample_motion, s.refines, s.samples_refined, s.r00, s.r11, s.log_p0,
             s.known_gate_d2, s.pose_cov, s.counters, s.out_log_w, s.out_w, u, s.population,
-            s.m_min, s.m_max, s.idx, s.resamples, work)
+            s.m_min, s.m_max, s.idx, s.resamples, s.work)
     else:
         ess, n_next, _ = step_unknown(
             s.poses, s.log_w, count, mu, s.sigma, s.n_obs_lm, s.dirty, s.written,
@@ -1607,8 +1619,29 @@ def filter_step(s, n, odometry, ranges, bearings, ids, work):
             s.exist_decay, s.view_range, s.view_half_fov, s.gate_range, s.gate_half_fov,
             s.gate_range_margin, s.gate_bearing_margin, s.head, s.entry_slot, s.entry_next,
             s.n_entries, s.cell, s.pose_cov, s.counters, s.out_log_w, s.out_w, u,
-            s.population, s.m_min, s.m_max, s.idx, s.resamples, work)
+            s.population, s.m_min, s.m_max, s.idx, s.resamples, s.work)
     return STEP_DONE, n_z, ess, n_next, n_new
+
+
+_STEP_ENTRY: list = []
+
+
+def filter_step_for_c_arrays():
+    """:func:`filter_step` for its usual argument types (a :class:`FilterState`, an int,
+    C-contiguous, aligned, writable float64 odometry / ranges / bearings and int64 ids) as
+    the compiled entry point itself (numba's ``Dispatcher.compile`` of that signature,
+    loaded from numba's cache when it is there). Calling it skips the dispatcher's typing
+    of every argument on every call: ~1.5 us a step with warm caches, ~20 us on caches
+    other work has evicted. The caller must check the argument types (the entry point
+    reads an array by the layout of the signature). With ``NUMBA_DISABLE_JIT`` it is
+    :func:`filter_step`."""
+    if not _STEP_ENTRY:
+        if numba_config.DISABLE_JIT:
+            _STEP_ENTRY.append(filter_step)
+        else:
+            _STEP_ENTRY.append(filter_step.compile(
+                (FILTER_STATE_TYPE, nb.int64, _F1, _F1, _F1, _I1)))
+    return _STEP_ENTRY[0]
 
 
 # -- a whole recorded log in one call ------------------------------------------------------

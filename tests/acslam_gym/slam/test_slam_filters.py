@@ -131,6 +131,42 @@ def test_seeded_runs_are_bit_identical(name):
     assert not np.array_equal(results[0][0], results[2][0])
 
 
+
+def _strided(a: np.ndarray) -> np.ndarray:
+    """The same values in a view with a stride of two elements (not C-contiguous)."""
+    out = np.zeros((a.shape[0], 2), dtype=a.dtype)
+    out[:, 0] = a
+    return out[:, 0]
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("known", [False, True])
+def test_any_input_layout_gives_the_same_particles(name, known):
+    """C-contiguous float64 / int64 arrays take the compiled step's entry point directly;
+    lists and int32 ids are converted first, strided views go through numba's dispatcher:
+    the same particles bit for bit."""
+    scn = make_scenario(loops=1, seed=4)
+    steps = min(scn.n_steps, 60)
+
+    layouts = {
+        "c arrays": np.ascontiguousarray,
+        "lists": lambda a: np.asarray(a).tolist(),
+        "strided": lambda a: _strided(np.asarray(a)),
+        "int32 ids": lambda a: np.asarray(a).astype(
+            np.int32 if np.asarray(a).dtype.kind == "i" else np.float64),
+    }
+    results = {}
+    for label, form in layouts.items():
+        f = make_filter(name, SLAMParams(n_particles=8, known_correspondence=known),
+                        rng=np.random.default_rng(9), initial_pose=scn.true_poses[0])
+        for t in range(steps):
+            f.step(form(scn.odometry[t]), form(scn.ranges[t]), form(scn.bearings[t]),
+                   form(scn.ids[t]) if known else None)
+        results[label] = (f.poses.copy(), f.weights, f.landmark_map()[0])
+    for label, got in results.items():
+        for a, b in zip(results["c arrays"], got, strict=True):
+            np.testing.assert_array_equal(a, b, err_msg=label)
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

@@ -64,6 +64,32 @@ def paired_difference(a: Sequence[float | None], b: Sequence[float | None]) -> d
     return mean_ci([x - y for x, y in zip(a, b, strict=True) if x is not None and y is not None])
 
 
+def paired_change(new: Sequence[float | None], old: Sequence[float | None],
+                  power: float = 0.8) -> dict[str, Any]:
+    """Whether ``new`` is worse than ``old`` (an error: lower is better) on paired runs.
+
+    :func:`paired_difference` of ``new - old`` with ``detectable`` added: the smallest
+    difference a two-sided paired t-test at the 5 % level finds with probability ``power``
+    given the observed spread ``s`` of the differences, ``(t_0.975 + t_power) s /
+    sqrt(n)``; and ``verdict``: ``"worse"`` when the 95 % interval lies above 0,
+    ``"better"`` when it lies below, else ``"undecidable"`` (the runs tell neither;
+    differences of ``detectable`` and more would have shown)."""
+    out = paired_difference(new, old)
+    n = out["n"]
+    out.update(power=power, detectable=None, verdict="undecidable")
+    if n < 2:
+        return out
+    from scipy import stats
+
+    t = float(stats.t.ppf(0.975, n - 1)) + float(stats.t.ppf(power, n - 1))
+    out["detectable"] = t * out["std"] / math.sqrt(n)
+    if out["ci95_low"] > 0.0:
+        out["verdict"] = "worse"
+    elif out["ci95_high"] < 0.0:
+        out["verdict"] = "better"
+    return out
+
+
 def mean_curve(curves: Sequence[Sequence[float]], level: float = 0.95) -> dict[str, list[float]]:
     """Pointwise mean and t-interval of curves of unequal length (each padded with its
     last value): ``mean``, ``lo``, ``hi`` rounded to 5 decimals."""

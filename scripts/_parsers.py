@@ -504,6 +504,9 @@ def reproduce_table1(prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--particle-scale", type=positive_int, default=1, metavar="S",
                    help="multiply the populations by S: fixed filters 16 S, ACSLAM in "
                         "[10 S, 20 S] (paper: 1)")
+    p.add_argument("--against", type=existing_file, default=None, metavar="TABLE1_JSON",
+                   help="table1.json of an earlier run with the same settings (another "
+                        "commit): per-run paired error differences, written to against.json")
     _cluster(p, None, "parallel runs (local default 1: runtimes are compared with the "
                       "paper's; ray default: every core of the local instance)")
     return p

@@ -40,6 +40,12 @@ variance of the x and y errors per step over the runs), ``table1_trajectories.pn
 ``--particle-scale S`` multiplies every population by S (fixed filters 16 S, ACSLAM in
 [10 S, 20 S]): not the paper's setting, but the regime where a step's cost grows with the
 number of particles, which is where the paper's runtime ratios come from (docs/results.md).
+``--against OLD/table1.json`` compares these runs with those of an earlier run of the same
+settings (typically another commit's, on the same logs: the recording does not depend on
+the filters): per filter the paired per-run difference of the mean position error (this
+run minus that one) with its 95 % interval, the smallest difference the runs could detect
+(80 % power) and a verdict (worse / better / undecidable,
+:func:`acslam_gym.stats.paired_change`), written to ``against.json`` and ``against.md``.
 ``--heading-noise VAR`` sets the variance (rad^2 per step) of the rotational odometry noise,
 which the paper does not give, in the simulator and in the filters alike (default: our
 1.2e-5); the localisation error follows it (docs/results.md).
@@ -53,8 +59,10 @@ share the machine's cores, aside).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
+import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -70,7 +78,7 @@ from tqdm import tqdm
 from acslam_gym.robot import OdometryParams
 from acslam_gym.slam import SLAMParams, make_filter, run_filter_on_log
 from acslam_gym.slam.log import RunResult
-from acslam_gym.stats import mean_ci
+from acslam_gym.stats import mean_ci, paired_change
 from acslam_gym.world import WorldConfig
 
 FILTERS = ("fastslam1", "fastslam2", "ceslam", "acslam")
@@ -428,6 +436,71 @@ def compare(summary: dict[str, dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def load_against(args: argparse.Namespace) -> dict[str, Any]:
+    """The table1.json of ``--against``, checked before anything runs: a ValueError naming
+    the file unless it is a table1 report of the same steps, heading noise and particle
+    scale with runs on at least two of this run's env seeds."""
+    path = args.against
+    try:
+        other = json.loads(Path(path).read_text())
+        theirs = other["settings"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"--against {path}: not a table1.json report ({exc})") from exc
+    params = table1_params(args.particle_scale, args.heading_noise)
+    mine = {"steps": args.steps, "heading_noise_rad2": params.var_dtheta,
+            "particle_scale": args.particle_scale}
+    for key, value in mine.items():
+        if theirs.get(key) != value:
+            raise ValueError(f"--against {path}: its {key} is {theirs.get(key)!r}, this "
+                             f"run's {value!r}; compare runs of the same settings")
+    seeds = set(range(args.seed, args.seed + args.runs))
+    for n in FILTERS:
+        runs = other.get("filters", {}).get(n, {}).get("runs", [])
+        if len(seeds & {r.get("env_seed") for r in runs}) < 2:
+            raise ValueError(f"--against {path}: fewer than 2 runs of {n} on this run's env "
+                             f"seeds {args.seed}..{args.seed + args.runs - 1}")
+    return other
+
+
+def against(report: dict[str, Any], other: dict[str, Any], path: str) -> dict[str, Any]:
+    """This run's filters against those of ``other`` (:func:`load_against`), run by run on
+    the same env seeds: :func:`acslam_gym.stats.paired_change` of the mean position error
+    (px) and of the final landmark count."""
+    out: dict[str, Any] = {"against": path, "against_command": other.get("command"),
+                           "filters": {}}
+    for n in FILTERS:
+        old = {r["env_seed"]: r for r in other.get("filters", {}).get(n, {}).get("runs", [])}
+        new = {r["env_seed"]: r for r in report["filters"][n]["runs"]}
+        seeds = sorted(set(old) & set(new))
+        out["filters"][n] = {
+            "env_seeds": seeds,
+            "error_px_new": [new[s]["mean_position_error_px"] for s in seeds],
+            "error_px_old": [old[s]["mean_position_error_px"] for s in seeds],
+            "error_px": paired_change([new[s]["mean_position_error_px"] for s in seeds],
+                                      [old[s]["mean_position_error_px"] for s in seeds]),
+            "final_landmarks": paired_change([new[s]["final_landmarks"] for s in seeds],
+                                             [old[s]["final_landmarks"] for s in seeds]),
+        }
+    return out
+
+
+def against_markdown(cmp: dict[str, Any]) -> str:
+    lines = [f"Paired per-run comparison against `{cmp['against_command']}` (same env seeds; "
+             "this run minus that one; 95 % t interval; detectable: the smallest difference "
+             "found with 80 % power).", "",
+             "| filter | runs | error this (px) | error that (px) | difference (px) | "
+             "detectable (px) | verdict | landmarks difference |",
+             "|---|---|---|---|---|---|---|---|"]
+    for n, c in cmp["filters"].items():
+        e, lm = c["error_px"], c["final_landmarks"]
+        lines.append(
+            f"| {LABELS[n]} | {e['n']} | {np.mean(c['error_px_new']):.2f} | "
+            f"{np.mean(c['error_px_old']):.2f} | {e['mean']:+.2f} [{e['ci95_low']:+.2f}, "
+            f"{e['ci95_high']:+.2f}] | {e['detectable']:.2f} | {e['verdict']} | "
+            f"{lm['mean']:+.2f} [{fmt(lm['ci95_low'], 2)}, {fmt(lm['ci95_high'], 2)}] |")
+    return "\n".join(lines) + "\n"
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run every run; write the files; return the report."""
     if args.runs < 1:
@@ -493,6 +566,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "filters": {n: {**summary[n], "runs": runs[n]} for n in ALL},
     }
     report["comparison"] = compare(summary)
+    if getattr(args, "against", None):
+        report["against"] = against(report, load_against(args), args.against)
+        write_json(out / "against.json", report["against"])
+        (out / "against.md").write_text(against_markdown(report["against"]))
     write_json(out / "table1.json", report)
     (out / "table1.md").write_text(markdown(report))
     plot_population(pop, out / "table1_population.png", params.m_max)
@@ -506,6 +583,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parsers.parse_args("reproduce_table1", argv)
+    if args.against:
+        try:
+            load_against(args)
+        except ValueError as exc:
+            print(f"table1: error: {exc}", file=sys.stderr)
+            return 2
     return command("table1", lambda: report_table(args), args.out, plots=True)
 
 
@@ -531,6 +614,11 @@ def report_table(args: argparse.Namespace) -> int:
             report["filters"][name]["runs"], report["filters"]["fastslam2"]["runs"],
             strict=True)]
         print(f"        the same in CPU time: {fmt_ci(mean_ci(per_run, 0.0), 3)}")
+    for n, c in report.get("against", {}).get("filters", {}).items():
+        e = c["error_px"]
+        print(f"against {args.against}: {LABELS[n]} error {e['mean']:+.2f} px "
+              f"[{e['ci95_low']:+.2f}, {e['ci95_high']:+.2f}] over {e['n']} paired runs "
+              f"(detectable {e['detectable']:.2f} px): {e['verdict']}")
     print(f"\nwritten to {Path(args.out).resolve()}: table1.json, table1.md, "
           "table1_population.png, table1_xy_error.png, table1_trajectories.png")
     return 0

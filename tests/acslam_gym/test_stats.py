@@ -101,3 +101,15 @@ def test_the_definitions_match_rliable():
     ours = stats.interval_estimates({"x": x}, stats.iqm, np.random.default_rng(4), reps=4000)
     assert ours["x"]["estimate"] == pytest.approx(point["x"][0])
     np.testing.assert_allclose(ours["x"]["ci95"], ci["x"][:, 0], atol=0.03)
+
+
+def test_paired_change_detectable_difference_and_verdict():
+    new = [1.0, 2.0, 3.0, 4.0]
+    c = stats.paired_change(new, [0.5, 1.0, 3.0, 3.0])
+    diffs = np.array([0.5, 1.0, 0.0, 1.0])
+    t = 3.182446305284263 + 0.9784723123633045  # t(0.975, 3) + t(0.8, 3)
+    assert c["detectable"] == pytest.approx(t * diffs.std(ddof=1) / 2.0)
+    assert c["verdict"] == "undecidable" and c["ci95_low"] < 0.0 < c["ci95_high"]
+    assert stats.paired_change([2.0, 3.1, 4.0], [1.0, 2.0, 3.05])["verdict"] == "worse"
+    assert stats.paired_change([1.0, 2.0, 3.05], [2.0, 3.1, 4.0])["verdict"] == "better"
+    assert stats.paired_change([1.0], [2.0])["detectable"] is None

@@ -105,3 +105,26 @@ def test_kernels_are_compiled_before_the_first_timed_run(monkeypatch):
     assert calls == list(t1.FILTERS)
     t1.warm_up(params)  # a second call in the same process does nothing
     assert calls == list(t1.FILTERS)
+
+
+def test_table1_against_an_earlier_run_pairs_the_runs(tmp_path, capsys):
+    first, second = tmp_path / "a", tmp_path / "b"
+    assert t1.main(["--seeds", "2", "--steps", "40", "--out", str(first)]) == 0
+    old = str(first / "table1.json")
+    assert t1.main(["--seeds", "2", "--steps", "40", "--out", str(second),
+                    "--against", old]) == 0
+    cmp = json.loads((second / "against.json").read_text())
+    assert set(cmp["filters"]) == set(t1.FILTERS)
+    for c in cmp["filters"].values():  # the same seeds give the same runs: no difference
+        assert c["env_seeds"] == [0, 1] and c["error_px_new"] == c["error_px_old"]
+        assert c["error_px"]["mean"] == 0.0 and c["error_px"]["verdict"] == "undecidable"
+    assert "| FastSLAM 2.0 | 2 |" in (second / "against.md").read_text()
+    assert "FastSLAM 2.0 error +0.00 px" in capsys.readouterr().out
+    # other settings, or seeds the file does not hold: a usage error before anything runs
+    assert t1.main(["--seeds", "2", "--steps", "30", "--out", str(tmp_path / "c"),
+                    "--against", old]) == 2
+    assert t1.main(["--seeds", "2", "--seed", "5", "--steps", "40", "--against", old,
+                    "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert "its steps is 40, this run's 30" in err and "fewer than 2 runs" in err
+    assert not (tmp_path / "c").exists()

@@ -64,6 +64,18 @@ def paired_difference(a: Sequence[float | None], b: Sequence[float | None]) -> d
     return mean_ci([x - y for x, y in zip(a, b, strict=True) if x is not None and y is not None])
 
 
+def detectable_difference(sd: float, n: int, power: float = 0.8) -> float:
+    """The smallest shift of a mean that a two-sided t-test at the 5 % level finds with
+    probability ``power`` from ``n`` values of sample sd ``sd``: ``(t_0.975 + t_power) sd /
+    sqrt(n)`` with ``n - 1`` degrees of freedom (``n >= 2``)."""
+    if n < 2:
+        raise ValueError(f"need n >= 2 values, got {n!r}")
+    from scipy import stats
+
+    t = float(stats.t.ppf(0.975, n - 1)) + float(stats.t.ppf(power, n - 1))
+    return t * sd / math.sqrt(n)
+
+
 def paired_change(new: Sequence[float | None], old: Sequence[float | None],
                   power: float = 0.8) -> dict[str, Any]:
     """Whether ``new`` is worse than ``old`` (an error: lower is better) on paired runs.
@@ -79,10 +91,7 @@ def paired_change(new: Sequence[float | None], old: Sequence[float | None],
     out.update(power=power, detectable=None, verdict="undecidable")
     if n < 2:
         return out
-    from scipy import stats
-
-    t = float(stats.t.ppf(0.975, n - 1)) + float(stats.t.ppf(power, n - 1))
-    out["detectable"] = t * out["std"] / math.sqrt(n)
+    out["detectable"] = detectable_difference(out["std"], n, power)
     if out["ci95_low"] > 0.0:
         out["verdict"] = "worse"
     elif out["ci95_high"] < 0.0:

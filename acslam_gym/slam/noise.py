@@ -292,3 +292,48 @@ def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
         var_dtheta_per_m=float(long_per_m[2]),
         var_dtheta_per_rad=float(long_per_rad[2]),
     )
+
+
+def particles_for_heading_coverage(logs: list[SLAMLog], params: SLAMParams,
+                                   quantile: float | None = None,
+                                   confidence: float = 0.95) -> dict[str, float]:
+    """How many particles the pose uncertainty of ``logs`` asks for under ``params``'
+    motion model.
+
+    Between two steps with measurements a filter runs on odometry alone; over such a
+    stretch the heading variance the motion model gives (Eq. 3's variances summed along it:
+    ``var_dtheta`` per step, ``var_dtheta_per_m`` per metre driven, ``var_dtheta_per_rad``
+    per radian turned) grows to ``sd_theta^2``. At the ``quantile`` of the stretches of all
+    logs (default ``1 - 1 / (stretches per log)``: all but about one stretch per log are
+    covered, since one stretch the particles miss can split the map for good), a particle
+    drawn from that spread lies within one bearing sd ``sd_b`` of the true heading with
+    probability ``p = erf(sd_b / (sqrt(2) sd_theta))``; ``particles`` is the count that has
+    at least one there with probability ``confidence``, ``ln(1 - confidence) / ln(1 -
+    p)``. Returns that and ``quantile``, ``gap_s`` (the same quantile of the stretches'
+    durations), ``heading_sd_rad``, ``p``, ``stretches``."""
+    if (quantile is not None and not 0.0 < quantile < 1.0) or not 0.0 < confidence < 1.0:
+        raise ValueError(f"quantile and confidence must be in (0, 1), got {quantile!r} and "
+                         f"{confidence!r}")
+    gaps, variances = [], []
+    for log in logs:
+        steps = np.unique(log.obs_step)
+        if steps.size < 2:
+            continue
+        od = log.odometry
+        path = np.concatenate([[0.0], np.cumsum(np.hypot(od[:, 0], od[:, 1]))])
+        turn = np.concatenate([[0.0], np.cumsum(np.abs(od[:, 2]))])
+        n = np.diff(steps)
+        gaps.append(n * log.dt)
+        variances.append(params.var_dtheta * n + params.var_dtheta_per_m * np.diff(path[steps])
+                         + params.var_dtheta_per_rad * np.diff(turn[steps]))
+    if not gaps:
+        raise ValueError("need a log with measurements on at least two steps")
+    n_gaps = sum(g.size for g in gaps)
+    if quantile is None:
+        quantile = 1.0 - len(gaps) / n_gaps
+    sd = math.sqrt(float(np.quantile(np.concatenate(variances), quantile)))
+    p = math.erf(math.sqrt(params.var_bearing) / (math.sqrt(2.0) * sd)) if sd > 0 else 1.0
+    n_needed = 1.0 if p >= 1.0 else math.log1p(-confidence) / math.log1p(-p)
+    return {"particles": n_needed, "quantile": quantile,
+            "gap_s": float(np.quantile(np.concatenate(gaps), quantile)),
+            "heading_sd_rad": sd, "p": p, "stretches": n_gaps}

@@ -301,11 +301,21 @@ class SLAMParams:
           3e-4 m^2 and lateral 1e-4 m^2 per metre;
 
         the gate out to 10 m over the camera's 60-degree view (the existence misses need the
-        real view), no edge dropping (a point detector, no clipped circle fits), and a
-        small existence miss (0.2: the camera reports a post in only a fraction of its
-        frames)."""
+        real view), no edge dropping (a point detector, no clipped circle fits), a small
+        existence miss (0.2: the camera reports a post in only a fraction of its frames),
+        and 64 particles (ACSLAM 40-80), from the pose uncertainty the motion model gives
+        over the stretches on odometry between two steps with measurements
+        (:func:`acslam_gym.slam.noise.particles_for_heading_coverage`): so that at the end
+        of all but about one stretch per log (the 99.9th percentile of about 870 stretches
+        a 600 s log: 15-22 s, heading sd 13-15 deg) at least one particle lies within one
+        bearing sd (0.9 deg) of the true heading with 95 % probability, 54-62 particles on
+        three simulated recordings (docs/results.md); 16 cover only the 90th percentile
+        (1.3 s, 3.7 deg), and one stretch the particles miss can split the map for good."""
         var_range, var_bearing = 0.11**2, math.radians(0.9) ** 2
         base = cls(
+            n_particles=64,
+            m_min=40,
+            m_max=80,
             var_dx=0.0,
             var_dy=0.0,
             var_dtheta=0.0,

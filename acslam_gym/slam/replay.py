@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from acslam_gym.stats import detectable_difference
+
 from .evaluation import run_report
 from .filters import make_filter
 from .log import SLAMLog, run_filter_on_log
@@ -153,7 +155,10 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     (``KEY_sd``, ``KEY_ci95`` clipped at 0: None with one seed). With more than one robot
     of a dataset also one row per (dataset, filter) with ``robot`` ``"all"``: the mean over
     the robots of their means, its interval over the robots (the seeds of one log are not
-    independent draws of the log, so the robots are the replicates)."""
+    independent draws of the log, so the robots are the replicates); with more than one
+    dataset also one row per filter with dataset and robot ``"all"``, over every log. The
+    pooled rows carry ``rmse_over_odometry_detectable``: the smallest shift of their mean
+    the logs could detect (80 % power, :func:`acslam_gym.stats.detectable_difference`)."""
     groups: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
     for r in records:
         groups.setdefault((r["dataset"], r["robot"], r["filter"]), []).append(r)
@@ -168,13 +173,18 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     pooled: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in rows:
         pooled.setdefault((row["dataset"], row["filter"]), []).append(row)
-    for (dataset, name), per_robot in pooled.items():
-        if len(per_robot) < 2:
+        if len({r["dataset"] for r in records}) > 1:
+            pooled.setdefault(("all", row["filter"]), []).append(row)
+    for (dataset, name), per_log in pooled.items():
+        if len(per_log) < 2:
             continue
         row = {"dataset": dataset, "robot": "all", "filter": name,
-               "runs": sum(r["runs"] for r in per_robot),
-               "true_landmarks": per_robot[0]["true_landmarks"], "odometry_rmse_m": None}
-        _fill_means(row, per_robot)
+               "runs": sum(r["runs"] for r in per_log), "logs": len(per_log),
+               "true_landmarks": per_log[0]["true_landmarks"], "odometry_rmse_m": None}
+        _fill_means(row, per_log)
+        sd = row.get("rmse_over_odometry_sd")
+        row["rmse_over_odometry_detectable"] = (
+            None if sd is None else detectable_difference(sd, len(per_log)))
         rows.append(row)
     return rows
 
@@ -216,6 +226,13 @@ def results_markdown(rows: list[dict[str, Any]]) -> str:
             f"{_f(r['rpe_trans_rmse_m'], 3)} / {_f(r['rpe_rot_rmse_deg'], 2)} | "
             f"{_f(r['estimated_landmarks'], 1)} / {r['true_landmarks'] or '-'} | "
             f"{_f(r['hungarian_mean_m'], 3)} | {_f(r['ms_per_step'], 3)} |")
+    pooled = [r for r in rows if r.get("rmse_over_odometry_detectable") is not None]
+    if pooled:
+        lines += ["", "Rows of robot all: mean over the logs' means (95 % CI over the logs); "
+                  "the smallest shift of that mean of RMSE / odometry the logs could detect "
+                  "(80 % power, 5 % level): " + ", ".join(
+                      f"{r['dataset']} {r['filter']} {r['rmse_over_odometry_detectable']:.2f}"
+                      f" ({r['logs']} logs)" for r in pooled) + "."]
     return "\n".join(lines) + "\n"
 
 

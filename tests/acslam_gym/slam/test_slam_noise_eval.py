@@ -21,8 +21,9 @@ from acslam_gym.slam.evaluation import (
     write_tum,
 )
 from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam, simulate_robots
-from acslam_gym.slam.noise import estimate_noise, with_noise
+from acslam_gym.slam.noise import estimate_noise, particles_for_heading_coverage, with_noise
 from acslam_gym.slam.params import DEFAULT_GATE_D2, p0_from_mahalanobis
+from acslam_gym.stats import detectable_difference
 
 try:
     from evo.tools import file_interface
@@ -236,8 +237,11 @@ def test_replay_all_robots_seeds_noise_options_and_table(sim_dir, tmp_path):
     # Two seeds differ; each one is reproducible.
     seeds = [r for r in doc["runs"] if r["robot"] == 1 and r["filter"] == "acslam"]
     assert seeds[0]["rmse_m"] != seeds[1]["rmse_m"]
+    assert pooled["logs"] == 2 and pooled["rmse_over_odometry_detectable"] == pytest.approx(
+        detectable_difference(pooled["rmse_over_odometry_sd"], 2))
     table = (out / "results.md").read_text()
-    assert table.count("\n") == 2 + 6 and "acslam" in table and "| all |" in table
+    assert table.count("\n") == 2 + 6 + 2 and "acslam" in table and "| all |" in table
+    assert "smallest shift" in table and "acslam" in table.splitlines()[-1]
     assert (out / "tum" / f"{sim_dir.name}_robot2_groundtruth.tum").is_file()
     assert len(list((out / "runs").glob("*.json"))) == 8 and not (out / "replay.json").exists()
 
@@ -285,3 +289,23 @@ def test_paired_ratio():
         paired_ratio([0.1], [0.2])
     with pytest.raises(ValueError, match="> 0"):
         paired_ratio([0.1, 0.0], [0.2, 0.1])
+
+
+def test_particles_for_heading_coverage_follows_the_motion_model(sim_dir):
+    logs = [load_mrclam_log(sim_dir, r) for r in (1, 2)]
+    params = SLAMParams.mrclam()
+    c = particles_for_heading_coverage(logs, params, quantile=0.99)
+    # by default all but about one stretch per log are covered
+    d = particles_for_heading_coverage(logs, params)
+    assert d["quantile"] == pytest.approx(1.0 - 2 / d["stretches"])
+    p = math.erf(math.sqrt(params.var_bearing) / (math.sqrt(2.0) * c["heading_sd_rad"]))
+    assert c["p"] == pytest.approx(p) and c["gap_s"] > 0.0
+    assert c["particles"] == pytest.approx(math.log(0.05) / math.log(1.0 - p))
+    # a longer stretch, a noisier motion model or more confidence ask for more particles
+    assert d["particles"] >= c["particles"]
+    noisier = replace(params, var_dtheta_per_m=4 * params.var_dtheta_per_m)
+    assert particles_for_heading_coverage(logs, noisier, 0.99)["particles"] > c["particles"]
+    assert particles_for_heading_coverage(logs, params, 0.99, confidence=0.99)["particles"] > \
+        c["particles"]
+    with pytest.raises(ValueError, match="quantile and confidence"):
+        particles_for_heading_coverage(logs, params, quantile=1.0)

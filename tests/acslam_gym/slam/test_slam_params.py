@@ -46,6 +46,7 @@ def test_presets():
     assert SLAMParams.noise_free(known_correspondence=True).known_correspondence
     mr = SLAMParams.mrclam()
     assert mr.max_range > 1.1
+    assert (mr.n_particles, mr.m_min, mr.m_max) == (64, 40, 80)
     # the measured camera noise and an odometry motion model (none when standing still)
     assert mr.var_range == pytest.approx(0.11**2) and mr.scaled_motion_noise
     assert mr.motion_variances.tolist() == [0.0, 0.0, 0.0] and mr.var_dtheta_per_m > 0

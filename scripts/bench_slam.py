@@ -25,7 +25,7 @@ Scenarios (unknown correspondence, default :class:`SLAMParams` except ``--partic
   alternation** (one reference step, then the same compiled step) is the cold-cache figure:
   each compiled step then starts ~10 ms after its last one, and on this shared VM a step
   that has not run for milliseconds finds its code, data and branch history evicted and
-  costs up to ~4x a warm one. ``--gap-curve`` measures that: the compiled step's time
+  costs 4-7 times a warm one. ``--gap-curve`` measures that: the compiled step's time
   against an idle gap (a busy-spin) of 0 to 16 ms between two steps. A block's first
   compiled step is such a cold step and is counted; with 20 steps a block it adds at most
   ~15-20 % to the block's mean. Every speed-up is printed against the 150x target.
@@ -224,10 +224,10 @@ def time_whole_log(name: str, params: SLAMParams, seed: int, case, n: int, known
 SHORT_RUNS = 5
 #: Steps per block of the interleaved comparison: the reference runs a block of steps, then
 #: the compiled filter runs the same steps (one ``step()`` call each), block after block.
-#: Only the first compiled step of a block starts on caches the reference has evicted (see
-#: :func:`gap_curve`: ~0.12 ms more after a gap of 8 ms or more, against ~0.04 ms a warm
-#: step); with 20 steps a block that first step adds at most ~15 % to the mean, and the
-#: two halves of a pair still run within ~0.2 s of each other, under the same load.
+#: Only the first compiled step of a block starts on caches evicted while the reference ran
+#: (see :func:`gap_curve`: 4-7 times a warm step after a gap of 4 ms or more); with 20
+#: steps a block it adds ~15 % to the block's mean, and the two halves of a block still
+#: run within a fraction of a second of each other, under the same load.
 REFERENCE_BLOCK = 20
 #: The idle gaps (ms) of :func:`gap_curve`.
 GAP_CURVE_MS = (0.0, 0.3, 1.0, 2.0, 4.0, 8.0, 16.0)

@@ -1565,9 +1565,9 @@ def filter_step(s, n, odometry, ranges, bearings, ids):
        filter that resamples every such step one uniform.
     4. :func:`step_known` or :func:`step_unknown`.
 
-    The step's scratch is ``s.work`` (made with the state, once per capacity): a tuple
-    argument costs numba's dispatcher ~4 us a call to type (each of its ~20 arrays
-    through Python), the state ~nothing.
+    The step's scratch is ``s.work`` (made with the state, once per capacity): as a
+    tuple argument its ~20 arrays would be typed by numba's dispatcher, through Python, on
+    every call.
 
     Returns ``(code, n_z, ESS, the number of particles now, the number of new ids)`` with
     ``code`` :data:`STEP_DONE`, :data:`STEP_NEEDS_ROOM` or minus a
@@ -1631,10 +1631,10 @@ def filter_step_for_c_arrays():
     C-contiguous, aligned, writable float64 odometry / ranges / bearings and int64 ids) as
     the compiled entry point itself (numba's ``Dispatcher.compile`` of that signature,
     loaded from numba's cache when it is there). Calling it skips the dispatcher's typing
-    of every argument on every call: ~1.5 us a step with warm caches, ~20 us on caches
-    other work has evicted. The caller must check the argument types (the entry point
-    reads an array by the layout of the signature). With ``NUMBA_DISABLE_JIT`` it is
-    :func:`filter_step`."""
+    of every argument on every call, which costs most on a step that starts on cold
+    caches (docs/results.md, Speed). The caller must check the argument types (the entry
+    point reads an array by the layout of the signature). With ``NUMBA_DISABLE_JIT`` it
+    is :func:`filter_step`."""
     if not _STEP_ENTRY:
         if numba_config.DISABLE_JIT:
             _STEP_ENTRY.append(filter_step)

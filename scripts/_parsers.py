@@ -431,6 +431,11 @@ def replay(prog: str | None = None) -> argparse.ArgumentParser:
                         "(default: an error naming the line)")
     p.add_argument("--rpe-delta", type=positive_float, default=1.0, metavar="M",
                    help="travel (m) between the pose pairs of the RPE (default 1)")
+    p.add_argument("--population", type=positive_int, nargs=2, default=None,
+                   metavar=("MIN", "MAX"), help="ACSLAM's population range (m_min, m_max)")
+    p.add_argument("--summary-only", action="store_true",
+                   help="write only results.json / results.md: no run documents, TUM files "
+                        "or APE / RPE (evo); for many runs")
     return p
 
 

@@ -2,7 +2,8 @@
 
     acslam replay --format mrclam|npz --dataset-dir DIR [DIR ...] \\
         [--robot N | --robots 1,2 | --all-robots] (--filter NAME | --filters a,b) \\
-        --out DIR [--seed S] [--seeds K] [--particles N] [--max-steps N] [--dt S] \\
+        --out DIR [--seed S] [--seeds K] [--particles N] [--population MIN MAX] \\
+        [--max-steps N] [--dt S] [--summary-only] \\
         [--known-correspondence] [--measurement-noise RANGE_SD BEARING_SD] \\
         [--motion-noise SD_X SD_Y SD_THETA] [--drop-unknown-barcodes] [--rpe-delta M]
     acslam replay --estimate-noise --format ... --dataset-dir DIR [--robot N] [--out DIR]
@@ -28,7 +29,11 @@ parameters), ``tum/<same name>.tum`` (the trajectory in TUM format, which ``evo_
 reads) and ``tum/<dataset>_robot<N>_groundtruth.tum`` / ``..._odometry.tum``;
 ``results.json`` (every run without its trajectories, the summary, the command and the
 machine) and ``results.md`` (one row per dataset, robot and filter: the mean over the
-seeds). With a single run, ``replay.json`` holds its run document too. A log that cannot be
+seeds). With a single run, ``replay.json`` holds its run document too.
+``--summary-only`` writes results.json and results.md alone (no run documents, no TUM
+files) and leaves out evo's APE / RPE: for sweeps of hundreds of runs, whose run documents
+hold 30,000-pose trajectories. ``--population MIN MAX`` sets ACSLAM's population range
+(with ``--particles``, its initial population). A log that cannot be
 read is a usage error (status 2) naming the file and the line, and writes nothing.
 """
 
@@ -117,7 +122,8 @@ def run(args: argparse.Namespace) -> int:
                        configure(params, particles=args.particles,
                                  known_correspondence=args.known_correspondence,
                                  measurement_noise=args.measurement_noise,
-                                 motion_noise=args.motion_noise))
+                                 motion_noise=args.motion_noise,
+                                 population=args.population))
                       for name, robot, log, params in logs]
     except (ValueError, FileNotFoundError) as exc:
         print(f"acslam replay: error: {exc}", file=sys.stderr)
@@ -133,19 +139,22 @@ def run(args: argparse.Namespace) -> int:
     for name, robot, log, params in configured:
         stem = f"{name}_robot{robot}"
         odo = dead_reckoning(log)
-        if log.true_poses is not None:
+        full = not args.summary_only
+        if log.true_poses is not None and full:
             write_tum(out / "tum" / f"{stem}_groundtruth.tum", log.times, log.true_poses)
-        write_tum(out / "tum" / f"{stem}_odometry.tum", log.times, odo)
+        if full:
+            write_tum(out / "tum" / f"{stem}_odometry.tum", log.times, odo)
         for filt in filters:
             for seed in seeds:
-                run_doc = replay_one(log, params, filt, seed, args.rpe_delta, odo)
+                run_doc = replay_one(log, params, filt, seed, args.rpe_delta, odo, full)
                 run_doc.update(dataset=name, robot=robot, format=args.format, seed=seed,
                                command=doc["command"])
                 key = f"{stem}_{filt}_seed{seed}"
                 traj = run_doc["trajectory"]
-                write_tum(out / "tum" / f"{key}.tum", [row[0] for row in traj],
-                          [row[1:] for row in traj])
-                writer.add(key, run_doc)
+                if full:
+                    write_tum(out / "tum" / f"{key}.tum", [row[0] for row in traj],
+                              [row[1:] for row in traj])
+                    writer.add(key, run_doc)
                 record = {k: v for k, v in run_doc.items()
                           if k not in ("trajectory", "mean_trajectory")}
                 records.append(record)
@@ -154,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
                 (out / "results.md").write_text(results_markdown(doc["summary"]))
                 _print_run(record)
                 last = run_doc
-    if len(records) == 1:
+    if len(records) == 1 and not args.summary_only:
         write_json(out / "replay.json", {**last, "machine": doc["machine"]})
     print(results_markdown(doc["summary"]), end="")
     print(f"{len(records)} runs -> {out}")

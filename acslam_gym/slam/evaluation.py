@@ -181,18 +181,22 @@ def map_errors(estimated: ArrayLike, true: ArrayLike | None) -> dict[str, Any]:
 
 def run_report(log: SLAMLog, times: ArrayLike, best: ArrayLike, landmarks: ArrayLike,
                odometry_poses: FloatArray | None = None,
-               rpe_delta_m: float = 1.0) -> dict[str, Any]:
+               rpe_delta_m: float = 1.0, standard_metrics: bool = True) -> dict[str, Any]:
     """Every metric of one run on ``log`` (None-valued where the log has no ground truth):
-    :func:`trajectory_errors` of the best-particle trajectory, the same RMSE of dead
-    reckoning and the ratio of the two, and :func:`map_errors`."""
+    :func:`trajectory_errors` of the best-particle trajectory (without evo's APE / RPE,
+    None then, when not ``standard_metrics``), the same RMSE of dead reckoning and the
+    ratio of the two, and :func:`map_errors`."""
     out: dict[str, Any] = {}
     if log.true_poses is not None:
         n = np.asarray(best).shape[0]
         truth = log.true_poses[:n]
         try:
+            if not standard_metrics:
+                raise ImportError
             out.update(trajectory_errors(times, best, truth, rpe_delta_m))
         except ImportError:
-            _LOG.warning("%s; APE / RPE left out", EVAL_EXTRA_HINT)
+            if standard_metrics:
+                _LOG.warning("%s; APE / RPE left out", EVAL_EXTRA_HINT)
             d = np.hypot(*(np.asarray(best)[:, :2] - truth[:, :2]).T)
             out.update(mean_position_error_m=float(d.mean()),
                        position_rmse_m=float(np.sqrt(np.mean(d * d))), ape_rmse_m=None,

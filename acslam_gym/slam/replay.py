@@ -88,13 +88,17 @@ def load_log(fmt: str, dataset_dir: Path, robot: int, dt: float = DEFAULT_DT,
 def configure(params: SLAMParams, *, particles: int | None = None,
               known_correspondence: bool = False,
               measurement_noise: Sequence[float] | None = None,
-              motion_noise: Sequence[float] | None = None) -> SLAMParams:
-    """``params`` with a particle count, the correspondence mode and the noise models
-    (``measurement_noise``: range and bearing sd; ``motion_noise``: per-step sds of x, y,
-    heading; :func:`acslam_gym.slam.noise.with_noise`)."""
+              motion_noise: Sequence[float] | None = None,
+              population: Sequence[int] | None = None) -> SLAMParams:
+    """``params`` with a particle count, ACSLAM's population range ``population`` (m_min,
+    m_max), the correspondence mode and the noise models (``measurement_noise``: range and
+    bearing sd; ``motion_noise``: per-step sds of x, y, heading;
+    :func:`acslam_gym.slam.noise.with_noise`)."""
     overrides: dict[str, Any] = {"known_correspondence": bool(known_correspondence)}
     if particles is not None:
         overrides["n_particles"] = int(particles)
+    if population is not None:
+        overrides["m_min"], overrides["m_max"] = (int(m) for m in population)
     params = replace(params, **overrides)
     if measurement_noise is not None:
         params = with_noise(params, *measurement_noise)
@@ -109,15 +113,15 @@ def _jsonable_params(params: SLAMParams) -> dict[str, Any]:
 
 
 def replay_one(log: SLAMLog, params: SLAMParams, name: str, seed: int,
-               rpe_delta_m: float = 1.0, odometry_poses: np.ndarray | None = None
-               ) -> dict[str, Any]:
+               rpe_delta_m: float = 1.0, odometry_poses: np.ndarray | None = None,
+               standard_metrics: bool = True) -> dict[str, Any]:
     """Run filter ``name`` once over ``log`` with ``numpy.random.default_rng(seed)``; the
-    run document (module docstring)."""
+    run document (module docstring; APE / RPE None unless ``standard_metrics``)."""
     filt = make_filter(name, params)
     result = run_filter_on_log(filt, log, rng=np.random.default_rng(seed))
     steps = int(result.step_seconds.shape[0])
     report = run_report(log, result.times, result.best, result.landmarks, odometry_poses,
-                        rpe_delta_m)
+                        rpe_delta_m, standard_metrics)
     rmse = report.get("position_rmse_m")
     return {
         "filter": filt.name,

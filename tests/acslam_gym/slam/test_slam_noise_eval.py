@@ -309,3 +309,17 @@ def test_particles_for_heading_coverage_follows_the_motion_model(sim_dir):
         c["particles"]
     with pytest.raises(ValueError, match="quantile and confidence"):
         particles_for_heading_coverage(logs, params, quantile=1.0)
+
+
+def test_replay_summary_only_and_population(sim_dir, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--robot", "1",
+                        "--filter", "acslam", "--particles", "6", "--population", "5", "8",
+                        "--max-steps", "300", "--summary-only", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["results.json", "results.md"]
+    run = json.loads((out / "results.json").read_text())["runs"][0]
+    assert (run["params"]["m_min"], run["params"]["m_max"], run["particles"]) == (5, 8, 6)
+    assert run["ape_rmse_m"] is None and run["rmse_over_odometry"] > 0.0
+    assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--filter",
+                        "acslam", "--population", "9", "3", "--out", str(tmp_path / "x")]) == 2
+    assert "m_min must be <= m_max" in capsys.readouterr().err

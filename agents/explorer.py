@@ -20,7 +20,10 @@ env's configuration by :meth:`FrontierExplorer.for_env`.
 
 Extensions switched on by default (see :class:`acslam_gym.explore.ExploreParams`): the grid
 planner over the known free space (``use_planner``; the potential field alone stalls
-behind posts next to walls and in narrow passages) and a look-around turn at the start
+behind posts next to walls and in narrow passages) and, for the paper's short-range laser,
+the grid finish (``grid_finish``: when the beam frontiers run out, the unknown pockets on
+the planner grid's boundary are visited before exploration ends); a long-range laser
+takes its frontiers from the grid boundary and looks around at the start
 (``initial_turn``). :func:`run_episode` is the evaluation loop of the scripts: it scores a
 policy against the env's ``info`` (ground truth), which the policy never sees.
 
@@ -93,8 +96,11 @@ class FrontierExplorer(Policy):
         params: explorer parameters. Default ``ExploreParams.paper(max_range)`` with the
             robot's ``v_max``, ``omega_max``, ``dt`` and ``robot_radius``, and two of its
             extensions on: ``use_planner`` (paths through the known free space, to escape
-            the field's local minima) and ``initial_turn = 2 pi - fov`` (look all round at
-            the start; pi for the 180-degree LRF). When given, it is
+            the field's local minima) and, for the paper's short-range laser,
+            ``grid_finish`` (the grid boundary's pockets once the beam frontiers run out;
+            a long-range laser instead looks all round at the start, ``initial_turn = 2
+            pi - fov``); :func:`acslam_gym.explore.explore_params_for` lists the rest.
+            When given, it is
             used as is except that its ``v_max`` / ``omega_max`` are lowered to the robot's
             limits if larger (a command beyond them would be clipped by the env anyway)
             and ``dt`` / ``robot_radius`` are taken from the arguments.

@@ -222,10 +222,11 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     ## Starting State
     The map's start pose (or ``options["start_pose"]``); with ``map="procedural"`` a new
     world per reset (``options["map_seed"]`` picks one). As ``FrontierExplorer``, the robot
-    first turns on the spot by ``initial_turn`` (default ``2 pi - fov`` = pi for the
-    180-degree LRF: it looks all round), making the first frontiers; these control steps
-    count (``info["total_control_steps"]``, ``info["trace"]``). A map whose start shows no
-    frontier after the turn raises ``RuntimeError``.
+    first turns on the spot by ``initial_turn`` if that is set (the factory's default for a
+    long-range laser, ``2 pi - fov``; 0 for the paper's 1.10 m LRF, whose explorer visits
+    the pockets behind it at the end, ``grid_finish``), making the first frontiers; these
+    control steps count (``info["total_control_steps"]``, ``info["trace"]``). A map whose
+    start shows no frontier raises ``RuntimeError``.
 
     ## Episode End
     ``terminated`` when no frontier is left (after one more forced frontier update with
@@ -270,7 +271,7 @@ class ACSLAMFrontierChoiceEnv(gym.Env):
     * ``explore_params``: :class:`ExploreParams` of the frontiers and the controller;
       default that of ``FrontierExplorer``, from the same factory
       (:func:`acslam_gym.explore.explore_params_for_world`: ``ExploreParams.paper(max_range,
-      use_planner=True, initial_turn=2 pi - fov)`` with the robot's ``v_max``,
+      use_planner=True, ...)`` with the robot's ``v_max``,
       ``omega_max``, ``radius`` and ``dt``). A given one gets the robot's ``dt`` and
       radius, and its speed limits lowered to the robot's.
     * ``gain_radius``: radius (m) of the gain disc; default the LRF range.

@@ -25,6 +25,10 @@ One control step (:meth:`ExplorerCore.step`):
    and whenever the current goal disappears; between decisions the goal is kept;
 4. if no frontier is left, one forced update with the current scan; if there is still none,
    exploration is done (``done=True``, zero command, latched until :meth:`reset`);
+   extension ``grid_finish`` (with ``use_planner`` and the beam frontiers): before that,
+   the planner grid's boundary frontiers are taken (goal reason ``"finish"``), those
+   within ``blacklist_radius`` of the robot given up, and exploration is done only when
+   none is left;
 5. stall rule (local minima and oscillation): the controller keeps a reference distance
    to the current goal (its distance when chosen); a step that ends more than
    ``stall_progress`` closer than the reference makes its distance the new reference and
@@ -104,7 +108,7 @@ EVENT_DONE = "done"
 EVENT_REPLANNED = "replanned"
 
 #: Why a goal is chosen, :attr:`GoalChoice.reason`.
-CHOICE_REASONS = ("start", "update", "reached", "covered", "gave_up", "request")
+CHOICE_REASONS = ("start", "update", "reached", "covered", "gave_up", "request", "finish")
 #: When the selector is asked (argument ``rechoose`` of :class:`ExplorerCore`).
 RECHOOSE_MODES = ("update", "event")
 
@@ -602,6 +606,22 @@ class ExplorerCore:
         is still there; choosing the same goal keeps its stall count."""
         self._want_choice = True
 
+    def _grid_sweep(self, pose: FloatArray) -> bool:
+        """Extension ``grid_finish``: the planner grid's boundary frontiers become the kept
+        ones (there are no others); those within ``blacklist_radius`` of the robot, whose
+        scan from here is in the grid already, are given up. True if any is kept."""
+        prm = self.params
+        fm = self.frontier_map
+        fm.replace_with(self.planner.boundary_frontiers(
+            prm.grid_finish_min_size, prm.robot_radius + prm.frontier_clearance))
+        lms, radii, _ = self._last_inputs
+        discard_on_obstacles(fm, self.planner, lms, radii, prm)
+        if len(fm):
+            near = fm.frontiers[np.hypot(*(fm.frontiers - pose[:2]).T) <= prm.blacklist_radius]
+            for q in near:
+                fm.give_up(q)
+        return len(fm) > 0
+
     def _look_around(self, pose: FloatArray) -> bool:
         """Extension ``initial_turn``: True while the initial turn on the spot runs (and at
         the step that ends it); counts the turned angle from the estimated heading."""
@@ -825,6 +845,14 @@ class ExplorerCore:
                         updated = self._update(pose, r, a, mr, force=True) or updated
                         self._reach(pose)
                         yield from self._choose(pose, reason)
+
+        if self._goal is None and prm.grid_finish and prm.frontier_source == "beams":
+            # extension grid_finish: the beam frontiers ran out; the grid's boundary next
+            if not updated:
+                updated = self._update(pose, r, a, mr, force=True)
+                self._reach(pose)
+            if self._grid_sweep(pose):
+                yield from self._choose(pose, "finish")
 
         self._progress_distance(pose)  # aim point for the field (goal may have changed)
         if self._goal is None:

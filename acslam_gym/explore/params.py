@@ -204,8 +204,23 @@ class FrontierParams:
             ``frontier_clearance`` from wall hits, :meth:`.GridPlanner.boundary_frontiers`;
             no wall-bounded pocket is left, and with a long-range laser, whose beams rarely
             reach maximum range indoors, there are frontiers at all).
-        grid_frontier_min_size: with ``frontier_source="grid"``, boundary groups shorter
-            than this (m) are no frontier (gaps a robot cannot see through). Default 0.5 m.
+        grid_frontier_min_size: with ``frontier_source="grid"`` (or ``grid_finish``),
+            boundary groups shorter than this (m) are no frontier (gaps a robot cannot see
+            through). Default 0.5 m.
+        grid_finish: extension (needs ``use_planner``; with ``frontier_source="beams"``):
+            when no beam frontier is left, exploration does not end yet: the planner grid's
+            boundary frontiers (:meth:`.GridPlanner.boundary_frontiers`, as for
+            ``frontier_source="grid"``) become the frontiers, and it ends only when they run
+            out too. The paper's five beams make a frontier only where a beam reaches
+            maximum range, so a pocket that every frontier beam saw bounded by a wall (a
+            strip along a wall behind a post, a corner) is never visited. A grid frontier
+            within ``blacklist_radius`` of the robot when the sweep runs (the robot is
+            there and its scan has been added) is given up instead. Default False;
+            :func:`explore_params_for` switches it on for the short-range laser.
+        grid_finish_min_size: with ``grid_finish``, the ``min_size`` (m) of the grid
+            boundary groups taken. Default 0 m: every group at least ``robot_radius +
+            frontier_clearance`` from the wall hits (a pocket along a wall is narrow where
+            the robot can stand).
     """
 
     step_length: float = STEP_FRACTION * 1.10
@@ -221,6 +236,8 @@ class FrontierParams:
     frontier_clearance: float = 0.1
     frontier_source: FrontierSource = "beams"
     grid_frontier_min_size: float = 0.5
+    grid_finish: bool = False
+    grid_finish_min_size: float = 0.0
 
     def __post_init__(self) -> None:
         _check_group(self, 'frontiers')
@@ -394,7 +411,8 @@ _NON_NEGATIVE = frozenset((
     "frontier_angle_tol", "max_range_tol", "coverage_margin", "planner_margin",
     "planner_soft_clearance", "planner_clearance_cost", "planner_start_radius", "turn_cost",
     "planner_search_radius",
-    "grid_frontier_min_size", "path_repulsion_gain", "path_smoothing_margin",
+    "grid_frontier_min_size", "grid_finish_min_size", "path_repulsion_gain",
+    "path_smoothing_margin",
     "heading_deadband",
 ))
 _CHOICES: dict[str, tuple[object, ...]] = {
@@ -403,7 +421,9 @@ _CHOICES: dict[str, tuple[object, ...]] = {
     "path_repulsion": ("full", "lateral"),
     "frontier_source": ("beams", "grid"),
 }
-_FLAGS = frozenset(("use_scan_points", "remember_scans", "use_planner", "path_smoothing"))
+_FLAGS = frozenset((
+    "use_scan_points", "remember_scans", "use_planner", "path_smoothing", "grid_finish",
+))
 
 
 def _check_group(group: object, name: str) -> None:
@@ -491,6 +511,8 @@ class ExploreParams:
                 object.__setattr__(self, f.name, getattr(group, f.name))
         if self.frontiers.frontier_source == "grid" and not self.planner.use_planner:
             raise ValueError("ExploreParams.frontier_source='grid' needs use_planner=True")
+        if self.frontiers.grid_finish and not self.planner.use_planner:
+            raise ValueError("ExploreParams.grid_finish=True needs use_planner=True")
 
     if TYPE_CHECKING:  # the parameters read by name (set in __init__)
         def __getattr__(self, name: str) -> Any: ...
@@ -591,16 +613,20 @@ def explore_params_for(
 
     Without ``params``: ``ExploreParams.paper(max_range)`` with the robot's ``v_max``,
     ``omega_max``, ``dt`` and ``robot_radius``, and these extensions on: ``use_planner``
-    (paths through the known free space), ``initial_turn = 2 pi - fov`` (look all round
-    at the start; pi for the 180-degree LRF), ``path_repulsion="lateral"`` with
+    (paths through the known free space), ``path_repulsion="lateral"`` with
     ``path_repulsion_gain=0`` (on a planned path only an obstacle's capped disc pushes),
     ``path_smoothing`` (straight segments instead of the grid staircase) and
     ``turn_cost=3`` m/rad (goal order favours what lies ahead) and, for the paper's
     short range, ``heading_deadband`` = :data:`HEADING_DEADBAND` (no steering for a
-    heading error below 0.25 rad, about 14 degrees). For a long-range laser
+    heading error below 0.25 rad, about 14 degrees) and ``grid_finish`` (once the beam
+    frontiers run out, the pockets on the planner grid's boundary: a strip along a wall
+    behind a post, the space behind the start), with no look-around turn at the start
+    (``initial_turn = 0``: the grid finish visits what it would have shown, and the half
+    turn was about 0.14 rad/m of the Table 2 runs' heading change). For a long-range laser
     (beyond :data:`LONG_RANGE_M`, e.g. the LMS100's 20 m) the range-scaled step length,
     merge distance and blacklist radius are capped (:data:`MAX_STEP_LENGTH` ...),
-    frontiers come from the grid boundary (``frontier_source="grid"``) and the planner
+    frontiers come from the grid boundary (``frontier_source="grid"``), the robot looks
+    all round at the start (``initial_turn = 2 pi - fov``, pi for a 180-degree LRF) and the planner
     searches outward from the robot only as far as it needs
     (``planner_search_radius``); for the paper's
     1.10 m nothing changes.
@@ -618,11 +644,12 @@ def explore_params_for(
             frontier_source="grid" if long_range else "beams",
             planner_search_radius=LONG_RANGE_SEARCH_RADIUS if long_range else 0.0,
             use_planner=True,
-            initial_turn=max(0.0, 2.0 * math.pi - float(fov)),
+            initial_turn=max(0.0, 2.0 * math.pi - float(fov)) if long_range else 0.0,
             path_repulsion="lateral",
             path_repulsion_gain=0.0,
             path_smoothing=True,
             turn_cost=3.0,
+            grid_finish=not long_range,
             heading_deadband=0.0 if long_range else HEADING_DEADBAND,
             v_max=float(v_max),
             omega_max=float(omega_max),

@@ -139,6 +139,6 @@ def test_the_factory_is_the_one_both_adapters_use():
     assert FrontierExplorer.for_env(env).params == p
     choice_env = gym.make("ACSLAMFrontierChoice-v0", map="small_room", noise="none")
     assert choice_env.unwrapped.explore_params == p
-    assert p.use_planner and p.initial_turn == pytest.approx(2 * np.pi - cfg.lidar.fov)
+    assert p.use_planner and p.grid_finish and p.initial_turn == 0.0
     env.close()
     choice_env.close()

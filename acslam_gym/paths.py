@@ -3,7 +3,8 @@
 A smooth explorer turns little per metre driven. ``heading_change_per_m`` is the sum of
 ``|wrap(theta[t+1] - theta[t])|`` over the trajectory divided by the distance driven: a
 straight run gives 0, a wiggle along a wall adds both its left and its right turns. Turns
-on the spot (the explorer's look-around) count as heading change without distance.
+on the spot (e.g. the explorer's look-around, ``initial_turn``) count as heading change
+without distance.
 """
 
 from __future__ import annotations

@@ -27,8 +27,8 @@ Policies (``--policies``):
 Metrics per run: coverage against control steps and against path length (whole curves),
 control steps and path length to 90 % and 99 % coverage (null when never reached), final
 coverage, path length, path smoothness (``heading_change_per_m``: total absolute change of
-the true heading per metre driven, :func:`acslam_gym.paths.path_smoothness`, the start's
-look-around turn included, as in Table 2; null when the robot did not move), collisions,
+the true heading per metre driven, :func:`acslam_gym.paths.path_smoothness`, turns on
+the spot included, as in Table 2; null when the robot did not move), collisions,
 wall time. Written to ``--out``: ``results.json`` (per policy the per-seed values, means
 and 95 % confidence intervals, overall, per map family and per map, and the mean curves,
 the paired differences against the reference policy and the robust aggregates of rliable:

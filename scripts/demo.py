@@ -5,7 +5,7 @@
         [--video FILE.mp4]
 
 The paper's explorer (:class:`acslam_gym.agents.explorer.FrontierExplorer`: frontiers of Section 4,
-potential field of Section 5, with the planner and look-around extensions) drives
+potential field of Section 5, with the planner and grid-finish extensions) drives
 ``ACSLAMExplore-v0`` (simulated robot + SLAM filter) on what the SLAM filter estimates,
 until no frontier is left or the step cap. Writes to ``--out``:
 

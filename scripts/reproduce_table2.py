@@ -380,7 +380,7 @@ def markdown(report: dict[str, Any]) -> str:
     load = report.get("load_average")
     lines += ["", "Success = coverage >= 95 % of the reachable free space, no frontier left, "
               "no collision. Heading change = total absolute change of the true heading per "
-              "metre driven (acslam_gym.paths.path_smoothness; the start's look-around turn "
+              "metre driven (acslam_gym.paths.path_smoothness; turns on the spot "
               "included). Wall time = the whole loop (simulation, SLAM filter, explorer); "
               "CPU time = this process's CPU time in it."]
     if load:
@@ -423,11 +423,12 @@ def markdown(report: dict[str, Any]) -> str:
         "* What differs in the explorer: the paper's frontiers and field (Eq. 17-22) are "
         "used, with documented extensions (`acslam_gym.explore`): repulsion from scan hit "
         "points (walls), a memory of the scanned area, frontier clearance, merging of "
-        "duplicated SLAM landmarks, deletion of frontiers on known obstacles, a half turn on "
-        "the spot at the start (the 180-degree LRF then has seen all round), and a grid "
+        "duplicated SLAM landmarks, deletion of frontiers on known obstacles, a grid "
         "planner over the known free space that steers the attraction around obstacles "
         "(the field alone stalls behind posts next to walls and in the dense map's "
-        "passages).",
+        "passages), and a finish on the planner grid's boundary: when the paper's beam "
+        "frontiers run out, the unknown pockets they cannot point into (along a wall "
+        "behind a post, behind the start) are visited before exploration ends.",
         "",
         "## Targets",
         "",

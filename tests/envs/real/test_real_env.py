@@ -110,7 +110,7 @@ def test_explorer_drives_the_emulated_robot_end_to_end():
         finally:
             env.close()
         assert_stopped(robot)
-    # the robot moved: the explorer's look-around turn, then driving
+    # the robot moved: it turned towards its first goal or drove
     turned = abs(math.remainder(end[2] - start[2], 2 * math.pi))
     assert turned > 0.5 or np.hypot(*(end[:2] - start[:2])) > 0.05
     # odometry (SIPs, zeroed at reset) follows the true motion, in the start frame. The last

@@ -129,7 +129,8 @@ class GoalChoice:
             goal), ``"update"`` (a frontier update, ``rechoose="update"``), ``"reached"``,
             ``"covered"`` (the goal vanished: the scan covered it or it lay on a known
             obstacle), ``"gave_up"`` (stalled and blacklisted), ``"request"``
-            (:meth:`ExplorerCore.request_choice`).
+            (:meth:`ExplorerCore.request_choice`), ``"finish"`` (the beam frontiers ran
+            out and the grid's boundary gave the candidates, ``grid_finish``).
         pose: (3,) estimated pose.
         frontiers: (N, 2) candidate positions, world frame, N >= 1.
         index: (N,) row of each candidate in :attr:`FrontierMap.frontiers`.

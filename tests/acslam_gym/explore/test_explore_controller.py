@@ -215,3 +215,48 @@ def test_step_rejects_bad_scan():
     core = ExplorerCore(P)
     with pytest.raises(ValueError, match="angles"):
         core.step([0.0, 0.0, 0.0], None, np.full(181, R), ANGLES[:10], R)
+
+
+# ---------------------------------------------------------------------- grid finish
+def _walled_scan():
+    """A robot at the origin facing +x whose every beam hits a wall (x = 0.6, y = 1.0,
+    y = -0.3): no beam reaches maximum range, so the paper's beams make no frontier; the
+    unknown space behind the robot borders the known half-disc."""
+    pose = np.array([0.0, 0.0, 0.0])
+    walls = box(-3.0, -0.3, 0.6, 1.0)
+    return pose, cast(pose, ANGLES, R, walls)
+
+
+def test_grid_finish_takes_the_grid_boundary_when_the_beams_make_no_frontier():
+    pose, ranges = _walled_scan()
+    core = ExplorerCore(ExploreParams.paper(R, use_planner=True, grid_finish=True))
+    reasons = []
+
+    def selector(choice):
+        reasons.append(choice.reason)
+        return 0
+
+    core.selector = selector
+    cmd = core.step(pose, np.zeros((0, 2)), ranges, ANGLES, R)
+    assert not cmd.done and reasons == ["finish"]
+    goal = core.goal
+    # on the boundary behind the robot, in the part 0.35 m clear of the walls it saw
+    assert abs(goal[0]) < 0.1 and 0.275 < goal[1] <= 1.0 - 0.35 + 0.05
+    # the paper's rule (no grid finish): nothing to explore
+    plain = ExplorerCore(ExploreParams.paper(R, use_planner=True))
+    assert plain.step(pose, np.zeros((0, 2)), ranges, ANGLES, R).done
+
+
+def test_grid_finish_gives_up_a_pocket_at_the_robot():
+    """Boundary frontiers within blacklist_radius of the robot are given up, not chased."""
+    pose = np.array([0.0, 0.0, 0.0])
+    ranges = cast(pose, ANGLES, R, box(-3.0, -0.45, 0.6, 0.45))  # a narrow dead end
+    core = ExplorerCore(ExploreParams.paper(R, use_planner=True, grid_finish=True))
+    cmd = core.step(pose, np.zeros((0, 2)), ranges, ANGLES, R)
+    assert cmd.done and cmd.state.events == (EVENT_DONE,)
+    assert core.frontier_map.blacklist.shape[0] >= 1
+
+
+def test_grid_finish_needs_the_planner():
+    with pytest.raises(ValueError, match="grid_finish"):
+        ExploreParams(grid_finish=True)

@@ -518,8 +518,10 @@ class SLAMFilter:
 
         Per step t the estimates go into ``best[t + 1]`` and ``mean[t + 1]`` (the
         :meth:`best_pose` and :meth:`mean_pose` after the step), ``n_particles[t]`` and
-        ``ess[t]``. A step that needs more landmark slots than are allocated is run by
-        :meth:`step` (which grows them) and the loop goes on from the next one.
+        ``ess[t]``. Before a step that needs more landmark slots (or spatial-index entries)
+        than are allocated the arrays are grown and the compiled loop goes on from that
+        step; with known correspondence that step is run by :meth:`step` (which grows them
+        and registers its ids) and the loop goes on from the next one.
         """
         p = self.params
         odo = np.ascontiguousarray(odometry, dtype=np.float64)
@@ -577,6 +579,11 @@ class SLAMFilter:
             if code < 0:
                 a, e = off[t], off[t + 1]
                 _raise_input_error(-code, odo[t], r[a:e], b[a:e])
+            if code == kernels.LOG_NEEDS_ROOM and not known:
+                # grow for the step's observations (at least those it keeps) and go on
+                # from step t in the compiled loop
+                self._make_room(int(off[t + 1] - off[t]), 0)
+                continue
             if code == kernels.LOG_NEEDS_ROOM:
                 a, e = off[t], off[t + 1]
                 self.step(odo[t], r[a:e], b[a:e], None if ids is None else ids[a:e])

@@ -784,7 +784,8 @@ def resample_particles(idx, n_out, poses, count, mu, sigma, n_obs, dirty, writte
             sigma[r, k, 1, 0], sigma[r, k, 1, 1] = col[r, 4], col[r, 5]
             n_obs[r, k] = col_n[r]
             exist[r, k] = col[r, 6]
-    clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist)
+    clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist,
+                n_out)
 
 
 @njit(cache=True, _nrt=False)
@@ -809,8 +810,10 @@ def resample_sorted(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written, 
     :func:`low_variance_resample`), in place: no scratch copy, and a row that is its own
     ancestor is not copied at all. Rows whose ancestor lies above them are copied in
     ascending order, rows whose ancestor lies below them in descending order; with sorted
-    ancestors no row is overwritten before the rows that copy it. Rows past ``n_out`` then
-    copy row 0 (a copy of ``idx[0]``). The same bits as :func:`resample_particles`."""
+    ancestors no row is overwritten before the rows that copy it. Rows ``0..n_out-1`` hold
+    the same bits as after :func:`resample_particles`; the rows past ``n_out`` (not
+    particles now) are not copied: a row that becomes a particle again is a copy of its
+    ancestor then, and :func:`clean_check` keeps their clean slots equal to every row's."""
     nd = n_dirty[0]
     for r in range(n_out):
         if idx[r] > r:
@@ -818,16 +821,18 @@ def resample_sorted(idx, n_out, poses, count, mu, sigma, n_obs, dirty, written, 
     for r in range(n_out - 1, -1, -1):
         if idx[r] < r:
             copy_particle(idx[r], r, poses, count, mu, sigma, n_obs, exist, dirty_list, nd)
-    for r in range(n_out, poses.shape[0]):
-        copy_particle(0, r, poses, count, mu, sigma, n_obs, exist, dirty_list, nd)
-    clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist)
+    clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist,
+                n_out)
 
 
 @njit(cache=True, _nrt=False)
-def clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist):
-    """The bookkeeping after a resampling: every :data:`CLEAN_CHECK_EVERY` resamplings that
-    copied dirty slots, those not written since the last check and now identical in every
-    row are marked clean."""
+def clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples, exist,
+                n_rows):
+    """The bookkeeping after a resampling to ``n_rows`` particles: every
+    :data:`CLEAN_CHECK_EVERY` resamplings that copied dirty slots, those not written since
+    the last check and now identical in rows ``0..n_rows-1`` are marked clean, and their
+    values are copied into the rows past ``n_rows`` (which :func:`resample_sorted` does not
+    copy), so a clean slot holds the same bits in every row."""
     nd = n_dirty[0]
     if not nd:
         return
@@ -840,7 +845,7 @@ def clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples
         k = dirty_list[d]
         same = not written[k]
         r = 1
-        while same and r < rows:
+        while same and r < n_rows:
             same = (mu[r, k, 0] == mu[0, k, 0] and mu[r, k, 1] == mu[0, k, 1]
                     and sigma[r, k, 0, 0] == sigma[0, k, 0, 0]
                     and sigma[r, k, 0, 1] == sigma[0, k, 0, 1]
@@ -851,6 +856,12 @@ def clean_check(mu, sigma, n_obs, dirty, written, dirty_list, n_dirty, resamples
             r += 1
         if same:
             dirty[k] = False
+            for r in range(n_rows, rows):
+                mu[r, k, 0], mu[r, k, 1] = mu[0, k, 0], mu[0, k, 1]
+                sigma[r, k, 0, 0], sigma[r, k, 0, 1] = sigma[0, k, 0, 0], sigma[0, k, 0, 1]
+                sigma[r, k, 1, 0], sigma[r, k, 1, 1] = sigma[0, k, 1, 0], sigma[0, k, 1, 1]
+                n_obs[r, k] = n_obs[0, k]
+                exist[r, k] = exist[0, k]
         else:
             dirty_list[keep] = k
             keep += 1
@@ -1649,7 +1660,7 @@ def filter_step_for_c_arrays():
 LOG_DONE, LOG_NEEDS_ROOM = 0, 1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def draw_standard_normal(rng, out, n):
     """Rows ``0..n-1`` of ``out`` (., 3) filled from ``rng`` in C order: the same numbers as
     ``rng.standard_normal((n, 3))``."""
@@ -1716,11 +1727,47 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
 
     Returns ``(t, code, n, ess)``: the step reached, the population and last ESS, with
     ``code`` :data:`LOG_DONE`, :data:`LOG_NEEDS_ROOM` (step t needs more landmark slots or
-    index entries than are allocated: the caller grows them, runs step t itself and calls
-    again) or minus a :func:`select_observations` error code.
+    index entries than are allocated: the caller grows them and calls again from step t,
+    or runs step t itself and calls again from t + 1) or minus a
+    :func:`select_observations` error code.
     """
+    return filter_log_steps(
+        rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, obs_slot,
+        obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm, dirty,
+        written, dirty_list, n_dirty, exist, score, n, z, kept, slots, weigh_new, create,
+        min_range, max_range, half_fov, drop_edge, var, sd, scaled_motion, var_base, var_per_m,
+        var_per_rad, eps_motion, eps_pose, draw_motion, sample_motion, refines,
+        samples_refined, assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2,
+        new_d2, manage_existence, exist_hit, exist_miss, exist_remove, exist_max, exist_decay,
+        view_range, view_half_fov, gate_range, gate_half_fov, gate_range_margin,
+        gate_bearing_margin, head, entry_slot, entry_next, n_entries, cell, pose_cov, counters,
+        out_log_w, out_w, population, m_min, m_max, idx, resamples, always_resamples,
+        resample_ess_ratio, out_best, out_mean, out_n, out_ess,
+        step_scratch(mu.shape[1], z.shape[0]))
+
+
+@njit(cache=True, _nrt=False)
+def filter_log_steps(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, obs_slot,
+                     obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
+                     dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
+                     weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
+                     scaled_motion, var_base, var_per_m, var_per_rad,
+                     eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
+                     assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
+                     manage_existence,
+                     exist_hit, exist_miss, exist_remove, exist_max, exist_decay, view_range,
+                     view_half_fov,
+                     gate_range, gate_half_fov,
+                     gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
+                     n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
+                     m_max, idx, resamples, always_resamples, resample_ess_ratio, out_best,
+                     out_mean, out_n, out_ess, work):
+    """The loop of :func:`filter_log` on the step's scratch ``work``
+    (:func:`step_scratch`). It allocates nothing, so it is compiled without reference
+    counting: with it, each step's call of :func:`step_unknown` / :func:`step_known`
+    incremented and decremented the count of every array argument and view (about 40
+    atomic pairs a step)."""
     ess = 0.0
-    work = step_scratch(mu.shape[1], z.shape[0])
     for t in range(t_start, t_end):
         a = offsets[t]
         n_z = select_observations(odometry[t], obs_range[a:offsets[t + 1]],
@@ -1777,7 +1824,7 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
     return t_end, LOG_DONE, n, ess
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def resample_if_degenerate(rng, ess, ratio, poses, log_w, count, mu, sigma, n_obs_lm, dirty,
                            written, dirty_list, n_dirty, exist, score, n, out_log_w, out_w,
                            idx, resamples):

@@ -227,6 +227,19 @@ def in_gate(x, y, cos_th, sin_th, lx, ly, max_range, half_fov):
     """The CESLAM / ACSLAM gate: True when Eq. 4 of (lx, ly) from the pose lies within
     ``max_range`` and ``|bearing| <= half_fov``, tested without its sqrt and atan2
     (``|d|^2 <= max_range^2`` and ``h . d >= |d| cos(half_fov)``)."""
+    return in_sector(x, y, cos_th, sin_th, lx, ly, max_range, half_fov, gate_cos2(half_fov))
+
+
+@njit(cache=True)
+def gate_cos2(half_fov):
+    """``cos(half_fov)^2``, the constant of :func:`in_sector` (once per step, not per
+    landmark)."""
+    return math.cos(half_fov) ** 2
+
+
+@njit(cache=True)
+def in_sector(x, y, cos_th, sin_th, lx, ly, max_range, half_fov, cos2):
+    """:func:`in_gate` with ``cos2 = gate_cos2(half_fov)`` given."""
     dx = lx - x
     dy = ly - y
     q = dx * dx + dy * dy
@@ -235,7 +248,6 @@ def in_gate(x, y, cos_th, sin_th, lx, ly, max_range, half_fov):
     if half_fov >= math.pi:
         return True
     along = cos_th * dx + sin_th * dy
-    cos2 = math.cos(half_fov) ** 2
     if half_fov <= 0.5 * math.pi:
         return along >= 0.0 and along * along >= q * cos2
     return along >= 0.0 or along * along <= q * cos2
@@ -561,7 +573,7 @@ def init_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
 # -- landmark existence (log odds) -------------------------------------------------------
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def existence_hit(exist, m, k, hit, top):
     """Landmark k of particle m was re-observed: its existence log odds rise by ``hit``, at
     most to ``top`` (a preloaded landmark, +inf, stays certain)."""
@@ -583,7 +595,7 @@ def remove_landmark(mu, sigma, n_obs_lm, exist, count, m, k):
     count[m] = last
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d2, miss,
                      view_range, view_half_fov):
     """The existence log odds of the candidates of particle m's step that no observation
@@ -594,6 +606,7 @@ def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d
     below the threshold). So of two copies of one landmark, the one the assignment does not
     choose loses existence."""
     cos_th, sin_th = math.cos(th), math.sin(th)
+    view_cos2 = gate_cos2(view_half_fov)
     for ci in range(n_c):
         seen = False
         for j in range(n_z):
@@ -602,12 +615,12 @@ def existence_misses(mu, exist, m, x, y, th, slot_of, n_c, d2, match, n_z, new_d
         if seen:
             continue
         k = slot_of[ci]
-        if in_gate(x, y, cos_th, sin_th, mu[m, k, 0], mu[m, k, 1], view_range,
-                   view_half_fov):
+        if in_sector(x, y, cos_th, sin_th, mu[m, k, 0], mu[m, k, 1], view_range,
+                     view_half_fov, view_cos2):
             exist[m, k] -= miss
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def existence_sweep(exist, count, m, decay, remove, slot_of, n_c, doomed, dirty, written,
                     dirty_list, n_dirty):
     """After the misses of particle m's step: its provisional landmarks (existence log odds
@@ -731,7 +744,7 @@ def largest_count(count, n):
 # -- the particle set's bookkeeping ---------------------------------------------------
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def mark_dirty(dirty, written, dirty_list, n_dirty, k):
     """Slot k was written: its copies may now differ between particles."""
     written[k] = True
@@ -889,7 +902,7 @@ def new_grid(size: int = 64) -> np.ndarray:
     return table
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cell_key(x, y, cell):
     """The key of the grid cell holding (x, y)."""
     return np.int64(math.floor(x / cell)) * 4294967296 + np.int64(math.floor(y / cell))
@@ -1112,13 +1125,13 @@ def step_scratch(n_slots, n_obs):
             assignment_scratch(n_obs, n_slots))
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def _pose_prior(poses, m, var, refines, pose_cov):
     if refines:
         motion_covariance_eq3(poses[m, 2], var, pose_cov[m])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def final_pose_eq8_9(poses, m, mean, cov, eps, samples_refined, chol):
     """Particle m's pose after Eq. 8-9: a draw from the refined Gaussian (FastSLAM 2.0 /
     CESLAM, standard normal ``eps[m]``) or its mean (ACSLAM)."""
@@ -1128,7 +1141,7 @@ def final_pose_eq8_9(poses, m, mean, cov, eps, samples_refined, chol):
         poses[m, 0], poses[m, 1], poses[m, 2] = mean[0], mean[1], mean[2]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def update_seen_landmark(mu, sigma, m, k, x, y, th, z_range, z_bearing, r00, r11):
     """Landmark k of particle m seen at (z_range, z_bearing) from the final pose (x, y, th):
     Eq. 4-7 there, then Eq. 11-13."""
@@ -1191,6 +1204,7 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
         g_range = max(g_range, z[j, 0] + gate_range_margin)
         g_fov = max(g_fov, abs(z[j, 1]) + gate_bearing_margin)
     g_fov = min(g_fov, math.pi)
+    g_cos2 = gate_cos2(g_fov)
     max_count = 0
     for m in range(n):
         max_count = max(max_count, count[m])
@@ -1217,8 +1231,8 @@ def step_unknown(poses, log_w, count, mu, sigma, n_obs_lm, dirty, written,
                     continue
                 if gated:
                     counters[GATE_TESTS] += 1
-                    if not in_gate(x, y, cos_th, sin_th, mu[m, k, 0], mu[m, k, 1], g_range,
-                                   g_fov):
+                    if not in_sector(x, y, cos_th, sin_th, mu[m, k, 0], mu[m, k, 1],
+                                     g_range, g_fov, g_cos2):
                         continue
                 counters[PAIR_EVALS] += 1
                 zr, zb, h00, h01, h10, h11, v00, v01, v11 = measurement_eq4_7(

@@ -135,7 +135,7 @@ def motion_variances_eq3(odometry, base, per_m, per_rad, var, sd):
         sd[i] = math.sqrt(var[i])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def motion_covariance_eq3(th, var, out):
     """World-frame covariance of the Eq. 3 draw around its mean, into ``out`` (3, 3):
     ``R(th) diag(var_dx, var_dy) R(th)^T`` for (x, y), ``var_dtheta`` for the heading (the
@@ -372,7 +372,7 @@ def joint_assignment(ll, d2, n_obs, n_cand, log_p0, gate_d2, match, scratch):
         match[j] = cols[k] if k < n_cols and cost[j, k] < 0.0 else -1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, best,
                   scratch):
     """Data association of a particle's step: observations ``j < n_obs`` against candidates
@@ -424,7 +424,7 @@ def associate_eq5(ll, d2, n_obs, n_cand, log_p0, gate_d2, new_d2, owner, match, 
 # -- Eq. 8-9: the proposal ---------------------------------------------------------------
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def proposal_eq8_9(mean, cov, s0, h00, h01, h10, h11, n0, n1, v00, v01, v11, full=True):
     """Eq. 8-9 for one measurement, in place on the pose Gaussian (``mean`` (3,), ``cov``
     (3, 3)); returns the log-likelihood of the measurement under it (the weight "that
@@ -515,7 +515,7 @@ def sample_pose_eq8_9(mean, cov, eps, chol, out):
 # -- Eq. 11-13: landmark EKF -----------------------------------------------------------
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def landmark_update_eq11_13(mu, sigma, m, k, n0, n1, h00, h01, h10, h11, v00, v01, v11,
                             r00, r11):
     """Eq. 11-13 for landmark k of particle m, in place: ``K = Sigma H^T V^-1`` (Eq. 11),
@@ -966,7 +966,7 @@ def grid_rehash(old, new):
             new[j, 1] = old[i, 1]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def grid_add(head, entry_slot, entry_next, n_entries, slot, x, y, cell):
     """Register that slot ``slot`` has a copy at (x, y): add it to that cell's list unless it
     is listed there already (``n_entries`` = [entries, occupied cells]). Entries are never

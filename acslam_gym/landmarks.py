@@ -103,6 +103,12 @@ def _could_be_circle(r: FloatArray, cos_b: FloatArray, sin_b: FloatArray, s: int
     return math.hypot(dx, dy) <= 2.0 * reach + _CHORD_SLACK
 
 
+#: Kasa's fit is refused when the scatter matrix of the points is this close to singular
+#: relative to its diagonal (1 - rho^2 of the points' x-y correlation): an exact line. A
+#: post's arc is far from it; a near line that passes fits a radius far above any bound.
+DEGENERATE = 1e-9
+
+
 @njit(cache=True)
 def _kasa_fit(x: FloatArray, y: FloatArray) -> tuple[bool, float, float, float]:
     """Kasa's algebraic circle fit of the points (x, y): (ok, centre x, centre y, radius).
@@ -110,7 +116,9 @@ def _kasa_fit(x: FloatArray, y: FloatArray) -> tuple[bool, float, float, float]:
     In coordinates centred on the points' mean, ``u = x - mean x``, ``v = y - mean y``,
     ``z = u^2 + v^2``, the centre ``c`` solves ``[suu suv; suv svv] c = 0.5 [suz; svz]`` and
     ``R^2 = |c|^2 + sz / n`` (``s..`` the sums over the points). ``ok`` is False for a
-    degenerate (collinear) set.
+    degenerate (collinear) set: ``det <= DEGENERATE suu svv``, a test that does not depend
+    on the points' scale (an absolute threshold on ``det`` let the rounding of an exactly
+    straight wall piece through as a circle).
     """
     n = x.shape[0]
     mx = 0.0
@@ -134,7 +142,7 @@ def _kasa_fit(x: FloatArray, y: FloatArray) -> tuple[bool, float, float, float]:
         suz += u * z
         svz += v * z
     det = suu * svv - suv * suv
-    if not abs(det) > 1e-18:
+    if not det > DEGENERATE * suu * svv:  # 1 - (correlation of u and v)^2: collinear points
         return False, 0.0, 0.0, 0.0
     cu = 0.5 * (svv * suz - suv * svz) / det
     cv = 0.5 * (suu * svz - suv * suz) / det

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .landmarks import ExtractorParams
+from .landmarks import DEGENERATE, ExtractorParams
 
 FloatArray = NDArray[np.float64]
 
@@ -114,8 +114,8 @@ def extract_reference(
         u, v = x - x.mean(), y - y.mean()
         z = u * u + v * v
         m = np.array([[np.sum(u * u), np.sum(u * v)], [np.sum(u * v), np.sum(v * v)]])
-        if not abs(np.linalg.det(m)) > 1e-18:
-            continue
+        if not np.linalg.det(m) > DEGENERATE * m[0, 0] * m[1, 1]:
+            continue  # collinear points
         cu, cv = np.linalg.solve(m, 0.5 * np.array([np.sum(u * z), np.sum(v * z)]))
         rad = np.sqrt(max(cu * cu + cv * cv + z.mean(), 0.0))
         if not (p.radius_bounds[0] <= rad <= p.radius_bounds[1]):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from acslam_gym.coverage import CoverageGrid
@@ -81,6 +81,7 @@ def test_noisy_scan_draws_one_normal_per_beam_from_the_rng():
 
 @given(seed=st.integers(0, 2**32 - 1), n_circles=st.integers(0, 8),
        known=st.booleans(), holes=st.booleans())
+@example(seed=0, n_circles=3, known=False, holes=True)  # a noise-free wall piece between holes
 def test_extraction_kernel_equals_reference(seed, n_circles, known, holes):
     rng = np.random.default_rng(seed)
     walls, circles = _scene(rng, 2, n_circles)
@@ -105,6 +106,19 @@ def test_extraction_kernel_equals_reference(seed, n_circles, known, holes):
             np.testing.assert_allclose(got.ranges, w[:, 0], rtol=0, atol=1e-9)
             np.testing.assert_allclose(got.bearings, w[:, 1], rtol=0, atol=1e-9)
             np.testing.assert_allclose(got.radii, w[:, 2], rtol=0, atol=1e-9)
+
+
+def test_a_straight_wall_piece_is_no_landmark_at_any_scale():
+    # exactly collinear hits: the circle fit is refused at any distance (an absolute test
+    # on the determinant lets the rounding of such a piece through as a small circle)
+    lidar = Lidar(LidarParams.noiseless())
+    for distance in (0.05, 0.24, 0.9):
+        wall = np.array([[distance, -5.0, distance, 5.0]])
+        ranges, _, _ = lidar.scan(np.zeros(3), wall, np.zeros((0, 3)))
+        ranges[[40, 85]] = np.nan  # a short piece between two invalid readings
+        extractor = LandmarkExtractor(lidar.angles, lidar.params.max_range)
+        assert len(extractor.extract(ranges)) == 0
+        assert extract_reference(ranges, lidar.angles, lidar.params.max_range) == []
 
 
 def test_extraction_of_an_empty_scan_and_of_a_lone_post():

@@ -285,6 +285,33 @@ def run_tasks(
 
 
 @contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP until the block ends (a file being written, such as a
+    model checkpoint: a ``KeyboardInterrupt`` inside a C++ writer leaves half a file and a
+    second error), then raise ``KeyboardInterrupt(name)`` for the first that came. Outside
+    the main thread this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[str] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        came.append(signal.Signals(signum).name)
+
+    wanted = [signal.SIGINT, signal.SIGTERM] + (
+        [signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    old = {s: signal.signal(s, hold) for s in wanted if signal.getsignal(s) is not signal.SIG_IGN}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    if came:
+        _PENDING.append(came[0])
+        raise KeyboardInterrupt(came[0])
+
+
+@contextlib.contextmanager
 def signals_ignored() -> Iterator[None]:
     """Hold SIGINT and SIGTERM off during a short clean-up (stopping workers) in the main
     thread; a repeated Ctrl-C then cannot break the clean-up half way."""

@@ -40,7 +40,7 @@ import numpy as np
 from acslam_gym.scripts import _parsers
 from acslam_gym.scripts._common import command_line, machine_info, out_dir, write_json
 from acslam_gym.scripts._plot import pyplot
-from acslam_gym.scripts._run import command, signals_ignored, worker_init
+from acslam_gym.scripts._run import command, signals_deferred, signals_ignored, worker_init
 from tqdm import tqdm
 
 #: Learning rate of the behaviour-cloning warm start (Adam, the PPO optimizer).
@@ -281,9 +281,11 @@ def _callbacks(args, cfg, out: Path, n_envs: int, history: list, episodes: list)
             self.next_ckpt = cfg["checkpoint_freq"] or None
 
         def _save(self, path: Path) -> None:
-            self.model.save(path)
-            if args.algo == "ppo-lowlevel":
-                self.model.get_vec_normalize_env().save(str(vecnormalize_path(path)))
+            # a signal waits for the end of the files (then stops the training as usual)
+            with signals_deferred():
+                self.model.save(path)
+                if args.algo == "ppo-lowlevel":
+                    self.model.get_vec_normalize_env().save(str(vecnormalize_path(path)))
 
         def _on_step(self) -> bool:
             t = self.num_timesteps

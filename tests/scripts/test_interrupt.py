@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import sys
 import time
 
 import pytest
@@ -214,3 +215,19 @@ def test_a_signal_whose_interrupt_a_finaliser_dropped_is_raised_by_the_next_chec
     assert _run.command("x", body) == 130
     assert went_on == [True]
     _run.check_interrupt()  # nothing pending after the command
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_signals_deferred_holds_a_signal_until_the_block_is_done():
+    finished, before = [], signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+        with _run.signals_as_interrupt():
+            with _run.signals_deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)  # the handler runs here, between bytecodes
+                finished.append("the file")
+    assert finished == ["the file"]
+    with _run.signals_deferred():  # nothing came: nothing raised
+        finished.append("again")
+    assert finished == ["the file", "again"]
+    assert signal.getsignal(signal.SIGTERM) is before

@@ -28,7 +28,10 @@ One control step (:meth:`ExplorerCore.step`):
    extension ``grid_finish`` (with ``use_planner`` and the beam frontiers): before that,
    the planner grid's boundary frontiers are taken (goal reason ``"finish"``), those
    within ``blacklist_radius`` of the robot given up, and exploration is done only when
-   none is left;
+   none is left. If no goal was ever chosen (a start facing walls, whose scan has no
+   free beam and no grid boundary away from the robot) and no turn on the spot ran, the
+   robot first turns as in step 0 by ``2 pi - fov`` (a half turn for a 180-degree LRF)
+   and looks again: the space behind it has not been seen;
 5. stall rule (local minima and oscillation): the controller keeps a reference distance
    to the current goal (its distance when chosen); a step that ends more than
    ``stall_progress`` closer than the reference makes its distance the new reference and
@@ -461,6 +464,7 @@ class ExplorerCore:
         self._pose: FloatArray | None = None
         prm = self.params
         self._turn_left = float(prm.initial_turn)
+        self._turned = prm.initial_turn > 0  # a turn on the spot ran (or will) this episode
         self._turn_heading: float | None = None
         # at most twice the steps a turn at omega_max needs (+1 for the first step)
         self._turn_steps_left = (
@@ -622,6 +626,18 @@ class ExplorerCore:
             for q in near:
                 fm.give_up(q)
         return len(fm) > 0
+
+    def _start_turn(self, fov: float) -> None:
+        """A turn on the spot by ``2 pi - fov`` (step 0's turn, once per episode)."""
+        prm = self.params
+        self._turned = True
+        self._turn_left = max(0.0, 2.0 * math.pi - abs(fov))
+        self._turn_heading = None
+        self._turn_steps_left = (
+            int(math.ceil(2.0 * self._turn_left / (prm.omega_max * prm.dt))) + 1
+            if self._turn_left > 0
+            else 0
+        )
 
     def _look_around(self, pose: FloatArray) -> bool:
         """Extension ``initial_turn``: True while the initial turn on the spot runs (and at
@@ -854,6 +870,13 @@ class ExplorerCore:
                 self._reach(pose)
             if self._grid_sweep(pose):
                 yield from self._choose(pose, "finish")
+
+        if self._goal is None and self._last_choice is None and not self._turned:
+            # nothing was ever found to explore and the robot has not looked behind it
+            self._start_turn(float(a[-1] - a[0]))
+            if self._look_around(pose):
+                return self._finish(pose, lms, radii, hits, updated=updated, events=events,
+                                    turning=True)
 
         self._progress_distance(pose)  # aim point for the field (goal may have changed)
         if self._goal is None:

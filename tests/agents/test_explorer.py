@@ -179,15 +179,18 @@ def test_seeded_runs_are_identical():
 
 def test_enclosed_start_ends_cleanly():
     """A box around the start: no beam reaches maximum range, so no beam frontier, and the
-    grid's boundary has no cell the robot could stand in to look: done at once."""
+    grid's boundary has no cell the robot could stand in to look: it turns half round once
+    (the scan has not seen behind it), then it is done."""
     spec = MapSpec(name="enclosed", size=(2.0, 2.0), walls=box_walls(0.6, 0.6, 1.4, 1.4),
                    landmarks=np.zeros((0, 3)), start_pose=(1.0, 1.0, 0.3))
     env = make_env(map_name=spec, max_episode_steps=100)
     ex = FrontierExplorer.for_env(env)
     assert ex.params.grid_finish and ex.params.initial_turn == 0.0
     r = run_episode(env, ex, seed=0)
-    assert r.steps == 0 and r.done and r.frontiers_left == 0 and r.collisions == 0
-    assert ex.state.events == ("done",)
+    turn_steps = math.ceil(math.pi / (ex.omega_max * ex.params.dt))
+    assert turn_steps <= r.steps <= turn_steps + 2
+    assert r.done and r.frontiers_left == 0 and r.collisions == 0
+    assert ex.state.events == ("done",) and r.path_length_m < 1e-3
     env.close()
     # with the look-around it turns behind itself first, then finds nothing to explore
     env = make_env(map_name=spec, max_episode_steps=100)

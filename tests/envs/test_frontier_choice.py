@@ -335,3 +335,18 @@ def test_env_card_docstring_sections():
     for section in ("## Description", "## Action Space", "## Observation Space", "## Rewards",
                     "## Starting State", "## Episode End", "## Arguments", "## Version History"):
         assert section in doc
+
+
+def test_a_start_facing_walls_turns_round_before_it_gives_up():
+    # map seed 2000026 starts the robot in a corner facing the walls: its first scan has no
+    # free beam and the grid's boundary lies at the robot, so no frontier is found; the
+    # explorer turns on the spot (half a turn) before it decides there is nothing to explore
+    env = gym.make("ACSLAMFrontierChoice-v0", map="procedural")
+    try:
+        obs, info = env.reset(seed=26, options={"map_seed": 2000026})
+        assert info["control_steps"] > 1  # the turn on the spot ran first
+        assert env.unwrapped.action_masks().any()
+        _, _, terminated, _, info = env.step(int(np.flatnonzero(env.unwrapped.action_masks())[0]))
+        assert info["control_steps"] >= 1
+    finally:
+        env.close()

@@ -143,18 +143,33 @@ def test_goal_inside_an_obstacle_is_given_up_too():
 
 
 # ---------------------------------------------------------------------- enclosed start
-def test_enclosed_start_is_done_immediately_and_cleanly():
+def _steps_until_done(core, pose, ranges, limit=200):
+    """Steps with the same pose and scan until the core is done; their commands."""
+    cmds = []
+    while not cmds or not cmds[-1].done:
+        assert len(cmds) < limit, "not done"
+        cmds.append(core.step(pose, np.zeros((0, 2)), ranges, ANGLES, R))
+    return cmds
+
+
+def test_enclosed_start_turns_round_once_then_is_done_cleanly():
     walls = box(-0.35, -0.35, 0.35, 0.35)  # every beam hits within 0.5 m
     core = ExplorerCore(P)
     ranges = cast(np.zeros(3), ANGLES, R, walls)
     assert ranges.max() < R - 0.5
-    cmd = core.step([0.0, 0.0, 0.0], np.zeros((0, 2)), ranges, ANGLES, R)
-    v, omega, done = cmd
+    cmds = _steps_until_done(core, [0.0, 0.0, 0.0], ranges)
+    # nothing found ahead: a turn on the spot (bounded: the estimate here does not turn)
+    # before giving up, since the 180-degree scan has not seen behind the robot
+    turning = cmds[:-1]
+    turn_steps = math.ceil(math.pi / (P.omega_max * P.dt))
+    assert turn_steps <= len(turning) <= 2 * turn_steps + 2
+    assert all(c.v == 0.0 and c.omega > 0.0 and not c.done for c in turning)
+    v, omega, done = cmds[-1]
     assert done is True and v == 0.0 and omega == 0.0
-    assert cmd.state.events == (EVENT_DONE,) and cmd.state.goal is None
-    assert cmd.state.frontiers.shape == (0, 2)
-    assert np.all(np.isfinite(cmd.state.field))
-    # latched: later steps stay done with a zero command
+    assert cmds[-1].state.events == (EVENT_DONE,) and cmds[-1].state.goal is None
+    assert cmds[-1].state.frontiers.shape == (0, 2)
+    assert np.all(np.isfinite(cmds[-1].state.field))
+    # latched: later steps stay done with a zero command (and the turn ran only once)
     cmd2 = core.step([0.0, 0.0, 0.5], np.zeros((0, 2)), ranges, ANGLES, R)
     assert cmd2.done and cmd2.v == 0.0 and cmd2.omega == 0.0
     core.reset()
@@ -244,7 +259,7 @@ def test_grid_finish_takes_the_grid_boundary_when_the_beams_make_no_frontier():
     assert abs(goal[0]) < 0.1 and 0.275 < goal[1] <= 1.0 - 0.35 + 0.05
     # the paper's rule (no grid finish): nothing to explore
     plain = ExplorerCore(ExploreParams.paper(R, use_planner=True))
-    assert plain.step(pose, np.zeros((0, 2)), ranges, ANGLES, R).done
+    assert _steps_until_done(plain, pose, ranges)[-1].done
 
 
 def test_grid_finish_gives_up_a_pocket_at_the_robot():
@@ -252,7 +267,7 @@ def test_grid_finish_gives_up_a_pocket_at_the_robot():
     pose = np.array([0.0, 0.0, 0.0])
     ranges = cast(pose, ANGLES, R, box(-3.0, -0.45, 0.6, 0.45))  # a narrow dead end
     core = ExplorerCore(ExploreParams.paper(R, use_planner=True, grid_finish=True))
-    cmd = core.step(pose, np.zeros((0, 2)), ranges, ANGLES, R)
+    cmd = _steps_until_done(core, pose, ranges)[-1]  # after the turn on the spot
     assert cmd.done and cmd.state.events == (EVENT_DONE,)
     assert core.frontier_map.blacklist.shape[0] >= 1
 

@@ -554,9 +554,11 @@ class SLAMFilter:
         t = 0
         while t < t_total:
             grid = self._grid
+            state = ps.state()
+            work = kernels.step_scratch(state[3].shape[1], self._z.shape[0])
             t, code, n, self._ess = kernels.filter_log(
                 self._rng, t, t_total, odo, off, r, b, slot, weigh_new, create, known,
-                *ps.state(), self._score, ps.n, self._z, self._kept, self._slots,
+                *state, self._score, ps.n, self._z, self._kept, self._slots,
                 self._weigh_new, self._create,
                 p.min_range, p.max_range, 0.5 * p.fov, p.drop_edge_observations,
                 self._motion_var, self._motion_sd, self._scaled_motion, self._motion_base,
@@ -571,7 +573,8 @@ class SLAMFilter:
                 grid.head, grid.entry_slot, grid.entry_next, grid.n_entries, grid.cell,
                 self._pose_cov, self._counters, self._lw_norm, self._w_norm,
                 self.adapts_population, p.m_min, p.m_max, self._idx, ps._resamples,
-                self._always_resamples, p.resample_ess_ratio, best, mean, n_particles, ess)
+                self._always_resamples, p.resample_ess_ratio, best, mean, n_particles, ess,
+                work)
             ps.set_population(n)
             while n_registered < len(created) and created[n_registered][0] < t:
                 ps.register_known_slot(created[n_registered][1], created[n_registered][2])

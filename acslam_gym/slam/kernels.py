@@ -1710,23 +1710,24 @@ def best_and_mean_pose(poses, score, w, n, best, mean):
     mean[2] = 0.0 if ss == 0.0 and sc == 0.0 else wrap(math.atan2(ss, sc))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, obs_slot,
-               obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
-               dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
-               weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
-               scaled_motion, var_base, var_per_m, var_per_rad,
-               eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
-               assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
-               manage_existence,
-               exist_hit, exist_miss, exist_remove, exist_max, exist_decay, view_range,
-               view_half_fov,
-               gate_range, gate_half_fov,
-               gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
-               n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
-               m_max, idx, resamples, always_resamples, resample_ess_ratio, out_best,
-               out_mean, out_n, out_ess):
-    """Steps ``t_start..t_end-1`` of a recorded log in one call: for each step exactly what
+                     obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
+                     dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
+                     weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
+                     scaled_motion, var_base, var_per_m, var_per_rad,
+                     eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
+                     assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
+                     manage_existence,
+                     exist_hit, exist_miss, exist_remove, exist_max, exist_decay, view_range,
+                     view_half_fov,
+                     gate_range, gate_half_fov,
+                     gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
+                     n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
+                     m_max, idx, resamples, always_resamples, resample_ess_ratio, out_best,
+                     out_mean, out_n, out_ess, work):
+    """Steps ``t_start..t_end-1`` of a recorded log in one call, on the step's scratch
+    ``work`` (:func:`step_scratch` for the arrays' capacity): for each step exactly what
     :meth:`.filters.SLAMFilter.step` does (:func:`select_observations`, the draws from
     ``rng`` in the same order, :func:`step_known` / :func:`step_unknown`, the ESS-triggered
     resampling of the fixed filters), then the step's estimates into ``out_best[t + 1]``,
@@ -1744,43 +1745,11 @@ def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, o
     index entries than are allocated: the caller grows them and calls again from step t,
     or runs step t itself and calls again from t + 1) or minus a
     :func:`select_observations` error code.
+
+    It allocates nothing, so it is compiled without reference counting: with it, each
+    step's call of :func:`step_unknown` / :func:`step_known` incremented and decremented
+    the count of every array argument and view (about 40 atomic pairs a step).
     """
-    return filter_log_steps(
-        rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, obs_slot,
-        obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm, dirty,
-        written, dirty_list, n_dirty, exist, score, n, z, kept, slots, weigh_new, create,
-        min_range, max_range, half_fov, drop_edge, var, sd, scaled_motion, var_base, var_per_m,
-        var_per_rad, eps_motion, eps_pose, draw_motion, sample_motion, refines,
-        samples_refined, assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2,
-        new_d2, manage_existence, exist_hit, exist_miss, exist_remove, exist_max, exist_decay,
-        view_range, view_half_fov, gate_range, gate_half_fov, gate_range_margin,
-        gate_bearing_margin, head, entry_slot, entry_next, n_entries, cell, pose_cov, counters,
-        out_log_w, out_w, population, m_min, m_max, idx, resamples, always_resamples,
-        resample_ess_ratio, out_best, out_mean, out_n, out_ess,
-        step_scratch(mu.shape[1], z.shape[0]))
-
-
-@njit(cache=True, _nrt=False)
-def filter_log_steps(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, obs_slot,
-                     obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
-                     dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
-                     weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
-                     scaled_motion, var_base, var_per_m, var_per_rad,
-                     eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
-                     assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
-                     manage_existence,
-                     exist_hit, exist_miss, exist_remove, exist_max, exist_decay, view_range,
-                     view_half_fov,
-                     gate_range, gate_half_fov,
-                     gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
-                     n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
-                     m_max, idx, resamples, always_resamples, resample_ess_ratio, out_best,
-                     out_mean, out_n, out_ess, work):
-    """The loop of :func:`filter_log` on the step's scratch ``work``
-    (:func:`step_scratch`). It allocates nothing, so it is compiled without reference
-    counting: with it, each step's call of :func:`step_unknown` / :func:`step_known`
-    incremented and decremented the count of every array argument and view (about 40
-    atomic pairs a step)."""
     ess = 0.0
     for t in range(t_start, t_end):
         a = offsets[t]

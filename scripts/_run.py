@@ -87,6 +87,12 @@ def check_interrupt() -> None:
         raise KeyboardInterrupt(name)
 
 
+def _interrupt_signals() -> list[signal.Signals]:
+    """SIGINT, SIGTERM and SIGHUP (where the platform has it): what stops a command."""
+    return [signal.SIGINT, signal.SIGTERM] + (
+        [signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+
+
 @contextlib.contextmanager
 def signals_as_interrupt() -> Iterator[None]:
     """Inside the block, SIGINT, SIGTERM and SIGHUP raise ``KeyboardInterrupt("SIGINT")``
@@ -102,9 +108,7 @@ def signals_as_interrupt() -> Iterator[None]:
         _PENDING.append(name)
         raise KeyboardInterrupt(name)
 
-    wanted = [signal.SIGINT, signal.SIGTERM] + (
-        [signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
-    old = {s: signal.signal(s, handler) for s in wanted
+    old = {s: signal.signal(s, handler) for s in _interrupt_signals()
            if s != signal.SIGINT or signal.getsignal(s) is not signal.SIG_IGN}
     try:
         yield
@@ -298,9 +302,8 @@ def signals_deferred() -> Iterator[None]:
     def hold(signum: int, frame: Any) -> None:
         came.append(signal.Signals(signum).name)
 
-    wanted = [signal.SIGINT, signal.SIGTERM] + (
-        [signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
-    old = {s: signal.signal(s, hold) for s in wanted if signal.getsignal(s) is not signal.SIG_IGN}
+    old = {s: signal.signal(s, hold) for s in _interrupt_signals()
+           if signal.getsignal(s) is not signal.SIG_IGN}
     try:
         yield
     finally:

@@ -463,15 +463,9 @@ class ExplorerCore:
         self._last_choice: GoalChoice | None = None
         self._pose: FloatArray | None = None
         prm = self.params
-        self._turn_left = float(prm.initial_turn)
-        self._turned = prm.initial_turn > 0  # a turn on the spot ran (or will) this episode
         self._turn_heading: float | None = None
-        # at most twice the steps a turn at omega_max needs (+1 for the first step)
-        self._turn_steps_left = (
-            int(math.ceil(2.0 * prm.initial_turn / (prm.omega_max * prm.dt))) + 1
-            if prm.initial_turn > 0
-            else 0
-        )
+        self._start_turn(float(prm.initial_turn))
+        self._turned = prm.initial_turn > 0  # a turn on the spot ran (or will) this episode
         self._best = np.inf
         self._stall = 0
         self._done = False
@@ -627,11 +621,13 @@ class ExplorerCore:
                 fm.give_up(q)
         return len(fm) > 0
 
-    def _start_turn(self, fov: float) -> None:
-        """A turn on the spot by ``2 pi - fov`` (step 0's turn, once per episode)."""
+    def _start_turn(self, angle: float) -> None:
+        """A turn on the spot by ``angle`` (rad; 0: none), counted by :meth:`_look_around`
+        and bounded by twice the steps a turn at ``omega_max`` needs (+1 for the first
+        step)."""
         prm = self.params
         self._turned = True
-        self._turn_left = max(0.0, 2.0 * math.pi - abs(fov))
+        self._turn_left = angle
         self._turn_heading = None
         self._turn_steps_left = (
             int(math.ceil(2.0 * self._turn_left / (prm.omega_max * prm.dt))) + 1
@@ -873,7 +869,7 @@ class ExplorerCore:
 
         if self._goal is None and self._last_choice is None and not self._turned:
             # nothing was ever found to explore and the robot has not looked behind it
-            self._start_turn(float(a[-1] - a[0]))
+            self._start_turn(max(0.0, 2.0 * math.pi - abs(float(a[-1] - a[0]))))
             if self._look_around(pose):
                 return self._finish(pose, lms, radii, hits, updated=updated, events=events,
                                     turning=True)

@@ -1712,20 +1712,20 @@ def best_and_mean_pose(poses, score, w, n, best, mean):
 
 @njit(cache=True, _nrt=False)
 def filter_log(rng, t_start, t_end, odometry, offsets, obs_range, obs_bearing, obs_slot,
-                     obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
-                     dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
-                     weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
-                     scaled_motion, var_base, var_per_m, var_per_rad,
-                     eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
-                     assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
-                     manage_existence,
-                     exist_hit, exist_miss, exist_remove, exist_max, exist_decay, view_range,
-                     view_half_fov,
-                     gate_range, gate_half_fov,
-                     gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
-                     n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
-                     m_max, idx, resamples, always_resamples, resample_ess_ratio, out_best,
-                     out_mean, out_n, out_ess, work):
+               obs_weigh_new, obs_create, known, poses, log_w, count, mu, sigma, n_obs_lm,
+               dirty, written, dirty_list, n_dirty, exist, score, n, z, kept, slots,
+               weigh_new, create, min_range, max_range, half_fov, drop_edge, var, sd,
+               scaled_motion, var_base, var_per_m, var_per_rad,
+               eps_motion, eps_pose, draw_motion, sample_motion, refines, samples_refined,
+               assoc_pose_term, gated, r00, r11, log_p0, gate_d2, known_gate_d2, new_d2,
+               manage_existence,
+               exist_hit, exist_miss, exist_remove, exist_max, exist_decay, view_range,
+               view_half_fov,
+               gate_range, gate_half_fov,
+               gate_range_margin, gate_bearing_margin, head, entry_slot, entry_next,
+               n_entries, cell, pose_cov, counters, out_log_w, out_w, population, m_min,
+               m_max, idx, resamples, always_resamples, resample_ess_ratio, out_best,
+               out_mean, out_n, out_ess, work):
     """Steps ``t_start..t_end-1`` of a recorded log in one call, on the step's scratch
     ``work`` (:func:`step_scratch` for the arrays' capacity): for each step exactly what
     :meth:`.filters.SLAMFilter.step` does (:func:`select_observations`, the draws from

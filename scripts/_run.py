@@ -34,6 +34,7 @@ stops the backend and the exception propagates.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -87,6 +88,24 @@ def check_interrupt() -> None:
         raise KeyboardInterrupt(name)
 
 
+#: Source files whose Python functions C code calls back (pymunk's cffi callbacks: the
+#: robot's velocity function runs inside ``space.step``). An exception raised in them is
+#: printed as "Exception ignored from cffi callback" and dropped.
+_C_CALLBACK_FILES = (os.path.join("pymunk", "_callbacks.py"),)
+#: Seconds after which a signal that came inside a C callback is delivered again.
+_REDELIVER_S = 0.005
+
+
+def _inside_c_callback(frame: Any) -> bool:
+    """True when ``frame`` (the frame a signal handler interrupted) runs inside a Python
+    callback that C code called, where a raised ``KeyboardInterrupt`` would be dropped."""
+    while frame is not None:
+        if frame.f_code.co_filename.endswith(_C_CALLBACK_FILES):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _interrupt_signals() -> list[signal.Signals]:
     """SIGINT, SIGTERM and SIGHUP (where the platform has it): what stops a command."""
     return [signal.SIGINT, signal.SIGTERM] + (
@@ -97,15 +116,30 @@ def _interrupt_signals() -> list[signal.Signals]:
 def signals_as_interrupt() -> Iterator[None]:
     """Inside the block, SIGINT, SIGTERM and SIGHUP raise ``KeyboardInterrupt("SIGINT")``
     (``"SIGTERM"``, ``"SIGHUP"``) in the main thread: one clean-up path for all three; each
-    is also remembered for :func:`check_interrupt`. Outside the main thread this does
-    nothing."""
+    is also remembered for :func:`check_interrupt`. A signal that arrives while C code runs
+    a Python callback (pymunk's physics step) is not raised there, where cffi would print
+    and drop it: it is delivered again a few milliseconds later, and :func:`check_interrupt`
+    raises it at once. Outside the main thread this does nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
+    active = [True]
+
+    def redeliver(signum: int) -> None:
+        if active[0] and _PENDING:
+            signal.raise_signal(signum)  # the handler runs again in the main thread
+
     def handler(signum: int, frame: Any) -> None:
         name = signal.Signals(signum).name
-        _PENDING.append(name)
+        if name not in _PENDING:
+            _PENDING.append(name)
+        if _inside_c_callback(frame):
+            # cffi would print the exception and drop it: come back once C has returned
+            timer = threading.Timer(_REDELIVER_S, redeliver, args=(signum,))
+            timer.daemon = True
+            timer.start()
+            return
         raise KeyboardInterrupt(name)
 
     old = {s: signal.signal(s, handler) for s in _interrupt_signals()
@@ -113,6 +147,7 @@ def signals_as_interrupt() -> Iterator[None]:
     try:
         yield
     finally:
+        active[0] = False
         for s, h in old.items():
             signal.signal(s, h)
         _PENDING.clear()

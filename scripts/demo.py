@@ -176,7 +176,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     with tqdm(total=args.max_steps, desc="exploring", unit="step", mininterval=0.5) as bar:
 
         def on_step(step: int, obs: Any, info: dict[str, Any]) -> None:
-            check_interrupt()  # a signal whose KeyboardInterrupt a finaliser dropped
+            check_interrupt()  # a signal that came inside pymunk's callback or a finaliser
             bar.update(1)
             st = explorer.state
             bar.set_postfix(

@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 hold = int(rng.integers(1, 21))
             hold -= 1
             obs, _, terminated, truncated, info = env.step(action)
-            check_interrupt()  # a signal whose KeyboardInterrupt pymunk's callback dropped
+            check_interrupt()  # a signal that came inside pymunk's callback or a finaliser
             ep_len += 1
             if not np.isfinite(obs["est_pose"]).all():
                 totals["nan_obs"] += 1

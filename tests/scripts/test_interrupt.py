@@ -218,6 +218,38 @@ def test_a_signal_whose_interrupt_a_finaliser_dropped_is_raised_by_the_next_chec
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("check", [False, True])
+def test_a_signal_inside_pymunks_callback_is_raised_after_the_step(capfd, check):
+    import pymunk
+
+    space = pymunk.Space()
+    body = pymunk.Body(1.0, 1.0)
+    calls: list[int] = []
+
+    def velocity_func(b, gravity, damping, dt):  # C calls this inside space.step
+        if not calls:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, inside the callback
+        calls.append(1)
+
+    body.velocity_func = velocity_func
+    space.add(body, pymunk.Circle(body, 0.1))
+    stepped_on: list[int] = []
+    with pytest.raises(KeyboardInterrupt, match="SIGINT"):
+        with _run.signals_as_interrupt():
+            space.step(0.01)
+            stepped_on.append(len(calls))  # the step finished: nothing was dropped in C
+            for _ in range(200):
+                if check:
+                    _run.check_interrupt()  # raises the pending signal at once
+                time.sleep(0.005)  # else: delivered again a few ms later
+    assert stepped_on == [1]
+    err = capfd.readouterr().err
+    assert "Exception ignored" not in err and "Traceback" not in err, err
+    _run.check_interrupt()  # nothing pending after the block
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_signals_deferred_holds_a_signal_until_the_block_is_done():
     finished, before = [], signal.getsignal(signal.SIGTERM)
     with pytest.raises(KeyboardInterrupt, match="SIGTERM"):

@@ -228,14 +228,14 @@ def test_a_signal_inside_pymunks_callback_is_raised_after_the_step(capfd, check)
 
     def velocity_func(b, gravity, damping, dt):  # C calls this inside space.step
         if not calls:
-            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(0.05)  # the handler runs here, inside the callback
         calls.append(1)
 
     body.velocity_func = velocity_func
     space.add(body, pymunk.Circle(body, 0.1))
     stepped_on: list[int] = []
-    with pytest.raises(KeyboardInterrupt, match="SIGINT"):
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
         with _run.signals_as_interrupt():
             space.step(0.01)
             stepped_on.append(len(calls))  # the step finished: nothing was dropped in C

@@ -171,6 +171,13 @@ def _shaped_inputs(
     return odo, r, b
 
 
+def _behaved(*arrays: FloatArray) -> tuple[FloatArray, ...]:
+    """The arrays, each copied to a C-contiguous, aligned, writable one if it is not (a
+    strided view, say): the layout of the compiled step's one signature, so no other input
+    layout compiles a specialisation of :func:`.kernels.filter_step` of its own."""
+    return tuple(a if a.flags.carray else a.copy() for a in arrays)
+
+
 def _raise_input_error(code: int, odo: FloatArray, r: FloatArray, b: FloatArray) -> None:
     what = {kernels.BAD_ODOMETRY: f"odometry must be finite, got {odo.tolist()}",
             kernels.BAD_RANGE: f"ranges must be finite, got {r.tolist()}",
@@ -422,7 +429,7 @@ class SLAMFilter:
         ``ids`` (J,) are the landmark ids; they are required with known correspondence and
         ignored otherwise.
         """
-        odo, r, b = _shaped_inputs(odometry, ranges, bearings)
+        odo, r, b = _behaved(*_shaped_inputs(odometry, ranges, bearings))
         n_in = r.shape[0]
         if n_in > self._z.shape[0]:
             self._observation_buffers(2 * n_in)
@@ -433,16 +440,16 @@ class SLAMFilter:
             except ValueError:
                 self._check_observations(odo, r, b)  # a bad observation is reported first
                 raise
+            if not id_arr.flags.carray:
+                id_arr = id_arr.copy()
         ps = self._ps
         n = ps.n
         if n > self._eps_motion.shape[0]:
             self._allocate_scratch()
         while True:  # one call; again after growing the arrays if the step needs room
             state = self._state()
-            # arrays of the compiled signature's layout: its entry point, without the typing
-            call = self._entry if (odo.flags.carray and r.flags.carray and b.flags.carray
-                                   and id_arr.flags.carray) else kernels.filter_step
-            code, n_z, ess, n_next, n_new = call(state, n, odo, r, b, id_arr)
+            # the entry point of the compiled signature (C-contiguous arrays): no typing
+            code, n_z, ess, n_next, n_new = self._entry(state, n, odo, r, b, id_arr)
             if code == kernels.STEP_DONE:
                 break
             if code < 0:

@@ -15,7 +15,7 @@ from slam_scenario import (
 )
 
 from acslam_gym.angles import wrap_angle
-from acslam_gym.slam import ACSLAM, CESLAM, FastSLAM1, FastSLAM2, SLAMParams, make_filter
+from acslam_gym.slam import ACSLAM, CESLAM, FastSLAM1, FastSLAM2, SLAMParams, kernels, make_filter
 from acslam_gym.slam.reference import compose
 
 NAMES = ["fastslam1", "fastslam2", "ceslam", "acslam"]
@@ -139,12 +139,19 @@ def _strided(a: np.ndarray) -> np.ndarray:
     return out[:, 0]
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A C-contiguous copy that cannot be written to."""
+    out = np.array(a)
+    out.flags.writeable = False
+    return out
+
+
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("known", [False, True])
 def test_any_input_layout_gives_the_same_particles(name, known):
     """C-contiguous float64 / int64 arrays take the compiled step's entry point directly;
-    lists and int32 ids are converted first, strided views go through numba's dispatcher:
-    the same particles bit for bit."""
+    lists, int32 ids, strided and read-only views are converted to that layout first: the
+    same particles bit for bit, and the step is compiled for that one signature only."""
     scn = make_scenario(loops=1, seed=4)
     steps = min(scn.n_steps, 60)
 
@@ -154,6 +161,7 @@ def test_any_input_layout_gives_the_same_particles(name, known):
         "strided": lambda a: _strided(np.asarray(a)),
         "int32 ids": lambda a: np.asarray(a).astype(
             np.int32 if np.asarray(a).dtype.kind == "i" else np.float64),
+        "read-only": _read_only,
     }
     results = {}
     for label, form in layouts.items():
@@ -166,6 +174,8 @@ def test_any_input_layout_gives_the_same_particles(name, known):
     for label, got in results.items():
         for a, b in zip(results["c arrays"], got, strict=True):
             np.testing.assert_array_equal(a, b, err_msg=label)
+    # numba's dispatcher lists every signature compiled in this process (none without JIT)
+    assert len(getattr(kernels.filter_step, "signatures", ())) <= 1
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),

@@ -248,15 +248,21 @@ class SLAMFilter:
         #: the constant arguments of the step kernels, in their order
         self._select_args = (float(p.min_range), float(p.max_range), 0.5 * float(p.fov),
                              bool(p.drop_edge_observations))
+        self._pose_term = self._association_uses_pose_term()
         self._model_args = (
             self.samples_motion, self.refines_pose, self.samples_refined_pose,
-            self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
+            self._pose_term, self.gated, self._r00, self._r11, self._log_p0,
             self._gate_d2, self._known_gate_d2, self._new_d2, bool(p.landmark_existence),
             float(p.existence_hit), float(p.existence_miss), float(p.existence_remove),
             float(p.existence_max), float(p.existence_decay), float(p.view_range),
             float(p.view_half_fov), float(p.gate_range), float(p.gate_half_fov),
             float(p.gate_range_margin), float(p.gate_bearing_margin))
         self.reset(initial_pose)
+
+    def _association_uses_pose_term(self) -> bool:
+        """Whether association and weight (unknown correspondence) use ``V + H_s Sigma_s
+        H_s^T`` (:attr:`association_pose_term`) rather than Eq. 6's V."""
+        return self.association_pose_term
 
     # -- life cycle ---------------------------------------------------------------------
 
@@ -572,7 +578,7 @@ class SLAMFilter:
                 self._motion_per_m, self._motion_per_rad, self._eps_motion, self._eps_pose,
                 self._draw_motion,
                 self.samples_motion, self.refines_pose, self.samples_refined_pose,
-                self.association_pose_term, self.gated, self._r00, self._r11, self._log_p0,
+                self._pose_term, self.gated, self._r00, self._r11, self._log_p0,
                 self._gate_d2, self._known_gate_d2, self._new_d2, p.landmark_existence,
                 p.existence_hit, p.existence_miss, p.existence_remove, p.existence_max,
                 p.existence_decay, p.view_range, p.view_half_fov,
@@ -697,6 +703,11 @@ class ACSLAM(CESLAM):
     samples_refined_pose = False
     association_pose_term = False
     adapts_population = True
+
+    def _association_uses_pose_term(self) -> bool:
+        """Eq. 6's V as printed, or with ``SLAMParams.acslam_association_pose_term`` the
+        pose term of the step's motion covariance (the prior of its Eq. 8-9 refinement)."""
+        return bool(self.params.acslam_association_pose_term)
 
     def _initial_population(self) -> int:
         p = self.params

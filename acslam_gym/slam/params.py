@@ -168,6 +168,15 @@ class SLAMParams:
             scan. Such outliers sit at d^2 >> 50 from their landmark, so they made new
             (duplicate) landmarks or dragged the matched one. Default True; it changes
             nothing for a point-landmark sensor without that effect.
+        acslam_association_pose_term: ACSLAM associates and weighs its observations (unknown
+            correspondence) with ``V + H_s Sigma_s H_s^T`` instead of Eq. 6's V alone:
+            ``Sigma_s`` is the motion covariance of the step (the prior its Eq. 8-9
+            refinement already uses, :func:`.kernels.motion_covariance_eq3`), so the
+            association, the weight and the refinement read one model of the pose, as in
+            FastSLAM 2.0 / CESLAM and in ACSLAM's own known-correspondence weight. Default
+            False: Eq. 5-6 as the paper prints them (Case I). The MRCLAM preset turns it on
+            (:meth:`mrclam`). FastSLAM 1.0 has no pose prior (it does not refine) and
+            FastSLAM 2.0 / CESLAM always have the term, so the field changes ACSLAM only.
         known_correspondence: use landmark ids given with the observations instead of
             maximum-likelihood data association.
         gate_known_correspondence: with known correspondence, the chi-square gate of
@@ -211,6 +220,7 @@ class SLAMParams:
     gate_bearing_margin: float = 0.05
     min_range: float = 1e-3
     drop_edge_observations: bool = True
+    acslam_association_pose_term: bool = False
     known_correspondence: bool = False
     gate_known_correspondence: bool = True
     resample_ess_ratio: float = 1.0
@@ -310,7 +320,17 @@ class SLAMParams:
         a 600 s log: 15-22 s, heading sd 13-15 deg) at least one particle lies within one
         bearing sd (0.9 deg) of the true heading with 95 % probability, 54-62 particles on
         three simulated recordings (docs/results.md); 16 cover only the 90th percentile
-        (1.3 s, 3.7 deg), and one stretch the particles miss can split the map for good."""
+        (1.3 s, 3.7 deg), and one stretch the particles miss can split the map for good.
+
+        ACSLAM associates and weighs with the pose term (:attr:`acslam_association_pose_term`):
+        the refinement treats the sampled pose as uncertain by the step's motion covariance,
+        and on these logs that covariance is not small against R: a 0.02 s step of the
+        motion model has a heading variance of 0.25 times the camera's bearing variance
+        (median over the steps in motion; 0.16-0.35 for 80 % of them), where the paper
+        preset's has 0.04 (1.2e-5 rad^2 against (1 deg)^2). So Eq. 6's V alone is
+        over-confident at the pose the refinement then moves: true re-observations fall
+        outside the gate or get too little weight (docs/results.md, "Recorded logs of the
+        MRCLAM kind")."""
         var_range, var_bearing = 0.11**2, math.radians(0.9) ** 2
         base = cls(
             n_particles=64,
@@ -331,6 +351,7 @@ class SLAMParams:
             drop_edge_observations=False,
             grid_cell=2.0,
             existence_miss=0.2,
+            acslam_association_pose_term=True,
         )
         return replace(base, **overrides)
 

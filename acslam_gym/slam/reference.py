@@ -295,6 +295,8 @@ class ReferenceFilter:
         self.rng = rng
         (self.samples_motion, self.refines, self.samples_refined, self.assoc_pose_term,
          self.gated) = FLAGS[name]
+        if name == "acslam" and params.acslam_association_pose_term:
+            self.assoc_pose_term = True
         m = params.n_particles
         if name == "acslam":
             m = int(min(max(m, params.m_min), params.m_max))

@@ -388,6 +388,64 @@ def test_motion_noise_growing_with_the_motion_equals_the_reference(name, known):
         assert got[key] == want[key], key
 
 
+@pytest.mark.parametrize("scaled", [False, True])
+def test_acslam_association_pose_term_equals_the_reference(scaled):
+    """SLAMParams.acslam_association_pose_term: ACSLAM associating and weighing with V +
+    H_s Sigma_s H_s^T gives, on a seeded lap of the synthetic scenario (constant or
+    motion-scaled noise), the same particles, maps, weights and counts as the reference,
+    and stepping the log the same as the whole-log call."""
+    scn = make_scenario(loops=1, seed=1)
+    steps = [(scn.odometry[t], scn.ranges[t], scn.bearings[t], scn.ids[t])
+             for t in range(0, scn.n_steps, 3)]
+    motion = ({"var_dx": 1e-7, "var_dy": 0.0, "var_dtheta": 0.0, "var_dx_per_m": 2e-4,
+               "var_dy_per_m": 1e-4, "var_dtheta_per_m": 3e-3, "var_dtheta_per_rad": 2e-3}
+              if scaled else {"var_dtheta": 2e-4})
+    params = SLAMParams(n_particles=6, m_min=4, m_max=8, acslam_association_pose_term=True,
+                        **motion)
+    got, want = _compare("acslam", params, steps, 3, initial_pose=scn.true_poses[0])
+    for key in want:
+        assert got[key] == want[key], key
+    log = _scenario_log(4)
+    runs = [run_filter_on_log(make_filter("acslam", params, initial_pose=log.initial_pose()),
+                              log, rng=np.random.default_rng(5), stepwise=stepwise)
+            for stepwise in (True, False)]
+    np.testing.assert_array_equal(runs[0].best, runs[1].best)
+    np.testing.assert_array_equal(runs[0].landmarks, runs[1].landmarks)
+
+
+@pytest.mark.parametrize("fixed", ["fastslam1", "fastslam2", "ceslam"])
+def test_acslam_association_pose_term_changes_acslam_only(fixed):
+    """The field changes no other filter: FastSLAM 2.0 / CESLAM always weigh with the pose
+    term and FastSLAM 1.0 has no pose prior, so their seeded runs are bit-identical."""
+    log = _scenario_log(4)
+    runs = []
+    for on in (False, True):
+        params = SLAMParams(n_particles=5, acslam_association_pose_term=on)
+        f = make_filter(fixed, params, initial_pose=log.initial_pose())
+        runs.append(run_filter_on_log(f, log, rng=np.random.default_rng(2)))
+    np.testing.assert_array_equal(runs[0].best, runs[1].best)
+    np.testing.assert_array_equal(runs[0].landmarks, runs[1].landmarks)
+
+
+def test_acslam_association_pose_term_matches_a_reobservation_after_a_heading_spread():
+    """The effect: 200 ACSLAM particles re-observe a mapped post after a step whose heading
+    noise (5 deg sd) is large against R's bearing (1 deg sd). With Eq. 6's V alone the
+    particles whose sampled heading lies more than ~8 deg off (beyond the d^2 = 50.7 gate:
+    about 1 in 10) reject the observation and leave the post alone; with the pose term
+    every particle matches it and updates the post (Eq. 11-13)."""
+    updates = {}
+    for on in (False, True):
+        params = SLAMParams(n_particles=200, m_min=200, m_max=200, var_dx=1e-10,
+                            var_dy=1e-10, var_dtheta=math.radians(5.0) ** 2,
+                            acslam_association_pose_term=on)
+        f = make_filter("acslam", params, rng=np.random.default_rng(0))
+        f.preload_map([[1.0, 0.0]])
+        f.step((0.0, 0.0, 0.0), (1.0,), (0.0,))
+        updates[on] = f.operation_counts["landmark_updates"]
+    assert updates[True] == 200
+    assert 150 <= updates[False] <= 195
+
+
 def test_motion_noise_growing_with_the_motion_is_zero_when_still():
     """kernels.motion_variances_eq3: base + per metre driven + per radian turned; a robot
     that does not move gets only the base variance (here none: the particles stay put)."""

@@ -51,6 +51,10 @@ def test_presets():
     assert mr.var_range == pytest.approx(0.11**2) and mr.scaled_motion_noise
     assert mr.motion_variances.tolist() == [0.0, 0.0, 0.0] and mr.var_dtheta_per_m > 0
     assert not SLAMParams.paper().scaled_motion_noise
+    # ACSLAM's association pose term: off for the paper's reading, on for MRCLAM logs
+    assert mr.acslam_association_pose_term
+    assert not SLAMParams.paper().acslam_association_pose_term
+    assert not SLAMParams.noise_free().acslam_association_pose_term
 
 
 @pytest.mark.parametrize(

@@ -50,8 +50,10 @@ The covariance used for association and weight is Eq. 6's ``V`` for FastSLAM 1.0
 (the pose is a sample of Eq. 3; for ACSLAM this is Eq. 5-6 as the paper prints them), and
 ``V + H_s Sigma_s H_s^T`` for FastSLAM 2.0 / CESLAM (the weight "that includes the motion
 noise"; with several matches, the product of each match's likelihood given the earlier
-ones). With known correspondence every refining filter, ACSLAM included, weighs with the
-pose term. An unmatched observation (new landmark or rejected outlier) contributes ``p0``
+ones). ``SLAMParams.acslam_association_pose_term`` (on in the MRCLAM preset) gives ACSLAM
+``V + H_s Sigma_s H_s^T`` too, with ``Sigma_s`` the motion covariance that is the prior of
+its refinement. With known correspondence every refining filter, ACSLAM included, weighs
+with the pose term. An unmatched observation (new landmark or rejected outlier) contributes ``p0``
 to the weight.
 
 **Reading of ACSLAM** (Section 3): "particles are predicted only by odometry readings, and

@@ -326,8 +326,8 @@ class SLAMParams:
         the refinement treats the sampled pose as uncertain by the step's motion covariance,
         and on these logs that covariance is not small against R: a 0.02 s step of the
         motion model has a heading variance of 0.25 times the camera's bearing variance
-        (median over the steps in motion; 0.16-0.35 for 80 % of them), where the paper
-        preset's has 0.04 (1.2e-5 rad^2 against (1 deg)^2). So Eq. 6's V alone is
+        (median over the steps in motion; 0.16-0.35 for 80 % of them), where a 0.1 s step
+        of the paper preset has 0.04 (1.2e-5 rad^2 against (1 deg)^2). So Eq. 6's V alone is
         over-confident at the pose the refinement then moves: true re-observations fall
         outside the gate or get too little weight (docs/results.md, "Recorded logs of the
         MRCLAM kind")."""

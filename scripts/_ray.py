@@ -25,9 +25,14 @@ Only this module imports Ray, and only when the Ray backend is chosen; nothing e
 the package needs it. Install it with the ``cluster`` extra: ``pip install
 "acslam-gym[cluster]"``.
 
-Closing the iterator early (an interrupt, a failing task) cancels every task that has not
-finished (``ray.cancel(force=True)`` ends the worker processes running them), waits until
-Ray reports them ended, and shuts down the local instance if this module started it.
+Closing the iterator early (an interrupt, a failing task) stops every task that has not
+finished. On a local instance this module started, shutting the instance down ends its
+workers with it; the tasks are not cancelled one by one first, because a force-cancelled
+task's reply racing the cancel can abort the driver inside Ray's core worker (a C++ check
+failure on a ``PushTaskReply``, exit status 1, seen in about one interrupt in twenty
+under load with Ray 2.61). On a cluster, or a session the caller opened, every pending
+task is cancelled (``ray.cancel(force=True)`` ends the worker processes running them) and
+the driver waits until Ray reports them ended.
 """
 
 from __future__ import annotations
@@ -254,7 +259,10 @@ def ray_backend(tasks: Sequence[tuple[Callable[..., Any], dict[str, Any]]], work
             for ref, result in zip(done, results, strict=True):
                 yield pending.pop(ref), result
     finally:
-        if pending:
-            cancel(list(pending))
-        if started:
-            shutdown()
+        if started and address is None:
+            shutdown()  # the local instance's workers end with it
+        else:
+            if pending:
+                cancel(list(pending))
+            if started:
+                shutdown()

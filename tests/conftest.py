@@ -1,6 +1,6 @@
 """Test-wide settings: headless SDL, a bounded hypothesis profile, and the test order that
-lets ``pytest -n N --dist loadgroup`` (``make test``) compile the SLAM filters' numba
-kernels once instead of once per worker."""
+lets ``pytest -n N --dist loadgroup --no-loadscope-reorder`` (``make test``) compile the
+SLAM filters' numba kernels once instead of once per worker."""
 
 import os
 from pathlib import Path

@@ -23,8 +23,7 @@ from ray.rllib.algorithms.ppo import PPOConfig  # noqa: E402
 from ray.rllib.connectors.env_to_module import FlattenObservations  # noqa: E402
 from ray.tune import register_env  # noqa: E402
 
-# One worker runs this module (--dist loadgroup): its tests share one Ray instance.
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("rllib")]
+pytestmark = pytest.mark.slow
 
 #: The tutorial's env_config of each env id.
 ENV_CONFIG = {

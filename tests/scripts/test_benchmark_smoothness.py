@@ -12,9 +12,6 @@ from acslam_gym.scripts import benchmark_exploration
 import acslam_gym  # noqa: F401
 from acslam_gym.paths import path_smoothness
 
-# One worker runs this module (--dist loadgroup): its tests share one benchmark run.
-pytestmark = pytest.mark.xdist_group("benchmark_smoothness")
-
 BUDGET = 120
 
 

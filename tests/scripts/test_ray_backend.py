@@ -14,9 +14,6 @@ ray = pytest.importorskip("ray")
 
 from acslam_gym.scripts import _ray  # noqa: E402
 
-# One worker runs this module (--dist loadgroup): its tests share one Ray instance.
-pytestmark = pytest.mark.xdist_group("ray_backend")
-
 
 def _square(x: int, delay: float) -> dict:
     time.sleep(delay)

@@ -7,8 +7,7 @@ import json
 import pytest
 
 pytest.importorskip("sb3_contrib")
-# Trains two models end to end, once: one worker runs this module (--dist loadgroup).
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("train_and_benchmark")]
+pytestmark = pytest.mark.slow  # trains two models end to end
 
 from acslam_gym.scripts import benchmark_exploration, train_ppo  # noqa: E402
 

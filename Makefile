@@ -1,6 +1,7 @@
 # Two commands do all set-up on a fresh machine (Python >= 3.10):
 #   make demo   - autonomous exploration run on the default map (report + picture in runs/demo)
-#   make test   - the whole test suite
+#   make test   - the test suite without the long end-to-end tests (marked slow)
+#   make test-slow - the long end-to-end tests (Ray, training, interrupts); CI runs both
 # Both create .venv on first use. torch's CPU build is installed before the `rl` extra
 # (a plain `pip install torch` pulls a multi-GB CUDA build); override with TORCH_SPEC.
 
@@ -11,7 +12,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_ARGS ?=
 
-.PHONY: demo test lint bench docs clean-venv
+.PHONY: demo test test-slow lint bench docs clean-venv
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,7 +25,10 @@ demo: $(STAMP)
 	SDL_VIDEODRIVER=$${SDL_VIDEODRIVER:-dummy} $(BIN)/python -m acslam_gym.scripts.demo --out runs/demo $(DEMO_ARGS)
 
 test: $(STAMP)
-	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2 --durations=15
+	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2 -m "not slow" --durations=15
+
+test-slow: $(STAMP)
+	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2 -m slow --durations=15
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

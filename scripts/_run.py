@@ -234,14 +234,44 @@ def worker_init() -> None:
 
 def process_backend(tasks: Sequence[Task], workers: int) -> Iterator[tuple[int, Any]]:
     """A pool of ``workers`` spawned processes (:func:`worker_init`); terminated, not
-    drained, when the iterator is closed early."""
+    drained, when the iterator is closed early.
+
+    At most two tasks per worker are handed to the pool at a time (the next one when one
+    finishes). Handing it the whole list at once (``imap_unordered``) lets the pool's
+    feeder thread block on a full pipe, and ``Pool.terminate`` then waits for that thread
+    for ever (a known multiprocessing deadlock; it hung a failing-task run)."""
     import multiprocessing as mp
+    import queue
 
     pool = mp.get_context("spawn").Pool(processes=workers, initializer=worker_init)
+    came: queue.SimpleQueue[tuple[bool, Any]] = queue.SimpleQueue()
+    todo = iter(enumerate(tasks))
+    running = 0
+
+    def submit() -> bool:
+        nxt = next(todo, None)
+        if nxt is None:
+            return False
+        i, (fn, kw) = nxt
+        pool.apply_async(_call, ((i, fn, kw),), callback=lambda r: came.put((True, r)),
+                         error_callback=lambda e: came.put((False, e)))
+        return True
+
     finished = False
     try:
-        items = [(i, fn, kw) for i, (fn, kw) in enumerate(tasks)]
-        yield from pool.imap_unordered(_call, items, chunksize=1)
+        while running < 2 * max(1, workers) and submit():
+            running += 1
+        while running:
+            try:
+                ok, value = came.get(timeout=0.5)  # a short wait: Ctrl-C comes through
+            except queue.Empty:
+                continue
+            running -= 1
+            if not ok:
+                raise value
+            if submit():
+                running += 1
+            yield value
         finished = True
     finally:
         if finished:

@@ -259,10 +259,7 @@ def ray_backend(tasks: Sequence[tuple[Callable[..., Any], dict[str, Any]]], work
             for ref, result in zip(done, results, strict=True):
                 yield pending.pop(ref), result
     finally:
-        if started and address is None:
-            shutdown()  # the local instance's workers end with it
-        else:
-            if pending:
-                cancel(list(pending))
-            if started:
-                shutdown()
+        if pending and not (started and address is None):
+            cancel(list(pending))  # a local instance's workers end with it instead
+        if started:
+            shutdown()

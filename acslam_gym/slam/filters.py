@@ -173,7 +173,7 @@ def _shaped_inputs(
     return odo, r, b
 
 
-def _behaved(*arrays: FloatArray) -> tuple[FloatArray, ...]:
+def _behaved(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     """The arrays, each copied to a C-contiguous, aligned, writable one if it is not (a
     strided view, say): the layout of the compiled step's one signature, so no other input
     layout compiles a specialisation of :func:`.kernels.filter_step` of its own."""
@@ -448,8 +448,7 @@ class SLAMFilter:
             except ValueError:
                 self._check_observations(odo, r, b)  # a bad observation is reported first
                 raise
-            if not id_arr.flags.carray:
-                id_arr = id_arr.copy()
+            (id_arr,) = _behaved(id_arr)
         ps = self._ps
         n = ps.n
         if n > self._eps_motion.shape[0]:

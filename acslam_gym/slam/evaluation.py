@@ -9,6 +9,12 @@
   would hide drift), RPE of the translation and of the heading over pose pairs
   ``rpe_delta_m`` metres of travel apart. Beside them the paper's "average localization
   error" (mean position error over all poses) and the position RMSE.
+* **Aligned position error** (:func:`se2_alignment`): the position RMSE after the rigid
+  planar motion that fits the estimate best onto the truth (least squares, Umeyama without
+  scale: what ``evo_ape --align`` reports for a planar run), with that motion's rotation.
+  Next to the unaligned APE it separates a map built in a turned or shifted frame (small
+  aligned error, large rotation) from one whose shape is wrong; it is a diagnostic, the
+  unaligned error stays the measure, since the filters know the initial pose.
 * **Odometry-only baseline** (:func:`dead_reckoning`): the log's increments composed from
   the true initial pose; a filter's RMSE divided by this one's says how much the map helps.
 * **Paired comparison** (:func:`paired_ratio`): one filter's per-run errors against
@@ -23,6 +29,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
@@ -100,13 +107,39 @@ def _evo_trajectory(times: FloatArray, poses: FloatArray) -> Any:
                             timestamps=rows[:, 0])
 
 
+def se2_alignment(estimate: ArrayLike, truth: ArrayLike) -> dict[str, float]:
+    """The rigid planar motion (rotation ``R(phi)``, translation ``t``) minimising
+    ``sum |R p_i + t - q_i|^2`` over the positions ``p_i`` of ``estimate`` and ``q_i`` of
+    ``truth`` (both (T, >= 2)): ``phi = atan2(sum(p~ x q~), sum(p~ . q~))`` of the centred
+    positions, ``t = mean(q) - R mean(p)``. Keys ``ape_aligned_rmse_m`` (the position RMSE
+    after it), ``alignment_rotation_deg`` (|phi|, in [0, 180]: how far the frame is turned) and
+    ``alignment_translation_m`` (|t|)."""
+    p = np.asarray(estimate, dtype=np.float64)
+    q = np.asarray(truth, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] < 2 or p.shape != q.shape or p.shape[0] == 0:
+        raise ValueError(f"estimate {p.shape} and truth {q.shape} must be the same (T, >= 2) "
+                         "shape with T >= 1")
+    p, q = p[:, :2], q[:, :2]
+    pm, qm = p.mean(axis=0), q.mean(axis=0)
+    pc, qc = p - pm, q - qm
+    phi = math.atan2(float(np.sum(pc[:, 0] * qc[:, 1] - pc[:, 1] * qc[:, 0])),
+                     float(np.sum(pc[:, 0] * qc[:, 0] + pc[:, 1] * qc[:, 1])))
+    c, s = math.cos(phi), math.sin(phi)
+    rot = np.array([[c, -s], [s, c]])
+    t = qm - rot @ pm
+    d = p @ rot.T + t - q
+    return {"ape_aligned_rmse_m": float(np.sqrt(np.mean(np.sum(d * d, axis=1)))),
+            "alignment_rotation_deg": abs(math.degrees(phi)),
+            "alignment_translation_m": float(np.hypot(t[0], t[1]))}
+
+
 def trajectory_errors(times: ArrayLike, estimate: ArrayLike, truth: ArrayLike,
                       rpe_delta_m: float = 1.0) -> dict[str, float]:
     """APE / RPE (evo) and the paper's mean position error of ``estimate`` against ``truth``
     (both (T, 3) at ``times``). Keys: ``mean_position_error_m``, ``position_rmse_m``,
     ``ape_rmse_m``, ``ape_mean_m``, ``ape_median_m``, ``ape_max_m``, ``rpe_trans_rmse_m``,
     ``rpe_trans_mean_m``, ``rpe_rot_rmse_deg`` (RPE ``None`` when the run travels less than
-    ``rpe_delta_m``)."""
+    ``rpe_delta_m``), and those of :func:`se2_alignment`."""
     try:
         from evo.core import metrics
     except ImportError as exc:
@@ -119,6 +152,7 @@ def trajectory_errors(times: ArrayLike, estimate: ArrayLike, truth: ArrayLike,
     d = np.hypot(est[:, 0] - ref[:, 0], est[:, 1] - ref[:, 1])
     out: dict[str, Any] = {"mean_position_error_m": float(d.mean()),
                            "position_rmse_m": float(np.sqrt(np.mean(d * d)))}
+    out.update(se2_alignment(est, ref))
     traj_est, traj_ref = _evo_trajectory(t, est), _evo_trajectory(t, ref)
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((traj_ref, traj_est))
@@ -201,6 +235,7 @@ def run_report(log: SLAMLog, times: ArrayLike, best: ArrayLike, landmarks: Array
             out.update(mean_position_error_m=float(d.mean()),
                        position_rmse_m=float(np.sqrt(np.mean(d * d))), ape_rmse_m=None,
                        rpe_trans_rmse_m=None, rpe_rot_rmse_deg=None)
+            out.update(se2_alignment(best, truth))
         odo = dead_reckoning(log)[:n] if odometry_poses is None else odometry_poses[:n]
         d = np.hypot(*(odo[:, :2] - truth[:, :2]).T)
         out["odometry_rmse_m"] = float(np.sqrt(np.mean(d * d)))

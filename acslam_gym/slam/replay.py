@@ -144,9 +144,9 @@ def replay_one(log: SLAMLog, params: SLAMParams, name: str, seed: int,
 
 
 SUMMARY_KEYS = ("rmse_m", "rmse_over_odometry", "mean_position_error_m", "ape_rmse_m",
-                "rpe_trans_rmse_m", "rpe_rot_rmse_deg", "estimated_landmarks",
-                "landmark_ratio", "hungarian_mean_m", "nearest_match_m", "ms_per_step",
-                "mean_particles")
+                "ape_aligned_rmse_m", "alignment_rotation_deg", "rpe_trans_rmse_m",
+                "rpe_rot_rmse_deg", "estimated_landmarks", "landmark_ratio",
+                "hungarian_mean_m", "nearest_match_m", "ms_per_step", "mean_particles")
 
 
 #: The summary keys that get a 95 % confidence interval over the seeds.
@@ -220,13 +220,15 @@ def results_markdown(rows: list[dict[str, Any]]) -> str:
     """The results table (one line per dataset, robot and filter; mean [95 % CI] over the
     seeds, or over the robots in the rows of robot "all")."""
     lines = ["| dataset | robot | filter | runs | RMSE (m) | / odometry | mean err (m) | "
-             "APE RMSE (m) | RPE (m / deg) | landmarks est / true | map err (m) | ms/step |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "APE RMSE (m) | aligned (m / deg) | RPE (m / deg) | landmarks est / true | "
+             "map err (m) | ms/step |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['dataset']} | {r['robot']} | {r['filter']} | {r['runs']} | "
             f"{_f(r['rmse_m'], 3)} | {_ci(r, 'rmse_over_odometry', 2)} | "
             f"{_f(r['mean_position_error_m'], 3)} | {_f(r['ape_rmse_m'], 3)} | "
+            f"{_f(r.get('ape_aligned_rmse_m'), 3)} / {_f(r.get('alignment_rotation_deg'), 1)} | "
             f"{_f(r['rpe_trans_rmse_m'], 3)} / {_f(r['rpe_rot_rmse_deg'], 2)} | "
             f"{_f(r['estimated_landmarks'], 1)} / {r['true_landmarks'] or '-'} | "
             f"{_f(r['hungarian_mean_m'], 3)} | {_f(r['ms_per_step'], 3)} |")

@@ -16,6 +16,7 @@ from acslam_gym.slam.evaluation import (
     compose_poses,
     dead_reckoning,
     map_errors,
+    se2_alignment,
     trajectory_errors,
     tum_rows,
     write_tum,
@@ -188,6 +189,58 @@ def test_trajectory_errors_match_hand_computation(tmp_path):
 
     traj = file_interface.read_tum_trajectory_file(str(tmp_path / "a.tum"))
     np.testing.assert_allclose(traj.positions_xyz[:, :2], est[:, :2], atol=1e-6)
+
+
+def test_se2_alignment_undoes_a_turned_frame():
+    t = np.linspace(0.0, 30.0, 301)
+    truth = np.column_stack([2.0 + 0.2 * t, np.sin(0.3 * t), 0.1 * t])
+    phi = np.radians(16.0)
+    c, s = np.cos(phi), np.sin(phi)
+    est = truth.copy()  # the same path in a frame turned by 16 deg about (1, -2), shifted
+    est[:, 0] = c * (truth[:, 0] - 1.0) - s * (truth[:, 1] + 2.0) + 1.3
+    est[:, 1] = s * (truth[:, 0] - 1.0) + c * (truth[:, 1] + 2.0) - 2.0
+    al = se2_alignment(est, truth)
+    assert al["ape_aligned_rmse_m"] < 1e-9
+    assert al["alignment_rotation_deg"] == pytest.approx(16.0)
+    # the unaligned error is large; aligning a path onto itself changes nothing
+    assert np.hypot(*(est[:, :2] - truth[:, :2]).T).mean() > 0.5
+    same = se2_alignment(truth, truth)
+    assert same["ape_aligned_rmse_m"] < 1e-12 and same["alignment_rotation_deg"] < 1e-9
+    assert same["alignment_translation_m"] < 1e-12
+
+
+def test_se2_alignment_is_the_least_squares_fit():
+    rng = np.random.default_rng(3)
+    truth = np.column_stack([rng.uniform(-5, 5, (50, 2)), np.zeros(50)])
+    est = truth + np.column_stack([rng.normal(0.0, 0.1, (50, 2)), np.zeros(50)])
+    best = se2_alignment(est, truth)["ape_aligned_rmse_m"]
+    for dphi in (-0.01, 0.01):  # a nearby rotation (with its best translation) fits worse
+        c, s = np.cos(dphi), np.sin(dphi)
+        turned = est.copy()
+        turned[:, 0], turned[:, 1] = c * est[:, 0] - s * est[:, 1], s * est[:, 0] + c * est[:, 1]
+        shifted = turned[:, :2] + (truth[:, :2].mean(0) - turned[:, :2].mean(0))
+        assert np.sqrt(np.mean(np.sum((shifted - truth[:, :2]) ** 2, axis=1))) > best
+    with pytest.raises(ValueError, match=r"estimate \(50, 3\) and truth \(49, 3\)"):
+        se2_alignment(est, truth[:49])
+
+
+def test_se2_alignment_agrees_with_evo():
+    pytest.importorskip("evo", reason="the eval extra (evo) is not installed")
+    import copy
+
+    from acslam_gym.slam.evaluation import _evo_trajectory
+
+    t = np.linspace(0.0, 20.0, 201)
+    truth = np.column_stack([0.1 * t, np.sin(0.2 * t), 0.05 * t])
+    est = truth.copy()
+    est[:, 0] += 0.03 * t
+    est[:, 1] += 0.2 * np.cos(0.1 * t)
+    ref_traj, est_traj = _evo_trajectory(t, truth), _evo_trajectory(t, est)
+    aligned = copy.deepcopy(est_traj)
+    aligned.align(ref_traj, correct_scale=False)
+    d = np.linalg.norm(aligned.positions_xyz - ref_traj.positions_xyz, axis=1)
+    assert se2_alignment(est, truth)["ape_aligned_rmse_m"] == pytest.approx(
+        float(np.sqrt(np.mean(d * d))), rel=1e-6)
 
 
 def test_map_errors_one_to_one():

@@ -228,7 +228,7 @@ def results_markdown(rows: list[dict[str, Any]]) -> str:
             f"| {r['dataset']} | {r['robot']} | {r['filter']} | {r['runs']} | "
             f"{_f(r['rmse_m'], 3)} | {_ci(r, 'rmse_over_odometry', 2)} | "
             f"{_f(r['mean_position_error_m'], 3)} | {_f(r['ape_rmse_m'], 3)} | "
-            f"{_f(r.get('ape_aligned_rmse_m'), 3)} / {_f(r.get('alignment_rotation_deg'), 1)} | "
+            f"{_f(r['ape_aligned_rmse_m'], 3)} / {_f(r['alignment_rotation_deg'], 1)} | "
             f"{_f(r['rpe_trans_rmse_m'], 3)} / {_f(r['rpe_rot_rmse_deg'], 2)} | "
             f"{_f(r['estimated_landmarks'], 1)} / {r['true_landmarks'] or '-'} | "
             f"{_f(r['hungarian_mean_m'], 3)} | {_f(r['ms_per_step'], 3)} |")

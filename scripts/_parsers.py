@@ -34,6 +34,8 @@ from typing import Any
 #: Mirrors of library constants (kept equal by tests/scripts/test_cli.py): the parsers
 #: list them in ``--help`` without importing the library.
 FILTER_NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam")  # acslam_gym.slam.FILTERS
+#: What ``acslam replay`` runs: the filters and the batch smoother (acslam_gym.slam.replay).
+REPLAY_ESTIMATORS = (*FILTER_NAMES, "smoother")
 NOISE_PRESETS = ("paper", "none")  # acslam_gym.envs.sensors_env.NOISE_PRESETS
 DEFAULT_MAP = "case1"  # acslam_gym.maps.DEFAULT_MAP
 TABLE2_MAPS = ("sparse", "compressed")  # acslam_gym.scripts.reproduce_table2.MAPS
@@ -401,11 +403,12 @@ def replay(prog: str | None = None) -> argparse.ArgumentParser:
                         default=None, help="several robots, e.g. 1,3,5")
     robots.add_argument("--all-robots", action="store_true",
                         help="every robot 1-5 whose files each dataset holds")
-    p.add_argument("--filter", choices=FILTER_NAMES, default=None,
-                   help="SLAM filter (this or --filters is required)")
-    _alias(p, "--algorithm", "filter", None, FILTER_NAMES)
-    p.add_argument("--filters", action=CommaList, item_choices=FILTER_NAMES, default=None,
-                   help="several SLAM filters, e.g. fastslam2,acslam")
+    p.add_argument("--filter", choices=REPLAY_ESTIMATORS, default=None,
+                   help="SLAM filter, or smoother: batch least squares over the whole log "
+                        "(this or --filters is required)")
+    _alias(p, "--algorithm", "filter", None, REPLAY_ESTIMATORS)
+    p.add_argument("--filters", action=CommaList, item_choices=REPLAY_ESTIMATORS,
+                   default=None, help="several, e.g. fastslam2,acslam,smoother")
     _out(p, "runs/replay")
     _seed(p, "first filter seed")
     p.add_argument("--seeds", type=positive_int, default=1,

@@ -20,7 +20,10 @@ set the filters' noise models (:mod:`acslam_gym.slam.replay`).
 (:func:`acslam_gym.slam.noise.estimate_noise`), prints them with the options that set them,
 writes ``noise.json`` to ``--out`` and runs no filter.
 
-Each filter runs on each log with the seeds ``--seed`` .. ``--seed + --seeds - 1``. Written
+Each filter runs on each log with the seeds ``--seed`` .. ``--seed + --seeds - 1``;
+``smoother`` (:mod:`acslam_gym.slam.smoother`: the maximum a posteriori path and map under
+the same models, by batch least squares, with the same correspondence mode) draws no random
+numbers and runs once per log, as seed ``--seed``. Written
 to ``--out`` as the runs finish: ``runs/<dataset>_robot<N>_<filter>_seed<S>.json`` (the run
 document: best-particle ``trajectory`` rows ``[t, x, y, theta]``, ``mean_trajectory``,
 position RMSE, the paper's mean position error, APE / RPE from evo, the RMSE over
@@ -85,9 +88,11 @@ def _print_run(r: dict[str, Any]) -> None:
     rmse = "n/a" if r["rmse_m"] is None else f"{r['rmse_m']:.4f} m"
     extra = "" if ratio is None else f" ({ratio:.2f} x odometry)"
     true = r.get("true_landmarks")
+    particles = ("" if r["mean_particles"] is None
+                 else f", mean particles {r['mean_particles']:.1f}")
     print(f"{r['dataset']} robot {r['robot']} {r['filter']} seed {r['seed']}: "
-          f"{r['n_steps']} steps, {r['ms_per_step']:.3f} ms/step, mean particles "
-          f"{r['mean_particles']:.1f}, RMSE {rmse}{extra}, landmarks "
+          f"{r['n_steps']} steps, {r['ms_per_step']:.3f} ms/step{particles}, "
+          f"RMSE {rmse}{extra}, landmarks "
           f"{r['estimated_landmarks']}{'' if true is None else f' / {true}'}", flush=True)
 
 
@@ -114,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     if args.estimate_noise:
         return estimate(args)
     from acslam_gym.slam.evaluation import dead_reckoning, write_tum
-    from acslam_gym.slam.replay import configure, replay_one, results_markdown, summarise
+    from acslam_gym.slam.replay import SMOOTHER, configure, replay_one, results_markdown, summarise
 
     try:
         logs = _logs(args)
@@ -145,7 +150,8 @@ def run(args: argparse.Namespace) -> int:
         if full:
             write_tum(out / "tum" / f"{stem}_odometry.tum", log.times, odo)
         for filt in filters:
-            for seed in seeds:
+            # the smoother draws no random numbers: one run per log, labelled --seed
+            for seed in seeds[:1] if filt == SMOOTHER else seeds:
                 run_doc = replay_one(log, params, filt, seed, args.rpe_delta, odo, full)
                 run_doc.update(dataset=name, robot=robot, format=args.format, seed=seed,
                                command=doc["command"])

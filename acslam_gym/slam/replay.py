@@ -116,7 +116,10 @@ def replay_one(log: SLAMLog, params: SLAMParams, name: str, seed: int,
                rpe_delta_m: float = 1.0, odometry_poses: np.ndarray | None = None,
                standard_metrics: bool = True) -> dict[str, Any]:
     """Run filter ``name`` once over ``log`` with ``numpy.random.default_rng(seed)``; the
-    run document (module docstring; APE / RPE None unless ``standard_metrics``)."""
+    run document (module docstring; APE / RPE None unless ``standard_metrics``). ``name``
+    :data:`SMOOTHER` runs :func:`acslam_gym.slam.smoother.smooth_log` instead (no seed)."""
+    if name == SMOOTHER:
+        return _smoother_one(log, params, rpe_delta_m, odometry_poses, standard_metrics)
     filt = make_filter(name, params)
     result = run_filter_on_log(filt, log, rng=np.random.default_rng(seed))
     steps = int(result.step_seconds.shape[0])
@@ -139,6 +142,46 @@ def replay_one(log: SLAMLog, params: SLAMParams, name: str, seed: int,
         **report,
         "trajectory": np.column_stack([result.times, result.best]).tolist(),
         "mean_trajectory": np.column_stack([result.times, result.mean]).tolist(),
+        "params": _jsonable_params(params),
+    }
+
+
+#: The estimator name of the batch smoother (:mod:`acslam_gym.slam.smoother`) in a replay.
+SMOOTHER = "smoother"
+
+
+def _smoother_one(log: SLAMLog, params: SLAMParams, rpe_delta_m: float,
+                  odometry_poses: np.ndarray | None, standard_metrics: bool) -> dict[str, Any]:
+    """The run document of the batch smoother on ``log`` (the fields of a filter's, the
+    particle fields None, ``trajectory`` and ``mean_trajectory`` both the smoothed path)."""
+    from .smoother import smooth_log
+
+    result = smooth_log(log, params)
+    report = run_report(log, result.times, result.poses, result.landmarks, odometry_poses,
+                        rpe_delta_m, standard_metrics)
+    rmse = report.get("position_rmse_m")
+    trajectory = np.column_stack([result.times, result.poses]).tolist()
+    steps = log.n_steps
+    return {
+        "filter": SMOOTHER,
+        "particles": None,
+        "m_min": None,
+        "m_max": None,
+        "mean_particles": None,
+        "known_correspondence": params.known_correspondence,
+        "n_steps": steps,
+        "dt": log.dt,
+        "runtime_s": result.runtime_s,
+        "ms_per_step": 1e3 * result.runtime_s / steps if steps else 0.0,
+        "rmse_m": rmse,
+        "rmse_cm": None if rmse is None else 100.0 * rmse,
+        **report,
+        "smoother_nodes": result.n_nodes,
+        "smoother_iterations": result.iterations,
+        "observations_left_out": int((result.association < 0).sum()),
+        "odometry_scale": result.odometry_scale.tolist(),
+        "trajectory": trajectory,
+        "mean_trajectory": trajectory,
         "params": _jsonable_params(params),
     }
 

@@ -1,0 +1,593 @@
+"""Batch least-squares SLAM over a whole log: a reference estimator beside the four filters.
+
+The filters estimate online with a few dozen particles. This module computes the maximum a
+posteriori path and map of a :class:`~acslam_gym.slam.log.SLAMLog` under the same models:
+the odometry motion model of :class:`~acslam_gym.slam.params.SLAMParams` (Eq. 3, variances
+per metre and per radian summed along the path and propagated to pose nodes), the
+range-bearing measurement model (Eq. 4) with noise R, and the log's initial pose as a tight
+prior, plus a run-wide odometry calibration the filters do not have (below). It is what a
+graph-SLAM back end would give on the same data, and it answers "how well do the data allow
+at all", which separates the limits of the data from those of a particle filter
+(docs/results.md, "Recorded logs of the MRCLAM kind").
+
+How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLAM"):
+
+* **Nodes.** A pose node every ``node_every`` steps and after every step with observations;
+  the odometry between two nodes is one relative-pose factor with its propagated covariance.
+* **Incremental solve.** The log is taken in order. After a step with matched observations,
+  at most every ``solve_every_s`` seconds, the newest ``window_s`` seconds of nodes and every
+  landmark are re-estimated by Gauss-Newton (older nodes held), and every ``full_every_s``
+  seconds all of them; at the end all of them again until converged. Outliers are
+  down-weighted by iteratively reweighted least squares with a truncated quadratic: a
+  measurement whose squared Mahalanobis distance exceeds ``outlier_d2`` (chi-square, 2 dof,
+  99.9 %) counts as ``outlier_d2`` however far it is.
+* **Odometry calibration.** Two run-wide scale errors, on the distance and on the turn of
+  every odometry increment (prior sd ``SCALE_SD``), are estimated with the path in the
+  solves over all nodes: a wheel radius or track width a few per cent off turns the whole
+  map otherwise (the simulated MRCLAM-like robots' turn rates are off by 4 % sd).
+* **Association** (without known correspondence). An observation is gated by its Mahalanobis
+  distance to every landmark under the joint covariance of the pose and the landmark (from
+  the window's information matrix, the pose propagated by the odometry since); the
+  observations of one step are assigned jointly (a small assignment problem, no two to one
+  landmark), and a match is kept only when no other landmark fits within
+  ``AMBIGUITY_MARGIN`` of it. An observation that no landmark's gate holds makes a new
+  landmark at once (a duplicate is cheap to undo, a wrong match is not); one that is in a
+  gate but not matched is left out as ambiguous. After every solve over all nodes, two
+  landmarks within ``MERGE_DISTANCE`` whose difference is inside the gate under their joint
+  covariance and that no step observed together are merged. Once the whole log is solved,
+  twice: duplicates are merged, every observation is associated again against the solved
+  map, and the whole is solved again. Landmarks with fewer than ``min_observations``
+  observations are left out of the reported map.
+
+Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
+a 600 s MRCLAM-like log takes seconds, not milliseconds as a filter does.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sps
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse.linalg import splu
+
+from acslam_gym.angles import wrap_angle
+
+from .log import SLAMLog
+from .params import SLAMParams
+from .types import FloatArray, IntArray
+
+_LOG = logging.getLogger(__name__)
+
+#: The match gate on the squared Mahalanobis distance (chi-square, 2 dof, 99.9 %).
+MATCH_D2 = 13.82
+#: The prior sd of the odometry's scale errors on distance and turn (a run-wide
+#: calibration the smoother estimates: wheel radii and track width are never exact).
+SCALE_SD = 0.1
+_PRIOR_WEIGHT = 1e3  # whitening of the initial-pose prior (sd 1 mm / 1 mrad)
+#: Added to every odometry factor's covariance (m^2, rad^2): a robot standing still gets a
+#: 1 mm / 1 mrad factor instead of an exact one, which keeps the normal equations well
+#: conditioned (the measurements' information is 1e2-1e4).
+_COV_FLOOR = 1e-6
+#: A match is left out as ambiguous when another landmark's squared Mahalanobis distance is
+#: within this of the match's.
+AMBIGUITY_MARGIN = 4.0
+#: Landmarks closer than this (m) are candidates for a merge (:func:`_merge_duplicates`).
+MERGE_DISTANCE = 1.0
+#: The variance (m^2) a new landmark has in the association's covariance until it is solved.
+_NEW_LANDMARK_VAR = 0.25
+
+
+@dataclass(frozen=True)
+class SmootherResult:
+    """The smoothed path at every pose of the log, the map and what the solve did."""
+
+    times: FloatArray  # (T + 1,)
+    poses: FloatArray  # (T + 1, 3)
+    landmarks: FloatArray  # (K, 2): landmarks with at least min_observations observations
+    landmark_ids: IntArray  # (K,): the log's ids (known correspondence) or 0..K-1
+    association: IntArray  # (N,): landmark row of each observation, -1 when left out
+    odometry_scale: FloatArray  # (2,): the estimated factors on distance and turn
+    n_nodes: int
+    iterations: int  # Gauss-Newton iterations over the whole run
+    runtime_s: float
+
+
+def _compose(a: FloatArray, d: FloatArray) -> FloatArray:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return np.array([a[0] + c * d[0] - s * d[1], a[1] + s * d[0] + c * d[1],
+                     wrap_angle(a[2] + d[2])])
+
+
+def odometry_factor(increments: FloatArray, params: SLAMParams) -> tuple[FloatArray, FloatArray]:
+    """The relative pose (3,) of a run of odometry increments (Eq. 3 without noise) and its
+    covariance (3, 3) in the starting frame: each increment's variances (per step, per metre,
+    per radian, kernels.motion_variances_eq3) propagated to first order, plus a floor of
+    ``1e-6`` (m^2, rad^2)."""
+    rel = np.zeros(3)
+    cov = np.zeros((3, 3))
+    p = params
+    for d in increments:
+        dist = math.hypot(d[0], d[1])
+        q = np.diag([p.var_dx + p.var_dx_per_m * dist, p.var_dy + p.var_dy_per_m * dist,
+                     p.var_dtheta + p.var_dtheta_per_m * dist
+                     + p.var_dtheta_per_rad * abs(d[2])])
+        c, s = math.cos(rel[2]), math.sin(rel[2])
+        j_pose = np.array([[1.0, 0.0, -s * d[0] - c * d[1]], [0.0, 1.0, c * d[0] - s * d[1]],
+                           [0.0, 0.0, 1.0]])
+        j_inc = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        cov = j_pose @ cov @ j_pose.T + j_inc @ q @ j_inc.T
+        rel = _compose(rel, d)
+    return rel, cov + _COV_FLOOR * np.eye(3)
+
+
+def scale_jacobian(increments: FloatArray) -> FloatArray:
+    """(3, 2): how the relative pose of a run of increments changes with odometry scale
+    factors ``(1 + s_v, 1 + s_omega)`` on the distance and the turn of every increment, at
+    ``s = 0`` (d/ds_v: the path's displacement; d/ds_omega: each increment's displacement
+    turned by the heading turned before it, and the total turn)."""
+    out = np.zeros((3, 2))
+    th = 0.0
+    for d in increments:
+        c, s = math.cos(th), math.sin(th)
+        wx, wy = c * d[0] - s * d[1], s * d[0] + c * d[1]  # the increment in the run's frame
+        out[0, 0] += wx
+        out[1, 0] += wy
+        out[0, 1] += -th * wy
+        out[1, 1] += th * wx
+        th += d[2]
+    out[2, 1] = th
+    return out
+
+
+class _Graph:
+    """The factor graph: pose nodes, odometry factors, measurement factors, landmarks."""
+
+    def __init__(self, log: SLAMLog, params: SLAMParams, node_every: int) -> None:
+        t = log.n_steps
+        nodes = np.union1d(np.arange(0, t + 1, node_every), np.unique(log.obs_step) + 1)
+        self.nodes = nodes[nodes <= t]
+        self.n = int(self.nodes.size)
+        rels, sqrt_info, jac_scale = [], [], []
+        for a, b in zip(self.nodes[:-1], self.nodes[1:], strict=True):
+            rel, cov = odometry_factor(log.odometry[a:b], params)
+            rels.append(rel)
+            sqrt_info.append(np.linalg.cholesky(np.linalg.inv(cov)).T)
+            jac_scale.append(scale_jacobian(log.odometry[a:b]))
+        self.rels = np.array(rels).reshape(-1, 3)
+        self.covs_sqrt_info = np.array(sqrt_info).reshape(-1, 3, 3)
+        self.jac_scale = np.array(jac_scale).reshape(-1, 3, 2)
+        self.obs_node = np.searchsorted(self.nodes, log.obs_step + 1)
+        self.obs_r = np.asarray(log.obs_range, dtype=np.float64)
+        self.obs_b = np.asarray(log.obs_bearing, dtype=np.float64)
+        self.sr = math.sqrt(params.var_range)
+        self.sb = math.sqrt(params.var_bearing)
+        self.x0 = log.initial_pose()
+
+    def rel(self, k: int, scale: FloatArray) -> FloatArray:
+        """The relative pose of odometry factor ``k`` under the scale errors ``scale``."""
+        return self.rels[k] + self.jac_scale[k] @ scale
+
+    def residuals(self, poses: FloatArray, scale: FloatArray, lms: FloatArray, assoc: IntArray,
+                  w: FloatArray, first: int, last: int, jacobian: bool = True
+                  ) -> tuple[FloatArray, sps.csr_matrix | None, IntArray, FloatArray]:
+        """Whitened residuals of the priors (initial pose, odometry scale), the odometry
+        factors between nodes ``first`` .. ``last - 1`` and the measurements on nodes below
+        ``last`` (weights ``w``), their sparse Jacobian over every variable (poses, the two
+        scale errors, landmarks), the rows of the measurements used and their unweighted
+        squared Mahalanobis distances."""
+        n_var = 3 * self.n + 2 + 2 * lms.shape[0]
+        sc = 3 * self.n  # the scale errors' columns
+        res, rows, cols, vals = [], [], [], []
+        e0 = poses[0] - self.x0
+        e0[2] = wrap_angle(e0[2])
+        res.append(_PRIOR_WEIGHT * e0)
+        res.append(scale / SCALE_SD)
+        rows.append(np.arange(5))
+        cols.append(np.r_[0:3, sc:sc + 2])
+        vals.append(np.r_[np.full(3, _PRIOR_WEIGHT), np.full(2, 1.0 / SCALE_SD)])
+        r0 = 5
+        k = np.arange(max(first, 1) - 1, last - 1)
+        a, b = poses[k], poses[k + 1]
+        c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+        dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+        rel = self.rels[k] + self.jac_scale[k] @ scale
+        e = np.column_stack([c * dx + s * dy - rel[:, 0], -s * dx + c * dy - rel[:, 1],
+                             wrap_angle(b[:, 2] - a[:, 2] - rel[:, 2])])
+        li = self.covs_sqrt_info[k]
+        res.append(np.einsum("kij,kj->ki", li, e).ravel())
+        if jacobian:
+            ja = np.zeros((k.size, 3, 3))
+            ja[:, 0, 0], ja[:, 0, 1], ja[:, 0, 2] = -c, -s, -s * dx + c * dy
+            ja[:, 1, 0], ja[:, 1, 1], ja[:, 1, 2] = s, -c, -c * dx - s * dy
+            ja[:, 2, 2] = -1.0
+            jb = np.zeros((k.size, 3, 3))
+            jb[:, 0, 0], jb[:, 0, 1], jb[:, 1, 0], jb[:, 1, 1], jb[:, 2, 2] = c, s, -s, c, 1.0
+            rr = np.broadcast_to(r0 + 3 * np.arange(k.size)[:, None, None]
+                                 + np.arange(3)[None, :, None], ja.shape)
+            cc = np.broadcast_to(3 * k[:, None, None] + np.arange(3)[None, None, :], ja.shape)
+            for block, off in ((ja, 0), (jb, 3)):
+                rows.append(rr.ravel())
+                cols.append((cc + off).ravel())
+                vals.append(np.einsum("kij,kjl->kil", li, block).ravel())
+            js = -np.einsum("kij,kjl->kil", li, self.jac_scale[k])
+            rows.append(np.broadcast_to(rr[:, :, :1], js.shape).ravel())
+            cols.append(np.broadcast_to(sc + np.arange(2)[None, None, :], js.shape).ravel())
+            vals.append(js.ravel())
+        r1 = r0 + 3 * k.size
+        sel = np.flatnonzero((self.obs_node < last) & (assoc >= 0))
+        q = poses[self.obs_node[sel]]
+        lm = lms[assoc[sel]]
+        ddx, ddy = lm[:, 0] - q[:, 0], lm[:, 1] - q[:, 1]
+        d2 = np.maximum(ddx * ddx + ddy * ddy, 1e-12)
+        dist = np.sqrt(d2)
+        er = (dist - self.obs_r[sel]) / self.sr
+        eb = wrap_angle(np.arctan2(ddy, ddx) - q[:, 2] - self.obs_b[sel]) / self.sb
+        sw = np.sqrt(w[sel])
+        res.append(np.column_stack([er * sw, eb * sw]).ravel())
+        jac = None
+        if jacobian:
+            j = np.arange(sel.size)
+            pc = 3 * self.obs_node[sel]
+            lc = sc + 2 + 2 * assoc[sel]
+            idx = np.column_stack([pc, pc + 1, pc + 2, lc, lc + 1]).ravel()
+            zero = np.zeros_like(dist)
+            d_r = np.column_stack([-ddx / dist, -ddy / dist, zero, ddx / dist, ddy / dist])
+            d_b = np.column_stack([ddy / d2, -ddx / d2, zero - 1.0, -ddy / d2, ddx / d2])
+            for off, d, scale in ((0, d_r, self.sr), (1, d_b, self.sb)):
+                rows.append(np.repeat(r1 + 2 * j + off, 5))
+                cols.append(idx)
+                vals.append((d * (sw / scale)[:, None]).ravel())
+            n_res = r1 + 2 * sel.size
+            jac = sps.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
+                                                        np.concatenate(cols))),
+                                 shape=(n_res, n_var))
+        return np.concatenate(res), jac, sel, er * er + eb * eb
+
+
+@dataclass
+class _State:
+    poses: FloatArray
+    scale: FloatArray  # (2,): the odometry's scale errors on distance and turn
+    lms: FloatArray
+    assoc: IntArray
+    w: FloatArray
+    iterations: int = 0
+
+
+def _robust_weights(d2: FloatArray, gate_d2: float) -> FloatArray:
+    """IRLS weights of measurements with squared Mahalanobis distances ``d2``: 1 inside
+    the gate, ``gate_d2 / d2`` outside, so an outlier's weighted square stays at
+    ``gate_d2`` (a truncated quadratic; inliers keep their full weight, which keeps the
+    iteration quadratic near the solution)."""
+    return np.where(d2 <= gate_d2, 1.0, gate_d2 / np.maximum(d2, 1e-300))
+
+
+def _active_columns(graph: _Graph, first: int, last: int, n_lm: int) -> IntArray:
+    """Nodes ``first .. last - 1``, the scale errors when every node is active (a window's
+    few seconds calibrate the odometry poorly), then every landmark."""
+    nodes = np.arange(3 * first, 3 * last)
+    scale = 3 * graph.n + np.arange(2 if first <= 1 else 0)
+    return np.concatenate([nodes, scale, 3 * graph.n + 2 + np.arange(2 * n_lm)])
+
+
+def _gauss_newton(graph: _Graph, st: _State, first: int, last: int, max_iter: int,
+                  gate_d2: float, tol: float = 1e-4) -> sps.csc_matrix:
+    """Levenberg-damped Gauss-Newton on nodes ``first .. last - 1``, the scale errors and
+    every landmark, the
+    measurement weights (:func:`_robust_weights`) refreshed after each step; the information
+    matrix of the active variables at the end."""
+    lam = 1e-6
+    cols = _active_columns(graph, first, last, st.lms.shape[0])
+    hess = None
+    for _ in range(max_iter):
+        st.iterations += 1
+        res, jac, sel, d2 = graph.residuals(st.poses, st.scale, st.lms, st.assoc, st.w, first,
+                                            last)
+        ja = jac[:, cols]
+        hess = (ja.T @ ja).tocsc()
+        grad = ja.T @ res
+        diag = hess.diagonal()
+        free = diag > 0.0
+        h = hess[free][:, free] + sps.diags(lam * np.maximum(diag[free], 1e-9))
+        step = np.zeros(cols.size)
+        step[free] = -splu(h.tocsc()).solve(grad[free])
+        new_poses, new_lms = st.poses.copy(), st.lms.copy()
+        m = 3 * (last - first)
+        n_scale = cols.size - m - 2 * st.lms.shape[0]
+        new_poses[first:last] += step[:m].reshape(-1, 3)
+        new_poses[first:last, 2] = wrap_angle(new_poses[first:last, 2])
+        new_scale = st.scale + step[m:m + n_scale] if n_scale else st.scale
+        new_lms += step[m + n_scale:].reshape(-1, 2)
+        res2, *_ = graph.residuals(new_poses, new_scale, new_lms, st.assoc, st.w, first, last,
+                                   jacobian=False)
+        old, new = float(res @ res), float(res2 @ res2)
+        _LOG.debug("GN %d..%d: cost %.6g -> %.6g, lambda %.1e", first, last, old, new, lam)
+        if new <= old:
+            st.poses, st.scale, st.lms = new_poses, new_scale, new_lms
+            lam = max(lam * 0.1, 1e-9)
+            # IRLS: the weights of the new estimate for the next iteration
+            _, _, sel, d2 = graph.residuals(st.poses, st.scale, st.lms, st.assoc, st.w, first,
+                                            last, jacobian=False)
+            w_old = st.w[sel].copy()
+            st.w[sel] = _robust_weights(d2, gate_d2)
+            if (old - new <= tol * old and np.abs(st.w[sel] - w_old).max(initial=0.0) < 1e-3):
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e6:
+                break
+    return hess
+
+
+def _covariances(hess: sps.csc_matrix, graph: _Graph, first: int, last: int, n_lm: int
+                 ) -> tuple[FloatArray, FloatArray]:
+    """Joint covariance of the newest node and every landmark from the window's information
+    matrix: pose (3, 3) block and the full (3 + 2L, 3 + 2L) matrix."""
+    n_scale = hess.shape[0] - 3 * (last - first) - 2 * n_lm
+    want = np.concatenate([3 * (last - 1 - first) + np.arange(3),
+                           3 * (last - first) + n_scale + np.arange(2 * n_lm)])
+    diag = hess.diagonal()
+    free = diag > 0.0
+    h = hess[free][:, free] + sps.diags(1e-12 * np.ones(int(free.sum())))
+    pos = np.cumsum(free) - 1
+    rhs = np.zeros((h.shape[0], want.size))
+    ok = free[want]
+    rhs[pos[want[ok]], np.flatnonzero(ok)] = 1.0
+    sol = splu(h.tocsc()).solve(rhs)
+    full = np.full((want.size, want.size), 0.0)
+    full[np.ix_(ok, ok)] = sol[pos[want[ok]]][:, ok]
+    full[~ok, ~ok] = 1e6
+    return full[:3, :3], full
+
+
+def _associate_step(graph: _Graph, st: _State, rows: IntArray, pose: FloatArray,
+                    joint: FloatArray, params: SLAMParams) -> None:
+    """Gate and jointly assign the observations ``rows`` of one step (module docstring)."""
+    n_lm = st.lms.shape[0]
+    r_cov = np.diag([params.var_range, params.var_bearing])
+    d2 = np.full((rows.size, n_lm), np.inf)
+    if n_lm:
+        dx, dy = st.lms[:, 0] - pose[0], st.lms[:, 1] - pose[1]
+        q = np.maximum(dx * dx + dy * dy, 1e-12)
+        dist = np.sqrt(q)
+        z_hat = np.column_stack([dist, wrap_angle(np.arctan2(dy, dx) - pose[2])])
+        for li in range(n_lm):
+            hx = np.array([[-dx[li] / dist[li], -dy[li] / dist[li], 0.0],
+                           [dy[li] / q[li], -dx[li] / q[li], -1.0]])
+            hl = -hx[:, :2]
+            h = np.hstack([hx, hl])
+            sl = np.r_[0:3, 3 + 2 * li: 5 + 2 * li]
+            s = h @ joint[np.ix_(sl, sl)] @ h.T + r_cov
+            s_inv = np.linalg.inv(s)
+            for oi, row in enumerate(rows):
+                v = np.array([graph.obs_r[row] - z_hat[li, 0],
+                              wrap_angle(graph.obs_b[row] - z_hat[li, 1])])
+                d2[oi, li] = v @ s_inv @ v
+    matched = np.zeros(rows.size, dtype=bool)
+    inside = d2 <= MATCH_D2
+    if n_lm and inside.any():
+        cost = np.where(inside, d2, 1e9)
+        ri, ci = linear_sum_assignment(cost)
+        for oi, li in zip(ri, ci, strict=True):
+            if not inside[oi, li]:
+                continue
+            others = np.delete(d2[oi], li)
+            if others.size and others.min() < d2[oi, li] + AMBIGUITY_MARGIN:
+                continue  # a second landmark fits about as well: left out
+            st.assoc[rows[oi]] = li
+            matched[oi] = True
+    new = []
+    for oi, row in enumerate(rows):
+        if matched[oi]:
+            continue
+        if inside[oi].any():
+            st.assoc[row] = -1  # ambiguous: left out
+            continue
+        b = pose[2] + graph.obs_b[row]
+        new.append((row, pose[0] + graph.obs_r[row] * math.cos(b),
+                    pose[1] + graph.obs_r[row] * math.sin(b)))
+    if new:
+        st.lms = np.vstack([st.lms, np.array([[x, y] for _, x, y in new])])
+        for k, (row, _, _) in enumerate(new):
+            st.assoc[row] = n_lm + k
+
+
+def _merge_duplicates(graph: _Graph, st: _State, lm_cov: FloatArray) -> int:
+    """Merge landmark pairs that are one landmark mapped twice: their difference is within
+    the match gate of zero under their joint covariance ``lm_cov`` (2L, 2L) and no step
+    observed both. The observations of the later one move to the earlier; the number of
+    merges."""
+    n_lm = st.lms.shape[0]
+    if n_lm < 2:
+        return 0
+    obs = st.assoc >= 0
+    steps_of = [set(graph.obs_node[obs & (st.assoc == k)].tolist()) for k in range(n_lm)]
+    gone = np.zeros(n_lm, dtype=bool)
+    merges = 0
+    for i in range(n_lm):
+        if gone[i]:
+            continue
+        for j in range(i + 1, n_lm):
+            if gone[j] or np.hypot(*(st.lms[i] - st.lms[j])) > MERGE_DISTANCE:
+                continue
+            si, sj = slice(2 * i, 2 * i + 2), slice(2 * j, 2 * j + 2)
+            cov = lm_cov[si, si] + lm_cov[sj, sj] - lm_cov[si, sj] - lm_cov[sj, si]
+            d = st.lms[i] - st.lms[j]
+            if d @ np.linalg.solve(cov + 1e-12 * np.eye(2), d) > MATCH_D2:
+                continue
+            if steps_of[i] & steps_of[j]:
+                continue  # seen side by side: two landmarks
+            st.assoc[st.assoc == j] = i
+            steps_of[i] |= steps_of[j]
+            gone[j] = True
+            merges += 1
+    if merges:
+        remap = np.cumsum(~gone) - 1
+        st.assoc = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
+        st.lms = st.lms[~gone]
+    return merges
+
+
+def _reassociate(graph: _Graph, st: _State, params: SLAMParams) -> None:
+    """Associate every observation again against the solved map (module docstring); no new
+    landmarks, the poses held (their covariance is the measurement's only)."""
+    r_cov = np.diag([params.var_range, params.var_bearing])
+    steps = graph.obs_node
+    new_assoc = np.full_like(st.assoc, -1)
+    for node in np.unique(steps):
+        rows = np.flatnonzero(steps == node)
+        pose = st.poses[node]
+        dx, dy = st.lms[:, 0] - pose[0], st.lms[:, 1] - pose[1]
+        dist = np.maximum(np.hypot(dx, dy), 1e-6)
+        z_hat = np.column_stack([dist, wrap_angle(np.arctan2(dy, dx) - pose[2])])
+        v_r = graph.obs_r[rows][:, None] - z_hat[None, :, 0]
+        v_b = wrap_angle(graph.obs_b[rows][:, None] - z_hat[None, :, 1])
+        d2 = v_r**2 / r_cov[0, 0] + v_b**2 / r_cov[1, 1]
+        cost = np.where(d2 <= MATCH_D2, d2, 1e9)
+        ri, ci = linear_sum_assignment(cost)
+        for oi, li in zip(ri, ci, strict=True):
+            if d2[oi, li] <= MATCH_D2:
+                new_assoc[rows[oi]] = li
+    st.assoc = new_assoc
+
+
+def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
+               known_correspondence: bool | None = None, node_every: int = 10,
+               window_s: float = 30.0, full_every_s: float = 60.0,
+               solve_every_s: float = 1.0, outlier_d2: float = MATCH_D2,
+               min_observations: int = 3, max_iterations: int = 50) -> SmootherResult:
+    """The maximum a posteriori path and map of ``log`` (module docstring).
+
+    ``known_correspondence`` defaults to ``params.known_correspondence``; with it the log
+    must carry ``obs_id``."""
+    params = SLAMParams() if params is None else params
+    known = params.known_correspondence if known_correspondence is None else known_correspondence
+    if known and log.obs_id is None:
+        raise ValueError("known correspondence needs a log with obs_id (landmark ids)")
+    if node_every < 1:
+        raise ValueError(f"node_every must be >= 1 step, got {node_every!r}")
+    if not window_s > 0.0 or not full_every_s > 0.0 or not outlier_d2 > 0.0:
+        raise ValueError(f"window_s, full_every_s and outlier_d2 must be > 0, got "
+                         f"{window_s!r}, {full_every_s!r}, {outlier_d2!r}")
+    if not solve_every_s >= 0.0:
+        raise ValueError(f"solve_every_s must be >= 0 s, got {solve_every_s!r}")
+    start = time.perf_counter()
+    graph = _Graph(log, params, node_every)
+    n_obs = graph.obs_r.size
+    if known:
+        ids, assoc = np.unique(np.asarray(log.obs_id), return_inverse=True)
+        assoc = assoc.astype(np.int64)
+        lms = np.full((ids.size, 2), np.nan)
+    else:
+        ids, assoc, lms = None, np.full(n_obs, -1, dtype=np.int64), np.zeros((0, 2))
+    st = _State(np.empty((graph.n, 3)), np.zeros(2), lms, np.full(n_obs, -1, dtype=np.int64),
+                np.ones(n_obs))
+    st.poses[0] = graph.x0
+    node_times = log.times[graph.nodes]
+    window_nodes = max(1, int(round(window_s / (node_every * log.dt))))
+    last_full = last_solve = node_times[0]
+    pending = False  # matched observations not solved for yet
+    joint = np.zeros((3, 3))
+    done = 1  # nodes 0 .. done - 1 are estimated
+    for node in np.unique(graph.obs_node):
+        # dead reckoning up to this node, the newest pose's covariance propagated with it
+        for k in range(done, node + 1):
+            st.poses[k] = _compose(st.poses[k - 1], graph.rel(k - 1, st.scale))
+            cov_rel = np.linalg.inv(graph.covs_sqrt_info[k - 1].T @ graph.covs_sqrt_info[k - 1])
+            th = st.poses[k - 1, 2]
+            c, s = math.cos(th), math.sin(th)
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            rx, ry = graph.rel(k - 1, st.scale)[:2]
+            jp = np.array([[1.0, 0.0, -s * rx - c * ry], [0.0, 1.0, c * rx - s * ry],
+                           [0.0, 0.0, 1.0]])
+            tj = np.eye(joint.shape[0])
+            tj[:3, :3] = jp
+            joint = tj @ joint @ tj.T
+            joint[:3, :3] += rot @ cov_rel @ rot.T
+        done = node + 1
+        rows = np.flatnonzero(graph.obs_node == node)
+        if known:
+            st.assoc[rows] = assoc[rows]
+            for row in rows:
+                if np.isnan(st.lms[assoc[row], 0]):
+                    b = st.poses[node, 2] + graph.obs_b[row]
+                    st.lms[assoc[row]] = (st.poses[node, 0] + graph.obs_r[row] * math.cos(b),
+                                          st.poses[node, 1] + graph.obs_r[row] * math.sin(b))
+        else:
+            n_before = st.lms.shape[0]
+            _associate_step(graph, st, rows, st.poses[node], joint, params)
+            if st.lms.shape[0] > n_before:
+                grow = st.lms.shape[0] - n_before
+                j2 = np.diag(np.full(joint.shape[0] + 2 * grow, _NEW_LANDMARK_VAR))
+                j2[: joint.shape[0], : joint.shape[0]] = joint
+                joint = j2
+        pending |= bool(np.any(st.assoc[rows] >= 0))
+        if not pending or node_times[node] - last_solve < solve_every_s:
+            continue
+        full = node_times[node] - last_full >= full_every_s
+        first = 1 if full else max(1, done - window_nodes)
+        if full:
+            last_full = node_times[node]
+        hess = _gauss_newton(graph, st, first, done, 10, outlier_d2)
+        last_solve, pending = node_times[node], False
+        if not known:
+            _, joint = _covariances(hess, graph, first, done, st.lms.shape[0])
+            if full and _merge_duplicates(graph, st, joint[3:, 3:]):
+                hess = _gauss_newton(graph, st, first, done, 10, outlier_d2)
+                _, joint = _covariances(hess, graph, first, done, st.lms.shape[0])
+    for k in range(done, graph.n):
+        st.poses[k] = _compose(st.poses[k - 1], graph.rel(k - 1, st.scale))
+    if np.isnan(st.lms).any():
+        st.lms = np.where(np.isnan(st.lms), 0.0, st.lms)
+    hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
+    for _ in range(0 if known else 2):  # merge, associate again, solve: twice
+        _, joint = _covariances(hess, graph, 1, graph.n, st.lms.shape[0])
+        _merge_duplicates(graph, st, joint[3:, 3:])
+        _reassociate(graph, st, params)
+        hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
+    counts = np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0])
+    keep = counts >= min_observations
+    landmark_ids = ids[keep] if known else np.arange(int(keep.sum()))
+    remap = np.full(st.lms.shape[0], -1, dtype=np.int64)
+    remap[keep] = np.arange(int(keep.sum()))
+    association = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
+    poses = _interpolate(log, graph, st.poses)
+    runtime = time.perf_counter() - start
+    _LOG.info("smoothed %d steps (%d nodes, %d landmarks) in %.1f s, %d iterations",
+              log.n_steps, graph.n, int(keep.sum()), runtime, st.iterations)
+    return SmootherResult(np.asarray(log.times, dtype=np.float64), poses, st.lms[keep],
+                          np.asarray(landmark_ids, dtype=np.int64), association,
+                          1.0 + st.scale, graph.n,
+                          st.iterations, runtime)
+
+
+def _interpolate(log: SLAMLog, graph: _Graph, node_poses: FloatArray) -> FloatArray:
+    """Poses at every step: the odometry composed from the node before each step, its end
+    error spread linearly over the segment."""
+    out = np.empty((log.n_steps + 1, 3))
+    for i in range(graph.n):
+        a = int(graph.nodes[i])
+        out[a] = node_poses[i]
+        if i + 1 == graph.n:
+            b = log.n_steps + 1
+        else:
+            b = int(graph.nodes[i + 1])
+        pose = node_poses[i]
+        chain = [pose]
+        for t in range(a, b - 1):
+            pose = _compose(pose, log.odometry[t])
+            chain.append(pose)
+        if i + 1 < graph.n and b - a > 1:
+            end = _compose(chain[-1], log.odometry[b - 1])
+            err = node_poses[i + 1] - end
+            err[2] = wrap_angle(err[2])
+            frac = np.arange(b - a)[:, None] / (b - a)
+            chain = np.array(chain) + frac * err
+            chain[:, 2] = wrap_angle(chain[:, 2])
+        out[a:b] = np.asarray(chain)
+    return out

@@ -1,0 +1,173 @@
+"""The batch least-squares smoother (acslam_gym.slam.smoother) and its place in the replay."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from acslam_gym.scripts.replay import main as replay_main
+
+from acslam_gym.slam import SLAMParams, load_mrclam_log
+from acslam_gym.slam.evaluation import compose_poses, dead_reckoning
+from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam
+from acslam_gym.slam.smoother import (
+    MATCH_D2,
+    _robust_weights,
+    odometry_factor,
+    smooth_log,
+)
+
+SIM = MRCLAMSimConfig(duration_s=150.0, n_robots=1, measurement_rate=4.0)
+
+
+@pytest.fixture(scope="module")
+def log():
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return load_mrclam_log(simulate_mrclam(tmp, SIM, seed=3), 1)
+
+
+@pytest.fixture(scope="module")
+def params():
+    return SLAMParams.mrclam()
+
+
+def _rmse(poses, truth):
+    d = np.hypot(*(poses[:, :2] - truth[:, :2]).T)
+    return float(np.sqrt(np.mean(d * d)))
+
+
+def test_odometry_factor_composes_the_increments_and_matches_sampled_covariance(params):
+    rng = np.random.default_rng(0)
+    inc = np.column_stack([np.full(40, 0.05), np.zeros(40), np.full(40, 0.02)])
+    rel, cov = odometry_factor(inc, params)
+    pose = np.zeros((1, 3))
+    for d in inc:
+        pose = compose_poses(pose, d[None])
+    np.testing.assert_allclose(rel, pose[0], atol=1e-12)
+    # Sample the motion model's noise on each increment and compose (Eq. 3).
+    dist = np.hypot(inc[:, 0], inc[:, 1])
+    sd = np.sqrt(np.column_stack([params.var_dx_per_m * dist, params.var_dy_per_m * dist,
+                                  params.var_dtheta_per_m * dist
+                                  + params.var_dtheta_per_rad * np.abs(inc[:, 2])]))
+    n = 20000
+    poses = np.zeros((n, 3))
+    for k in range(inc.shape[0]):
+        poses = compose_poses(poses, inc[k] + sd[k] * rng.standard_normal((n, 3)))
+    sampled = np.cov(poses.T)
+    # First-order propagation against the sampled spread: within 10 % on the diagonal.
+    np.testing.assert_allclose(np.diag(cov), np.diag(sampled), rtol=0.1)
+
+
+def test_robust_weights_keep_inliers_and_cap_outliers():
+    d2 = np.array([0.0, 1.0, MATCH_D2, 4 * MATCH_D2, 100 * MATCH_D2])
+    w = _robust_weights(d2, MATCH_D2)
+    np.testing.assert_allclose(w[:3], 1.0)
+    np.testing.assert_allclose(w[3:] * d2[3:], MATCH_D2)
+
+
+def test_smoother_with_ids_is_far_better_than_odometry_and_deterministic(log, params):
+    p = replace(params, known_correspondence=True)
+    a = smooth_log(log, p)
+    assert a.poses.shape == (log.n_steps + 1, 3)
+    np.testing.assert_allclose(a.poses[0], log.true_poses[0], atol=1e-3)
+    odo = _rmse(dead_reckoning(log), log.true_poses)
+    rmse = _rmse(a.poses, log.true_poses)
+    assert rmse < 0.3 * odo, (rmse, odo)
+    # Every landmark it reports is one the log saw at least three times, under its id.
+    ids, counts = np.unique(log.obs_id, return_counts=True)
+    np.testing.assert_array_equal(a.landmark_ids, ids[counts >= 3])
+    truth = log.true_landmarks[np.searchsorted(log.true_landmark_ids, a.landmark_ids)]
+    assert np.hypot(*(a.landmarks - truth).T).max() < 0.5
+    # The turn calibration it estimates removes most of the error the ground truth shows:
+    # the least-squares factor between the odometry's turns and the true turns (the
+    # simulated robot's angular-velocity scale error, sd 4 %, blurred by the turn noise).
+    d_true = np.diff(np.unwrap(log.true_poses[:, 2]))
+    d_odo = log.odometry[:, 2]
+    turn = float(d_true @ d_odo / (d_odo @ d_odo))
+    assert abs(turn - 1.0) > 0.03  # this log's odometry is off in turn
+    assert abs(a.odometry_scale[1] - turn) < 0.5 * abs(turn - 1.0)
+    b = smooth_log(log, p)
+    np.testing.assert_array_equal(a.poses, b.poses)
+    np.testing.assert_array_equal(a.landmarks, b.landmarks)
+
+
+def test_own_association_finds_the_landmarks_and_keeps_them_apart(log, params):
+    res = smooth_log(log, params)
+    assert params.known_correspondence is False
+    odo = _rmse(dead_reckoning(log), log.true_poses)
+    assert _rmse(res.poses, log.true_poses) < 0.3 * odo
+    used = res.association >= 0
+    assert used.mean() > 0.95
+    # Each estimated landmark collects the observations of one true landmark.
+    true_ids = np.asarray(log.obs_id)
+    for k in range(res.landmarks.shape[0]):
+        ids = true_ids[res.association == k]
+        purity = np.bincount(ids).max() / ids.size
+        assert purity > 0.95, (k, np.unique(ids, return_counts=True))
+    # Every post the log sees ten times or more is in the map; a post may be mapped twice
+    # (docs/results.md: the smoother's duplicates), never more than 4 extra here.
+    ids, seen = np.unique(true_ids, return_counts=True)
+    found = {int(np.bincount(true_ids[res.association == k]).argmax())
+             for k in range(res.landmarks.shape[0])}
+    assert set(ids[seen >= 10].tolist()) <= found
+    assert res.landmarks.shape[0] <= int((seen >= 3).sum()) + 4
+
+
+def test_outliers_barely_move_the_estimate(params):
+    import tempfile
+
+    p = replace(params, known_correspondence=True)
+    cfg = replace(SIM, duration_s=100.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        clean = load_mrclam_log(simulate_mrclam(tmp, replace(cfg, outlier_fraction=0.0), 5), 1)
+    with tempfile.TemporaryDirectory() as tmp:
+        dirty = load_mrclam_log(simulate_mrclam(tmp, replace(cfg, outlier_fraction=0.1), 5), 1)
+    # Same seed: the same drive and draws; the second has one measurement in ten off by
+    # 0.5-2 m in range (about 5-18 sigma).
+    assert dirty.n_observations == clean.n_observations
+    e_clean = _rmse(smooth_log(clean, p).poses, clean.true_poses)
+    e_dirty = _rmse(smooth_log(dirty, p).poses, dirty.true_poses)
+    assert e_dirty < 1.5 * e_clean + 0.02, (e_clean, e_dirty)
+
+
+def test_bad_arguments_are_named(log, params):
+    no_ids = replace(log, obs_id=None)
+    with pytest.raises(ValueError, match="obs_id"):
+        smooth_log(no_ids, replace(params, known_correspondence=True))
+    with pytest.raises(ValueError, match="node_every must be >= 1 step, got 0"):
+        smooth_log(log, params, node_every=0)
+    with pytest.raises(ValueError, match="window_s"):
+        smooth_log(log, params, window_s=-1.0)
+
+
+def test_replay_runs_the_smoother_once_per_log(tmp_path, capsys):
+    data = simulate_mrclam(tmp_path / "rec", replace(SIM, duration_s=40.0), seed=1)
+    out = tmp_path / "out"
+    rc = replay_main(["--format", "mrclam", "--dataset-dir", str(data), "--filters",
+                      "fastslam2,smoother", "--seeds", "2", "--out", str(out),
+                      "--known-correspondence"])
+    assert rc == 0
+    doc = json.loads((out / "results.json").read_text())
+    names = [r["filter"] for r in doc["runs"]]
+    assert names == ["fastslam2", "fastslam2", "smoother"]
+    sm = doc["runs"][-1]
+    assert sm["mean_particles"] is None and sm["seed"] == 0
+    assert sm["rmse_over_odometry"] is not None and math.isfinite(sm["rmse_m"])
+    assert sm["smoother_nodes"] > 0 and sm["observations_left_out"] == 0
+    row = [r for r in doc["summary"] if r["filter"] == "smoother"][0]
+    assert row["runs"] == 1
+    assert "| smoother |" in (out / "results.md").read_text()
+    assert (out / "tum" / f"{data.name}_robot1_smoother_seed0.tum").exists()
+    assert "smoother seed 0" in capsys.readouterr().out
+
+
+def test_replay_rejects_an_unknown_estimator(capsys):
+    with pytest.raises(SystemExit) as exc:
+        replay_main(["--format", "npz", "--dataset-dir", ".", "--filter", "smoothie"])
+    assert exc.value.code == 2
+    assert "smoothie" in capsys.readouterr().err

@@ -32,7 +32,11 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   landmark), and a match is kept only when no other landmark fits within
   ``AMBIGUITY_MARGIN`` of it. An observation that no landmark's gate holds makes a new
   landmark at once (a duplicate is cheap to undo, a wrong match is not); one that is in a
-  gate but not matched is left out as ambiguous. After every solve over all nodes, two
+  gate but not matched is left out as ambiguous. A solve that took in new matches is undone
+  and repeated without them when afterwards a new match lies outside its gate or more of
+  the earlier measurements do than before (a joint-compatibility check after the fact: a
+  wrong match is absorbed by turning the map, which pushes others out). After every solve
+  over all nodes, two
   landmarks within ``MERGE_DISTANCE`` whose difference is inside the gate under their joint
   covariance and that no step observed together are merged. Once the whole log is solved,
   twice: duplicates are merged, every observation is associated again against the solved
@@ -433,6 +437,27 @@ def _merge_duplicates(graph: _Graph, st: _State, lm_cov: FloatArray) -> int:
     return merges
 
 
+def _compatible(graph: _Graph, st: _State, before: _State, recent: IntArray, last: int) -> bool:
+    """Whether the solve that took in the matches ``recent`` kept them and every earlier
+    measurement consistent: no recent match outside the gate after it, and no more earlier
+    measurements outside the gate than before it (a joint-compatibility check after the
+    fact: a wrong match is absorbed by turning the map, which pushes others out)."""
+    def outside(state: _State) -> FloatArray:
+        _, _, sel, d2 = graph.residuals(state.poses, state.scale, state.lms, state.assoc,
+                                        state.w, 1, last, jacobian=False)
+        out = np.zeros(st.assoc.size, dtype=bool)
+        out[sel] = d2 > MATCH_D2
+        return out
+
+    now = outside(st)
+    if now[recent].any():
+        return False
+    earlier = np.ones(st.assoc.size, dtype=bool)
+    earlier[recent] = False
+    was = outside(_State(before.poses, before.scale, before.lms, st.assoc, before.w))
+    return int((now & earlier).sum()) <= int((was & earlier).sum())
+
+
 def _reassociate(graph: _Graph, st: _State, params: SLAMParams) -> None:
     """Associate every observation again against the solved map (module docstring); no new
     landmarks, the poses held (their covariance is the measurement's only)."""
@@ -492,6 +517,7 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
     window_nodes = max(1, int(round(window_s / (node_every * log.dt))))
     last_full = last_solve = node_times[0]
     pending = False  # matched observations not solved for yet
+    recent: list[int] = []  # observations matched to a mapped landmark since the last solve
     joint = np.zeros((3, 3))
     done = 1  # nodes 0 .. done - 1 are estimated
     for node in np.unique(graph.obs_node):
@@ -521,6 +547,7 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
         else:
             n_before = st.lms.shape[0]
             _associate_step(graph, st, rows, st.poses[node], joint, params)
+            recent.extend(rows[(st.assoc[rows] >= 0) & (st.assoc[rows] < n_before)].tolist())
             if st.lms.shape[0] > n_before:
                 grow = st.lms.shape[0] - n_before
                 j2 = np.diag(np.full(joint.shape[0] + 2 * grow, _NEW_LANDMARK_VAR))
@@ -533,7 +560,15 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
         first = 1 if full else max(1, done - window_nodes)
         if full:
             last_full = node_times[node]
+        before = _State(st.poses.copy(), st.scale.copy(), st.lms.copy(), st.assoc.copy(),
+                        st.w.copy())
         hess = _gauss_newton(graph, st, first, done, 10, outlier_d2)
+        if recent and not _compatible(graph, st, before, np.array(recent), done):
+            # the new matches push other measurements out of their gates: undo them
+            st.poses, st.scale, st.lms, st.w = before.poses, before.scale, before.lms, before.w
+            st.assoc[recent] = -1
+            hess = _gauss_newton(graph, st, first, done, 10, outlier_d2)
+        recent = []
         last_solve, pending = node_times[node], False
         if not known:
             _, joint = _covariances(hess, graph, first, done, st.lms.shape[0])

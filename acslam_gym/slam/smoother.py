@@ -27,21 +27,23 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   map otherwise (the simulated MRCLAM-like robots' turn rates are off by 4 % sd).
 * **Association** (without known correspondence). An observation is gated by its Mahalanobis
   distance to every landmark under the joint covariance of the pose and the landmark (from
-  the window's information matrix, the pose propagated by the odometry since); the
-  observations of one step are assigned jointly (a small assignment problem, no two to one
-  landmark), and a match is kept only when no other landmark fits within
-  ``AMBIGUITY_MARGIN`` of it. An observation that no landmark's gate holds makes a new
-  landmark at once (a duplicate is cheap to undo, a wrong match is not); one that is in a
-  gate but not matched is left out as ambiguous. A solve that took in new matches is undone
-  and repeated without them when afterwards a new match lies outside its gate or more of
-  the earlier measurements do than before (a joint-compatibility check after the fact: a
-  wrong match is absorbed by turning the map, which pushes others out). After every solve
-  over all nodes, two
-  landmarks within ``MERGE_DISTANCE`` whose difference is inside the gate under their joint
-  covariance and that no step observed together are merged. Once the whole log is solved,
-  twice: duplicates are merged, every observation is associated again against the solved
-  map, and the whole is solved again. Landmarks with fewer than ``min_observations``
-  observations are left out of the reported map.
+  the window's information matrix, the pose propagated by the odometry since). A pair is a
+  candidate when it is inside the gate and its likelihood exceeds that of a landmark
+  anywhere in the view (``1 / (max_range fov)``, the ML association's new-landmark density:
+  a far post under an uncertain heading spreads its likelihood thin). The observations of
+  one step are assigned jointly among their candidates (a small assignment problem, no two
+  to one landmark), and a match is kept only when no other landmark fits within
+  ``AMBIGUITY_MARGIN`` of it. An observation without a candidate makes a new landmark at
+  once (a duplicate is cheap to undo, a wrong match is not); one with candidates but no
+  match is left out as ambiguous. A solve that took in new matches is undone and repeated
+  without them when afterwards a new match lies outside its gate or more of the earlier
+  measurements do than before (a joint-compatibility check after the fact: a wrong match is
+  absorbed by turning the map, which pushes others out). After every solve over all nodes,
+  two landmarks within ``MERGE_DISTANCE`` whose difference is inside the gate under their
+  joint covariance and that no step observed together are merged. Once the whole log is
+  solved, twice: duplicates are merged, every observation is associated again against the
+  solved map, and the whole is solved again. Landmarks with fewer than
+  ``min_observations`` observations are left out of the reported map.
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
 a 600 s MRCLAM-like log takes seconds, not milliseconds as a filter does.
@@ -355,6 +357,7 @@ def _associate_step(graph: _Graph, st: _State, rows: IntArray, pose: FloatArray,
     n_lm = st.lms.shape[0]
     r_cov = np.diag([params.var_range, params.var_bearing])
     d2 = np.full((rows.size, n_lm), np.inf)
+    log_norm = np.zeros(n_lm)
     if n_lm:
         dx, dy = st.lms[:, 0] - pose[0], st.lms[:, 1] - pose[1]
         q = np.maximum(dx * dx + dy * dy, 1e-12)
@@ -368,12 +371,16 @@ def _associate_step(graph: _Graph, st: _State, rows: IntArray, pose: FloatArray,
             sl = np.r_[0:3, 3 + 2 * li: 5 + 2 * li]
             s = h @ joint[np.ix_(sl, sl)] @ h.T + r_cov
             s_inv = np.linalg.inv(s)
+            log_norm[li] = -math.log(2.0 * math.pi) - 0.5 * math.log(np.linalg.det(s))
             for oi, row in enumerate(rows):
                 v = np.array([graph.obs_r[row] - z_hat[li, 0],
                               wrap_angle(graph.obs_b[row] - z_hat[li, 1])])
                 d2[oi, li] = v @ s_inv @ v
     matched = np.zeros(rows.size, dtype=bool)
     inside = d2 <= MATCH_D2
+    # likelier than a landmark anywhere in the view (module docstring)
+    likely = log_norm[None, :] - 0.5 * d2 >= _log_new_density(params)
+    inside &= likely
     if n_lm and inside.any():
         cost = np.where(inside, d2, 1e9)
         ri, ci = linear_sum_assignment(cost)
@@ -399,6 +406,12 @@ def _associate_step(graph: _Graph, st: _State, rows: IntArray, pose: FloatArray,
         st.lms = np.vstack([st.lms, np.array([[x, y] for _, x, y in new])])
         for k, (row, _, _) in enumerate(new):
             st.assoc[row] = n_lm + k
+
+
+def _log_new_density(params: SLAMParams) -> float:
+    """The log density (1/(m rad)) of a landmark equally likely anywhere in the sensor's
+    view: ranges up to ``params.max_range``, bearings over ``params.fov``."""
+    return -math.log(params.max_range * params.fov)
 
 
 def _merge_duplicates(graph: _Graph, st: _State, lm_cov: FloatArray) -> int:

@@ -125,23 +125,33 @@ def replay_one(log: SLAMLog, params: SLAMParams, name: str, seed: int,
     steps = int(result.step_seconds.shape[0])
     report = run_report(log, result.times, result.best, result.landmarks, odometry_poses,
                         rpe_delta_m, standard_metrics)
+    mean_particles = float(result.n_particles.mean()) if steps else float(filt.n_particles)
+    particles = {"particles": params.n_particles, "m_min": params.m_min, "m_max": params.m_max,
+                 "mean_particles": mean_particles}
+    return _document(filt.name, particles, log, params, steps, result.runtime_s, report,
+                     np.column_stack([result.times, result.best]).tolist(),
+                     np.column_stack([result.times, result.mean]).tolist(), {})
+
+
+def _document(name: str, particles: dict[str, Any], log: SLAMLog, params: SLAMParams,
+              steps: int, runtime_s: float, report: dict[str, Any], trajectory: list[Any],
+              mean_trajectory: list[Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """A run document (module docstring) from its parts."""
     rmse = report.get("position_rmse_m")
     return {
-        "filter": filt.name,
-        "particles": params.n_particles,
-        "m_min": params.m_min,
-        "m_max": params.m_max,
-        "mean_particles": float(result.n_particles.mean()) if steps else float(filt.n_particles),
+        "filter": name,
+        **particles,
         "known_correspondence": params.known_correspondence,
         "n_steps": steps,
         "dt": log.dt,
-        "runtime_s": result.runtime_s,
-        "ms_per_step": 1e3 * result.runtime_s / steps if steps else 0.0,
+        "runtime_s": runtime_s,
+        "ms_per_step": 1e3 * runtime_s / steps if steps else 0.0,
         "rmse_m": rmse,
         "rmse_cm": None if rmse is None else 100.0 * rmse,
         **report,
-        "trajectory": np.column_stack([result.times, result.best]).tolist(),
-        "mean_trajectory": np.column_stack([result.times, result.mean]).tolist(),
+        **extra,
+        "trajectory": trajectory,
+        "mean_trajectory": mean_trajectory,
         "params": _jsonable_params(params),
     }
 
@@ -159,31 +169,13 @@ def _smoother_one(log: SLAMLog, params: SLAMParams, rpe_delta_m: float,
     result = smooth_log(log, params)
     report = run_report(log, result.times, result.poses, result.landmarks, odometry_poses,
                         rpe_delta_m, standard_metrics)
-    rmse = report.get("position_rmse_m")
     trajectory = np.column_stack([result.times, result.poses]).tolist()
-    steps = log.n_steps
-    return {
-        "filter": SMOOTHER,
-        "particles": None,
-        "m_min": None,
-        "m_max": None,
-        "mean_particles": None,
-        "known_correspondence": params.known_correspondence,
-        "n_steps": steps,
-        "dt": log.dt,
-        "runtime_s": result.runtime_s,
-        "ms_per_step": 1e3 * result.runtime_s / steps if steps else 0.0,
-        "rmse_m": rmse,
-        "rmse_cm": None if rmse is None else 100.0 * rmse,
-        **report,
-        "smoother_nodes": result.n_nodes,
-        "smoother_iterations": result.iterations,
-        "observations_left_out": int((result.association < 0).sum()),
-        "odometry_scale": result.odometry_scale.tolist(),
-        "trajectory": trajectory,
-        "mean_trajectory": trajectory,
-        "params": _jsonable_params(params),
-    }
+    particles = {"particles": None, "m_min": None, "m_max": None, "mean_particles": None}
+    extra = {"smoother_nodes": result.n_nodes, "smoother_iterations": result.iterations,
+             "observations_left_out": int((result.association < 0).sum()),
+             "odometry_scale": result.odometry_scale.tolist()}
+    return _document(SMOOTHER, particles, log, params, log.n_steps, result.runtime_s, report,
+                     trajectory, trajectory, extra)
 
 
 SUMMARY_KEYS = ("rmse_m", "rmse_over_odometry", "mean_position_error_m", "ape_rmse_m",

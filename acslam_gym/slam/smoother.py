@@ -158,14 +158,15 @@ class _Graph:
         nodes = np.union1d(np.arange(0, t + 1, node_every), np.unique(log.obs_step) + 1)
         self.nodes = nodes[nodes <= t]
         self.n = int(self.nodes.size)
-        rels, sqrt_info, jac_scale = [], [], []
+        rels, covs, jac_scale = [], [], []
         for a, b in zip(self.nodes[:-1], self.nodes[1:], strict=True):
             rel, cov = odometry_factor(log.odometry[a:b], params)
             rels.append(rel)
-            sqrt_info.append(np.linalg.cholesky(np.linalg.inv(cov)).T)
+            covs.append(cov)
             jac_scale.append(scale_jacobian(log.odometry[a:b]))
         self.rels = np.array(rels).reshape(-1, 3)
-        self.covs_sqrt_info = np.array(sqrt_info).reshape(-1, 3, 3)
+        self.covs = np.array(covs).reshape(-1, 3, 3)  # in each factor's starting frame
+        self.covs_sqrt_info = np.linalg.cholesky(np.linalg.inv(self.covs)).transpose(0, 2, 1)
         self.jac_scale = np.array(jac_scale).reshape(-1, 3, 2)
         self.obs_node = np.searchsorted(self.nodes, log.obs_step + 1)
         self.obs_r = np.asarray(log.obs_range, dtype=np.float64)
@@ -284,9 +285,8 @@ def _active_columns(graph: _Graph, first: int, last: int, n_lm: int) -> IntArray
 def _gauss_newton(graph: _Graph, st: _State, first: int, last: int, max_iter: int,
                   gate_d2: float, tol: float = 1e-4) -> sps.csc_matrix:
     """Levenberg-damped Gauss-Newton on nodes ``first .. last - 1``, the scale errors and
-    every landmark, the
-    measurement weights (:func:`_robust_weights`) refreshed after each step; the information
-    matrix of the active variables at the end."""
+    every landmark, the measurement weights (:func:`_robust_weights`) refreshed after each
+    step; the information matrix of the active variables at the end."""
     lam = 1e-6
     cols = _active_columns(graph, first, last, st.lms.shape[0])
     hess = None
@@ -536,18 +536,18 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
     for node in np.unique(graph.obs_node):
         # dead reckoning up to this node, the newest pose's covariance propagated with it
         for k in range(done, node + 1):
-            st.poses[k] = _compose(st.poses[k - 1], graph.rel(k - 1, st.scale))
-            cov_rel = np.linalg.inv(graph.covs_sqrt_info[k - 1].T @ graph.covs_sqrt_info[k - 1])
+            rel = graph.rel(k - 1, st.scale)
+            st.poses[k] = _compose(st.poses[k - 1], rel)
             th = st.poses[k - 1, 2]
             c, s = math.cos(th), math.sin(th)
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            rx, ry = graph.rel(k - 1, st.scale)[:2]
+            rx, ry = rel[:2]
             jp = np.array([[1.0, 0.0, -s * rx - c * ry], [0.0, 1.0, c * rx - s * ry],
                            [0.0, 0.0, 1.0]])
             tj = np.eye(joint.shape[0])
             tj[:3, :3] = jp
             joint = tj @ joint @ tj.T
-            joint[:3, :3] += rot @ cov_rel @ rot.T
+            joint[:3, :3] += rot @ graph.covs[k - 1] @ rot.T
         done = node + 1
         rows = np.flatnonzero(graph.obs_node == node)
         if known:
@@ -590,8 +590,6 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
                 _, joint = _covariances(hess, graph, first, done, st.lms.shape[0])
     for k in range(done, graph.n):
         st.poses[k] = _compose(st.poses[k - 1], graph.rel(k - 1, st.scale))
-    if np.isnan(st.lms).any():
-        st.lms = np.where(np.isnan(st.lms), 0.0, st.lms)
     hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
     for _ in range(0 if known else 2):  # merge, associate again, solve: twice
         _, joint = _covariances(hess, graph, 1, graph.n, st.lms.shape[0])

@@ -426,6 +426,10 @@ def replay(prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--motion-noise", type=nonneg_float, nargs=3, default=None,
                    metavar=("SD_X", "SD_Y", "SD_THETA"),
                    help="odometry increment noise sds per step (m, m, rad)")
+    p.add_argument("--turn-rate-noise", type=nonneg_float, nargs=2, default=None,
+                   metavar=("SD", "TIME_CONSTANT"),
+                   help="the smoother's Gauss-Markov turn-rate error of the odometry (rad/s, "
+                        "s; 0 0: none)")
     p.add_argument("--estimate-noise", action="store_true",
                    help="fit both noise models to the logs' ground truth, print them, run no "
                         "filter")

@@ -5,7 +5,8 @@
         --out DIR [--seed S] [--seeds K] [--particles N] [--population MIN MAX] \\
         [--max-steps N] [--dt S] [--summary-only] \\
         [--known-correspondence] [--measurement-noise RANGE_SD BEARING_SD] \\
-        [--motion-noise SD_X SD_Y SD_THETA] [--drop-unknown-barcodes] [--rpe-delta M]
+        [--motion-noise SD_X SD_Y SD_THETA] [--turn-rate-noise SD TIME_CONSTANT] \\
+        [--drop-unknown-barcodes] [--rpe-delta M]
     acslam replay --estimate-noise --format ... --dataset-dir DIR [--robot N] [--out DIR]
 
 ``--format mrclam`` reads the UTIAS MRCLAM text files of each robot from each DIR;
@@ -14,7 +15,9 @@ SLAMLog file (DIR is the ``.npz`` itself or a folder holding ``RobotN.npz``, ``r
 or exactly one ``.npz``). Parameters: the MRCLAM preset for MRCLAM logs, the paper preset
 for ``.npz`` logs; ``--measurement-noise`` (range and bearing sd, m and rad) and
 ``--motion-noise`` (sd per step of the odometry increment's x, y and heading: m, m, rad)
-set the filters' noise models (:mod:`acslam_gym.slam.replay`).
+set the filters' noise models (:mod:`acslam_gym.slam.replay`); ``--motion-noise`` is a white
+model and also turns the smoother's turn-rate error process off, which
+``--turn-rate-noise SD TIME_CONSTANT`` (rad/s, s; after ``--motion-noise``) sets.
 
 ``--estimate-noise`` fits both noise models to each log's ground truth
 (:func:`acslam_gym.slam.noise.estimate_noise`), prints them with the options that set them,
@@ -128,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
                                  known_correspondence=args.known_correspondence,
                                  measurement_noise=args.measurement_noise,
                                  motion_noise=args.motion_noise,
+                                 turn_rate_noise=args.turn_rate_noise,
                                  population=args.population))
                       for name, robot, log, params in logs]
     except (ValueError, FileNotFoundError) as exc:

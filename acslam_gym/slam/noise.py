@@ -31,10 +31,21 @@ simulator has the truth):
   carries). These are the :class:`~acslam_gym.slam.params.SLAMParams` fields of the motion
   model whose noise grows with the motion (:meth:`NoiseEstimate.apply` with
   ``motion_model=True``).
+* **Turn-rate error process** (:func:`turn_rate_noise_fit`, for the batch smoother). Over
+  short windows (0.2 s) the heading error of the odometry, less a run-wide scale error on
+  the turn (least squares on the window's odometry turn), divided by the window's length is
+  a turn-rate error. Its autocovariance over lags of 2 windows and more (so that white
+  noise in the ground truth's headings, which reaches lag 1, does not enter), over pairs of
+  windows in motion, is fitted as ``sd^2 exp(-lag / tau)`` (log-linear least squares,
+  weighted by the covariance; the exact covariances of a process's window means): the
+  first-order Gauss-Markov process of
+  ``SLAMParams.turn_rate_noise_sd`` and ``turn_rate_noise_time_constant_s``. What the
+  process leaves of the lag-0 variance is the white remainder per step.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import asdict, dataclass, replace
 from typing import Any
@@ -47,6 +58,7 @@ from .evaluation import FloatArray, compose_poses, range_bearing, relative_poses
 from .log import SLAMLog
 from .params import DEFAULT_GATE_D2, SLAMParams, p0_from_mahalanobis
 
+_LOG = logging.getLogger(__name__)
 _MAD_TO_SD = 1.4826
 
 
@@ -60,7 +72,10 @@ class NoiseEstimate:
     ``var_dtheta`` are per step of ``dt`` (m^2, m^2, rad^2), fitted at ``horizon_s``;
     ``var_dx_per_m``, ``var_dy_per_m`` (m^2 per m, at ``horizon_s``), ``var_dtheta_per_m``
     (rad^2 per m) and ``var_dtheta_per_rad`` (rad^2 per rad, at ``model_horizon_s``) the
-    odometry motion model (module docstring).
+    odometry motion model (module docstring). ``turn_rate_noise_sd`` (rad/s),
+    ``turn_rate_noise_time_constant_s`` (s), ``turn_rate_white_var`` (rad^2 per step) and
+    ``turn_rate_scale_error`` (the run-wide relative error of the odometry's turn) are
+    :func:`turn_rate_noise_fit`'s.
     """
 
     n_observations: int
@@ -86,6 +101,10 @@ class NoiseEstimate:
     var_dy_per_m: float = 0.0
     var_dtheta_per_m: float = 0.0
     var_dtheta_per_rad: float = 0.0
+    turn_rate_noise_sd: float = 0.0
+    turn_rate_noise_time_constant_s: float = 0.0
+    turn_rate_white_var: float = 0.0
+    turn_rate_scale_error: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -93,7 +112,7 @@ class NoiseEstimate:
     def apply(self, params: SLAMParams, motion_model: bool = False) -> SLAMParams:
         """``params`` with the fitted R and motion noise (:func:`with_noise`): the white
         per-step noise, or with ``motion_model`` the noise that grows with the motion (the
-        per-step part set to zero)."""
+        per-step part set to zero, and the turn-rate error process)."""
         if not motion_model:
             return with_noise(params, self.range_sd, self.bearing_sd,
                               (math.sqrt(self.var_dx), math.sqrt(self.var_dy),
@@ -101,13 +120,16 @@ class NoiseEstimate:
         return replace(with_noise(params, self.range_sd, self.bearing_sd, (0.0, 0.0, 0.0)),
                        var_dx_per_m=self.var_dx_per_m, var_dy_per_m=self.var_dy_per_m,
                        var_dtheta_per_m=self.var_dtheta_per_m,
-                       var_dtheta_per_rad=self.var_dtheta_per_rad)
+                       var_dtheta_per_rad=self.var_dtheta_per_rad,
+                       turn_rate_noise_sd=self.turn_rate_noise_sd,
+                       turn_rate_noise_time_constant_s=self.turn_rate_noise_time_constant_s)
 
     def command_line(self) -> str:
         """The ``acslam replay`` options that set these values."""
         return (f"--measurement-noise {self.range_sd:.4g} {self.bearing_sd:.4g} "
                 f"--motion-noise {math.sqrt(self.var_dx):.4g} {math.sqrt(self.var_dy):.4g} "
-                f"{math.sqrt(self.var_dtheta):.4g}")
+                f"{math.sqrt(self.var_dtheta):.4g} --turn-rate-noise "
+                f"{self.turn_rate_noise_sd:.4g} {self.turn_rate_noise_time_constant_s:.4g}")
 
     def summary(self) -> str:
         """A few lines for a console report."""
@@ -131,6 +153,10 @@ class NoiseEstimate:
             f"{self.var_dx_per_m:.3g}, var_dy_per_m {self.var_dy_per_m:.3g}, "
             f"var_dtheta_per_m {self.var_dtheta_per_m:.3g}, var_dtheta_per_rad "
             f"{self.var_dtheta_per_rad:.3g} (SLAMParams fields)",
+            f"turn-rate error (for the smoother): sd {self.turn_rate_noise_sd:.3g} rad/s, "
+            f"time constant {self.turn_rate_noise_time_constant_s:.3g} s, white remainder "
+            f"{self.turn_rate_white_var:.3g} rad^2 per step, turn scale error "
+            f"{self.turn_rate_scale_error:+.3f}",
             f"options: {self.command_line()}",
         ])
 
@@ -161,7 +187,8 @@ def with_noise(params: SLAMParams, range_sd: float | None = None,
                 raise ValueError(f"motion {name} must be finite and >= 0, got {v!r}")
         changes.update(var_dx=float(motion_sd[0]) ** 2, var_dy=float(motion_sd[1]) ** 2,
                        var_dtheta=float(motion_sd[2]) ** 2, var_dx_per_m=0.0,
-                       var_dy_per_m=0.0, var_dtheta_per_m=0.0, var_dtheta_per_rad=0.0)
+                       var_dy_per_m=0.0, var_dtheta_per_m=0.0, var_dtheta_per_rad=0.0,
+                       turn_rate_noise_sd=0.0, turn_rate_noise_time_constant_s=0.0)
     return replace(params, **changes)
 
 
@@ -245,6 +272,64 @@ def motion_model_fit(log: SLAMLog, k: int) -> tuple[FloatArray, FloatArray]:
     return per_m, per_rad
 
 
+@dataclass(frozen=True)
+class TurnRateFit:
+    """:func:`turn_rate_noise_fit`'s result (rad/s, s, rad^2 per step, relative)."""
+
+    sd: float
+    time_constant_s: float
+    white_var: float
+    scale_error: float
+    window_s: float
+    lags: FloatArray  # (L,) in s
+    autocovariance: FloatArray  # (L,) in (rad/s)^2
+
+
+def turn_rate_noise_fit(log: SLAMLog, window_s: float = 0.2, max_lag_s: float = 6.0
+                        ) -> TurnRateFit:
+    """Fit the odometry's turn-rate error as a first-order Gauss-Markov process against
+    the log's true headings (module docstring). Needs true poses and a log of at least
+    ``max_lag_s`` plus a few windows."""
+    if log.true_poses is None:
+        raise ValueError("estimating the turn-rate noise needs a log with true poses")
+    for name, value in (("window_s", window_s), ("max_lag_s", max_lag_s)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be > 0, got {value!r}")
+    k = max(1, int(round(window_s / log.dt)))
+    n = log.n_steps // k
+    n_lags = int(round(max_lag_s / (k * log.dt))) + 1
+    if n_lags < 4 or n < 4 * n_lags:
+        raise ValueError(f"the log has {n} windows of {k * log.dt:g} s, too few for lags up "
+                         f"to {max_lag_s:g} s (needs {4 * n_lags} and max_lag_s >= 3 windows)")
+    odo = log.odometry[: n * k].reshape(n, k, 3)
+    heading = log.true_poses[: n * k + 1: k, 2]
+    turn = odo[:, :, 2].sum(axis=1)
+    err = wrap_angle(np.diff(heading) - turn)
+    moving = (np.abs(odo).sum(axis=2) > 0.0).all(axis=1)
+    if moving.sum() < 2 * n_lags or not np.any(turn[moving]):
+        raise ValueError("the log has too few windows in motion to fit the turn-rate noise")
+    scale = float(np.sum(err[moving] * turn[moving]) / np.sum(turn[moving] ** 2))
+    window = k * log.dt
+    rate = (err - scale * turn) / window
+    cov = np.zeros(n_lags)
+    for lag in range(n_lags):
+        both = moving[: n - lag] & moving[lag:]
+        cov[lag] = float(np.mean(rate[: n - lag][both] * rate[lag:][both]))
+    lags = np.arange(n_lags) * window
+    use = (np.arange(n_lags) >= 2) & (cov > 0.0)
+    sd, tau = 0.0, 0.0
+    if use.sum() >= 2:
+        design = np.column_stack([np.ones(int(use.sum())), lags[use]]) * cov[use, None]
+        intercept, slope = np.linalg.lstsq(design, np.log(cov[use]) * cov[use], rcond=None)[0]
+        if slope < 0.0:
+            tau = -1.0 / float(slope)
+            x = window / tau  # window means of the process: their exact covariances
+            sd = math.sqrt(math.exp(intercept) / (2.0 * math.sinh(0.5 * x) / x) ** 2)
+    lag0 = sd * sd * 2.0 * (x - 1.0 + math.exp(-x)) / (x * x) if tau > 0.0 else 0.0
+    white = max(cov[0] - lag0, 0.0) * window * window / k
+    return TurnRateFit(float(sd), float(tau), float(white), scale, window, lags, cov)
+
+
 def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
                    outlier_sigmas: float = 5.0, model_horizon_s: float = 10.0) -> NoiseEstimate:
     """Fit the measurement and motion noise of ``log`` against its ground truth (module
@@ -267,6 +352,11 @@ def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
     k_model = max(1, min(int(round(model_horizon_s / log.dt)), log.n_steps))
     long_per_m, long_per_rad = motion_model_fit(log, k_model)
     duration = float(log.times[-1] - log.times[0])
+    try:
+        turn_rate = turn_rate_noise_fit(log)
+    except ValueError as exc:  # a short log: the rest of the estimate still holds
+        _LOG.warning("no turn-rate noise fit: %s", exc)
+        turn_rate = TurnRateFit(0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(0), np.zeros(0))
     return NoiseEstimate(
         n_observations=int(r.size),
         range_bias=float(np.mean(er)),
@@ -291,6 +381,10 @@ def estimate_noise(log: SLAMLog, horizon_s: float = 1.0,
         var_dy_per_m=float(short_per_m[1]),
         var_dtheta_per_m=float(long_per_m[2]),
         var_dtheta_per_rad=float(long_per_rad[2]),
+        turn_rate_noise_sd=turn_rate.sd,
+        turn_rate_noise_time_constant_s=turn_rate.time_constant_s,
+        turn_rate_white_var=turn_rate.white_var,
+        turn_rate_scale_error=turn_rate.scale_error,
     )
 
 

@@ -100,6 +100,16 @@ class SLAMParams:
         var_dtheta_per_m: the same for ``var_dtheta`` (rad^2 per m).
         var_dtheta_per_rad: variance (rad^2) added to ``var_dtheta`` per radian the step
             turns (``|dtheta|``).
+        turn_rate_noise_sd: sd (rad/s) of a turn-rate error of the odometry that is
+            correlated in time, a first-order Gauss-Markov process (while the robot moves,
+            its odometry turns by this error times the time): the model the batch smoother
+            (:mod:`acslam_gym.slam.smoother`) estimates with the path, one value per pose
+            node. 0 (the default) leaves it out. With it the smoother's heading noise is
+            ``var_dtheta`` per step plus the process, without the per-metre and per-radian
+            terms, which stand in for the correlation in a white model. The filters do not
+            use it. :func:`acslam_gym.slam.noise.turn_rate_noise_fit` measures it.
+        turn_rate_noise_time_constant_s: the process's time constant (s); > 0 when
+            ``turn_rate_noise_sd`` is.
         var_range: the filter's assumed range noise (m^2) in R (circle-fit centres: 1e-4).
         var_bearing: the filter's assumed bearing noise (rad^2) in R (``(1 deg)^2``).
         p0: the Eq. 5 likelihood (a density, 1/(m rad)) an observation that matches no
@@ -203,6 +213,8 @@ class SLAMParams:
     var_dy_per_m: float = 0.0
     var_dtheta_per_m: float = 0.0
     var_dtheta_per_rad: float = 0.0
+    turn_rate_noise_sd: float = 0.0
+    turn_rate_noise_time_constant_s: float = 0.0
     var_range: float = _DEFAULT_VAR_RANGE
     var_bearing: float = _DEFAULT_VAR_BEARING
     p0: float = p0_from_mahalanobis(DEFAULT_GATE_D2, _DEFAULT_VAR_RANGE, _DEFAULT_VAR_BEARING)
@@ -237,7 +249,8 @@ class SLAMParams:
                 f"SLAMParams.m_min must be <= m_max, got m_min={self.m_min}, m_max={self.m_max}"
             )
         for name in ("var_dx", "var_dy", "var_dtheta", "var_dx_per_m", "var_dy_per_m",
-                     "var_dtheta_per_m", "var_dtheta_per_rad", "gate_range_margin",
+                     "var_dtheta_per_m", "var_dtheta_per_rad", "turn_rate_noise_sd",
+                     "turn_rate_noise_time_constant_s", "gate_range_margin",
                      "existence_decay",
                      "gate_bearing_margin", "min_range"):
             value = float(getattr(self, name))
@@ -260,6 +273,10 @@ class SLAMParams:
         if not (math.isfinite(self.existence_remove) and self.existence_remove < 0.0):
             raise ValueError(f"SLAMParams.existence_remove must be finite and < 0 (a new "
                              f"landmark starts at 0), got {self.existence_remove!r}")
+        if self.turn_rate_noise_sd > 0.0 and not self.turn_rate_noise_time_constant_s > 0.0:
+            raise ValueError(f"SLAMParams.turn_rate_noise_time_constant_s must be > 0 s when "
+                             f"turn_rate_noise_sd is > 0 ({self.turn_rate_noise_sd!r}), got "
+                             f"{self.turn_rate_noise_time_constant_s!r}")
         if self.fov > 2.0 * math.pi:
             raise ValueError(f"SLAMParams.fov must be <= 2*pi, got {self.fov!r}")
         if not 0.0 <= self.resample_ess_ratio <= 1.0:

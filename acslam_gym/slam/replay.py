@@ -89,11 +89,13 @@ def configure(params: SLAMParams, *, particles: int | None = None,
               known_correspondence: bool = False,
               measurement_noise: Sequence[float] | None = None,
               motion_noise: Sequence[float] | None = None,
-              population: Sequence[int] | None = None) -> SLAMParams:
+              population: Sequence[int] | None = None,
+              turn_rate_noise: Sequence[float] | None = None) -> SLAMParams:
     """``params`` with a particle count, ACSLAM's population range ``population`` (m_min,
     m_max), the correspondence mode and the noise models (``measurement_noise``: range and
-    bearing sd; ``motion_noise``: per-step sds of x, y, heading;
-    :func:`acslam_gym.slam.noise.with_noise`)."""
+    bearing sd; ``motion_noise``: per-step sds of x, y, heading, a white model;
+    :func:`acslam_gym.slam.noise.with_noise`; ``turn_rate_noise``: the smoother's turn-rate
+    error process, sd and time constant, applied last)."""
     overrides: dict[str, Any] = {"known_correspondence": bool(known_correspondence)}
     if particles is not None:
         overrides["n_particles"] = int(particles)
@@ -104,6 +106,9 @@ def configure(params: SLAMParams, *, particles: int | None = None,
         params = with_noise(params, *measurement_noise)
     if motion_noise is not None:
         params = with_noise(params, motion_sd=tuple(motion_noise))
+    if turn_rate_noise is not None:
+        sd, tau = (float(v) for v in turn_rate_noise)
+        params = replace(params, turn_rate_noise_sd=sd, turn_rate_noise_time_constant_s=tau)
     return params
 
 

@@ -25,6 +25,21 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   every odometry increment (prior sd ``SCALE_SD``), are estimated with the path in the
   solves over all nodes: a wheel radius or track width a few per cent off turns the whole
   map otherwise (the simulated MRCLAM-like robots' turn rates are off by 4 % sd).
+* **Turn-rate error** (with ``params.turn_rate_noise_sd > 0``; off in every preset). The
+  odometry's heading error is correlated in time: over a second it is a turn-rate error,
+  over a minute a random walk. Each node carries that error ``beta`` (rad/s), a first-order
+  Gauss-Markov process (``beta_{k+1} = a beta_k + w``, ``a = exp(-gap / tau)``, ``w`` of
+  variance ``sd^2 (1 - a^2)``, ``beta_0`` of variance ``sd^2``) estimated with the path;
+  an odometry factor's relative pose takes ``beta`` times its time in motion as extra turn
+  (:func:`turn_rate_jacobian`), and its heading variance keeps only the per-step part.
+  A white model fitted over 10 s, as the filters need, is twice too wide over the second
+  between two measurements (median heading sd 3.2 degrees over 1 s in motion, where ten
+  simulated logs' ground truth shows 1.6 and the process at 0.03 rad/s and 2 s gives 1.6);
+  the process is as tight as the data over a second and as wide over a minute. With ids it
+  fits the simulated recordings better; with the smoother's own association it changes the
+  outcome of a fifth of them for no net gain (docs/results.md, "A turn-rate error in the
+  smoother: tried and left off"). Without it the nodes' ``beta`` are left out of every
+  solve.
 * **Association** (without known correspondence). An observation is gated by its Mahalanobis
   distance to every landmark under the joint covariance of the pose and the landmark (from
   the window's information matrix, the pose propagated by the odometry since). A pair is a
@@ -86,6 +101,7 @@ AMBIGUITY_MARGIN = 4.0
 MERGE_DISTANCE = 1.0
 #: The variance (m^2) a new landmark has in the association's covariance until it is solved.
 _NEW_LANDMARK_VAR = 0.25
+_NS = 4  # variables per node: x, y, heading and the odometry's turn-rate error
 
 
 @dataclass(frozen=True)
@@ -98,6 +114,8 @@ class SmootherResult:
     landmark_ids: IntArray  # (K,): the log's ids (known correspondence) or 0..K-1
     association: IntArray  # (N,): landmark row of each observation, -1 when left out
     odometry_scale: FloatArray  # (2,): the estimated factors on distance and turn
+    node_times: FloatArray  # (n_nodes,)
+    turn_rate_error: FloatArray  # (n_nodes,): the odometry's turn-rate error (rad/s), or 0
     n_nodes: int
     iterations: int  # Gauss-Newton iterations over the whole run
     runtime_s: float
@@ -113,15 +131,21 @@ def odometry_factor(increments: FloatArray, params: SLAMParams) -> tuple[FloatAr
     """The relative pose (3,) of a run of odometry increments (Eq. 3 without noise) and its
     covariance (3, 3) in the starting frame: each increment's variances (per step, per metre,
     per radian, kernels.motion_variances_eq3) propagated to first order, plus a floor of
-    ``1e-6`` (m^2, rad^2)."""
+    ``1e-6`` (m^2, rad^2). With a turn-rate error process
+    (``params.turn_rate_noise_sd > 0``) the heading keeps only its per-step variance: the
+    process carries the heading error that the per-metre and per-radian terms stand in for
+    in a white model."""
     rel = np.zeros(3)
     cov = np.zeros((3, 3))
     p = params
+    white_heading = p.turn_rate_noise_sd == 0.0
     for d in increments:
         dist = math.hypot(d[0], d[1])
+        var_dtheta = p.var_dtheta
+        if white_heading:
+            var_dtheta += p.var_dtheta_per_m * dist + p.var_dtheta_per_rad * abs(d[2])
         q = np.diag([p.var_dx + p.var_dx_per_m * dist, p.var_dy + p.var_dy_per_m * dist,
-                     p.var_dtheta + p.var_dtheta_per_m * dist
-                     + p.var_dtheta_per_rad * abs(d[2])])
+                     var_dtheta])
         c, s = math.cos(rel[2]), math.sin(rel[2])
         j_pose = np.array([[1.0, 0.0, -s * d[0] - c * d[1]], [0.0, 1.0, c * d[0] - s * d[1]],
                            [0.0, 0.0, 1.0]])
@@ -150,6 +174,26 @@ def scale_jacobian(increments: FloatArray) -> FloatArray:
     return out
 
 
+def turn_rate_jacobian(increments: FloatArray, dt: float) -> FloatArray:
+    """(3,): how the relative pose of a run of increments of ``dt`` seconds changes with a
+    turn-rate error ``beta`` (rad/s) added to every increment in motion, at ``beta = 0``
+    (each increment's displacement turned by the heading the error added before it; the
+    total turn ``beta`` times the time in motion). A robot standing still does not turn."""
+    out = np.zeros(3)
+    th = 0.0
+    tb = 0.0  # the turn the error has added before this increment, per unit beta
+    for d in increments:
+        c, s = math.cos(th), math.sin(th)
+        wx, wy = c * d[0] - s * d[1], s * d[0] + c * d[1]
+        out[0] += -tb * wy
+        out[1] += tb * wx
+        th += d[2]
+        if d[0] != 0.0 or d[1] != 0.0 or d[2] != 0.0:
+            tb += dt
+    out[2] = tb
+    return out
+
+
 class _Graph:
     """The factor graph: pose nodes, odometry factors, measurement factors, landmarks."""
 
@@ -158,12 +202,28 @@ class _Graph:
         nodes = np.union1d(np.arange(0, t + 1, node_every), np.unique(log.obs_step) + 1)
         self.nodes = nodes[nodes <= t]
         self.n = int(self.nodes.size)
-        rels, covs, jac_scale = [], [], []
+        rels, covs, jac_scale, jac_bias = [], [], [], []
         for a, b in zip(self.nodes[:-1], self.nodes[1:], strict=True):
             rel, cov = odometry_factor(log.odometry[a:b], params)
             rels.append(rel)
             covs.append(cov)
             jac_scale.append(scale_jacobian(log.odometry[a:b]))
+            jac_bias.append(turn_rate_jacobian(log.odometry[a:b], log.dt))
+        # the turn-rate error: a first-order Gauss-Markov process over the nodes, or none
+        sd, tau = params.turn_rate_noise_sd, params.turn_rate_noise_time_constant_s
+        gaps = np.diff(self.nodes) * log.dt
+        if sd > 0.0:
+            self.jac_bias = np.array(jac_bias).reshape(-1, 3)
+            self.bias_a = np.exp(-gaps / tau)
+            self.bias_q = sd * sd * (1.0 - self.bias_a**2)  # the process noise per factor
+            self.bias_sqrt_info = 1.0 / np.sqrt(self.bias_q)
+            self.bias_prior = 1.0 / sd
+        else:  # no such variables: zero rows leave their columns out of every solve
+            self.jac_bias = np.zeros((gaps.size, 3))
+            self.bias_a = np.zeros(gaps.size)
+            self.bias_q = np.zeros(gaps.size)
+            self.bias_sqrt_info = np.zeros(gaps.size)
+            self.bias_prior = 0.0
         self.rels = np.array(rels).reshape(-1, 3)
         self.covs = np.array(covs).reshape(-1, 3, 3)  # in each factor's starting frame
         self.covs_sqrt_info = np.linalg.cholesky(np.linalg.inv(self.covs)).transpose(0, 2, 1)
@@ -175,34 +235,37 @@ class _Graph:
         self.sb = math.sqrt(params.var_bearing)
         self.x0 = log.initial_pose()
 
-    def rel(self, k: int, scale: FloatArray) -> FloatArray:
+    def rel(self, k: int, scale: FloatArray, bias: float = 0.0) -> FloatArray:
         """The relative pose of odometry factor ``k`` under the scale errors ``scale``."""
-        return self.rels[k] + self.jac_scale[k] @ scale
+        return self.rels[k] + self.jac_scale[k] @ scale + self.jac_bias[k] * bias
 
-    def residuals(self, poses: FloatArray, scale: FloatArray, lms: FloatArray, assoc: IntArray,
+    def residuals(self, poses: FloatArray, bias: FloatArray, scale: FloatArray,
+                  lms: FloatArray, assoc: IntArray,
                   w: FloatArray, first: int, last: int, jacobian: bool = True
                   ) -> tuple[FloatArray, sps.csr_matrix | None, IntArray, FloatArray]:
-        """Whitened residuals of the priors (initial pose, odometry scale), the odometry
-        factors between nodes ``first`` .. ``last - 1`` and the measurements on nodes below
-        ``last`` (weights ``w``), their sparse Jacobian over every variable (poses, the two
-        scale errors, landmarks), the rows of the measurements used and their unweighted
-        squared Mahalanobis distances."""
-        n_var = 3 * self.n + 2 + 2 * lms.shape[0]
-        sc = 3 * self.n  # the scale errors' columns
+        """Whitened residuals of the priors (initial pose and its turn-rate error, odometry
+        scale), the odometry factors and the turn-rate error's Gauss-Markov steps between
+        nodes ``first`` .. ``last - 1`` and the measurements on nodes below ``last``
+        (weights ``w``), their sparse Jacobian over every variable (each node's pose and
+        turn-rate error ``bias``, the two scale errors, landmarks), the rows of the
+        measurements used and their unweighted squared Mahalanobis distances."""
+        n_var = _NS * self.n + 2 + 2 * lms.shape[0]
+        sc = _NS * self.n  # the scale errors' columns
         res, rows, cols, vals = [], [], [], []
         e0 = poses[0] - self.x0
         e0[2] = wrap_angle(e0[2])
         res.append(_PRIOR_WEIGHT * e0)
+        res.append(np.array([bias[0] * self.bias_prior]))
         res.append(scale / SCALE_SD)
-        rows.append(np.arange(5))
-        cols.append(np.r_[0:3, sc:sc + 2])
-        vals.append(np.r_[np.full(3, _PRIOR_WEIGHT), np.full(2, 1.0 / SCALE_SD)])
-        r0 = 5
+        rows.append(np.arange(6))
+        cols.append(np.r_[0:4, sc:sc + 2])
+        vals.append(np.r_[np.full(3, _PRIOR_WEIGHT), self.bias_prior, np.full(2, 1.0 / SCALE_SD)])
+        r0 = 6
         k = np.arange(max(first, 1) - 1, last - 1)
         a, b = poses[k], poses[k + 1]
         c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
         dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-        rel = self.rels[k] + self.jac_scale[k] @ scale
+        rel = self.rels[k] + self.jac_scale[k] @ scale + self.jac_bias[k] * bias[k][:, None]
         e = np.column_stack([c * dx + s * dy - rel[:, 0], -s * dx + c * dy - rel[:, 1],
                              wrap_angle(b[:, 2] - a[:, 2] - rel[:, 2])])
         li = self.covs_sqrt_info[k]
@@ -216,8 +279,8 @@ class _Graph:
             jb[:, 0, 0], jb[:, 0, 1], jb[:, 1, 0], jb[:, 1, 1], jb[:, 2, 2] = c, s, -s, c, 1.0
             rr = np.broadcast_to(r0 + 3 * np.arange(k.size)[:, None, None]
                                  + np.arange(3)[None, :, None], ja.shape)
-            cc = np.broadcast_to(3 * k[:, None, None] + np.arange(3)[None, None, :], ja.shape)
-            for block, off in ((ja, 0), (jb, 3)):
+            cc = np.broadcast_to(_NS * k[:, None, None] + np.arange(3)[None, None, :], ja.shape)
+            for block, off in ((ja, 0), (jb, _NS)):
                 rows.append(rr.ravel())
                 cols.append((cc + off).ravel())
                 vals.append(np.einsum("kij,kjl->kil", li, block).ravel())
@@ -225,7 +288,19 @@ class _Graph:
             rows.append(np.broadcast_to(rr[:, :, :1], js.shape).ravel())
             cols.append(np.broadcast_to(sc + np.arange(2)[None, None, :], js.shape).ravel())
             vals.append(js.ravel())
+            jbias = -np.einsum("kij,kj->ki", li, self.jac_bias[k])
+            rows.append(rr[:, :, 0].ravel())
+            cols.append(np.repeat(_NS * k + 3, 3))
+            vals.append(jbias.ravel())
         r1 = r0 + 3 * k.size
+        # the turn-rate error's Gauss-Markov chain
+        qb = self.bias_sqrt_info[k]
+        res.append(qb * (bias[k + 1] - self.bias_a[k] * bias[k]))
+        if jacobian:
+            rows.append(np.repeat(r1 + np.arange(k.size), 2))
+            cols.append(np.column_stack([_NS * k + 3, _NS * (k + 1) + 3]).ravel())
+            vals.append(np.column_stack([-qb * self.bias_a[k], qb]).ravel())
+        r1 += k.size
         sel = np.flatnonzero((self.obs_node < last) & (assoc >= 0))
         q = poses[self.obs_node[sel]]
         lm = lms[assoc[sel]]
@@ -239,7 +314,7 @@ class _Graph:
         jac = None
         if jacobian:
             j = np.arange(sel.size)
-            pc = 3 * self.obs_node[sel]
+            pc = _NS * self.obs_node[sel]
             lc = sc + 2 + 2 * assoc[sel]
             idx = np.column_stack([pc, pc + 1, pc + 2, lc, lc + 1]).ravel()
             zero = np.zeros_like(dist)
@@ -259,6 +334,7 @@ class _Graph:
 @dataclass
 class _State:
     poses: FloatArray
+    bias: FloatArray  # (n,): the turn-rate error at each node (rad/s)
     scale: FloatArray  # (2,): the odometry's scale errors on distance and turn
     lms: FloatArray
     assoc: IntArray
@@ -277,9 +353,9 @@ def _robust_weights(d2: FloatArray, gate_d2: float) -> FloatArray:
 def _active_columns(graph: _Graph, first: int, last: int, n_lm: int) -> IntArray:
     """Nodes ``first .. last - 1``, the scale errors when every node is active (a window's
     few seconds calibrate the odometry poorly), then every landmark."""
-    nodes = np.arange(3 * first, 3 * last)
-    scale = 3 * graph.n + np.arange(2 if first <= 1 else 0)
-    return np.concatenate([nodes, scale, 3 * graph.n + 2 + np.arange(2 * n_lm)])
+    nodes = np.arange(_NS * first, _NS * last)
+    scale = _NS * graph.n + np.arange(2 if first <= 1 else 0)
+    return np.concatenate([nodes, scale, _NS * graph.n + 2 + np.arange(2 * n_lm)])
 
 
 def _gauss_newton(graph: _Graph, st: _State, first: int, last: int, max_iter: int,
@@ -292,8 +368,8 @@ def _gauss_newton(graph: _Graph, st: _State, first: int, last: int, max_iter: in
     hess = None
     for _ in range(max_iter):
         st.iterations += 1
-        res, jac, sel, d2 = graph.residuals(st.poses, st.scale, st.lms, st.assoc, st.w, first,
-                                            last)
+        res, jac, sel, d2 = graph.residuals(st.poses, st.bias, st.scale, st.lms, st.assoc,
+                                            st.w, first, last)
         ja = jac[:, cols]
         hess = (ja.T @ ja).tocsc()
         grad = ja.T @ res
@@ -302,23 +378,25 @@ def _gauss_newton(graph: _Graph, st: _State, first: int, last: int, max_iter: in
         h = hess[free][:, free] + sps.diags(lam * np.maximum(diag[free], 1e-9))
         step = np.zeros(cols.size)
         step[free] = -splu(h.tocsc()).solve(grad[free])
-        new_poses, new_lms = st.poses.copy(), st.lms.copy()
-        m = 3 * (last - first)
+        new_poses, new_lms, new_bias = st.poses.copy(), st.lms.copy(), st.bias.copy()
+        m = _NS * (last - first)
         n_scale = cols.size - m - 2 * st.lms.shape[0]
-        new_poses[first:last] += step[:m].reshape(-1, 3)
+        node_step = step[:m].reshape(-1, _NS)
+        new_poses[first:last] += node_step[:, :3]
+        new_bias[first:last] += node_step[:, 3]
         new_poses[first:last, 2] = wrap_angle(new_poses[first:last, 2])
         new_scale = st.scale + step[m:m + n_scale] if n_scale else st.scale
         new_lms += step[m + n_scale:].reshape(-1, 2)
-        res2, *_ = graph.residuals(new_poses, new_scale, new_lms, st.assoc, st.w, first, last,
-                                   jacobian=False)
+        res2, *_ = graph.residuals(new_poses, new_bias, new_scale, new_lms, st.assoc, st.w,
+                                   first, last, jacobian=False)
         old, new = float(res @ res), float(res2 @ res2)
         _LOG.debug("GN %d..%d: cost %.6g -> %.6g, lambda %.1e", first, last, old, new, lam)
         if new <= old:
-            st.poses, st.scale, st.lms = new_poses, new_scale, new_lms
+            st.poses, st.bias, st.scale, st.lms = new_poses, new_bias, new_scale, new_lms
             lam = max(lam * 0.1, 1e-9)
             # IRLS: the weights of the new estimate for the next iteration
-            _, _, sel, d2 = graph.residuals(st.poses, st.scale, st.lms, st.assoc, st.w, first,
-                                            last, jacobian=False)
+            _, _, sel, d2 = graph.residuals(st.poses, st.bias, st.scale, st.lms, st.assoc,
+                                            st.w, first, last, jacobian=False)
             w_old = st.w[sel].copy()
             st.w[sel] = _robust_weights(d2, gate_d2)
             if (old - new <= tol * old and np.abs(st.w[sel] - w_old).max(initial=0.0) < 1e-3):
@@ -334,9 +412,9 @@ def _covariances(hess: sps.csc_matrix, graph: _Graph, first: int, last: int, n_l
                  ) -> tuple[FloatArray, FloatArray]:
     """Joint covariance of the newest node and every landmark from the window's information
     matrix: pose (3, 3) block and the full (3 + 2L, 3 + 2L) matrix."""
-    n_scale = hess.shape[0] - 3 * (last - first) - 2 * n_lm
-    want = np.concatenate([3 * (last - 1 - first) + np.arange(3),
-                           3 * (last - first) + n_scale + np.arange(2 * n_lm)])
+    n_scale = hess.shape[0] - _NS * (last - first) - 2 * n_lm
+    want = np.concatenate([_NS * (last - 1 - first) + np.arange(_NS),
+                           _NS * (last - first) + n_scale + np.arange(2 * n_lm)])
     diag = hess.diagonal()
     free = diag > 0.0
     h = hess[free][:, free] + sps.diags(1e-12 * np.ones(int(free.sum())))
@@ -348,7 +426,7 @@ def _covariances(hess: sps.csc_matrix, graph: _Graph, first: int, last: int, n_l
     full = np.full((want.size, want.size), 0.0)
     full[np.ix_(ok, ok)] = sol[pos[want[ok]]][:, ok]
     full[~ok, ~ok] = 1e6
-    return full[:3, :3], full
+    return full[:_NS, :_NS], full
 
 
 def _associate_step(graph: _Graph, st: _State, rows: IntArray, pose: FloatArray,
@@ -368,7 +446,7 @@ def _associate_step(graph: _Graph, st: _State, rows: IntArray, pose: FloatArray,
                            [dy[li] / q[li], -dx[li] / q[li], -1.0]])
             hl = -hx[:, :2]
             h = np.hstack([hx, hl])
-            sl = np.r_[0:3, 3 + 2 * li: 5 + 2 * li]
+            sl = np.r_[0:3, _NS + 2 * li: _NS + 2 + 2 * li]
             s = h @ joint[np.ix_(sl, sl)] @ h.T + r_cov
             s_inv = np.linalg.inv(s)
             log_norm[li] = -math.log(2.0 * math.pi) - 0.5 * math.log(np.linalg.det(s))
@@ -456,7 +534,8 @@ def _compatible(graph: _Graph, st: _State, before: _State, recent: IntArray, las
     measurements outside the gate than before it (a joint-compatibility check after the
     fact: a wrong match is absorbed by turning the map, which pushes others out)."""
     def outside(state: _State) -> FloatArray:
-        _, _, sel, d2 = graph.residuals(state.poses, state.scale, state.lms, state.assoc,
+        _, _, sel, d2 = graph.residuals(state.poses, state.bias, state.scale, state.lms,
+                                        state.assoc,
                                         state.w, 1, last, jacobian=False)
         out = np.zeros(st.assoc.size, dtype=bool)
         out[sel] = d2 > MATCH_D2
@@ -467,7 +546,8 @@ def _compatible(graph: _Graph, st: _State, before: _State, recent: IntArray, las
         return False
     earlier = np.ones(st.assoc.size, dtype=bool)
     earlier[recent] = False
-    was = outside(_State(before.poses, before.scale, before.lms, st.assoc, before.w))
+    was = outside(_State(before.poses, before.bias, before.scale, before.lms, st.assoc,
+                         before.w))
     return int((now & earlier).sum()) <= int((was & earlier).sum())
 
 
@@ -523,31 +603,36 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
         lms = np.full((ids.size, 2), np.nan)
     else:
         ids, assoc, lms = None, np.full(n_obs, -1, dtype=np.int64), np.zeros((0, 2))
-    st = _State(np.empty((graph.n, 3)), np.zeros(2), lms, np.full(n_obs, -1, dtype=np.int64),
-                np.ones(n_obs))
+    st = _State(np.empty((graph.n, 3)), np.zeros(graph.n), np.zeros(2), lms,
+                np.full(n_obs, -1, dtype=np.int64), np.ones(n_obs))
     st.poses[0] = graph.x0
     node_times = log.times[graph.nodes]
     window_nodes = max(1, int(round(window_s / (node_every * log.dt))))
     last_full = last_solve = node_times[0]
     pending = False  # matched observations not solved for yet
     recent: list[int] = []  # observations matched to a mapped landmark since the last solve
-    joint = np.zeros((3, 3))
+    joint = np.diag([0.0, 0.0, 0.0, params.turn_rate_noise_sd**2])
     done = 1  # nodes 0 .. done - 1 are estimated
     for node in np.unique(graph.obs_node):
         # dead reckoning up to this node, the newest pose's covariance propagated with it
         for k in range(done, node + 1):
-            rel = graph.rel(k - 1, st.scale)
+            rel = graph.rel(k - 1, st.scale, st.bias[k - 1])
             st.poses[k] = _compose(st.poses[k - 1], rel)
+            st.bias[k] = graph.bias_a[k - 1] * st.bias[k - 1]
             th = st.poses[k - 1, 2]
             c, s = math.cos(th), math.sin(th)
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
             rx, ry = rel[:2]
-            jp = np.array([[1.0, 0.0, -s * rx - c * ry], [0.0, 1.0, c * rx - s * ry],
-                           [0.0, 0.0, 1.0]])
-            # jp applied to the pose's rows and columns (the landmarks do not move)
-            joint[:3, :] = jp @ joint[:3, :]
-            joint[:, :3] = joint[:, :3] @ jp.T
+            f = np.zeros((_NS, _NS))
+            f[:3, :3] = [[1.0, 0.0, -s * rx - c * ry], [0.0, 1.0, c * rx - s * ry],
+                         [0.0, 0.0, 1.0]]
+            f[:3, 3] = rot @ graph.jac_bias[k - 1]
+            f[3, 3] = graph.bias_a[k - 1]
+            # f applied to the node's rows and columns (the landmarks do not move)
+            joint[:_NS, :] = f @ joint[:_NS, :]
+            joint[:, :_NS] = joint[:, :_NS] @ f.T
             joint[:3, :3] += rot @ graph.covs[k - 1] @ rot.T
+            joint[3, 3] += graph.bias_q[k - 1]
         done = node + 1
         rows = np.flatnonzero(graph.obs_node == node)
         if known:
@@ -573,27 +658,29 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
         first = 1 if full else max(1, done - window_nodes)
         if full:
             last_full = node_times[node]
-        before = _State(st.poses.copy(), st.scale.copy(), st.lms.copy(), st.assoc.copy(),
-                        st.w.copy())
+        before = _State(st.poses.copy(), st.bias.copy(), st.scale.copy(), st.lms.copy(),
+                        st.assoc.copy(), st.w.copy())
         hess = _gauss_newton(graph, st, first, done, 10, outlier_d2)
         if recent and not _compatible(graph, st, before, np.array(recent), done):
             # the new matches push other measurements out of their gates: undo them
-            st.poses, st.scale, st.lms, st.w = before.poses, before.scale, before.lms, before.w
+            st.poses, st.bias, st.scale, st.lms, st.w = (before.poses, before.bias, before.scale,
+                                                         before.lms, before.w)
             st.assoc[recent] = -1
             hess = _gauss_newton(graph, st, first, done, 10, outlier_d2)
         recent = []
         last_solve, pending = node_times[node], False
         if not known:
             _, joint = _covariances(hess, graph, first, done, st.lms.shape[0])
-            if full and _merge_duplicates(graph, st, joint[3:, 3:]):
+            if full and _merge_duplicates(graph, st, joint[_NS:, _NS:]):
                 hess = _gauss_newton(graph, st, first, done, 10, outlier_d2)
                 _, joint = _covariances(hess, graph, first, done, st.lms.shape[0])
     for k in range(done, graph.n):
-        st.poses[k] = _compose(st.poses[k - 1], graph.rel(k - 1, st.scale))
+        st.poses[k] = _compose(st.poses[k - 1], graph.rel(k - 1, st.scale, st.bias[k - 1]))
+        st.bias[k] = graph.bias_a[k - 1] * st.bias[k - 1]
     hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
     for _ in range(0 if known else 2):  # merge, associate again, solve: twice
         _, joint = _covariances(hess, graph, 1, graph.n, st.lms.shape[0])
-        _merge_duplicates(graph, st, joint[3:, 3:])
+        _merge_duplicates(graph, st, joint[_NS:, _NS:])
         _reassociate(graph, st, params)
         hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
     counts = np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0])
@@ -608,7 +695,8 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
               log.n_steps, graph.n, int(keep.sum()), runtime, st.iterations)
     return SmootherResult(np.asarray(log.times, dtype=np.float64), poses, st.lms[keep],
                           np.asarray(landmark_ids, dtype=np.int64), association,
-                          1.0 + st.scale, graph.n,
+                          1.0 + st.scale, np.asarray(node_times, dtype=np.float64),
+                          st.bias.copy(), graph.n,
                           st.iterations, runtime)
 
 

@@ -23,7 +23,12 @@ from acslam_gym.slam.evaluation import (
     write_tum,
 )
 from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam, simulate_robots
-from acslam_gym.slam.noise import estimate_noise, particles_for_heading_coverage, with_noise
+from acslam_gym.slam.noise import (
+    estimate_noise,
+    particles_for_heading_coverage,
+    turn_rate_noise_fit,
+    with_noise,
+)
 from acslam_gym.slam.params import DEFAULT_GATE_D2, p0_from_mahalanobis
 from acslam_gym.stats import detectable_difference
 
@@ -138,6 +143,71 @@ def test_estimate_noise_recovers_motion_noise_that_grows_with_the_motion():
     assert "var_dtheta_per_m" in est.summary()
     with pytest.raises(ValueError, match="model_horizon_s"):
         estimate_noise(log, model_horizon_s=-1.0)
+
+
+def _turn_rate_log(sd: float, tau: float, white_var: float, scale: float,
+                   truth_heading_sd: float = 0.0, n: int = 30000, dt: float = 0.02,
+                   seed: int = 0) -> SLAMLog:
+    """A log whose true turns are the odometry's times ``1 + scale`` plus a Gauss-Markov
+    turn-rate error (sd, tau) and white noise, its true headings optionally noisy."""
+    rng = np.random.default_rng(seed)
+    odo = np.column_stack([np.full(n, 0.004), np.zeros(n), rng.uniform(-0.01, 0.01, n)])
+    odo[5000:5500] = 0.0  # a pause: no motion, no error
+    a = math.exp(-dt / tau)
+    beta = np.zeros(n)
+    for t in range(1, n):
+        beta[t] = a * beta[t - 1] + sd * math.sqrt(1.0 - a * a) * rng.standard_normal()
+    moving = np.abs(odo).sum(axis=1) > 0.0
+    true_inc = odo.copy()
+    true_inc[:, 2] = odo[:, 2] * (1.0 + scale) + np.where(
+        moving, beta * dt + math.sqrt(white_var) * rng.standard_normal(n), 0.0)
+    poses = np.zeros((n + 1, 3))
+    for t in range(n):
+        poses[t + 1] = compose_poses(poses[t : t + 1], true_inc[t : t + 1])[0]
+    poses[:, 2] = wrap_angle(poses[:, 2] + truth_heading_sd * rng.standard_normal(n + 1))
+    return SLAMLog(odo, np.array([3]), np.array([1.0]), np.array([0.1]), np.array([0]), dt=dt,
+                   true_poses=poses, true_landmarks=np.array([[1.0, 0.5]]),
+                   true_landmark_ids=np.array([0]))
+
+
+def test_turn_rate_noise_fit_recovers_a_gauss_markov_process():
+    log = _turn_rate_log(0.03, 2.0, 1e-5, -0.04)
+    fit = turn_rate_noise_fit(log)
+    assert fit.sd == pytest.approx(0.03, rel=0.2)
+    assert fit.time_constant_s == pytest.approx(2.0, rel=0.35)
+    assert fit.white_var == pytest.approx(1e-5, rel=0.2)
+    assert fit.scale_error == pytest.approx(-0.04, abs=0.01)
+    assert fit.autocovariance[0] > fit.autocovariance[5] > fit.autocovariance[20] > 0.0
+    # White noise in the ground truth's headings (motion capture) reaches lag 1 only: the
+    # process is fitted as before, the white remainder takes the rest.
+    noisy = turn_rate_noise_fit(_turn_rate_log(0.03, 2.0, 1e-5, -0.04, truth_heading_sd=0.003))
+    assert noisy.sd == pytest.approx(fit.sd, rel=0.1)
+    assert noisy.time_constant_s == pytest.approx(fit.time_constant_s, rel=0.2)
+    # the truth's noise at both ends of a 10-step window, per step
+    assert noisy.white_var - fit.white_var == pytest.approx(2 * 0.003**2 / 10, rel=0.5)
+    # estimate_noise reports it and apply(motion_model=True) hands it to the smoother.
+    est = estimate_noise(log)
+    assert est.turn_rate_noise_sd == fit.sd
+    assert "turn-rate error" in est.summary() and "--turn-rate-noise" in est.command_line()
+    # (the log has one measurement: R set by hand)
+    p = replace(est, range_sd=0.1, bearing_sd=0.01).apply(SLAMParams.paper(), motion_model=True)
+    assert p.turn_rate_noise_sd == fit.sd
+    assert p.turn_rate_noise_time_constant_s == fit.time_constant_s
+    assert with_noise(p, motion_sd=(0.001, 0.001, 0.001)).turn_rate_noise_sd == 0.0
+
+
+def test_turn_rate_noise_fit_needs_truth_and_a_long_enough_log():
+    short = _turn_rate_log(0.03, 2.0, 0.0, 0.0, n=1000)
+    with pytest.raises(ValueError, match="windows of 0.2 s, too few for lags up to 6 s"):
+        turn_rate_noise_fit(short)
+    with pytest.raises(ValueError, match="max_lag_s must be > 0, got -1"):
+        turn_rate_noise_fit(short, max_lag_s=-1.0)
+    short.true_poses = None
+    with pytest.raises(ValueError, match="needs a log with true poses"):
+        turn_rate_noise_fit(short)
+    # estimate_noise still fits the rest of a short log
+    est = estimate_noise(_white_noise_log((1e-6, 1e-6, 1e-6), n=200))
+    assert est.turn_rate_noise_sd == 0.0 and est.var_dtheta > 0.0
 
 
 def test_estimate_noise_needs_ground_truth():
@@ -377,6 +447,19 @@ def test_replay_summary_only_and_population(sim_dir, tmp_path, capsys):
     assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--filter",
                         "acslam", "--population", "9", "3", "--out", str(tmp_path / "x")]) == 2
     assert "m_min must be <= m_max" in capsys.readouterr().err
+    # the smoother's turn-rate error process: set after --motion-noise, checked
+    out = tmp_path / "tr"
+    assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--robot", "1",
+                        "--filter", "smoother", "--max-steps", "1500", "--motion-noise",
+                        "0.001", "0.0003", "0.004", "--turn-rate-noise", "0.03", "2",
+                        "--summary-only", "--out", str(out)]) == 0
+    run = json.loads((out / "results.json").read_text())["runs"][0]
+    assert run["params"]["turn_rate_noise_sd"] == 0.03
+    assert run["params"]["turn_rate_noise_time_constant_s"] == 2.0
+    assert replay_main(["--format", "mrclam", "--dataset-dir", str(sim_dir), "--filter",
+                        "smoother", "--turn-rate-noise", "0.03", "0",
+                        "--out", str(tmp_path / "y")]) == 2
+    assert "turn_rate_noise_time_constant_s must be > 0 s" in capsys.readouterr().err
 
 
 def _turn_rate_errors(robot, dt: float) -> np.ndarray:

@@ -64,13 +64,17 @@ def test_presets():
      ("resample_ess_ratio", 1.5), ("grid_cell", 0.0), ("n_particles", 2.5),
      ("gate_probability", 1.0), ("gate_probability", 0.0), ("new_landmark_d2", 5.0),
      ("new_landmark_d2", float("inf")), ("existence_hit", float("nan")),
-     ("existence_miss", 0.0), ("existence_remove", 0.5), ("existence_max", -1.0)],
+     ("existence_miss", 0.0), ("existence_remove", 0.5), ("existence_max", -1.0),
+     ("turn_rate_noise_sd", -0.1), ("turn_rate_noise_time_constant_s", float("inf"))],
 )
 def test_validation_names_the_field(field, value):
     with pytest.raises(ValueError, match=f"SLAMParams.{field} .*got {value!r}"):
         SLAMParams(**{field: value})
     with pytest.raises(ValueError, match="m_min must be <= m_max"):
         SLAMParams(m_min=21)
+    with pytest.raises(ValueError, match="turn_rate_noise_time_constant_s must be > 0 s when "
+                                         "turn_rate_noise_sd is > 0 \\(0.03\\), got 0.0"):
+        SLAMParams(turn_rate_noise_sd=0.03)
 
 
 def test_association_gate_is_the_chi_square_quantile():

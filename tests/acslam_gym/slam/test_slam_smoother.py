@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from acslam_gym.scripts.replay import main as replay_main
 
+from acslam_gym.angles import wrap_angle
 from acslam_gym.slam import SLAMParams, load_mrclam_log
 from acslam_gym.slam.evaluation import compose_poses, dead_reckoning
 from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam
@@ -18,6 +19,7 @@ from acslam_gym.slam.smoother import (
     _robust_weights,
     odometry_factor,
     smooth_log,
+    turn_rate_jacobian,
 )
 
 SIM = MRCLAMSimConfig(duration_s=150.0, n_robots=1, measurement_rate=4.0)
@@ -44,6 +46,10 @@ def _rmse(poses, truth):
 def test_odometry_factor_composes_the_increments_and_matches_sampled_covariance(params):
     rng = np.random.default_rng(0)
     inc = np.column_stack([np.full(40, 0.05), np.zeros(40), np.full(40, 0.02)])
+    # With the turn-rate process the heading keeps only its per-step variance (0 here).
+    assert params.turn_rate_noise_sd == 0.0 and params.var_dtheta == 0.0
+    with_process = replace(params, turn_rate_noise_sd=0.03, turn_rate_noise_time_constant_s=2.0)
+    assert odometry_factor(inc, with_process)[1][2, 2] == pytest.approx(1e-6)
     rel, cov = odometry_factor(inc, params)
     pose = np.zeros((1, 3))
     for d in inc:
@@ -61,6 +67,46 @@ def test_odometry_factor_composes_the_increments_and_matches_sampled_covariance(
     sampled = np.cov(poses.T)
     # First-order propagation against the sampled spread: within 10 % on the diagonal.
     np.testing.assert_allclose(np.diag(cov), np.diag(sampled), rtol=0.1)
+
+
+def test_turn_rate_jacobian_matches_finite_differences():
+    inc = np.column_stack([np.full(30, 0.01), np.full(30, 0.001), np.linspace(-0.03, 0.03, 30)])
+    inc[10:14] = 0.0  # standing still: no turn from the error
+    dt, beta = 0.02, 1e-6
+
+    def rel(b):
+        pose = np.zeros((1, 3))
+        for d in inc:
+            moving = bool(np.any(d != 0.0))
+            pose = compose_poses(pose, (d + [0.0, 0.0, b * dt if moving else 0.0])[None])
+        return pose[0]
+
+    jac = turn_rate_jacobian(inc, dt)
+    np.testing.assert_allclose(jac, (rel(beta) - rel(-beta)) / (2 * beta), rtol=1e-5, atol=1e-9)
+    assert jac[2] == pytest.approx(26 * dt)
+
+
+def test_the_smoother_estimates_the_turn_rate_error_it_models(log, params):
+    # The recording's turn rate is off by a Gauss-Markov error (sd 0.03 rad/s, 2 s): what
+    # the smoother estimates at its nodes follows what the ground truth shows.
+    process = replace(params, turn_rate_noise_sd=0.03, turn_rate_noise_time_constant_s=2.0)
+    for known in (True, False):
+        res = smooth_log(log, replace(process, known_correspondence=known))
+        steps = np.searchsorted(log.times, res.node_times)
+        est, truth = [], []
+        for a, b, beta in zip(steps[:-1], steps[1:], res.turn_rate_error[:-1], strict=True):
+            odo = log.odometry[a:b]
+            if not np.all(np.abs(odo).sum(axis=1) > 0.0):
+                continue  # a node gap with a stop
+            err = wrap_angle(log.true_poses[b, 2] - log.true_poses[a, 2]
+                             - res.odometry_scale[1] * odo[:, 2].sum())
+            est.append(beta)
+            truth.append(err / ((b - a) * log.dt))
+        assert len(est) > 500
+        assert np.corrcoef(est, truth)[0, 1] > 0.6
+        assert 0.5 < np.std(est) / np.std(truth) < 1.2
+    off = smooth_log(log, params)
+    assert not off.turn_rate_error.any()
 
 
 def test_robust_weights_keep_inliers_and_cap_outliers():

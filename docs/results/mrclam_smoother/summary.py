@@ -1,7 +1,8 @@
 """Per-log summary of `acslam replay` results: logs at or below 0.30x odometry, runs above,
 median / worst / mean ratio, landmarks, aligned error and rotation, seconds per run.
 
-    python docs/results/mrclam_smoother/summary.py docs/results/mrclam_smoother/*/results.json
+    python docs/results/mrclam_smoother/summary.py docs/results/mrclam_smoother/*/results.json \
+        docs/results/mrclam_smoother/turn_rate/*/results.json
 """
 
 import json

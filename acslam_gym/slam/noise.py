@@ -317,7 +317,7 @@ def turn_rate_noise_fit(log: SLAMLog, window_s: float = 0.2, max_lag_s: float = 
         cov[lag] = float(np.mean(rate[: n - lag][both] * rate[lag:][both]))
     lags = np.arange(n_lags) * window
     use = (np.arange(n_lags) >= 2) & (cov > 0.0)
-    sd, tau = 0.0, 0.0
+    sd, tau, lag0 = 0.0, 0.0, 0.0  # lag0: the process's share of the lag-0 covariance
     if use.sum() >= 2:
         design = np.column_stack([np.ones(int(use.sum())), lags[use]]) * cov[use, None]
         intercept, slope = np.linalg.lstsq(design, np.log(cov[use]) * cov[use], rcond=None)[0]
@@ -325,7 +325,7 @@ def turn_rate_noise_fit(log: SLAMLog, window_s: float = 0.2, max_lag_s: float = 
             tau = -1.0 / float(slope)
             x = window / tau  # window means of the process: their exact covariances
             sd = math.sqrt(math.exp(intercept) / (2.0 * math.sinh(0.5 * x) / x) ** 2)
-    lag0 = sd * sd * 2.0 * (x - 1.0 + math.exp(-x)) / (x * x) if tau > 0.0 else 0.0
+            lag0 = sd * sd * 2.0 * (x - 1.0 + math.exp(-x)) / (x * x)
     white = max(cov[0] - lag0, 0.0) * window * window / k
     return TurnRateFit(float(sd), float(tau), float(white), scale, window, lags, cov)
 

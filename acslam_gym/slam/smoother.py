@@ -202,15 +202,16 @@ class _Graph:
         nodes = np.union1d(np.arange(0, t + 1, node_every), np.unique(log.obs_step) + 1)
         self.nodes = nodes[nodes <= t]
         self.n = int(self.nodes.size)
+        # the turn-rate error: a first-order Gauss-Markov process over the nodes, or none
+        sd, tau = params.turn_rate_noise_sd, params.turn_rate_noise_time_constant_s
         rels, covs, jac_scale, jac_bias = [], [], [], []
         for a, b in zip(self.nodes[:-1], self.nodes[1:], strict=True):
             rel, cov = odometry_factor(log.odometry[a:b], params)
             rels.append(rel)
             covs.append(cov)
             jac_scale.append(scale_jacobian(log.odometry[a:b]))
-            jac_bias.append(turn_rate_jacobian(log.odometry[a:b], log.dt))
-        # the turn-rate error: a first-order Gauss-Markov process over the nodes, or none
-        sd, tau = params.turn_rate_noise_sd, params.turn_rate_noise_time_constant_s
+            if sd > 0.0:
+                jac_bias.append(turn_rate_jacobian(log.odometry[a:b], log.dt))
         gaps = np.diff(self.nodes) * log.dt
         if sd > 0.0:
             self.jac_bias = np.array(jac_bias).reshape(-1, 3)

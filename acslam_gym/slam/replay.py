@@ -178,7 +178,9 @@ def _smoother_one(log: SLAMLog, params: SLAMParams, rpe_delta_m: float,
     particles = {"particles": None, "m_min": None, "m_max": None, "mean_particles": None}
     extra = {"smoother_nodes": result.n_nodes, "smoother_iterations": result.iterations,
              "observations_left_out": int((result.association < 0).sum()),
-             "odometry_scale": result.odometry_scale.tolist()}
+             "odometry_scale": result.odometry_scale.tolist(),
+             "smoother_hypothesis": result.hypothesis,
+             "smoother_hypothesis_scores": result.hypothesis_scores.tolist()}
     return _document(SMOOTHER, particles, log, params, log.n_steps, result.runtime_s, report,
                      trajectory, trajectory, extra)
 

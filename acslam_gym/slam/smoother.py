@@ -59,6 +59,18 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   solved, twice: duplicates are merged, every observation is associated again against the
   solved map, and the whole is solved again. Landmarks with fewer than
   ``min_observations`` observations are left out of the reported map.
+* **Two association hypotheses** (without known correspondence). Which post an
+  observation is taken for decides the map, and a wrong match after a long stretch on
+  odometry alone turns the rest of it. The association is run twice, under ``params``'
+  motion model and under the other one (:func:`alternative_motion_model`: the turn-rate
+  process :data:`HYPOTHESIS_TURN_RATE` when ``params`` have none, the white model when they
+  have one); the second solution is solved again under ``params``' model, and the one with
+  the lower score is kept. The score is -2 log of the hypothesis' posterior: the
+  robust cost plus :func:`landmark_penalty` per landmark and per observation left out (a
+  landmark's first observation is explained by the new-landmark density, every other one
+  by the measurement model). A duplicate lowers the cost but pays a landmark; a wrong match
+  pays in the cost of every measurement it strains (docs/results.md, "Two association
+  hypotheses, the likelier kept").
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
 a 600 s MRCLAM-like log takes seconds, not milliseconds as a filter does.
@@ -69,7 +81,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sps
@@ -101,6 +113,11 @@ AMBIGUITY_MARGIN = 4.0
 MERGE_DISTANCE = 1.0
 #: The variance (m^2) a new landmark has in the association's covariance until it is solved.
 _NEW_LANDMARK_VAR = 0.25
+#: The turn-rate process (sd rad/s, time constant s) of the second association hypothesis
+#: when the params have none: what :func:`acslam_gym.slam.noise.turn_rate_noise_fit`
+#: measures on the simulated MRCLAM-like recordings (docs/results.md, "Two association
+#: hypotheses").
+HYPOTHESIS_TURN_RATE = (0.03, 2.0)
 _NS = 4  # variables per node: x, y, heading and the odometry's turn-rate error
 
 
@@ -117,8 +134,12 @@ class SmootherResult:
     node_times: FloatArray  # (n_nodes,)
     turn_rate_error: FloatArray  # (n_nodes,): the odometry's turn-rate error (rad/s), or 0
     n_nodes: int
-    iterations: int  # Gauss-Newton iterations over the whole run
+    iterations: int  # Gauss-Newton iterations over the whole run (every hypothesis)
     runtime_s: float
+    #: (H,): the score (module docstring; lower is likelier) of each association
+    #: hypothesis run, params' own motion model first; empty with known correspondence
+    hypothesis_scores: FloatArray
+    hypothesis: int  # the kept one (0: params' own motion model)
 
 
 def _compose(a: FloatArray, d: FloatArray) -> FloatArray:
@@ -579,11 +600,14 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
                known_correspondence: bool | None = None, node_every: int = 10,
                window_s: float = 30.0, full_every_s: float = 60.0,
                solve_every_s: float = 1.0, outlier_d2: float = MATCH_D2,
-               min_observations: int = 3, max_iterations: int = 50) -> SmootherResult:
+               min_observations: int = 3, max_iterations: int = 50,
+               hypotheses: bool = True) -> SmootherResult:
     """The maximum a posteriori path and map of ``log`` (module docstring).
 
     ``known_correspondence`` defaults to ``params.known_correspondence``; with it the log
-    must carry ``obs_id``."""
+    must carry ``obs_id``. Without it and with ``hypotheses``, the association is run under
+    two motion models and the likelier solution is kept (module docstring, "Two association
+    hypotheses")."""
     params = SLAMParams() if params is None else params
     known = params.known_correspondence if known_correspondence is None else known_correspondence
     if known and log.obs_id is None:
@@ -597,13 +621,92 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
         raise ValueError(f"solve_every_s must be >= 0 s, got {solve_every_s!r}")
     start = time.perf_counter()
     graph = _Graph(log, params, node_every)
+    run = dict(node_every=node_every, window_s=window_s, full_every_s=full_every_s,
+               solve_every_s=solve_every_s, outlier_d2=outlier_d2,
+               max_iterations=max_iterations)
+    ids = np.unique(np.asarray(log.obs_id)) if known else None
+    st = _solve(log, graph, params, known, **run)
+    scores = [_association_score(graph, st, params, outlier_d2)] if not known else []
+    kept = 0
+    if not known and hypotheses:
+        other = alternative_motion_model(params)
+        alt = _solve(log, _Graph(log, other, node_every), other, False, **run)
+        # the other hypothesis' association, solved and scored under params' own model
+        cand = _State(alt.poses, np.zeros(graph.n), alt.scale, alt.lms, alt.assoc,
+                      np.ones(alt.assoc.size), alt.iterations)
+        _gauss_newton(graph, cand, 1, graph.n, max_iterations, outlier_d2, 1e-9)
+        scores.append(_association_score(graph, cand, params, outlier_d2))
+        if scores[1] < scores[0]:
+            cand.iterations += st.iterations
+            st, kept = cand, 1
+        else:
+            st.iterations += cand.iterations
+    counts = np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0])
+    keep = counts >= min_observations
+    landmark_ids = ids[keep] if known else np.arange(int(keep.sum()))
+    remap = np.full(st.lms.shape[0], -1, dtype=np.int64)
+    remap[keep] = np.arange(int(keep.sum()))
+    association = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
+    poses = _interpolate(log, graph, st.poses)
+    runtime = time.perf_counter() - start
+    _LOG.info("smoothed %d steps (%d nodes, %d landmarks, hypothesis %d of %d) in %.1f s, "
+              "%d iterations", log.n_steps, graph.n, int(keep.sum()), kept + 1,
+              max(len(scores), 1), runtime, st.iterations)
+    return SmootherResult(np.asarray(log.times, dtype=np.float64), poses, st.lms[keep],
+                          np.asarray(landmark_ids, dtype=np.int64), association,
+                          1.0 + st.scale, np.asarray(log.times[graph.nodes], dtype=np.float64),
+                          st.bias.copy(), graph.n,
+                          st.iterations, runtime, np.asarray(scores, dtype=np.float64), kept)
+
+
+def alternative_motion_model(params: SLAMParams) -> SLAMParams:
+    """The motion model of the second association hypothesis: ``params`` with the
+    turn-rate process of :data:`HYPOTHESIS_TURN_RATE` when they have none, without it
+    (the white model) when they have one."""
+    if params.turn_rate_noise_sd > 0.0:
+        return replace(params, turn_rate_noise_sd=0.0, turn_rate_noise_time_constant_s=0.0)
+    sd, tau = HYPOTHESIS_TURN_RATE
+    return replace(params, turn_rate_noise_sd=sd, turn_rate_noise_time_constant_s=tau)
+
+
+def _association_score(graph: _Graph, st: _State, params: SLAMParams,
+                      outlier_d2: float = MATCH_D2) -> float:
+    """-2 log of a solved association hypothesis' posterior, up to a constant shared by
+    the hypotheses of one log: the robust cost (priors, odometry, each measurement's
+    squared Mahalanobis distance capped at ``outlier_d2``) plus
+    :func:`landmark_penalty` for every landmark and every observation left out."""
+    res, _, sel, d2 = graph.residuals(st.poses, st.bias, st.scale, st.lms, st.assoc, st.w,
+                                      1, graph.n, jacobian=False)
+    weighted = st.w[sel] * d2
+    cost = float(res @ res) - float(weighted.sum()) + float(np.minimum(d2, outlier_d2).sum())
+    used = np.unique(st.assoc[st.assoc >= 0]).size
+    left = int((st.assoc < 0).sum())
+    return cost + landmark_penalty(params) * (used + left)
+
+
+def landmark_penalty(params: SLAMParams) -> float:
+    """What one landmark (or one observation left out) costs in a hypothesis' score: -2 log
+    of the ratio between the density of a landmark anywhere in the view (``1 /
+    (max_range fov)``, the new-landmark density of the association) and the measurement
+    model's peak density ``1 / (2 pi sd_range sd_bearing)``: the first observation of a
+    landmark is explained by the former, every other one by the latter."""
+    peak = 2.0 * math.pi * math.sqrt(params.var_range * params.var_bearing)
+    return 2.0 * (math.log(params.max_range * params.fov) - math.log(peak))
+
+
+def _solve(log: SLAMLog, graph: _Graph, params: SLAMParams, known: bool, *, node_every: int,
+           window_s: float, full_every_s: float, solve_every_s: float, outlier_d2: float,
+           max_iterations: int) -> _State:
+    """One pass of the smoother over ``log`` (module docstring): the incremental solves
+    with the association, the solve over everything and, without known correspondence,
+    the merge, re-association and solve twice; the final state."""
     n_obs = graph.obs_r.size
     if known:
         ids, assoc = np.unique(np.asarray(log.obs_id), return_inverse=True)
         assoc = assoc.astype(np.int64)
         lms = np.full((ids.size, 2), np.nan)
     else:
-        ids, assoc, lms = None, np.full(n_obs, -1, dtype=np.int64), np.zeros((0, 2))
+        assoc, lms = np.full(n_obs, -1, dtype=np.int64), np.zeros((0, 2))
     st = _State(np.empty((graph.n, 3)), np.zeros(graph.n), np.zeros(2), lms,
                 np.full(n_obs, -1, dtype=np.int64), np.ones(n_obs))
     st.poses[0] = graph.x0
@@ -684,21 +787,7 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
         _merge_duplicates(graph, st, joint[_NS:, _NS:])
         _reassociate(graph, st, params)
         hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
-    counts = np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0])
-    keep = counts >= min_observations
-    landmark_ids = ids[keep] if known else np.arange(int(keep.sum()))
-    remap = np.full(st.lms.shape[0], -1, dtype=np.int64)
-    remap[keep] = np.arange(int(keep.sum()))
-    association = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
-    poses = _interpolate(log, graph, st.poses)
-    runtime = time.perf_counter() - start
-    _LOG.info("smoothed %d steps (%d nodes, %d landmarks) in %.1f s, %d iterations",
-              log.n_steps, graph.n, int(keep.sum()), runtime, st.iterations)
-    return SmootherResult(np.asarray(log.times, dtype=np.float64), poses, st.lms[keep],
-                          np.asarray(landmark_ids, dtype=np.int64), association,
-                          1.0 + st.scale, np.asarray(node_times, dtype=np.float64),
-                          st.bias.copy(), graph.n,
-                          st.iterations, runtime)
+    return st
 
 
 def _interpolate(log: SLAMLog, graph: _Graph, node_poses: FloatArray) -> FloatArray:

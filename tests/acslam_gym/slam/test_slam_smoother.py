@@ -15,8 +15,15 @@ from acslam_gym.slam import SLAMParams, load_mrclam_log
 from acslam_gym.slam.evaluation import compose_poses, dead_reckoning
 from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam
 from acslam_gym.slam.smoother import (
+    HYPOTHESIS_TURN_RATE,
     MATCH_D2,
+    _association_score,
+    _gauss_newton,
+    _Graph,
     _robust_weights,
+    _State,
+    alternative_motion_model,
+    landmark_penalty,
     odometry_factor,
     smooth_log,
     turn_rate_jacobian,
@@ -156,12 +163,66 @@ def test_own_association_finds_the_landmarks_and_keeps_them_apart(log, params):
         purity = np.bincount(ids).max() / ids.size
         assert purity > 0.95, (k, np.unique(ids, return_counts=True))
     # Every post the log sees ten times or more is in the map; a post may be mapped twice
-    # (docs/results.md: the smoother's duplicates), never more than 4 extra here.
+    # (docs/results.md: the smoother's duplicates), never three times.
     ids, seen = np.unique(true_ids, return_counts=True)
-    found = {int(np.bincount(true_ids[res.association == k]).argmax())
-             for k in range(res.landmarks.shape[0])}
-    assert set(ids[seen >= 10].tolist()) <= found
-    assert res.landmarks.shape[0] <= int((seen >= 3).sum()) + 4
+    owner = [int(np.bincount(true_ids[res.association == k]).argmax())
+             for k in range(res.landmarks.shape[0])]
+    assert set(ids[seen >= 10].tolist()) <= set(owner)
+    assert max(owner.count(i) for i in owner) <= 2
+
+
+def test_two_association_hypotheses_keep_the_likelier(log, params):
+    one = smooth_log(log, params, hypotheses=False)
+    both = smooth_log(log, params)
+    assert one.hypothesis_scores.shape == (1,) and one.hypothesis == 0
+    assert both.hypothesis_scores.shape == (2,)
+    # The first hypothesis is the single run; the kept one is the lower score.
+    assert both.hypothesis_scores[0] == one.hypothesis_scores[0]
+    assert both.hypothesis == int(np.argmin(both.hypothesis_scores))
+    odo = _rmse(dead_reckoning(log), log.true_poses)
+    assert _rmse(both.poses, log.true_poses) < 0.3 * odo
+    assert both.iterations > one.iterations  # it counts both runs
+    # With ids there is nothing to choose.
+    ids = smooth_log(log, replace(params, known_correspondence=True))
+    assert ids.hypothesis_scores.size == 0 and ids.hypothesis == 0
+
+
+def test_the_second_hypothesis_toggles_the_turn_rate_process(params):
+    assert params.turn_rate_noise_sd == 0.0
+    on = alternative_motion_model(params)
+    assert (on.turn_rate_noise_sd, on.turn_rate_noise_time_constant_s) == HYPOTHESIS_TURN_RATE
+    off = alternative_motion_model(replace(params, turn_rate_noise_sd=0.05,
+                                           turn_rate_noise_time_constant_s=3.0))
+    assert off.turn_rate_noise_sd == 0.0
+    assert off.var_range == params.var_range and off.max_range == params.max_range
+
+
+def test_the_score_prefers_the_true_association_to_a_split_a_wrong_merge_and_gaps(log, params):
+    # The true association (the log's ids), solved: mapping one post twice, merging two
+    # posts or leaving observations out each score worse (higher).
+    res = smooth_log(log, replace(params, known_correspondence=True))
+    graph = _Graph(log, params, 10)
+
+    def solved(assoc, lms):
+        st = _State(res.poses[graph.nodes].copy(), np.zeros(graph.n), res.odometry_scale - 1.0,
+                    lms.copy(), assoc.copy(), np.ones(assoc.size))
+        _gauss_newton(graph, st, 1, graph.n, 50, MATCH_D2, 1e-9)
+        return _association_score(graph, st, params)
+
+    truth = solved(res.association, res.landmarks)
+    counts = np.bincount(res.association[res.association >= 0])
+    big, second = np.argsort(counts)[::-1][:2]
+    split = res.association.copy()
+    rows = np.flatnonzero(split == big)
+    split[rows[rows.size // 2:]] = res.landmarks.shape[0]
+    assert solved(split, np.vstack([res.landmarks, res.landmarks[big]])) > truth
+    merged = np.where(res.association == second, big, res.association)
+    assert solved(merged, res.landmarks) > truth + 100.0
+    gaps = res.association.copy()
+    gaps[rows[::10]] = -1
+    assert solved(gaps, res.landmarks) > truth
+    # A landmark costs what its first observation's density says: about the gate here.
+    assert landmark_penalty(params) == pytest.approx(13.74, abs=0.01)
 
 
 def test_outliers_barely_move_the_estimate(params):

@@ -73,7 +73,8 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   hypotheses, the likelier kept").
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
-a 600 s MRCLAM-like log takes seconds, not milliseconds as a filter does.
+a 600 s MRCLAM-like log takes 5-10 s with known correspondence and about 45 s with two
+association hypotheses, where a filter takes well under a second a log.
 """
 
 from __future__ import annotations
@@ -116,7 +117,7 @@ _NEW_LANDMARK_VAR = 0.25
 #: The turn-rate process (sd rad/s, time constant s) of the second association hypothesis
 #: when the params have none: what :func:`acslam_gym.slam.noise.turn_rate_noise_fit`
 #: measures on the simulated MRCLAM-like recordings (docs/results.md, "Two association
-#: hypotheses").
+#: hypotheses, the likelier kept").
 HYPOTHESIS_TURN_RATE = (0.03, 2.0)
 _NS = 4  # variables per node: x, y, heading and the odometry's turn-rate error
 

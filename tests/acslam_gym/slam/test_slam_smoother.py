@@ -45,6 +45,12 @@ def params():
     return SLAMParams.mrclam()
 
 
+@pytest.fixture(scope="module")
+def own(log, params):
+    """The smoother with its own association and the preset (two hypotheses), run once."""
+    return smooth_log(log, params)
+
+
 def _rmse(poses, truth):
     d = np.hypot(*(poses[:, :2] - truth[:, :2]).T)
     return float(np.sqrt(np.mean(d * d)))
@@ -93,7 +99,7 @@ def test_turn_rate_jacobian_matches_finite_differences():
     assert jac[2] == pytest.approx(26 * dt)
 
 
-def test_the_smoother_estimates_the_turn_rate_error_it_models(log, params):
+def test_the_smoother_estimates_the_turn_rate_error_it_models(log, params, own):
     # The recording's turn rate is off by a Gauss-Markov error (sd 0.03 rad/s, 2 s): what
     # the smoother estimates at its nodes follows what the ground truth shows.
     process = replace(params, turn_rate_noise_sd=0.03, turn_rate_noise_time_constant_s=2.0)
@@ -112,8 +118,7 @@ def test_the_smoother_estimates_the_turn_rate_error_it_models(log, params):
         assert len(est) > 500
         assert np.corrcoef(est, truth)[0, 1] > 0.6
         assert 0.5 < np.std(est) / np.std(truth) < 1.2
-    off = smooth_log(log, params)
-    assert not off.turn_rate_error.any()
+    assert not own.turn_rate_error.any()
 
 
 def test_robust_weights_keep_inliers_and_cap_outliers():
@@ -149,8 +154,8 @@ def test_smoother_with_ids_is_far_better_than_odometry_and_deterministic(log, pa
     np.testing.assert_array_equal(a.landmarks, b.landmarks)
 
 
-def test_own_association_finds_the_landmarks_and_keeps_them_apart(log, params):
-    res = smooth_log(log, params)
+def test_own_association_finds_the_landmarks_and_keeps_them_apart(log, params, own):
+    res = own
     assert params.known_correspondence is False
     odo = _rmse(dead_reckoning(log), log.true_poses)
     assert _rmse(res.poses, log.true_poses) < 0.3 * odo
@@ -171,9 +176,9 @@ def test_own_association_finds_the_landmarks_and_keeps_them_apart(log, params):
     assert max(owner.count(i) for i in owner) <= 2
 
 
-def test_two_association_hypotheses_keep_the_likelier(log, params):
+def test_two_association_hypotheses_keep_the_likelier(log, params, own):
     one = smooth_log(log, params, hypotheses=False)
-    both = smooth_log(log, params)
+    both = own
     assert one.hypothesis_scores.shape == (1,) and one.hypothesis == 0
     assert both.hypothesis_scores.shape == (2,)
     # The first hypothesis is the single run; the kept one is the lower score.

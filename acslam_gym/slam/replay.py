@@ -180,7 +180,9 @@ def _smoother_one(log: SLAMLog, params: SLAMParams, rpe_delta_m: float,
              "observations_left_out": int((result.association < 0).sum()),
              "odometry_scale": result.odometry_scale.tolist(),
              "smoother_hypothesis": result.hypothesis,
-             "smoother_hypothesis_scores": result.hypothesis_scores.tolist()}
+             "smoother_hypothesis_scores": result.hypothesis_scores.tolist(),
+             "smoother_loop_closures": result.loop_closures,
+             "smoother_score": None if math.isnan(result.score) else result.score}
     return _document(SMOOTHER, particles, log, params, log.n_steps, result.runtime_s, report,
                      trajectory, trajectory, extra)
 

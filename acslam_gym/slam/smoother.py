@@ -71,6 +71,21 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   by the measurement model). A duplicate lowers the cost but pays a landmark; a wrong match
   pays in the cost of every measurement it strains (docs/results.md, "Two association
   hypotheses, the likelier kept").
+* **Missed loop closures** (without known correspondence). After a long stretch on
+  odometry alone the robot can come back to posts it mapped before with its heading some
+  degrees off, and map them a second time in the turned frame: a part of the map mapped
+  twice, which no gate on single landmarks catches (the copies lie metres apart). The kept
+  solution is searched for rigid copies (:func:`_rigid_copies`: later landmarks that one
+  rigid transform brings within ``LOOP_TOLERANCE`` of earlier ones no step saw them
+  with, at least three pairs, found by trying the transform of every two pairs whose
+  distances agree and refined by least squares over its pairs). For each of up to three
+  distinct copies, the path after the stretch where the frame turned and the landmarks
+  first seen after it are moved by the transform, the turn spread over that stretch as the
+  odometry's heading variance grows (:func:`_apply_copy`; of the stretches :func:`_ramps`
+  names, the one cheapest under the robust cost), the copies are merged into their
+  originals, and the whole is solved, merged, associated again and solved. A closure is
+  kept when it lowers the score; up to three in turn (docs/results.md, "Missed loop
+  closures: a map mapped twice").
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
 a 600 s MRCLAM-like log takes 5-10 s with known correspondence and about 45 s with two
@@ -119,6 +134,9 @@ _NEW_LANDMARK_VAR = 0.25
 #: measures on the simulated MRCLAM-like recordings (docs/results.md, "Two association
 #: hypotheses, the likelier kept").
 HYPOTHESIS_TURN_RATE = (0.03, 2.0)
+#: Distance (m) within which a landmark and its copy must agree under one rigid transform
+#: for a missed loop closure (:func:`_rigid_copies`).
+LOOP_TOLERANCE = 0.5
 _NS = 4  # variables per node: x, y, heading and the odometry's turn-rate error
 
 
@@ -141,6 +159,11 @@ class SmootherResult:
     #: hypothesis run, params' own motion model first; empty with known correspondence
     hypothesis_scores: FloatArray
     hypothesis: int  # the kept one (0: params' own motion model)
+    #: missed loop closures made after the hypotheses (module docstring), each lowering
+    #: the score; 0 with known correspondence
+    loop_closures: int = 0
+    #: the score of the returned solution (nan with known correspondence)
+    score: float = math.nan
 
 
 def _compose(a: FloatArray, d: FloatArray) -> FloatArray:
@@ -602,13 +625,14 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
                window_s: float = 30.0, full_every_s: float = 60.0,
                solve_every_s: float = 1.0, outlier_d2: float = MATCH_D2,
                min_observations: int = 3, max_iterations: int = 50,
-               hypotheses: bool = True) -> SmootherResult:
+               hypotheses: bool = True, loop_closure: bool = True) -> SmootherResult:
     """The maximum a posteriori path and map of ``log`` (module docstring).
 
     ``known_correspondence`` defaults to ``params.known_correspondence``; with it the log
     must carry ``obs_id``. Without it and with ``hypotheses``, the association is run under
     two motion models and the likelier solution is kept (module docstring, "Two association
-    hypotheses")."""
+    hypotheses"); with ``loop_closure``, missed loop closures are then made where they lower
+    the score (module docstring, "Missed loop closures")."""
     params = SLAMParams() if params is None else params
     known = params.known_correspondence if known_correspondence is None else known_correspondence
     if known and log.obs_id is None:
@@ -642,6 +666,10 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
             st, kept = cand, 1
         else:
             st.iterations += cand.iterations
+    score, closures = (scores[kept] if scores else math.nan), 0
+    if not known and loop_closure:
+        st, score, closures = _close_loops(graph, st, params, outlier_d2, max_iterations,
+                                           score)
     counts = np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0])
     keep = counts >= min_observations
     landmark_ids = ids[keep] if known else np.arange(int(keep.sum()))
@@ -650,14 +678,15 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
     association = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
     poses = _interpolate(log, graph, st.poses)
     runtime = time.perf_counter() - start
-    _LOG.info("smoothed %d steps (%d nodes, %d landmarks, hypothesis %d of %d) in %.1f s, "
-              "%d iterations", log.n_steps, graph.n, int(keep.sum()), kept + 1,
-              max(len(scores), 1), runtime, st.iterations)
+    _LOG.info("smoothed %d steps (%d nodes, %d landmarks, hypothesis %d of %d, %d loop "
+              "closures) in %.1f s, %d iterations", log.n_steps, graph.n, int(keep.sum()),
+              kept + 1, max(len(scores), 1), closures, runtime, st.iterations)
     return SmootherResult(np.asarray(log.times, dtype=np.float64), poses, st.lms[keep],
                           np.asarray(landmark_ids, dtype=np.int64), association,
                           1.0 + st.scale, np.asarray(log.times[graph.nodes], dtype=np.float64),
                           st.bias.copy(), graph.n,
-                          st.iterations, runtime, np.asarray(scores, dtype=np.float64), kept)
+                          st.iterations, runtime, np.asarray(scores, dtype=np.float64), kept,
+                          closures, score)
 
 
 def alternative_motion_model(params: SLAMParams) -> SLAMParams:
@@ -816,3 +845,205 @@ def _interpolate(log: SLAMLog, graph: _Graph, node_poses: FloatArray) -> FloatAr
             chain[:, 2] = wrap_angle(chain[:, 2])
         out[a:b] = np.asarray(chain)
     return out
+
+
+def _landmark_steps(graph: _Graph, st: _State) -> tuple[IntArray, FloatArray]:
+    """The first node that observed each landmark and which landmark pairs one step
+    observed together, (L,) and (L, L) bool."""
+    n_lm = st.lms.shape[0]
+    obs = st.assoc >= 0
+    node_of, lm_of = graph.obs_node[obs], st.assoc[obs]
+    first = np.full(n_lm, graph.n, dtype=np.int64)
+    np.minimum.at(first, lm_of, node_of)
+    together = np.zeros((n_lm, n_lm), dtype=bool)
+    order = np.argsort(node_of, kind="stable")
+    node_of, lm_of = node_of[order], lm_of[order]
+    cuts = np.flatnonzero(np.diff(node_of)) + 1
+    for group in np.split(lm_of, cuts):
+        together[np.ix_(group, group)] = True
+    return first, together
+
+
+def _rigid_copies(lms: FloatArray, first: IntArray, together: FloatArray,
+                  tolerance: float = LOOP_TOLERANCE, min_pairs: int = 3,
+                  max_proposals: int = 3) -> list[tuple[FloatArray, list[tuple[int, int]]]]:
+    """Rigid transforms that map landmarks mapped later onto landmarks mapped earlier that
+    no step observed with them: a part of the map mapped twice in two frames (a missed loop
+    closure). Each proposal is (rotation angle, translation) with its one-to-one pairs
+    (earlier, later); found by taking every two candidate pairs whose distances agree
+    within ``tolerance`` and counting the pairs the transform they define brings within
+    ``tolerance``, refined by least squares over its pairs. A proposal that shares half its
+    pairs with a better one is the same copy and left out."""
+    ii, jj = np.nonzero((first[:, None] < first[None, :]) & ~together)
+    if ii.size < min_pairs:
+        return []
+    a, b = lms[ii], lms[jj]
+    p, q = np.triu_indices(ii.size, 1)
+    d_a = np.hypot(*(a[p] - a[q]).T)
+    d_b = np.hypot(*(b[p] - b[q]).T)
+    ok = ((np.abs(d_a - d_b) < tolerance) & (d_a > 2.0 * tolerance)
+          & (ii[p] != ii[q]) & (jj[p] != jj[q]) & (ii[p] != jj[q]) & (jj[p] != ii[q]))
+    p, q = p[ok], q[ok]
+    if p.size == 0:
+        return []
+    va, vb = a[p] - a[q], b[p] - b[q]
+    phi = np.arctan2(va[:, 1], va[:, 0]) - np.arctan2(vb[:, 1], vb[:, 0])
+    c, s = np.cos(phi), np.sin(phi)
+    mid_a, mid_b = 0.5 * (a[p] + a[q]), 0.5 * (b[p] + b[q])
+    tx = mid_a[:, 0] - (c * mid_b[:, 0] - s * mid_b[:, 1])
+    ty = mid_a[:, 1] - (s * mid_b[:, 0] + c * mid_b[:, 1])
+    counts = np.zeros(p.size, dtype=np.int64)
+    for lo in range(0, p.size, 2048):
+        sl = slice(lo, lo + 2048)
+        mx = c[sl, None] * b[None, :, 0] - s[sl, None] * b[None, :, 1] + tx[sl, None]
+        my = s[sl, None] * b[None, :, 0] + c[sl, None] * b[None, :, 1] + ty[sl, None]
+        counts[sl] = (np.hypot(mx - a[None, :, 0], my - a[None, :, 1]) < tolerance).sum(1)
+    def pairs_under(transform: FloatArray) -> list[tuple[int, int]]:
+        """One-to-one pairs within ``tolerance`` under ``transform``, closest first."""
+        moved = _rotate_points(b, transform)
+        err = np.hypot(moved[:, 0] - a[:, 0], moved[:, 1] - a[:, 1])
+        pairs: list[tuple[int, int]] = []
+        used: set[int] = set()
+        for m in np.argsort(err, kind="stable"):
+            if err[m] >= tolerance:
+                break
+            if ii[m] in used or jj[m] in used:
+                continue
+            used |= {int(ii[m]), int(jj[m])}
+            pairs.append((int(ii[m]), int(jj[m])))
+        return pairs
+
+    out: list[tuple[FloatArray, list[tuple[int, int]]]] = []
+    seen: list[frozenset] = []
+    for k in np.argsort(-counts, kind="stable"):
+        if counts[k] < min_pairs or len(out) == max_proposals:
+            break
+        transform = np.array([phi[k], tx[k], ty[k]])
+        pairs = pairs_under(transform)
+        if len(pairs) >= 2:  # refined by least squares over its pairs, then paired again
+            i, j = np.array(pairs).T
+            transform = _fit_rigid(lms[i], lms[j])
+            pairs = pairs_under(transform)
+        key = frozenset(pairs)
+        if len(pairs) < min_pairs or any(2 * len(key & other) >= len(key) for other in seen):
+            continue  # too few pairs, or mostly those of a better proposal
+        seen.append(key)
+        out.append((transform, pairs))
+    return out
+
+
+def _rotate_points(points: FloatArray, transform: FloatArray) -> FloatArray:
+    """``points`` (N, 2) under the rigid transform (angle, x, y)."""
+    c, s = math.cos(transform[0]), math.sin(transform[0])
+    return np.column_stack([c * points[:, 0] - s * points[:, 1] + transform[1],
+                            s * points[:, 0] + c * points[:, 1] + transform[2]])
+
+
+def _fit_rigid(a: FloatArray, b: FloatArray) -> FloatArray:
+    """The rigid transform (angle, x, y) that brings ``b`` closest to ``a`` in least
+    squares (the 2-D Kabsch / Umeyama fit without scale)."""
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    h = (b - cb).T @ (a - ca)
+    phi = math.atan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1])
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([phi, ca[0] - (c * cb[0] - s * cb[1]), ca[1] - (s * cb[0] + c * cb[1])])
+
+
+def _apply_copy(graph: _Graph, st: _State, transform: FloatArray, pairs: list[tuple[int, int]],
+                first: IntArray, ramp: tuple[int, int]) -> _State:
+    """``st`` with the nodes from ``ramp[1]`` on and the landmarks first seen there moved by
+    ``transform``, each later landmark of ``pairs`` merged into its earlier one, and the
+    nodes of ``ramp[0] .. ramp[1]`` turned about the transform's pivot by a part of its
+    angle that grows with the odometry's heading variance along the ramp (the heading
+    error of a stretch on odometry alone builds up where the odometry is least sure: in
+    the turns)."""
+    phi, tx, ty = transform
+    lo, hi = ramp
+    cum = np.r_[0.0, np.cumsum(graph.covs[:, 2, 2])]  # heading variance up to each node
+    frac = np.clip((cum - cum[lo]) / max(cum[hi] - cum[lo], 1e-300), 0.0, 1.0)
+    frac[:lo + 1], frac[hi:] = 0.0, 1.0
+    poses, lms = st.poses.copy(), st.lms.copy()
+    c, s = math.cos(phi), math.sin(phi)
+    on = frac > 0.0  # the nodes before the ramp stay as they are
+    if abs(phi) > 1e-6:  # a turn about the pivot, the fixed point of the transform
+        pivot = np.linalg.solve(np.array([[1.0 - c, s], [-s, 1.0 - c]]), np.array([tx, ty]))
+        ang = frac[on] * phi
+        ca, sa = np.cos(ang), np.sin(ang)
+        x, y = poses[on, 0] - pivot[0], poses[on, 1] - pivot[1]
+        poses[on, 0], poses[on, 1] = ca * x - sa * y + pivot[0], sa * x + ca * y + pivot[1]
+        poses[on, 2] = wrap_angle(poses[on, 2] + ang)
+    else:  # a shift
+        poses[on, 0] += frac[on] * tx
+        poses[on, 1] += frac[on] * ty
+    moved = first >= hi
+    lms[moved] = _rotate_points(lms[moved], transform)
+    assoc = st.assoc.copy()
+    gone = np.zeros(lms.shape[0], dtype=bool)
+    for i, j in pairs:
+        assoc[assoc == j] = i
+        gone[j] = True
+    remap = np.cumsum(~gone) - 1
+    assoc = np.where(assoc >= 0, remap[np.maximum(assoc, 0)], -1)
+    return _State(poses, st.bias.copy(), st.scale.copy(), lms[~gone], assoc,
+                  np.ones(assoc.size), st.iterations)
+
+
+def _ramps(graph: _Graph, st: _State, pairs: list[tuple[int, int]], first: IntArray
+           ) -> list[tuple[int, int]]:
+    """Where the frame may have turned between a rigid copy and its original: for every
+    node that first saw a landmark after the first original and up to the last copy, the
+    stretch from the last node before it that saw an original."""
+    originals = np.array([i for i, _ in pairs])
+    later = np.array([j for _, j in pairs])
+    start = int(first[originals].min())
+    births = np.unique(first[(first > start) & (first <= first[later].max())])
+    seen = np.sort(graph.obs_node[np.isin(st.assoc, originals)])
+    out = set()
+    for b in births:
+        k = np.searchsorted(seen, b) - 1
+        out.add((int(seen[k]) if k >= 0 else start, int(b)))
+    return sorted(out)
+
+
+def _close_loops(graph: _Graph, st: _State, params: SLAMParams, outlier_d2: float,
+                 max_iterations: int, score: float, rounds: int = 3
+                 ) -> tuple[_State, float, int]:
+    """Missed loop closures (module docstring): for each rigid copy
+    (:func:`_rigid_copies`), the path from the cheapest stretch (:func:`_ramps`) on and
+    the copy moved onto the original (:func:`_apply_copy`), solved, merged, associated
+    again and solved; the closure that lowers ``score`` most kept, up to ``rounds`` in
+    turn; the solution, its score and the number of closures made."""
+    base, spent, closures = st.iterations, 0, 0
+    for _ in range(rounds):
+        first, together = _landmark_steps(graph, st)
+        best, best_score = None, score
+        for transform, pairs in _rigid_copies(st.lms, first, together):
+            ramps = _ramps(graph, st, pairs, first)
+            if not ramps:
+                continue
+            costs = []
+            for ramp in ramps:
+                cand = _apply_copy(graph, st, transform, pairs, first, ramp)
+                res, _, _, d2 = graph.residuals(cand.poses, cand.bias, cand.scale, cand.lms,
+                                                cand.assoc, cand.w, 1, graph.n,
+                                                jacobian=False)
+                costs.append(float(res @ res) - float(d2.sum())
+                             + float(np.minimum(d2, outlier_d2).sum()))
+            cand = _apply_copy(graph, st, transform, pairs, first, ramps[int(np.argmin(costs))])
+            hess = _gauss_newton(graph, cand, 1, graph.n, max_iterations, outlier_d2, 1e-9)
+            for _ in range(2):
+                _, joint = _covariances(hess, graph, 1, graph.n, cand.lms.shape[0])
+                _merge_duplicates(graph, cand, joint[_NS:, _NS:])
+                _reassociate(graph, cand, params)
+                hess = _gauss_newton(graph, cand, 1, graph.n, max_iterations, outlier_d2, 1e-9)
+            cand_score = _association_score(graph, cand, params, outlier_d2)
+            _LOG.debug("loop closure: %d pairs, turn %.1f deg: score %.1f against %.1f",
+                       len(pairs), math.degrees(transform[0]), cand_score, score)
+            spent += cand.iterations - st.iterations
+            if cand_score < best_score:
+                best, best_score = cand, cand_score
+        if best is None:
+            break
+        st, score, closures = best, best_score, closures + 1
+    st.iterations = base + spent  # every candidate's solves
+    return st, score, closures

@@ -17,9 +17,14 @@ from acslam_gym.slam.mrclam_sim import MRCLAMSimConfig, simulate_mrclam
 from acslam_gym.slam.smoother import (
     HYPOTHESIS_TURN_RATE,
     MATCH_D2,
+    _apply_copy,
     _association_score,
+    _close_loops,
     _gauss_newton,
     _Graph,
+    _interpolate,
+    _landmark_steps,
+    _rigid_copies,
     _robust_weights,
     _State,
     alternative_motion_model,
@@ -177,19 +182,26 @@ def test_own_association_finds_the_landmarks_and_keeps_them_apart(log, params, o
 
 
 def test_two_association_hypotheses_keep_the_likelier(log, params, own):
-    one = smooth_log(log, params, hypotheses=False)
+    one = smooth_log(log, params, hypotheses=False, loop_closure=False)
     both = own
     assert one.hypothesis_scores.shape == (1,) and one.hypothesis == 0
+    assert one.loop_closures == 0 and one.score == one.hypothesis_scores[0]
     assert both.hypothesis_scores.shape == (2,)
-    # The first hypothesis is the single run; the kept one is the lower score.
+    # The first hypothesis is the single run; the kept one is the lower score, and a loop
+    # closure is only made when it lowers it further.
     assert both.hypothesis_scores[0] == one.hypothesis_scores[0]
     assert both.hypothesis == int(np.argmin(both.hypothesis_scores))
+    if both.loop_closures:
+        assert both.score < both.hypothesis_scores.min()
+    else:
+        assert both.score == both.hypothesis_scores.min()
     odo = _rmse(dead_reckoning(log), log.true_poses)
     assert _rmse(both.poses, log.true_poses) < 0.3 * odo
     assert both.iterations > one.iterations  # it counts both runs
     # With ids there is nothing to choose.
     ids = smooth_log(log, replace(params, known_correspondence=True))
     assert ids.hypothesis_scores.size == 0 and ids.hypothesis == 0
+    assert ids.loop_closures == 0 and math.isnan(ids.score)
 
 
 def test_the_second_hypothesis_toggles_the_turn_rate_process(params):
@@ -228,6 +240,102 @@ def test_the_score_prefers_the_true_association_to_a_split_a_wrong_merge_and_gap
     assert solved(gaps, res.landmarks) > truth
     # A landmark costs what its first observation's density says: about the gate here.
     assert landmark_penalty(params) == pytest.approx(13.74, abs=0.01)
+
+
+def _rotate(points, phi, t):
+    c, s = math.cos(phi), math.sin(phi)
+    return points @ np.array([[c, s], [-s, c]]) + np.asarray(t)
+
+
+def test_rigid_copies_find_a_map_mapped_twice_in_a_turned_frame():
+    # Twelve posts on a 3 m grid, mapped first and seen together; six of them mapped again
+    # later in a frame turned by 30 deg and shifted, with 5 cm errors; one step observed a
+    # seventh together with its original (two landmarks, never a copy).
+    rng = np.random.default_rng(0)
+    grid = np.stack(np.meshgrid(np.arange(4.0), np.arange(3.0)), axis=-1).reshape(-1, 2)
+    original = 3.0 * grid + rng.uniform(-0.5, 0.5, (12, 2))
+    phi, t = math.radians(30.0), (1.5, -0.8)
+    copies = _rotate(original[:6], -phi, (0.0, 0.0))
+    copies = _rotate(copies, 0.0, -_rotate(np.array([t]), -phi, (0.0, 0.0))[0])
+    copies += rng.normal(0.0, 0.05, copies.shape)
+    lms = np.vstack([original, copies, original[6:7] + 0.02])
+    first = np.r_[np.arange(12), 100 + np.arange(7)]
+    together = np.eye(19, dtype=bool)
+    together[:12, :12] = together[12:, 12:] = True
+    together[6, 18] = together[18, 6] = True
+    proposals = _rigid_copies(lms, first, together)
+    transform, pairs = proposals[0]
+    # the others are other copies (a grid fits itself turned), none as well supported
+    assert all(len(other) < len(pairs) for _, other in proposals[1:])
+    assert all(2 * len(set(other) & set(pairs)) < len(other) for _, other in proposals[1:])
+    assert sorted(pairs) == [(k, 12 + k) for k in range(6)]
+    assert transform[0] == pytest.approx(phi, abs=math.radians(2.0))
+    moved = _rotate(copies, transform[0], transform[1:])
+    assert np.abs(moved - original[:6]).max() < 0.2
+    # Nothing to propose when the copies were seen beside their originals.
+    together[:12, 12:18] = True
+    assert _rigid_copies(lms, first, together) == []
+
+
+def test_apply_copy_moves_the_path_after_the_ramp_and_merges_the_copies(log, params):
+    graph = _Graph(log, params, 10)
+    rng = np.random.default_rng(1)
+    lms = rng.uniform(0.0, 10.0, (5, 2))
+    assoc = np.resize(np.arange(5), graph.obs_r.size)
+    poses = rng.normal(size=(graph.n, 3))
+    poses[:, 2] = wrap_angle(poses[:, 2])
+    st = _State(poses, np.zeros(graph.n), np.zeros(2), lms, assoc, np.ones(assoc.size))
+    first = np.array([0, 0, 0, graph.n // 2, graph.n // 2])
+    transform = np.array([0.4, 1.0, -2.0])
+    lo, hi = graph.n // 3, graph.n // 2
+    out = _apply_copy(graph, st, transform, [(1, 3)], first, (lo, hi))
+    np.testing.assert_array_equal(out.poses[:lo + 1], st.poses[:lo + 1])
+    np.testing.assert_allclose(out.poses[hi:, :2], _rotate(st.poses[hi:, :2], 0.4, (1.0, -2.0)),
+                               atol=1e-9)
+    np.testing.assert_allclose(wrap_angle(out.poses[hi:, 2] - st.poses[hi:, 2] - 0.4), 0.0,
+                               atol=1e-12)
+    # along the ramp, the part of the turn the odometry's heading variance has built up
+    cum = np.r_[0.0, np.cumsum(graph.covs[:, 2, 2])]
+    for mid in (lo + 1, (lo + hi) // 2, hi - 1):
+        frac = (cum[mid] - cum[lo]) / (cum[hi] - cum[lo])
+        assert wrap_angle(out.poses[mid, 2] - st.poses[mid, 2]) == pytest.approx(0.4 * frac)
+    # landmark 3 is merged into 1, landmark 4 (first seen after the ramp) moved, the rest
+    # kept; rows renumbered
+    assert out.lms.shape == (4, 2)
+    np.testing.assert_array_equal(out.lms[:3], lms[:3])
+    np.testing.assert_allclose(out.lms[3], _rotate(lms[4:], 0.4, (1.0, -2.0))[0])
+    np.testing.assert_array_equal(out.assoc, np.array([0, 1, 2, 1, 3])[assoc])
+
+
+def test_a_missed_loop_closure_is_made_and_lowers_the_score(log, params):
+    # The true association (the log's ids), solved; then every post seen again in the
+    # second half is given a second landmark there, and the result solved: a map split at
+    # a missed loop closure. Closing it merges the copies back and scores lower.
+    res = smooth_log(log, replace(params, known_correspondence=True))
+    graph = _Graph(log, params, 10)
+    half = graph.n // 2
+    n_true = res.landmarks.shape[0]
+    assoc = res.association.copy()
+    late = graph.obs_node >= half
+    copy_of = {}
+    for k in range(n_true):
+        if (late & (assoc == k)).sum() >= 3 and (~late & (assoc == k)).sum() >= 3:
+            copy_of[k] = n_true + len(copy_of)
+    for k, c in copy_of.items():
+        assoc[late & (res.association == k)] = c
+    lms = np.vstack([res.landmarks, res.landmarks[list(copy_of)]])
+    assert len(copy_of) >= 3
+    split = _State(res.poses[graph.nodes].copy(), np.zeros(graph.n), res.odometry_scale - 1.0,
+                   lms, assoc, np.ones(assoc.size))
+    _gauss_newton(graph, split, 1, graph.n, 50, MATCH_D2, 1e-9)
+    first, together = _landmark_steps(graph, split)
+    assert (first[n_true:] >= half).all() and not together[:n_true, n_true:].any()
+    score = _association_score(graph, split, params)
+    closed, closed_score, closures = _close_loops(graph, split, params, MATCH_D2, 50, score)
+    assert closures >= 1 and closed_score < score
+    assert closed.lms.shape[0] < lms.shape[0] - len(copy_of) // 2
+    odo = _rmse(dead_reckoning(log), log.true_poses)
+    assert _rmse(_interpolate(log, graph, closed.poses), log.true_poses) < 0.3 * odo
 
 
 def test_outliers_barely_move_the_estimate(params):

@@ -88,8 +88,9 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   closures: a map mapped twice").
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
-a 600 s MRCLAM-like log takes 5-10 s with known correspondence and about 45 s with two
-association hypotheses, where a filter takes well under a second a log.
+a 600 s MRCLAM-like log takes 5-10 s with known correspondence, about 45 s with two
+association hypotheses and about 105 s with the loop closures after them, where a filter
+takes well under a second a log.
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ left out written to OUT.json; prototype_score.py ranks them.
     python docs/results/mrclam_smoother/hypotheses/prototype_pick.py RUNS_DIR OUT.json \\
         REC:ROBOT,REC:ROBOT,...
 
-Run on commit 908dad4 (one hypothesis); at later commits add ``hypotheses=False`` to the
-smoother's call to repeat it.
+Run on commit 908dad4 (one hypothesis); at later commits add ``hypotheses=False,
+loop_closure=False`` to the smoother's call to repeat it.
 """
 
 import json

@@ -813,12 +813,21 @@ def _solve(log: SLAMLog, graph: _Graph, params: SLAMParams, known: bool, *, node
         st.poses[k] = _compose(st.poses[k - 1], graph.rel(k - 1, st.scale, st.bias[k - 1]))
         st.bias[k] = graph.bias_a[k - 1] * st.bias[k - 1]
     hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
-    for _ in range(0 if known else 2):  # merge, associate again, solve: twice
+    if not known:
+        _merge_and_reassociate(graph, st, params, hess, max_iterations, outlier_d2)
+    return st
+
+
+def _merge_and_reassociate(graph: _Graph, st: _State, params: SLAMParams,
+                           hess: sps.csc_matrix, max_iterations: int, outlier_d2: float
+                           ) -> None:
+    """Twice: merge duplicates under the covariance of the solve ``hess`` came from,
+    associate every observation again and solve over everything (module docstring)."""
+    for _ in range(2):
         _, joint = _covariances(hess, graph, 1, graph.n, st.lms.shape[0])
         _merge_duplicates(graph, st, joint[_NS:, _NS:])
         _reassociate(graph, st, params)
         hess = _gauss_newton(graph, st, 1, graph.n, max_iterations, outlier_d2, 1e-9)
-    return st
 
 
 def _interpolate(log: SLAMLog, graph: _Graph, node_poses: FloatArray) -> FloatArray:
@@ -899,6 +908,7 @@ def _rigid_copies(lms: FloatArray, first: IntArray, together: FloatArray,
         mx = c[sl, None] * b[None, :, 0] - s[sl, None] * b[None, :, 1] + tx[sl, None]
         my = s[sl, None] * b[None, :, 0] + c[sl, None] * b[None, :, 1] + ty[sl, None]
         counts[sl] = (np.hypot(mx - a[None, :, 0], my - a[None, :, 1]) < tolerance).sum(1)
+
     def pairs_under(transform: FloatArray) -> list[tuple[int, int]]:
         """One-to-one pairs within ``tolerance`` under ``transform``, closest first."""
         moved = _rotate_points(b, transform)
@@ -1032,11 +1042,7 @@ def _close_loops(graph: _Graph, st: _State, params: SLAMParams, outlier_d2: floa
                              + float(np.minimum(d2, outlier_d2).sum()))
             cand = _apply_copy(graph, st, transform, pairs, first, ramps[int(np.argmin(costs))])
             hess = _gauss_newton(graph, cand, 1, graph.n, max_iterations, outlier_d2, 1e-9)
-            for _ in range(2):
-                _, joint = _covariances(hess, graph, 1, graph.n, cand.lms.shape[0])
-                _merge_duplicates(graph, cand, joint[_NS:, _NS:])
-                _reassociate(graph, cand, params)
-                hess = _gauss_newton(graph, cand, 1, graph.n, max_iterations, outlier_d2, 1e-9)
+            _merge_and_reassociate(graph, cand, params, hess, max_iterations, outlier_d2)
             cand_score = _association_score(graph, cand, params, outlier_d2)
             _LOG.debug("loop closure: %d pairs, turn %.1f deg: score %.1f against %.1f",
                        len(pairs), math.degrees(transform[0]), cand_score, score)

@@ -109,7 +109,7 @@ from acslam_gym.angles import wrap_angle
 
 from .log import SLAMLog
 from .params import SLAMParams
-from .types import FloatArray, IntArray
+from .types import BoolArray, FloatArray, IntArray
 
 _LOG = logging.getLogger(__name__)
 
@@ -706,13 +706,18 @@ def _association_score(graph: _Graph, st: _State, params: SLAMParams,
     the hypotheses of one log: the robust cost (priors, odometry, each measurement's
     squared Mahalanobis distance capped at ``outlier_d2``) plus
     :func:`landmark_penalty` for every landmark and every observation left out."""
+    used = np.unique(st.assoc[st.assoc >= 0]).size
+    left = int((st.assoc < 0).sum())
+    return _robust_cost(graph, st, outlier_d2) + landmark_penalty(params) * (used + left)
+
+
+def _robust_cost(graph: _Graph, st: _State, outlier_d2: float) -> float:
+    """The cost of ``st`` over the whole graph with every measurement's squared
+    Mahalanobis distance capped at ``outlier_d2`` (its weights ``st.w`` taken out)."""
     res, _, sel, d2 = graph.residuals(st.poses, st.bias, st.scale, st.lms, st.assoc, st.w,
                                       1, graph.n, jacobian=False)
     weighted = st.w[sel] * d2
-    cost = float(res @ res) - float(weighted.sum()) + float(np.minimum(d2, outlier_d2).sum())
-    used = np.unique(st.assoc[st.assoc >= 0]).size
-    left = int((st.assoc < 0).sum())
-    return cost + landmark_penalty(params) * (used + left)
+    return float(res @ res) - float(weighted.sum()) + float(np.minimum(d2, outlier_d2).sum())
 
 
 def landmark_penalty(params: SLAMParams) -> float:
@@ -857,7 +862,7 @@ def _interpolate(log: SLAMLog, graph: _Graph, node_poses: FloatArray) -> FloatAr
     return out
 
 
-def _landmark_steps(graph: _Graph, st: _State) -> tuple[IntArray, FloatArray]:
+def _landmark_steps(graph: _Graph, st: _State) -> tuple[IntArray, BoolArray]:
     """The first node that observed each landmark and which landmark pairs one step
     observed together, (L,) and (L, L) bool."""
     n_lm = st.lms.shape[0]
@@ -874,7 +879,7 @@ def _landmark_steps(graph: _Graph, st: _State) -> tuple[IntArray, FloatArray]:
     return first, together
 
 
-def _rigid_copies(lms: FloatArray, first: IntArray, together: FloatArray,
+def _rigid_copies(lms: FloatArray, first: IntArray, together: BoolArray,
                   tolerance: float = LOOP_TOLERANCE, min_pairs: int = 3,
                   max_proposals: int = 3) -> list[tuple[FloatArray, list[tuple[int, int]]]]:
     """Rigid transforms that map landmarks mapped later onto landmarks mapped earlier that
@@ -1032,14 +1037,8 @@ def _close_loops(graph: _Graph, st: _State, params: SLAMParams, outlier_d2: floa
             ramps = _ramps(graph, st, pairs, first)
             if not ramps:
                 continue
-            costs = []
-            for ramp in ramps:
-                cand = _apply_copy(graph, st, transform, pairs, first, ramp)
-                res, _, _, d2 = graph.residuals(cand.poses, cand.bias, cand.scale, cand.lms,
-                                                cand.assoc, cand.w, 1, graph.n,
-                                                jacobian=False)
-                costs.append(float(res @ res) - float(d2.sum())
-                             + float(np.minimum(d2, outlier_d2).sum()))
+            costs = [_robust_cost(graph, _apply_copy(graph, st, transform, pairs, first, ramp),
+                                  outlier_d2) for ramp in ramps]
             cand = _apply_copy(graph, st, transform, pairs, first, ramps[int(np.argmin(costs))])
             hess = _gauss_newton(graph, cand, 1, graph.n, max_iterations, outlier_d2, 1e-9)
             _merge_and_reassociate(graph, cand, params, hess, max_iterations, outlier_d2)

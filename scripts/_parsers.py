@@ -35,7 +35,7 @@ from typing import Any
 #: list them in ``--help`` without importing the library.
 FILTER_NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam")  # acslam_gym.slam.FILTERS
 #: What ``acslam replay`` runs: the filters and the batch smoother (acslam_gym.slam.replay).
-REPLAY_ESTIMATORS = (*FILTER_NAMES, "smoother")
+REPLAY_ESTIMATORS = (*FILTER_NAMES, "smoother", "smoother-joint")
 NOISE_PRESETS = ("paper", "none")  # acslam_gym.envs.sensors_env.NOISE_PRESETS
 DEFAULT_MAP = "case1"  # acslam_gym.maps.DEFAULT_MAP
 TABLE2_MAPS = ("sparse", "compressed")  # acslam_gym.scripts.reproduce_table2.MAPS
@@ -404,7 +404,8 @@ def replay(prog: str | None = None) -> argparse.ArgumentParser:
     robots.add_argument("--all-robots", action="store_true",
                         help="every robot 1-5 whose files each dataset holds")
     p.add_argument("--filter", choices=REPLAY_ESTIMATORS, default=None,
-                   help="SLAM filter, or smoother: batch least squares over the whole log "
+                   help="SLAM filter, or smoother: batch least squares over the whole log, "
+                        "or smoother-joint: over every robot of a dataset given at once, one map "
                         "(this or --filters is required)")
     _alias(p, "--algorithm", "filter", None, REPLAY_ESTIMATORS)
     p.add_argument("--filters", action=CommaList, item_choices=REPLAY_ESTIMATORS,

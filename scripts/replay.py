@@ -26,7 +26,10 @@ writes ``noise.json`` to ``--out`` and runs no filter.
 Each filter runs on each log with the seeds ``--seed`` .. ``--seed + --seeds - 1``;
 ``smoother`` (:mod:`acslam_gym.slam.smoother`: the maximum a posteriori path and map under
 the same models, by batch least squares, with the same correspondence mode) draws no random
-numbers and runs once per log, as seed ``--seed``. Written
+numbers and runs once per log, as seed ``--seed``. ``smoother-joint`` solves every robot
+given of a dataset at once, over one map (:func:`acslam_gym.slam.smoother.smooth_logs`;
+with ``--known-correspondence`` the robots share the landmarks by id), and writes one run
+per robot. Written
 to ``--out`` as the runs finish: ``runs/<dataset>_robot<N>_<filter>_seed<S>.json`` (the run
 document: best-particle ``trajectory`` rows ``[t, x, y, theta]``, ``mean_trajectory``,
 position RMSE, the paper's mean position error, APE / RPE from evo, the RMSE over
@@ -122,7 +125,15 @@ def run(args: argparse.Namespace) -> int:
     if args.estimate_noise:
         return estimate(args)
     from acslam_gym.slam.evaluation import dead_reckoning, write_tum
-    from acslam_gym.slam.replay import SMOOTHER, configure, replay_one, results_markdown, summarise
+    from acslam_gym.slam.replay import (
+        JOINT_SMOOTHER,
+        SMOOTHER,
+        configure,
+        replay_joint,
+        replay_one,
+        results_markdown,
+        summarise,
+    )
 
     try:
         logs = _logs(args)
@@ -145,9 +156,11 @@ def run(args: argparse.Namespace) -> int:
     doc: dict[str, Any] = {"command": command_line(), "machine": machine_info(),
                            "runs": records, "summary": []}
     last: dict[str, Any] = {}
+    odometry = {(name, robot): dead_reckoning(log) for name, robot, log, _ in configured}
+    joint: dict[str, dict[int, dict[str, Any]]] = {}  # dataset -> robot -> run document
     for name, robot, log, params in configured:
         stem = f"{name}_robot{robot}"
-        odo = dead_reckoning(log)
+        odo = odometry[(name, robot)]
         full = not args.summary_only
         if log.true_poses is not None and full:
             write_tum(out / "tum" / f"{stem}_groundtruth.tum", log.times, log.true_poses)
@@ -155,8 +168,16 @@ def run(args: argparse.Namespace) -> int:
             write_tum(out / "tum" / f"{stem}_odometry.tum", log.times, odo)
         for filt in filters:
             # the smoother draws no random numbers: one run per log, labelled --seed
-            for seed in seeds[:1] if filt == SMOOTHER else seeds:
-                run_doc = replay_one(log, params, filt, seed, args.rpe_delta, odo, full)
+            for seed in seeds[:1] if filt in (SMOOTHER, JOINT_SMOOTHER) else seeds:
+                if filt == JOINT_SMOOTHER:
+                    if name not in joint:  # every robot of the dataset, solved once
+                        mine = [(r, lg) for n, r, lg, _ in configured if n == name]
+                        docs = replay_joint([lg for _, lg in mine], params, args.rpe_delta,
+                                            [odometry[(name, r)] for r, _ in mine], full)
+                        joint[name] = {r: d for (r, _), d in zip(mine, docs, strict=True)}
+                    run_doc = joint[name][robot]
+                else:
+                    run_doc = replay_one(log, params, filt, seed, args.rpe_delta, odo, full)
                 run_doc.update(dataset=name, robot=robot, format=args.format, seed=seed,
                                command=doc["command"])
                 key = f"{stem}_{filt}_seed{seed}"

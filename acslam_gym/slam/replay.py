@@ -28,7 +28,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -40,6 +40,9 @@ from .log import SLAMLog, run_filter_on_log
 from .mrclam import DEFAULT_DT, ROBOT_IDS, load_mrclam_log
 from .noise import with_noise
 from .params import SLAMParams
+
+if TYPE_CHECKING:
+    from .smoother import SmootherResult
 
 
 def _find_npz(path: Path, robot: int) -> Path:
@@ -165,13 +168,44 @@ def _document(name: str, particles: dict[str, Any], log: SLAMLog, params: SLAMPa
 SMOOTHER = "smoother"
 
 
+#: The estimator name of the joint smoother over every robot of a recording
+#: (:func:`acslam_gym.slam.smoother.smooth_logs`).
+JOINT_SMOOTHER = "smoother-joint"
+
+
 def _smoother_one(log: SLAMLog, params: SLAMParams, rpe_delta_m: float,
                   odometry_poses: np.ndarray | None, standard_metrics: bool) -> dict[str, Any]:
-    """The run document of the batch smoother on ``log`` (the fields of a filter's, the
-    particle fields None, ``trajectory`` and ``mean_trajectory`` both the smoothed path)."""
+    """The run document of the batch smoother on ``log``."""
     from .smoother import smooth_log
 
-    result = smooth_log(log, params)
+    return _smoother_document(SMOOTHER, log, params, smooth_log(log, params), rpe_delta_m,
+                              odometry_poses, standard_metrics)
+
+
+def replay_joint(logs: Sequence[SLAMLog], params: SLAMParams, rpe_delta_m: float = 1.0,
+                 odometry_poses: Sequence[np.ndarray | None] | None = None,
+                 standard_metrics: bool = True) -> list[dict[str, Any]]:
+    """The run documents of :data:`JOINT_SMOOTHER` on the logs of one recording's robots
+    (one each, in order): :func:`acslam_gym.slam.smoother.smooth_logs` over all of them,
+    in ``params``' correspondence mode."""
+    from .smoother import smooth_logs
+
+    odometry = list(odometry_poses) if odometry_poses is not None else [None] * len(logs)
+    if len(odometry) != len(logs):
+        raise ValueError(f"odometry_poses: one per log ({len(logs)}), got {len(odometry)}")
+    results = smooth_logs(logs, params)
+    return [_smoother_document(JOINT_SMOOTHER, log, params, result, rpe_delta_m, odo,
+                               standard_metrics)
+            for log, result, odo in zip(logs, results, odometry, strict=True)]
+
+
+def _smoother_document(name: str, log: SLAMLog, params: SLAMParams,
+                       result: SmootherResult,
+                       rpe_delta_m: float, odometry_poses: np.ndarray | None,
+                       standard_metrics: bool) -> dict[str, Any]:
+    """The run document of a smoother's ``result`` on ``log`` (the fields of a filter's,
+    the particle fields None, ``trajectory`` and ``mean_trajectory`` both the smoothed
+    path)."""
     report = run_report(log, result.times, result.poses, result.landmarks, odometry_poses,
                         rpe_delta_m, standard_metrics)
     trajectory = np.column_stack([result.times, result.poses]).tolist()
@@ -183,7 +217,7 @@ def _smoother_one(log: SLAMLog, params: SLAMParams, rpe_delta_m: float,
              "smoother_hypothesis_scores": result.hypothesis_scores.tolist(),
              "smoother_loop_closures": result.loop_closures,
              "smoother_score": None if math.isnan(result.score) else result.score}
-    return _document(SMOOTHER, particles, log, params, log.n_steps, result.runtime_s, report,
+    return _document(name, particles, log, params, log.n_steps, result.runtime_s, report,
                      trajectory, trajectory, extra)
 
 

@@ -86,6 +86,15 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   originals, and the whole is solved, merged, associated again and solved. A closure is
   kept when it lowers the score; up to three in turn (docs/results.md, "Missed loop
   closures: a map mapped twice").
+* **Several robots** (:func:`smooth_logs`, known correspondence). A recording of the
+  MRCLAM kind holds several robots in one arena, each starting at a known pose, and one
+  robot's map is fixed in the world only by its initial pose and the odometry up to its
+  first sightings: a heading error picked up in those seconds turns the whole map and
+  path, and nothing in its own log can undo it. Each log is smoothed alone, then all of
+  them at once over one map, the landmarks shared by id: a factor graph that holds every
+  robot's nodes, priors, odometry and scale errors, and nothing between two robots but
+  the landmarks they both observe. A robot's frame error is then pulled toward the others'
+  (docs/results.md, "Several robots: one map for the recording").
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
 a 600 s MRCLAM-like log takes 5-10 s with known correspondence, about 45 s with two
@@ -98,7 +107,9 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sps
@@ -281,6 +292,7 @@ class _Graph:
         self.sr = math.sqrt(params.var_range)
         self.sb = math.sqrt(params.var_bearing)
         self.x0 = log.initial_pose()
+        self.n_scale = 2  # the run-wide scale errors on distance and turn
 
     def rel(self, k: int, scale: FloatArray, bias: float = 0.0) -> FloatArray:
         """The relative pose of odometry factor ``k`` under the scale errors ``scale``."""
@@ -378,6 +390,55 @@ class _Graph:
         return np.concatenate(res), jac, sel, er * er + eb * eb
 
 
+class _JointGraph:
+    """The graphs of several robots' logs of one recording as one factor graph over one
+    map (known correspondence: one landmark per id): every robot's nodes in turn, then
+    every robot's two scale errors, then the landmarks. The robots share nothing but the
+    landmarks; each keeps its own initial-pose prior, odometry and calibration."""
+
+    def __init__(self, graphs: Sequence[_Graph]) -> None:
+        self.graphs = list(graphs)
+        self.node_start = np.cumsum([0] + [g.n for g in self.graphs])
+        self.obs_start = np.cumsum([0] + [g.obs_r.size for g in self.graphs])
+        self.n = int(self.node_start[-1])
+        self.n_scale = 2 * len(self.graphs)
+        # every robot's observations in turn, on the joint nodes
+        self.obs_node = np.concatenate([g.obs_node + a for g, a in
+                                        zip(self.graphs, self.node_start, strict=False)])
+        self.obs_r = np.concatenate([g.obs_r for g in self.graphs])
+        self.obs_b = np.concatenate([g.obs_b for g in self.graphs])
+
+    def residuals(self, poses: FloatArray, bias: FloatArray, scale: FloatArray,
+                  lms: FloatArray, assoc: IntArray, w: FloatArray, first: int, last: int,
+                  jacobian: bool = True
+                  ) -> tuple[FloatArray, sps.csr_matrix | None, IntArray, FloatArray]:
+        """:meth:`_Graph.residuals` of every robot over all its nodes (``first`` <= 1 and
+        ``last`` = ``n``: the joint solve is over everything), stacked, the Jacobian's
+        columns moved to the joint layout."""
+        if first > 1 or last != self.n:
+            raise ValueError(f"a joint solve is over all {self.n} nodes, got {first}..{last}")
+        n_var = _NS * self.n + self.n_scale + 2 * lms.shape[0]
+        res, jacs, sels, d2s = [], [], [], []
+        for i, g in enumerate(self.graphs):
+            a, b = self.node_start[i], self.node_start[i + 1]
+            oa, ob = self.obs_start[i], self.obs_start[i + 1]
+            r, jac, sel, d2 = g.residuals(poses[a:b], bias[a:b], scale[2 * i:2 * i + 2], lms,
+                                          assoc[oa:ob], w[oa:ob], 1, g.n, jacobian)
+            res.append(r)
+            sels.append(sel + oa)
+            d2s.append(d2)
+            if jac is not None:
+                coo = jac.tocoo()
+                own = _NS * g.n  # the robot's own node columns, then its scale, then landmarks
+                col = np.where(coo.col < own, _NS * a + coo.col,
+                               np.where(coo.col < own + 2, _NS * self.n + 2 * i + coo.col - own,
+                                        _NS * self.n + self.n_scale + coo.col - own - 2))
+                jacs.append(sps.csr_matrix((coo.data, (coo.row, col)),
+                                           shape=(coo.shape[0], n_var)))
+        joint = sps.vstack(jacs).tocsr() if jacobian else None
+        return np.concatenate(res), joint, np.concatenate(sels), np.concatenate(d2s)
+
+
 @dataclass
 class _State:
     poses: FloatArray
@@ -397,15 +458,15 @@ def _robust_weights(d2: FloatArray, gate_d2: float) -> FloatArray:
     return np.where(d2 <= gate_d2, 1.0, gate_d2 / np.maximum(d2, 1e-300))
 
 
-def _active_columns(graph: _Graph, first: int, last: int, n_lm: int) -> IntArray:
+def _active_columns(graph: _Graph | _JointGraph, first: int, last: int, n_lm: int) -> IntArray:
     """Nodes ``first .. last - 1``, the scale errors when every node is active (a window's
     few seconds calibrate the odometry poorly), then every landmark."""
     nodes = np.arange(_NS * first, _NS * last)
-    scale = _NS * graph.n + np.arange(2 if first <= 1 else 0)
-    return np.concatenate([nodes, scale, _NS * graph.n + 2 + np.arange(2 * n_lm)])
+    scale = _NS * graph.n + np.arange(graph.n_scale if first <= 1 else 0)
+    return np.concatenate([nodes, scale, _NS * graph.n + graph.n_scale + np.arange(2 * n_lm)])
 
 
-def _gauss_newton(graph: _Graph, st: _State, first: int, last: int, max_iter: int,
+def _gauss_newton(graph: _Graph | _JointGraph, st: _State, first: int, last: int, max_iter: int,
                   gate_d2: float, tol: float = 1e-4) -> sps.csc_matrix:
     """Levenberg-damped Gauss-Newton on nodes ``first .. last - 1``, the scale errors and
     every landmark, the measurement weights (:func:`_robust_weights`) refreshed after each
@@ -455,8 +516,8 @@ def _gauss_newton(graph: _Graph, st: _State, first: int, last: int, max_iter: in
     return hess
 
 
-def _covariances(hess: sps.csc_matrix, graph: _Graph, first: int, last: int, n_lm: int
-                 ) -> tuple[FloatArray, FloatArray]:
+def _covariances(hess: sps.csc_matrix, graph: _Graph | _JointGraph, first: int, last: int,
+                 n_lm: int) -> tuple[FloatArray, FloatArray]:
     """Joint covariance of the newest node and every landmark from the window's information
     matrix: pose (3, 3) block and the full (3 + 2L, 3 + 2L) matrix."""
     n_scale = hess.shape[0] - _NS * (last - first) - 2 * n_lm
@@ -539,7 +600,7 @@ def _log_new_density(params: SLAMParams) -> float:
     return -math.log(params.max_range * params.fov)
 
 
-def _merge_duplicates(graph: _Graph, st: _State, lm_cov: FloatArray) -> int:
+def _merge_duplicates(graph: _Graph | _JointGraph, st: _State, lm_cov: FloatArray) -> int:
     """Merge landmark pairs that are one landmark mapped twice: their difference is within
     the match gate of zero under their joint covariance ``lm_cov`` (2L, 2L) and no step
     observed both. The observations of the later one move to the earlier; the number of
@@ -598,7 +659,7 @@ def _compatible(graph: _Graph, st: _State, before: _State, recent: IntArray, las
     return int((now & earlier).sum()) <= int((was & earlier).sum())
 
 
-def _reassociate(graph: _Graph, st: _State, params: SLAMParams) -> None:
+def _reassociate(graph: _Graph | _JointGraph, st: _State, params: SLAMParams) -> None:
     """Associate every observation again against the solved map (module docstring); no new
     landmarks, the poses held (their covariance is the measurement's only)."""
     r_cov = np.diag([params.var_range, params.var_bearing])
@@ -638,6 +699,20 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
     known = params.known_correspondence if known_correspondence is None else known_correspondence
     if known and log.obs_id is None:
         raise ValueError("known correspondence needs a log with obs_id (landmark ids)")
+    run = _run_settings(node_every, window_s, full_every_s, solve_every_s, outlier_d2,
+                        max_iterations)
+    start = time.perf_counter()
+    graph, st, scores, kept, closures, score = _smooth_alone(
+        log, params, known, run, hypotheses, loop_closure)
+    ids = np.unique(np.asarray(log.obs_id)) if known else None
+    return _result(log, graph, st, ids, min_observations, time.perf_counter() - start,
+                   scores, kept, closures, score)
+
+
+def _run_settings(node_every: int, window_s: float, full_every_s: float,
+                  solve_every_s: float, outlier_d2: float, max_iterations: int
+                  ) -> dict[str, Any]:
+    """The settings of :func:`_solve`, checked."""
     if node_every < 1:
         raise ValueError(f"node_every must be >= 1 step, got {node_every!r}")
     if not window_s > 0.0 or not full_every_s > 0.0 or not outlier_d2 > 0.0:
@@ -645,18 +720,24 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
                          f"{window_s!r}, {full_every_s!r}, {outlier_d2!r}")
     if not solve_every_s >= 0.0:
         raise ValueError(f"solve_every_s must be >= 0 s, got {solve_every_s!r}")
-    start = time.perf_counter()
-    graph = _Graph(log, params, node_every)
-    run = dict(node_every=node_every, window_s=window_s, full_every_s=full_every_s,
-               solve_every_s=solve_every_s, outlier_d2=outlier_d2,
-               max_iterations=max_iterations)
-    ids = np.unique(np.asarray(log.obs_id)) if known else None
+    return dict(node_every=node_every, window_s=window_s, full_every_s=full_every_s,
+                solve_every_s=solve_every_s, outlier_d2=outlier_d2,
+                max_iterations=max_iterations)
+
+
+def _smooth_alone(log: SLAMLog, params: SLAMParams, known: bool, run: dict[str, Any],
+                  hypotheses: bool, loop_closure: bool
+                  ) -> tuple[_Graph, _State, list[float], int, int, float]:
+    """:func:`smooth_log`'s solve: the graph, the kept state, the hypotheses' scores, the
+    kept one, the loop closures made and the kept state's score."""
+    outlier_d2, max_iterations = run["outlier_d2"], run["max_iterations"]
+    graph = _Graph(log, params, run["node_every"])
     st = _solve(log, graph, params, known, **run)
     scores = [_association_score(graph, st, params, outlier_d2)] if not known else []
     kept = 0
     if not known and hypotheses:
         other = alternative_motion_model(params)
-        alt = _solve(log, _Graph(log, other, node_every), other, False, **run)
+        alt = _solve(log, _Graph(log, other, run["node_every"]), other, False, **run)
         # the other hypothesis' association, solved and scored under params' own model
         cand = _State(alt.poses, np.zeros(graph.n), alt.scale, alt.lms, alt.assoc,
                       np.ones(alt.assoc.size), alt.iterations)
@@ -671,14 +752,22 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
     if not known and loop_closure:
         st, score, closures = _close_loops(graph, st, params, outlier_d2, max_iterations,
                                            score)
+    return graph, st, scores, kept, closures, score
+
+
+def _result(log: SLAMLog, graph: _Graph, st: _State, ids: IntArray | None,
+            min_observations: int, runtime: float, scores: list[float], kept: int,
+            closures: int, score: float) -> SmootherResult:
+    """The :class:`SmootherResult` of a solved state: the landmarks with at least
+    ``min_observations`` observations (``ids``: the log's landmark ids of ``st.lms``' rows
+    with known correspondence, else None) and the poses at every step."""
     counts = np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0])
     keep = counts >= min_observations
-    landmark_ids = ids[keep] if known else np.arange(int(keep.sum()))
+    landmark_ids = ids[keep] if ids is not None else np.arange(int(keep.sum()))
     remap = np.full(st.lms.shape[0], -1, dtype=np.int64)
     remap[keep] = np.arange(int(keep.sum()))
     association = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
     poses = _interpolate(log, graph, st.poses)
-    runtime = time.perf_counter() - start
     _LOG.info("smoothed %d steps (%d nodes, %d landmarks, hypothesis %d of %d, %d loop "
               "closures) in %.1f s, %d iterations", log.n_steps, graph.n, int(keep.sum()),
               kept + 1, max(len(scores), 1), closures, runtime, st.iterations)
@@ -688,6 +777,78 @@ def smooth_log(log: SLAMLog, params: SLAMParams | None = None, *,
                           st.bias.copy(), graph.n,
                           st.iterations, runtime, np.asarray(scores, dtype=np.float64), kept,
                           closures, score)
+
+
+def smooth_logs(logs: Sequence[SLAMLog], params: SLAMParams | None = None, *,
+                known_correspondence: bool | None = None, node_every: int = 10,
+                window_s: float = 30.0, full_every_s: float = 60.0,
+                solve_every_s: float = 1.0, outlier_d2: float = MATCH_D2,
+                min_observations: int = 3, max_iterations: int = 50
+                ) -> list[SmootherResult]:
+    """The joint maximum a posteriori paths and map of several robots' logs of one
+    recording (module docstring, "Several robots"): each log smoothed alone (as
+    :func:`smooth_log`), then one solve over all paths and one map. With known
+    correspondence (default ``params.known_correspondence``) the robots share the
+    landmarks by id; without it the robots' landmarks are merged where they are one
+    landmark under the joint covariance, every observation is associated again and the
+    whole solved, twice. One result per log, in order, its map the landmarks that robot
+    observed at least ``min_observations`` times."""
+    params = SLAMParams() if params is None else params
+    known = params.known_correspondence if known_correspondence is None else known_correspondence
+    logs = list(logs)
+    if not logs:
+        raise ValueError("smooth_logs needs at least one log, got none")
+    for k, log in enumerate(logs):
+        if known and log.obs_id is None:
+            raise ValueError(f"smooth_logs: log {k} has no obs_id: with known correspondence "
+                             f"the joint solve shares landmarks by id")
+    run = _run_settings(node_every, window_s, full_every_s, solve_every_s, outlier_d2,
+                        max_iterations)
+    graphs, states, alone_s, closures = [], [], [], []
+    for log in logs:
+        start = time.perf_counter()
+        graph, st, _, _, made, _ = _smooth_alone(log, params, known, run, True, True)
+        graphs.append(graph)
+        states.append(st)
+        closures.append(made)
+        alone_s.append(time.perf_counter() - start)
+    start = time.perf_counter()
+    joint = _JointGraph(graphs)
+    ids: IntArray | None = None
+    if known:
+        ids = np.unique(np.concatenate([np.asarray(log.obs_id) for log in logs]))
+        total, seen = np.zeros((ids.size, 2)), np.zeros(ids.size)
+        assoc = []
+        for log, st in zip(logs, states, strict=True):
+            rows = np.searchsorted(ids, np.unique(np.asarray(log.obs_id)))
+            total[rows] += st.lms
+            seen[rows] += 1.0
+            assoc.append(rows[st.assoc])
+        lms = total / seen[:, None]  # the robots' maps averaged, each off by its frame's error
+    else:  # every robot's landmarks apart, to be merged under the joint covariance
+        start_lm = np.cumsum([0] + [s.lms.shape[0] for s in states])
+        assoc = [np.where(s.assoc >= 0, s.assoc + a, -1)
+                 for s, a in zip(states, start_lm, strict=False)]
+        lms = np.concatenate([s.lms for s in states])
+    st = _State(np.concatenate([s.poses for s in states]),
+                np.concatenate([s.bias for s in states]),
+                np.concatenate([s.scale for s in states]), lms,
+                np.concatenate(assoc), np.concatenate([s.w for s in states]))
+    hess = _gauss_newton(joint, st, 1, joint.n, max_iterations, outlier_d2, 1e-9)
+    if not known:
+        _merge_and_reassociate(joint, st, params, hess, max_iterations, outlier_d2)
+    joint_s = time.perf_counter() - start
+    _LOG.info("joint solve of %d logs (%d nodes, %d landmarks): %.1f s, %d iterations",
+              len(logs), joint.n, st.lms.shape[0], joint_s, st.iterations)
+    out = []
+    for i, (log, graph) in enumerate(zip(logs, graphs, strict=True)):
+        a, b = joint.node_start[i], joint.node_start[i + 1]
+        oa, ob = joint.obs_start[i], joint.obs_start[i + 1]
+        own = _State(st.poses[a:b], st.bias[a:b], st.scale[2 * i:2 * i + 2], st.lms,
+                     st.assoc[oa:ob], st.w[oa:ob], states[i].iterations + st.iterations)
+        out.append(_result(log, graph, own, ids, min_observations,
+                           alone_s[i] + joint_s / len(logs), [], 0, closures[i], math.nan))
+    return out
 
 
 def alternative_motion_model(params: SLAMParams) -> SLAMParams:
@@ -823,7 +984,7 @@ def _solve(log: SLAMLog, graph: _Graph, params: SLAMParams, known: bool, *, node
     return st
 
 
-def _merge_and_reassociate(graph: _Graph, st: _State, params: SLAMParams,
+def _merge_and_reassociate(graph: _Graph | _JointGraph, st: _State, params: SLAMParams,
                            hess: sps.csc_matrix, max_iterations: int, outlier_d2: float
                            ) -> None:
     """Twice: merge duplicates under the covariance of the solve ``hess`` came from,

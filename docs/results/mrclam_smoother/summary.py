@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 
-NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam", "smoother")
+NAMES = ("fastslam1", "fastslam2", "ceslam", "acslam", "smoother", "smoother-joint")
 
 for path in sys.argv[1:]:
     with open(path) as fh:
@@ -33,7 +33,7 @@ for path in sys.argv[1:]:
               f"aligned {pooled['ape_aligned_rmse_m']:.3f} m, "
               f"rot {pooled['alignment_rotation_deg']:.1f} deg, "
               f"s/run {np.mean([x['runtime_s'] for x in runs]):.1f}")
-        if name == "smoother":
+        if name.startswith("smoother"):
             bad = [(r["dataset"].split("-")[-1], r["robot"], round(r["rmse_over_odometry"], 2),
                     round(r["alignment_rotation_deg"], 1))
                    for r in rows if r["rmse_over_odometry"] > 0.30]

@@ -31,6 +31,7 @@ from acslam_gym.slam.smoother import (
     landmark_penalty,
     odometry_factor,
     smooth_log,
+    smooth_logs,
     turn_rate_jacobian,
 )
 
@@ -384,6 +385,104 @@ def test_replay_runs_the_smoother_once_per_log(tmp_path, capsys):
     assert "| smoother |" in (out / "results.md").read_text()
     assert (out / "tum" / f"{data.name}_robot1_smoother_seed0.tum").exists()
     assert "smoother seed 0" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def two_robots():
+    """Two robots of one simulated recording, robot 1's odometry given a false 6 deg turn
+    on its first step: every later pose of its dead reckoning, and so its own map, is
+    turned by it, and nothing in its own log says so (its first sighting comes later)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        root = simulate_mrclam(tmp, replace(SIM, duration_s=90.0, n_robots=2), seed=5)
+        a, b = load_mrclam_log(root, 1), load_mrclam_log(root, 2)
+    odometry = a.odometry.copy()
+    odometry[0, 2] += math.radians(6.0)
+    assert a.obs_step.min() > 0
+    return replace(a, odometry=odometry), b
+
+
+def _heading_error_deg(poses, truth):
+    return float(np.degrees(np.abs(wrap_angle(poses[:, 2] - truth[:, 2])).mean()))
+
+
+def test_the_joint_smoother_shares_one_map_and_corrects_a_turned_frame(two_robots, params):
+    p = replace(params, known_correspondence=True)
+    a, b = two_robots
+    alone = [smooth_log(log, p) for log in (a, b)]
+    joint = smooth_logs([a, b], p)
+    assert len(joint) == 2
+    # alone, robot 1's path and map carry the false turn; the landmarks robot 2 maps in
+    # its own frame, anchored by its initial pose, pull robot 1's frame back
+    before = _heading_error_deg(alone[0].poses, a.true_poses)
+    after = _heading_error_deg(joint[0].poses, a.true_poses)
+    assert before > 3.0 and after < 0.25 * before, (before, after)
+    assert (_rmse(joint[0].poses, a.true_poses) < 0.5 * _rmse(alone[0].poses, a.true_poses))
+    # robot 2 stays about as good as alone
+    assert (_rmse(joint[1].poses, b.true_poses)
+            < 1.5 * _rmse(alone[1].poses, b.true_poses) + 0.02)
+    # one map: a landmark both robots report sits at the same place in both results
+    both = np.intersect1d(joint[0].landmark_ids, joint[1].landmark_ids)
+    assert both.size >= 3
+    for k in both:
+        i = int(np.flatnonzero(joint[0].landmark_ids == k)[0])
+        j = int(np.flatnonzero(joint[1].landmark_ids == k)[0])
+        np.testing.assert_array_equal(joint[0].landmarks[i], joint[1].landmarks[j])
+    # each result reports the landmarks its robot saw at least three times, by id
+    for log, res in zip((a, b), joint, strict=True):
+        ids, counts = np.unique(log.obs_id, return_counts=True)
+        np.testing.assert_array_equal(res.landmark_ids, ids[counts >= 3])
+        assert res.poses.shape == (log.n_steps + 1, 3)
+    again = smooth_logs([a, b], p)
+    np.testing.assert_array_equal(again[0].poses, joint[0].poses)
+    # one log alone: the joint solve starts at the smoother's optimum and stays there
+    single = smooth_logs([b], p)[0]
+    np.testing.assert_allclose(single.poses, alone[1].poses, atol=1e-6)
+
+
+def test_the_joint_smoother_with_own_association_merges_the_robots_maps(two_robots, params):
+    a, b = two_robots
+    alone = smooth_log(a, params)
+    joint = smooth_logs([a, b], params)
+    before = _heading_error_deg(alone.poses, a.true_poses)
+    after = _heading_error_deg(joint[0].poses, a.true_poses)
+    assert before > 3.0 and after < 0.25 * before, (before, after)
+    # the two robots' copies of a post are one landmark: robot 2's map holds robot 1's
+    # landmarks at the same places
+    shared = [k for k in range(joint[0].landmarks.shape[0])
+              if np.hypot(*(joint[1].landmarks - joint[0].landmarks[k]).T).min() < 1e-9]
+    assert len(shared) >= 3
+    assert joint[0].hypothesis_scores.size == 0 and math.isnan(joint[0].score)
+
+
+def test_the_joint_smoother_names_bad_input(two_robots, params):
+    a, b = two_robots
+    with pytest.raises(ValueError, match="at least one log"):
+        smooth_logs([], params)
+    with pytest.raises(ValueError, match="log 1 has no obs_id"):
+        smooth_logs([a, replace(b, obs_id=None)], replace(params, known_correspondence=True))
+    with pytest.raises(ValueError, match="node_every must be >= 1 step, got 0"):
+        smooth_logs([a], params, node_every=0)
+
+
+def test_replay_runs_the_joint_smoother_once_per_dataset(tmp_path, capsys):
+    data = simulate_mrclam(tmp_path / "rec", replace(SIM, duration_s=40.0, n_robots=2),
+                           seed=1)
+    out = tmp_path / "out"
+    rc = replay_main(["--format", "mrclam", "--dataset-dir", str(data), "--all-robots",
+                      "--filters", "smoother,smoother-joint", "--out", str(out),
+                      "--known-correspondence"])
+    assert rc == 0
+    doc = json.loads((out / "results.json").read_text())
+    runs = [(r["robot"], r["filter"]) for r in doc["runs"]]
+    assert runs == [(1, "smoother"), (1, "smoother-joint"), (2, "smoother"),
+                    (2, "smoother-joint")]
+    for r in doc["runs"]:
+        assert r["seed"] == 0 and math.isfinite(r["rmse_m"]) and r["smoother_nodes"] > 0
+    assert "| smoother-joint |" in (out / "results.md").read_text()
+    assert (out / "tum" / f"{data.name}_robot2_smoother-joint_seed0.tum").exists()
+    assert "robot 2 smoother-joint seed 0" in capsys.readouterr().out
 
 
 def test_replay_rejects_an_unknown_estimator(capsys):

@@ -86,20 +86,24 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   originals, and the whole is solved, merged, associated again and solved. A closure is
   kept when it lowers the score; up to three in turn (docs/results.md, "Missed loop
   closures: a map mapped twice").
-* **Several robots** (:func:`smooth_logs`, known correspondence). A recording of the
-  MRCLAM kind holds several robots in one arena, each starting at a known pose, and one
-  robot's map is fixed in the world only by its initial pose and the odometry up to its
-  first sightings: a heading error picked up in those seconds turns the whole map and
-  path, and nothing in its own log can undo it. Each log is smoothed alone, then all of
-  them at once over one map, the landmarks shared by id: a factor graph that holds every
-  robot's nodes, priors, odometry and scale errors, and nothing between two robots but
-  the landmarks they both observe. A robot's frame error is then pulled toward the others'
-  (docs/results.md, "Several robots: one map for the recording").
+* **Several robots** (:func:`smooth_logs`). A recording of the MRCLAM kind holds several
+  robots in one arena, each starting at a known pose, and one robot's map is fixed in the
+  world only by its initial pose and the odometry up to its first sightings: a heading
+  error picked up in those seconds turns the whole map and path, and nothing in its own
+  log can undo it. Each log is smoothed alone, then all of them at once over one map
+  (:class:`_JointGraph`: every robot's nodes, priors, odometry and scale errors, and
+  nothing between two robots but the landmarks they both observe). With known
+  correspondence the landmarks are shared by id; with the smoother's own association the
+  robots' landmarks are merged where they are one under the joint covariance, every
+  observation is associated again and the whole solved, twice. A robot's frame error is
+  then pulled toward the others' (docs/results.md, "Several robots: one map for the
+  recording").
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
 a 600 s MRCLAM-like log takes 5-10 s with known correspondence, about 45 s with two
 association hypotheses and about 105 s with the loop closures after them, where a filter
-takes well under a second a log.
+takes well under a second a log; the joint solve of five robots adds about 4 s a log with
+known correspondence.
 """
 
 from __future__ import annotations

@@ -28,8 +28,10 @@ Each filter runs on each log with the seeds ``--seed`` .. ``--seed + --seeds - 1
 the same models, by batch least squares, with the same correspondence mode) draws no random
 numbers and runs once per log, as seed ``--seed``. ``smoother-joint`` solves every robot
 given of a dataset at once, over one map (:func:`acslam_gym.slam.smoother.smooth_logs`;
-with ``--known-correspondence`` the robots share the landmarks by id), and writes one run
-per robot. Written
+with ``--known-correspondence`` the robots share the landmarks by id; without, a robot's
+map turned against the others' is turned onto them first), and writes one run per robot;
+with both, ``smoother``'s runs are the solves alone the joint one starts from (each log
+smoothed once). Written
 to ``--out`` as the runs finish: ``runs/<dataset>_robot<N>_<filter>_seed<S>.json`` (the run
 document: best-particle ``trajectory`` rows ``[t, x, y, theta]``, ``mean_trajectory``,
 position RMSE, the paper's mean position error, APE / RPE from evo, the RMSE over
@@ -157,7 +159,9 @@ def run(args: argparse.Namespace) -> int:
                            "runs": records, "summary": []}
     last: dict[str, Any] = {}
     odometry = {(name, robot): dead_reckoning(log) for name, robot, log, _ in configured}
-    joint: dict[str, dict[int, dict[str, Any]]] = {}  # dataset -> robot -> run document
+    # dataset -> estimator -> robot -> run document: the joint smoother solves every robot
+    # of a dataset at once, and its solves alone are the smoother's
+    joint: dict[str, dict[str, dict[int, dict[str, Any]]]] = {}
     for name, robot, log, params in configured:
         stem = f"{name}_robot{robot}"
         odo = odometry[(name, robot)]
@@ -169,13 +173,15 @@ def run(args: argparse.Namespace) -> int:
         for filt in filters:
             # the smoother draws no random numbers: one run per log, labelled --seed
             for seed in seeds[:1] if filt in (SMOOTHER, JOINT_SMOOTHER) else seeds:
-                if filt == JOINT_SMOOTHER:
+                if filt == JOINT_SMOOTHER or (filt == SMOOTHER and JOINT_SMOOTHER in filters):
                     if name not in joint:  # every robot of the dataset, solved once
                         mine = [(r, lg) for n, r, lg, _ in configured if n == name]
                         docs = replay_joint([lg for _, lg in mine], params, args.rpe_delta,
                                             [odometry[(name, r)] for r, _ in mine], full)
-                        joint[name] = {r: d for (r, _), d in zip(mine, docs, strict=True)}
-                    run_doc = joint[name][robot]
+                        joint[name] = {est: {r: d for (r, _), d in
+                                             zip(mine, docs[est], strict=True)}
+                                       for est in docs}
+                    run_doc = joint[name][filt][robot]
                 else:
                     run_doc = replay_one(log, params, filt, seed, args.rpe_delta, odo, full)
                 run_doc.update(dataset=name, robot=robot, format=args.format, seed=seed,

@@ -184,19 +184,22 @@ def _smoother_one(log: SLAMLog, params: SLAMParams, rpe_delta_m: float,
 
 def replay_joint(logs: Sequence[SLAMLog], params: SLAMParams, rpe_delta_m: float = 1.0,
                  odometry_poses: Sequence[np.ndarray | None] | None = None,
-                 standard_metrics: bool = True) -> list[dict[str, Any]]:
-    """The run documents of :data:`JOINT_SMOOTHER` on the logs of one recording's robots
-    (one each, in order): :func:`acslam_gym.slam.smoother.smooth_logs` over all of them,
-    in ``params``' correspondence mode."""
-    from .smoother import smooth_logs
+                 standard_metrics: bool = True) -> dict[str, list[dict[str, Any]]]:
+    """The run documents of the smoother on the logs of one recording's robots, in
+    ``params``' correspondence mode: :func:`acslam_gym.slam.smoother.smooth_recording`
+    over all of them, one document each, in order, for :data:`JOINT_SMOOTHER` (the joint
+    solve) and for :data:`SMOOTHER` (each log alone, the solve the joint starts from: the
+    same as :func:`replay_one` gives), keyed by estimator name."""
+    from .smoother import smooth_recording
 
     odometry = list(odometry_poses) if odometry_poses is not None else [None] * len(logs)
     if len(odometry) != len(logs):
         raise ValueError(f"odometry_poses: one per log ({len(logs)}), got {len(odometry)}")
-    results = smooth_logs(logs, params)
-    return [_smoother_document(JOINT_SMOOTHER, log, params, result, rpe_delta_m, odo,
-                               standard_metrics)
-            for log, result, odo in zip(logs, results, odometry, strict=True)]
+    alone, joint = smooth_recording(logs, params)
+    return {name: [_smoother_document(name, log, params, result, rpe_delta_m, odo,
+                                      standard_metrics)
+                   for log, result, odo in zip(logs, results, odometry, strict=True)]
+            for name, results in ((SMOOTHER, alone), (JOINT_SMOOTHER, joint))}
 
 
 def _smoother_document(name: str, log: SLAMLog, params: SLAMParams,

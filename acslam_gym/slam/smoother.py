@@ -97,7 +97,16 @@ How it works (Thrun, Burgard and Fox, *Probabilistic Robotics*, ch. 11 "GraphSLA
   robots' landmarks are merged where they are one under the joint covariance, every
   observation is associated again and the whole solved, twice. A robot's frame error is
   then pulled toward the others' (docs/results.md, "Several robots: one map for the
-  recording").
+  recording"). A merge ties only what lies within ``MERGE_DISTANCE``, and a map turned by
+  15 deg puts a post 5 m away 1.3 m off, so before that the robots' maps alone are
+  compared (:func:`frame_alignments`): a robot whose map one rigid transform brings onto
+  the others' with many more landmarks paired than in place (``FRAME_GAIN``,
+  ``FRAME_MIN_GAIN``; the others' landmarks taken one per post, the transform found as
+  the rigid copies below are) is turned onto them, path and map, one robot at a time, the
+  one that gains most first. Its landmarks the transform paired start merged into the
+  others', and the joint solve starting from there is kept when it scores lower
+  (:func:`_association_score` over all robots) than the one without the turn
+  (docs/results.md, "Several robots: a turned map turned back").
 
 Everything here is numpy / scipy sparse linear algebra over the whole problem (batch work);
 a 600 s MRCLAM-like log takes 5-10 s with known correspondence, about 45 s with two
@@ -117,6 +126,7 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sps
+from numba import njit
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse.linalg import splu
 
@@ -153,6 +163,11 @@ HYPOTHESIS_TURN_RATE = (0.03, 2.0)
 #: Distance (m) within which a landmark and its copy must agree under one rigid transform
 #: for a missed loop closure (:func:`_rigid_copies`).
 LOOP_TOLERANCE = 0.5
+#: A robot's map alone is turned onto the other robots' (:func:`frame_alignments`) when a
+#: rigid transform pairs at least ``FRAME_GAIN`` times as many of its landmarks with theirs
+#: as lie near theirs in place, and at least ``FRAME_MIN_GAIN`` more.
+FRAME_GAIN = 1.5
+FRAME_MIN_GAIN = 4
 _NS = 4  # variables per node: x, y, heading and the odometry's turn-rate error
 
 
@@ -787,16 +802,35 @@ def smooth_logs(logs: Sequence[SLAMLog], params: SLAMParams | None = None, *,
                 known_correspondence: bool | None = None, node_every: int = 10,
                 window_s: float = 30.0, full_every_s: float = 60.0,
                 solve_every_s: float = 1.0, outlier_d2: float = MATCH_D2,
-                min_observations: int = 3, max_iterations: int = 50
-                ) -> list[SmootherResult]:
+                min_observations: int = 3, max_iterations: int = 50,
+                align_frames: bool = True) -> list[SmootherResult]:
     """The joint maximum a posteriori paths and map of several robots' logs of one
     recording (module docstring, "Several robots"): each log smoothed alone (as
     :func:`smooth_log`), then one solve over all paths and one map. With known
     correspondence (default ``params.known_correspondence``) the robots share the
-    landmarks by id; without it the robots' landmarks are merged where they are one
-    landmark under the joint covariance, every observation is associated again and the
-    whole solved, twice. One result per log, in order, its map the landmarks that robot
-    observed at least ``min_observations`` times."""
+    landmarks by id; without it, with ``align_frames``, a robot whose map fits the others'
+    far better turned is turned onto them first (:func:`frame_alignments`), then the
+    robots' landmarks are merged where they are one landmark under the joint covariance,
+    every observation is associated again and the whole solved, twice. One result per
+    log, in order, its map the landmarks that robot observed at least
+    ``min_observations`` times."""
+    return smooth_recording(logs, params, known_correspondence=known_correspondence,
+                            node_every=node_every, window_s=window_s,
+                            full_every_s=full_every_s, solve_every_s=solve_every_s,
+                            outlier_d2=outlier_d2, min_observations=min_observations,
+                            max_iterations=max_iterations, align_frames=align_frames)[1]
+
+
+def smooth_recording(logs: Sequence[SLAMLog], params: SLAMParams | None = None, *,
+                     known_correspondence: bool | None = None, node_every: int = 10,
+                     window_s: float = 30.0, full_every_s: float = 60.0,
+                     solve_every_s: float = 1.0, outlier_d2: float = MATCH_D2,
+                     min_observations: int = 3, max_iterations: int = 50,
+                     align_frames: bool = True
+                     ) -> tuple[list[SmootherResult], list[SmootherResult]]:
+    """:func:`smooth_logs` with the solutions alone it starts from: (every log smoothed
+    alone, as :func:`smooth_log` gives it with its defaults; the joint results), one per
+    log each, in order. A replay that reports both pays for the solves alone once."""
     params = SLAMParams() if params is None else params
     known = params.known_correspondence if known_correspondence is None else known_correspondence
     logs = list(logs)
@@ -808,42 +842,43 @@ def smooth_logs(logs: Sequence[SLAMLog], params: SLAMParams | None = None, *,
                              f"the joint solve shares landmarks by id")
     run = _run_settings(node_every, window_s, full_every_s, solve_every_s, outlier_d2,
                         max_iterations)
-    graphs, states, alone_s, closures = [], [], [], []
+    graphs, states, alone = [], [], []
     for log in logs:
         start = time.perf_counter()
-        graph, st, _, _, made, _ = _smooth_alone(log, params, known, run, True, True)
+        graph, st, scores, kept, made, score = _smooth_alone(log, params, known, run, True,
+                                                             True)
         graphs.append(graph)
         states.append(st)
-        closures.append(made)
-        alone_s.append(time.perf_counter() - start)
+        ids_alone = np.unique(np.asarray(log.obs_id)) if known else None
+        alone.append(_result(log, graph, st, ids_alone, min_observations,
+                             time.perf_counter() - start, scores, kept, made, score))
     start = time.perf_counter()
     joint = _JointGraph(graphs)
     ids: IntArray | None = None
+    turned = 0
     if known:
         ids = np.unique(np.concatenate([np.asarray(log.obs_id) for log in logs]))
-        total, seen = np.zeros((ids.size, 2)), np.zeros(ids.size)
-        assoc = []
-        for log, st in zip(logs, states, strict=True):
-            rows = np.searchsorted(ids, np.unique(np.asarray(log.obs_id)))
-            total[rows] += st.lms
-            seen[rows] += 1.0
-            assoc.append(rows[st.assoc])
-        lms = total / seen[:, None]  # the robots' maps averaged, each off by its frame's error
-    else:  # every robot's landmarks apart, to be merged under the joint covariance
-        start_lm = np.cumsum([0] + [s.lms.shape[0] for s in states])
-        assoc = [np.where(s.assoc >= 0, s.assoc + a, -1)
-                 for s, a in zip(states, start_lm, strict=False)]
-        lms = np.concatenate([s.lms for s in states])
-    st = _State(np.concatenate([s.poses for s in states]),
-                np.concatenate([s.bias for s in states]),
-                np.concatenate([s.scale for s in states]), lms,
-                np.concatenate(assoc), np.concatenate([s.w for s in states]))
-    hess = _gauss_newton(joint, st, 1, joint.n, max_iterations, outlier_d2, 1e-9)
-    if not known:
-        _merge_and_reassociate(joint, st, params, hess, max_iterations, outlier_d2)
+        st = _joint_by_id(logs, states, ids)
+        _gauss_newton(joint, st, 1, joint.n, max_iterations, outlier_d2, 1e-9)
+    else:
+        st = _joint_merged(joint, states, [None] * len(states), params, max_iterations,
+                           outlier_d2)
+        found = _frames(states, min_observations) if align_frames else []
+        if any(f is not None for f in found):
+            moved = [s if f is None else
+                     _apply_copy(g, s, f[0], [], np.full(s.lms.shape[0], g.n), (0, 1))
+                     for g, s, f in zip(graphs, states, found, strict=True)]
+            cand = _joint_merged(joint, moved, found, params, max_iterations, outlier_d2)
+            scores = (_association_score(joint, cand, params, outlier_d2),
+                      _association_score(joint, st, params, outlier_d2))
+            _LOG.debug("joint solve with %d frames turned: score %.1f against %.1f",
+                       sum(f is not None for f in found), *scores)
+            if scores[0] < scores[1]:
+                st, turned = cand, sum(f is not None for f in found)
     joint_s = time.perf_counter() - start
-    _LOG.info("joint solve of %d logs (%d nodes, %d landmarks): %.1f s, %d iterations",
-              len(logs), joint.n, st.lms.shape[0], joint_s, st.iterations)
+    _LOG.info("joint solve of %d logs (%d nodes, %d landmarks, %d frames turned): %.1f s, "
+              "%d iterations", len(logs), joint.n, st.lms.shape[0], turned, joint_s,
+              st.iterations)
     out = []
     for i, (log, graph) in enumerate(zip(logs, graphs, strict=True)):
         a, b = joint.node_start[i], joint.node_start[i + 1]
@@ -851,8 +886,145 @@ def smooth_logs(logs: Sequence[SLAMLog], params: SLAMParams | None = None, *,
         own = _State(st.poses[a:b], st.bias[a:b], st.scale[2 * i:2 * i + 2], st.lms,
                      st.assoc[oa:ob], st.w[oa:ob], states[i].iterations + st.iterations)
         out.append(_result(log, graph, own, ids, min_observations,
-                           alone_s[i] + joint_s / len(logs), [], 0, closures[i], math.nan))
+                           alone[i].runtime_s + joint_s / len(logs), [], 0,
+                           alone[i].loop_closures, math.nan))
+    return alone, out
+
+
+def _frames(states: Sequence[_State], min_observations: int
+            ) -> list[tuple[FloatArray, list[int]] | None]:
+    """:func:`frame_alignments` of the robots' maps alone, each of the landmarks it
+    observed at least ``min_observations`` times (those it reports), the rows paired given
+    in its whole map."""
+    kept = [np.flatnonzero(np.bincount(s.assoc[s.assoc >= 0], minlength=s.lms.shape[0])
+                           >= min_observations) for s in states]
+    found = frame_alignments([s.lms[k] for s, k in zip(states, kept, strict=True)])
+    return [None if f is None else (f[0], k[f[1]].tolist())
+            for f, k in zip(found, kept, strict=True)]
+
+
+def _joint_by_id(logs: Sequence[SLAMLog], states: Sequence[_State], ids: IntArray) -> _State:
+    """The joint start with known correspondence: one landmark per id, at the mean of the
+    robots' estimates (each off by its frame's error)."""
+    total, seen = np.zeros((ids.size, 2)), np.zeros(ids.size)
+    assoc = []
+    for log, st in zip(logs, states, strict=True):
+        rows = np.searchsorted(ids, np.unique(np.asarray(log.obs_id)))
+        total[rows] += st.lms
+        seen[rows] += 1.0
+        assoc.append(rows[st.assoc])
+    return _stack(states, total / seen[:, None], assoc)
+
+
+def _stack(states: Sequence[_State], lms: FloatArray, assoc: Sequence[IntArray]) -> _State:
+    """The robots' states as one joint state over the map ``lms``."""
+    return _State(np.concatenate([s.poses for s in states]),
+                  np.concatenate([s.bias for s in states]),
+                  np.concatenate([s.scale for s in states]), lms,
+                  np.concatenate(assoc), np.concatenate([s.w for s in states]))
+
+
+def _joint_merged(joint: _JointGraph, states: Sequence[_State],
+                  found: Sequence[tuple[FloatArray, list[int]] | None], params: SLAMParams,
+                  max_iterations: int, outlier_d2: float) -> _State:
+    """The joint solve without known correspondence: every robot's landmarks apart, those
+    of a turned robot (``found``, :func:`frame_alignments`) that the turn paired merged into
+    the nearest of another robot's, solved, then merged under the joint covariance and
+    associated again (:func:`_merge_and_reassociate`)."""
+    start_lm = np.cumsum([0] + [s.lms.shape[0] for s in states])
+    owner = np.repeat(np.arange(len(states)), np.diff(start_lm))
+    st = _stack(states, np.concatenate([s.lms for s in states]),
+                [np.where(s.assoc >= 0, s.assoc + a, -1)
+                 for s, a in zip(states, start_lm, strict=False)])
+    gone = np.zeros(st.lms.shape[0], dtype=bool)
+    for i, f in enumerate(found):
+        if f is None:
+            continue
+        others = np.flatnonzero((owner != i) & ~gone)
+        for k in f[1]:
+            row = start_lm[i] + k
+            dist = np.hypot(*(st.lms[others] - st.lms[row]).T)
+            near = int(np.argmin(dist))
+            if dist[near] < LOOP_TOLERANCE:
+                st.assoc[st.assoc == row] = others[near]
+                gone[row] = True
+    if gone.any():
+        remap = np.cumsum(~gone) - 1
+        st.assoc = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
+        st.lms = st.lms[~gone]
+    hess = _gauss_newton(joint, st, 1, joint.n, max_iterations, outlier_d2, 1e-9)
+    _merge_and_reassociate(joint, st, params, hess, max_iterations, outlier_d2)
+    return st
+
+
+def frame_alignments(maps: Sequence[FloatArray], tolerance: float = LOOP_TOLERANCE
+                     ) -> list[tuple[FloatArray, list[int]] | None]:
+    """For every robot's map (landmarks (L, 2) of its solution alone), the rigid transform
+    (angle, x, y) that brings it onto the other robots' maps and the rows of its landmarks
+    that transform pairs with theirs, or None when its map fits in place (module docstring,
+    "Several robots"). A transform is kept when it pairs at least ``FRAME_GAIN`` times as
+    many landmarks as lie within ``tolerance`` of the others' in place, and
+    ``FRAME_MIN_GAIN`` more (:func:`_frame_alignment`). One robot is turned at a time, the
+    one whose transform gains most, and the rest are tried again against the turned map:
+    two robots whose maps disagree are not both turned onto each other."""
+    maps = [np.asarray(m, dtype=np.float64).reshape(-1, 2) for m in maps]
+    out: list[tuple[FloatArray, list[int]] | None] = [None] * len(maps)
+    left = set(range(len(maps)))
+    while left:
+        tried = {i: _frame_alignment(maps, i, tolerance) for i in sorted(left)}
+        left = {i for i, found in tried.items() if found is not None}
+        if not left:
+            break
+        best = max(sorted(left), key=lambda i: tried[i][2])  # the first of equal gains
+        transform, rows, gain = tried[best]
+        _LOG.debug("robot %d: map turned by %.1f deg onto the others' (%d landmarks more "
+                   "paired than in place)", best, math.degrees(transform[0]), gain)
+        out[best] = (transform, rows)
+        maps[best] = _rotate_points(maps[best], transform)
+        left.discard(best)
     return out
+
+
+def _frame_alignment(maps: Sequence[FloatArray], i: int, tolerance: float
+                     ) -> tuple[FloatArray, list[int], int] | None:
+    """The transform of :func:`frame_alignments` for robot ``i`` against all the others'
+    maps, the rows it pairs and how many more than in place; None when it gains too little.
+    The others' landmarks are taken one per post (:func:`_cluster`); the transform is the
+    best of :func:`_rigid_copies` between the two maps."""
+    mine = maps[i]
+    rest = [m for k, m in enumerate(maps) if k != i and m.shape[0]]
+    if not rest or mine.shape[0] < 3:
+        return None
+    ref = _cluster(np.concatenate(rest), tolerance)
+    both = np.vstack([ref, mine])
+    side = np.r_[np.zeros(ref.shape[0], dtype=np.int64), np.ones(mine.shape[0], np.int64)]
+    apart = ~((side == 0)[:, None] & (side == 1)[None, :])  # pairs across the two only
+    found = _rigid_copies(both, side, apart, tolerance, max_proposals=1)
+    gap = np.hypot(mine[:, None, 0] - ref[None, :, 0], mine[:, None, 1] - ref[None, :, 1])
+    in_place = int((gap.min(axis=1) < tolerance).sum())
+    if not found:
+        return None
+    transform, pairs = found[0]
+    if len(pairs) < FRAME_GAIN * in_place or len(pairs) < in_place + FRAME_MIN_GAIN:
+        return None
+    return transform, [j - ref.shape[0] for _, j in pairs], len(pairs) - in_place
+
+
+def _cluster(points: FloatArray, tolerance: float) -> FloatArray:
+    """One point per post: each of ``points`` in turn joins the first group whose mean lies
+    within ``tolerance`` of it, or starts one; the groups' means."""
+    sums: list[FloatArray] = []
+    counts: list[int] = []
+    for q in points:
+        for k, total in enumerate(sums):
+            if math.hypot(*(total / counts[k] - q)) < tolerance:
+                sums[k] = total + q
+                counts[k] += 1
+                break
+        else:
+            sums.append(q.copy())
+            counts.append(1)
+    return np.array([total / c for total, c in zip(sums, counts, strict=True)])
 
 
 def alternative_motion_model(params: SLAMParams) -> SLAMParams:
@@ -1072,12 +1244,7 @@ def _rigid_copies(lms: FloatArray, first: IntArray, together: BoolArray,
     mid_a, mid_b = 0.5 * (a[p] + a[q]), 0.5 * (b[p] + b[q])
     tx = mid_a[:, 0] - (c * mid_b[:, 0] - s * mid_b[:, 1])
     ty = mid_a[:, 1] - (s * mid_b[:, 0] + c * mid_b[:, 1])
-    counts = np.zeros(p.size, dtype=np.int64)
-    for lo in range(0, p.size, 2048):
-        sl = slice(lo, lo + 2048)
-        mx = c[sl, None] * b[None, :, 0] - s[sl, None] * b[None, :, 1] + tx[sl, None]
-        my = s[sl, None] * b[None, :, 0] + c[sl, None] * b[None, :, 1] + ty[sl, None]
-        counts[sl] = (np.hypot(mx - a[None, :, 0], my - a[None, :, 1]) < tolerance).sum(1)
+    counts = _pairs_within(c, s, tx, ty, a, b, tolerance)
 
     def pairs_under(transform: FloatArray) -> list[tuple[int, int]]:
         """One-to-one pairs within ``tolerance`` under ``transform``, closest first."""
@@ -1111,6 +1278,25 @@ def _rigid_copies(lms: FloatArray, first: IntArray, together: BoolArray,
         seen.append(key)
         out.append((transform, pairs))
     return out
+
+
+@njit(cache=True)
+def _pairs_within(c: FloatArray, s: FloatArray, tx: FloatArray, ty: FloatArray,
+                  a: FloatArray, b: FloatArray, tolerance: float) -> IntArray:
+    """For every transform m (rotation ``c[m], s[m]`` = cos, sin, translation ``tx[m],
+    ty[m]``), how many candidate pairs k it brings within ``tolerance``: ``b[k]`` moved
+    onto ``a[k]``. The vote of :func:`_rigid_copies`, a plain loop over transforms and
+    pairs (compiled: the count is transforms x pairs, up to 10^8)."""
+    counts = np.zeros(c.shape[0], dtype=np.int64)
+    for m in range(c.shape[0]):
+        n = 0
+        for k in range(a.shape[0]):
+            mx = c[m] * b[k, 0] - s[m] * b[k, 1] + tx[m]
+            my = s[m] * b[k, 0] + c[m] * b[k, 1] + ty[m]
+            if math.hypot(mx - a[k, 0], my - a[k, 1]) < tolerance:
+                n += 1
+        counts[m] = n
+    return counts
 
 
 def _rotate_points(points: FloatArray, transform: FloatArray) -> FloatArray:

@@ -26,12 +26,15 @@ from acslam_gym.slam.smoother import (
     _landmark_steps,
     _rigid_copies,
     _robust_weights,
+    _rotate_points,
     _State,
     alternative_motion_model,
+    frame_alignments,
     landmark_penalty,
     odometry_factor,
     smooth_log,
     smooth_logs,
+    smooth_recording,
     turn_rate_jacobian,
 )
 
@@ -456,6 +459,84 @@ def test_the_joint_smoother_with_own_association_merges_the_robots_maps(two_robo
     assert joint[0].hypothesis_scores.size == 0 and math.isnan(joint[0].score)
 
 
+def _posts(seed: int, n: int = 12) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-5.0, 5.0, size=(n, 2))
+
+
+def test_frame_alignments_turn_the_map_that_disagrees_with_the_rest():
+    posts = _posts(0)
+    noise = np.random.default_rng(1)
+    a = posts + noise.normal(0.0, 0.05, posts.shape)
+    b = posts[2:] + noise.normal(0.0, 0.05, (10, 2))
+    turn = np.array([math.radians(20.0), 1.0, -0.5])
+    c = _rotate_points(posts[:10], turn) + noise.normal(0.0, 0.05, (10, 2))
+    found = frame_alignments([a, b, c])
+    assert found[0] is None and found[1] is None
+    transform, rows = found[2]
+    # the transform undoes the turn: the third map lands on the posts
+    assert abs(math.degrees(transform[0]) + 20.0) < 1.0
+    assert len(rows) >= 8 and len(set(rows)) == len(rows)
+    back = _rotate_points(c, transform)
+    assert np.hypot(*(back - posts[:10]).T).max() < 0.2
+
+
+def test_frame_alignments_turn_one_of_two_maps_that_disagree():
+    posts = _posts(2)
+    turned = _rotate_points(posts, np.array([math.radians(-30.0), 0.0, 0.0]))
+    found = frame_alignments([posts, turned])
+    # either map fits the other turned; only one of them is turned onto the other
+    assert sum(f is not None for f in found) == 1
+
+
+def test_frame_alignments_leave_maps_that_fit_or_are_too_small():
+    posts = _posts(3)
+    assert frame_alignments([posts, posts + 0.05, posts[:8] - 0.05]) == [None, None, None]
+    assert frame_alignments([posts, posts[:2]]) == [None, None]
+    assert frame_alignments([posts]) == [None]
+    assert frame_alignments([]) == []
+
+
+@pytest.fixture(scope="module")
+def three_robots():
+    """Three robots of one simulated recording, robot 1's odometry given a false 12 deg
+    turn spread over the steps before its first sighting: its own map is turned by most of
+    that, far posts by more than a merge distance."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        root = simulate_mrclam(tmp, replace(SIM, duration_s=60.0, n_robots=3), seed=5)
+        logs = [load_mrclam_log(root, r) for r in (1, 2, 3)]
+    first = int(logs[0].obs_step.min())
+    odometry = logs[0].odometry.copy()
+    odometry[:first, 2] += math.radians(12.0) / first
+    logs[0] = replace(logs[0], odometry=odometry)
+    return logs
+
+
+def test_the_joint_smoother_turns_a_robots_map_onto_the_others(three_robots, params):
+    alone, joint = smooth_recording(three_robots, params)
+    before = _heading_error_deg(alone[0].poses, three_robots[0].true_poses)
+    after = _heading_error_deg(joint[0].poses, three_robots[0].true_poses)
+    assert before > 6.0 and after < 0.2 * before, (before, after)
+    for log, a, j in zip(three_robots[1:], alone[1:], joint[1:], strict=True):
+        assert _rmse(j.poses, log.true_poses) < 1.5 * _rmse(a.poses, log.true_poses) + 0.02
+    # robot 1's map alone is the one turned onto the others', by less than the false turn
+    found = frame_alignments([r.landmarks for r in alone])
+    assert found[1] is None and found[2] is None
+    assert -12.0 < math.degrees(found[0][0][0]) < -3.0
+    # the results alone are smooth_log's
+    np.testing.assert_array_equal(alone[1].poses, smooth_log(three_robots[1], params).poses)
+
+
+@pytest.mark.slow
+def test_the_joint_smoother_without_frame_alignment_keeps_the_turn(three_robots, params):
+    turned = smooth_logs(three_robots, params)
+    kept = smooth_logs(three_robots, params, align_frames=False)
+    truth = three_robots[0].true_poses
+    assert (_heading_error_deg(kept[0].poses, truth)
+            > 3.0 * _heading_error_deg(turned[0].poses, truth))
+
+
 def test_the_joint_smoother_names_bad_input(two_robots, params):
     a, b = two_robots
     with pytest.raises(ValueError, match="at least one log"):
@@ -483,6 +564,15 @@ def test_replay_runs_the_joint_smoother_once_per_dataset(tmp_path, capsys):
     assert "| smoother-joint |" in (out / "results.md").read_text()
     assert (out / "tum" / f"{data.name}_robot2_smoother-joint_seed0.tum").exists()
     assert "robot 2 smoother-joint seed 0" in capsys.readouterr().out
+    # the smoother's runs are the solves alone the joint started from: as without it
+    alone = tmp_path / "alone"
+    assert replay_main(["--format", "mrclam", "--dataset-dir", str(data), "--all-robots",
+                        "--filters", "smoother", "--out", str(alone),
+                        "--known-correspondence"]) == 0
+    for robot in (1, 2):
+        key = f"runs/{data.name}_robot{robot}_smoother_seed0.json"
+        assert (json.loads((out / key).read_text())["trajectory"]
+                == json.loads((alone / key).read_text())["trajectory"])
 
 
 def test_replay_rejects_an_unknown_estimator(capsys):

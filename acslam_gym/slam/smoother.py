@@ -112,7 +112,8 @@ Everything here is numpy / scipy sparse linear algebra over the whole problem (b
 a 600 s MRCLAM-like log takes 5-10 s with known correspondence, about 45 s with two
 association hypotheses and about 105 s with the loop closures after them, where a filter
 takes well under a second a log; the joint solve of five robots adds about 4 s a log with
-known correspondence.
+known correspondence and 17-22 s a log with the smoother's own association (the search for
+turned maps included; docs/results.md, "Several robots: a turned map turned back").
 """
 
 from __future__ import annotations

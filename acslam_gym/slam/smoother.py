@@ -412,8 +412,8 @@ class _Graph:
 
 class _JointGraph:
     """The graphs of several robots' logs of one recording as one factor graph over one
-    map (known correspondence: one landmark per id): every robot's nodes in turn, then
-    every robot's two scale errors, then the landmarks. The robots share nothing but the
+    map: every robot's nodes in turn, then every robot's two scale errors, then the
+    landmarks. The robots share nothing but the
     landmarks; each keeps its own initial-pose prior, odometry and calibration."""
 
     def __init__(self, graphs: Sequence[_Graph]) -> None:
@@ -451,8 +451,9 @@ class _JointGraph:
                 coo = jac.tocoo()
                 own = _NS * g.n  # the robot's own node columns, then its scale, then landmarks
                 col = np.where(coo.col < own, _NS * a + coo.col,
-                               np.where(coo.col < own + 2, _NS * self.n + 2 * i + coo.col - own,
-                                        _NS * self.n + self.n_scale + coo.col - own - 2))
+                               np.where(coo.col < own + g.n_scale,
+                                        _NS * self.n + g.n_scale * i + coo.col - own,
+                                        _NS * self.n + self.n_scale + coo.col - own - g.n_scale))
                 jacs.append(sps.csr_matrix((coo.data, (coo.row, col)),
                                            shape=(coo.shape[0], n_var)))
         joint = sps.vstack(jacs).tocsr() if jacobian else None
@@ -614,6 +615,21 @@ def _associate_step(graph: _Graph, st: _State, rows: IntArray, pose: FloatArray,
             st.assoc[row] = n_lm + k
 
 
+def _drop_landmarks(assoc: IntArray, lms: FloatArray, keep: BoolArray
+                    ) -> tuple[IntArray, FloatArray]:
+    """The association and map without the landmarks ``keep`` leaves out: the kept ones
+    renumbered in order, an observation of a dropped one left out (-1)."""
+    remap = np.full(lms.shape[0], -1, dtype=np.int64)
+    remap[keep] = np.arange(int(keep.sum()))
+    return np.where(assoc >= 0, remap[np.maximum(assoc, 0)], -1), lms[keep]
+
+
+def _reported(st: _State, min_observations: int) -> BoolArray:
+    """Which landmarks of ``st`` have at least ``min_observations`` observations: those a
+    result reports."""
+    return np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0]) >= min_observations
+
+
 def _log_new_density(params: SLAMParams) -> float:
     """The log density (1/(m rad)) of a landmark equally likely anywhere in the sensor's
     view: ranges up to ``params.max_range``, bearings over ``params.fov``."""
@@ -650,9 +666,7 @@ def _merge_duplicates(graph: _Graph | _JointGraph, st: _State, lm_cov: FloatArra
             gone[j] = True
             merges += 1
     if merges:
-        remap = np.cumsum(~gone) - 1
-        st.assoc = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
-        st.lms = st.lms[~gone]
+        st.assoc, st.lms = _drop_landmarks(st.assoc, st.lms, ~gone)
     return merges
 
 
@@ -781,17 +795,14 @@ def _result(log: SLAMLog, graph: _Graph, st: _State, ids: IntArray | None,
     """The :class:`SmootherResult` of a solved state: the landmarks with at least
     ``min_observations`` observations (``ids``: the log's landmark ids of ``st.lms``' rows
     with known correspondence, else None) and the poses at every step."""
-    counts = np.bincount(st.assoc[st.assoc >= 0], minlength=st.lms.shape[0])
-    keep = counts >= min_observations
+    keep = _reported(st, min_observations)
     landmark_ids = ids[keep] if ids is not None else np.arange(int(keep.sum()))
-    remap = np.full(st.lms.shape[0], -1, dtype=np.int64)
-    remap[keep] = np.arange(int(keep.sum()))
-    association = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
+    association, landmarks = _drop_landmarks(st.assoc, st.lms, keep)
     poses = _interpolate(log, graph, st.poses)
     _LOG.info("smoothed %d steps (%d nodes, %d landmarks, hypothesis %d of %d, %d loop "
               "closures) in %.1f s, %d iterations", log.n_steps, graph.n, int(keep.sum()),
               kept + 1, max(len(scores), 1), closures, runtime, st.iterations)
-    return SmootherResult(np.asarray(log.times, dtype=np.float64), poses, st.lms[keep],
+    return SmootherResult(np.asarray(log.times, dtype=np.float64), poses, landmarks,
                           np.asarray(landmark_ids, dtype=np.int64), association,
                           1.0 + st.scale, np.asarray(log.times[graph.nodes], dtype=np.float64),
                           st.bias.copy(), graph.n,
@@ -865,7 +876,10 @@ def smooth_recording(logs: Sequence[SLAMLog], params: SLAMParams | None = None, 
         st = _joint_merged(joint, states, [None] * len(states), params, max_iterations,
                            outlier_d2)
         found = _frames(states, min_observations) if align_frames else []
-        if any(f is not None for f in found):
+        n_found = sum(f is not None for f in found)
+        if n_found:
+            # a turned robot's whole path after its first node and its whole map moved (the
+            # ramp of a loop closure over its first odometry factor, every landmark "later")
             moved = [s if f is None else
                      _apply_copy(g, s, f[0], [], np.full(s.lms.shape[0], g.n), (0, 1))
                      for g, s, f in zip(graphs, states, found, strict=True)]
@@ -873,9 +887,9 @@ def smooth_recording(logs: Sequence[SLAMLog], params: SLAMParams | None = None, 
             scores = (_association_score(joint, cand, params, outlier_d2),
                       _association_score(joint, st, params, outlier_d2))
             _LOG.debug("joint solve with %d frames turned: score %.1f against %.1f",
-                       sum(f is not None for f in found), *scores)
+                       n_found, *scores)
             if scores[0] < scores[1]:
-                st, turned = cand, sum(f is not None for f in found)
+                st, turned = cand, n_found
     joint_s = time.perf_counter() - start
     _LOG.info("joint solve of %d logs (%d nodes, %d landmarks, %d frames turned): %.1f s, "
               "%d iterations", len(logs), joint.n, st.lms.shape[0], turned, joint_s,
@@ -897,8 +911,7 @@ def _frames(states: Sequence[_State], min_observations: int
     """:func:`frame_alignments` of the robots' maps alone, each of the landmarks it
     observed at least ``min_observations`` times (those it reports), the rows paired given
     in its whole map."""
-    kept = [np.flatnonzero(np.bincount(s.assoc[s.assoc >= 0], minlength=s.lms.shape[0])
-                           >= min_observations) for s in states]
+    kept = [np.flatnonzero(_reported(s, min_observations)) for s in states]
     found = frame_alignments([s.lms[k] for s, k in zip(states, kept, strict=True)])
     return [None if f is None else (f[0], k[f[1]].tolist())
             for f, k in zip(found, kept, strict=True)]
@@ -950,9 +963,7 @@ def _joint_merged(joint: _JointGraph, states: Sequence[_State],
                 st.assoc[st.assoc == row] = others[near]
                 gone[row] = True
     if gone.any():
-        remap = np.cumsum(~gone) - 1
-        st.assoc = np.where(st.assoc >= 0, remap[np.maximum(st.assoc, 0)], -1)
-        st.lms = st.lms[~gone]
+        st.assoc, st.lms = _drop_landmarks(st.assoc, st.lms, ~gone)
     hess = _gauss_newton(joint, st, 1, joint.n, max_iterations, outlier_d2, 1e-9)
     _merge_and_reassociate(joint, st, params, hess, max_iterations, outlier_d2)
     return st
@@ -1001,11 +1012,11 @@ def _frame_alignment(maps: Sequence[FloatArray], i: int, tolerance: float
     side = np.r_[np.zeros(ref.shape[0], dtype=np.int64), np.ones(mine.shape[0], np.int64)]
     apart = ~((side == 0)[:, None] & (side == 1)[None, :])  # pairs across the two only
     found = _rigid_copies(both, side, apart, tolerance, max_proposals=1)
-    gap = np.hypot(mine[:, None, 0] - ref[None, :, 0], mine[:, None, 1] - ref[None, :, 1])
-    in_place = int((gap.min(axis=1) < tolerance).sum())
     if not found:
         return None
     transform, pairs = found[0]
+    gap = np.hypot(mine[:, None, 0] - ref[None, :, 0], mine[:, None, 1] - ref[None, :, 1])
+    in_place = int((gap.min(axis=1) < tolerance).sum())
     if len(pairs) < FRAME_GAIN * in_place or len(pairs) < in_place + FRAME_MIN_GAIN:
         return None
     return transform, [j - ref.shape[0] for _, j in pairs], len(pairs) - in_place
@@ -1350,10 +1361,9 @@ def _apply_copy(graph: _Graph, st: _State, transform: FloatArray, pairs: list[tu
     for i, j in pairs:
         assoc[assoc == j] = i
         gone[j] = True
-    remap = np.cumsum(~gone) - 1
-    assoc = np.where(assoc >= 0, remap[np.maximum(assoc, 0)], -1)
-    return _State(poses, st.bias.copy(), st.scale.copy(), lms[~gone], assoc,
-                  np.ones(assoc.size), st.iterations)
+    assoc, lms = _drop_landmarks(assoc, lms, ~gone)
+    return _State(poses, st.bias.copy(), st.scale.copy(), lms, assoc, np.ones(assoc.size),
+                  st.iterations)
 
 
 def _ramps(graph: _Graph, st: _State, pairs: list[tuple[int, int]], first: IntArray

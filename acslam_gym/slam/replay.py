@@ -219,6 +219,7 @@ def _smoother_document(name: str, log: SLAMLog, params: SLAMParams,
              "smoother_hypothesis": result.hypothesis,
              "smoother_hypothesis_scores": result.hypothesis_scores.tolist(),
              "smoother_loop_closures": result.loop_closures,
+             "smoother_frame_turn": result.frame_turn.tolist() or None,
              "smoother_score": None if math.isnan(result.score) else result.score}
     return _document(name, particles, log, params, log.n_steps, result.runtime_s, report,
                      trajectory, trajectory, extra)

@@ -122,7 +122,7 @@ import logging
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -196,6 +196,10 @@ class SmootherResult:
     loop_closures: int = 0
     #: the score of the returned solution (nan with known correspondence)
     score: float = math.nan
+    #: (3,): the rigid transform (angle rad, x m, y m) the joint solve turned this robot's
+    #: path and map by before it started (:func:`frame_alignments`); (0,) where it was
+    #: not turned, in every result alone and with known correspondence
+    frame_turn: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
 def _compose(a: FloatArray, d: FloatArray) -> FloatArray:
@@ -791,10 +795,12 @@ def _smooth_alone(log: SLAMLog, params: SLAMParams, known: bool, run: dict[str, 
 
 def _result(log: SLAMLog, graph: _Graph, st: _State, ids: IntArray | None,
             min_observations: int, runtime: float, scores: list[float], kept: int,
-            closures: int, score: float) -> SmootherResult:
+            closures: int, score: float, frame_turn: FloatArray | None = None
+            ) -> SmootherResult:
     """The :class:`SmootherResult` of a solved state: the landmarks with at least
     ``min_observations`` observations (``ids``: the log's landmark ids of ``st.lms``' rows
-    with known correspondence, else None) and the poses at every step."""
+    with known correspondence, else None) and the poses at every step; ``frame_turn`` the
+    transform a joint solve started the robot from (None: not turned)."""
     keep = _reported(st, min_observations)
     landmark_ids = ids[keep] if ids is not None else np.arange(int(keep.sum()))
     association, landmarks = _drop_landmarks(st.assoc, st.lms, keep)
@@ -807,7 +813,8 @@ def _result(log: SLAMLog, graph: _Graph, st: _State, ids: IntArray | None,
                           1.0 + st.scale, np.asarray(log.times[graph.nodes], dtype=np.float64),
                           st.bias.copy(), graph.n,
                           st.iterations, runtime, np.asarray(scores, dtype=np.float64), kept,
-                          closures, score)
+                          closures, score,
+                          np.zeros(0) if frame_turn is None else np.array(frame_turn, float))
 
 
 def smooth_logs(logs: Sequence[SLAMLog], params: SLAMParams | None = None, *,
@@ -867,7 +874,7 @@ def smooth_recording(logs: Sequence[SLAMLog], params: SLAMParams | None = None, 
     start = time.perf_counter()
     joint = _JointGraph(graphs)
     ids: IntArray | None = None
-    turned = 0
+    turned: list[tuple[FloatArray, list[int]] | None] = [None] * len(logs)
     if known:
         ids = np.unique(np.concatenate([np.asarray(log.obs_id) for log in logs]))
         st = _joint_by_id(logs, states, ids)
@@ -889,11 +896,11 @@ def smooth_recording(logs: Sequence[SLAMLog], params: SLAMParams | None = None, 
             _LOG.debug("joint solve with %d frames turned: score %.1f against %.1f",
                        n_found, *scores)
             if scores[0] < scores[1]:
-                st, turned = cand, n_found
+                st, turned = cand, found
     joint_s = time.perf_counter() - start
     _LOG.info("joint solve of %d logs (%d nodes, %d landmarks, %d frames turned): %.1f s, "
-              "%d iterations", len(logs), joint.n, st.lms.shape[0], turned, joint_s,
-              st.iterations)
+              "%d iterations", len(logs), joint.n, st.lms.shape[0],
+              sum(f is not None for f in turned), joint_s, st.iterations)
     out = []
     for i, (log, graph) in enumerate(zip(logs, graphs, strict=True)):
         a, b = joint.node_start[i], joint.node_start[i + 1]
@@ -902,7 +909,8 @@ def smooth_recording(logs: Sequence[SLAMLog], params: SLAMParams | None = None, 
                      st.assoc[oa:ob], st.w[oa:ob], states[i].iterations + st.iterations)
         out.append(_result(log, graph, own, ids, min_observations,
                            alone[i].runtime_s + joint_s / len(logs), [], 0,
-                           alone[i].loop_closures, math.nan))
+                           alone[i].loop_closures, math.nan,
+                           None if turned[i] is None else turned[i][0]))
     return alone, out
 
 

@@ -22,8 +22,9 @@ for path in sys.argv[1:]:
             continue
         ratios = np.array([r["rmse_over_odometry"] for r in rows])
         runs = [x for x in doc["runs"] if x["filter"] == name]
-        pooled = next(r for r in doc["summary"]
-                      if r["robot"] == "all" and r["dataset"] == "all" and r["filter"] == name)
+        # Over all logs: the "all" dataset's row, or the one dataset's when there is one.
+        pooled = [r for r in doc["summary"] if r["robot"] == "all" and r["filter"] == name]
+        pooled = next((r for r in pooled if r["dataset"] == "all"), pooled[0])
         ci = [round(x, 2) for x in pooled["rmse_over_odometry_ci95"]]
         above = sum(x["rmse_over_odometry"] > 0.30 for x in runs)
         print(f"{path.split('/')[-2]} {name}: {len(rows)} logs, <=0.30: {(ratios <= 0.30).sum()}, "

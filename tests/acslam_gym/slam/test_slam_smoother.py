@@ -524,6 +524,10 @@ def test_the_joint_smoother_turns_a_robots_map_onto_the_others(three_robots, par
     found = frame_alignments([r.landmarks for r in alone])
     assert found[1] is None and found[2] is None
     assert -12.0 < math.degrees(found[0][0][0]) < -3.0
+    # the joint solve started from that turn and says so; the others were not turned
+    np.testing.assert_array_equal(joint[0].frame_turn, found[0][0])
+    assert joint[1].frame_turn.shape == joint[2].frame_turn.shape == (0,)
+    assert all(a.frame_turn.shape == (0,) for a in alone)
     # the results alone are smooth_log's
     np.testing.assert_array_equal(alone[1].poses, smooth_log(three_robots[1], params).poses)
 
@@ -561,6 +565,7 @@ def test_replay_runs_the_joint_smoother_once_per_dataset(tmp_path, capsys):
                     (2, "smoother-joint")]
     for r in doc["runs"]:
         assert r["seed"] == 0 and math.isfinite(r["rmse_m"]) and r["smoother_nodes"] > 0
+        assert r["smoother_frame_turn"] is None  # ids: no frame is turned
     assert "| smoother-joint |" in (out / "results.md").read_text()
     assert (out / "tum" / f"{data.name}_robot2_smoother-joint_seed0.tum").exists()
     assert "robot 2 smoother-joint seed 0" in capsys.readouterr().out

@@ -2,7 +2,8 @@
 median / worst / mean ratio, landmarks, aligned error and rotation, seconds per run.
 
     python docs/results/mrclam_smoother/summary.py docs/results/mrclam_smoother/*/results.json \
-        docs/results/mrclam_smoother/turn_rate/*/results.json
+        docs/results/mrclam_smoother/turn_rate/*/results.json \
+        docs/results/mrclam_smoother/joint/*/results.json
 """
 
 import json
